@@ -1,0 +1,150 @@
+/* corr: correspondence accuracy on generated shape pairs with known truth:
+ * the share of points matched within 2%, 5% and 10% of the perimeter of
+ * their true match (Fig. 6 of the paper in numbers).
+ * Usage: corr [shape options] [--seed N] [--trials N] A B [A B ...] */
+#include <getopt.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+
+static uint64_t
+rnd(uint64_t *s)
+{
+	uint64_t z = (*s += 0x9e3779b97f4a7c15ull);
+	z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+	z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+	return z ^ (z >> 31);
+}
+
+static double
+unif(uint64_t *s)
+{
+	return (double)(rnd(s) >> 11) / 9007199254740992.0;
+}
+
+/* Renders, traces and describes a generated shape; u of every descriptor
+ * point from the generator (nearest polygon point). */
+static struct gsc_desc *
+make(const char *name, double rot, double scale, double noise, uint64_t seed,
+     const struct gsc_desc_opts *o, double **u)
+{
+	struct gsc_shapegen_opts go;
+	struct gsc_contour *poly = NULL, *c = NULL, *lab = NULL;
+	struct gsc_mask *m = NULL;
+	struct gsc_desc *d = NULL;
+	struct gsc_err err;
+	gsc_shapegen_opts_init(&go);
+	go.rotation = rot;
+	go.scale = scale;
+	go.noise = noise;
+	go.seed = seed;
+	go.width = go.height = 320;
+	go.cx = go.cy = 160;
+	if (gsc_shapegen_polygon(name, &go, &poly, &err) ||
+	    gsc_shapegen_render(poly, go.width, go.height, &m, &err) ||
+	    gsc_contour_trace(m, &c, &err) || gsc_desc_compute(c, o, &d, &err)) {
+		fprintf(stderr, "corr: %s: %s\n", name, err.msg);
+		exit(1);
+	}
+	lab = gsc_contour_new(d->n);
+	memcpy(lab->p, d->p, d->n * sizeof *lab->p);
+	gsc_shapegen_label(poly, lab);
+	*u = lab->u;
+	lab->u = NULL;
+	gsc_contour_free(lab);
+	gsc_contour_free(poly);
+	gsc_contour_free(c);
+	gsc_mask_free(m);
+	return d;
+}
+
+int
+main(int argc, char **argv)
+{
+	struct cli_shape_opts so;
+	uint64_t seed = 1;
+	size_t trials = 10;
+	double noise = 0;
+	struct option opts[64];
+	size_t no = 0;
+	enum { OPT_SEED = 1, OPT_TRIALS, OPT_NOISE };
+	opts[no++] = (struct option){"seed", required_argument, NULL, OPT_SEED};
+	opts[no++] = (struct option){"trials", required_argument, NULL, OPT_TRIALS};
+	opts[no++] = (struct option){"noise", required_argument, NULL, OPT_NOISE};
+	for (const struct option *o = cli_shape_longopts; o->name; o++)
+		opts[no++] = *o;
+	opts[no] = (struct option){NULL, 0, NULL, 0};
+	cli_shape_opts_init(&so, argc, argv);
+	int c;
+	while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+		size_t z;
+		if (c == OPT_SEED && !cli_parse_size(optarg, &z))
+			seed = z;
+		else if (c == OPT_TRIALS && !cli_parse_size(optarg, &z))
+			trials = z;
+		else if (c == OPT_NOISE && !cli_parse_double(optarg, &noise))
+			;
+		else if (c == '?' || c < CLI_OPT_BASE ||
+			 cli_shape_opt("corr", c, optarg, &so))
+			return CLI_USAGE;
+	}
+	if (argc - optind < 2 || (argc - optind) % 2) {
+		fprintf(stderr, "usage: corr [options] A B [A B ...]\n");
+		return CLI_USAGE;
+	}
+	printf("seed %llu, %zu trials per pair\n", (unsigned long long)seed, trials);
+	struct gsc_match_ws *ws = gsc_match_ws_new();
+	double tot[3] = {0}, cnt = 0;
+	const double tol[3] = {0.02, 0.05, 0.10};
+	uint64_t s = seed;
+	for (int p = optind; p < argc; p += 2) {
+		double acc[3] = {0};
+		for (size_t t = 0; t < trials; t++) {
+			double *ua, *ub;
+			struct gsc_desc *da = make(argv[p], 2 * M_PI * unif(&s),
+						   0.8 + 0.6 * unif(&s), noise, rnd(&s),
+						   &so.desc, &ua);
+			struct gsc_desc *db = make(argv[p + 1], 2 * M_PI * unif(&s),
+						   0.8 + 0.6 * unif(&s), noise, rnd(&s),
+						   &so.desc, &ub);
+			uint32_t *to = malloc(da->n * sizeof *to);
+			double cost;
+			struct gsc_err err;
+			if (gsc_match(ws, da, db, &so.match, &cost, to, NULL, &err)) {
+				fprintf(stderr, "corr: %s\n", err.msg);
+				return 1;
+			}
+			for (size_t i = 0; i < da->n; i++) {
+				size_t best = 0;
+				double bd = 1;
+				for (size_t j = 0; j < db->n; j++) {
+					double du = gsc_shapegen_udist(ua[i], ub[j]);
+					if (du < bd) {
+						bd = du;
+						best = j;
+					}
+				}
+				double e = fabs(db->s[to[i]] - db->s[best]);
+				e = e > 0.5 ? 1 - e : e;
+				for (int k = 0; k < 3; k++)
+					acc[k] += (e <= tol[k]) / (double)da->n;
+			}
+			free(to);
+			free(ua);
+			free(ub);
+			gsc_desc_free(da);
+			gsc_desc_free(db);
+		}
+		printf("%-14s %-14s  2%%: %.3f  5%%: %.3f  10%%: %.3f\n", argv[p],
+		       argv[p + 1], acc[0] / trials, acc[1] / trials, acc[2] / trials);
+		for (int k = 0; k < 3; k++)
+			tot[k] += acc[k] / trials;
+		cnt++;
+	}
+	printf("%-29s  2%%: %.3f  5%%: %.3f  10%%: %.3f\n", "mean", tot[0] / cnt,
+	       tot[1] / cnt, tot[2] / cnt);
+	gsc_match_ws_free(ws);
+	return 0;
+}

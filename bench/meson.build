@@ -1,0 +1,5 @@
+eval_core = executable('eval-core', 'eval-core.c',
+  dependencies: [cli_dep, thread_dep])
+speed = executable('speed', 'speed.c', dependencies: [gsc_dep])
+benchmark('speed', speed, args: ['2000'], timeout: 600)
+corr = executable('corr', 'corr.c', dependencies: [cli_dep])

@@ -1,0 +1,57 @@
+/* cli.h: what the gsc commands share: loading a shape from a path or a
+ * generator spec, the descriptor and matching options, and pictures. */
+#ifndef GSC_CLI_H
+#define GSC_CLI_H
+
+#include <getopt.h>
+#include <stdint.h>
+#include <stdio.h>
+
+#include "gsc.h"
+
+/* Exit codes of every gsc command. */
+enum { CLI_OK = 0, CLI_FAIL = 1, CLI_USAGE = 2 };
+
+/* Loads the contour named by spec: an image (PNG, GIF, PGM, PBM), a text
+ * contour (.txt, .xy) or "gen:NAME[,rot=DEG][,scale=S][,noise=PX]
+ * [,seed=N][,size=WxH]", a generated shape rendered and traced like an
+ * image.  *out is freed with gsc_contour_free; the message names spec. */
+int cli_load_contour(const char *spec, int invert, struct gsc_contour **out,
+		     struct gsc_err *err);
+
+/* Descriptor and matching options given on the command line. */
+struct cli_shape_opts {
+	struct gsc_desc_opts desc;
+	struct gsc_match_opts match;
+};
+
+/* Fills the defaults (or the paper preset if argv holds "--preset paper"). */
+void cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv);
+
+/* getopt_long entries for the options of cli_shape_opts, terminated by a
+ * zero entry; their values are >= CLI_OPT_BASE. */
+#define CLI_OPT_BASE 1000
+extern const struct option cli_shape_longopts[];
+/* Applies one option (opt from getopt_long, arg its argument).  Returns 0,
+ * or CLI_USAGE after printing a one-line message naming prog. */
+int cli_shape_opt(const char *prog, int opt, const char *arg,
+		  struct cli_shape_opts *o);
+/* Prints the help lines of these options, with the defaults. */
+void cli_shape_help(FILE *f);
+
+/* Strict number parsing: the whole string must be the number. */
+int cli_parse_double(const char *s, double *v);
+int cli_parse_size(const char *s, size_t *v);
+
+/* Draws two shapes side by side, one line per match from every point of da
+ * to its match to[i] in db, like Fig. 6 of the paper.  svg selects the
+ * format.  ca, cb: the full contours (filled as the silhouettes). */
+int cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
+		   const struct gsc_contour *cb, const struct gsc_desc *da,
+		   const struct gsc_desc *db, const uint32_t *to,
+		   const char *title, struct gsc_err *err);
+
+/* Writes s as a JSON string literal (quotes included). */
+void cli_json_string(FILE *f, const char *s);
+
+#endif

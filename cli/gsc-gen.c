@@ -1,0 +1,320 @@
+/* gsc-gen: renders one of the built-in test silhouettes of gsc-shapegen.h
+ * to a grayscale PNG (shape 255 on 0), and optionally writes its polygon
+ * with the true parameter u of every vertex, for tests and demos. */
+#include <cairo.h>
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "gsc.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#define GEN_EXIT_OK 0
+#define GEN_EXIT_RUNTIME 1
+#define GEN_EXIT_USAGE 2
+
+static void
+gen_error(const char *fmt, ...)
+{
+	va_list ap;
+	fputs("gsc-gen: ", stderr);
+	va_start(ap, fmt);
+	vfprintf(stderr, fmt, ap);
+	va_end(ap);
+	fputc('\n', stderr);
+}
+
+static void
+gen_usage(FILE *f)
+{
+	fputs("usage: gsc-gen NAME [options] -o out.png\n"
+	      "Renders a built-in test shape (see --list) as an 8-bit\n"
+	      "grayscale PNG, shape 255 on background 0.\n"
+	      "\n"
+	      "  -o, --output FILE   PNG to write\n"
+	      "  --contour FILE      also write the polygon, one 'x y u' a "
+	      "line\n"
+	      "  --rotate DEG        rotation, counter-clockwise on screen "
+	      "(default 0)\n"
+	      "  --scale S           size factor; 1 is about 100 px across "
+	      "(default 1)\n"
+	      "  --size WxH          canvas in pixels (default 256x256)\n"
+	      "  --center X,Y        shape centre in pixels (default: canvas "
+	      "centre)\n"
+	      "  --noise PX          boundary noise amplitude in px "
+	      "(default 0)\n"
+	      "  --seed N            noise seed (default 1)\n"
+	      "  --points N          polygon vertices, at least 8 "
+	      "(default 2000)\n"
+	      "  --list              print the shape names and exit\n"
+	      "  -h, --help          print this help and exit\n"
+	      "\n"
+	      "Exit status: 0 ok, 1 runtime error, 2 usage error.\n",
+	      f);
+}
+
+/* Strict number parsing: the whole string must be the number. */
+static int
+gen_parse_double(const char *s, double *out)
+{
+	char *end;
+	errno = 0;
+	double v = strtod(s, &end);
+	if (end == s || *end != '\0' || errno == ERANGE || !isfinite(v))
+		return -1;
+	*out = v;
+	return 0;
+}
+
+static int
+gen_parse_u64(const char *s, uint64_t *out)
+{
+	char *end;
+	/* strtoull accepts a sign and wraps "-1" around: refuse both. */
+	if (*s < '0' || *s > '9')
+		return -1;
+	errno = 0;
+	unsigned long long v = strtoull(s, &end, 10);
+	if (*end != '\0' || errno == ERANGE)
+		return -1;
+	*out = (uint64_t)v;
+	return 0;
+}
+
+static int
+gen_parse_size(const char *s, size_t *out)
+{
+	uint64_t v;
+	if (gen_parse_u64(s, &v) || v > SIZE_MAX)
+		return -1;
+	*out = (size_t)v;
+	return 0;
+}
+
+/* "A<sep>B" into two parts, each parsed by the full-string parsers. */
+static int
+gen_split(const char *s, char sep, char *a, char *b, size_t cap)
+{
+	const char *m = strchr(s, sep);
+	if (!m || (size_t)(m - s) >= cap || strlen(m + 1) >= cap)
+		return -1;
+	memcpy(a, s, (size_t)(m - s));
+	a[m - s] = '\0';
+	strcpy(b, m + 1);
+	return 0;
+}
+
+static int
+gen_write_contour(const char *path, const char *name,
+		  const struct gsc_contour *c)
+{
+	FILE *f = fopen(path, "w");
+	int rc = 0;
+
+	if (!f) {
+		gen_error("%s: cannot open for writing: %s", path,
+			  strerror(errno));
+		return -1;
+	}
+	fprintf(f, "# gsc-gen %s: %zu points, x y u (counter-clockwise on "
+		   "screen, y down)\n", name, c->n);
+	for (size_t i = 0; i < c->n; i++)
+		fprintf(f, "%.6f %.6f %.9f\n", c->p[i].x, c->p[i].y, c->u[i]);
+	if (ferror(f))
+		rc = -1;
+	if (fclose(f) != 0)
+		rc = -1;
+	if (rc)
+		gen_error("%s: write failed", path);
+	return rc;
+}
+
+static int
+gen_write_png(const char *path, const struct gsc_mask *m)
+{
+	cairo_surface_t *surf;
+	int rc = 0;
+
+	/* cairo writes an A8 surface as an 8-bit grayscale PNG of its
+	 * alpha channel. */
+	surf = cairo_image_surface_create(CAIRO_FORMAT_A8, (int)m->w,
+					  (int)m->h);
+	if (cairo_surface_status(surf) != CAIRO_STATUS_SUCCESS) {
+		gen_error("out of memory");
+		cairo_surface_destroy(surf);
+		return -1;
+	}
+	cairo_surface_flush(surf);
+	unsigned char *data = cairo_image_surface_get_data(surf);
+	size_t stride = (size_t)cairo_image_surface_get_stride(surf);
+	for (size_t y = 0; y < m->h; y++)
+		for (size_t x = 0; x < m->w; x++)
+			data[y * stride + x] = m->px[y * m->w + x] ? 255 : 0;
+	cairo_surface_mark_dirty(surf);
+	cairo_status_t st = cairo_surface_write_to_png(surf, path);
+	if (st != CAIRO_STATUS_SUCCESS) {
+		gen_error("%s: cannot write PNG: %s", path,
+			  cairo_status_to_string(st));
+		rc = -1;
+	}
+	cairo_surface_destroy(surf);
+	return rc;
+}
+
+int
+main(int argc, char **argv)
+{
+	struct gsc_shapegen_opts o;
+	struct gsc_contour *poly = NULL;
+	struct gsc_mask *mask = NULL;
+	struct gsc_err err = {""};
+	const char *name = NULL, *out = NULL, *contour = NULL;
+	int rc = GEN_EXIT_OK, have_center = 0;
+	double cx = 0, cy = 0;
+
+	gsc_shapegen_opts_init(&o);
+	for (int i = 1; i < argc; i++) {
+		const char *arg = argv[i], *val = NULL;
+		char opt[32];
+
+		if (strcmp(arg, "-h") == 0 || strcmp(arg, "--help") == 0) {
+			gen_usage(stdout);
+			return GEN_EXIT_OK;
+		}
+		if (strcmp(arg, "--list") == 0) {
+			for (const char *const *n = gsc_shapegen_names(); *n;
+			     n++)
+				puts(*n);
+			return GEN_EXIT_OK;
+		}
+		if (arg[0] != '-' || arg[1] == '\0') {
+			if (name) {
+				gen_error("more than one shape name ('%s', "
+					  "'%s')", name, arg);
+				return GEN_EXIT_USAGE;
+			}
+			name = arg;
+			continue;
+		}
+		/* --opt=value or --opt value. */
+		const char *eq = strchr(arg, '=');
+		if (eq && arg[1] == '-') {
+			size_t len = (size_t)(eq - arg);
+			if (len >= sizeof opt) {
+				gen_error("unknown option '%s'", arg);
+				return GEN_EXIT_USAGE;
+			}
+			memcpy(opt, arg, len);
+			opt[len] = '\0';
+			val = eq + 1;
+		} else {
+			if (strlen(arg) >= sizeof opt) {
+				gen_error("unknown option '%s'", arg);
+				return GEN_EXIT_USAGE;
+			}
+			strcpy(opt, arg);
+		}
+		static const char *const known[] = {
+			"-o", "--output", "--contour", "--rotate", "--scale",
+			"--size", "--center", "--noise", "--seed", "--points",
+		};
+		int found = 0;
+		for (size_t k = 0; k < sizeof known / sizeof known[0]; k++)
+			found |= strcmp(opt, known[k]) == 0;
+		if (!found) {
+			gen_error("unknown option '%s' (see --help)", arg);
+			return GEN_EXIT_USAGE;
+		}
+		if (!val) {
+			if (i + 1 >= argc) {
+				gen_error("option %s needs a value", opt);
+				return GEN_EXIT_USAGE;
+			}
+			val = argv[++i];
+		}
+
+		int bad = 0;
+		if (strcmp(opt, "-o") == 0 || strcmp(opt, "--output") == 0) {
+			out = val;
+		} else if (strcmp(opt, "--contour") == 0) {
+			contour = val;
+		} else if (strcmp(opt, "--rotate") == 0) {
+			double deg;
+			bad = gen_parse_double(val, &deg);
+			o.rotation = deg * M_PI / 180;
+		} else if (strcmp(opt, "--scale") == 0) {
+			bad = gen_parse_double(val, &o.scale) || !(o.scale > 0);
+		} else if (strcmp(opt, "--noise") == 0) {
+			bad = gen_parse_double(val, &o.noise) || o.noise < 0;
+		} else if (strcmp(opt, "--seed") == 0) {
+			bad = gen_parse_u64(val, &o.seed);
+		} else if (strcmp(opt, "--points") == 0) {
+			bad = gen_parse_size(val, &o.n) || o.n < 8;
+		} else if (strcmp(opt, "--size") == 0) {
+			char a[64], b[64];
+			bad = gen_split(val, 'x', a, b, sizeof a) ||
+			      gen_parse_size(a, &o.width) ||
+			      gen_parse_size(b, &o.height) || o.width == 0 ||
+			      o.height == 0 || o.width > 32767 ||
+			      o.height > 32767;
+		} else if (strcmp(opt, "--center") == 0) {
+			char a[64], b[64];
+			bad = gen_split(val, ',', a, b, sizeof a) ||
+			      gen_parse_double(a, &cx) ||
+			      gen_parse_double(b, &cy);
+			have_center = 1;
+		}
+		if (bad) {
+			gen_error("invalid value '%s' for %s", val, opt);
+			return GEN_EXIT_USAGE;
+		}
+	}
+	if (!name) {
+		gen_error("no shape name given (see --list)");
+		return GEN_EXIT_USAGE;
+	}
+	if (!out && !contour) {
+		gen_error("nothing to write: give -o FILE and/or "
+			  "--contour FILE");
+		return GEN_EXIT_USAGE;
+	}
+	if (have_center) {
+		o.cx = cx;
+		o.cy = cy;
+	}
+
+	int grc = gsc_shapegen_polygon(name, &o, &poly, &err);
+	if (grc) {
+		gen_error("%s", err.msg[0] ? err.msg : gsc_strerror(grc));
+		rc = (grc == GSC_ENOTFOUND || grc == GSC_ERANGE)
+			     ? GEN_EXIT_USAGE
+			     : GEN_EXIT_RUNTIME;
+		goto out;
+	}
+	if (out) {
+		grc = gsc_shapegen_render(poly, o.width, o.height, &mask, &err);
+		if (grc) {
+			gen_error("%s", err.msg[0] ? err.msg
+						   : gsc_strerror(grc));
+			rc = GEN_EXIT_RUNTIME;
+			goto out;
+		}
+		if (gen_write_png(out, mask)) {
+			rc = GEN_EXIT_RUNTIME;
+			goto out;
+		}
+	}
+	if (contour && gen_write_contour(contour, name, poly))
+		rc = GEN_EXIT_RUNTIME;
+out:
+	gsc_mask_free(mask);
+	gsc_contour_free(poly);
+	return rc;
+}

@@ -1,0 +1,151 @@
+/* gsc-match: the correspondence between two shapes and its cost, as text,
+ * JSON or a picture (Fig. 6 of the paper). */
+#include <getopt.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "cli.h"
+
+static void
+usage(FILE *f)
+{
+	fprintf(f,
+		"Usage: gsc-match [options] A B\n"
+		"Matches every sampled point of shape A to a point of shape B and prints\n"
+		"the shape dissimilarity (the sum of the matched DisSim, section 4).\n"
+		"A and B: a PNG, GIF, PGM or PBM silhouette, a contour as text (.txt or\n"
+		".xy, one \"x y\" per line), or a generated shape gen:NAME[,rot=DEG]\n"
+		"[,scale=S][,noise=PX][,seed=N][,size=WxH] (see gsc-gen --list).\n\n"
+		"Output options:\n"
+		"  --json            print {\"a\", \"b\", \"descriptor\", \"cost\", \"pairs\"}\n"
+		"                    with pairs [xa, ya, xb, yb] in image pixel coordinates\n"
+		"  --png FILE        draw the correspondence as a PNG\n"
+		"  --svg FILE        draw the correspondence as an SVG\n"
+		"  --invert          swap shape and background in images\n"
+		"  -h, --help        this help\n\n");
+	cli_shape_help(f);
+	fprintf(f, "\nExit status: 0 success, 1 bad input or failure, 2 usage error.\n");
+}
+
+static const char *
+kind_name(enum gsc_desc_kind k)
+{
+	return k == GSC_DESC_SC ? "sc" : k == GSC_DESC_CMAP ? "cmap" : "gsc";
+}
+
+int
+main(int argc, char **argv)
+{
+	struct cli_shape_opts so;
+	const char *png = NULL, *svg = NULL;
+	int json = 0, invert = 0, rc = CLI_FAIL;
+	enum { OPT_JSON = 1, OPT_PNG, OPT_SVG, OPT_INVERT };
+	struct option opts[64];
+	size_t no = 0;
+	opts[no++] = (struct option){"json", no_argument, NULL, OPT_JSON};
+	opts[no++] = (struct option){"png", required_argument, NULL, OPT_PNG};
+	opts[no++] = (struct option){"svg", required_argument, NULL, OPT_SVG};
+	opts[no++] = (struct option){"invert", no_argument, NULL, OPT_INVERT};
+	opts[no++] = (struct option){"help", no_argument, NULL, 'h'};
+	for (const struct option *o = cli_shape_longopts; o->name; o++)
+		opts[no++] = *o;
+	opts[no] = (struct option){NULL, 0, NULL, 0};
+
+	cli_shape_opts_init(&so, argc, argv);
+	int c;
+	opterr = 0;
+	while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+		switch (c) {
+		case OPT_JSON: json = 1; break;
+		case OPT_PNG: png = optarg; break;
+		case OPT_SVG: svg = optarg; break;
+		case OPT_INVERT: invert = 1; break;
+		case 'h': usage(stdout); return CLI_OK;
+		case '?':
+			fprintf(stderr, "gsc-match: unknown or incomplete option '%s' (see --help)\n",
+				argv[optind - 1]);
+			return CLI_USAGE;
+		default:
+			if (cli_shape_opt("gsc-match", c, optarg, &so))
+				return CLI_USAGE;
+		}
+	}
+	if (argc - optind != 2) {
+		fprintf(stderr, "gsc-match: expected two shapes, got %d (see --help)\n",
+			argc - optind);
+		return CLI_USAGE;
+	}
+	struct gsc_err err;
+	if (gsc_desc_opts_check(&so.desc, &err)) {
+		fprintf(stderr, "gsc-match: %s\n", err.msg);
+		return CLI_USAGE;
+	}
+	const char *pa = argv[optind], *pb = argv[optind + 1];
+	struct gsc_contour *ca = NULL, *cb = NULL;
+	struct gsc_desc *da = NULL, *db = NULL;
+	struct gsc_match_ws *ws = NULL;
+	uint32_t *to = NULL;
+	double cost;
+	if (cli_load_contour(pa, invert, &ca, &err) ||
+	    cli_load_contour(pb, invert, &cb, &err)) {
+		fprintf(stderr, "gsc-match: %s\n", err.msg);
+		goto out;
+	}
+	if (gsc_desc_compute(ca, &so.desc, &da, &err)) {
+		fprintf(stderr, "gsc-match: %s: %s\n", pa, err.msg);
+		goto out;
+	}
+	if (gsc_desc_compute(cb, &so.desc, &db, &err)) {
+		fprintf(stderr, "gsc-match: %s: %s\n", pb, err.msg);
+		goto out;
+	}
+	ws = gsc_match_ws_new();
+	to = malloc(da->n * sizeof *to);
+	if (!ws || !to) {
+		fprintf(stderr, "gsc-match: out of memory\n");
+		goto out;
+	}
+	if (gsc_match(ws, da, db, &so.match, &cost, to, NULL, &err)) {
+		fprintf(stderr, "gsc-match: %s\n", err.msg);
+		goto out;
+	}
+	if (json) {
+		printf("{\"a\": ");
+		cli_json_string(stdout, pa);
+		printf(", \"b\": ");
+		cli_json_string(stdout, pb);
+		printf(", \"descriptor\": \"%s\", \"cost\": %.9g, \"pairs\": [",
+		       kind_name(so.desc.kind), cost);
+		for (size_t i = 0; i < da->n; i++)
+			printf("%s[%.3f, %.3f, %.3f, %.3f]", i ? ", " : "",
+			       da->p[i].x, da->p[i].y, db->p[to[i]].x,
+			       db->p[to[i]].y);
+		printf("]}\n");
+	} else {
+		printf("%.9g\n", cost);
+	}
+	char title[256];
+	snprintf(title, sizeof title, "%s  vs  %s   (%s, cost %.4g)", pa, pb,
+		 kind_name(so.desc.kind), cost);
+	if (png && cli_draw_match(png, 0, ca, cb, da, db, to, title, &err)) {
+		fprintf(stderr, "gsc-match: %s\n", err.msg);
+		goto out;
+	}
+	if (svg && cli_draw_match(svg, 1, ca, cb, da, db, to, title, &err)) {
+		fprintf(stderr, "gsc-match: %s\n", err.msg);
+		goto out;
+	}
+	if (fflush(stdout) || ferror(stdout)) {
+		fprintf(stderr, "gsc-match: cannot write the output\n");
+		goto out;
+	}
+	rc = CLI_OK;
+out:
+	free(to);
+	gsc_match_ws_free(ws);
+	gsc_desc_free(da);
+	gsc_desc_free(db);
+	gsc_contour_free(ca);
+	gsc_contour_free(cb);
+	return rc;
+}

@@ -1,0 +1,425 @@
+/* desc.c: the geodesic shape context of Jain and Zhang, sections 3 and 3.1,
+ * and the 2D curvature-map baseline that samples the same signal.
+ *
+ * Algorithm.  The contour is oriented counter-clockwise on screen and
+ * resampled to n points equally spaced in arc length (or kept as given).  A
+ * curvature signal is computed on a second, denser resampling of m points
+ * (curvature.c: cubic fit over 2w+1 neighbours, section 3), clipped to
+ * |C| <= clip, then thresholded (Eq. 1 or Eq. 2, section 3.1).  For each
+ * descriptor point P at arc position s, the geodesic neighbourhood up to the
+ * farthest point along the contour (half the perimeter) is cut into bins of
+ * non-decreasing length (Fig. 2), and each descriptor entry is the mean of
+ * the thresholded curvature over its bin.  The mean is taken by arc overlap:
+ * each signal sample stands for the arc of length L/m around it, and the
+ * mean over [s0, s1] is (G(s1) - G(s0)) / (s1 - s0) with G the running
+ * integral, so it costs O(1) per bin and stays defined for bins narrower
+ * than one sample.  The "ring" form pools both sides of P at equal geodesic
+ * distance (the paper's descriptor, independent of the contour's order); the
+ * "two-sided" form stores the forward bins, then the backward ones.
+ *
+ * Invariances: translation and rotation (only arc lengths and curvature are
+ * used), uniform scale (curvature is normalised by the perimeter, bins are
+ * fractions of it), starting point and sampling density (up to resampling
+ * error), and bending (geodesic bins; thresholding keeps the concavities).
+ *
+ * Choices the paper leaves open, and the values chosen by measurement on
+ * Kimia-99 (see README, "Choices"): the number of points n, the signal
+ * density m, w, the curvature unit fed to e^C, the clip, the threshold and
+ * its C', the bin layout and count, and the form. */
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "desc-priv.h"
+
+void
+gsc_desc_opts_init(struct gsc_desc_opts *o)
+{
+	memset(o, 0, sizeof *o);
+	o->kind = GSC_DESC_GSC;
+	o->n_points = 100;
+	o->w = 3;
+	o->n_signal = 100;
+	o->unit = 0.3;
+	o->clip = 20;
+	o->thresh = GSC_THRESH_HARD;
+	o->cprime = GSC_CPRIME_CONST;
+	o->cprime_value = 1;
+	o->tau_factor = 0.25;
+	o->clip_pos = 1;
+	o->bins = GSC_BINS_EXP;
+	o->n_bins = 8;
+	o->form = GSC_FORM_TWOSIDED;
+}
+
+void
+gsc_desc_opts_paper(struct gsc_desc_opts *o)
+{
+	gsc_desc_opts_init(o);
+	o->thresh = GSC_THRESH_HYST;
+	o->cprime = GSC_CPRIME_MAX;
+	o->cprime_value = 0;
+	o->tau_factor = 0.25;
+	o->clip_pos = 0;
+	o->clip = 0;
+	o->n_signal = 0;
+	o->bins = GSC_BINS_REPEAT;
+	o->n_bins = 8;
+	o->form = GSC_FORM_RING;
+}
+
+int
+gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
+{
+	if (o->kind > GSC_DESC_CMAP)
+		return gsc_err_set(err, GSC_ERANGE, "unknown descriptor kind %d",
+				   (int)o->kind);
+	if (o->n_points != 0 && (o->n_points < 16 || o->n_points > 100000))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "points = %zu out of range (16..100000, or 0 for every boundary pixel)",
+				   o->n_points);
+	if (o->w < 3 || o->w > 5)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "w = %u out of range (3..5, section 3)", o->w);
+	if (o->n_signal != 0 && (o->n_signal < 16 || o->n_signal > 100000))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "signal samples = %zu out of range (16..100000, or 0)",
+				   o->n_signal);
+	if (!(o->unit > 0) || !isfinite(o->unit))
+		return gsc_err_set(err, GSC_ERANGE, "curvature unit must be > 0");
+	if (!(o->clip >= 0) || !isfinite(o->clip))
+		return gsc_err_set(err, GSC_ERANGE, "clip must be >= 0");
+	if (o->thresh > GSC_THRESH_HYST)
+		return gsc_err_set(err, GSC_ERANGE, "unknown threshold %d",
+				   (int)o->thresh);
+	if (o->cprime == GSC_CPRIME_PCTL &&
+	    !(o->cprime_value > 0 && o->cprime_value <= 100))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "C' percentile %g out of range (0, 100]",
+				   o->cprime_value);
+	if (o->cprime == GSC_CPRIME_CONST && !(o->cprime_value > 0))
+		return gsc_err_set(err, GSC_ERANGE, "C' constant must be > 0");
+	if (o->cprime > GSC_CPRIME_CONST)
+		return gsc_err_set(err, GSC_ERANGE, "unknown C' rule %d",
+				   (int)o->cprime);
+	if (!(o->tau_factor >= 0) || !isfinite(o->tau_factor))
+		return gsc_err_set(err, GSC_ERANGE, "tau factor must be >= 0");
+	if (o->bins > GSC_BINS_EXP || o->form > GSC_FORM_TWOSIDED)
+		return gsc_err_set(err, GSC_ERANGE, "unknown bin layout or form");
+	if (o->n_bins < 1 || o->n_bins > 32)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "bins = %zu out of range (1..32)", o->n_bins);
+	return 0;
+}
+
+size_t
+desc_signal_len(const struct gsc_desc_opts *o, size_t n)
+{
+	return o->n_signal ? o->n_signal : n;
+}
+
+void
+desc_bin_edges(const struct gsc_desc_opts *o, double *edge)
+{
+	size_t nb = o->n_bins;
+	double tot = 0;
+	edge[0] = 0;
+	for (size_t b = 0; b < nb; b++) {
+		/* EXP: 1, 2, 4, ...; REPEAT: 1, 1, 2, 2, 4, 4, ... */
+		double wdt = o->bins == GSC_BINS_EXP ? ldexp(1, (int)b)
+						     : ldexp(1, (int)(b / 2));
+		tot += wdt;
+		edge[b + 1] = tot;
+	}
+	for (size_t b = 1; b <= nb; b++)
+		edge[b] *= 0.5 / tot;
+	edge[nb] = 0.5;
+}
+
+int
+desc_curv_signal(const struct gsc_contour *c, const struct gsc_desc_opts *o,
+		 size_t m, float *k, struct gsc_err *err)
+{
+	struct gsc_contour *r = NULL;
+	int rc = gsc_contour_resample(c, m, &r, err);
+	if (rc)
+		return rc;
+	rc = gsc_curvature(r, o->w, k, err);
+	gsc_contour_free(r);
+	if (rc)
+		return rc;
+	float clip = (float)o->clip, unit = (float)o->unit;
+	for (size_t i = 0; i < m; i++) {
+		float v = k[i] * unit;
+		if (clip > 0)
+			v = v > clip ? clip : v < -clip ? -clip : v;
+		k[i] = v;
+	}
+	return 0;
+}
+
+static int
+desc_cmp_float(const void *a, const void *b)
+{
+	float x = *(const float *)a, y = *(const float *)b;
+	return (x > y) - (x < y);
+}
+
+int
+gsc_threshold(const float *k, size_t n, const struct gsc_desc_opts *o,
+	      float *out, struct gsc_err *err)
+{
+	if (o->thresh == GSC_THRESH_OFF) {
+		if (out != k)
+			memmove(out, k, n * sizeof *k);
+		return 0;
+	}
+	/* C': the paper's maximum, a percentile of the positive values, or a
+	 * constant.  A contour with no convex point keeps C' = 1. */
+	double cp = 1, negsum = 0;
+	size_t npos = 0, nneg = 0;
+	float kmax = -FLT_MAX;
+	for (size_t i = 0; i < n; i++) {
+		if (k[i] > kmax)
+			kmax = k[i];
+		if (k[i] >= 0)
+			npos++;
+		else {
+			negsum += k[i];
+			nneg++;
+		}
+	}
+	if (o->cprime == GSC_CPRIME_MAX && kmax > 0)
+		cp = kmax;
+	else if (o->cprime == GSC_CPRIME_CONST)
+		cp = o->cprime_value;
+	else if (o->cprime == GSC_CPRIME_PCTL && npos) {
+		float *pos = malloc(npos * sizeof *pos);
+		if (!pos)
+			return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		size_t j = 0;
+		for (size_t i = 0; i < n; i++)
+			if (k[i] >= 0)
+				pos[j++] = k[i];
+		qsort(pos, npos, sizeof *pos, desc_cmp_float);
+		size_t at = (size_t)ceil(o->cprime_value / 100.0 * (double)npos);
+		at = at ? at - 1 : 0;
+		if (pos[at] > 0)
+			cp = pos[at];
+		free(pos);
+	}
+	double tau = nneg ? o->tau_factor * negsum / (double)nneg : 0;
+	float prev = k[n - 1], first = k[0];
+	for (size_t i = 0; i < n; i++) {
+		/* The neighbours are read before out[i - 1] was overwritten
+		 * (k and out may alias): keep the raw previous value. */
+		float c = k[i], next = i + 1 < n ? k[i + 1] : first, v;
+		if (c >= 0)
+			v = (float)(c / cp);
+		else if (o->thresh == GSC_THRESH_HARD)
+			v = (float)-(1 - exp(c));
+		else if (c < tau || (prev < 0 && next < 0))
+			v = (float)-(2 - exp(c));
+		else
+			v = c;
+		if (o->clip_pos && v > 1)
+			v = 1;
+		prev = c;
+		out[i] = v;
+	}
+	return 0;
+}
+
+void
+gsc_desc_mirror_row(const struct gsc_desc *d, const float *src, float *dst)
+{
+	if (d->form == GSC_FORM_TWOSIDED && d->kind != GSC_DESC_SC) {
+		size_t h = d->dim / 2;
+		memcpy(dst, src + h, h * sizeof *src);
+		memcpy(dst + h, src, h * sizeof *src);
+	} else {
+		memcpy(dst, src, d->dim * sizeof *src);
+	}
+}
+
+/* Running integral of a signal of m samples over one period, in sample
+ * units: sample j covers [j - 1/2, j + 1/2). G(x) = integral up to x. */
+static inline double
+desc_integral(const double *P, const float *c, size_t m, double x)
+{
+	double y = x + 0.5, per = floor(y / (double)m);
+	y -= per * (double)m;
+	size_t j = (size_t)y;
+	if (j >= m) /* y a hair below m rounded up */
+		j = m - 1;
+	return per * P[m] + P[j] + (y - (double)j) * c[j];
+}
+
+/* Linear interpolation of the cyclic signal at position x (sample units). */
+static inline double
+desc_sample(const float *c, size_t m, double x)
+{
+	x -= floor(x / (double)m) * (double)m;
+	size_t j = (size_t)x;
+	if (j >= m)
+		j = m - 1;
+	double f = x - (double)j;
+	return (1 - f) * c[j] + f * c[(j + 1) % m];
+}
+
+void
+gsc_desc_free(struct gsc_desc *d)
+{
+	if (!d)
+		return;
+	free(d->v);
+	free(d->s);
+	free(d->p);
+	free(d);
+}
+
+int
+gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
+		 struct gsc_desc **out, struct gsc_err *err)
+{
+	int rc;
+	struct gsc_contour *cc = NULL, *pts = NULL;
+	float *sig = NULL, *th = NULL;
+	double *P = NULL;
+	struct gsc_desc *d = NULL;
+	*out = NULL;
+	if ((rc = gsc_desc_opts_check(o, err)))
+		return rc;
+	if (c->n < 3)
+		return gsc_err_set(err, GSC_ESMALL,
+				   "contour has %zu points (need >= 3)", c->n);
+	double L = gsc_contour_perimeter(c);
+	if (!(L > 0) || !isfinite(L))
+		return gsc_err_set(err, GSC_ESMALL, "contour has zero perimeter");
+	if (!(cc = gsc_contour_copy(c))) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	if (gsc_contour_area(cc) > 0)
+		gsc_contour_reverse(cc);
+	if (o->n_points) {
+		if ((rc = gsc_contour_resample(cc, o->n_points, &pts, err)))
+			goto out;
+	} else if (!(pts = gsc_contour_copy(cc))) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	size_t n = pts->n, nb = o->n_bins;
+	size_t m = desc_signal_len(o, n);
+	if (m < 2 * (size_t)o->w + 1 || n < 2 * (size_t)o->w + 1) {
+		rc = gsc_err_set(err, GSC_ESMALL,
+				 "shape too small to sample: %zu points", n);
+		goto out;
+	}
+	d = calloc(1, sizeof *d);
+	if (!d) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	d->kind = o->kind;
+	d->metric = o->kind == GSC_DESC_SC ? GSC_METRIC_CHI2 : GSC_METRIC_L2;
+	d->form = o->form;
+	d->n = n;
+	d->dim = o->kind == GSC_DESC_SC ? SC_DIM
+		 : o->form == GSC_FORM_TWOSIDED ? 2 * nb : nb;
+	d->perimeter = L;
+	d->v = malloc(n * d->dim * sizeof *d->v);
+	d->s = malloc(n * sizeof *d->s);
+	d->p = malloc(n * sizeof *d->p);
+	if (!d->v || !d->s || !d->p) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	memcpy(d->p, pts->p, n * sizeof *d->p);
+	/* Arc position of each descriptor point, as a fraction of the
+	 * perimeter, measured from p[0] like the signal's samples: exactly
+	 * i / n after resampling, the running chord length otherwise. */
+	double acc = 0;
+	for (size_t i = 0; i < n; i++) {
+		const struct gsc_point *a = &pts->p[i], *b = &pts->p[(i + 1) % n];
+		d->s[i] = o->n_points ? (float)((double)i / (double)n)
+				      : (float)(acc / L);
+		acc += hypot(b->x - a->x, b->y - a->y);
+	}
+	if (o->kind == GSC_DESC_SC) {
+		rc = sc_compute(d->p, n, d->v, err);
+		goto out;
+	}
+	sig = malloc(m * sizeof *sig);
+	P = malloc((m + 1) * sizeof *P);
+	if (!sig || !P) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	if ((rc = desc_curv_signal(cc, o, m, sig, err)))
+		goto out;
+	double edge[33];
+	desc_bin_edges(o, edge);
+	if (o->kind == GSC_DESC_CMAP) {
+		/* Curvature map (Gatzke et al., 2D): raw curvature sampled at
+		 * the outer edge of every bin, on each side. */
+		for (size_t i = 0; i < n; i++) {
+			float *row = d->v + i * d->dim;
+			double x0 = d->s[i] * (double)m;
+			for (size_t b = 0; b < nb; b++) {
+				double off = edge[b + 1] * (double)m;
+				double f = desc_sample(sig, m, x0 + off);
+				double g = desc_sample(sig, m, x0 - off);
+				if (o->form == GSC_FORM_TWOSIDED) {
+					row[b] = (float)f;
+					row[nb + b] = (float)g;
+				} else {
+					row[b] = (float)(0.5 * (f + g));
+				}
+			}
+		}
+		goto out;
+	}
+	if (!(th = malloc(m * sizeof *th))) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	if ((rc = gsc_threshold(sig, m, o, th, err)))
+		goto out;
+	P[0] = 0;
+	for (size_t j = 0; j < m; j++)
+		P[j + 1] = P[j] + th[j];
+	for (size_t i = 0; i < n; i++) {
+		float *row = d->v + i * d->dim;
+		double x0 = d->s[i] * (double)m;
+		double gf = desc_integral(P, th, m, x0), gb = gf;
+		for (size_t b = 0; b < nb; b++) {
+			double len = (edge[b + 1] - edge[b]) * (double)m;
+			double off = edge[b + 1] * (double)m;
+			double gf1 = desc_integral(P, th, m, x0 + off);
+			double gb1 = desc_integral(P, th, m, x0 - off);
+			double f = (gf1 - gf) / len, g = (gb - gb1) / len;
+			if (o->form == GSC_FORM_TWOSIDED) {
+				row[b] = (float)f;
+				row[nb + b] = (float)g;
+			} else {
+				row[b] = (float)(0.5 * (f + g));
+			}
+			gf = gf1;
+			gb = gb1;
+		}
+	}
+out:
+	if (rc) {
+		gsc_desc_free(d);
+		d = NULL;
+	}
+	*out = d;
+	gsc_contour_free(cc);
+	gsc_contour_free(pts);
+	free(sig);
+	free(th);
+	free(P);
+	return rc;
+}

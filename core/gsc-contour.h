@@ -1,0 +1,88 @@
+/* gsc-contour.h: binary masks, closed contours, tracing and arc-length
+ * resampling; the input side of core. */
+#ifndef GSC_CONTOUR_H
+#define GSC_CONTOUR_H
+
+#include <stddef.h>
+
+#include "gsc-error.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+struct gsc_point {
+	double x, y;
+};
+
+/* A closed polygon (the last point joins the first).  Coordinates are image
+ * pixel coordinates: x right, y down, pixel centres at integers.  Traced and
+ * resampled contours run counter-clockwise as seen on screen (negative signed
+ * area in these y-down coordinates).  u is optional (NULL unless the contour
+ * comes from the shape generator): the generator's curve parameter in [0,1)
+ * at each point, which gives the true correspondence between two generated
+ * shapes. */
+struct gsc_contour {
+	size_t n;
+	struct gsc_point *p;
+	double *u;
+};
+
+/* A binary image, row-major, one byte per pixel, 1 = shape, 0 = background. */
+struct gsc_mask {
+	size_t w, h;
+	unsigned char *px;
+};
+
+/* Allocates a contour of n points (u left NULL); free with gsc_contour_free. */
+GSC_API struct gsc_contour *gsc_contour_new(size_t n);
+GSC_API void gsc_contour_free(struct gsc_contour *c);
+/* Deep copy; free with gsc_contour_free.  NULL on allocation failure. */
+GSC_API struct gsc_contour *gsc_contour_copy(const struct gsc_contour *c);
+
+/* Perimeter of the closed polygon. */
+GSC_API double gsc_contour_perimeter(const struct gsc_contour *c);
+/* Signed area in the contour's own coordinates (shoelace). */
+GSC_API double gsc_contour_area(const struct gsc_contour *c);
+/* Reverses the order of the points in place (u follows). */
+GSC_API void gsc_contour_reverse(struct gsc_contour *c);
+
+/* n points equally spaced by arc length along c, starting at c->p[0];
+ * u (if present) is interpolated.  *out is freed with gsc_contour_free.
+ * GSC_ESMALL if c has fewer than 3 points or zero perimeter. */
+GSC_API int gsc_contour_resample(const struct gsc_contour *c, size_t n,
+				 struct gsc_contour **out, struct gsc_err *err);
+
+/* Reads a contour from a text file: one "x y" pair per line; blank lines and
+ * lines starting with '#' are skipped.  At least 3 points. */
+GSC_API int gsc_contour_load_text(const char *path, struct gsc_contour **out,
+				  struct gsc_err *err);
+
+/* Allocates a w x h mask of zeros; free with gsc_mask_free. */
+GSC_API struct gsc_mask *gsc_mask_new(size_t w, size_t h);
+GSC_API void gsc_mask_free(struct gsc_mask *m);
+
+/* Loads a PNG, GIF, PGM or PBM (the format is taken from the file's magic
+ * bytes) and binarises it: gray >= 128 is "bright"; the background is
+ * whichever of bright/dark is the majority on the image border, and the
+ * shape is the rest.  invert swaps the two.  *out is freed with
+ * gsc_mask_free.  Errors name the file: GSC_EIO, GSC_EFORMAT, GSC_EEMPTY. */
+GSC_API int gsc_mask_load(const char *path, int invert, struct gsc_mask **out,
+			  struct gsc_err *err);
+
+/* Outer boundary of the largest 8-connected foreground component, as the
+ * closed chain of boundary pixel centres, counter-clockwise on screen.  Holes
+ * are ignored.  Shapes touching the image border trace correctly.
+ * GSC_EEMPTY for an empty or all-foreground mask. */
+GSC_API int gsc_contour_trace(const struct gsc_mask *m, struct gsc_contour **out,
+			      struct gsc_err *err);
+
+/* Convenience: a contour from a path.  A file whose name ends in ".txt" or
+ * ".xy" is read as text; any other is loaded as an image and traced. */
+GSC_API int gsc_contour_load(const char *path, int invert,
+			     struct gsc_contour **out, struct gsc_err *err);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

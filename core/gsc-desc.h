@@ -1,0 +1,124 @@
+/* gsc-desc.h: per-point shape descriptors of a contour: the geodesic shape
+ * context of Jain and Zhang (the subject of gsc), and two baselines drawn
+ * from the same paper's comparisons, Belongie et al.'s shape context and the
+ * 2D curvature map of Gatzke et al. */
+#ifndef GSC_DESC_H
+#define GSC_DESC_H
+
+#include <stddef.h>
+
+#include "gsc-contour.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+enum gsc_desc_kind {
+	GSC_DESC_GSC = 0,  /* geodesic shape context (sections 3, 3.1) */
+	GSC_DESC_SC = 1,   /* shape context, 5 x 12 log-polar, chi-squared */
+	GSC_DESC_CMAP = 2, /* curvature map: curvature sampled at offsets */
+};
+
+enum gsc_thresh {
+	GSC_THRESH_OFF = 0,  /* raw (scale-normalised) curvature */
+	GSC_THRESH_HARD = 1, /* Eq. 1 */
+	GSC_THRESH_HYST = 2, /* Eq. 2, hysteresis */
+};
+
+enum gsc_cprime {
+	GSC_CPRIME_MAX = 0,   /* C' = max curvature along the contour (paper) */
+	GSC_CPRIME_PCTL = 1,  /* C' = the cprime_value-th percentile of C >= 0 */
+	GSC_CPRIME_CONST = 2, /* C' = cprime_value */
+};
+
+enum gsc_bins {
+	GSC_BINS_REPEAT = 0, /* widths 1, 1, 2, 2, 4, 4, ... (Fig. 2) */
+	GSC_BINS_EXP = 1,    /* widths 1, 2, 4, 8, ... */
+};
+
+enum gsc_form {
+	GSC_FORM_RING = 0,     /* both sides pooled at equal geodesic distance */
+	GSC_FORM_TWOSIDED = 1, /* forward bins, then backward bins */
+};
+
+struct gsc_desc_opts {
+	enum gsc_desc_kind kind;
+	size_t n_points;   /* resample to this many points; 0 keeps every
+			    * point of the input contour (every boundary
+			    * pixel of a traced image) */
+	unsigned w;        /* curvature fit half-width, 3..5 (section 3) */
+	size_t n_signal;   /* samples of the curvature signal along the
+			    * contour, 0 = same as the descriptor points */
+	double unit;       /* curvature of a circle in the units fed to Eq. 1
+			    * and 2 (curvature x perimeter / 2 pi x unit) */
+	double clip;       /* |C| is clipped here before thresholding; tames
+			    * the fit at cusps and one-pixel spikes (0 = off) */
+	enum gsc_thresh thresh;
+	enum gsc_cprime cprime;
+	double cprime_value;  /* percentile (0..100] or constant, see cprime */
+	double tau_factor;    /* tau = tau_factor * mean of negative C (Eq. 2) */
+	int clip_pos;         /* clip thresholded positive values at 1 */
+	enum gsc_bins bins;
+	size_t n_bins;        /* bins per side, 1..32 */
+	enum gsc_form form;
+};
+
+/* Fills the default: the best setting measured on the shared data, one for
+ * every dataset (see README, "Choices"). */
+GSC_API void gsc_desc_opts_init(struct gsc_desc_opts *o);
+/* The method exactly as printed: Eq. 2, C' = max, tau = mean negative / 4,
+ * ring form, repeated bins. */
+GSC_API void gsc_desc_opts_paper(struct gsc_desc_opts *o);
+/* GSC_ERANGE with a message naming the parameter if o is out of range. */
+GSC_API int gsc_desc_opts_check(const struct gsc_desc_opts *o,
+				struct gsc_err *err);
+
+enum gsc_metric {
+	GSC_METRIC_L2 = 0,   /* squared Euclidean (DisSim of section 3) */
+	GSC_METRIC_CHI2 = 1, /* chi-squared, for histograms */
+};
+
+/* Descriptors of one contour: n points, dim floats each, row-major in v. */
+struct gsc_desc {
+	enum gsc_desc_kind kind;
+	enum gsc_metric metric;
+	enum gsc_form form;   /* for the mirror match of two-sided gsc */
+	size_t n, dim;
+	float *v;             /* n * dim */
+	float *s;             /* arc position of each point / perimeter, [0,1) */
+	struct gsc_point *p;  /* the (resampled) points, image coordinates */
+	double perimeter;
+};
+
+/* Resamples c as o says and computes the descriptor of every point.  c is
+ * borrowed.  *out is freed with gsc_desc_free. */
+GSC_API int gsc_desc_compute(const struct gsc_contour *c,
+			     const struct gsc_desc_opts *o,
+			     struct gsc_desc **out, struct gsc_err *err);
+GSC_API void gsc_desc_free(struct gsc_desc *d);
+
+/* Signed curvature at each of the n points of c (a closed polygon, ordered
+ * counter-clockwise on screen), convex positive, from a least-squares cubic
+ * fit of x(t), y(t) over the 2w+1 neighbours with t = arc length, multiplied
+ * by perimeter / (2 pi) so that a circle has curvature 1 at every scale.
+ * k has n entries. */
+GSC_API int gsc_curvature(const struct gsc_contour *c, unsigned w, float *k,
+			  struct gsc_err *err);
+
+/* Thresholds n curvatures (a closed sequence: the neighbours of 0 are n-1
+ * and 1) into out, following o->thresh, o->cprime, o->tau_factor and
+ * o->clip_pos.  k and out may be the same array.  GSC_ENOMEM only (the
+ * percentile C' needs a copy). */
+GSC_API int gsc_threshold(const float *k, size_t n,
+			  const struct gsc_desc_opts *o, float *out,
+			  struct gsc_err *err);
+
+/* Mirror image of a two-sided descriptor row: forward and backward halves
+ * swapped (a copy of src for the ring form and the other kinds). */
+GSC_API void gsc_desc_mirror_row(const struct gsc_desc *d, const float *src,
+				 float *dst);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

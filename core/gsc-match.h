@@ -1,0 +1,75 @@
+/* gsc-match.h: point correspondence between two shapes and the shape
+ * dissimilarity it gives: descriptor distances (A_S), best match, and the
+ * two-anchor proximity heuristic of section 3.2. */
+#ifndef GSC_MATCH_H
+#define GSC_MATCH_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "gsc-desc.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+enum gsc_matching {
+	GSC_MATCHING_BEST = 0,   /* each point of A to its nearest in B on A_S */
+	GSC_MATCHING_ANCHOR = 1, /* section 3.2: A_S + c1 A_SD1 + c2 A_SD2 */
+};
+
+enum gsc_cost {
+	GSC_COST_DISSIM = 0, /* sum of the matched DisSim, anchor terms
+			      * included (section 4 as printed) */
+	GSC_COST_DESC = 1,   /* sum of the matched A_S only: the anchors
+			      * guide the matching but are not charged */
+};
+
+struct gsc_match_opts {
+	enum gsc_matching matching;
+	unsigned anchors;  /* 0, 1 or 2 anchor pairs (ANCHOR only) */
+	double c1, c2;     /* weights of A_SD1, A_SD2, in mean A_S entries */
+	double penalty;    /* second-anchor penalty, in mean A_S entries */
+	int symmetric;     /* cost = mean of both directions */
+	int mirror;        /* also match B's mirror image; keep the cheaper */
+	enum gsc_cost cost;
+};
+
+/* Fills the default (the best measured setting; see README "Choices"). */
+GSC_API void gsc_match_opts_init(struct gsc_match_opts *o);
+/* The paper's matching: two anchors, c1 = c2 = 1, penalty 1, one way. */
+GSC_API void gsc_match_opts_paper(struct gsc_match_opts *o);
+
+/* Scratch memory for matching, grown on demand and reused across calls, so
+ * that a loop over many pairs allocates nothing.  One per thread. */
+struct gsc_match_ws;
+GSC_API struct gsc_match_ws *gsc_match_ws_new(void);
+GSC_API void gsc_match_ws_free(struct gsc_match_ws *ws);
+
+/* Result of one match of A onto B. */
+struct gsc_match_info {
+	double cost;        /* shape dissimilarity (sum over matched pairs) */
+	int mirrored;       /* the mirror image of B matched better */
+	size_t anchor_a[2], anchor_b[2]; /* anchors used (ANCHOR) */
+	unsigned n_anchors;
+};
+
+/* Matches a onto b.  to (if not NULL, a->n entries) receives, for every point
+ * i of a, the index of its match in b; info (if not NULL) the details.
+ * *cost is the shape dissimilarity: the sum over a's points of DisSim with
+ * their matches (mean of both directions if o->symmetric).  Descriptors must
+ * be of the same kind and dimension (GSC_EINVAL otherwise). */
+GSC_API int gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
+		      const struct gsc_desc *b, const struct gsc_match_opts *o,
+		      double *cost, uint32_t *to, struct gsc_match_info *info,
+		      struct gsc_err *err);
+
+/* The matrix A_S: out[i * b->n + j] = distance of descriptor i of a and j of
+ * b (squared Euclidean or chi-squared, after the descriptors' metric). */
+GSC_API int gsc_match_dissim(const struct gsc_desc *a, const struct gsc_desc *b,
+			     float *out, struct gsc_err *err);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,474 @@
+/* match.c: point correspondence and shape dissimilarity, sections 3 and 3.2
+ * of Jain and Zhang.
+ *
+ * A_S(i, j) is the distance between descriptor i of shape A and j of shape B:
+ * DisSim of section 3 (squared Euclidean) for the curvature descriptors,
+ * chi-squared for shape-context histograms.  Best match: every point of A
+ * takes the point of B with the smallest A_S.  Anchor-guided match (section
+ * 3.2): the first anchor pair is the minimum of A_S; the second is the
+ * minimum of A_S - penalty * (d1(P) + d1(Q)) / 2, which keeps it away from
+ * the first; then DisSim = A_S + c1 A_SD1 + c2 A_SD2 with
+ * A_SDk(P, Q) = (dk(P) - dk(Q))^2 and dk the geodesic distance to anchor k.
+ * The shape dissimilarity is the sum of DisSim over the matched pairs
+ * (section 4), one way or the mean of both ways.
+ *
+ * Units the paper leaves open: geodesic distances are fractions of each
+ * shape's perimeter (in [0, 1/2]), which makes them scale-free; c1, c2 and
+ * the penalty multiply the mean entry of A_S of the pair, so that they do
+ * not depend on the descriptor's scale (the values are measured, README
+ * "Choices").
+ *
+ * Speed: B is transposed into the workspace so that the distance loops run
+ * over B's points, contiguous float32, and vectorise without horizontal
+ * sums; a pair at n = 100 touches 40 kB and allocates nothing once the
+ * workspace has grown. */
+#include <float.h>
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "gsc-match.h"
+
+struct gsc_match_ws {
+	float *A;       /* na x nb */
+	float *bt;      /* dim x nb, B transposed (mirrored when asked) */
+	float *row;     /* scratch, one row */
+	float *colmin;  /* nb */
+	uint32_t *colarg; /* nb */
+	float *da, *db; /* 2 x na, 2 x nb: distances to the anchors */
+	size_t capA, capbt, caprow, capcol, capcarg, capda, capdb;
+};
+
+void
+gsc_match_opts_init(struct gsc_match_opts *o)
+{
+	memset(o, 0, sizeof *o);
+	o->matching = GSC_MATCHING_ANCHOR;
+	o->anchors = 2;
+	o->c1 = 1;
+	o->c2 = 1;
+	o->penalty = 1;
+	o->symmetric = 0;
+	o->mirror = 0;
+}
+
+void
+gsc_match_opts_paper(struct gsc_match_opts *o)
+{
+	gsc_match_opts_init(o);
+	o->c1 = 1;
+	o->c2 = 1;
+	o->penalty = 1;
+	o->symmetric = 0;
+	o->mirror = 0;
+}
+
+struct gsc_match_ws *
+gsc_match_ws_new(void)
+{
+	return calloc(1, sizeof(struct gsc_match_ws));
+}
+
+void
+gsc_match_ws_free(struct gsc_match_ws *ws)
+{
+	if (!ws)
+		return;
+	free(ws->A);
+	free(ws->bt);
+	free(ws->row);
+	free(ws->colmin);
+	free(ws->colarg);
+	free(ws->da);
+	free(ws->db);
+	free(ws);
+}
+
+/* Grows *p to hold need elements of size elem; keeps the contents. */
+static int
+match_grow(void *pp, size_t *cap, size_t need, size_t elem)
+{
+	void **p = pp;
+	if (need <= *cap)
+		return 0;
+	void *np = realloc(*p, need * elem);
+	if (!np)
+		return -1;
+	*p = np;
+	*cap = need;
+	return 0;
+}
+
+static int
+match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim)
+{
+	size_t n = na > nb ? na : nb;
+	if (match_grow(&ws->A, &ws->capA, na * nb, sizeof(float)) ||
+	    match_grow(&ws->bt, &ws->capbt, dim * nb, sizeof(float)) ||
+	    match_grow(&ws->row, &ws->caprow, n > dim ? n : dim, sizeof(float)) ||
+	    match_grow(&ws->colmin, &ws->capcol, nb, sizeof(float)) ||
+	    match_grow(&ws->colarg, &ws->capcarg, nb, sizeof(uint32_t)) ||
+	    match_grow(&ws->da, &ws->capda, 2 * na, sizeof(float)) ||
+	    match_grow(&ws->db, &ws->capdb, 2 * nb, sizeof(float)))
+		return -1;
+	return 0;
+}
+
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define MATCH_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define MATCH_CLONES
+#endif
+
+/* A[i][j] = sum_k (a[i][k] - bt[k][j])^2. */
+MATCH_CLONES static void
+match_l2(const float *restrict a, size_t na, size_t dim,
+	 const float *restrict bt, size_t nb, float *restrict A)
+{
+	for (size_t i = 0; i < na; i++) {
+		float *restrict r = A + i * nb;
+		const float *ai = a + i * dim;
+		size_t k = 0;
+		for (size_t j = 0; j < nb; j++)
+			r[j] = 0;
+		/* Four dimensions per sweep: a quarter of the row traffic. */
+		for (; k + 4 <= dim; k += 4) {
+			const float a0 = ai[k], a1 = ai[k + 1], a2 = ai[k + 2],
+				    a3 = ai[k + 3];
+			const float *restrict b0 = bt + k * nb, *restrict b1 = b0 + nb,
+				    *restrict b2 = b1 + nb, *restrict b3 = b2 + nb;
+			for (size_t j = 0; j < nb; j++) {
+				float d0 = a0 - b0[j], d1 = a1 - b1[j];
+				float d2 = a2 - b2[j], d3 = a3 - b3[j];
+				r[j] += (d0 * d0 + d1 * d1) + (d2 * d2 + d3 * d3);
+			}
+		}
+		for (; k < dim; k++) {
+			const float av = ai[k], *restrict bk = bt + k * nb;
+			for (size_t j = 0; j < nb; j++) {
+				float d = av - bk[j];
+				r[j] += d * d;
+			}
+		}
+	}
+}
+
+/* A[i][j] = 1/2 sum_k (g - h)^2 / (g + h), histograms summing to 1. */
+MATCH_CLONES static void
+match_chi2(const float *restrict a, size_t na, size_t dim,
+	   const float *restrict bt, size_t nb, float *restrict A)
+{
+	for (size_t i = 0; i < na; i++) {
+		float *restrict r = A + i * nb;
+		const float *ai = a + i * dim;
+		for (size_t j = 0; j < nb; j++)
+			r[j] = 0;
+		for (size_t k = 0; k < dim; k++) {
+			const float av = ai[k], *restrict bk = bt + k * nb;
+			for (size_t j = 0; j < nb; j++) {
+				float d = av - bk[j], s = av + bk[j];
+				/* Empty bins on both sides add nothing. */
+				r[j] += 0.5f * d * d / (s + 1e-9f);
+			}
+		}
+	}
+}
+
+static void
+match_transpose(const struct gsc_desc *b, int mirror, float *bt, float *tmp)
+{
+	size_t nb = b->n, dim = b->dim;
+	for (size_t j = 0; j < nb; j++) {
+		const float *src = b->v + j * dim;
+		if (mirror) {
+			gsc_desc_mirror_row(b, src, tmp);
+			src = tmp;
+		}
+		for (size_t k = 0; k < dim; k++)
+			bt[k * nb + j] = src[k];
+	}
+}
+
+static int
+match_check(const struct gsc_desc *a, const struct gsc_desc *b,
+	    struct gsc_err *err)
+{
+	if (a->kind != b->kind || a->dim != b->dim || a->metric != b->metric)
+		return gsc_err_set(err, GSC_EINVAL,
+				   "descriptors differ (kind %d/%d, dimension %zu/%zu)",
+				   (int)a->kind, (int)b->kind, a->dim, b->dim);
+	if (a->n == 0 || b->n == 0)
+		return gsc_err_set(err, GSC_EINVAL, "empty descriptor");
+	return 0;
+}
+
+static void
+match_fill(const struct gsc_desc *a, const struct gsc_desc *b,
+	   const float *bt, float *A)
+{
+	if (a->metric == GSC_METRIC_CHI2)
+		match_chi2(a->v, a->n, a->dim, bt, b->n, A);
+	else
+		match_l2(a->v, a->n, a->dim, bt, b->n, A);
+}
+
+int
+gsc_match_dissim(const struct gsc_desc *a, const struct gsc_desc *b,
+		 float *out, struct gsc_err *err)
+{
+	int rc = match_check(a, b, err);
+	if (rc)
+		return rc;
+	float *bt = malloc(b->n * b->dim * sizeof *bt);
+	if (!bt)
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	match_transpose(b, 0, bt, NULL);
+	match_fill(a, b, bt, out);
+	free(bt);
+	return 0;
+}
+
+/* Geodesic distance, as a fraction of the perimeter, of every point from the
+ * point at arc position s0. */
+static void
+match_geodesic(const float *s, size_t n, float s0, float *d)
+{
+	for (size_t i = 0; i < n; i++) {
+		float x = fabsf(s[i] - s0);
+		d[i] = x > 0.5f ? 1.0f - x : x;
+	}
+}
+
+/* Mean and position of the minimum of the n entries of A: two vectorised
+ * reductions, then a scan for the first entry equal to the minimum. */
+MATCH_CLONES static void
+match_stats(const float *restrict A, size_t n, size_t nb, float *mean,
+	    size_t *at)
+{
+	double tot = 0;
+	float best = FLT_MAX;
+	/* Row-wise float sums keep the reduction vectorised; their double
+	 * total keeps the mean exact enough for any n. */
+	for (size_t i = 0; i < n; i += nb) {
+		float rs = 0;
+		size_t e = i + nb < n ? i + nb : n;
+#pragma omp simd reduction(+ : rs) reduction(min : best)
+		for (size_t k = i; k < e; k++) {
+			rs += A[k];
+			best = A[k] < best ? A[k] : best;
+		}
+		tot += rs;
+	}
+	size_t k = 0;
+	while (k < n && A[k] != best)
+		k++;
+	*mean = (float)(tot / (double)n);
+	*at = k < n ? k : 0;
+}
+
+/* Second-anchor search: argmin of A - pen (da + db) / 2. */
+MATCH_CLONES static void
+match_anchor2(const float *restrict A, size_t na, size_t nb,
+	      const float *restrict da, const float *restrict db, float pen,
+	      float *restrict row, size_t *ai, size_t *bj)
+{
+	float best = FLT_MAX;
+	size_t bi = 0, bjj = 0;
+	for (size_t i = 0; i < na; i++) {
+		const float *r = A + i * nb;
+		float base = 0.5f * pen * da[i], m = FLT_MAX;
+#pragma omp simd reduction(min : m)
+		for (size_t j = 0; j < nb; j++) {
+			row[j] = r[j] - base - 0.5f * pen * db[j];
+			m = row[j] < m ? row[j] : m;
+		}
+		if (m < best) {
+			best = m;
+			bi = i;
+			for (size_t j = 0; j < nb; j++)
+				if (row[j] == m) {
+					bjj = j;
+					break;
+				}
+		}
+	}
+	*ai = bi;
+	*bj = bjj;
+}
+
+/* Anchor terms c1 (da1 - db1)^2 + c2 (da2 - db2)^2 of pair (i, j). */
+static inline float
+match_terms(const float *da, const float *db, size_t na, size_t nb, size_t i,
+	    size_t j, float c1, float c2, unsigned nanch)
+{
+	float t = 0;
+	if (nanch >= 1) {
+		float e1 = da[i] - db[j];
+		t += c1 * e1 * e1;
+	}
+	if (nanch >= 2) {
+		float e2 = da[na + i] - db[nb + j];
+		t += c2 * e2 * e2;
+	}
+	return t;
+}
+
+/* DisSim = A + c1 (da1 - db1)^2 + c2 (da2 - db2)^2, in place; every point
+ * of A takes its row minimum.  Returns the sum of the matched DisSim, or of
+ * the matched A_S alone if desc_only; fills colsum (if not NULL) with the
+ * same sum over B's points matched by column, and to (if not NULL) with
+ * the row argmins. */
+MATCH_CLONES static double
+match_final(float *restrict A, size_t na, size_t nb, const float *restrict da,
+	    const float *restrict db, float c1, float c2, unsigned nanch,
+	    int desc_only, float *restrict colmin, uint32_t *restrict colarg,
+	    double *colsum, uint32_t *restrict to)
+{
+	double sum = 0;
+	if (colmin)
+		for (size_t j = 0; j < nb; j++)
+			colmin[j] = FLT_MAX;
+	for (size_t i = 0; i < na; i++) {
+		float *restrict r = A + i * nb;
+		if (nanch >= 1) {
+			const float x1 = da[i], x2 = da[na + i];
+			const float *db1 = db, *db2 = db + nb;
+			if (nanch >= 2)
+				for (size_t j = 0; j < nb; j++) {
+					float e1 = x1 - db1[j], e2 = x2 - db2[j];
+					r[j] += c1 * e1 * e1 + c2 * e2 * e2;
+				}
+			else
+				for (size_t j = 0; j < nb; j++) {
+					float e1 = x1 - db1[j];
+					r[j] += c1 * e1 * e1;
+				}
+		}
+		float m = FLT_MAX;
+#pragma omp simd reduction(min : m)
+		for (size_t j = 0; j < nb; j++)
+			m = r[j] < m ? r[j] : m;
+		if (colmin) {
+			if (colarg) {
+				for (size_t j = 0; j < nb; j++)
+					if (r[j] < colmin[j]) {
+						colmin[j] = r[j];
+						colarg[j] = (uint32_t)i;
+					}
+			} else {
+				for (size_t j = 0; j < nb; j++)
+					colmin[j] = r[j] < colmin[j] ? r[j] : colmin[j];
+			}
+		}
+		if (to || desc_only) {
+			size_t j = 0;
+			while (j + 1 < nb && r[j] != m)
+				j++;
+			if (to)
+				to[i] = (uint32_t)j;
+			if (desc_only)
+				m -= match_terms(da, db, na, nb, i, j, c1, c2, nanch);
+		}
+		sum += m;
+	}
+	if (colsum && colmin) {
+		double cs = 0;
+		for (size_t j = 0; j < nb; j++) {
+			float v = colmin[j];
+			if (desc_only)
+				v -= match_terms(da, db, na, nb, colarg[j], j, c1,
+						 c2, nanch);
+			cs += v;
+		}
+		*colsum = cs;
+	}
+	return sum;
+}
+
+/* One orientation of B: fills A, runs the matcher, returns the cost. */
+static double
+match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
+	   const struct gsc_desc *b, const struct gsc_match_opts *o,
+	   uint32_t *to, struct gsc_match_info *info)
+{
+	size_t na = a->n, nb = b->n;
+	float *A = ws->A;
+	match_fill(a, b, ws->bt, A);
+	unsigned nanch = o->matching == GSC_MATCHING_ANCHOR ? o->anchors : 0;
+	float c1 = 0, c2 = 0;
+	size_t ai[2] = {0, 0}, bj[2] = {0, 0};
+	if (nanch) {
+		float mean;
+		size_t at;
+		match_stats(A, na * nb, nb, &mean, &at);
+		ai[0] = at / nb;
+		bj[0] = at % nb;
+		match_geodesic(a->s, na, a->s[ai[0]], ws->da);
+		match_geodesic(b->s, nb, b->s[bj[0]], ws->db);
+		c1 = (float)o->c1 * mean;
+		if (nanch >= 2) {
+			match_anchor2(A, na, nb, ws->da, ws->db,
+				      (float)o->penalty * mean, ws->row, &ai[1],
+				      &bj[1]);
+			match_geodesic(a->s, na, a->s[ai[1]], ws->da + na);
+			match_geodesic(b->s, nb, b->s[bj[1]], ws->db + nb);
+			c2 = (float)o->c2 * mean;
+		}
+	}
+	int desc_only = o->cost == GSC_COST_DESC && nanch;
+	double cs = 0;
+	double cost = match_final(A, na, nb, ws->da, ws->db, c1, c2, nanch,
+				  desc_only, o->symmetric ? ws->colmin : NULL,
+				  o->symmetric && desc_only ? ws->colarg : NULL,
+				  &cs, to);
+	/* Both directions, on the scale of A's point count. */
+	if (o->symmetric)
+		cost = 0.5 * (cost + cs * (double)na / (double)nb);
+	if (info) {
+		info->cost = cost;
+		info->n_anchors = nanch;
+		for (int k = 0; k < 2; k++) {
+			info->anchor_a[k] = ai[k];
+			info->anchor_b[k] = bj[k];
+		}
+	}
+	return cost;
+}
+
+int
+gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
+	  const struct gsc_desc *b, const struct gsc_match_opts *o,
+	  double *cost, uint32_t *to, struct gsc_match_info *info,
+	  struct gsc_err *err)
+{
+	int rc = match_check(a, b, err);
+	if (rc)
+		return rc;
+	if (o->anchors > 2 || o->matching > GSC_MATCHING_ANCHOR)
+		return gsc_err_set(err, GSC_ERANGE, "anchors must be 0, 1 or 2");
+	if (match_reserve(ws, a->n, b->n, b->dim))
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	struct gsc_match_info i0, i1;
+	match_transpose(b, 0, ws->bt, ws->row);
+	double c = match_pass(ws, a, b, o, to, &i0);
+	i0.mirrored = 0;
+	int mirror = o->mirror && b->form == GSC_FORM_TWOSIDED &&
+		     b->kind != GSC_DESC_SC;
+	if (mirror) {
+		/* The mirrored pass overwrites to only if it wins: run it
+		 * into scratch first when correspondences are wanted. */
+		match_transpose(b, 1, ws->bt, ws->row);
+		double cm = match_pass(ws, a, b, o, NULL, &i1);
+		if (cm < c) {
+			c = cm;
+			i1.mirrored = 1;
+			i0 = i1;
+			if (to)
+				match_pass(ws, a, b, o, to, NULL);
+		}
+	}
+	if (info)
+		*info = i0;
+	*cost = c;
+	return 0;
+}

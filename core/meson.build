@@ -1,0 +1,38 @@
+core_src = files(
+  'error.c',
+  'contour.c',
+  'image.c',
+  'trace.c',
+  'curvature.c',
+  'desc.c',
+  'sc.c',
+  'match.c',
+  'shapegen.c',
+)
+core_headers = files('gsc.h', 'gsc-error.h', 'gsc-contour.h', 'gsc-desc.h',
+  'gsc-match.h', 'gsc-shapegen.h')
+
+core_inc = include_directories('.')
+libgsc = library('gsc', core_src,
+  c_args: ['-DGSC_BUILDING'],
+  include_directories: core_inc,
+  dependencies: [m_dep, png_dep, gif_dep, netpbm_dep, cairo_dep],
+  gnu_symbol_visibility: 'hidden',
+  version: meson.project_version(),
+  install: true)
+# A static twin for tests and benchmarks that reach private helpers.
+libgsc_static = static_library('gsc-static', core_src,
+  c_args: ['-DGSC_BUILDING'],
+  include_directories: core_inc,
+  dependencies: [m_dep, png_dep, gif_dep, netpbm_dep, cairo_dep])
+
+gsc_dep = declare_dependency(link_with: libgsc, include_directories: core_inc,
+  dependencies: [m_dep])
+gsc_static_dep = declare_dependency(link_with: libgsc_static,
+  include_directories: core_inc, dependencies: [m_dep, png_dep, gif_dep,
+  netpbm_dep, cairo_dep])
+
+install_headers(core_headers, subdir: 'gsc')
+pkg = import('pkgconfig')
+pkg.generate(libgsc, description: 'geodesic shape context shape retrieval',
+  subdirs: 'gsc')

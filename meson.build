@@ -1,0 +1,24 @@
+project('gsc', 'c',
+  version: '0.1.0',
+  license: 'MIT',
+  meson_version: '>=1.0',
+  default_options: ['c_std=c11', 'warning_level=3', 'buildtype=release'])
+
+cc = meson.get_compiler('c')
+add_project_arguments('-D_POSIX_C_SOURCE=200809L', '-D_DEFAULT_SOURCE',
+  language: 'c')
+# Vectorisation of the descriptor-distance loops; the code stays portable C.
+add_project_arguments(cc.get_supported_arguments(['-O3', '-ffp-contract=fast', '-fopenmp-simd']),
+  language: 'c')
+
+m_dep = cc.find_library('m', required: false)
+thread_dep = dependency('threads')
+png_dep = dependency('libpng')
+cairo_dep = dependency('cairo')
+gif_dep = cc.find_library('gif', has_headers: ['gif_lib.h'])
+netpbm_dep = cc.find_library('netpbm', has_headers: ['netpbm/pgm.h'])
+
+subdir('core')
+subdir('cli')
+subdir('tests')
+subdir('bench')

@@ -1,0 +1,108 @@
+#!/bin/sh
+# test-cli.sh: the commands end to end: outputs, pictures and every error
+# path (one line on stderr naming the file, a non-zero exit, no crash).
+# Usage: test-cli.sh BUILD_DIR SOURCE_DIR
+set -u
+B=${1:?build dir}
+S=${2:?source dir}
+M="$B/cli/gsc-match"
+G="$B/cli/gsc-gen"
+T=$(mktemp -d "${TMPDIR:-/tmp}/gsc-cli-XXXXXX")
+trap 'rm -rf "$T"' EXIT
+pass=0
+fail=0
+
+ok() { pass=$((pass + 1)); }
+bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
+
+# expect_exit CODE CMD...: runs CMD, stdout to $T/out, stderr to $T/err.
+expect_exit() {
+	want=$1
+	shift
+	"$@" >"$T/out" 2>"$T/err"
+	got=$?
+	if [ "$got" -eq "$want" ]; then ok; else bad "exit $got, expected $want: $*"; cat "$T/err" >&2; fi
+}
+# expect_error CODE NEEDLE CMD...: fails with CODE and a single stderr line
+# containing NEEDLE.
+expect_error() {
+	want=$1
+	needle=$2
+	shift 2
+	expect_exit "$want" "$@"
+	lines=$(wc -l <"$T/err")
+	if [ "$lines" -eq 1 ] && grep -qF -- "$needle" "$T/err"; then ok; else
+		bad "stderr of '$*' should be one line with '$needle':"; cat "$T/err" >&2; fi
+}
+
+# --- help and usage
+expect_exit 0 "$M" --help
+for o in --json --png --svg --invert --descriptor --preset --points --w \
+	--threshold --cprime --tau --bins --nbins --form --matching --anchors \
+	--c1 --c2 --penalty --symmetric --mirror; do
+	if grep -q -- "$o" "$T/out"; then ok; else bad "--help does not list $o"; fi
+done
+expect_error 2 "expected two shapes" "$M" gen:L
+expect_error 2 "unknown or incomplete option" "$M" --frobnicate gen:L gen:L
+expect_error 2 "points" "$M" --points 5 gen:L gen:L
+expect_error 2 "w = 9" "$M" --w 9 gen:L gen:L
+expect_error 2 "--points 'abc'" "$M" --points abc gen:L gen:L
+expect_error 2 "--descriptor 'foo'" "$M" --descriptor foo gen:L gen:L
+expect_exit 0 "$G" --help
+
+# --- generated shapes, images and the outputs
+expect_exit 0 "$G" L -o "$T/L.png"
+expect_exit 0 "$G" L-bent --rotate 30 --scale 1.2 -o "$T/Lb.png"
+expect_exit 0 "$M" "$T/L.png" "$T/Lb.png"
+if grep -Eq '^[0-9.e+-]+$' "$T/out"; then ok; else bad "cost is not a number: $(cat "$T/out")"; fi
+expect_exit 0 "$M" "$T/L.png" "$T/L.png"
+if [ "$(cat "$T/out")" = "0" ]; then ok; else bad "self cost $(cat "$T/out"), expected 0"; fi
+expect_exit 0 "$M" --json --png "$T/m.png" --svg "$T/m.svg" "$T/L.png" gen:L-bent,rot=30
+for k in '"a": ' '"b": "gen:L-bent,rot=30"' '"descriptor": "gsc"' '"cost": ' '"pairs": [['; do
+	if grep -qF -- "$k" "$T/out"; then ok; else bad "json lacks $k"; fi
+done
+n=$(grep -o '\], \[' "$T/out" | wc -l)
+if [ "$n" -eq 99 ]; then ok; else bad "json has $((n + 1)) pairs, expected 100"; fi
+if [ "$(head -c 8 "$T/m.png" | od -An -tx1 | tr -d ' \n')" = "89504e470d0a1a0a" ]; then ok; else bad "m.png is not a PNG"; fi
+if grep -q '<svg' "$T/m.svg"; then ok; else bad "m.svg is not an SVG"; fi
+for d in sc cmap; do
+	expect_exit 0 "$M" --descriptor $d --json "$T/L.png" "$T/Lb.png"
+	if grep -qF "\"descriptor\": \"$d\"" "$T/out"; then ok; else bad "json descriptor $d"; fi
+done
+expect_exit 0 "$M" --preset paper "$T/L.png" "$T/Lb.png"
+expect_exit 0 "$M" --points 0 "$T/L.png" "$T/Lb.png"
+# Pairs are in each image's own pixel coordinates: a shape drawn at the
+# right of a wide canvas has large x.
+expect_exit 0 "$G" circle --size 400x200 --center 300,100 --scale 0.5 -o "$T/c.png"
+expect_exit 0 "$M" --json "$T/c.png" "$T/c.png"
+x=$(sed 's/.*"pairs": \[\[\([0-9.]*\),.*/\1/' "$T/out")
+if awk -v x="$x" 'BEGIN { exit !(x > 260 && x < 340) }'; then ok; else bad "first pair x = $x, expected about 300"; fi
+# A text contour.
+printf '0 0\n0 40\n40 40\n40 20\n20 20\n20 0\n' >"$T/l.txt"
+expect_exit 0 "$M" "$T/l.txt" "$T/L.png"
+
+# --- bad input
+expect_error 1 "$T/missing.png" "$M" "$T/missing.png" "$T/L.png"
+printf 'hello, not an image\n' >"$T/text.png"
+expect_error 1 "$T/text.png" "$M" "$T/text.png" "$T/L.png"
+: >"$T/empty.png"
+expect_error 1 "$T/empty.png" "$M" "$T/L.png" "$T/empty.png"
+head -c 300 "$T/L.png" >"$T/trunc.png"
+expect_error 1 "$T/trunc.png" "$M" "$T/trunc.png" "$T/L.png"
+mkdir "$T/dir.png"
+expect_error 1 "$T/dir.png" "$M" "$T/dir.png" "$T/L.png"
+# A uniform image: no shape.
+{ printf 'P5\n16 16\n255\n'; head -c 256 /dev/zero; } >"$T/black.pgm"
+expect_error 1 "empty" "$M" "$T/black.pgm" "$T/L.png"
+# Inverted, the same image is all foreground.
+expect_error 1 "all foreground" "$M" --invert "$T/black.pgm" "$T/black.pgm"
+# A shape of one pixel is too small to sample.
+{ printf 'P5\n5 5\n255\n'; head -c 12 /dev/zero; printf '\377'; head -c 12 /dev/zero; } >"$T/dot.pgm"
+expect_error 1 "dot.pgm" "$M" "$T/dot.pgm" "$T/L.png"
+printf '0 0\n1 1\n' >"$T/two.txt"
+expect_error 1 "two.txt" "$M" "$T/two.txt" "$T/L.png"
+expect_error 1 "unknown shape" "$M" gen:nosuchshape gen:L
+expect_error 1 "cannot" "$M" --png "$T/nodir/x.png" gen:L gen:L
+
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]

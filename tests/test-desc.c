@@ -1,0 +1,223 @@
+/* test-desc.c: the descriptor's invariances (section 2, goal 1): translation,
+ * rotation (rendered as images, multiples of 90 degrees and arbitrary
+ * angles), uniform scale 0.5x..2x, starting point and sampling density; and
+ * its layout (bins, forms, mirror). */
+#include "fixture.h"
+
+static struct gsc_desc_opts dopt;
+static struct gsc_match_opts mopt;
+
+/* Cost of a transformed rendering, relative to the cost against a
+ * different shape: small means invariant. */
+static double
+relcost(const struct gsc_desc *ref, const struct gsc_desc *t,
+	const struct gsc_desc *other)
+{
+	return fixture_cost(ref, t, &mopt, NULL) /
+	       fixture_cost(ref, other, &mopt, NULL);
+}
+
+static void
+test_invariances(const char *name, const char *other_name)
+{
+	struct gsc_contour *c0 = fixture_shape(name, 0, 1.5, 256, 256, 0, NULL);
+	struct gsc_contour *co = fixture_shape(other_name, 0, 1.5, 256, 256, 0, NULL);
+	struct gsc_desc *d0 = fixture_desc(c0, &dopt), *dother = fixture_desc(co, &dopt);
+	double worst = 0;
+	/* Self-match: 0. */
+	assert_near(fixture_cost(d0, d0, &mopt, NULL), 0, 1e-9);
+	struct {
+		double rot, scale, cx, cy;
+	} t[] = {
+		{0, 1.5, 200, 300},   /* translation */
+		{90, 1.5, 256, 256},  /* rotations, rendered */
+		{180, 1.5, 256, 256},
+		{270, 1.5, 256, 256},
+		{33, 1.5, 256, 256},
+		{-71, 1.5, 256, 256},
+		{0, 0.75, 256, 256},  /* scale 0.5x and 2x of the reference */
+		{0, 3.0, 256, 256},
+		{123, 0.9, 240, 260},
+	};
+	for (size_t k = 0; k < sizeof t / sizeof t[0]; k++) {
+		struct gsc_contour *c = fixture_shape(name, t[k].rot, t[k].scale,
+						      t[k].cx, t[k].cy, 0, NULL);
+		struct gsc_desc *d = fixture_desc(c, &dopt);
+		double r = relcost(d0, d, dother);
+		printf("%s rot %g scale %g at (%g,%g): cost ratio %.4f\n", name,
+		       t[k].rot, t[k].scale, t[k].cx, t[k].cy, r);
+		check(r < 0.15);
+		if (r > worst)
+			worst = r;
+		gsc_desc_free(d);
+		gsc_contour_free(c);
+	}
+	/* Starting point: the same contour rotated in index. */
+	struct gsc_contour *cs = gsc_contour_copy(c0);
+	require(cs);
+	for (size_t i = 0; i < c0->n; i++)
+		cs->p[i] = c0->p[(i + c0->n / 3) % c0->n];
+	struct gsc_desc *ds = fixture_desc(cs, &dopt);
+	double rs = relcost(d0, ds, dother);
+	printf("%s starting point moved by n/3: cost ratio %.4f\n", name, rs);
+	check(rs < 0.05);
+	/* Sampling density: 100 vs 200 points (costs scale with n: compare
+	 * to the other shape at the same density). */
+	struct gsc_desc_opts o2 = dopt;
+	o2.n_points = 200;
+	struct gsc_desc *dd = fixture_desc(c0, &o2), *dd0 = fixture_desc(c0, &o2);
+	struct gsc_desc *ddo = fixture_desc(co, &o2);
+	/* Same shape at another density: the descriptors at equal arc
+	 * position agree (every second point of the dense one). */
+	double md = 0;
+	for (size_t i = 0; i < d0->n; i++)
+		for (size_t k = 0; k < d0->dim; k++)
+			md = fmax(md, fabs(d0->v[i * d0->dim + k] -
+					   dd->v[2 * i * dd->dim + k]));
+	printf("%s density 100 vs 200: max descriptor difference %.4f\n", name, md);
+	check(md < 0.05);
+	check(relcost(dd0, dd, ddo) < 1e-9);
+	gsc_desc_free(dd);
+	gsc_desc_free(dd0);
+	gsc_desc_free(ddo);
+	gsc_desc_free(ds);
+	gsc_contour_free(cs);
+	gsc_desc_free(d0);
+	gsc_desc_free(dother);
+	gsc_contour_free(c0);
+	gsc_contour_free(co);
+}
+
+/* Exact transforms of the point list leave the descriptor unchanged. */
+static void
+test_exact_transforms(void)
+{
+	struct gsc_contour *c = fixture_shape("mushroom", 0, 1, 256, 256, 0, NULL);
+	struct gsc_desc *d0 = fixture_desc(c, &dopt);
+	struct gsc_contour *t = gsc_contour_copy(c);
+	require(t);
+	double a = 0.7, s = 1.7;
+	for (size_t i = 0; i < c->n; i++) {
+		double x = c->p[i].x, y = c->p[i].y;
+		t->p[i].x = s * (x * cos(a) + y * sin(a)) + 1000;
+		t->p[i].y = s * (-x * sin(a) + y * cos(a)) - 50;
+	}
+	struct gsc_desc *d1 = fixture_desc(t, &dopt);
+	double md = 0;
+	for (size_t k = 0; k < d0->n * d0->dim; k++)
+		md = fmax(md, fabs(d0->v[k] - d1->v[k]));
+	printf("exact similarity transform: max descriptor difference %.2e\n", md);
+	check(md < 1e-3);
+	/* Orientation: the reversed (clockwise) input gives the same
+	 * descriptors, since compute orients the contour itself. */
+	gsc_contour_reverse(t);
+	struct gsc_desc *d2 = fixture_desc(t, &dopt);
+	check(fixture_cost(d0, d2, &mopt, NULL) < 0.05 * d0->n);
+	gsc_desc_free(d0);
+	gsc_desc_free(d1);
+	gsc_desc_free(d2);
+	gsc_contour_free(c);
+	gsc_contour_free(t);
+}
+
+static void
+test_layout(void)
+{
+	struct gsc_desc_opts o;
+	gsc_desc_opts_init(&o);
+	double e[33];
+	o.bins = GSC_BINS_EXP;
+	o.n_bins = 4;
+	/* widths 1, 2, 4, 8 of 15, reaching half the perimeter */
+	struct gsc_contour *c = fixture_shape("star", 0, 1, 256, 256, 0, NULL);
+	o.form = GSC_FORM_TWOSIDED;
+	struct gsc_desc *d = fixture_desc(c, &o);
+	assert_eq(d->dim, 8);
+	assert_eq(d->n, 100);
+	/* The mirror row swaps forward and backward halves. */
+	float m[8];
+	gsc_desc_mirror_row(d, d->v, m);
+	assert_near(m[0], d->v[4], 0);
+	assert_near(m[4], d->v[0], 0);
+	/* The ring form is the mean of the two sides. */
+	o.form = GSC_FORM_RING;
+	struct gsc_desc *r = fixture_desc(c, &o);
+	assert_eq(r->dim, 4);
+	for (size_t i = 0; i < 100; i++)
+		for (size_t b = 0; b < 4; b++)
+			assert_near(r->v[i * 4 + b],
+				    0.5 * (d->v[i * 8 + b] + d->v[i * 8 + 4 + b]), 1e-5);
+	/* The outermost bins of the two sides cover the same half-perimeter
+	 * pair; on the whole contour the mean of a bin over all points is the
+	 * mean of the signal, whatever the bin. */
+	double m0 = 0, m3 = 0;
+	for (size_t i = 0; i < 100; i++) {
+		m0 += d->v[i * 8 + 0];
+		m3 += d->v[i * 8 + 3];
+	}
+	assert_near(m0 / 100, m3 / 100, 0.02);
+	gsc_desc_free(d);
+	gsc_desc_free(r);
+	(void)e;
+	gsc_contour_free(c);
+}
+
+static void
+test_options(void)
+{
+	struct gsc_desc_opts o;
+	struct gsc_err err;
+	gsc_desc_opts_init(&o);
+	assert_eq(gsc_desc_opts_check(&o, &err), 0);
+	o.w = 2;
+	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
+	check(strstr(err.msg, "w = 2") != NULL);
+	gsc_desc_opts_init(&o);
+	o.n_points = 5;
+	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
+	gsc_desc_opts_init(&o);
+	o.n_bins = 0;
+	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
+	gsc_desc_opts_paper(&o);
+	assert_eq(gsc_desc_opts_check(&o, &err), 0);
+	assert_eq(o.thresh, GSC_THRESH_HYST);
+	assert_eq(o.cprime, GSC_CPRIME_MAX);
+	assert_eq(o.form, GSC_FORM_RING);
+	assert_eq(o.bins, GSC_BINS_REPEAT);
+	/* Every boundary pixel: n = the traced contour's length. */
+	gsc_desc_opts_init(&o);
+	o.n_points = 0;
+	struct gsc_contour *c = fixture_shape("ellipse", 0, 1, 256, 256, 0, NULL);
+	struct gsc_desc *d = fixture_desc(c, &o);
+	assert_eq(d->n, c->n);
+	gsc_desc_free(d);
+	/* A contour too small to sample. */
+	struct gsc_contour *tiny = gsc_contour_new(3);
+	tiny->p[0] = (struct gsc_point){0, 0};
+	tiny->p[1] = (struct gsc_point){0, 0};
+	tiny->p[2] = (struct gsc_point){0, 0};
+	gsc_desc_opts_init(&o);
+	assert_eq(gsc_desc_compute(tiny, &o, &d, &err), GSC_ESMALL);
+	check(d == NULL);
+	gsc_contour_free(tiny);
+	gsc_contour_free(c);
+}
+
+int
+main(void)
+{
+	gsc_desc_opts_init(&dopt);
+	gsc_match_opts_init(&mopt);
+	test_invariances("L", "star");
+	test_invariances("mushroom", "L");
+	/* The baselines keep rotation and scale invariance too. */
+	dopt.kind = GSC_DESC_SC;
+	test_invariances("mushroom", "L");
+	dopt.kind = GSC_DESC_CMAP;
+	test_invariances("mushroom", "L");
+	gsc_desc_opts_init(&dopt);
+	test_exact_transforms();
+	test_layout();
+	test_options();
+	return test_exit();
+}

@@ -1,0 +1,1133 @@
+/* test-image.c: image loading and boundary tracing.  Every format decodes to
+ * the same mask, the border decides the background, the largest component is
+ * traced counter-clockwise, and damaged files fail cleanly and quietly.
+ * Fixtures are written into a fresh temporary directory; an optional first
+ * argument seeds the randomised tracing test. */
+#include <dirent.h>
+#include <fcntl.h>
+#include <inttypes.h>
+#include <stdint.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <gif_lib.h>
+#include <png.h>
+
+#include "gsc-contour.h"
+#include "test.h"
+
+#define PATH_LEN 4200
+
+/* The test shape: a 20x10 rectangle with a triangular bump on top, on a
+ * 40x30 canvas. */
+#define SW 40
+#define SH 30
+
+static char tmpdir[2048];
+
+static void
+tpath(char *buf, const char *name)
+{
+	snprintf(buf, PATH_LEN, "%s/%s", tmpdir, name);
+}
+
+static int
+shape_at(size_t x, size_t y)
+{
+	if (x >= 10 && x < 30 && y >= 12 && y < 22)
+		return 1;
+	if (y >= 7 && y < 12) {
+		size_t k = 11 - y;
+		return x >= 15 + k && x < 25 - k;
+	}
+	return 0;
+}
+
+/* ---- fixture writers ---------------------------------------------------- */
+
+enum png_kind {
+	PNG_GRAY8,
+	PNG_GRAY16,
+	PNG_GRAY1,
+	PNG_GRAY8_ADAM7,
+	PNG_PALETTE4_TRNS,
+	PNG_RGBA,
+};
+
+static void
+write_png(const char *path, size_t w, size_t h, const unsigned char *gray,
+	  enum png_kind kind)
+{
+	FILE *f = fopen(path, "wb");
+	require(f);
+	png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, NULL,
+						  NULL, NULL);
+	png_infop info = png ? png_create_info_struct(png) : NULL;
+	require(png && info);
+	size_t bpp = kind == PNG_GRAY16 ? 2 : kind == PNG_RGBA ? 4 : 1;
+	unsigned char *buf = malloc(w * h * bpp);
+	png_bytep *rows = malloc(h * sizeof *rows);
+	require(buf && rows);
+	if (setjmp(png_jmpbuf(png))) {
+		fprintf(stderr, "writing %s failed\n", path);
+		exit(1);
+	}
+	png_init_io(png, f);
+	switch (kind) {
+	case PNG_GRAY8:
+	case PNG_GRAY8_ADAM7:
+		png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 8,
+			     PNG_COLOR_TYPE_GRAY,
+			     kind == PNG_GRAY8_ADAM7 ? PNG_INTERLACE_ADAM7
+						     : PNG_INTERLACE_NONE,
+			     PNG_COMPRESSION_TYPE_DEFAULT,
+			     PNG_FILTER_TYPE_DEFAULT);
+		break;
+	case PNG_GRAY16:
+		png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 16,
+			     PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
+			     PNG_COMPRESSION_TYPE_DEFAULT,
+			     PNG_FILTER_TYPE_DEFAULT);
+		break;
+	case PNG_GRAY1:
+		png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 1,
+			     PNG_COLOR_TYPE_GRAY, PNG_INTERLACE_NONE,
+			     PNG_COMPRESSION_TYPE_DEFAULT,
+			     PNG_FILTER_TYPE_DEFAULT);
+		break;
+	case PNG_PALETTE4_TRNS: {
+		/* Index 0 is white but fully transparent, so it must read as
+		 * dark; index 1 is an opaque light yellow, index 2 dark red. */
+		png_color pal[3] = {{255, 255, 255}, {250, 240, 120}, {90, 0, 0}};
+		png_byte alpha[1] = {0};
+		png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 4,
+			     PNG_COLOR_TYPE_PALETTE, PNG_INTERLACE_NONE,
+			     PNG_COMPRESSION_TYPE_DEFAULT,
+			     PNG_FILTER_TYPE_DEFAULT);
+		png_set_PLTE(png, info, pal, 3);
+		png_set_tRNS(png, info, alpha, 1, NULL);
+		break;
+	}
+	case PNG_RGBA:
+		png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 8,
+			     PNG_COLOR_TYPE_RGB_ALPHA, PNG_INTERLACE_NONE,
+			     PNG_COMPRESSION_TYPE_DEFAULT,
+			     PNG_FILTER_TYPE_DEFAULT);
+		break;
+	}
+	png_write_info(png, info);
+	if (kind == PNG_GRAY1 || kind == PNG_PALETTE4_TRNS)
+		png_set_packing(png);
+	if (kind == PNG_GRAY8_ADAM7)
+		png_set_interlace_handling(png);
+	for (size_t i = 0; i < w * h; i++) {
+		unsigned char g = gray[i];
+		int bright = g >= 128;
+		switch (kind) {
+		case PNG_GRAY8:
+		case PNG_GRAY8_ADAM7:
+			buf[i] = g;
+			break;
+		case PNG_GRAY16:
+			buf[2 * i] = g;
+			buf[2 * i + 1] = (unsigned char)(g ^ 0x5a);
+			break;
+		case PNG_GRAY1:
+			buf[i] = (unsigned char)bright;
+			break;
+		case PNG_PALETTE4_TRNS:
+			/* Dark pixels alternate between transparent white and
+			 * dark red. */
+			buf[i] = bright ? 1 : (i % 2 ? 2 : 0);
+			break;
+		case PNG_RGBA:
+			/* Dark pixels are transparent white, bright ones
+			 * opaque light blue. */
+			buf[4 * i] = bright ? 200 : 255;
+			buf[4 * i + 1] = bright ? 220 : 255;
+			buf[4 * i + 2] = 255;
+			buf[4 * i + 3] = bright ? 255 : 0;
+			break;
+		}
+	}
+	for (size_t y = 0; y < h; y++)
+		rows[y] = buf + y * w * bpp;
+	png_write_image(png, rows);
+	png_write_end(png, NULL);
+	png_destroy_write_struct(&png, &info);
+	require(fclose(f) == 0);
+	free(buf);
+	free(rows);
+}
+
+enum gif_kind { GIF_FULL, GIF_OFFSET, GIF_INTERLACED, GIF_TRANSPARENT };
+
+static void
+write_gif(const char *path, size_t w, size_t h, const unsigned char *gray,
+	  enum gif_kind kind)
+{
+	/* 0 black, 1 white, 2 blue (dark), 3 pink (bright). */
+	GifColorType colors[4] = {
+		{0, 0, 0}, {255, 255, 255}, {40, 40, 200}, {255, 200, 200}};
+	int e = 0;
+	GifFileType *g = EGifOpenFileName(path, false, &e);
+	require(g);
+	ColorMapObject *cm = GifMakeMapObject(4, colors);
+	require(cm);
+	int bg_index = gray[0] >= 128 ? 1 : 0;
+	int left = 0, top = 0, iw = (int)w, ih = (int)h;
+	if (kind == GIF_OFFSET) {
+		/* A frame that covers the shape but not the screen; the rest
+		 * shows the screen background colour. */
+		left = 5;
+		top = 4;
+		iw = (int)w - 8;
+		ih = (int)h - 6;
+	}
+	if (kind == GIF_TRANSPARENT)
+		EGifSetGifVersion(g, true);
+	require(EGifPutScreenDesc(g, (int)w, (int)h, 2, bg_index, cm) ==
+		GIF_OK);
+	if (kind == GIF_TRANSPARENT) {
+		GraphicsControlBlock gcb = {DISPOSAL_UNSPECIFIED, false, 0, 1};
+		GifByteType ext[4];
+		size_t n = EGifGCBToExtension(&gcb, ext);
+		require(EGifPutExtension(g, GRAPHICS_EXT_FUNC_CODE, (int)n,
+					 ext) == GIF_OK);
+	}
+	require(EGifPutImageDesc(g, left, top, iw, ih, kind == GIF_INTERLACED,
+				 NULL) == GIF_OK);
+	static const int start[4] = {0, 4, 2, 1}, step[4] = {8, 8, 4, 2};
+	GifPixelType *line = malloc((size_t)iw);
+	require(line);
+	for (int pass = 0; pass < (kind == GIF_INTERLACED ? 4 : 1); pass++) {
+		int r0 = kind == GIF_INTERLACED ? start[pass] : 0;
+		int dr = kind == GIF_INTERLACED ? step[pass] : 1;
+		for (int r = r0; r < ih; r += dr) {
+			for (int c = 0; c < iw; c++) {
+				size_t x = (size_t)(left + c),
+				       y = (size_t)(top + r);
+				int bright = gray[y * w + x] >= 128;
+				int alt = (int)((x + y) % 2);
+				if (kind == GIF_TRANSPARENT)
+					/* Dark pixels are transparent white. */
+					line[c] = bright ? 3 : 1;
+				else
+					line[c] = (GifPixelType)(bright
+						? (alt ? 3 : 1)
+						: (alt ? 2 : 0));
+			}
+			require(EGifPutLine(g, line, iw) == GIF_OK);
+		}
+	}
+	free(line);
+	require(EGifCloseFile(g, &e) == GIF_OK);
+	GifFreeMapObject(cm);
+}
+
+enum pnm_kind { PNM_P1, PNM_P2, PNM_P3, PNM_P4, PNM_P5, PNM_P5_16, PNM_P6 };
+
+static void
+write_pnm(const char *path, size_t w, size_t h, const unsigned char *gray,
+	  enum pnm_kind kind)
+{
+	FILE *f = fopen(path, "wb");
+	require(f);
+	static const char magic[] = "1234556";
+	fprintf(f, "P%c\n# gsc test fixture\n%zu %zu\n", magic[kind], w, h);
+	if (kind == PNM_P2 || kind == PNM_P3 || kind == PNM_P5 ||
+	    kind == PNM_P6)
+		fprintf(f, "255\n");
+	if (kind == PNM_P5_16)
+		fprintf(f, "65535\n");
+	for (size_t y = 0; y < h; y++) {
+		unsigned bits = 0, nbits = 0;
+		for (size_t x = 0; x < w; x++) {
+			unsigned char g = gray[y * w + x];
+			int bright = g >= 128;
+			switch (kind) {
+			case PNM_P1:
+				fprintf(f, "%d%s", !bright,
+					x + 1 < w ? (x % 2 ? " " : "") : "\n");
+				break;
+			case PNM_P2:
+				fprintf(f, "%u%c", g, x + 1 < w ? ' ' : '\n');
+				break;
+			case PNM_P3:
+				/* Bright yellow on navy, or the reverse. */
+				fprintf(f, "%d %d %d%c", bright ? 255 : 0,
+					bright ? 255 : 0, bright ? 0 : 128,
+					x + 1 < w ? ' ' : '\n');
+				break;
+			case PNM_P4:
+				bits = bits << 1 | (unsigned)!bright;
+				if (++nbits == 8 || x + 1 == w) {
+					bits <<= 8 - nbits;
+					fputc((int)bits, f);
+					bits = nbits = 0;
+				}
+				break;
+			case PNM_P5:
+				fputc(g, f);
+				break;
+			case PNM_P5_16:
+				fputc(g, f);
+				fputc(g ^ 0x33, f);
+				break;
+			case PNM_P6:
+				fputc(bright ? 255 : 0, f);
+				fputc(bright ? 255 : 0, f);
+				fputc(bright ? 0 : 128, f);
+				break;
+			}
+		}
+	}
+	require(fclose(f) == 0);
+}
+
+static void
+write_bytes(const char *path, const void *data, size_t n)
+{
+	FILE *f = fopen(path, "wb");
+	require(f);
+	require(fwrite(data, 1, n, f) == n);
+	require(fclose(f) == 0);
+}
+
+/* Copies the first num/den of src to dst. */
+static void
+truncate_copy(const char *src, const char *dst, size_t num, size_t den)
+{
+	FILE *f = fopen(src, "rb");
+	require(f);
+	unsigned char buf[1 << 16];
+	size_t n = fread(buf, 1, sizeof buf, f);
+	require(n > 0 && n < sizeof buf);
+	fclose(f);
+	write_bytes(dst, buf, n * num / den);
+}
+
+/* A fixture gray image: the test shape bright on dark, or the reverse. */
+static unsigned char *
+shape_gray(int dark_on_bright)
+{
+	unsigned char *g = malloc(SW * SH);
+	require(g);
+	for (size_t y = 0; y < SH; y++)
+		for (size_t x = 0; x < SW; x++) {
+			int s = shape_at(x, y);
+			/* Not just 0/255: levels near the threshold. */
+			unsigned char hi = (unsigned char)(200 + (x * 7 + y) % 56);
+			unsigned char lo = (unsigned char)((x + 3 * y) % 120);
+			g[y * SW + x] = (s != dark_on_bright) ? hi : lo;
+		}
+	return g;
+}
+
+/* ---- stderr capture: the libraries must stay quiet ---------------------- */
+
+static int saved_stderr = -1;
+static char noise_path[PATH_LEN];
+
+static void
+quiet_begin(void)
+{
+	fflush(stderr);
+	saved_stderr = dup(2);
+	int fd = open(noise_path, O_WRONLY | O_CREAT | O_TRUNC, 0600);
+	require(saved_stderr >= 0 && fd >= 0);
+	dup2(fd, 2);
+	close(fd);
+}
+
+static long
+quiet_end(void)
+{
+	struct stat st;
+	fflush(stderr);
+	dup2(saved_stderr, 2);
+	close(saved_stderr);
+	require(stat(noise_path, &st) == 0);
+	return (long)st.st_size;
+}
+
+/* ---- helpers ------------------------------------------------------------ */
+
+static int
+mask_matches(const struct gsc_mask *m, int inverted)
+{
+	if (!m || m->w != SW || m->h != SH)
+		return 0;
+	for (size_t y = 0; y < SH; y++)
+		for (size_t x = 0; x < SW; x++)
+			if (m->px[y * SW + x] != (shape_at(x, y) != inverted))
+				return 0;
+	return 1;
+}
+
+static struct gsc_mask *
+mask_rect(size_t w, size_t h, size_t x0, size_t y0, size_t rw, size_t rh)
+{
+	struct gsc_mask *m = gsc_mask_new(w, h);
+	require(m);
+	for (size_t y = y0; y < y0 + rh; y++)
+		for (size_t x = x0; x < x0 + rw; x++)
+			m->px[y * w + x] = 1;
+	return m;
+}
+
+static void
+fill_rect(struct gsc_mask *m, size_t x0, size_t y0, size_t rw, size_t rh,
+	  unsigned char v)
+{
+	for (size_t y = y0; y < y0 + rh; y++)
+		for (size_t x = x0; x < x0 + rw; x++)
+			m->px[y * m->w + x] = v;
+}
+
+static double
+area(const struct gsc_contour *c)
+{
+	double a = 0;
+	for (size_t i = 0; i < c->n; i++) {
+		const struct gsc_point *p = &c->p[i], *q = &c->p[(i + 1) % c->n];
+		a += p->x * q->y - q->x * p->y;
+	}
+	return a / 2;
+}
+
+/* Consecutive points (closing pair included) are distinct 8-neighbours. */
+static int
+chain_ok(const struct gsc_contour *c)
+{
+	for (size_t i = 0; i < c->n; i++) {
+		const struct gsc_point *p = &c->p[i], *q = &c->p[(i + 1) % c->n];
+		double dx = fabs(p->x - q->x), dy = fabs(p->y - q->y);
+		if (dx > 1 || dy > 1 || (dx == 0 && dy == 0))
+			return 0;
+	}
+	return 1;
+}
+
+/* ---- tests -------------------------------------------------------------- */
+
+static void
+test_formats(void)
+{
+	static const struct {
+		const char *name;
+		int type; /* 0 PNG, 1 GIF, 2 netpbm */
+		int kind;
+	} fmts[] = {
+		{"gray8.png", 0, PNG_GRAY8},
+		{"gray16.png", 0, PNG_GRAY16},
+		{"gray1.png", 0, PNG_GRAY1},
+		{"adam7.png", 0, PNG_GRAY8_ADAM7},
+		{"palette.png", 0, PNG_PALETTE4_TRNS},
+		{"rgba.png", 0, PNG_RGBA},
+		{"full.gif", 1, GIF_FULL},
+		{"offset.gif", 1, GIF_OFFSET},
+		{"interlaced.gif", 1, GIF_INTERLACED},
+		{"transparent.gif", 1, GIF_TRANSPARENT},
+		{"p1.pbm", 2, PNM_P1},
+		{"p2.pgm", 2, PNM_P2},
+		{"p3.ppm", 2, PNM_P3},
+		{"p4.pbm", 2, PNM_P4},
+		{"p5.pgm", 2, PNM_P5},
+		{"p5-16.pgm", 2, PNM_P5_16},
+		{"p6.ppm", 2, PNM_P6},
+	};
+	for (int dob = 0; dob < 2; dob++) {
+		unsigned char *gray = shape_gray(dob);
+		for (size_t i = 0; i < sizeof fmts / sizeof fmts[0]; i++) {
+			char name[64], path[PATH_LEN];
+			/* Transparency turns the bright background of a
+			 * dark-on-bright image dark; those variants only make
+			 * sense bright on dark. */
+			if (dob && (fmts[i].kind == PNG_RGBA) && fmts[i].type == 0)
+				continue;
+			if (dob && fmts[i].type == 1 &&
+			    fmts[i].kind == GIF_TRANSPARENT)
+				continue;
+			snprintf(name, sizeof name, "%s-%s",
+				 dob ? "dob" : "bod", fmts[i].name);
+			tpath(path, name);
+			if (fmts[i].type == 0)
+				write_png(path, SW, SH, gray, fmts[i].kind);
+			else if (fmts[i].type == 1)
+				write_gif(path, SW, SH, gray, fmts[i].kind);
+			else
+				write_pnm(path, SW, SH, gray, fmts[i].kind);
+			for (int inv = 0; inv < 2; inv++) {
+				struct gsc_mask *m = NULL;
+				struct gsc_err err = {""};
+				quiet_begin();
+				int rc = gsc_mask_load(path, inv, &m, &err);
+				long noise = quiet_end();
+				assert_eq(rc, 0);
+				assert_eq(noise, 0);
+				if (rc)
+					fprintf(stderr, "  %s\n", err.msg);
+				int ok = mask_matches(m, inv);
+				check(ok);
+				if (!ok)
+					fprintf(stderr, "  %s invert=%d: wrong "
+						"mask\n", name, inv);
+				gsc_mask_free(m);
+			}
+		}
+		free(gray);
+	}
+
+	/* The traced contour of the fixture: the rectangle plus bump. */
+	char path[PATH_LEN];
+	struct gsc_contour *c = NULL;
+	struct gsc_err err = {""};
+	tpath(path, "bod-gray8.png");
+	assert_eq(gsc_contour_load(path, 0, &c, &err), 0);
+	require(c);
+	check(chain_ok(c));
+	check(area(c) < 0);
+	assert_near(c->p[0].x, 19, 0); /* top of the bump */
+	assert_near(c->p[0].y, 7, 0);
+	gsc_contour_free(c);
+}
+
+static void
+test_rectangles(void)
+{
+	static const size_t sizes[][2] = {
+		{2, 2}, {3, 2}, {2, 3}, {5, 3}, {20, 10}, {7, 7}, {1, 5}, {5, 1},
+		{1, 3}};
+	for (size_t s = 0; s < sizeof sizes / sizeof sizes[0]; s++) {
+		size_t rw = sizes[s][0], rh = sizes[s][1], x0 = 4, y0 = 3;
+		struct gsc_mask *m = mask_rect(30, 20, x0, y0, rw, rh);
+		struct gsc_contour *c = NULL;
+		struct gsc_err err = {""};
+		int rc = gsc_contour_trace(m, &c, &err);
+		assert_eq(rc, 0);
+		require(c);
+		assert_eq(c->n, 2 * (rw - 1) + 2 * (rh - 1));
+		check(chain_ok(c));
+		assert_near(area(c), -(double)((rw - 1) * (rh - 1)), 0);
+		assert_near(c->p[0].x, x0, 0);
+		assert_near(c->p[0].y, y0, 0);
+		int on_boundary = 1, distinct = 1;
+		for (size_t i = 0; i < c->n; i++) {
+			double x = c->p[i].x, y = c->p[i].y;
+			if (x < x0 || x > x0 + rw - 1 || y < y0 ||
+			    y > y0 + rh - 1 ||
+			    (x != x0 && x != x0 + rw - 1 && y != y0 &&
+			     y != y0 + rh - 1))
+				on_boundary = 0;
+			for (size_t j = 0; j < i; j++)
+				if (c->p[j].x == x && c->p[j].y == y)
+					distinct = 0;
+		}
+		check(on_boundary);
+		/* Only one-pixel-wide rectangles are walked out and back. */
+		check(distinct == (rw > 1 && rh > 1));
+		/* Counter-clockwise on screen: from the top-left corner the
+		 * chain goes down the left side first. */
+		if (rw > 1 && rh > 1) {
+			assert_near(c->p[1].x, x0, 0);
+			assert_near(c->p[1].y, y0 + 1, 0);
+		}
+		gsc_contour_free(c);
+		gsc_mask_free(m);
+	}
+}
+
+static void
+test_hole(void)
+{
+	struct gsc_mask *m = mask_rect(30, 20, 3, 2, 20, 12);
+	struct gsc_contour *filled = NULL, *holed = NULL;
+	assert_eq(gsc_contour_trace(m, &filled, NULL), 0);
+	fill_rect(m, 8, 5, 6, 4, 0);
+	/* A hole reaching within one pixel of the outside. */
+	fill_rect(m, 16, 3, 3, 9, 0);
+	assert_eq(gsc_contour_trace(m, &holed, NULL), 0);
+	require(filled && holed);
+	assert_eq(holed->n, filled->n);
+	check(holed->n == filled->n &&
+	      memcmp(holed->p, filled->p, holed->n * sizeof *holed->p) == 0);
+	gsc_contour_free(filled);
+	gsc_contour_free(holed);
+	gsc_mask_free(m);
+}
+
+static int
+contour_within(const struct gsc_contour *c, double x0, double y0, double x1,
+	       double y1)
+{
+	for (size_t i = 0; i < c->n; i++)
+		if (c->p[i].x < x0 || c->p[i].x > x1 || c->p[i].y < y0 ||
+		    c->p[i].y > y1)
+			return 0;
+	return 1;
+}
+
+static void
+test_components(void)
+{
+	struct gsc_contour *c = NULL;
+	struct gsc_mask *m;
+
+	/* Two blobs: the larger (8x6) is kept, wherever it is. */
+	m = mask_rect(25, 12, 2, 2, 5, 5);
+	fill_rect(m, 12, 3, 8, 6, 1);
+	assert_eq(gsc_contour_trace(m, &c, NULL), 0);
+	require(c);
+	assert_eq(c->n, 2 * 7 + 2 * 5);
+	check(contour_within(c, 12, 3, 19, 8));
+	gsc_contour_free(c);
+	gsc_mask_free(m);
+
+	/* Two 4x4 squares touching only at a corner are one component of 32
+	 * pixels, larger than a separate 5x5 square; the trace passes through
+	 * the diagonal joint twice. */
+	m = mask_rect(20, 12, 1, 1, 4, 4);
+	fill_rect(m, 5, 5, 4, 4, 1);
+	fill_rect(m, 12, 1, 5, 5, 1);
+	assert_eq(gsc_contour_trace(m, &c, NULL), 0);
+	require(c);
+	assert_eq(c->n, 12 + 12 + 2);
+	check(contour_within(c, 1, 1, 8, 8));
+	int first = 0, second = 0;
+	for (size_t i = 0; i < c->n; i++) {
+		first += c->p[i].x <= 4 && c->p[i].y <= 4;
+		second += c->p[i].x >= 5 && c->p[i].y >= 5;
+	}
+	assert_eq(first, 13);
+	assert_eq(second, 13);
+	check(area(c) < 0);
+	gsc_contour_free(c);
+	gsc_mask_free(m);
+
+	/* A tie goes to the first component in raster order: the one whose
+	 * top row comes first, even though the other lies further left. */
+	m = mask_rect(20, 12, 10, 1, 4, 4);
+	fill_rect(m, 1, 5, 4, 4, 1);
+	assert_eq(gsc_contour_trace(m, &c, NULL), 0);
+	require(c);
+	check(contour_within(c, 10, 1, 13, 4));
+	gsc_contour_free(c);
+	gsc_mask_free(m);
+}
+
+static void
+test_border(void)
+{
+	struct gsc_contour *c = NULL;
+	struct gsc_mask *m;
+
+	/* Touching the top-left corner. */
+	m = mask_rect(20, 10, 0, 0, 10, 5);
+	assert_eq(gsc_contour_trace(m, &c, NULL), 0);
+	require(c);
+	assert_eq(c->n, 2 * 9 + 2 * 4);
+	check(chain_ok(c));
+	assert_near(area(c), -36, 0);
+	double minx = 1e9, miny = 1e9;
+	for (size_t i = 0; i < c->n; i++) {
+		minx = fmin(minx, c->p[i].x);
+		miny = fmin(miny, c->p[i].y);
+	}
+	assert_near(minx, 0, 0);
+	assert_near(miny, 0, 0);
+	check(contour_within(c, 0, 0, 9, 4));
+	gsc_contour_free(c);
+	gsc_mask_free(m);
+
+	/* A bar across the full height, touching top and bottom. */
+	m = mask_rect(20, 10, 3, 0, 5, 10);
+	assert_eq(gsc_contour_trace(m, &c, NULL), 0);
+	require(c);
+	assert_eq(c->n, 2 * 4 + 2 * 9);
+	assert_near(area(c), -36, 0);
+	check(contour_within(c, 3, 0, 7, 9));
+	gsc_contour_free(c);
+	gsc_mask_free(m);
+
+	/* The bottom-right corner, through a file: the border is still mostly
+	 * background. */
+	unsigned char gray[30 * 20];
+	for (size_t y = 0; y < 20; y++)
+		for (size_t x = 0; x < 30; x++)
+			gray[y * 30 + x] = x >= 20 && y >= 12 ? 255 : 0;
+	char path[PATH_LEN];
+	tpath(path, "corner.png");
+	write_png(path, 30, 20, gray, PNG_GRAY8);
+	struct gsc_err err = {""};
+	assert_eq(gsc_contour_load(path, 0, &c, &err), 0);
+	require(c);
+	assert_eq(c->n, 2 * 9 + 2 * 7);
+	check(contour_within(c, 20, 12, 29, 19));
+	check(area(c) < 0);
+	gsc_contour_free(c);
+}
+
+static void
+test_degenerate(void)
+{
+	struct gsc_contour *c = NULL;
+	struct gsc_err err = {""};
+	struct gsc_mask *m;
+
+	m = mask_rect(10, 10, 4, 4, 1, 1);
+	assert_eq(gsc_contour_trace(m, &c, &err), GSC_ESMALL);
+	check(c == NULL);
+	check(strstr(err.msg, "too small") != NULL);
+	check(strstr(err.msg, "(1 pixels)") != NULL);
+	gsc_mask_free(m);
+
+	m = mask_rect(10, 10, 4, 4, 1, 2);
+	assert_eq(gsc_contour_trace(m, &c, &err), GSC_ESMALL);
+	gsc_mask_free(m);
+
+	/* Three pixels in an L: a closed chain of three. */
+	m = mask_rect(10, 10, 4, 4, 1, 2);
+	m->px[5 * 10 + 5] = 1;
+	assert_eq(gsc_contour_trace(m, &c, &err), 0);
+	require(c);
+	assert_eq(c->n, 3);
+	check(area(c) < 0);
+	gsc_contour_free(c);
+	c = NULL;
+	gsc_mask_free(m);
+
+	/* Thin parts are walked out and back.  A diagonal line starts at a
+	 * pixel whose only neighbour is south-east: */
+	m = gsc_mask_new(10, 10);
+	require(m);
+	for (size_t i = 2; i < 6; i++)
+		m->px[i * 10 + i] = 1;
+	assert_eq(gsc_contour_trace(m, &c, &err), 0);
+	require(c);
+	assert_eq(c->n, 6);
+	check(chain_ok(c));
+	assert_near(area(c), 0, 0);
+	gsc_contour_free(c);
+	c = NULL;
+	gsc_mask_free(m);
+	/* ... and a caret, whose apex (the start) is passed through twice. */
+	m = gsc_mask_new(10, 10);
+	require(m);
+	m->px[2 * 10 + 5] = m->px[3 * 10 + 4] = m->px[4 * 10 + 3] = 1;
+	m->px[3 * 10 + 6] = m->px[4 * 10 + 7] = 1;
+	assert_eq(gsc_contour_trace(m, &c, &err), 0);
+	require(c);
+	assert_eq(c->n, 8);
+	check(chain_ok(c));
+	size_t apex = 0;
+	for (size_t i = 0; i < c->n; i++)
+		apex += c->p[i].x == 5 && c->p[i].y == 2;
+	assert_eq(apex, 2);
+	gsc_contour_free(c);
+	c = NULL;
+	gsc_mask_free(m);
+
+	m = gsc_mask_new(10, 10);
+	require(m);
+	assert_eq(gsc_contour_trace(m, &c, &err), GSC_EEMPTY);
+	check(strstr(err.msg, "empty") != NULL);
+	fill_rect(m, 0, 0, 10, 10, 1);
+	assert_eq(gsc_contour_trace(m, &c, &err), GSC_EEMPTY);
+	check(strstr(err.msg, "all foreground") != NULL);
+	check(c == NULL);
+	gsc_mask_free(m);
+
+	m = gsc_mask_new(0, 0);
+	require(m);
+	assert_eq(gsc_contour_trace(m, &c, NULL), GSC_EEMPTY);
+	gsc_mask_free(m);
+	gsc_mask_free(NULL);
+}
+
+/* Loads path expecting failure rc with a message that starts with the path
+ * and contains want; nothing may reach stderr. */
+static void
+expect_fail(const char *path, int invert, int contour, int want_rc,
+	    const char *want)
+{
+	struct gsc_mask *m = NULL;
+	struct gsc_contour *c = NULL;
+	struct gsc_err err = {""};
+	quiet_begin();
+	int rc = contour ? gsc_contour_load(path, invert, &c, &err)
+			 : gsc_mask_load(path, invert, &m, &err);
+	long noise = quiet_end();
+	assert_eq(rc, want_rc);
+	assert_eq(noise, 0);
+	check(m == NULL && c == NULL);
+	check(strncmp(err.msg, path, strlen(path)) == 0);
+	check(strstr(err.msg, want) != NULL);
+	printf("  %-30s %s\n", gsc_strerror(rc),
+	       strncmp(err.msg, tmpdir, strlen(tmpdir)) == 0
+		       ? err.msg + strlen(tmpdir) + 1
+		       : err.msg);
+	if (rc != want_rc || !strstr(err.msg, want))
+		fprintf(stderr, "  expected \"%s\": %s\n", want, err.msg);
+	gsc_mask_free(m);
+	gsc_contour_free(c);
+}
+
+static void
+test_errors(void)
+{
+	char path[PATH_LEN], src[PATH_LEN];
+	unsigned char *gray = shape_gray(0);
+
+	printf("error messages:\n");
+	tpath(path, "missing.png");
+	expect_fail(path, 0, 0, GSC_EIO, "cannot open");
+	expect_fail(path, 0, 1, GSC_EIO, "No such file");
+
+	tpath(path, "dir.png");
+	require(mkdir(path, 0700) == 0);
+	expect_fail(path, 0, 0, GSC_EIO, "cannot read");
+
+	tpath(path, "empty.png");
+	write_bytes(path, "", 0);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "not a PNG, GIF, PGM or PBM");
+
+	tpath(path, "text.pgm");
+	write_bytes(path, "hello, world\n", 13);
+	expect_fail(path, 0, 1, GSC_EFORMAT, "not a PNG, GIF, PGM or PBM");
+
+	tpath(src, "bod-gray8.png");
+	tpath(path, "half.png");
+	truncate_copy(src, path, 1, 2);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PNG: ");
+	/* The signature and nothing else. */
+	tpath(path, "sig.png");
+	write_bytes(path, "\x89PNG\r\n\x1a\n\0\0", 10);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PNG: ");
+
+	/* A flipped byte in the middle of the pixel data: a CRC error. */
+	{
+		FILE *f = fopen(src, "rb");
+		require(f);
+		unsigned char buf[1 << 16];
+		size_t n = fread(buf, 1, sizeof buf, f);
+		fclose(f);
+		buf[n / 2] ^= 0x40;
+		tpath(path, "crc.png");
+		write_bytes(path, buf, n);
+		expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PNG: ");
+	}
+
+	tpath(src, "bod-full.gif");
+	tpath(path, "half.gif");
+	truncate_copy(src, path, 1, 2);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged GIF: ");
+	tpath(path, "stamp.gif");
+	write_bytes(path, "GIF89a", 6);
+	expect_fail(path, 0, 1, GSC_EFORMAT, "damaged GIF: ");
+
+	tpath(src, "bod-p5.pgm");
+	tpath(path, "half.pgm");
+	truncate_copy(src, path, 1, 2);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PGM: ");
+	tpath(path, "header.pgm");
+	write_bytes(path, "P5\n", 3);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PGM: ");
+	tpath(src, "bod-p4.pbm");
+	tpath(path, "half.pbm");
+	truncate_copy(src, path, 1, 2);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PBM: ");
+	tpath(path, "junk.pbm");
+	write_bytes(path, "P1\n3 2\n0 1 0\n1 x 1\n", 19);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PBM: ");
+	tpath(path, "huge.pgm");
+	write_bytes(path, "P5\n40000 10\n255\n", 16);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "too large");
+	tpath(path, "huge2.pgm");
+	write_bytes(path, "P5\n20000 20000\n255\n", 19);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "too large");
+
+	/* Uniform images: no shape, or (inverted) no background. */
+	memset(gray, 0, SW * SH);
+	tpath(path, "black.png");
+	write_png(path, SW, SH, gray, PNG_GRAY8);
+	expect_fail(path, 0, 0, GSC_EEMPTY, "empty mask (no shape pixels)");
+	expect_fail(path, 1, 1, GSC_EEMPTY, "all foreground");
+	memset(gray, 255, SW * SH);
+	tpath(path, "white.pgm");
+	write_pnm(path, SW, SH, gray, PNM_P5);
+	expect_fail(path, 0, 1, GSC_EEMPTY, "empty mask");
+	tpath(path, "white.gif");
+	write_gif(path, SW, SH, gray, GIF_FULL);
+	expect_fail(path, 0, 0, GSC_EEMPTY, "empty mask");
+
+	/* A single bright pixel: too small to trace. */
+	memset(gray, 0, SW * SH);
+	gray[5 * SW + 7] = 255;
+	tpath(path, "dot.png");
+	write_png(path, SW, SH, gray, PNG_GRAY8);
+	expect_fail(path, 0, 1, GSC_ESMALL, ": shape too small to trace");
+	free(gray);
+}
+
+static void
+test_text(void)
+{
+	char path[PATH_LEN];
+	struct gsc_contour *c = NULL;
+	tpath(path, "tri.txt");
+	write_bytes(path, "# a triangle\n0 0\n0 10\n10 0\n", 27);
+	assert_eq(gsc_contour_load(path, 0, &c, NULL), 0);
+	require(c);
+	assert_eq(c->n, 3);
+	gsc_contour_free(c);
+}
+
+/* ---- randomised tracing ------------------------------------------------- */
+
+static uint64_t rng_state;
+
+static uint64_t
+rng(void)
+{
+	/* xorshift64* */
+	rng_state ^= rng_state >> 12;
+	rng_state ^= rng_state << 25;
+	rng_state ^= rng_state >> 27;
+	return rng_state * 2685821657736338717ULL;
+}
+
+/* Labels the 8-connected component of fg pixels containing seed with lab. */
+static size_t
+flood8(const unsigned char *px, int *label, size_t w, size_t h, size_t seed,
+       int lab, size_t *stack)
+{
+	size_t n = 0, top = 0;
+	label[seed] = lab;
+	stack[top++] = seed;
+	while (top) {
+		size_t p = stack[--top];
+		n++;
+		long x = (long)(p % w), y = (long)(p / w);
+		for (long dy = -1; dy <= 1; dy++)
+			for (long dx = -1; dx <= 1; dx++) {
+				long qx = x + dx, qy = y + dy;
+				if (qx < 0 || qy < 0 || qx >= (long)w ||
+				    qy >= (long)h)
+					continue;
+				size_t q = (size_t)qy * w + (size_t)qx;
+				if (px[q] && !label[q]) {
+					label[q] = lab;
+					stack[top++] = q;
+				}
+			}
+	}
+	return n;
+}
+
+/* Property test on random masks: the contour is a closed 8-chain of pixels
+ * of the largest component, visits every pixel of it that is 4-adjacent to
+ * its outside (background 4-connected to beyond the image), and runs
+ * counter-clockwise. */
+static void
+test_random(uint64_t seed)
+{
+	enum { W = 24, H = 20, ROUNDS = 400 };
+	unsigned char px[W * H];
+	int label[W * H];
+	size_t stack[W * H * 9];
+	unsigned char outside[(W + 2) * (H + 2)];
+	size_t failures = 0;
+
+	printf("random tracing, seed %" PRIu64 "\n", seed);
+	rng_state = seed ? seed : 1;
+	for (int round = 0; round < ROUNDS; round++) {
+		unsigned density = 25 + (unsigned)(rng() % 50);
+		for (size_t i = 0; i < W * H; i++)
+			px[i] = rng() % 100 < density;
+		/* Reference labelling. */
+		memset(label, 0, sizeof label);
+		size_t best = 0;
+		int best_lab = 0, nlab = 0;
+		for (size_t i = 0; i < W * H; i++)
+			if (px[i] && !label[i]) {
+				size_t n = flood8(px, label, W, H, i, ++nlab,
+						  stack);
+				if (n > best) {
+					best = n;
+					best_lab = nlab;
+				}
+			}
+		struct gsc_mask m = {W, H, px};
+		struct gsc_contour *c = NULL;
+		int rc = gsc_contour_trace(&m, &c, NULL);
+		if (best == 0) {
+			assert_eq(rc, GSC_EEMPTY);
+			continue;
+		}
+		if (best == W * H) {
+			assert_eq(rc, GSC_EEMPTY);
+			continue;
+		}
+		if (best <= 2) {
+			assert_eq(rc, GSC_ESMALL);
+			continue;
+		}
+		assert_eq(rc, 0);
+		if (rc)
+			continue;
+		int ok = chain_ok(c) && area(c) <= 0;
+		/* Outside of the best component alone, 4-connected, in a
+		 * padded frame. */
+		memset(outside, 0, sizeof outside);
+		size_t top = 0;
+		outside[0] = 1;
+		stack[top++] = 0;
+		while (top) {
+			size_t p = stack[--top];
+			long x = (long)(p % (W + 2)), y = (long)(p / (W + 2));
+			static const long d4[4][2] = {
+				{1, 0}, {-1, 0}, {0, 1}, {0, -1}};
+			for (int k = 0; k < 4; k++) {
+				long qx = x + d4[k][0], qy = y + d4[k][1];
+				if (qx < 0 || qy < 0 || qx >= W + 2 ||
+				    qy >= H + 2)
+					continue;
+				size_t q = (size_t)qy * (W + 2) + (size_t)qx;
+				int in_best = qx >= 1 && qy >= 1 && qx <= W &&
+					qy <= H &&
+					label[(qy - 1) * W + qx - 1] == best_lab;
+				if (!outside[q] && !in_best) {
+					outside[q] = 1;
+					stack[top++] = q;
+				}
+			}
+		}
+		unsigned char onchain[W * H];
+		memset(onchain, 0, sizeof onchain);
+		for (size_t i = 0; i < c->n; i++) {
+			size_t x = (size_t)c->p[i].x, y = (size_t)c->p[i].y;
+			if (c->p[i].x < 0 || x >= W || c->p[i].y < 0 ||
+			    y >= H || label[y * W + x] != best_lab)
+				ok = 0;
+			else
+				onchain[y * W + x] = 1;
+		}
+		for (size_t y = 0; y < H; y++)
+			for (size_t x = 0; x < W; x++) {
+				if (label[y * W + x] != best_lab)
+					continue;
+				size_t q = (y + 1) * (W + 2) + x + 1;
+				int edge = outside[q - 1] || outside[q + 1] ||
+					outside[q - (W + 2)] ||
+					outside[q + (W + 2)];
+				if (edge && !onchain[y * W + x])
+					ok = 0;
+			}
+		if (!ok && failures++ < 3) {
+			fprintf(stderr, "random round %d: bad contour\n", round);
+			for (size_t y = 0; y < H; y++) {
+				for (size_t x = 0; x < W; x++)
+					fputc(label[y * W + x] == best_lab
+						      ? (onchain[y * W + x] ? 'O'
+									    : '#')
+						      : px[y * W + x] ? '+' : '.',
+					      stderr);
+				fputc('\n', stderr);
+			}
+		}
+		check(ok);
+		gsc_contour_free(c);
+	}
+}
+
+static void
+test_kimia(void)
+{
+	const char *data = test_data_dir();
+	if (!data) {
+		printf("kimia99: no data, skipped\n");
+		return;
+	}
+	char path[4096 + 300], line[256];
+	snprintf(path, sizeof path, "%s/kimia99/labels.tsv", data);
+	FILE *f = fopen(path, "r");
+	require(f);
+	size_t count = 0, nmin = SIZE_MAX, nmax = 0;
+	int header = 1;
+	while (fgets(line, sizeof line, f)) {
+		if (header) {
+			header = 0;
+			continue;
+		}
+		line[strcspn(line, "\t\r\n")] = '\0';
+		if (!line[0])
+			continue;
+		snprintf(path, sizeof path, "%s/kimia99/%s", data, line);
+		struct gsc_contour *c = NULL;
+		struct gsc_err err = {""};
+		int rc = gsc_contour_load(path, 0, &c, &err);
+		assert_eq(rc, 0);
+		if (rc) {
+			fprintf(stderr, "  %s\n", err.msg);
+			continue;
+		}
+		check(c->n >= 100);
+		check(area(c) < 0);
+		check(chain_ok(c));
+		if (c->n < 100 || area(c) >= 0)
+			fprintf(stderr, "  %s: %zu points, area %g\n", line,
+				c->n, area(c));
+		nmin = c->n < nmin ? c->n : nmin;
+		nmax = c->n > nmax ? c->n : nmax;
+		count++;
+		gsc_contour_free(c);
+	}
+	fclose(f);
+	check(count > 0);
+	printf("kimia99: %zu shapes, %zu..%zu contour points\n", count, nmin,
+	       nmax);
+}
+
+static void
+remove_tmpdir(void)
+{
+	DIR *d = opendir(tmpdir);
+	require(d);
+	struct dirent *e;
+	char path[PATH_LEN];
+	while ((e = readdir(d))) {
+		if (!strcmp(e->d_name, ".") || !strcmp(e->d_name, ".."))
+			continue;
+		tpath(path, e->d_name);
+		if (unlink(path) != 0)
+			check(rmdir(path) == 0);
+	}
+	closedir(d);
+	check(rmdir(tmpdir) == 0);
+}
+
+int
+main(int argc, char **argv)
+{
+	uint64_t seed = argc > 1 ? strtoull(argv[1], NULL, 0) : 20240611;
+	const char *base = getenv("TMPDIR");
+	snprintf(tmpdir, sizeof tmpdir, "%s/gsc-test-image-XXXXXX",
+		 base && *base ? base : "/tmp");
+	require(mkdtemp(tmpdir));
+	tpath(noise_path, "stderr.txt");
+
+	test_formats();
+	test_rectangles();
+	test_hole();
+	test_components();
+	test_border();
+	test_degenerate();
+	test_errors();
+	test_text();
+	test_random(seed);
+	test_kimia();
+
+	remove_tmpdir();
+	return test_exit();
+}

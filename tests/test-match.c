@@ -1,0 +1,199 @@
+/* test-match.c: correspondence (sections 3 and 3.2): self-match, the anchor
+ * heuristic, symmetry and mirror options, and the bending experiment of
+ * Fig. 1: on the L shape and its bent twin gsc recovers more true matches
+ * than shape context. */
+#include "fixture.h"
+
+/* Labels each descriptor point with the generator's u (nearest polygon
+ * point), into u. */
+static void
+label_desc(const struct gsc_contour *poly, const struct gsc_desc *d, double *u)
+{
+	struct gsc_contour *c = gsc_contour_new(d->n);
+	require(c);
+	memcpy(c->p, d->p, d->n * sizeof *c->p);
+	require(gsc_shapegen_label(poly, c) == 0);
+	memcpy(u, c->u, d->n * sizeof *u);
+	gsc_contour_free(c);
+}
+
+/* Share of A's points matched within tol (fraction of B's perimeter) of
+ * their true match, the point of B with the same generator parameter. */
+static double
+accuracy(const struct gsc_desc *a, const double *ua, const struct gsc_desc *b,
+	 const double *ub, const uint32_t *to, double tol)
+{
+	size_t ok = 0;
+	for (size_t i = 0; i < a->n; i++) {
+		size_t best = 0;
+		double bd = 1;
+		for (size_t j = 0; j < b->n; j++) {
+			double du = gsc_shapegen_udist(ua[i], ub[j]);
+			if (du < bd) {
+				bd = du;
+				best = j;
+			}
+		}
+		double e = fabs(b->s[to[i]] - b->s[best]);
+		if (e > 0.5)
+			e = 1 - e;
+		ok += e <= tol;
+	}
+	return (double)ok / (double)a->n;
+}
+
+static double
+bend_accuracy(enum gsc_desc_kind kind, const char *sa, const char *sb,
+	      double rot)
+{
+	struct gsc_contour *pa, *pb;
+	struct gsc_contour *ca = fixture_shape(sa, 0, 1.5, 256, 256, 0, &pa);
+	struct gsc_contour *cb = fixture_shape(sb, rot, 1.3, 256, 256, 0, &pb);
+	struct gsc_desc_opts o;
+	struct gsc_match_opts mo;
+	gsc_desc_opts_init(&o);
+	gsc_match_opts_init(&mo);
+	o.kind = kind;
+	struct gsc_desc *da = fixture_desc(ca, &o), *db = fixture_desc(cb, &o);
+	double ua[1000], ub[1000];
+	uint32_t to[1000];
+	label_desc(pa, da, ua);
+	label_desc(pb, db, ub);
+	fixture_cost(da, db, &mo, to);
+	double acc = accuracy(da, ua, db, ub, to, 0.05);
+	gsc_desc_free(da);
+	gsc_desc_free(db);
+	gsc_contour_free(ca);
+	gsc_contour_free(cb);
+	gsc_contour_free(pa);
+	gsc_contour_free(pb);
+	return acc;
+}
+
+static void
+test_self(void)
+{
+	struct gsc_contour *c = fixture_shape("mushroom-bent", 20, 1, 256, 256, 0, NULL);
+	struct gsc_desc_opts o;
+	struct gsc_match_opts mo;
+	gsc_desc_opts_init(&o);
+	for (int kind = 0; kind < 3; kind++) {
+		o.kind = (enum gsc_desc_kind)kind;
+		struct gsc_desc *d = fixture_desc(c, &o);
+		uint32_t to[100];
+		for (int mode = 0; mode < 2; mode++) {
+			gsc_match_opts_init(&mo);
+			mo.matching = (enum gsc_matching)mode;
+			assert_near(fixture_cost(d, d, &mo, to), 0, 1e-6);
+			size_t same = 0;
+			for (size_t i = 0; i < d->n; i++)
+				same += to[i] == i;
+			printf("self-match kind %d mode %d: %zu of %zu identity\n",
+			       kind, mode, same, d->n);
+			assert_eq(same, d->n);
+		}
+		gsc_desc_free(d);
+	}
+	gsc_contour_free(c);
+}
+
+static void
+test_options(void)
+{
+	struct gsc_contour *ca = fixture_shape("L", 0, 1, 256, 256, 0, NULL);
+	struct gsc_contour *cb = fixture_shape("L-bent", 45, 1.2, 256, 256, 0, NULL);
+	struct gsc_desc_opts o;
+	struct gsc_match_opts mo;
+	struct gsc_match_info info;
+	struct gsc_err err;
+	gsc_desc_opts_init(&o);
+	gsc_match_opts_init(&mo);
+	struct gsc_desc *da = fixture_desc(ca, &o), *db = fixture_desc(cb, &o);
+	struct gsc_match_ws *ws = gsc_match_ws_new();
+	double ab, ba, c;
+	/* Symmetric cost is symmetric. */
+	mo.symmetric = 1;
+	require(gsc_match(ws, da, db, &mo, &ab, NULL, NULL, &err) == 0);
+	require(gsc_match(ws, db, da, &mo, &ba, NULL, NULL, &err) == 0);
+	assert_near(ab, ba, 1e-6 * ab);
+	/* Anchors: two distinct anchor pairs, the first the minimum of A_S. */
+	require(gsc_match(ws, da, db, &mo, &c, NULL, &info, &err) == 0);
+	assert_eq(info.n_anchors, 2);
+	check(info.anchor_a[0] != info.anchor_a[1]);
+	float *A = malloc(da->n * db->n * sizeof *A);
+	require(A);
+	require(gsc_match_dissim(da, db, A, &err) == 0);
+	size_t amin = 0;
+	for (size_t k = 0; k < da->n * db->n; k++)
+		if (A[k] < A[amin])
+			amin = k;
+	assert_eq(info.anchor_a[0], amin / db->n);
+	assert_eq(info.anchor_b[0], amin % db->n);
+	/* Best match: the cost is the sum of the row minima of A_S. */
+	mo.matching = GSC_MATCHING_BEST;
+	mo.symmetric = 0;
+	require(gsc_match(ws, da, db, &mo, &c, NULL, NULL, &err) == 0);
+	double rows = 0;
+	for (size_t i = 0; i < da->n; i++) {
+		float m = A[i * db->n];
+		for (size_t j = 1; j < db->n; j++)
+			m = fminf(m, A[i * db->n + j]);
+		rows += m;
+	}
+	assert_near(c, rows, 1e-4 * rows);
+	/* Anchors add non-negative terms: never cheaper than best match. */
+	double cb0 = c;
+	mo.matching = GSC_MATCHING_ANCHOR;
+	require(gsc_match(ws, da, db, &mo, &c, NULL, NULL, &err) == 0);
+	check(c >= cb0);
+	/* Mirror: a mirrored shape matches better with the mirror option. */
+	struct gsc_contour *cm = gsc_contour_copy(ca);
+	for (size_t i = 0; i < cm->n; i++)
+		cm->p[i].x = 600 - cm->p[i].x;
+	struct gsc_desc *dm = fixture_desc(cm, &o);
+	double plain, mirrored;
+	mo.mirror = 0;
+	require(gsc_match(ws, da, dm, &mo, &plain, NULL, NULL, &err) == 0);
+	mo.mirror = 1;
+	require(gsc_match(ws, da, dm, &mo, &mirrored, NULL, &info, &err) == 0);
+	printf("mirror image: cost %.4g plain, %.4g with --mirror\n", plain, mirrored);
+	check(info.mirrored);
+	check(mirrored < 0.2 * plain);
+	/* Mismatched descriptors are refused. */
+	o.kind = GSC_DESC_SC;
+	struct gsc_desc *ds = fixture_desc(ca, &o);
+	assert_eq(gsc_match(ws, da, ds, &mo, &c, NULL, NULL, &err), GSC_EINVAL);
+	free(A);
+	gsc_desc_free(ds);
+	gsc_desc_free(dm);
+	gsc_contour_free(cm);
+	gsc_match_ws_free(ws);
+	gsc_desc_free(da);
+	gsc_desc_free(db);
+	gsc_contour_free(ca);
+	gsc_contour_free(cb);
+}
+
+static void
+test_bending(void)
+{
+	const char *pairs[][2] = {{"L", "L-bent"}, {"mushroom", "mushroom-bent"}};
+	for (size_t p = 0; p < 2; p++) {
+		double g = bend_accuracy(GSC_DESC_GSC, pairs[p][0], pairs[p][1], 30);
+		double s = bend_accuracy(GSC_DESC_SC, pairs[p][0], pairs[p][1], 30);
+		double m = bend_accuracy(GSC_DESC_CMAP, pairs[p][0], pairs[p][1], 30);
+		printf("%s vs %s: within 5%% of the perimeter: gsc %.2f, sc %.2f, cmap %.2f\n",
+		       pairs[p][0], pairs[p][1], g, s, m);
+		if (p == 0)
+			check(g > s);
+	}
+}
+
+int
+main(void)
+{
+	test_self();
+	test_options();
+	test_bending();
+	return test_exit();
+}

@@ -1,0 +1,492 @@
+/* test-shapegen.c: the shape generator's promises: every shape is a closed
+ * counter-clockwise polygon with a monotone material parameter u, placement
+ * is exact, bent twins bend without stretching, noise is deterministic, and
+ * rendering and labelling agree with the polygon.  Usage: test-shapegen
+ * [SEED] (the random placements are printed with their seed). */
+#include <stdint.h>
+#include <time.h>
+
+#include "gsc.h"
+#include "test.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+static uint64_t rng_state;
+
+static double
+rnd(void)
+{
+	uint64_t z = (rng_state += 0x9e3779b97f4a7c15u);
+	z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9u;
+	z = (z ^ (z >> 27)) * 0x94d049bb133111ebu;
+	z ^= z >> 31;
+	return (double)(z >> 11) * (1.0 / 9007199254740992.0);
+}
+
+static struct gsc_contour *
+gen(const char *name, const struct gsc_shapegen_opts *o)
+{
+	struct gsc_contour *c = NULL;
+	struct gsc_err err = {""};
+	int rc = gsc_shapegen_polygon(name, o, &c, &err);
+	if (rc)
+		fprintf(stderr, "%s: %s\n", name, err.msg);
+	require(rc == 0 && c);
+	return c;
+}
+
+/* Polyline length from vertex i to vertex j (cyclically, i to j forward). */
+static double
+chain_length(const struct gsc_contour *c, size_t i, size_t j)
+{
+	double s = 0;
+	for (size_t k = i; k != j; k = (k + 1) % c->n) {
+		size_t l = (k + 1) % c->n;
+		s += hypot(c->p[l].x - c->p[k].x, c->p[l].y - c->p[k].y);
+	}
+	return s;
+}
+
+/* A foreground pixel with a background 4-neighbour (not on the frame). */
+static int
+is_edge(const struct gsc_mask *m, size_t x, size_t y)
+{
+	const unsigned char *q = &m->px[y * m->w + x];
+	return q[0] && !(q[-1] && q[1] && *(q - m->w) && q[m->w]);
+}
+
+/* The point of the polygon at parameter u, by interpolation. */
+static struct gsc_point
+point_at(const struct gsc_contour *c, double u)
+{
+	for (size_t i = 0; i < c->n; i++) {
+		size_t j = (i + 1) % c->n;
+		double u0 = c->u[i], u1 = c->u[j], uu = u;
+		if (u1 < u0) {
+			u1 += 1;
+			if (uu < u0)
+				uu += 1;
+		}
+		if (uu >= u0 && uu <= u1) {
+			double t = u1 > u0 ? (uu - u0) / (u1 - u0) : 0;
+			struct gsc_point p = {
+				c->p[i].x + t * (c->p[j].x - c->p[i].x),
+				c->p[i].y + t * (c->p[j].y - c->p[i].y)};
+			return p;
+		}
+	}
+	return c->p[0];
+}
+
+static void
+test_every_shape(void)
+{
+	struct gsc_shapegen_opts o;
+	gsc_shapegen_opts_init(&o);
+	const char *const *names = gsc_shapegen_names();
+	size_t count = 0;
+	for (const char *const *nm = names; *nm; nm++, count++) {
+		struct gsc_contour *c = gen(*nm, &o);
+		assert_eq(c->n, o.n);
+		require(c->u);
+		check(gsc_contour_area(c) < 0);
+		/* u strictly increasing, allowing one wrap from ~1 to ~0. */
+		size_t drops = 0, outside = 0;
+		for (size_t i = 0; i < c->n; i++) {
+			double a = c->u[i], b = c->u[(i + 1) % c->n];
+			outside += !(a >= 0 && a < 1);
+			if (b <= a)
+				drops++;
+		}
+		assert_eq(outside, 0);
+		assert_eq(drops, 1);
+		/* Near-uniform spacing (the twins' bends stretch one side of
+		 * an arm and shrink the other by at most about 2x). */
+		double per = gsc_contour_perimeter(c), mx = 0;
+		for (size_t i = 0; i < c->n; i++) {
+			size_t j = (i + 1) % c->n;
+			mx = fmax(mx, hypot(c->p[j].x - c->p[i].x,
+					    c->p[j].y - c->p[i].y));
+		}
+		check(mx < 3.5 * per / (double)c->n);
+		/* About 100 px across, on the canvas centre. */
+		double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY,
+		       y1 = -INFINITY;
+		for (size_t i = 0; i < c->n; i++) {
+			x0 = fmin(x0, c->p[i].x);
+			x1 = fmax(x1, c->p[i].x);
+			y0 = fmin(y0, c->p[i].y);
+			y1 = fmax(y1, c->p[i].y);
+		}
+		double big = fmax(x1 - x0, y1 - y0);
+		check(big > 80 && big < 130);
+		check(x0 > 0 && y0 > 0 && x1 < 255 && y1 < 255);
+		gsc_contour_free(c);
+	}
+	check(count >= 13);
+
+	/* A small n still works; fewer than 8 does not. */
+	o.n = 8;
+	struct gsc_contour *c = gen("star", &o);
+	assert_eq(c->n, 8);
+	gsc_contour_free(c);
+}
+
+/* Rotation by a about (cx, cy), counter-clockwise on screen (y down). */
+static void
+rotate_about(struct gsc_point *p, double a, double cx, double cy)
+{
+	double x = p->x - cx, y = p->y - cy;
+	p->x = cx + x * cos(a) + y * sin(a);
+	p->y = cy - x * sin(a) + y * cos(a);
+}
+
+static void
+test_placement(void)
+{
+	struct gsc_shapegen_opts o;
+	const char *const *names = gsc_shapegen_names();
+
+	for (const char *const *nm = names; *nm; nm++) {
+		gsc_shapegen_opts_init(&o);
+		double a = 2 * M_PI * rnd();
+		o.cx = 60 + 100 * rnd();
+		o.cy = 60 + 100 * rnd();
+		o.noise = rnd() < 0.5 ? 0 : 2 * rnd();
+		o.seed = (uint64_t)(1000 * rnd());
+		struct gsc_contour *c0 = gen(*nm, &o);
+		o.rotation = M_PI / 2;
+		struct gsc_contour *c90 = gen(*nm, &o);
+		o.rotation = a;
+		struct gsc_contour *ca = gen(*nm, &o);
+		double e90 = 0, ea = 0, eu = 0;
+		for (size_t i = 0; i < c0->n; i++) {
+			struct gsc_point p = c0->p[i], q = c0->p[i];
+			rotate_about(&p, M_PI / 2, o.cx, o.cy);
+			rotate_about(&q, a, o.cx, o.cy);
+			e90 = fmax(e90, hypot(p.x - c90->p[i].x,
+					      p.y - c90->p[i].y));
+			ea = fmax(ea,
+				  hypot(q.x - ca->p[i].x, q.y - ca->p[i].y));
+			eu = fmax(eu, fabs(c0->u[i] - ca->u[i]));
+		}
+		assert_near(e90, 0, 1e-9);
+		assert_near(ea, 0, 1e-9);
+		assert_near(eu, 0, 0);
+		check(gsc_contour_area(ca) < 0);
+
+		/* Scale 2 doubles the perimeter and quadruples the area. */
+		gsc_shapegen_opts_init(&o);
+		struct gsc_contour *s1 = gen(*nm, &o);
+		o.scale = 2;
+		struct gsc_contour *s2 = gen(*nm, &o);
+		double p1 = gsc_contour_perimeter(s1);
+		assert_near(gsc_contour_perimeter(s2) / p1, 2, 1e-9);
+		assert_near(gsc_contour_area(s2) / gsc_contour_area(s1), 4,
+			    1e-9);
+		gsc_contour_free(s2);
+		gsc_contour_free(s1);
+		gsc_contour_free(ca);
+		gsc_contour_free(c90);
+		gsc_contour_free(c0);
+	}
+
+	/* The y-down convention made visible: a quarter turn counter-
+	 * clockwise on screen takes the ellipse's right end to the top. */
+	gsc_shapegen_opts_init(&o);
+	o.rotation = M_PI / 2;
+	struct gsc_contour *e = gen("ellipse", &o);
+	double ymin = INFINITY, xspan = 0;
+	for (size_t i = 0; i < e->n; i++) {
+		ymin = fmin(ymin, e->p[i].y);
+		xspan = fmax(xspan, fabs(e->p[i].x - 127.5));
+	}
+	assert_near(ymin, 127.5 - 50, 1e-3);
+	assert_near(xspan, 25, 1e-3);
+	/* u = 0 is the right end of the unrotated ellipse: now on top. */
+	assert_near(e->p[0].x, 127.5, 1e-3);
+	assert_near(e->p[0].y, 127.5 - 50, 1e-3);
+	gsc_contour_free(e);
+}
+
+static void
+test_render_label(void)
+{
+	struct gsc_shapegen_opts o;
+	const char *const *names = gsc_shapegen_names();
+	struct gsc_err err;
+
+	for (const char *const *nm = names; *nm; nm++) {
+		gsc_shapegen_opts_init(&o);
+		o.rotation = 2 * M_PI * rnd();
+		struct gsc_contour *c = gen(*nm, &o);
+		struct gsc_mask *m = NULL;
+		require(gsc_shapegen_render(c, 256, 256, &m, &err) == 0);
+		assert_eq(m->w, 256);
+		assert_eq(m->h, 256);
+		size_t fg = 0, bad = 0;
+		for (size_t i = 0; i < m->w * m->h; i++) {
+			bad += m->px[i] > 1;
+			fg += m->px[i];
+		}
+		assert_eq(bad, 0);
+		double area = -gsc_contour_area(c);
+		if (fabs((double)fg - area) > 0.03 * area)
+			fprintf(stderr, "%s: %zu pixels, area %.1f\n", *nm, fg,
+				area);
+		check(fabs((double)fg - area) <= 0.03 * area);
+
+		/* Boundary pixels (foreground with a background 4-neighbour)
+		 * get a u whose polygon point is within a pixel or so. */
+		size_t nb = 0;
+		for (size_t y = 1; y + 1 < m->h; y++)
+			for (size_t x = 1; x + 1 < m->w; x++)
+				nb += is_edge(m, x, y);
+		struct gsc_contour *b = gsc_contour_new(nb);
+		require(b);
+		nb = 0;
+		for (size_t y = 1; y + 1 < m->h; y++)
+			for (size_t x = 1; x + 1 < m->w; x++)
+				if (is_edge(m, x, y)) {
+					b->p[nb].x = (double)x;
+					b->p[nb].y = (double)y;
+					nb++;
+				}
+		require(gsc_shapegen_label(c, b) == 0);
+		require(b->u);
+		double worst = 0;
+		size_t outside = 0;
+		for (size_t i = 0; i < b->n; i++) {
+			outside += !(b->u[i] >= 0 && b->u[i] < 1);
+			struct gsc_point p = point_at(c, b->u[i]);
+			worst = fmax(worst, hypot(p.x - b->p[i].x,
+						  p.y - b->p[i].y));
+		}
+		assert_eq(outside, 0);
+		check(worst < 1.5);
+
+		/* The polygon's own vertices get their own u back. */
+		struct gsc_contour *self = gsc_contour_new(c->n);
+		require(self);
+		memcpy(self->p, c->p, c->n * sizeof c->p[0]);
+		require(gsc_shapegen_label(c, self) == 0);
+		double du = 0;
+		for (size_t i = 0; i < c->n; i++)
+			du = fmax(du, gsc_shapegen_udist(self->u[i], c->u[i]));
+		assert_near(du, 0, 1e-9);
+
+		gsc_contour_free(self);
+		gsc_contour_free(b);
+		gsc_mask_free(m);
+		gsc_contour_free(c);
+	}
+
+	/* Pixel centres at the integers: a square with corners on pixel
+	 * boundaries (half-integers) covers exactly the pixels inside. */
+	struct gsc_contour *sq = gsc_contour_new(4);
+	require(sq);
+	static const double sx[4] = {9.5, 9.5, 20.5, 20.5};
+	static const double sy[4] = {4.5, 30.5, 30.5, 4.5};
+	for (size_t i = 0; i < 4; i++) {
+		sq->p[i].x = sx[i];
+		sq->p[i].y = sy[i];
+	}
+	struct gsc_mask *m = NULL;
+	require(gsc_shapegen_render(sq, 40, 40, &m, &err) == 0);
+	size_t fg = 0, inside = 0;
+	for (size_t y = 0; y < 40; y++)
+		for (size_t x = 0; x < 40; x++) {
+			fg += m->px[y * 40 + x];
+			inside += m->px[y * 40 + x] && x >= 10 && x <= 20 &&
+				  y >= 5 && y <= 30;
+		}
+	assert_eq(fg, 11 * 26);
+	assert_eq(inside, 11 * 26);
+	gsc_mask_free(m);
+	/* Degenerate calls. */
+	sq->n = 2;
+	assert_eq(gsc_shapegen_render(sq, 40, 40, &m, &err), GSC_EINVAL);
+	sq->n = 4;
+	assert_eq(gsc_shapegen_render(sq, 0, 40, &m, &err), GSC_ERANGE);
+	check(m == NULL);
+	gsc_contour_free(sq);
+}
+
+/* Vertices of twin that differ from base: the bent part. */
+static void
+check_bending(const char *base, const char *twin, size_t expect_runs,
+	      double tol)
+{
+	struct gsc_shapegen_opts o;
+	gsc_shapegen_opts_init(&o);
+	struct gsc_contour *a = gen(base, &o), *b = gen(twin, &o);
+	size_t n = a->n, runs = 0, same_u = 0;
+	double moved = 0;
+
+	require(b->n == n);
+	for (size_t i = 0; i < n; i++) {
+		same_u += a->u[i] == b->u[i];
+		moved = fmax(moved, hypot(a->p[i].x - b->p[i].x,
+					  a->p[i].y - b->p[i].y));
+	}
+	assert_eq(same_u, n);
+	check(moved > 10);
+	/* Each maximal run of moved vertices (plus the edges joining it to
+	 * the fixed part) keeps its length; so does every fixed run. */
+	for (size_t i = 0; i < n; i++) {
+		size_t prev = (i + n - 1) % n;
+		int mi = a->p[i].x != b->p[i].x || a->p[i].y != b->p[i].y;
+		int mp = a->p[prev].x != b->p[prev].x ||
+			 a->p[prev].y != b->p[prev].y;
+		if (mi == mp)
+			continue;
+		/* A run of equal state starts at i: find its end. */
+		size_t j = i;
+		for (;;) {
+			size_t nx = (j + 1) % n;
+			int mn = a->p[nx].x != b->p[nx].x ||
+				 a->p[nx].y != b->p[nx].y;
+			if (mn != mi)
+				break;
+			j = nx;
+		}
+		size_t end = (j + 1) % n;
+		double la = chain_length(a, prev, end);
+		double lb = chain_length(b, prev, end);
+		if (getenv("VERBOSE") || fabs(lb - la) > tol * la)
+			fprintf(stderr, "%s: %s run %zu..%zu: %.2f vs %.2f\n",
+				twin, mi ? "moved" : "fixed", i, j, la, lb);
+		check(fabs(lb - la) <= tol * la);
+		runs += mi;
+	}
+	assert_eq(runs, expect_runs);
+	gsc_contour_free(b);
+	gsc_contour_free(a);
+}
+
+static void
+test_twins(void)
+{
+	/* Fig. 1: one arm bent, each arm keeps its length within 3%. */
+	check_bending("L", "L-bent", 1, 0.03);
+	/* Two fingers: the same, finger by finger. */
+	check_bending("hand", "hand-bent", 2, 0.03);
+	/* Fig. 3: the cap is thick and its axis only roughly central, so
+	 * its top and its gills do not quite balance: within 5%. */
+	check_bending("mushroom", "mushroom-bent", 2, 0.05);
+}
+
+static void
+test_noise(void)
+{
+	struct gsc_shapegen_opts o;
+	gsc_shapegen_opts_init(&o);
+	o.noise = 2;
+	o.seed = 1 + (uint64_t)(1e6 * rnd());
+	struct gsc_contour *a = gen("hand", &o), *b = gen("hand", &o);
+	o.seed++;
+	struct gsc_contour *c = gen("hand", &o);
+	o.noise = 0;
+	struct gsc_contour *clean = gen("hand", &o);
+	double same = 0, diff = 0, dev = 0;
+	for (size_t i = 0; i < a->n; i++) {
+		same = fmax(same, hypot(a->p[i].x - b->p[i].x,
+					a->p[i].y - b->p[i].y));
+		diff = fmax(diff, hypot(a->p[i].x - c->p[i].x,
+					a->p[i].y - c->p[i].y));
+		dev = fmax(dev, hypot(a->p[i].x - clean->p[i].x,
+				      a->p[i].y - clean->p[i].y));
+	}
+	assert_near(same, 0, 0);
+	check(diff > 0.5);
+	/* The amplitude bounds the displacement, and it is used. */
+	check(dev <= 2 + 1e-9);
+	check(dev > 1);
+	check(gsc_contour_area(a) < 0);
+	gsc_contour_free(clean);
+	gsc_contour_free(c);
+	gsc_contour_free(b);
+	gsc_contour_free(a);
+}
+
+static void
+test_udist(void)
+{
+	assert_near(gsc_shapegen_udist(0.95, 0.05), 0.1, 1e-12);
+	assert_near(gsc_shapegen_udist(0.05, 0.95), 0.1, 1e-12);
+	assert_near(gsc_shapegen_udist(0.2, 0.7), 0.5, 1e-12);
+	assert_near(gsc_shapegen_udist(0.3, 0.3), 0, 0);
+	assert_near(gsc_shapegen_udist(0.1, 0.35), 0.25, 1e-12);
+	assert_near(gsc_shapegen_udist(0.0, 0.999), 0.001, 1e-12);
+}
+
+static void
+test_errors(void)
+{
+	struct gsc_shapegen_opts o;
+	struct gsc_contour *c = NULL;
+	struct gsc_err err = {""};
+
+	gsc_shapegen_opts_init(&o);
+	assert_near(o.scale, 1, 0);
+	assert_eq(o.width, 256);
+	assert_eq(o.height, 256);
+	assert_eq(o.n, 2000);
+	assert_eq(o.seed, 1);
+	assert_eq(gsc_shapegen_polygon("blob", &o, &c, &err), GSC_ENOTFOUND);
+	check(c == NULL);
+	check(strstr(err.msg, "unknown shape 'blob'") != NULL);
+	check(strstr(err.msg, "mushroom-bent") != NULL);
+	o.scale = 0;
+	assert_eq(gsc_shapegen_polygon("L", &o, &c, NULL), GSC_ERANGE);
+	o.scale = -1;
+	assert_eq(gsc_shapegen_polygon("L", &o, &c, NULL), GSC_ERANGE);
+	gsc_shapegen_opts_init(&o);
+	o.n = 7;
+	assert_eq(gsc_shapegen_polygon("L", &o, &c, NULL), GSC_ERANGE);
+	gsc_shapegen_opts_init(&o);
+	o.width = 0;
+	assert_eq(gsc_shapegen_polygon("L", &o, &c, NULL), GSC_ERANGE);
+	gsc_shapegen_opts_init(&o);
+	o.height = 0;
+	assert_eq(gsc_shapegen_polygon("L", &o, &c, NULL), GSC_ERANGE);
+	gsc_shapegen_opts_init(&o);
+	o.noise = -1;
+	assert_eq(gsc_shapegen_polygon("L", &o, &c, NULL), GSC_ERANGE);
+	check(c == NULL);
+
+	/* Labelling needs a polygon that carries u. */
+	c = gsc_contour_new(4);
+	require(c);
+	for (size_t i = 0; i < 4; i++)
+		c->p[i].x = c->p[i].y = (double)i;
+	assert_eq(gsc_shapegen_label(c, c), GSC_EINVAL);
+	gsc_contour_free(c);
+}
+
+int
+main(int argc, char **argv)
+{
+	uint64_t seed = (uint64_t)time(NULL);
+	if (argc > 1) {
+		char *end;
+		seed = strtoull(argv[1], &end, 10);
+		if (*end) {
+			fprintf(stderr, "usage: %s [SEED]\n", argv[0]);
+			return 2;
+		}
+	}
+	printf("seed %llu\n", (unsigned long long)seed);
+	rng_state = seed;
+
+	test_every_shape();
+	test_placement();
+	test_render_label();
+	test_twins();
+	test_noise();
+	test_udist();
+	test_errors();
+	return test_exit();
+}
