@@ -20,5 +20,5 @@ netpbm_dep = cc.find_library('netpbm', has_headers: ['netpbm/pgm.h'])
 
 subdir('core')
 subdir('cli')
-subdir('tests')
 subdir('bench')
+subdir('tests')

@@ -84,16 +84,17 @@ int
 main(int argc, char **argv)
 {
 	struct cli_shape_opts so;
-	size_t ranks = 0, jobs = 2;
+	size_t ranks = 0, jobs = 2, expect_min = 0;
 	const char *csv = NULL;
 	int quiet = 0;
 	struct option opts[64];
 	size_t no = 0;
-	enum { OPT_RANKS = 1, OPT_JOBS, OPT_CSV, OPT_QUIET };
+	enum { OPT_RANKS = 1, OPT_JOBS, OPT_CSV, OPT_QUIET, OPT_EXPECT };
 	opts[no++] = (struct option){"ranks", required_argument, NULL, OPT_RANKS};
 	opts[no++] = (struct option){"jobs", required_argument, NULL, OPT_JOBS};
 	opts[no++] = (struct option){"csv", required_argument, NULL, OPT_CSV};
 	opts[no++] = (struct option){"quiet", no_argument, NULL, OPT_QUIET};
+	opts[no++] = (struct option){"expect-min", required_argument, NULL, OPT_EXPECT};
 	for (const struct option *o = cli_shape_longopts; o->name; o++)
 		opts[no++] = *o;
 	opts[no] = (struct option){NULL, 0, NULL, 0};
@@ -110,6 +111,9 @@ main(int argc, char **argv)
 			csv = optarg;
 		} else if (c == OPT_QUIET) {
 			quiet = 1;
+		} else if (c == OPT_EXPECT) {
+			if (cli_parse_size(optarg, &expect_min))
+				return CLI_USAGE;
 		} else if (c == '?' || cli_shape_opt("eval-core", c, optarg, &so)) {
 			return CLI_USAGE;
 		}
@@ -242,5 +246,10 @@ main(int argc, char **argv)
 	free(D);
 	free(cnt);
 	free(idx);
+	if (sum < expect_min) {
+		fprintf(stderr, "eval-core: rank-count sum %zu is below the expected %zu\n",
+			sum, expect_min);
+		return 1;
+	}
 	return 0;
 }

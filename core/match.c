@@ -45,11 +45,12 @@ gsc_match_opts_init(struct gsc_match_opts *o)
 	memset(o, 0, sizeof *o);
 	o->matching = GSC_MATCHING_ANCHOR;
 	o->anchors = 2;
-	o->c1 = 1;
-	o->c2 = 1;
+	o->c1 = 4;
+	o->c2 = 4;
 	o->penalty = 1;
 	o->symmetric = 0;
 	o->mirror = 0;
+	o->cost = GSC_COST_DESC;
 }
 
 void
@@ -61,6 +62,7 @@ gsc_match_opts_paper(struct gsc_match_opts *o)
 	o->penalty = 1;
 	o->symmetric = 0;
 	o->mirror = 0;
+	o->cost = GSC_COST_DISSIM;
 }
 
 struct gsc_match_ws *

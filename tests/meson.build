@@ -18,3 +18,16 @@ endforeach
 test('cli', find_program('test-cli.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
   suite: 'cli', timeout: 300)
+
+# Retrieval on the shared Kimia data, a regression floor for the defaults
+# (the measured figures are in README "Results"); skipped without the data.
+data_dir = meson.project_source_root() / '..' / 'shared' / 'data'
+test('kimia99', eval_core, args: ['--expect-min', '860', data_dir / 'kimia99'],
+  suite: 'data', timeout: 300)
+test('kimia216', eval_core, args: ['--expect-min', '1960', data_dir / 'kimia216'],
+  suite: 'data', timeout: 300)
+
+add_test_setup('valgrind',
+  exe_wrapper: ['valgrind', '--error-exitcode=99', '--leak-check=full',
+    '--errors-for-leak-kinds=definite', '-q'],
+  timeout_multiplier: 20)

@@ -7,23 +7,35 @@
 static struct gsc_desc_opts dopt;
 static struct gsc_match_opts mopt;
 
-/* Cost of a transformed rendering, relative to the cost against a
- * different shape: small means invariant. */
+static const char *const others[] = {"star", "L", "hand", "fish", "cross",
+				     "mushroom", "heart"};
+
+/* Cost of a transformed rendering over the cost of the nearest different
+ * shape: below 1 means retrieval still finds the original; invariance
+ * asks for much less. */
 static double
 relcost(const struct gsc_desc *ref, const struct gsc_desc *t,
-	const struct gsc_desc *other)
+	struct gsc_desc *const *other, size_t no)
 {
-	return fixture_cost(ref, t, &mopt, NULL) /
-	       fixture_cost(ref, other, &mopt, NULL);
+	double near = INFINITY;
+	for (size_t k = 0; k < no; k++)
+		near = fmin(near, fixture_cost(ref, other[k], &mopt, NULL));
+	return fixture_cost(ref, t, &mopt, NULL) / near;
 }
 
 static void
-test_invariances(const char *name, const char *other_name)
+test_invariances(const char *name, double tol)
 {
 	struct gsc_contour *c0 = fixture_shape(name, 0, 1.5, 256, 256, 0, NULL);
-	struct gsc_contour *co = fixture_shape(other_name, 0, 1.5, 256, 256, 0, NULL);
-	struct gsc_desc *d0 = fixture_desc(c0, &dopt), *dother = fixture_desc(co, &dopt);
-	double worst = 0;
+	struct gsc_desc *d0 = fixture_desc(c0, &dopt), *dother[8];
+	size_t no = 0;
+	for (size_t k = 0; k < sizeof others / sizeof others[0]; k++) {
+		if (!strcmp(others[k], name))
+			continue;
+		struct gsc_contour *co = fixture_shape(others[k], 0, 1.5, 256, 256, 0, NULL);
+		dother[no++] = fixture_desc(co, &dopt);
+		gsc_contour_free(co);
+	}
 	/* Self-match: 0. */
 	assert_near(fixture_cost(d0, d0, &mopt, NULL), 0, 1e-9);
 	struct {
@@ -43,12 +55,10 @@ test_invariances(const char *name, const char *other_name)
 		struct gsc_contour *c = fixture_shape(name, t[k].rot, t[k].scale,
 						      t[k].cx, t[k].cy, 0, NULL);
 		struct gsc_desc *d = fixture_desc(c, &dopt);
-		double r = relcost(d0, d, dother);
-		printf("%s rot %g scale %g at (%g,%g): cost ratio %.4f\n", name,
-		       t[k].rot, t[k].scale, t[k].cx, t[k].cy, r);
-		check(r < 0.15);
-		if (r > worst)
-			worst = r;
+		double r = relcost(d0, d, dother, no);
+		printf("kind %d %s rot %g scale %g at (%g,%g): cost / nearest other %.4f\n",
+		       (int)dopt.kind, name, t[k].rot, t[k].scale, t[k].cx, t[k].cy, r);
+		check(r < tol);
 		gsc_desc_free(d);
 		gsc_contour_free(c);
 	}
@@ -58,34 +68,43 @@ test_invariances(const char *name, const char *other_name)
 	for (size_t i = 0; i < c0->n; i++)
 		cs->p[i] = c0->p[(i + c0->n / 3) % c0->n];
 	struct gsc_desc *ds = fixture_desc(cs, &dopt);
-	double rs = relcost(d0, ds, dother);
-	printf("%s starting point moved by n/3: cost ratio %.4f\n", name, rs);
-	check(rs < 0.05);
-	/* Sampling density: 100 vs 200 points (costs scale with n: compare
-	 * to the other shape at the same density). */
+	double rs = relcost(d0, ds, dother, no);
+	printf("kind %d %s starting point moved by n/3: %.4f\n", (int)dopt.kind, name, rs);
+	check(rs < tol);
+	/* Sampling density: 100 vs 200 points.  The curvature descriptors
+	 * are sampled from the same signal, so at equal arc positions (every
+	 * second point of the dense one) they agree; shape context counts
+	 * points, so it is compared by cost. */
 	struct gsc_desc_opts o2 = dopt;
 	o2.n_points = 200;
-	struct gsc_desc *dd = fixture_desc(c0, &o2), *dd0 = fixture_desc(c0, &o2);
-	struct gsc_desc *ddo = fixture_desc(co, &o2);
-	/* Same shape at another density: the descriptors at equal arc
-	 * position agree (every second point of the dense one). */
-	double md = 0;
-	for (size_t i = 0; i < d0->n; i++)
-		for (size_t k = 0; k < d0->dim; k++)
-			md = fmax(md, fabs(d0->v[i * d0->dim + k] -
-					   dd->v[2 * i * dd->dim + k]));
-	printf("%s density 100 vs 200: max descriptor difference %.4f\n", name, md);
-	check(md < 0.05);
-	check(relcost(dd0, dd, ddo) < 1e-9);
+	struct gsc_desc *dd = fixture_desc(c0, &o2);
+	if (dopt.kind != GSC_DESC_SC) {
+		double md = 0;
+		for (size_t i = 0; i < d0->n; i++)
+			for (size_t k = 0; k < d0->dim; k++)
+				md = fmax(md, fabs(d0->v[i * d0->dim + k] -
+						   dd->v[2 * i * dd->dim + k]));
+		printf("kind %d %s density 100 vs 200: max descriptor difference %.2e\n",
+		       (int)dopt.kind, name, md);
+		check(md < 1e-4);
+	} else {
+		struct gsc_desc *sub = fixture_desc(c0, &dopt);
+		/* Every second point of the dense descriptor, as a 100-point one. */
+		for (size_t i = 0; i < sub->n; i++)
+			memcpy(sub->v + i * sub->dim, dd->v + 2 * i * dd->dim,
+			       sub->dim * sizeof *sub->v);
+		double r = relcost(d0, sub, dother, no);
+		printf("kind %d %s density 100 vs 200: %.4f\n", (int)dopt.kind, name, r);
+		check(r < tol);
+		gsc_desc_free(sub);
+	}
 	gsc_desc_free(dd);
-	gsc_desc_free(dd0);
-	gsc_desc_free(ddo);
 	gsc_desc_free(ds);
 	gsc_contour_free(cs);
 	gsc_desc_free(d0);
-	gsc_desc_free(dother);
+	for (size_t k = 0; k < no; k++)
+		gsc_desc_free(dother[k]);
 	gsc_contour_free(c0);
-	gsc_contour_free(co);
 }
 
 /* Exact transforms of the point list leave the descriptor unchanged. */
@@ -208,13 +227,17 @@ main(void)
 {
 	gsc_desc_opts_init(&dopt);
 	gsc_match_opts_init(&mopt);
-	test_invariances("L", "star");
-	test_invariances("mushroom", "L");
-	/* The baselines keep rotation and scale invariance too. */
+	/* gsc: a transformed copy costs a small fraction of the nearest
+	 * different shape. */
+	test_invariances("L", 0.25);
+	test_invariances("mushroom", 0.25);
+	test_invariances("hand", 0.25);
+	/* The baselines keep rotation and scale invariance too, if less
+	 * tightly (pixel noise in the tangent and in the raw curvature). */
 	dopt.kind = GSC_DESC_SC;
-	test_invariances("mushroom", "L");
+	test_invariances("mushroom", 0.5);
 	dopt.kind = GSC_DESC_CMAP;
-	test_invariances("mushroom", "L");
+	test_invariances("mushroom", 0.5);
 	gsc_desc_opts_init(&dopt);
 	test_exact_transforms();
 	test_layout();

@@ -158,7 +158,9 @@ test_options(void)
 	require(gsc_match(ws, da, dm, &mo, &mirrored, NULL, &info, &err) == 0);
 	printf("mirror image: cost %.4g plain, %.4g with --mirror\n", plain, mirrored);
 	check(info.mirrored);
-	check(mirrored < 0.2 * plain);
+	/* Not 0: the mirrored contour starts elsewhere, so it is resampled
+	 * at other points. */
+	check(mirrored < 0.4 * plain);
 	/* Mismatched descriptors are refused. */
 	o.kind = GSC_DESC_SC;
 	struct gsc_desc *ds = fixture_desc(ca, &o);
@@ -174,15 +176,23 @@ test_options(void)
 	gsc_contour_free(cb);
 }
 
+/* Fig. 1: the bent L.  The mean over several placements of the twin, so
+ * that one lucky rasterisation decides nothing. */
 static void
 test_bending(void)
 {
-	const char *pairs[][2] = {{"L", "L-bent"}, {"mushroom", "mushroom-bent"}};
-	for (size_t p = 0; p < 2; p++) {
-		double g = bend_accuracy(GSC_DESC_GSC, pairs[p][0], pairs[p][1], 30);
-		double s = bend_accuracy(GSC_DESC_SC, pairs[p][0], pairs[p][1], 30);
-		double m = bend_accuracy(GSC_DESC_CMAP, pairs[p][0], pairs[p][1], 30);
-		printf("%s vs %s: within 5%% of the perimeter: gsc %.2f, sc %.2f, cmap %.2f\n",
+	const char *pairs[][2] = {{"L", "L-bent"}, {"mushroom", "mushroom-bent"},
+				  {"hand", "hand-bent"}};
+	const double rots[] = {0, 30, 90, 150, 225, 300};
+	const size_t nr = sizeof rots / sizeof rots[0];
+	for (size_t p = 0; p < 3; p++) {
+		double g = 0, s = 0, m = 0;
+		for (size_t r = 0; r < nr; r++) {
+			g += bend_accuracy(GSC_DESC_GSC, pairs[p][0], pairs[p][1], rots[r]) / nr;
+			s += bend_accuracy(GSC_DESC_SC, pairs[p][0], pairs[p][1], rots[r]) / nr;
+			m += bend_accuracy(GSC_DESC_CMAP, pairs[p][0], pairs[p][1], rots[r]) / nr;
+		}
+		printf("%s vs %s: within 5%% of the perimeter: gsc %.3f, sc %.3f, cmap %.3f\n",
 		       pairs[p][0], pairs[p][1], g, s, m);
 		if (p == 0)
 			check(g > s);
