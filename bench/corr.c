@@ -7,22 +7,8 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "bench.h"
 #include "cli.h"
-
-static uint64_t
-rnd(uint64_t *s)
-{
-	uint64_t z = (*s += 0x9e3779b97f4a7c15ull);
-	z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-	z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-	return z ^ (z >> 31);
-}
-
-static double
-unif(uint64_t *s)
-{
-	return (double)(rnd(s) >> 11) / 9007199254740992.0;
-}
 
 /* Renders, traces and describes a generated shape; u of every descriptor
  * point from the generator (nearest polygon point). */
@@ -103,11 +89,11 @@ main(int argc, char **argv)
 		double acc[3] = {0};
 		for (size_t t = 0; t < trials; t++) {
 			double *ua, *ub;
-			struct gsc_desc *da = make(argv[p], 2 * M_PI * unif(&s),
-						   0.8 + 0.6 * unif(&s), noise, rnd(&s),
+			struct gsc_desc *da = make(argv[p], 2 * M_PI * bench_unif(&s),
+						   0.8 + 0.6 * bench_unif(&s), noise, bench_rand(&s),
 						   &so.desc, &ua);
-			struct gsc_desc *db = make(argv[p + 1], 2 * M_PI * unif(&s),
-						   0.8 + 0.6 * unif(&s), noise, rnd(&s),
+			struct gsc_desc *db = make(argv[p + 1], 2 * M_PI * bench_unif(&s),
+						   0.8 + 0.6 * bench_unif(&s), noise, bench_rand(&s),
 						   &so.desc, &ub);
 			uint32_t *to = malloc(da->n * sizeof *to);
 			double cost;
@@ -116,21 +102,14 @@ main(int argc, char **argv)
 				fprintf(stderr, "corr: %s\n", err.msg);
 				return 1;
 			}
-			for (size_t i = 0; i < da->n; i++) {
-				size_t best = 0;
-				double bd = 1;
-				for (size_t j = 0; j < db->n; j++) {
-					double du = gsc_shapegen_udist(ua[i], ub[j]);
-					if (du < bd) {
-						bd = du;
-						best = j;
-					}
-				}
-				double e = fabs(db->s[to[i]] - db->s[best]);
-				e = e > 0.5 ? 1 - e : e;
+			double *e = malloc(da->n * sizeof *e);
+			if (!e)
+				return 1;
+			gsc_shapegen_match_errors(ua, da->n, ub, db->s, db->n, to, e);
+			for (size_t i = 0; i < da->n; i++)
 				for (int k = 0; k < 3; k++)
-					acc[k] += (e <= tol[k]) / (double)da->n;
-			}
+					acc[k] += (e[i] <= tol[k]) / (double)da->n;
+			free(e);
 			free(to);
 			free(ua);
 			free(ub);

@@ -6,8 +6,8 @@
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
+#include "bench.h"
 #include "cli.h"
 
 struct item {
@@ -48,14 +48,6 @@ worker(void *arg)
 	}
 	gsc_match_ws_free(ws);
 	return NULL;
-}
-
-static double
-now(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
 }
 
 static int
@@ -156,7 +148,7 @@ main(int argc, char **argv)
 	}
 	fclose(f);
 	struct gsc_err err;
-	double t0 = now();
+	double t0 = bench_now();
 	for (size_t i = 0; i < n; i++) {
 		struct gsc_contour *ct = NULL;
 		snprintf(path, sizeof path, "%s/%s", dir, it[i].file);
@@ -167,7 +159,7 @@ main(int argc, char **argv)
 		}
 		gsc_contour_free(ct);
 	}
-	double t1 = now();
+	double t1 = bench_now();
 	double *D = calloc(n * n, sizeof *D);
 	struct job j = {.it = it, .n = n, .mo = &so.match, .D = D};
 	pthread_mutex_init(&j.mu, NULL);
@@ -178,7 +170,7 @@ main(int argc, char **argv)
 		pthread_create(&th[k], NULL, worker, &j);
 	for (size_t k = 0; k < jobs; k++)
 		pthread_join(th[k], NULL);
-	double t2 = now();
+	double t2 = bench_now();
 	if (j.rc) {
 		fprintf(stderr, "eval-core: a match failed\n");
 		return CLI_FAIL;

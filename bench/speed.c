@@ -6,31 +6,9 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <time.h>
 
+#include "bench.h"
 #include "gsc.h"
-
-static double
-now(void)
-{
-	struct timespec t;
-	clock_gettime(CLOCK_MONOTONIC, &t);
-	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
-}
-
-static int
-cmp_double(const void *a, const void *b)
-{
-	double x = *(const double *)a, y = *(const double *)b;
-	return (x > y) - (x < y);
-}
-
-static double
-median(double *v, size_t n)
-{
-	qsort(v, n, sizeof *v, cmp_double);
-	return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
 
 #define BATCHES 15
 
@@ -67,21 +45,21 @@ main(int argc, char **argv)
 	size_t ntrace = reps / 20 + 1, ndesc = reps / 4 + 1;
 	struct gsc_match_ws *ws = gsc_match_ws_new();
 	for (int b = 0; b < BATCHES; b++) {
-		double t0 = now();
+		double t0 = bench_now();
 		for (size_t r = 0; r < ntrace; r++) {
 			struct gsc_contour *x;
 			if (gsc_contour_trace(m[r % ns], &x, &err))
 				return 1;
 			gsc_contour_free(x);
 		}
-		double t1 = now();
+		double t1 = bench_now();
 		for (size_t r = 0; r < ndesc; r++) {
 			struct gsc_desc *x;
 			if (gsc_desc_compute(c[r % ns], &dopt, &x, &err))
 				return 1;
 			gsc_desc_free(x);
 		}
-		double t2 = now();
+		double t2 = bench_now();
 		double sum = 0;
 		for (size_t r = 0; r < reps; r++) {
 			double cost;
@@ -90,7 +68,7 @@ main(int argc, char **argv)
 				return 1;
 			sum += cost;
 		}
-		double t3 = now();
+		double t3 = bench_now();
 		if (b == 0)
 			checksum = sum;
 		tt[b] = (t1 - t0) / (double)ntrace;
@@ -99,9 +77,9 @@ main(int argc, char **argv)
 	}
 	printf("gsc speed, 1 thread, n = %zu points, dim = %zu, %d batches (median)\n",
 	       d[0]->n, d[0]->dim, BATCHES);
-	printf("  image to contour (256x256):  %8.1f us   (target: none)\n", 1e6 * median(tt, BATCHES));
-	printf("  descriptor from a contour:   %8.1f us   (target <= 50 us)\n", 1e6 * median(td, BATCHES));
-	printf("  correspondence cost / pair:  %8.2f us   (target <= 20 us)\n", 1e6 * median(tm, BATCHES));
+	printf("  image to contour (256x256):  %8.1f us   (target: none)\n", 1e6 * bench_median(tt, BATCHES));
+	printf("  descriptor from a contour:   %8.1f us   (target <= 50 us)\n", 1e6 * bench_median(td, BATCHES));
+	printf("  correspondence cost / pair:  %8.2f us   (target <= 20 us)\n", 1e6 * bench_median(tm, BATCHES));
 	printf("  checksum %.6f over %zu pairs\n", checksum, reps);
 	gsc_match_ws_free(ws);
 	for (size_t i = 0; i < ns; i++) {

@@ -55,6 +55,16 @@ GSC_API int gsc_shapegen_render(const struct gsc_contour *poly, size_t width,
 GSC_API int gsc_shapegen_label(const struct gsc_contour *poly,
 			       struct gsc_contour *c);
 
+/* Errors of a correspondence against the truth.  For every point i of A
+ * (generator parameter ua[i]) matched to point to[i] of B (parameters ub,
+ * arc positions sb as fractions of B's perimeter), err[i] receives the
+ * geodesic distance, as a fraction of B's perimeter, from to[i] to the true
+ * match (the point of B whose parameter is nearest ua[i]). */
+GSC_API void gsc_shapegen_match_errors(const double *ua, size_t na,
+				       const double *ub, const float *sb,
+				       size_t nb, const uint32_t *to,
+				       double *err);
+
 /* Cyclic distance between two parameters, in [0, 0.5]. */
 GSC_API double gsc_shapegen_udist(double u1, double u2);
 

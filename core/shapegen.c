@@ -818,3 +818,23 @@ gsc_shapegen_udist(double u1, double u2)
 	d -= floor(d);
 	return d > 0.5 ? 1 - d : d;
 }
+
+void
+gsc_shapegen_match_errors(const double *ua, size_t na, const double *ub,
+			  const float *sb, size_t nb, const uint32_t *to,
+			  double *err)
+{
+	for (size_t i = 0; i < na; i++) {
+		size_t best = 0;
+		double bd = 1;
+		for (size_t j = 0; j < nb; j++) {
+			double du = gsc_shapegen_udist(ua[i], ub[j]);
+			if (du < bd) {
+				bd = du;
+				best = j;
+			}
+		}
+		double e = fabs((double)sb[to[i]] - (double)sb[best]);
+		err[i] = e > 0.5 ? 1 - e : e;
+	}
+}

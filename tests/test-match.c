@@ -18,27 +18,16 @@ label_desc(const struct gsc_contour *poly, const struct gsc_desc *d, double *u)
 }
 
 /* Share of A's points matched within tol (fraction of B's perimeter) of
- * their true match, the point of B with the same generator parameter. */
+ * their true match. */
 static double
 accuracy(const struct gsc_desc *a, const double *ua, const struct gsc_desc *b,
 	 const double *ub, const uint32_t *to, double tol)
 {
+	double e[1000];
 	size_t ok = 0;
-	for (size_t i = 0; i < a->n; i++) {
-		size_t best = 0;
-		double bd = 1;
-		for (size_t j = 0; j < b->n; j++) {
-			double du = gsc_shapegen_udist(ua[i], ub[j]);
-			if (du < bd) {
-				bd = du;
-				best = j;
-			}
-		}
-		double e = fabs(b->s[to[i]] - b->s[best]);
-		if (e > 0.5)
-			e = 1 - e;
-		ok += e <= tol;
-	}
+	gsc_shapegen_match_errors(ua, a->n, ub, b->s, b->n, to, e);
+	for (size_t i = 0; i < a->n; i++)
+		ok += e[i] <= tol;
 	return (double)ok / (double)a->n;
 }
 
