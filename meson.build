@@ -19,6 +19,7 @@ gif_dep = cc.find_library('gif', has_headers: ['gif_lib.h'])
 netpbm_dep = cc.find_library('netpbm', has_headers: ['netpbm/pgm.h'])
 
 subdir('core')
+subdir('index')
 subdir('cli')
 subdir('bench')
 subdir('tests')

@@ -3,3 +3,4 @@ eval_core = executable('eval-core', 'eval-core.c',
 speed = executable('speed', 'speed.c', dependencies: [gsc_dep])
 benchmark('speed', speed, args: ['2000'], timeout: 600)
 corr = executable('corr', 'corr.c', dependencies: [cli_dep])
+make_dataset = executable('make-dataset', 'make-dataset.c', dependencies: [cli_dep])

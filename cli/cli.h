@@ -23,6 +23,7 @@ int cli_load_contour(const char *spec, int invert, struct gsc_contour **out,
 struct cli_shape_opts {
 	struct gsc_desc_opts desc;
 	struct gsc_match_opts match;
+	int desc_given; /* a descriptor option or a preset was given */
 };
 
 /* Fills the defaults (or the paper preset if argv holds "--preset paper"). */
@@ -50,6 +51,19 @@ int cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 		   const struct gsc_contour *cb, const struct gsc_desc *da,
 		   const struct gsc_desc *db, const uint32_t *to,
 		   const char *title, struct gsc_err *err);
+
+/* A row of silhouettes with captions: the query, then its hits (Fig. 4 of
+ * the paper).  n shapes c[0..n), caption lines top[i] and bottom[i]
+ * (either may be NULL). */
+int cli_draw_sheet(const char *path, struct gsc_contour *const *c, size_t n,
+		   char *const *top, char *const *bottom, struct gsc_err *err);
+
+/* The dissimilarity matrix as an image (Fig. 5): n x n costs D in the
+ * order given by perm (perm[k] = row shown k-th), dark = similar, with
+ * lines between classes (label changes along perm) and the class names. */
+int cli_draw_matrix(const char *path, const double *D, size_t n,
+		    const size_t *perm, char *const *label,
+		    struct gsc_err *err);
 
 /* Writes s as a JSON string literal (quotes included). */
 void cli_json_string(FILE *f, const char *s);

@@ -177,6 +177,7 @@ cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv)
 		    !strcmp(argv[i], "--preset=paper"))
 			paper = 1;
 	}
+	o->desc_given = 0;
 	if (paper) {
 		gsc_desc_opts_paper(&o->desc);
 		gsc_match_opts_paper(&o->match);
@@ -201,6 +202,8 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	struct gsc_match_opts *m = &o->match;
 	double x;
 	size_t z;
+	if (opt < OPT_MATCHING)
+		o->desc_given = 1;
 	switch (opt) {
 	case OPT_DESCRIPTOR:
 		if (!strcmp(arg, "gsc"))

@@ -3,6 +3,7 @@
 #include <cairo-svg.h>
 #include <cairo.h>
 #include <math.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "cli.h"
@@ -133,4 +134,176 @@ cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 		return gsc_err_set(err, GSC_EIO, "%s: cannot write: %s", path,
 				   cairo_status_to_string(st));
 	return 0;
+}
+
+/* Fits contour c into a box x0, y0, side s (with a margin) and fills it. */
+static void
+draw_in_box(cairo_t *cr, const struct gsc_contour *c, double x0, double y0,
+	    double s)
+{
+	struct draw_frame f;
+	draw_fit(c, 0.84 * s, x0 + 0.08 * s, y0 + 0.08 * s, &f);
+	double x, y;
+	cairo_new_path(cr);
+	for (size_t i = 0; i < c->n; i++) {
+		draw_xy(&f, c->p[i], &x, &y);
+		if (i == 0)
+			cairo_move_to(cr, x, y);
+		else
+			cairo_line_to(cr, x, y);
+	}
+	cairo_close_path(cr);
+	cairo_set_source_rgb(cr, 0.15, 0.15, 0.2);
+	cairo_fill(cr);
+}
+
+/* Centred text, shortened with an ellipsis to fit width w. */
+static void
+draw_caption(cairo_t *cr, const char *s, double cx, double y, double w)
+{
+	char buf[256];
+	cairo_text_extents_t te;
+	snprintf(buf, sizeof buf, "%s", s);
+	cairo_text_extents(cr, buf, &te);
+	size_t len = strlen(buf);
+	while (te.width > w && len > 4) {
+		len--;
+		memcpy(buf + len - 3, "...", 4);
+		cairo_text_extents(cr, buf, &te);
+	}
+	cairo_move_to(cr, cx - te.width / 2 - te.x_bearing, y);
+	cairo_show_text(cr, buf);
+}
+
+static int
+draw_finish(cairo_surface_t *sf, cairo_t *cr, const char *path,
+	    struct gsc_err *err)
+{
+	cairo_destroy(cr);
+	cairo_status_t st = cairo_surface_write_to_png(sf, path);
+	cairo_surface_destroy(sf);
+	if (st != CAIRO_STATUS_SUCCESS)
+		return gsc_err_set(err, GSC_EIO, "%s: cannot write: %s", path,
+				   cairo_status_to_string(st));
+	return 0;
+}
+
+int
+cli_draw_sheet(const char *path, struct gsc_contour *const *c, size_t n,
+	       char *const *top, char *const *bottom, struct gsc_err *err)
+{
+	const double cell = 150, cap = 36;
+	double W = cell * (double)n + 20 * (n > 1), H = cell + 2 * cap;
+	cairo_surface_t *sf = cairo_image_surface_create(CAIRO_FORMAT_RGB24, (int)W,
+							 (int)H);
+	cairo_t *cr = cairo_create(sf);
+	cairo_set_source_rgb(cr, 1, 1, 1);
+	cairo_paint(cr);
+	cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL,
+			       CAIRO_FONT_WEIGHT_NORMAL);
+	cairo_set_font_size(cr, 12);
+	for (size_t i = 0; i < n; i++) {
+		/* The query stands apart from its hits. */
+		double x0 = cell * (double)i + (i ? 20 : 0);
+		if (i == 0) {
+			cairo_set_source_rgb(cr, 0.93, 0.95, 1.0);
+			cairo_rectangle(cr, 0, 0, cell, H);
+			cairo_fill(cr);
+		}
+		if (c[i])
+			draw_in_box(cr, c[i], x0, cap, cell);
+		cairo_set_source_rgb(cr, 0.1, 0.1, 0.1);
+		if (top && top[i])
+			draw_caption(cr, top[i], x0 + cell / 2, 22, cell - 8);
+		if (bottom && bottom[i])
+			draw_caption(cr, bottom[i], x0 + cell / 2, cap + cell + 20, cell - 8);
+	}
+	return draw_finish(sf, cr, path, err);
+}
+
+static int
+draw_cmp_double(const void *a, const void *b)
+{
+	double x = *(const double *)a, y = *(const double *)b;
+	return (x > y) - (x < y);
+}
+
+int
+cli_draw_matrix(const char *path, const double *D, size_t n, const size_t *perm,
+		char *const *label, struct gsc_err *err)
+{
+	const double margin = 110, side = n > 600 ? (double)n : 600;
+	const double px = side / (double)n;
+	double W = side + margin + 20, H = side + margin + 20;
+	/* Grey levels from the 2nd to the 98th percentile of the finite
+	 * off-diagonal costs, so that one outlier does not wash out the
+	 * picture. */
+	size_t m = 0;
+	double *v = malloc((n ? n * n : 1) * sizeof *v);
+	if (!v)
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	for (size_t i = 0; i < n; i++)
+		for (size_t j = 0; j < n; j++)
+			if (i != j && isfinite(D[i * n + j]))
+				v[m++] = D[i * n + j];
+	double lo = 0, hi = 1;
+	if (m) {
+		qsort(v, m, sizeof *v, draw_cmp_double);
+		lo = v[(size_t)(0.02 * (double)(m - 1))];
+		hi = v[(size_t)(0.98 * (double)(m - 1))];
+		if (!(hi > lo))
+			hi = lo + 1;
+	}
+	free(v);
+	cairo_surface_t *sf = cairo_image_surface_create(CAIRO_FORMAT_RGB24, (int)W,
+							 (int)H);
+	cairo_t *cr = cairo_create(sf);
+	cairo_set_source_rgb(cr, 1, 1, 1);
+	cairo_paint(cr);
+	for (size_t a = 0; a < n; a++)
+		for (size_t b = 0; b < n; b++) {
+			double d = D[perm[a] * n + perm[b]], g;
+			g = perm[a] == perm[b] ? 0 : !isfinite(d) ? 1 : (d - lo) / (hi - lo);
+			g = g < 0 ? 0 : g > 1 ? 1 : g;
+			cairo_set_source_rgb(cr, g, g, g);
+			cairo_rectangle(cr, margin + (double)b * px, margin + (double)a * px,
+					px + 0.5, px + 0.5);
+			cairo_fill(cr);
+		}
+	/* Class boundaries and names. */
+	cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL,
+			       CAIRO_FONT_WEIGHT_NORMAL);
+	cairo_set_font_size(cr, 11);
+	size_t start = 0;
+	for (size_t a = 1; a <= n; a++) {
+		const char *la = label[perm[a - 1]];
+		const char *lb = a < n ? label[perm[a]] : NULL;
+		int same = a < n && ((!la && !lb) || (la && lb && !strcmp(la, lb)));
+		if (same)
+			continue;
+		double pos = margin + (double)a * px;
+		if (a < n) {
+			cairo_set_source_rgb(cr, 0.85, 0.1, 0.1);
+			cairo_set_line_width(cr, 1);
+			cairo_move_to(cr, margin, pos);
+			cairo_line_to(cr, margin + side, pos);
+			cairo_move_to(cr, pos, margin);
+			cairo_line_to(cr, pos, margin + side);
+			cairo_stroke(cr);
+		}
+		double mid = margin + 0.5 * (double)(start + a) * px;
+		cairo_set_source_rgb(cr, 0.1, 0.1, 0.1);
+		const char *name = la ? la : "(none)";
+		cairo_text_extents_t te;
+		cairo_text_extents(cr, name, &te);
+		cairo_move_to(cr, margin - te.width - 6, mid + te.height / 2);
+		cairo_show_text(cr, name);
+		cairo_save(cr);
+		cairo_move_to(cr, mid + te.height / 2, margin - 6);
+		cairo_rotate(cr, -M_PI / 2);
+		cairo_show_text(cr, name);
+		cairo_restore(cr);
+		start = a;
+	}
+	return draw_finish(sf, cr, path, err);
 }

@@ -9,3 +9,8 @@ gsc_match = executable('gsc-match', 'gsc-match.c',
 
 gsc_gen = executable('gsc-gen', 'gsc-gen.c',
   dependencies: [gsc_dep, cairo_dep], install: true)
+
+gsc_index_exe = executable('gsc-index', 'gsc-index.c',
+  dependencies: [cli_dep, gsc_index_dep], install: true)
+gsc_query = executable('gsc-query', 'gsc-query.c',
+  dependencies: [cli_dep, gsc_index_dep], install: true)

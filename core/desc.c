@@ -27,6 +27,7 @@
  * density m, w, the curvature unit fed to e^C, the clip, the threshold and
  * its C', the bin layout and count, and the form. */
 #include <float.h>
+#include <stdio.h>
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -422,4 +423,175 @@ out:
 	free(th);
 	free(P);
 	return rc;
+}
+
+#define DESC_NQ 5
+static const double desc_quantiles[DESC_NQ] = {0.1, 0.3, 0.5, 0.7, 0.9};
+
+size_t
+gsc_desc_pool_dim(const struct gsc_desc *d)
+{
+	if (d->kind == GSC_DESC_SC)
+		return 2 * d->dim;
+	size_t half = d->form == GSC_FORM_TWOSIDED ? d->dim / 2 : d->dim;
+	return DESC_NQ * half;
+}
+
+int
+gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
+{
+	size_t n = d->n;
+	if (d->kind == GSC_DESC_SC) {
+		for (size_t k = 0; k < d->dim; k++) {
+			double s = 0, s2 = 0;
+			for (size_t i = 0; i < n; i++) {
+				double v = d->v[i * d->dim + k];
+				s += v;
+				s2 += v * v;
+			}
+			double m = s / (double)n, var = s2 / (double)n - m * m;
+			out[2 * k] = (float)m;
+			out[2 * k + 1] = (float)sqrt(var > 0 ? var : 0);
+		}
+		return 0;
+	}
+	size_t half = d->form == GSC_FORM_TWOSIDED ? d->dim / 2 : d->dim;
+	float *col = malloc(n * sizeof *col);
+	if (!col)
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	for (size_t k = 0; k < half; k++) {
+		for (size_t i = 0; i < n; i++)
+			col[i] = d->v[i * d->dim + k];
+		qsort(col, n, sizeof *col, desc_cmp_float);
+		for (size_t q = 0; q < DESC_NQ; q++) {
+			/* Linear interpolation between order statistics. */
+			double x = desc_quantiles[q] * (double)(n - 1);
+			size_t j = (size_t)x;
+			double f = x - (double)j;
+			double v = j + 1 < n ? (1 - f) * col[j] + f * col[j + 1] : col[j];
+			out[k * DESC_NQ + q] = (float)v;
+		}
+	}
+	free(col);
+	return 0;
+}
+
+static const char *const desc_kind_names[] = {"gsc", "sc", "cmap"};
+static const char *const desc_thresh_names[] = {"off", "hard", "hyst"};
+static const char *const desc_cprime_names[] = {"max", "pctl", "const"};
+static const char *const desc_bins_names[] = {"repeat", "exp"};
+static const char *const desc_form_names[] = {"ring", "two-sided"};
+
+size_t
+gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf, size_t cap)
+{
+	int len = snprintf(buf, cap,
+			   "kind=%s points=%zu w=%u signal=%zu unit=%.17g clip=%.17g "
+			   "threshold=%s cprime=%s:%.17g tau=%.17g clip_pos=%d "
+			   "bins=%s nbins=%zu form=%s",
+			   desc_kind_names[o->kind], o->n_points, o->w, o->n_signal,
+			   o->unit, o->clip, desc_thresh_names[o->thresh],
+			   desc_cprime_names[o->cprime], o->cprime_value,
+			   o->tau_factor, o->clip_pos ? 1 : 0,
+			   desc_bins_names[o->bins], o->n_bins,
+			   desc_form_names[o->form]);
+	return len < 0 ? 0 : (size_t)len;
+}
+
+static int
+desc_enum(const char *v, const char *const *names, int n)
+{
+	for (int i = 0; i < n; i++)
+		if (!strcmp(v, names[i]))
+			return i;
+	return -1;
+}
+
+int
+gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
+		    struct gsc_err *err)
+{
+	char buf[1024];
+	unsigned seen = 0;
+	if (strlen(s) >= sizeof buf)
+		return gsc_err_set(err, GSC_EFORMAT, "parameters too long");
+	strcpy(buf, s);
+	gsc_desc_opts_init(o);
+	char *save = NULL;
+	for (char *kv = strtok_r(buf, " ", &save); kv; kv = strtok_r(NULL, " ", &save)) {
+		char *v = strchr(kv, '='), *end = NULL;
+		if (!v)
+			return gsc_err_set(err, GSC_EFORMAT, "parameter '%s' has no value", kv);
+		*v++ = 0;
+		int e;
+		if (!strcmp(kv, "kind") && (e = desc_enum(v, desc_kind_names, 3)) >= 0)
+			o->kind = (enum gsc_desc_kind)e, seen |= 1u << 0;
+		else if (!strcmp(kv, "points"))
+			o->n_points = strtoull(v, &end, 10), seen |= 1u << 1;
+		else if (!strcmp(kv, "w"))
+			o->w = (unsigned)strtoul(v, &end, 10), seen |= 1u << 2;
+		else if (!strcmp(kv, "signal"))
+			o->n_signal = strtoull(v, &end, 10), seen |= 1u << 3;
+		else if (!strcmp(kv, "unit"))
+			o->unit = strtod(v, &end), seen |= 1u << 4;
+		else if (!strcmp(kv, "clip"))
+			o->clip = strtod(v, &end), seen |= 1u << 5;
+		else if (!strcmp(kv, "threshold") && (e = desc_enum(v, desc_thresh_names, 3)) >= 0)
+			o->thresh = (enum gsc_thresh)e, seen |= 1u << 6;
+		else if (!strcmp(kv, "cprime")) {
+			char *colon = strchr(v, ':');
+			if (!colon)
+				return gsc_err_set(err, GSC_EFORMAT, "bad cprime '%s'", v);
+			*colon = 0;
+			if ((e = desc_enum(v, desc_cprime_names, 3)) < 0)
+				return gsc_err_set(err, GSC_EFORMAT, "bad cprime '%s'", v);
+			o->cprime = (enum gsc_cprime)e;
+			o->cprime_value = strtod(colon + 1, &end);
+			seen |= 1u << 7;
+		} else if (!strcmp(kv, "tau"))
+			o->tau_factor = strtod(v, &end), seen |= 1u << 8;
+		else if (!strcmp(kv, "clip_pos"))
+			o->clip_pos = (int)strtol(v, &end, 10), seen |= 1u << 9;
+		else if (!strcmp(kv, "bins") && (e = desc_enum(v, desc_bins_names, 2)) >= 0)
+			o->bins = (enum gsc_bins)e, seen |= 1u << 10;
+		else if (!strcmp(kv, "nbins"))
+			o->n_bins = strtoull(v, &end, 10), seen |= 1u << 11;
+		else if (!strcmp(kv, "form") && (e = desc_enum(v, desc_form_names, 2)) >= 0)
+			o->form = (enum gsc_form)e, seen |= 1u << 12;
+		else
+			return gsc_err_set(err, GSC_EFORMAT, "bad parameter '%s=%s'", kv, v);
+		if (end && *end)
+			return gsc_err_set(err, GSC_EFORMAT, "bad value for '%s': '%s'", kv, v);
+	}
+	if (seen != (1u << 13) - 1)
+		return gsc_err_set(err, GSC_EFORMAT, "incomplete parameters '%s'", s);
+	return gsc_desc_opts_check(o, err) ? GSC_EFORMAT : 0;
+}
+
+size_t
+gsc_desc_opts_diff(const struct gsc_desc_opts *a, const struct gsc_desc_opts *b,
+		   char *buf, size_t cap)
+{
+	char fa[1024], fb[1024];
+	size_t nd = 0, len = 0;
+	gsc_desc_opts_format(a, fa, sizeof fa);
+	gsc_desc_opts_format(b, fb, sizeof fb);
+	if (cap)
+		buf[0] = 0;
+	char *sa = NULL, *sb = NULL;
+	char *ka = strtok_r(fa, " ", &sa), *kb = strtok_r(fb, " ", &sb);
+	for (; ka && kb; ka = strtok_r(NULL, " ", &sa), kb = strtok_r(NULL, " ", &sb)) {
+		if (!strcmp(ka, kb))
+			continue;
+		char *va = strchr(ka, '='), *vb = strchr(kb, '=');
+		*va++ = 0;
+		vb++;
+		if (len < cap) {
+			int w = snprintf(buf + len, cap - len, "%s%s: %s vs %s",
+					 nd ? "; " : "", ka, va, vb);
+			len += w > 0 ? (size_t)w : 0;
+		}
+		nd++;
+	}
+	return nd;
 }

@@ -73,6 +73,20 @@ GSC_API void gsc_desc_opts_paper(struct gsc_desc_opts *o);
 GSC_API int gsc_desc_opts_check(const struct gsc_desc_opts *o,
 				struct gsc_err *err);
 
+/* Canonical text of o ("kind=gsc points=100 w=3 ..."), exact for every
+ * value, into buf (cap bytes, always terminated).  Returns the length. */
+GSC_API size_t gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf,
+				    size_t cap);
+/* Parses the text of gsc_desc_opts_format into o (every key required).
+ * GSC_EFORMAT with a message naming the bad key. */
+GSC_API int gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
+				struct gsc_err *err);
+/* Writes "key: a vs b; ..." for every parameter that differs into buf and
+ * returns how many differ (0: the descriptors are interchangeable). */
+GSC_API size_t gsc_desc_opts_diff(const struct gsc_desc_opts *a,
+				  const struct gsc_desc_opts *b, char *buf,
+				  size_t cap);
+
 enum gsc_metric {
 	GSC_METRIC_L2 = 0,   /* squared Euclidean (DisSim of section 3) */
 	GSC_METRIC_CHI2 = 1, /* chi-squared, for histograms */
@@ -96,6 +110,18 @@ GSC_API int gsc_desc_compute(const struct gsc_contour *c,
 			     const struct gsc_desc_opts *o,
 			     struct gsc_desc **out, struct gsc_err *err);
 GSC_API void gsc_desc_free(struct gsc_desc *d);
+
+/* Pooled descriptor: a fixed-length summary of a shape for prefiltering
+ * candidates before the full correspondence cost.  For the curvature
+ * descriptors, the 10, 30, 50, 70 and 90% quantiles across points of each
+ * bin (of the forward half only for two-sided ones: around a closed contour
+ * the backward bins take the same values, shifted); for shape context, the
+ * mean and standard deviation of each histogram bin.  Invariant like the
+ * descriptors (rotation, scale, translation, starting point).
+ * gsc_desc_pool_dim gives the length; out has that many entries. */
+GSC_API size_t gsc_desc_pool_dim(const struct gsc_desc *d);
+GSC_API int gsc_desc_pool(const struct gsc_desc *d, float *out,
+			  struct gsc_err *err);
 
 /* Signed curvature at each of the n points of c (a closed polygon, ordered
  * counter-clockwise on screen), convex positive, from a least-squares cubic

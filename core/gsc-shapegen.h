@@ -68,6 +68,46 @@ GSC_API void gsc_shapegen_match_errors(const double *ua, size_t na,
 /* Cyclic distance between two parameters, in [0, 0.5]. */
 GSC_API double gsc_shapegen_udist(double u1, double u2);
 
+/* A random deformation of an arbitrary contour (gsc_shapegen_deform),
+ * applied in this order: bend, stretch, scale, noise, rotation,
+ * translation. */
+struct gsc_deform_opts {
+	double rotation; /* radians, counter-clockwise on screen; default 0 */
+	double scale;    /* size factor, > 0; default 1 */
+	double noise;    /* boundary noise amplitude in px after scaling,
+			  * >= 0; default 0 */
+	double bend;     /* largest bend angle in radians, 0..pi/2: the angle
+			  * is drawn uniformly from [-bend, bend]; default 0 */
+	double stretch;  /* the shape becomes 1 + stretch times longer along
+			  * a random direction, > -1; default 0 */
+	uint64_t seed;   /* PRNG seed of the joint, the angle, the stretch
+			  * direction and the noise; default 1 */
+	double cx, cy;   /* where the shape's centroid goes, in px; default
+			  * NAN: where the input's centroid is */
+};
+
+/* Fills the defaults above: the identity. */
+GSC_API void gsc_deform_opts_init(struct gsc_deform_opts *o);
+
+/* A copy of the closed polygon c (a traced silhouette, say: vertices a few
+ * px apart or closer) deformed as o asks, for building large collections
+ * of realistic shapes from a few.  The bend turns the part of the shape
+ * beyond a random joint line (across the middle 60% of the shape) by the
+ * drawn angle, smoothly over a band at least 15% of the shape's size wide,
+ * so the shape bends rather than tears; a bend that would make a simple
+ * polygon cross itself (two parts swung into each other) is redrawn with a
+ * smaller angle, and dropped after a few tries.  The output has c's points
+ * in c's order (reversed, keeping the first, if c runs clockwise), carries
+ * c's u when c has one, and runs counter-clockwise on screen.  The same c,
+ * o and seed give the same output; rotation and scale act exactly (the
+ * output for a rotation a is that for 0 rotated by a about (cx, cy)).
+ * *out is freed with gsc_contour_free.  GSC_ESMALL for fewer than 3
+ * points or no enclosed area, GSC_EINVAL for a non-finite point,
+ * GSC_ERANGE for bad options. */
+GSC_API int gsc_shapegen_deform(const struct gsc_contour *c,
+				const struct gsc_deform_opts *o,
+				struct gsc_contour **out, struct gsc_err *err);
+
 #ifdef __cplusplus
 }
 #endif

@@ -32,6 +32,29 @@
  * stream seeded by o->seed: deterministic, the same for a shape and its
  * twin, and applied before the rotation so that rotating a noisy shape is
  * exactly the rotated noisy shape.
+ *
+ * Deforming any contour (gsc_shapegen_deform).  The same bending, about a
+ * joint drawn from the seed: a random axis direction e through the
+ * centroid, the joint line across it at a uniform position within the
+ * middle 60% of the shape's extent along e, the part beyond it turned by
+ * theta uniform in [-bend, bend] over a band of width w centred on the
+ * line, with the axis placed half-way along the shape's chord in the band.
+ * w is 15% of the shape's size (its larger extent along e and across e),
+ * widened where needed so that |d| phi' = 1.5 |d theta| / w stays below
+ * 0.6 for every vertex in the band: a compact blob curves gently over
+ * most of its length, a limb bends at a joint.  That keeps the map locally
+ * one-to-one, but two parts swung into each other (the bar of a T bent
+ * onto its base) can still cross; so the bent polygon's self-crossings are
+ * counted (a uniform grid of segments, O(n) for a dense contour) and a
+ * bend that adds any is redrawn with a smaller angle, up to
+ * SHAPEGEN_BEND_TRIES times, then dropped (a non-simple input, such as a
+ * traced one-pixel spur, only must not gain crossings).  On the traced
+ * Kimia-99 and -216 silhouettes, 20 seeds each, the first draw was kept in
+ * 6293 of 6300 bends at bend = 30 degrees and 4316 of 4320 at 40; none
+ * was dropped.  A bend costs about 0.3 ms for their 250-450 vertices.
+ * Then the stretch p += stretch (p . v) v along a random unit v, and
+ * placement and noise as above; the noise parameter is the arc-length
+ * fraction of the input (u may be anything, or absent).
  */
 #include <assert.h>
 #include <cairo.h>
@@ -555,9 +578,12 @@ out:
 	return rc;
 }
 
-/* Displaces each vertex along its normal by the noise field of o. */
+/* Displaces each vertex along its normal by the noise field of amplitude
+ * amp and seed, a function of the parameter t[i] in [0, 1) of each vertex
+ * (u for the built-in shapes, the arc-length fraction for deformed ones). */
 static int
-shapegen_noise(struct gsc_contour *c, double amp, uint64_t seed)
+shapegen_noise(struct gsc_contour *c, const double *t, double amp,
+	       uint64_t seed)
 {
 	double freq[SHAPEGEN_NWAVES], phase[SHAPEGEN_NWAVES];
 	double weight[SHAPEGEN_NWAVES], wsum = 0;
@@ -589,7 +615,7 @@ shapegen_noise(struct gsc_contour *c, double amp, uint64_t seed)
 		double smooth = 0;
 		for (size_t j = 0; j < SHAPEGEN_NWAVES; j++)
 			smooth += weight[j] *
-				  sin(2 * M_PI * freq[j] * c->u[i] + phase[j]);
+				  sin(2 * M_PI * freq[j] * t[i] + phase[j]);
 		double jit = 2 * shapegen_uniform(&st) - 1;
 		double off = amp * ((1 - SHAPEGEN_JITTER) * smooth / wsum +
 				    SHAPEGEN_JITTER * jit);
@@ -672,7 +698,8 @@ gsc_shapegen_polygon(const char *name, const struct gsc_shapegen_opts *o,
 		c->p[i].x = (c->p[i].x - 0.5 * (x0 + x1)) * o->scale;
 		c->p[i].y = (c->p[i].y - 0.5 * (y0 + y1)) * o->scale;
 	}
-	if (o->noise > 0 && (rc = shapegen_noise(c, o->noise, o->seed)))
+	if (o->noise > 0 &&
+	    (rc = shapegen_noise(c, c->u, o->noise, o->seed)))
 		goto out;
 	double ca = cos(o->rotation), sa = sin(o->rotation);
 	double cx = isnan(o->cx) ? 0.5 * (double)(o->width - 1) : o->cx;
@@ -837,4 +864,430 @@ gsc_shapegen_match_errors(const double *ua, size_t na, const double *ub,
 		double e = fabs((double)sb[to[i]] - (double)sb[best]);
 		err[i] = e > 0.5 ? 1 - e : e;
 	}
+}
+
+void
+gsc_deform_opts_init(struct gsc_deform_opts *o)
+{
+	assert(o);
+	memset(o, 0, sizeof *o);
+	o->rotation = 0;
+	o->scale = 1;
+	o->noise = 0;
+	o->bend = 0;
+	o->stretch = 0;
+	o->seed = 1;
+	o->cx = NAN;
+	o->cy = NAN;
+}
+
+/* Bend redraws before giving up (see the narrative); each try scales the
+ * drawn angle by (tries - k) / tries. */
+#define SHAPEGEN_BEND_TRIES 6
+/* Band width as a share of the shape's size, and the bound on |d| phi'. */
+#define SHAPEGEN_BAND 0.15
+#define SHAPEGEN_FOLD 0.6
+
+/* Sign of the turn a -> b -> c. */
+static int
+shapegen_orient(const struct gsc_point *a, const struct gsc_point *b,
+		const struct gsc_point *c)
+{
+	double v = (b->x - a->x) * (c->y - a->y) - (b->y - a->y) * (c->x - a->x);
+	return (v > 0) - (v < 0);
+}
+
+/* p, known to be collinear with a-b, lies on the closed segment a-b. */
+static int
+shapegen_within(const struct gsc_point *a, const struct gsc_point *b,
+		const struct gsc_point *p)
+{
+	return fmin(a->x, b->x) <= p->x && p->x <= fmax(a->x, b->x) &&
+	       fmin(a->y, b->y) <= p->y && p->y <= fmax(a->y, b->y);
+}
+
+/* Closed segments a-b and c-d meet (touching counts). */
+static int
+shapegen_meet(const struct gsc_point *a, const struct gsc_point *b,
+	      const struct gsc_point *c, const struct gsc_point *d)
+{
+	int o1 = shapegen_orient(a, b, c), o2 = shapegen_orient(a, b, d);
+	int o3 = shapegen_orient(c, d, a), o4 = shapegen_orient(c, d, b);
+	if (o1 != o2 && o3 != o4)
+		return 1;
+	return (!o1 && shapegen_within(a, b, c)) ||
+	       (!o2 && shapegen_within(a, b, d)) ||
+	       (!o3 && shapegen_within(c, d, a)) ||
+	       (!o4 && shapegen_within(c, d, b));
+}
+
+/* The cells of the grid (origin x0, y0, cell h, nx x ny) that the bounding
+ * box of edge i covers. */
+struct shapegen_grid {
+	double x0, y0, h;
+	size_t nx, ny;
+};
+
+static void
+shapegen_cells(const struct shapegen_grid *g, const struct gsc_contour *c,
+	       size_t i, size_t r[4])
+{
+	const struct gsc_point *a = &c->p[i], *b = &c->p[(i + 1) % c->n];
+	double v[4] = {(fmin(a->x, b->x) - g->x0) / g->h,
+		       (fmin(a->y, b->y) - g->y0) / g->h,
+		       (fmax(a->x, b->x) - g->x0) / g->h,
+		       (fmax(a->y, b->y) - g->y0) / g->h};
+	for (size_t k = 0; k < 4; k++) {
+		size_t lim = (k % 2 ? g->ny : g->nx) - 1;
+		r[k] = v[k] <= 0 ? 0 : (v[k] >= (double)lim ? lim : (size_t)v[k]);
+	}
+}
+
+/* Counts the pairs of edges of the closed polygon c that meet other than
+ * at the vertex two neighbours share (and neighbours that fold back onto
+ * each other): 0 for a simple polygon.  Edges are binned into a uniform
+ * grid of about n cells by their bounding boxes; a pair is tested in the
+ * first cell the two boxes share, so it is counted once. */
+static int
+shapegen_crossings(const struct gsc_contour *c, size_t *count)
+{
+	size_t n = c->n, *start = NULL, *item = NULL, total = 0, hits = 0;
+	struct shapegen_grid g;
+	int rc = 0;
+
+	/* Neighbours i, i+1 share p[i+1]; they overlap when collinear and
+	 * turning straight back. */
+	for (size_t i = 0; i < n; i++) {
+		const struct gsc_point *a = &c->p[i], *b = &c->p[(i + 1) % n];
+		const struct gsc_point *d = &c->p[(i + 2) % n];
+		if (n > 2 && shapegen_orient(a, b, d) == 0 &&
+		    (a->x - b->x) * (d->x - b->x) +
+				    (a->y - b->y) * (d->y - b->y) >
+			    0)
+			hits++;
+	}
+	double x1 = -INFINITY, y1 = -INFINITY;
+	g.x0 = g.y0 = INFINITY;
+	for (size_t i = 0; i < n; i++) {
+		g.x0 = fmin(g.x0, c->p[i].x);
+		g.y0 = fmin(g.y0, c->p[i].y);
+		x1 = fmax(x1, c->p[i].x);
+		y1 = fmax(y1, c->p[i].y);
+	}
+	double wd = x1 - g.x0, ht = y1 - g.y0;
+	g.h = fmax(sqrt(wd * ht / (double)n), fmax(wd, ht) / (double)n);
+	if (!(g.h > 0) || !isfinite(g.h))
+		g.h = 1;
+	g.nx = (size_t)(wd / g.h) + 1;
+	g.ny = (size_t)(ht / g.h) + 1;
+	size_t ncell = g.nx * g.ny;
+	start = calloc(ncell + 1, sizeof *start);
+	if (!start) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	/* Counting sort of (cell, edge): count, running sums, then fill
+	 * backwards so that cell k ends up as item[start[k] .. start[k+1])
+	 * with its edges in increasing order. */
+	for (size_t i = 0; i < n; i++) {
+		size_t r[4];
+		shapegen_cells(&g, c, i, r);
+		for (size_t y = r[1]; y <= r[3]; y++)
+			for (size_t x = r[0]; x <= r[2]; x++)
+				start[y * g.nx + x]++;
+	}
+	for (size_t k = 1; k < ncell; k++)
+		start[k] += start[k - 1];
+	total = start[ncell - 1];
+	start[ncell] = total;
+	item = malloc((total ? total : 1) * sizeof *item);
+	if (!item) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	for (size_t i = n; i-- > 0;) {
+		size_t r[4];
+		shapegen_cells(&g, c, i, r);
+		for (size_t y = r[1]; y <= r[3]; y++)
+			for (size_t x = r[0]; x <= r[2]; x++)
+				item[--start[y * g.nx + x]] = i;
+	}
+	for (size_t k = 0; k < ncell; k++) {
+		size_t kx = k % g.nx, ky = k / g.nx;
+		for (size_t a = start[k]; a < start[k + 1]; a++) {
+			size_t i = item[a], ri[4];
+			shapegen_cells(&g, c, i, ri);
+			for (size_t b = a + 1; b < start[k + 1]; b++) {
+				size_t j = item[b], rj[4];
+				/* j > i: skip neighbours, done above. */
+				if (j == i + 1 || (i == 0 && j == n - 1))
+					continue;
+				shapegen_cells(&g, c, j, rj);
+				if ((ri[0] > rj[0] ? ri[0] : rj[0]) != kx ||
+				    (ri[1] > rj[1] ? ri[1] : rj[1]) != ky)
+					continue;
+				hits += shapegen_meet(&c->p[i],
+						      &c->p[(i + 1) % n],
+						      &c->p[j],
+						      &c->p[(j + 1) % n]);
+			}
+		}
+	}
+out:
+	free(item);
+	free(start);
+	*count = hits;
+	return rc;
+}
+
+/* Area centroid of the closed polygon c, about p[0] for precision; *area
+ * gets the signed area. */
+static void
+shapegen_centroid(const struct gsc_contour *c, double *gx, double *gy,
+		  double *area)
+{
+	double ox = c->p[0].x, oy = c->p[0].y, a2 = 0, sx = 0, sy = 0;
+	for (size_t i = 0; i < c->n; i++) {
+		const struct gsc_point *p = &c->p[i], *q = &c->p[(i + 1) % c->n];
+		double x0 = p->x - ox, y0 = p->y - oy;
+		double x1 = q->x - ox, y1 = q->y - oy;
+		double cr = x0 * y1 - x1 * y0;
+		a2 += cr;
+		sx += (x0 + x1) * cr;
+		sy += (y0 + y1) * cr;
+	}
+	*area = 0.5 * a2;
+	*gx = a2 != 0 ? ox + sx / (3 * a2) : ox;
+	*gy = a2 != 0 ? oy + sy / (3 * a2) : oy;
+}
+
+/* One bending of c (centred on its centroid) drawn from *st with angle
+ * at most theta_max: the joint of the narrative, as a shapegen_bend. */
+static struct shapegen_bend
+shapegen_draw_bend(const struct gsc_contour *c, double theta_max,
+		   uint64_t *st)
+{
+	struct shapegen_bend b;
+	size_t n = c->n;
+	double alpha = 2 * M_PI * shapegen_uniform(st);
+	double pos = 0.2 + 0.6 * shapegen_uniform(st);
+	double theta = theta_max * (2 * shapegen_uniform(st) - 1);
+	/* e along the axis (across the joint line), f along the line. */
+	double ex = cos(alpha), ey = sin(alpha), fx = -ey, fy = ex;
+	double s0 = INFINITY, s1 = -INFINITY, r0 = INFINITY, r1 = -INFINITY;
+
+	for (size_t i = 0; i < n; i++) {
+		double s = c->p[i].x * ex + c->p[i].y * ey;
+		double r = c->p[i].x * fx + c->p[i].y * fy;
+		s0 = fmin(s0, s);
+		s1 = fmax(s1, s);
+		r0 = fmin(r0, r);
+		r1 = fmax(r1, r);
+	}
+	double joint = s0 + pos * (s1 - s0);
+	double w = SHAPEGEN_BAND * fmax(s1 - s0, r1 - r0);
+	double mid = 0.5 * (r0 + r1), half = 0.5 * (r1 - r0);
+	int settled = 0;
+	/* Widen the band until it holds |d| phi' below SHAPEGEN_FOLD for
+	 * the vertices inside it; w only grows, and half is bounded by the
+	 * whole chord, so a few rounds settle. */
+	for (size_t round = 0; round < 8 && !settled; round++) {
+		double lo = INFINITY, hi = -INFINITY;
+		for (size_t i = 0; i < n; i++) {
+			double s = c->p[i].x * ex + c->p[i].y * ey;
+			if (fabs(s - joint) > 0.5 * w)
+				continue;
+			double r = c->p[i].x * fx + c->p[i].y * fy;
+			lo = fmin(lo, r);
+			hi = fmax(hi, r);
+		}
+		if (lo > hi) /* no vertex in the band: a coarse polygon */
+			break;
+		double need = 1.5 * fabs(theta) * 0.5 * (hi - lo) /
+			      SHAPEGEN_FOLD;
+		mid = 0.5 * (lo + hi);
+		if (need <= w)
+			settled = 1;
+		else
+			w = need;
+	}
+	if (!settled) {
+		/* The bound for the whole chord holds whatever the band. */
+		mid = 0.5 * (r0 + r1);
+		w = fmax(w, 1.5 * fabs(theta) * half / SHAPEGEN_FOLD);
+	}
+	if (!(w > 0))
+		w = 1;
+	b.ox = (joint - 0.5 * w) * ex + mid * fx;
+	b.oy = (joint - 0.5 * w) * ey + mid * fy;
+	b.ex = ex;
+	b.ey = ey;
+	b.fx = fx;
+	b.fy = fy;
+	b.w = w;
+	b.theta = theta;
+	b.dmax = INFINITY;
+	return b;
+}
+
+/* Bends c (centred on its centroid) once, redrawing a bend that adds
+ * self-crossings (see the narrative). */
+static int
+shapegen_deform_bend(struct gsc_contour *c, double theta_max, uint64_t seed)
+{
+	struct gsc_point *orig = NULL;
+	uint64_t st = seed;
+	size_t before, after;
+	int rc;
+
+	if ((rc = shapegen_crossings(c, &before)))
+		return rc;
+	orig = malloc(c->n * sizeof *orig);
+	if (!orig)
+		return GSC_ENOMEM;
+	memcpy(orig, c->p, c->n * sizeof *orig);
+	for (size_t k = 0; k < SHAPEGEN_BEND_TRIES; k++) {
+		double f = (double)(SHAPEGEN_BEND_TRIES - k) /
+			   SHAPEGEN_BEND_TRIES;
+		struct shapegen_bend b = shapegen_draw_bend(c, f * theta_max,
+							    &st);
+		shapegen_bend_apply(&b, c);
+		if ((rc = shapegen_crossings(c, &after)))
+			goto out;
+		if (after <= before)
+			goto out;
+		memcpy(c->p, orig, c->n * sizeof *orig);
+	}
+out:
+	free(orig);
+	return rc;
+}
+
+int
+gsc_shapegen_deform(const struct gsc_contour *c,
+		    const struct gsc_deform_opts *o, struct gsc_contour **out,
+		    struct gsc_err *err)
+{
+	struct gsc_contour *d = NULL;
+	double *t = NULL;
+	int rc = 0;
+
+	assert(c && o && out);
+	*out = NULL;
+	if (!(o->scale > 0) || !isfinite(o->scale))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "deform scale %g is not positive", o->scale);
+	if (!(o->noise >= 0) || !isfinite(o->noise))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "noise amplitude %g is negative", o->noise);
+	if (!(o->bend >= 0 && o->bend <= M_PI / 2))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "bend angle %g is outside 0..pi/2", o->bend);
+	if (!(o->stretch > -1) || !isfinite(o->stretch))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "stretch %g is not above -1", o->stretch);
+	if (!isfinite(o->rotation) || isinf(o->cx) || isinf(o->cy))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "rotation and centre must be finite");
+	if (c->n < 3)
+		return gsc_err_set(err, GSC_ESMALL,
+				   "cannot deform a contour of %zu points",
+				   c->n);
+	for (size_t i = 0; i < c->n; i++)
+		if (!isfinite(c->p[i].x) || !isfinite(c->p[i].y))
+			return gsc_err_set(err, GSC_EINVAL,
+					   "contour point %zu is not finite", i);
+	double gx, gy, area;
+	shapegen_centroid(c, &gx, &gy, &area);
+	if (area == 0 || !isfinite(area))
+		return gsc_err_set(err, GSC_ESMALL,
+				   "contour of %zu points encloses no area",
+				   c->n);
+
+	d = gsc_contour_copy(c);
+	t = malloc((c->n + 1) * sizeof *t);
+	if (!d || !t) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	size_t n = d->n;
+	/* Counter-clockwise on screen, keeping the first point. */
+	if (area > 0) {
+		for (size_t i = 1, j = n - 1; i < j; i++, j--) {
+			struct gsc_point tp = d->p[i];
+			d->p[i] = d->p[j];
+			d->p[j] = tp;
+			if (d->u) {
+				double tu = d->u[i];
+				d->u[i] = d->u[j];
+				d->u[j] = tu;
+			}
+		}
+	}
+	/* The noise parameter: arc-length fraction of the input. */
+	t[0] = 0;
+	for (size_t i = 0; i < n; i++) {
+		const struct gsc_point *a = &d->p[i], *b = &d->p[(i + 1) % n];
+		t[i + 1] = t[i] + hypot(b->x - a->x, b->y - a->y);
+	}
+	for (size_t i = 0; i < n; i++)
+		t[i] /= t[n];
+	for (size_t i = 0; i < n; i++) {
+		d->p[i].x -= gx;
+		d->p[i].y -= gy;
+	}
+
+	/* Independent streams, so that a redrawn bend changes nothing
+	 * else. */
+	uint64_t st = o->seed;
+	uint64_t bend_seed = shapegen_rand(&st);
+	uint64_t noise_seed = shapegen_rand(&st);
+	double beta = 2 * M_PI * shapegen_uniform(&st);
+	if (o->bend > 0) {
+		if ((rc = shapegen_deform_bend(d, o->bend, bend_seed)))
+			goto out;
+		/* Back onto the centroid, which the bend moved. */
+		double bx, by, ba;
+		shapegen_centroid(d, &bx, &by, &ba);
+		for (size_t i = 0; i < n; i++) {
+			d->p[i].x -= bx;
+			d->p[i].y -= by;
+		}
+	}
+	if (o->stretch != 0) {
+		double vx = cos(beta), vy = sin(beta);
+		for (size_t i = 0; i < n; i++) {
+			double k = o->stretch *
+				   (d->p[i].x * vx + d->p[i].y * vy);
+			d->p[i].x += k * vx;
+			d->p[i].y += k * vy;
+		}
+	}
+	if (o->scale != 1)
+		for (size_t i = 0; i < n; i++) {
+			d->p[i].x *= o->scale;
+			d->p[i].y *= o->scale;
+		}
+	if (o->noise > 0 && (rc = shapegen_noise(d, t, o->noise, noise_seed)))
+		goto out;
+	double ca = cos(o->rotation), sa = sin(o->rotation);
+	double cx = isnan(o->cx) ? gx : o->cx;
+	double cy = isnan(o->cy) ? gy : o->cy;
+	for (size_t i = 0; i < n; i++) {
+		double x = d->p[i].x, y = d->p[i].y;
+		d->p[i].x = cx + x * ca + y * sa;
+		d->p[i].y = cy - x * sa + y * ca;
+	}
+out:
+	free(t);
+	if (rc) {
+		gsc_contour_free(d);
+		d = NULL;
+		if (rc == GSC_ENOMEM)
+			gsc_err_set(err, rc, "deforming a contour of %zu "
+					     "points: out of memory",
+				    c->n);
+	}
+	*out = d;
+	return rc;
 }

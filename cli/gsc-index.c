@@ -1,0 +1,930 @@
+/* gsc-index: builds and maintains a gsc shape store (SQLite plus a FLANN
+ * prefilter), exports its dissimilarity matrix and scores its retrieval. */
+#include <dirent.h>
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "cli.h"
+#include "gsc-query.h"
+
+static volatile sig_atomic_t interrupted;
+
+static void
+on_signal(int sig)
+{
+	(void)sig;
+	interrupted = 1;
+}
+
+static double
+now(void)
+{
+	struct timespec t;
+	clock_gettime(CLOCK_MONOTONIC, &t);
+	return (double)t.tv_sec + 1e-9 * (double)t.tv_nsec;
+}
+
+/* Progress on a terminal: count, rate, time left; silent otherwise. */
+struct progress {
+	const char *what;
+	double t0, last;
+	int tty;
+};
+
+static void
+progress_init(struct progress *p, const char *what)
+{
+	p->what = what;
+	p->t0 = p->last = now();
+	p->tty = isatty(2);
+}
+
+static int
+progress_cb(size_t done, size_t total, void *ctx)
+{
+	struct progress *p = ctx;
+	double t = now();
+	if (p->tty && (t - p->last > 0.2 || done == total)) {
+		double rate = done / fmax(t - p->t0, 1e-9);
+		double left = rate > 0 ? (double)(total - done) / rate : 0;
+		fprintf(stderr, "\r%s: %zu/%zu, %.1f/s, %d:%02d left  ", p->what, done,
+			total, rate, (int)(left / 60), (int)fmod(left, 60));
+		p->last = t;
+	}
+	return interrupted;
+}
+
+static void
+progress_end(struct progress *p)
+{
+	if (p->tty)
+		fprintf(stderr, "\r\033[K");
+}
+
+/* ---- labels.tsv */
+
+struct labels {
+	size_t n;
+	char **file, **cls;
+};
+
+static void
+labels_free(struct labels *l)
+{
+	for (size_t i = 0; i < l->n; i++) {
+		free(l->file[i]);
+		free(l->cls[i]);
+	}
+	free(l->file);
+	free(l->cls);
+	memset(l, 0, sizeof *l);
+}
+
+/* file<TAB>class per line, a header line first. */
+static int
+labels_load(const char *path, struct labels *l)
+{
+	char line[4096];
+	size_t cap = 0, lineno = 0;
+	FILE *f = fopen(path, "r");
+	if (!f) {
+		fprintf(stderr, "gsc-index: %s: cannot open: %s\n", path, strerror(errno));
+		return -1;
+	}
+	while (fgets(line, sizeof line, f)) {
+		if (lineno++ == 0)
+			continue;
+		line[strcspn(line, "\r\n")] = 0;
+		if (!*line)
+			continue;
+		char *tab = strchr(line, '\t');
+		if (!tab) {
+			fprintf(stderr, "gsc-index: %s:%zu: expected file<TAB>class\n", path,
+				lineno);
+			fclose(f);
+			return -1;
+		}
+		*tab = 0;
+		if (l->n == cap) {
+			cap = cap ? 2 * cap : 256;
+			char **nf = realloc(l->file, cap * sizeof *nf);
+			if (nf)
+				l->file = nf;
+			char **nc = realloc(l->cls, cap * sizeof *nc);
+			if (nc)
+				l->cls = nc;
+			if (!nf || !nc) {
+				fclose(f);
+				return -1;
+			}
+		}
+		l->file[l->n] = strdup(line);
+		l->cls[l->n] = strdup(tab + 1);
+		if (!l->file[l->n] || !l->cls[l->n]) {
+			fclose(f);
+			return -1;
+		}
+		l->n++;
+	}
+	fclose(f);
+	return 0;
+}
+
+/* The class of a shape name: an exact entry, or its base name. */
+static const char *
+labels_find(const struct labels *l, const char *name)
+{
+	const char *base = strrchr(name, '/');
+	base = base ? base + 1 : name;
+	for (size_t i = 0; i < l->n; i++)
+		if (!strcmp(l->file[i], name))
+			return l->cls[i];
+	for (size_t i = 0; i < l->n; i++)
+		if (!strcmp(l->file[i], base))
+			return l->cls[i];
+	return NULL;
+}
+
+/* ---- the files to index */
+
+struct file {
+	char *path, *name;
+	const char *label;
+	uint8_t hash[16];
+	enum gsc_index_state state;
+	/* Filled by the workers. */
+	struct gsc_contour *contour;
+	struct gsc_desc *desc;
+	int rc;
+	char msg[600];
+};
+
+struct files {
+	struct file *f;
+	size_t n, cap;
+};
+
+static int
+files_add(struct files *fs, const char *path, const char *name)
+{
+	if (fs->n == fs->cap) {
+		size_t nc = fs->cap ? 2 * fs->cap : 256;
+		struct file *nf = realloc(fs->f, nc * sizeof *nf);
+		if (!nf)
+			return -1;
+		fs->f = nf;
+		fs->cap = nc;
+	}
+	struct file *f = &fs->f[fs->n];
+	memset(f, 0, sizeof *f);
+	f->path = strdup(path);
+	f->name = strdup(name);
+	if (!f->path || !f->name)
+		return -1;
+	fs->n++;
+	return 0;
+}
+
+static int
+image_ext(const char *name)
+{
+	static const char *const ext[] = {".png", ".gif", ".pgm", ".pbm", ".ppm",
+					  ".pnm", NULL};
+	size_t len = strlen(name);
+	for (size_t i = 0; ext[i]; i++) {
+		size_t el = strlen(ext[i]);
+		if (len > el && !strcasecmp(name + len - el, ext[i]))
+			return 1;
+	}
+	return 0;
+}
+
+/* Walks dir recursively; names are relative to root. */
+static int
+files_walk(struct files *fs, const char *dir, const char *rel, int *errors)
+{
+	DIR *d = opendir(dir);
+	if (!d) {
+		fprintf(stderr, "gsc-index: %s: cannot open: %s\n", dir, strerror(errno));
+		(*errors)++;
+		return 0;
+	}
+	struct dirent *e;
+	while ((e = readdir(d))) {
+		if (e->d_name[0] == '.')
+			continue;
+		char path[4096], name[4096];
+		struct stat sb;
+		snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+		snprintf(name, sizeof name, "%s%s%s", rel, *rel ? "/" : "", e->d_name);
+		if (stat(path, &sb))
+			continue;
+		if (S_ISDIR(sb.st_mode)) {
+			if (files_walk(fs, path, name, errors)) {
+				closedir(d);
+				return -1;
+			}
+		} else if (S_ISREG(sb.st_mode) && image_ext(e->d_name)) {
+			if (files_add(fs, path, name)) {
+				closedir(d);
+				return -1;
+			}
+		}
+	}
+	closedir(d);
+	return 0;
+}
+
+static int
+files_cmp(const void *a, const void *b)
+{
+	return strcmp(((const struct file *)a)->name, ((const struct file *)b)->name);
+}
+
+static void
+files_free(struct files *fs)
+{
+	for (size_t i = 0; i < fs->n; i++) {
+		free(fs->f[i].path);
+		free(fs->f[i].name);
+		gsc_contour_free(fs->f[i].contour);
+		gsc_desc_free(fs->f[i].desc);
+	}
+	free(fs->f);
+}
+
+/* ---- workers: contour and descriptors of a chunk of files */
+
+struct work {
+	struct file **f;
+	size_t n, next;
+	const struct gsc_desc_opts *opts;
+	pthread_mutex_t mu;
+};
+
+static void *
+work_run(void *arg)
+{
+	struct work *w = arg;
+	for (;;) {
+		pthread_mutex_lock(&w->mu);
+		size_t i = w->next++;
+		pthread_mutex_unlock(&w->mu);
+		if (i >= w->n)
+			break;
+		struct file *f = w->f[i];
+		struct gsc_err e;
+		f->rc = gsc_contour_load(f->path, 0, &f->contour, &e);
+		if (!f->rc) {
+			f->rc = gsc_desc_compute(f->contour, w->opts, &f->desc, &e);
+			if (f->rc) {
+				char tmp[sizeof e.msg];
+				snprintf(tmp, sizeof tmp, "%s", e.msg);
+				snprintf(e.msg, sizeof e.msg, "%.200s: %.300s", f->path, tmp);
+			}
+		}
+		if (f->rc)
+			snprintf(f->msg, sizeof f->msg, "%s", e.msg);
+	}
+	return NULL;
+}
+
+static size_t
+cores(void)
+{
+	long n = sysconf(_SC_NPROCESSORS_ONLN);
+	return n > 0 ? (size_t)n : 1;
+}
+
+static void
+work_chunk(struct file **f, size_t n, const struct gsc_desc_opts *opts,
+	   size_t jobs)
+{
+	struct work w = {.f = f, .n = n, .opts = opts};
+	pthread_t th[256];
+	size_t started = 0;
+	pthread_mutex_init(&w.mu, NULL);
+	for (size_t t = 0; t < jobs && t < 256; t++)
+		if (pthread_create(&th[t], NULL, work_run, &w) == 0)
+			started++;
+	if (!started)
+		work_run(&w);
+	for (size_t t = 0; t < started; t++)
+		pthread_join(th[t], NULL);
+	pthread_mutex_destroy(&w.mu);
+}
+
+/* ---- commands */
+
+struct common {
+	const char *db, *labels, *out, *png;
+	size_t jobs, ranks, top;
+	int json, create, exact;
+	struct cli_shape_opts so;
+	struct gsc_query_opts qo;
+};
+
+static int
+open_store(const struct common *c, unsigned flags, struct gsc_index **ix)
+{
+	struct gsc_err e;
+	const struct gsc_desc_opts *p = c->so.desc_given ? &c->so.desc : NULL;
+	if (gsc_index_open(c->db, flags, p, ix, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		return CLI_FAIL;
+	}
+	return 0;
+}
+
+static int
+cmd_build(struct common *c, int argc, char **argv, int create)
+{
+	struct gsc_index *ix = NULL;
+	struct labels lab = {0};
+	struct files fs = {0};
+	struct file **todo = NULL;
+	int errors = 0, rc = CLI_FAIL;
+	size_t added = 0, changed = 0, same = 0, failed = 0;
+	if (argc == 0) {
+		fprintf(stderr, "gsc-index: %s: no folders or files given (see --help)\n",
+			create ? "build" : "add");
+		return CLI_USAGE;
+	}
+	if (c->labels && labels_load(c->labels, &lab))
+		goto out;
+	for (int i = 0; i < argc; i++) {
+		struct stat sb;
+		if (stat(argv[i], &sb)) {
+			fprintf(stderr, "gsc-index: %s: %s\n", argv[i], strerror(errno));
+			errors++;
+			continue;
+		}
+		if (S_ISDIR(sb.st_mode)) {
+			if (files_walk(&fs, argv[i], "", &errors))
+				goto oom;
+		} else {
+			const char *base = strrchr(argv[i], '/');
+			if (files_add(&fs, argv[i], base ? base + 1 : argv[i]))
+				goto oom;
+		}
+	}
+	qsort(fs.f, fs.n, sizeof *fs.f, files_cmp);
+	if (open_store(c, create ? GSC_INDEX_CREATE : 0, &ix))
+		goto out;
+	struct gsc_desc_opts params;
+	gsc_index_params(ix, &params);
+	if (!(todo = malloc((fs.n ? fs.n : 1) * sizeof *todo)))
+		goto oom;
+	size_t ntodo = 0;
+	/* Hash every file; the unchanged ones are done already. */
+	for (size_t i = 0; i < fs.n; i++) {
+		struct file *f = &fs.f[i];
+		struct gsc_err e;
+		f->label = c->labels ? labels_find(&lab, f->name) : NULL;
+		if (gsc_index_hash_file(f->path, f->hash, &e)) {
+			fprintf(stderr, "gsc-index: %s\n", e.msg);
+			failed++;
+			continue;
+		}
+		if (gsc_index_lookup(ix, f->name, f->hash, &f->state)) {
+			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+			goto out;
+		}
+		if (f->state == GSC_INDEX_SAME) {
+			same++;
+			if (f->label && gsc_index_set_label(ix, f->name, f->label)) {
+				fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+				goto out;
+			}
+			continue;
+		}
+		todo[ntodo++] = f;
+	}
+	signal(SIGINT, on_signal);
+	signal(SIGTERM, on_signal);
+	struct progress pr;
+	progress_init(&pr, "gsc-index: indexing");
+	size_t jobs = c->jobs ? c->jobs : cores();
+	/* Chunks computed in parallel, each written in one transaction, so a
+	 * kill loses at most the chunk in flight. */
+	size_t chunk = 32 * jobs;
+	for (size_t at = 0; at < ntodo && !interrupted; at += chunk) {
+		size_t n = ntodo - at < chunk ? ntodo - at : chunk;
+		work_chunk(todo + at, n, &params, jobs);
+		if (gsc_index_begin(ix)) {
+			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+			goto out;
+		}
+		for (size_t k = 0; k < n; k++) {
+			struct file *f = todo[at + k];
+			if (f->rc) {
+				if (pr.tty)
+					fprintf(stderr, "\r\033[K");
+				fprintf(stderr, "gsc-index: %s (skipped)\n", f->msg);
+				failed++;
+				continue;
+			}
+			if (gsc_index_put(ix, f->name, f->path, f->label, f->hash,
+					  f->contour, f->desc)) {
+				fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+				gsc_index_rollback(ix);
+				goto out;
+			}
+			if (f->state == GSC_INDEX_CHANGED)
+				changed++;
+			else
+				added++;
+			gsc_contour_free(f->contour);
+			gsc_desc_free(f->desc);
+			f->contour = NULL;
+			f->desc = NULL;
+		}
+		if (gsc_index_commit(ix)) {
+			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+			goto out;
+		}
+		progress_cb(at + n, ntodo, &pr);
+	}
+	progress_end(&pr);
+	if (interrupted) {
+		fprintf(stderr,
+			"gsc-index: interrupted: %zu shapes stored; run the same command again to resume\n",
+			added + changed);
+		rc = 130;
+		goto out;
+	}
+	int rebuilt;
+	if (gsc_index_prefilter_sync(ix, &rebuilt)) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		goto out;
+	}
+	double dt = now() - pr.t0;
+	fprintf(stderr,
+		"gsc-index: %s: %zu new, %zu changed, %zu unchanged, %zu skipped (%.1f shapes/s)\n",
+		c->db, added, changed, same, failed + (size_t)errors,
+		(added + changed) / fmax(dt, 1e-9));
+	/* Exit 3: the store is complete but for the files reported above. */
+	rc = failed || errors ? 3 : CLI_OK;
+	goto out;
+oom:
+	fprintf(stderr, "gsc-index: out of memory\n");
+out:
+	free(todo);
+	files_free(&fs);
+	labels_free(&lab);
+	gsc_index_close(ix);
+	return rc;
+}
+
+static int
+cmd_remove(struct common *c, int argc, char **argv)
+{
+	struct gsc_index *ix;
+	int rc = CLI_OK;
+	if (argc == 0) {
+		fprintf(stderr, "gsc-index: remove: no names given\n");
+		return CLI_USAGE;
+	}
+	if (open_store(c, 0, &ix))
+		return CLI_FAIL;
+	for (int i = 0; i < argc; i++)
+		if (gsc_index_remove(ix, argv[i])) {
+			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+			rc = CLI_FAIL;
+		}
+	gsc_index_close(ix);
+	return rc;
+}
+
+static int
+list_one(const struct gsc_index_shape *s, void *ctx)
+{
+	const struct common *c = ctx;
+	if (c->json) {
+		static int first = 1;
+		printf("%s{\"name\": ", first ? "" : ", ");
+		cli_json_string(stdout, s->name);
+		printf(", \"label\": ");
+		if (s->label)
+			cli_json_string(stdout, s->label);
+		else
+			printf("null");
+		printf(", \"path\": ");
+		cli_json_string(stdout, s->path);
+		printf("}");
+		first = 0;
+	} else {
+		printf("%s\t%s\t%s\n", s->name, s->label ? s->label : "-", s->path);
+	}
+	return 0;
+}
+
+static int
+cmd_list(struct common *c)
+{
+	struct gsc_index *ix;
+	if (open_store(c, GSC_INDEX_READONLY, &ix))
+		return CLI_FAIL;
+	if (c->json)
+		printf("[");
+	int rc = gsc_index_foreach(ix, 0, list_one, c);
+	if (c->json)
+		printf("]\n");
+	if (rc)
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+	gsc_index_close(ix);
+	return rc ? CLI_FAIL : CLI_OK;
+}
+
+static int
+cmd_info(struct common *c)
+{
+	struct gsc_index *ix;
+	struct gsc_index_info in;
+	if (open_store(c, GSC_INDEX_READONLY, &ix))
+		return CLI_FAIL;
+	int rc = gsc_index_info(ix, &in);
+	if (rc) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+	} else {
+		printf("store       %s\n", c->db);
+		printf("schema      %d (generation %lld)\n", in.schema, (long long)in.generation);
+		printf("shapes      %zu (%zu labelled, %zu classes)\n", in.shapes,
+		       in.labelled, in.classes);
+		printf("descriptor  %zu points x %zu floats, pooled %zu floats\n",
+		       in.points, in.dim, in.pooled_dim);
+		printf("parameters  %s\n", in.params);
+		printf("on disk     database %.1f MB (descriptors %.1f MB), prefilter %.1f MB\n",
+		       in.db_bytes / 1e6, in.desc_bytes / 1e6, in.prefilter_bytes / 1e6);
+	}
+	gsc_index_close(ix);
+	return rc ? CLI_FAIL : CLI_OK;
+}
+
+static int
+cmd_rebuild(struct common *c)
+{
+	struct gsc_index *ix;
+	struct gsc_err e;
+	/* Opened without parameters: the point is to change them. */
+	if (gsc_index_open(c->db, 0, NULL, &ix, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		return CLI_FAIL;
+	}
+	struct progress pr;
+	progress_init(&pr, "gsc-index: rebuilding");
+	signal(SIGINT, on_signal);
+	int rc = gsc_index_rebuild(ix, &c->so.desc, progress_cb, &pr);
+	progress_end(&pr);
+	if (!rc)
+		rc = gsc_index_prefilter_sync(ix, NULL);
+	if (rc)
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+	gsc_index_close(ix);
+	return rc ? CLI_FAIL : CLI_OK;
+}
+
+/* Rows in label order (then name order), for the picture. */
+static const struct gsc_index_all *sort_all;
+
+static int
+perm_cmp(const void *x, const void *y)
+{
+	size_t a = *(const size_t *)x, b = *(const size_t *)y;
+	const char *la = sort_all->label[a], *lb = sort_all->label[b];
+	int r = strcmp(la ? la : "", lb ? lb : "");
+	return r ? r : strcmp(sort_all->name[a], sort_all->name[b]);
+}
+
+static int
+write_csv(const char *path, const struct gsc_index_all *a, const double *D)
+{
+	FILE *f = !strcmp(path, "-") ? stdout : fopen(path, "w");
+	if (!f) {
+		fprintf(stderr, "gsc-index: %s: cannot create: %s\n", path, strerror(errno));
+		return -1;
+	}
+	fprintf(f, "name");
+	for (size_t j = 0; j < a->n; j++)
+		fprintf(f, ",%s", a->name[j]);
+	fprintf(f, "\n");
+	for (size_t i = 0; i < a->n; i++) {
+		fprintf(f, "%s", a->name[i]);
+		for (size_t j = 0; j < a->n; j++)
+			fprintf(f, ",%.9g", D[i * a->n + j]);
+		fprintf(f, "\n");
+	}
+	int bad = ferror(f);
+	if (f != stdout)
+		bad |= fclose(f) != 0;
+	else
+		bad |= fflush(f) != 0;
+	if (bad) {
+		fprintf(stderr, "gsc-index: %s: write error\n", path);
+		return -1;
+	}
+	return 0;
+}
+
+static int
+cmd_matrix(struct common *c)
+{
+	struct gsc_index *ix;
+	struct gsc_index_all *a = NULL;
+	struct gsc_err e;
+	double *D = NULL;
+	size_t *perm = NULL;
+	int rc = CLI_FAIL;
+	if (!c->out && !c->png) {
+		fprintf(stderr, "gsc-index: matrix: give --out FILE.csv and/or --png FILE.png\n");
+		return CLI_USAGE;
+	}
+	if (open_store(c, GSC_INDEX_READONLY, &ix))
+		return CLI_FAIL;
+	if (gsc_index_all_load(ix, &a)) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		goto out;
+	}
+	if (!(D = malloc((a->n ? a->n * a->n : 1) * sizeof *D)) ||
+	    !(perm = malloc((a->n ? a->n : 1) * sizeof *perm))) {
+		fprintf(stderr, "gsc-index: out of memory for a %zu x %zu matrix\n", a->n, a->n);
+		goto out;
+	}
+	struct progress pr;
+	progress_init(&pr, "gsc-index: matrix rows");
+	signal(SIGINT, on_signal);
+	int r = gsc_matrix_compute(a, &c->so.match, c->jobs, D, progress_cb, &pr, &e);
+	progress_end(&pr);
+	if (r) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		goto out;
+	}
+	if (c->out && write_csv(c->out, a, D))
+		goto out;
+	if (c->png) {
+		for (size_t i = 0; i < a->n; i++)
+			perm[i] = i;
+		sort_all = a;
+		qsort(perm, a->n, sizeof *perm, perm_cmp);
+		if (cli_draw_matrix(c->png, D, a->n, perm, a->label, &e)) {
+			fprintf(stderr, "gsc-index: %s\n", e.msg);
+			goto out;
+		}
+	}
+	rc = CLI_OK;
+out:
+	free(D);
+	free(perm);
+	gsc_index_all_free(a);
+	gsc_index_close(ix);
+	return rc;
+}
+
+static void
+print_eval(const char *what, const struct gsc_eval *ev, double secs)
+{
+	printf("%-12s", what);
+	for (size_t r = 0; r < ev->ranks; r++)
+		printf(" %4zu", ev->counts[r]);
+	printf("  %6zu  %7.4f  %6.4f  %8.2f\n", ev->sum, ev->bullseye, ev->top1, secs);
+}
+
+static int
+cmd_eval(struct common *c)
+{
+	struct gsc_index *ix;
+	struct gsc_index_all *a = NULL;
+	struct labels lab = {0};
+	struct gsc_err e;
+	double *D = NULL;
+	int rc = CLI_FAIL;
+	if (c->labels && labels_load(c->labels, &lab))
+		return CLI_FAIL;
+	if (open_store(c, GSC_INDEX_READONLY, &ix)) {
+		labels_free(&lab);
+		return CLI_FAIL;
+	}
+	if (gsc_index_all_load(ix, &a)) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		goto out;
+	}
+	size_t labelled = 0;
+	for (size_t i = 0; i < a->n; i++) {
+		if (c->labels) {
+			const char *l = labels_find(&lab, a->name[i]);
+			free(a->label[i]);
+			a->label[i] = l ? strdup(l) : NULL;
+		}
+		labelled += a->label[i] != NULL;
+	}
+	if (labelled < 2) {
+		fprintf(stderr, "gsc-index: eval: %s has no class labels (give --labels FILE)\n",
+			c->db);
+		goto out;
+	}
+	size_t ranks = c->ranks;
+	if (!ranks) {
+		/* Default: one less than the largest class (10 for Kimia-99,
+		 * 11 for Kimia-216). */
+		for (size_t i = 0; i < a->n; i++) {
+			size_t cs = 0;
+			for (size_t k = 0; k < a->n; k++)
+				cs += a->label[i] && a->label[k] && !strcmp(a->label[i], a->label[k]);
+			if (cs > ranks + 1)
+				ranks = cs - 1;
+		}
+	}
+	if (!(D = malloc((a->n ? a->n * a->n : 1) * sizeof *D))) {
+		fprintf(stderr, "gsc-index: out of memory\n");
+		goto out;
+	}
+	struct gsc_eval ex, pf;
+	struct progress pr;
+	signal(SIGINT, on_signal);
+	progress_init(&pr, "gsc-index: exact");
+	double t0 = now();
+	int r = gsc_matrix_compute(a, &c->so.match, c->jobs, D, progress_cb, &pr, &e);
+	progress_end(&pr);
+	if (r) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		goto out;
+	}
+	gsc_eval_matrix(D, a->n, a->label, ranks, &ex);
+	double t1 = now();
+	c->qo.match = c->so.match;
+	progress_init(&pr, "gsc-index: prefiltered");
+	r = gsc_matrix_prefiltered(ix, a, &c->qo, c->jobs, D, progress_cb, &pr);
+	progress_end(&pr);
+	if (r) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		goto out;
+	}
+	gsc_eval_matrix(D, a->n, a->label, ranks, &pf);
+	double t2 = now();
+	printf("%zu queries, %zu labelled; rank r: queries whose r-th nearest other shape is of their class\n",
+	       a->n, labelled);
+	printf("%-12s", "pipeline");
+	for (size_t k = 1; k <= ranks; k++)
+		printf(" %4zu", k);
+	printf("  %6s  %7s  %6s  %8s\n", "sum", "bullseye", "top1", "seconds");
+	print_eval("exact", &ex, t1 - t0);
+	char what[64];
+	snprintf(what, sizeof what, "K=%zu", c->qo.candidates);
+	print_eval(what, &pf, t2 - t1);
+	printf("prefilter loss: %zd of %zu (%.2f%%)\n", (ssize_t)ex.sum - (ssize_t)pf.sum,
+	       ex.sum, ex.sum ? 100.0 * ((double)ex.sum - (double)pf.sum) / (double)ex.sum : 0);
+	rc = CLI_OK;
+out:
+	free(D);
+	labels_free(&lab);
+	gsc_index_all_free(a);
+	gsc_index_close(ix);
+	return rc;
+}
+
+static void
+usage(FILE *f, size_t candidates)
+{
+	fprintf(f,
+		"Usage: gsc-index COMMAND --db STORE [options] [ARGS]\n"
+		"Keeps every shape's contour and descriptors in an SQLite store, with a\n"
+		"FLANN prefilter beside it (STORE.flann) for gsc-query.\n\n"
+		"Commands:\n"
+		"  build PATH...   index folders (walked recursively for .png .gif .pgm\n"
+		"                  .pbm .ppm .pnm) and files; creates the store if needed.\n"
+		"                  Run again to add only new or changed files.\n"
+		"  add PATH...     the same, into an existing store\n"
+		"  remove NAME...  remove shapes by name\n"
+		"  list            names, labels and paths (--json)\n"
+		"  info            counts, parameters, sizes on disk\n"
+		"  rebuild         recompute every descriptor from the stored contours\n"
+		"                  with the descriptor options given (default: defaults)\n"
+		"  matrix          all-pairs dissimilarity: --out m.csv and/or --png m.png\n"
+		"  eval            retrieval scores (Kimia rank counts, bull's eye, top-1)\n"
+		"                  of the exact rerank and the prefiltered pipeline\n\n"
+		"Options:\n"
+		"  --db STORE        the store (required)\n"
+		"  --labels TSV      file<TAB>class lines (header first) for build, add, eval\n"
+		"  --jobs N          threads (default: all cores)\n"
+		"  --out FILE        matrix CSV (- for standard output)\n"
+		"  --png FILE        matrix picture, ordered by label\n"
+		"  --ranks R         eval ranks (default: largest class size - 1)\n"
+		"  --candidates K    eval: prefilter candidates (default %zu)\n"
+		"  --json            list as JSON\n"
+		"  -h, --help        this help\n\n",
+		candidates);
+	cli_shape_help(f);
+	fprintf(f, "\nDescriptor options apply to build (a new store) and rebuild; an\n"
+		   "existing store refuses options that differ from its own.\n"
+		   "Matching options apply to matrix and eval.\n\n"
+		   "Exit status: 0 success, 1 failure, 2 usage error, 3 built but some\n"
+		   "files were skipped (reported above), 130 interrupted (resumable).\n");
+}
+
+int
+main(int argc, char **argv)
+{
+	struct common c = {0};
+	enum { OPT_DB = 1, OPT_LABELS, OPT_JOBS, OPT_OUT, OPT_PNG, OPT_RANKS,
+	       OPT_CAND, OPT_JSON };
+	struct option opts[64];
+	size_t no = 0;
+	opts[no++] = (struct option){"db", required_argument, NULL, OPT_DB};
+	opts[no++] = (struct option){"labels", required_argument, NULL, OPT_LABELS};
+	opts[no++] = (struct option){"jobs", required_argument, NULL, OPT_JOBS};
+	opts[no++] = (struct option){"out", required_argument, NULL, OPT_OUT};
+	opts[no++] = (struct option){"png", required_argument, NULL, OPT_PNG};
+	opts[no++] = (struct option){"ranks", required_argument, NULL, OPT_RANKS};
+	opts[no++] = (struct option){"candidates", required_argument, NULL, OPT_CAND};
+	opts[no++] = (struct option){"json", no_argument, NULL, OPT_JSON};
+	opts[no++] = (struct option){"help", no_argument, NULL, 'h'};
+	for (const struct option *o = cli_shape_longopts; o->name; o++)
+		opts[no++] = *o;
+	opts[no] = (struct option){NULL, 0, NULL, 0};
+	cli_shape_opts_init(&c.so, argc, argv);
+	gsc_query_opts_init(&c.qo);
+	opterr = 0;
+	int ch;
+	while ((ch = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
+		switch (ch) {
+		case OPT_DB: c.db = optarg; break;
+		case OPT_LABELS: c.labels = optarg; break;
+		case OPT_OUT: c.out = optarg; break;
+		case OPT_PNG: c.png = optarg; break;
+		case OPT_JSON: c.json = 1; break;
+		case OPT_JOBS:
+			if (cli_parse_size(optarg, &c.jobs) || c.jobs > 256) {
+				fprintf(stderr, "gsc-index: --jobs '%s': expected 1..256\n", optarg);
+				return CLI_USAGE;
+			}
+			break;
+		case OPT_RANKS:
+			if (cli_parse_size(optarg, &c.ranks) || !c.ranks || c.ranks > 64) {
+				fprintf(stderr, "gsc-index: --ranks '%s': expected 1..64\n", optarg);
+				return CLI_USAGE;
+			}
+			break;
+		case OPT_CAND:
+			if (cli_parse_size(optarg, &c.qo.candidates) || !c.qo.candidates) {
+				fprintf(stderr, "gsc-index: --candidates '%s': expected a count\n",
+					optarg);
+				return CLI_USAGE;
+			}
+			break;
+		case 'h': usage(stdout, c.qo.candidates); return CLI_OK;
+		case '?':
+			fprintf(stderr, "gsc-index: unknown or incomplete option '%s' (see --help)\n",
+				argv[optind - 1]);
+			return CLI_USAGE;
+		default:
+			if (cli_shape_opt("gsc-index", ch, optarg, &c.so))
+				return CLI_USAGE;
+		}
+	}
+	if (optind >= argc) {
+		fprintf(stderr, "gsc-index: no command (see --help)\n");
+		return CLI_USAGE;
+	}
+	const char *cmd = argv[optind++];
+	if (!c.db) {
+		fprintf(stderr, "gsc-index: %s: --db STORE is required\n", cmd);
+		return CLI_USAGE;
+	}
+	struct gsc_err e;
+	if (gsc_desc_opts_check(&c.so.desc, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		return CLI_USAGE;
+	}
+	int rest = argc - optind;
+	char **args = argv + optind;
+	if (!strcmp(cmd, "build"))
+		return cmd_build(&c, rest, args, 1);
+	if (!strcmp(cmd, "add"))
+		return cmd_build(&c, rest, args, 0);
+	if (!strcmp(cmd, "remove"))
+		return cmd_remove(&c, rest, args);
+	if (rest) {
+		fprintf(stderr, "gsc-index: %s: unexpected argument '%s'\n", cmd, args[0]);
+		return CLI_USAGE;
+	}
+	if (!strcmp(cmd, "list"))
+		return cmd_list(&c);
+	if (!strcmp(cmd, "info"))
+		return cmd_info(&c);
+	if (!strcmp(cmd, "rebuild"))
+		return cmd_rebuild(&c);
+	if (!strcmp(cmd, "matrix"))
+		return cmd_matrix(&c);
+	if (!strcmp(cmd, "eval"))
+		return cmd_eval(&c);
+	fprintf(stderr, "gsc-index: unknown command '%s' (see --help)\n", cmd);
+	return CLI_USAGE;
+}

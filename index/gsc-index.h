@@ -1,0 +1,133 @@
+/* gsc-index.h: the shape store of gsc.  Every shape's contour, descriptors
+ * and pooled descriptor live in one SQLite database; a FLANN index over the
+ * pooled descriptors, saved beside it, prefilters queries; the full
+ * correspondence cost of core reranks the candidates.  The only module that
+ * knows SQLite or FLANN. */
+#ifndef GSC_INDEX_H
+#define GSC_INDEX_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "gsc.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+struct gsc_index;
+
+enum gsc_index_flags {
+	GSC_INDEX_CREATE = 1,   /* create the database if it does not exist */
+	GSC_INDEX_READONLY = 2, /* never write (queries, exports) */
+};
+
+/* Opens (or with GSC_INDEX_CREATE creates) the store at path.  params: the
+ * descriptor parameters of a new store (NULL: the defaults); for an existing
+ * store, if not NULL, they must equal the stored ones (GSC_EPARAM, with the
+ * differences in the message).  A file that is not a gsc store, a damaged
+ * one or one of a newer schema gives GSC_ESCHEMA or GSC_EDB and is left
+ * untouched.  On failure *out is NULL and err says why.  Close with
+ * gsc_index_close. */
+GSC_API int gsc_index_open(const char *path, unsigned flags,
+			   const struct gsc_desc_opts *params,
+			   struct gsc_index **out, struct gsc_err *err);
+GSC_API void gsc_index_close(struct gsc_index *ix);
+
+/* The detailed message of the last failing call on ix, owned by ix and
+ * valid until its next call. */
+GSC_API const char *gsc_index_errmsg(const struct gsc_index *ix);
+
+/* The store's descriptor parameters. */
+GSC_API void gsc_index_params(const struct gsc_index *ix,
+			      struct gsc_desc_opts *out);
+
+/* Transactions: writes between begin and commit land together or not at
+ * all.  Calls outside a transaction commit by themselves. */
+GSC_API int gsc_index_begin(struct gsc_index *ix);
+GSC_API int gsc_index_commit(struct gsc_index *ix);
+GSC_API int gsc_index_rollback(struct gsc_index *ix);
+
+enum gsc_index_state {
+	GSC_INDEX_ABSENT = 0,  /* no shape of that name */
+	GSC_INDEX_SAME = 1,    /* stored with the same content hash */
+	GSC_INDEX_CHANGED = 2, /* stored with another content hash */
+};
+
+/* Content hash of a file (XXH3-128 of its bytes). */
+GSC_API int gsc_index_hash_file(const char *path, uint8_t hash[16],
+				struct gsc_err *err);
+
+/* Whether name is stored, and with which content. */
+GSC_API int gsc_index_lookup(struct gsc_index *ix, const char *name,
+			     const uint8_t hash[16], enum gsc_index_state *state);
+
+/* Stores (or replaces) a shape: its traced contour c (kept, for rebuilds and
+ * pictures) and descriptor d, computed with the store's parameters (d is
+ * checked against them); the pooled descriptor is computed here.  label
+ * may be NULL. */
+GSC_API int gsc_index_put(struct gsc_index *ix, const char *name,
+			  const char *path, const char *label,
+			  const uint8_t hash[16], const struct gsc_contour *c,
+			  const struct gsc_desc *d);
+
+/* Sets the label of a stored shape (NULL clears it). GSC_ENOTFOUND. */
+GSC_API int gsc_index_set_label(struct gsc_index *ix, const char *name,
+				const char *label);
+/* Removes a shape. GSC_ENOTFOUND if there is none of that name. */
+GSC_API int gsc_index_remove(struct gsc_index *ix, const char *name);
+
+/* A progress report: done of total; a non-zero return cancels the work. */
+typedef int (*gsc_progress_fn)(size_t done, size_t total, void *ctx);
+
+/* Recomputes every descriptor from the stored contours with params, which
+ * become the store's parameters; all in one transaction. */
+GSC_API int gsc_index_rebuild(struct gsc_index *ix,
+			      const struct gsc_desc_opts *params,
+			      gsc_progress_fn progress, void *ctx);
+
+/* One stored shape, as read back.  Free with gsc_index_shape_free. */
+struct gsc_index_shape {
+	int64_t id;
+	char *name, *path, *label; /* label may be NULL */
+	uint8_t hash[16];
+	struct gsc_contour *contour; /* NULL unless GSC_GET_CONTOUR */
+	struct gsc_desc *desc;       /* NULL unless GSC_GET_DESC */
+};
+GSC_API void gsc_index_shape_free(struct gsc_index_shape *s);
+
+enum gsc_index_get {
+	GSC_GET_CONTOUR = 1,
+	GSC_GET_DESC = 2,
+};
+
+/* Reads one shape by name (GSC_ENOTFOUND) or by id. */
+GSC_API int gsc_index_get(struct gsc_index *ix, const char *name,
+			  unsigned what, struct gsc_index_shape **out);
+GSC_API int gsc_index_get_id(struct gsc_index *ix, int64_t id, unsigned what,
+			     struct gsc_index_shape **out);
+
+/* Calls cb for every stored shape in name order, with the parts asked for;
+ * the shape is valid during the call only.  A non-zero return from cb stops
+ * the walk and is returned. */
+GSC_API int gsc_index_foreach(struct gsc_index *ix, unsigned what,
+			      int (*cb)(const struct gsc_index_shape *s,
+					void *ctx),
+			      void *ctx);
+
+struct gsc_index_info {
+	size_t shapes, labelled, classes;
+	int schema;              /* PRAGMA user_version */
+	int64_t generation;      /* bumped by every change */
+	int64_t db_bytes;        /* database file, WAL included */
+	int64_t prefilter_bytes; /* FLANN index file (0: none, or a scan) */
+	int64_t desc_bytes;      /* stored descriptor BLOBs */
+	size_t points, dim, pooled_dim;
+	char params[512];        /* gsc_desc_opts_format of the store */
+};
+GSC_API int gsc_index_info(struct gsc_index *ix, struct gsc_index_info *out);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

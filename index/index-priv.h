@@ -1,0 +1,58 @@
+/* index-priv.h: what the files of index/ share: the handle, error
+ * translation, the BLOB codecs and the prefilter. */
+#ifndef GSC_INDEX_PRIV_H
+#define GSC_INDEX_PRIV_H
+
+#include <sqlite3.h>
+
+#include "gsc-query.h"
+
+struct ix_prefilter;
+
+struct gsc_index {
+	sqlite3 *db;
+	char *path;
+	unsigned flags;
+	int in_tx;
+	struct gsc_desc_opts params;
+	size_t pooled_dim;
+	char msg[512];
+	/* The prefilter, loaded on the first query: ids and pooled vectors of
+	 * every shape at generation pf_gen. */
+	struct ix_prefilter *pf;
+};
+
+/* Sets ix->msg and returns rc. */
+int ix_fail(struct gsc_index *ix, int rc, const char *fmt, ...)
+#ifdef __GNUC__
+	__attribute__((format(printf, 3, 4)))
+#endif
+	;
+/* Translates an SQLite failure (src = the sqlite3 result code) into a GSC
+ * code with a message "PATH: what: sqlite's message". */
+int ix_sqlite(struct gsc_index *ix, int src, const char *what);
+
+/* Reads meta.generation. */
+int ix_generation(struct gsc_index *ix, int64_t *gen);
+
+/* BLOB codecs (blob.c).  Sizes in bytes; encoders write exactly that many;
+ * decoders check every length and field and return GSC_EFORMAT on damage. */
+size_t blob_desc_size(const struct gsc_desc *d);
+void blob_desc_encode(const struct gsc_desc *d, unsigned char *out);
+int blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
+		     struct gsc_err *err);
+size_t blob_contour_size(const struct gsc_contour *c);
+void blob_contour_encode(const struct gsc_contour *c, unsigned char *out);
+int blob_contour_decode(const void *b, size_t len, struct gsc_contour **out,
+			struct gsc_err *err);
+void blob_floats_encode(const float *v, size_t n, unsigned char *out);
+int blob_floats_decode(const void *b, size_t len, float *v, size_t n);
+
+/* The prefilter (prefilter.c). */
+void ix_prefilter_free(struct ix_prefilter *pf);
+/* k nearest stored shapes to the pooled vector q: ids and squared
+ * distances, nearest first; *nk = min(k, shapes). */
+int ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k,
+		       int64_t *ids, float *dist, size_t *nk);
+
+#endif

@@ -1,0 +1,289 @@
+/* prefilter.c: the FLANN index over the pooled descriptors that picks the
+ * candidates a query reranks, and the stamp that decides whether the index
+ * file beside the store can be trusted.
+ *
+ * Files beside the store PATH:
+ *   PATH.flann        FLANN's own saved kd-forest (flann_save_index_float)
+ *   PATH.flann.stamp  text, one "key value" per line:
+ *                       gsc-prefilter 1
+ *                       rows N           shapes indexed
+ *                       generation G     meta.generation of the store
+ *                       params P         the store's descriptor parameters
+ *                       flann V          FLANN version that wrote it
+ *                       bytes B          size of PATH.flann
+ *                       xxh3 H           XXH3-128 of PATH.flann, hex
+ * The index is used only if every line matches the store and the file;
+ * otherwise (missing, stale, damaged) it is rebuilt from the pooled
+ * descriptors and both files are replaced atomically (write, then rename,
+ * stamp last).  A store too small to gain from a tree (fewer than
+ * PF_SCAN_MAX shapes) is scanned instead.  FLANN's data are the pooled
+ * vectors in memory, so memory grows with the store by pooled_dim floats
+ * and one id per shape, plus the forest. */
+#include <errno.h>
+#include <flann/flann.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <unistd.h>
+#include <xxhash.h>
+
+#include "index-priv.h"
+
+#define PF_SCAN_MAX 2000
+#define PF_TREES 4
+#define PF_CHECKS 512
+
+struct ix_prefilter {
+	int64_t gen;
+	size_t n, dim;
+	int64_t *ids;
+	float *data;
+	flann_index_t fi;
+	struct FLANNParameters fp;
+};
+
+void
+ix_prefilter_free(struct ix_prefilter *pf)
+{
+	if (!pf)
+		return;
+	if (pf->fi)
+		flann_free_index_float(pf->fi, &pf->fp);
+	free(pf->ids);
+	free(pf->data);
+	free(pf);
+}
+
+static int
+pf_hash_file(const char *path, char hex[33], long long *bytes)
+{
+	uint8_t h[16];
+	struct gsc_err e;
+	FILE *f = fopen(path, "rb");
+	if (!f)
+		return -1;
+	fseek(f, 0, SEEK_END);
+	*bytes = ftell(f);
+	fclose(f);
+	if (gsc_index_hash_file(path, h, &e))
+		return -1;
+	for (int i = 0; i < 16; i++)
+		snprintf(hex + 2 * i, 3, "%02x", h[i]);
+	return 0;
+}
+
+static void
+pf_stamp_text(const struct gsc_index *ix, const struct ix_prefilter *pf,
+	      long long bytes, const char *hex, char *buf, size_t cap)
+{
+	char params[1024];
+	gsc_desc_opts_format(&ix->params, params, sizeof params);
+	snprintf(buf, cap,
+		 "gsc-prefilter 1\nrows %zu\ngeneration %lld\nparams %s\nflann %s\n"
+		 "bytes %lld\nxxh3 %s\n",
+		 pf->n, (long long)pf->gen, params, FLANN_VERSION_, bytes, hex);
+}
+
+/* Loads PATH.flann if its stamp matches; 0 on success. */
+static int
+pf_load(struct gsc_index *ix, struct ix_prefilter *pf)
+{
+	char fpath[4200], spath[4200], hex[33], want[2048], got[2048];
+	long long bytes;
+	snprintf(fpath, sizeof fpath, "%s.flann", ix->path);
+	snprintf(spath, sizeof spath, "%s.flann.stamp", ix->path);
+	FILE *f = fopen(spath, "r");
+	if (!f)
+		return -1;
+	size_t len = fread(got, 1, sizeof got - 1, f);
+	fclose(f);
+	got[len] = 0;
+	if (pf_hash_file(fpath, hex, &bytes))
+		return -1;
+	pf_stamp_text(ix, pf, bytes, hex, want, sizeof want);
+	if (strcmp(want, got))
+		return -1;
+	pf->fi = flann_load_index_float(fpath, pf->data, (int)pf->n, (int)pf->dim);
+	return pf->fi ? 0 : -1;
+}
+
+/* Builds the forest and saves it beside the store (best effort: a store in
+ * a folder we cannot write still gets an index in memory). */
+static int
+pf_build(struct gsc_index *ix, struct ix_prefilter *pf)
+{
+	float speedup;
+	pf->fi = flann_build_index_float(pf->data, (int)pf->n, (int)pf->dim,
+					 &speedup, &pf->fp);
+	if (!pf->fi)
+		return ix_fail(ix, GSC_EDB, "%s: cannot build the prefilter index", ix->path);
+	char fpath[4200], spath[4200], ftmp[4300], stmp[4300], hex[33], text[2048];
+	long long bytes;
+	snprintf(fpath, sizeof fpath, "%s.flann", ix->path);
+	snprintf(spath, sizeof spath, "%s.flann.stamp", ix->path);
+	snprintf(ftmp, sizeof ftmp, "%s.tmp%ld", fpath, (long)getpid());
+	snprintf(stmp, sizeof stmp, "%s.tmp%ld", spath, (long)getpid());
+	/* The old stamp goes first, so that a crash between the renames
+	 * leaves no stamp that vouches for the wrong file. */
+	unlink(spath);
+	if (flann_save_index_float(pf->fi, ftmp) != 0 || pf_hash_file(ftmp, hex, &bytes))
+		goto fail;
+	pf_stamp_text(ix, pf, bytes, hex, text, sizeof text);
+	FILE *f = fopen(stmp, "w");
+	if (!f)
+		goto fail;
+	int bad = fputs(text, f) < 0;
+	bad |= fclose(f) != 0;
+	if (bad || rename(ftmp, fpath) || rename(stmp, spath))
+		goto fail;
+	return 0;
+fail:
+	unlink(ftmp);
+	unlink(stmp);
+	return 0;
+}
+
+/* Reads every (id, pooled) of the store at its current generation. */
+static int
+pf_refresh(struct gsc_index *ix, int *rebuilt)
+{
+	int64_t gen;
+	int rc;
+	*rebuilt = 0;
+	if ((rc = ix_generation(ix, &gen)))
+		return rc;
+	if (ix->pf && ix->pf->gen == gen)
+		return 0;
+	ix_prefilter_free(ix->pf);
+	ix->pf = NULL;
+	struct ix_prefilter *pf = calloc(1, sizeof *pf);
+	if (!pf)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	pf->gen = gen;
+	pf->dim = ix->pooled_dim;
+	pf->fp = DEFAULT_FLANN_PARAMETERS;
+	pf->fp.algorithm = FLANN_INDEX_KDTREE;
+	pf->fp.trees = PF_TREES;
+	pf->fp.checks = PF_CHECKS;
+	pf->fp.log_level = FLANN_LOG_NONE;
+	pf->fp.random_seed = 1;
+	pf->fp.cores = 1;
+	sqlite3_stmt *st = NULL;
+	size_t cap = 0;
+	int src = sqlite3_prepare_v2(ix->db, "SELECT id, pooled FROM shape ORDER BY id",
+				     -1, &st, NULL);
+	if (src != SQLITE_OK) {
+		rc = ix_sqlite(ix, src, "cannot read");
+		goto out;
+	}
+	while ((src = sqlite3_step(st)) == SQLITE_ROW) {
+		if (pf->n == cap) {
+			size_t nc = cap ? 2 * cap : 1024;
+			int64_t *ni = realloc(pf->ids, nc * sizeof *ni);
+			if (ni)
+				pf->ids = ni;
+			float *nd = realloc(pf->data, nc * pf->dim * sizeof *nd);
+			if (nd)
+				pf->data = nd;
+			if (!ni || !nd) {
+				rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+				goto out;
+			}
+			cap = nc;
+		}
+		pf->ids[pf->n] = sqlite3_column_int64(st, 0);
+		if (blob_floats_decode(sqlite3_column_blob(st, 1),
+				       (size_t)sqlite3_column_bytes(st, 1),
+				       pf->data + pf->n * pf->dim, pf->dim)) {
+			rc = ix_fail(ix, GSC_EFORMAT,
+				     "%s: damaged pooled descriptor of shape id %lld",
+				     ix->path, (long long)pf->ids[pf->n]);
+			goto out;
+		}
+		pf->n++;
+	}
+	if (src != SQLITE_DONE) {
+		rc = ix_sqlite(ix, src, "cannot read");
+		goto out;
+	}
+	if (pf->n >= PF_SCAN_MAX && pf_load(ix, pf)) {
+		*rebuilt = 1;
+		if ((rc = pf_build(ix, pf)))
+			goto out;
+	}
+out:
+	sqlite3_finalize(st);
+	if (rc)
+		ix_prefilter_free(pf);
+	else
+		ix->pf = pf;
+	return rc;
+}
+
+int
+gsc_index_prefilter_sync(struct gsc_index *ix, int *rebuilt)
+{
+	int r = 0, rc = pf_refresh(ix, &r);
+	if (rebuilt)
+		*rebuilt = r;
+	return rc;
+}
+
+int
+ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
+		   float *dist, size_t *nk)
+{
+	int rebuilt, rc = pf_refresh(ix, &rebuilt);
+	struct ix_prefilter *pf = ix->pf;
+	*nk = 0;
+	if (rc)
+		return rc;
+	if (k > pf->n)
+		k = pf->n;
+	if (!k)
+		return 0;
+	if (!pf->fi) {
+		/* Exact scan: keep the k nearest by insertion. */
+		for (size_t i = 0; i < pf->n; i++) {
+			const float *x = pf->data + i * pf->dim;
+			float d = 0;
+			for (size_t j = 0; j < pf->dim; j++) {
+				float e = x[j] - q[j];
+				d += e * e;
+			}
+			size_t m;
+			if (*nk < k) {
+				m = (*nk)++;
+			} else {
+				if (d >= dist[k - 1])
+					continue;
+				m = k - 1;
+			}
+			while (m > 0 && dist[m - 1] > d) {
+				dist[m] = dist[m - 1];
+				ids[m] = ids[m - 1];
+				m--;
+			}
+			dist[m] = d;
+			ids[m] = pf->ids[i];
+		}
+		return 0;
+	}
+	int *idx = malloc(k * sizeof *idx);
+	if (!idx)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	if (flann_find_nearest_neighbors_index_float(pf->fi, (float *)q, 1, idx, dist,
+						     (int)k, &pf->fp) != 0) {
+		free(idx);
+		return ix_fail(ix, GSC_EDB, "%s: prefilter search failed", ix->path);
+	}
+	for (size_t i = 0; i < k; i++) {
+		if (idx[i] < 0 || (size_t)idx[i] >= pf->n)
+			break;
+		ids[i] = pf->ids[idx[i]];
+		(*nk)++;
+	}
+	free(idx);
+	return 0;
+}

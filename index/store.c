@@ -1,0 +1,764 @@
+/* store.c: the SQLite side of a gsc store: schema, versions, the shapes and
+ * their BLOBs (layouts in blob.c).
+ *
+ * Schema, version 1 (PRAGMA user_version = 1, PRAGMA application_id =
+ * 0x47534331 "GSC1"; WAL journal; writes batched in transactions by the
+ * caller):
+ *
+ *   table  column    type     meaning
+ *   meta   key       TEXT PK  "params": gsc_desc_opts_format of the store
+ *          value     TEXT     "generation": bumped by every change of the
+ *                             shapes (the prefilter's stamp)
+ *                             "pooled_dim": length of shape.pooled
+ *   shape  id        INTEGER  row id (stable while the shape is stored)
+ *          name      TEXT     unique name: the file's path relative to the
+ *                             folder it was found in (its base name for a
+ *                             file given alone)
+ *          path      TEXT     where it was read from
+ *          label     TEXT     class label or NULL
+ *          hash      BLOB     XXH3-128 of the file's bytes, 16 bytes
+ *          contour   BLOB     traced contour (blob.c, "GSC1")
+ *          desc      BLOB     per-point descriptors (blob.c, "GSD1")
+ *          pooled    BLOB     pooled descriptor, pooled_dim float32 LE
+ *          added     INTEGER  unix time of the last write
+ *
+ * A file that is not such a store is never written: the application id and
+ * the version are read before anything else, and the journal mode is set
+ * only after they check out. */
+#include <errno.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <xxhash.h>
+
+#include "index-priv.h"
+
+#define STORE_APP_ID 0x47534331
+#define STORE_VERSION 1
+
+int
+ix_fail(struct gsc_index *ix, int rc, const char *fmt, ...)
+{
+	va_list ap;
+	va_start(ap, fmt);
+	vsnprintf(ix->msg, sizeof ix->msg, fmt, ap);
+	va_end(ap);
+	return rc;
+}
+
+int
+ix_sqlite(struct gsc_index *ix, int src, const char *what)
+{
+	int prim = src & 0xff;
+	int rc = prim == SQLITE_NOTADB || prim == SQLITE_CORRUPT ? GSC_ESCHEMA
+		 : prim == SQLITE_NOMEM ? GSC_ENOMEM
+		 : prim == SQLITE_INTERRUPT ? GSC_EINTR
+					   : GSC_EDB;
+	const char *m = ix->db ? sqlite3_errmsg(ix->db) : sqlite3_errstr(src);
+	if (prim == SQLITE_NOTADB || prim == SQLITE_CORRUPT)
+		return ix_fail(ix, rc, "%s: not a gsc store, or a damaged one (%s)",
+			       ix->path, m);
+	return ix_fail(ix, rc, "%s: %s: %s", ix->path, what, m);
+}
+
+const char *
+gsc_index_errmsg(const struct gsc_index *ix)
+{
+	return ix ? ix->msg : "no index";
+}
+
+static int
+store_exec(struct gsc_index *ix, const char *sql)
+{
+	int src = sqlite3_exec(ix->db, sql, NULL, NULL, NULL);
+	return src == SQLITE_OK ? 0 : ix_sqlite(ix, src, "cannot write");
+}
+
+/* Runs a one-row integer query ("PRAGMA user_version"). */
+static int
+store_int(struct gsc_index *ix, const char *sql, int64_t *v)
+{
+	*v = 0;
+	sqlite3_stmt *st = NULL;
+	int src = sqlite3_prepare_v2(ix->db, sql, -1, &st, NULL);
+	if (src == SQLITE_OK) {
+		src = sqlite3_step(st);
+		if (src == SQLITE_ROW) {
+			*v = sqlite3_column_int64(st, 0);
+			src = SQLITE_OK;
+		} else if (src == SQLITE_DONE) {
+			*v = 0;
+			src = SQLITE_OK;
+		}
+	}
+	sqlite3_finalize(st);
+	return src == SQLITE_OK ? 0 : ix_sqlite(ix, src, "cannot read");
+}
+
+static int
+store_meta_get(struct gsc_index *ix, const char *key, char *buf, size_t cap)
+{
+	sqlite3_stmt *st = NULL;
+	int rc = GSC_ESCHEMA;
+	int src = sqlite3_prepare_v2(ix->db, "SELECT value FROM meta WHERE key = ?",
+				     -1, &st, NULL);
+	if (src != SQLITE_OK)
+		return ix_sqlite(ix, src, "cannot read meta");
+	sqlite3_bind_text(st, 1, key, -1, SQLITE_STATIC);
+	src = sqlite3_step(st);
+	if (src == SQLITE_ROW && sqlite3_column_text(st, 0)) {
+		snprintf(buf, cap, "%s", (const char *)sqlite3_column_text(st, 0));
+		rc = 0;
+	} else if (src == SQLITE_ROW || src == SQLITE_DONE) {
+		rc = ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: no '%s' in meta",
+			     ix->path, key);
+	} else {
+		rc = ix_sqlite(ix, src, "cannot read meta");
+	}
+	sqlite3_finalize(st);
+	return rc;
+}
+
+static int
+store_meta_set(struct gsc_index *ix, const char *key, const char *value)
+{
+	sqlite3_stmt *st = NULL;
+	int src = sqlite3_prepare_v2(ix->db,
+				     "INSERT OR REPLACE INTO meta(key, value) VALUES (?, ?)",
+				     -1, &st, NULL);
+	if (src == SQLITE_OK) {
+		sqlite3_bind_text(st, 1, key, -1, SQLITE_STATIC);
+		sqlite3_bind_text(st, 2, value, -1, SQLITE_STATIC);
+		src = sqlite3_step(st);
+		src = src == SQLITE_DONE ? SQLITE_OK : src;
+	}
+	sqlite3_finalize(st);
+	return src == SQLITE_OK ? 0 : ix_sqlite(ix, src, "cannot write meta");
+}
+
+int
+ix_generation(struct gsc_index *ix, int64_t *gen)
+{
+	char buf[64];
+	int rc = store_meta_get(ix, "generation", buf, sizeof buf);
+	if (rc)
+		return rc;
+	*gen = strtoll(buf, NULL, 10);
+	return 0;
+}
+
+static int
+store_bump(struct gsc_index *ix)
+{
+	int64_t g;
+	int rc = ix_generation(ix, &g);
+	if (rc)
+		return rc;
+	char buf[32];
+	snprintf(buf, sizeof buf, "%lld", (long long)(g + 1));
+	return store_meta_set(ix, "generation", buf);
+}
+
+/* A dummy descriptor of the store's parameters, for the pooled length. */
+static size_t
+store_pooled_dim(const struct gsc_desc_opts *o)
+{
+	struct gsc_desc d = {.kind = o->kind, .form = o->form};
+	d.dim = o->kind == GSC_DESC_SC ? 60
+		: o->form == GSC_FORM_TWOSIDED ? 2 * o->n_bins : o->n_bins;
+	return gsc_desc_pool_dim(&d);
+}
+
+static int
+store_create(struct gsc_index *ix, const struct gsc_desc_opts *params)
+{
+	char buf[1024], pd[32];
+	int rc;
+	gsc_desc_opts_format(params, buf, sizeof buf);
+	snprintf(pd, sizeof pd, "%zu", store_pooled_dim(params));
+	if ((rc = store_exec(ix, "BEGIN IMMEDIATE")))
+		return rc;
+	if ((rc = store_exec(ix,
+			     "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+			     "CREATE TABLE shape(id INTEGER PRIMARY KEY, name TEXT NOT NULL UNIQUE,"
+			     " path TEXT NOT NULL, label TEXT, hash BLOB NOT NULL,"
+			     " contour BLOB NOT NULL, desc BLOB NOT NULL, pooled BLOB NOT NULL,"
+			     " added INTEGER NOT NULL);"
+			     "PRAGMA application_id = 1196639025;" /* 0x47534331 */
+			     "PRAGMA user_version = 1;")) ||
+	    (rc = store_meta_set(ix, "params", buf)) ||
+	    (rc = store_meta_set(ix, "generation", "1")) ||
+	    (rc = store_meta_set(ix, "pooled_dim", pd)) ||
+	    (rc = store_exec(ix, "COMMIT"))) {
+		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
+		return rc;
+	}
+	return 0;
+}
+
+/* Reads and checks what makes a file a gsc store, writing nothing. */
+static int
+store_check(struct gsc_index *ix)
+{
+	int64_t app, ver;
+	int rc;
+	if ((rc = store_int(ix, "PRAGMA application_id", &app)) ||
+	    (rc = store_int(ix, "PRAGMA user_version", &ver)))
+		return rc;
+	if (app != STORE_APP_ID)
+		return ix_fail(ix, GSC_ESCHEMA,
+			       "%s: not a gsc store (an SQLite database of another application, id 0x%llx)",
+			       ix->path, (unsigned long long)app);
+	if (ver > STORE_VERSION)
+		return ix_fail(ix, GSC_ESCHEMA,
+			       "%s: store schema version %lld is newer than this gsc understands (%d)",
+			       ix->path, (long long)ver, STORE_VERSION);
+	if (ver < 1)
+		return ix_fail(ix, GSC_ESCHEMA, "%s: store schema version %lld unknown",
+			       ix->path, (long long)ver);
+	char buf[1024];
+	struct gsc_err e;
+	if ((rc = store_meta_get(ix, "params", buf, sizeof buf)))
+		return rc;
+	if (gsc_desc_opts_parse(buf, &ix->params, &e))
+		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store parameters: %s",
+			       ix->path, e.msg);
+	ix->pooled_dim = store_pooled_dim(&ix->params);
+	if ((rc = store_meta_get(ix, "pooled_dim", buf, sizeof buf)))
+		return rc;
+	if ((size_t)strtoull(buf, NULL, 10) != ix->pooled_dim)
+		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: pooled_dim %s",
+			       ix->path, buf);
+	return 0;
+}
+
+int
+gsc_index_open(const char *path, unsigned flags,
+	       const struct gsc_desc_opts *params, struct gsc_index **out,
+	       struct gsc_err *err)
+{
+	struct gsc_index *ix = calloc(1, sizeof *ix);
+	struct gsc_desc_opts defaults;
+	struct stat sb;
+	int rc = 0, src;
+	*out = NULL;
+	if (!ix || !(ix->path = strdup(path))) {
+		free(ix);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	ix->flags = flags;
+	int exists = stat(path, &sb) == 0;
+	if (exists && S_ISDIR(sb.st_mode)) {
+		rc = ix_fail(ix, GSC_EIO, "%s: is a directory", path);
+		goto out;
+	}
+	int fresh = !exists || (sb.st_size == 0 && (flags & GSC_INDEX_CREATE));
+	if (!exists && !(flags & GSC_INDEX_CREATE)) {
+		rc = ix_fail(ix, GSC_EIO, "%s: no such store", path);
+		goto out;
+	}
+	if (exists && sb.st_size == 0 && !fresh) {
+		rc = ix_fail(ix, GSC_ESCHEMA, "%s: empty file, not a gsc store", path);
+		goto out;
+	}
+	if (fresh && (flags & GSC_INDEX_READONLY)) {
+		rc = ix_fail(ix, GSC_EIO, "%s: no such store", path);
+		goto out;
+	}
+	int oflags = (flags & GSC_INDEX_READONLY)
+			     ? SQLITE_OPEN_READONLY
+			     : SQLITE_OPEN_READWRITE | (fresh ? SQLITE_OPEN_CREATE : 0);
+	src = sqlite3_open_v2(path, &ix->db, oflags | SQLITE_OPEN_NOMUTEX, NULL);
+	if (src != SQLITE_OK) {
+		rc = ix_sqlite(ix, src, "cannot open");
+		goto out;
+	}
+	sqlite3_extended_result_codes(ix->db, 1);
+	sqlite3_busy_timeout(ix->db, 10000);
+	if (fresh) {
+		if (!params) {
+			gsc_desc_opts_init(&defaults);
+			params = &defaults;
+		}
+		if ((rc = gsc_desc_opts_check(params, err))) {
+			ix_fail(ix, rc, "%s", err ? err->msg : "bad parameters");
+			goto out;
+		}
+		if ((rc = store_exec(ix, "PRAGMA journal_mode = WAL")) ||
+		    (rc = store_create(ix, params)))
+			goto out;
+		ix->params = *params;
+		ix->pooled_dim = store_pooled_dim(params);
+	} else {
+		if ((rc = store_check(ix)))
+			goto out;
+		if (params) {
+			char diff[400];
+			if (gsc_desc_opts_diff(&ix->params, params, diff, sizeof diff)) {
+				rc = ix_fail(ix, GSC_EPARAM,
+					     "%s: the store was built with other descriptor parameters (%s); use gsc-index rebuild to change them",
+					     path, diff);
+				goto out;
+			}
+		}
+		if (!(flags & GSC_INDEX_READONLY) &&
+		    (rc = store_exec(ix, "PRAGMA journal_mode = WAL")))
+			goto out;
+	}
+	store_exec(ix, "PRAGMA synchronous = NORMAL");
+out:
+	if (rc) {
+		gsc_err_set(err, rc, "%s", ix->msg);
+		gsc_index_close(ix);
+		return rc;
+	}
+	*out = ix;
+	return 0;
+}
+
+void
+gsc_index_close(struct gsc_index *ix)
+{
+	if (!ix)
+		return;
+	if (ix->in_tx)
+		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
+	ix_prefilter_free(ix->pf);
+	sqlite3_close(ix->db);
+	free(ix->path);
+	free(ix);
+}
+
+void
+gsc_index_params(const struct gsc_index *ix, struct gsc_desc_opts *out)
+{
+	*out = ix->params;
+}
+
+int
+gsc_index_begin(struct gsc_index *ix)
+{
+	int rc = store_exec(ix, "BEGIN IMMEDIATE");
+	if (!rc)
+		ix->in_tx = 1;
+	return rc;
+}
+
+int
+gsc_index_commit(struct gsc_index *ix)
+{
+	int rc = store_exec(ix, "COMMIT");
+	if (!rc)
+		ix->in_tx = 0;
+	return rc;
+}
+
+int
+gsc_index_rollback(struct gsc_index *ix)
+{
+	ix->in_tx = 0;
+	return store_exec(ix, "ROLLBACK");
+}
+
+int
+gsc_index_hash_file(const char *path, uint8_t hash[16], struct gsc_err *err)
+{
+	FILE *f = fopen(path, "rb");
+	if (!f)
+		return gsc_err_set(err, GSC_EIO, "%s: cannot open: %s", path,
+				   strerror(errno));
+	XXH3_state_t *st = XXH3_createState();
+	if (!st) {
+		fclose(f);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	XXH3_128bits_reset(st);
+	unsigned char buf[65536];
+	size_t got;
+	while ((got = fread(buf, 1, sizeof buf, f)) > 0)
+		XXH3_128bits_update(st, buf, got);
+	int bad = ferror(f);
+	fclose(f);
+	XXH128_canonical_t c;
+	XXH128_canonicalFromHash(&c, XXH3_128bits_digest(st));
+	XXH3_freeState(st);
+	if (bad)
+		return gsc_err_set(err, GSC_EIO, "%s: read error", path);
+	memcpy(hash, c.digest, 16);
+	return 0;
+}
+
+int
+gsc_index_lookup(struct gsc_index *ix, const char *name, const uint8_t hash[16],
+		 enum gsc_index_state *state)
+{
+	sqlite3_stmt *st = NULL;
+	int src = sqlite3_prepare_v2(ix->db, "SELECT hash FROM shape WHERE name = ?",
+				     -1, &st, NULL);
+	if (src != SQLITE_OK)
+		return ix_sqlite(ix, src, "cannot read");
+	sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+	src = sqlite3_step(st);
+	*state = GSC_INDEX_ABSENT;
+	if (src == SQLITE_ROW) {
+		const void *h = sqlite3_column_blob(st, 0);
+		*state = h && sqlite3_column_bytes(st, 0) == 16 && !memcmp(h, hash, 16)
+				 ? GSC_INDEX_SAME
+				 : GSC_INDEX_CHANGED;
+		src = SQLITE_DONE;
+	}
+	sqlite3_finalize(st);
+	return src == SQLITE_DONE ? 0 : ix_sqlite(ix, src, "cannot read");
+}
+
+/* Writes one shape row (insert or replace by name); blobs encoded here. */
+static int
+store_write(struct gsc_index *ix, const char *name, const char *path,
+	    const char *label, const uint8_t hash[16],
+	    const struct gsc_contour *c, const struct gsc_desc *d)
+{
+	struct gsc_err e;
+	int rc = 0, src;
+	size_t nc = blob_contour_size(c), nd = blob_desc_size(d);
+	size_t pd = gsc_desc_pool_dim(d);
+	if (pd != ix->pooled_dim)
+		return ix_fail(ix, GSC_EPARAM, "%s: descriptor of another kind", name);
+	unsigned char *bc = malloc(nc), *bd = malloc(nd), *bp = malloc(4 * pd);
+	float *pool = malloc(pd * sizeof *pool);
+	sqlite3_stmt *st = NULL;
+	if (!bc || !bd || !bp || !pool) {
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	if ((rc = gsc_desc_pool(d, pool, &e))) {
+		ix_fail(ix, rc, "%s: %s", name, e.msg);
+		goto out;
+	}
+	blob_contour_encode(c, bc);
+	blob_desc_encode(d, bd);
+	blob_floats_encode(pool, pd, bp);
+	src = sqlite3_prepare_v2(ix->db,
+				 "INSERT INTO shape(name, path, label, hash, contour, desc, pooled, added)"
+				 " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"
+				 " ON CONFLICT(name) DO UPDATE SET path = ?2, label = coalesce(?3, label),"
+				 " hash = ?4, contour = ?5, desc = ?6, pooled = ?7, added = ?8",
+				 -1, &st, NULL);
+	if (src == SQLITE_OK) {
+		sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+		sqlite3_bind_text(st, 2, path ? path : name, -1, SQLITE_STATIC);
+		if (label)
+			sqlite3_bind_text(st, 3, label, -1, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 4, hash, 16, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 5, bc, (int)nc, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 6, bd, (int)nd, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 7, bp, (int)(4 * pd), SQLITE_STATIC);
+		sqlite3_bind_int64(st, 8, (sqlite3_int64)time(NULL));
+		src = sqlite3_step(st);
+		src = src == SQLITE_DONE ? SQLITE_OK : src;
+	}
+	if (src != SQLITE_OK)
+		rc = ix_sqlite(ix, src, "cannot store a shape");
+out:
+	sqlite3_finalize(st);
+	free(bc);
+	free(bd);
+	free(bp);
+	free(pool);
+	return rc;
+}
+
+int
+gsc_index_put(struct gsc_index *ix, const char *name, const char *path,
+	      const char *label, const uint8_t hash[16],
+	      const struct gsc_contour *c, const struct gsc_desc *d)
+{
+	if (ix->flags & GSC_INDEX_READONLY)
+		return ix_fail(ix, GSC_EINVAL, "%s: opened read-only", ix->path);
+	if (d->kind != ix->params.kind ||
+	    (ix->params.n_points && d->n != ix->params.n_points))
+		return ix_fail(ix, GSC_EPARAM,
+			       "%s: descriptor does not match the store's parameters",
+			       name);
+	int rc = store_write(ix, name, path, label, hash, c, d);
+	return rc ? rc : store_bump(ix);
+}
+
+int
+gsc_index_set_label(struct gsc_index *ix, const char *name, const char *label)
+{
+	sqlite3_stmt *st = NULL;
+	int src = sqlite3_prepare_v2(ix->db, "UPDATE shape SET label = ? WHERE name = ?",
+				     -1, &st, NULL);
+	if (src == SQLITE_OK) {
+		if (label)
+			sqlite3_bind_text(st, 1, label, -1, SQLITE_STATIC);
+		sqlite3_bind_text(st, 2, name, -1, SQLITE_STATIC);
+		src = sqlite3_step(st);
+	}
+	sqlite3_finalize(st);
+	if (src != SQLITE_DONE)
+		return ix_sqlite(ix, src, "cannot write a label");
+	if (sqlite3_changes(ix->db) == 0)
+		return ix_fail(ix, GSC_ENOTFOUND, "%s: no shape named '%s'", ix->path, name);
+	return 0;
+}
+
+int
+gsc_index_remove(struct gsc_index *ix, const char *name)
+{
+	sqlite3_stmt *st = NULL;
+	int src = sqlite3_prepare_v2(ix->db, "DELETE FROM shape WHERE name = ?", -1,
+				     &st, NULL);
+	if (src == SQLITE_OK) {
+		sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+		src = sqlite3_step(st);
+	}
+	sqlite3_finalize(st);
+	if (src != SQLITE_DONE)
+		return ix_sqlite(ix, src, "cannot remove");
+	if (sqlite3_changes(ix->db) == 0)
+		return ix_fail(ix, GSC_ENOTFOUND, "%s: no shape named '%s'", ix->path, name);
+	return store_bump(ix);
+}
+
+void
+gsc_index_shape_free(struct gsc_index_shape *s)
+{
+	if (!s)
+		return;
+	free(s->name);
+	free(s->path);
+	free(s->label);
+	gsc_contour_free(s->contour);
+	gsc_desc_free(s->desc);
+	free(s);
+}
+
+/* Columns: id, name, path, label, hash, contour?, desc?. */
+static int
+store_row(struct gsc_index *ix, sqlite3_stmt *st, unsigned what,
+	  struct gsc_index_shape **out)
+{
+	struct gsc_err e;
+	struct gsc_index_shape *s = calloc(1, sizeof *s);
+	int rc = 0;
+	*out = NULL;
+	if (!s)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	s->id = sqlite3_column_int64(st, 0);
+	const char *name = (const char *)sqlite3_column_text(st, 1);
+	const char *path = (const char *)sqlite3_column_text(st, 2);
+	const char *label = (const char *)sqlite3_column_text(st, 3);
+	s->name = strdup(name ? name : "");
+	s->path = strdup(path ? path : "");
+	s->label = label ? strdup(label) : NULL;
+	if (!s->name || !s->path || (label && !s->label)) {
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	if (sqlite3_column_bytes(st, 4) == 16)
+		memcpy(s->hash, sqlite3_column_blob(st, 4), 16);
+	if ((what & GSC_GET_CONTOUR) &&
+	    (rc = blob_contour_decode(sqlite3_column_blob(st, 5),
+				      (size_t)sqlite3_column_bytes(st, 5),
+				      &s->contour, &e))) {
+		ix_fail(ix, rc, "%s: shape '%s': %s", ix->path, s->name, e.msg);
+		goto out;
+	}
+	if ((what & GSC_GET_DESC) &&
+	    (rc = blob_desc_decode(sqlite3_column_blob(st, 6),
+				   (size_t)sqlite3_column_bytes(st, 6), &s->desc, &e))) {
+		ix_fail(ix, rc, "%s: shape '%s': %s", ix->path, s->name, e.msg);
+		goto out;
+	}
+out:
+	if (rc)
+		gsc_index_shape_free(s);
+	else
+		*out = s;
+	return rc;
+}
+
+static const char store_cols[] = "SELECT id, name, path, label, hash, contour, desc FROM shape";
+
+static int
+store_get(struct gsc_index *ix, const char *name, int64_t id, unsigned what,
+	  struct gsc_index_shape **out)
+{
+	char sql[256];
+	sqlite3_stmt *st = NULL;
+	int rc = 0;
+	snprintf(sql, sizeof sql, "%s WHERE %s = ?", store_cols, name ? "name" : "id");
+	int src = sqlite3_prepare_v2(ix->db, sql, -1, &st, NULL);
+	*out = NULL;
+	if (src != SQLITE_OK)
+		return ix_sqlite(ix, src, "cannot read");
+	if (name)
+		sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
+	else
+		sqlite3_bind_int64(st, 1, id);
+	src = sqlite3_step(st);
+	if (src == SQLITE_ROW)
+		rc = store_row(ix, st, what, out);
+	else if (src == SQLITE_DONE)
+		rc = name ? ix_fail(ix, GSC_ENOTFOUND, "%s: no shape named '%s'", ix->path, name)
+			  : ix_fail(ix, GSC_ENOTFOUND, "%s: no shape with id %lld",
+				    ix->path, (long long)id);
+	else
+		rc = ix_sqlite(ix, src, "cannot read");
+	sqlite3_finalize(st);
+	return rc;
+}
+
+int
+gsc_index_get(struct gsc_index *ix, const char *name, unsigned what,
+	      struct gsc_index_shape **out)
+{
+	return store_get(ix, name, 0, what, out);
+}
+
+int
+gsc_index_get_id(struct gsc_index *ix, int64_t id, unsigned what,
+		 struct gsc_index_shape **out)
+{
+	return store_get(ix, NULL, id, what, out);
+}
+
+int
+gsc_index_foreach(struct gsc_index *ix, unsigned what,
+		  int (*cb)(const struct gsc_index_shape *s, void *ctx), void *ctx)
+{
+	char sql[256];
+	sqlite3_stmt *st = NULL;
+	int rc = 0, src;
+	snprintf(sql, sizeof sql, "%s ORDER BY name", store_cols);
+	if ((src = sqlite3_prepare_v2(ix->db, sql, -1, &st, NULL)) != SQLITE_OK)
+		return ix_sqlite(ix, src, "cannot read");
+	while ((src = sqlite3_step(st)) == SQLITE_ROW) {
+		struct gsc_index_shape *s;
+		if ((rc = store_row(ix, st, what, &s)))
+			break;
+		rc = cb(s, ctx);
+		gsc_index_shape_free(s);
+		if (rc)
+			break;
+	}
+	if (!rc && src != SQLITE_DONE)
+		rc = ix_sqlite(ix, src, "cannot read");
+	sqlite3_finalize(st);
+	return rc;
+}
+
+static int64_t
+store_file_size(const char *path, const char *suffix)
+{
+	char buf[4096];
+	struct stat sb;
+	snprintf(buf, sizeof buf, "%s%s", path, suffix);
+	return stat(buf, &sb) == 0 ? (int64_t)sb.st_size : 0;
+}
+
+int
+gsc_index_info(struct gsc_index *ix, struct gsc_index_info *out)
+{
+	int64_t v;
+	int rc;
+	memset(out, 0, sizeof *out);
+	if ((rc = store_int(ix, "SELECT count(*) FROM shape", &v)))
+		return rc;
+	out->shapes = (size_t)v;
+	if ((rc = store_int(ix, "SELECT count(label) FROM shape", &v)))
+		return rc;
+	out->labelled = (size_t)v;
+	if ((rc = store_int(ix, "SELECT count(DISTINCT label) FROM shape", &v)))
+		return rc;
+	out->classes = (size_t)v;
+	if ((rc = store_int(ix, "SELECT coalesce(sum(length(desc)), 0) FROM shape", &v)))
+		return rc;
+	out->desc_bytes = v;
+	if ((rc = store_int(ix, "PRAGMA user_version", &v)))
+		return rc;
+	out->schema = (int)v;
+	if ((rc = ix_generation(ix, &out->generation)))
+		return rc;
+	out->db_bytes = store_file_size(ix->path, "") + store_file_size(ix->path, "-wal");
+	out->prefilter_bytes = store_file_size(ix->path, ".flann");
+	out->points = ix->params.n_points;
+	out->dim = ix->params.kind == GSC_DESC_SC ? 60
+		   : ix->params.form == GSC_FORM_TWOSIDED ? 2 * ix->params.n_bins
+							  : ix->params.n_bins;
+	out->pooled_dim = ix->pooled_dim;
+	gsc_desc_opts_format(&ix->params, out->params, sizeof out->params);
+	return 0;
+}
+
+int
+gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
+		  gsc_progress_fn progress, void *ctx)
+{
+	struct gsc_err e;
+	sqlite3_stmt *st = NULL;
+	int rc, src;
+	int64_t total;
+	if ((rc = gsc_desc_opts_check(params, &e)))
+		return ix_fail(ix, rc, "%s", e.msg);
+	if ((rc = store_int(ix, "SELECT count(*) FROM shape", &total)) ||
+	    (rc = gsc_index_begin(ix)))
+		return rc;
+	struct gsc_desc_opts old = ix->params;
+	size_t old_pd = ix->pooled_dim;
+	ix->params = *params;
+	ix->pooled_dim = store_pooled_dim(params);
+	src = sqlite3_prepare_v2(ix->db,
+				 "SELECT id, name, path, label, hash, contour, desc FROM shape ORDER BY id",
+				 -1, &st, NULL);
+	if (src != SQLITE_OK) {
+		rc = ix_sqlite(ix, src, "cannot read");
+		goto out;
+	}
+	size_t done = 0;
+	while ((src = sqlite3_step(st)) == SQLITE_ROW) {
+		struct gsc_index_shape *s;
+		struct gsc_desc *d = NULL;
+		if ((rc = store_row(ix, st, GSC_GET_CONTOUR, &s)))
+			goto out;
+		if ((rc = gsc_desc_compute(s->contour, params, &d, &e))) {
+			ix_fail(ix, rc, "%s: shape '%s': %s", ix->path, s->name, e.msg);
+			gsc_index_shape_free(s);
+			goto out;
+		}
+		rc = store_write(ix, s->name, s->path, s->label, s->hash, s->contour, d);
+		gsc_desc_free(d);
+		gsc_index_shape_free(s);
+		if (rc)
+			goto out;
+		done++;
+		if (progress && progress(done, (size_t)total, ctx)) {
+			rc = ix_fail(ix, GSC_EINTR, "%s: rebuild interrupted; nothing changed",
+				     ix->path);
+			goto out;
+		}
+	}
+	if (src != SQLITE_DONE) {
+		rc = ix_sqlite(ix, src, "cannot read");
+		goto out;
+	}
+	char buf[1024], pd[32];
+	gsc_desc_opts_format(params, buf, sizeof buf);
+	snprintf(pd, sizeof pd, "%zu", ix->pooled_dim);
+	if ((rc = store_meta_set(ix, "params", buf)) ||
+	    (rc = store_meta_set(ix, "pooled_dim", pd)) || (rc = store_bump(ix)))
+		goto out;
+	sqlite3_finalize(st);
+	st = NULL;
+	return gsc_index_commit(ix);
+out:
+	sqlite3_finalize(st);
+	gsc_index_rollback(ix);
+	ix->params = old;
+	ix->pooled_dim = old_pd;
+	return rc;
+}
