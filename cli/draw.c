@@ -73,6 +73,41 @@ draw_hue(double h, double *r, double *g, double *b)
 	*b = 0.85 * v[k % 6][2];
 }
 
+/* The rotation about its centroid that best aligns B's matched points with
+ * A's (least squares, 2D Procrustes), so that the picture shows the two
+ * shapes in the same pose whatever their rotation in the images. */
+static double
+draw_align(const struct gsc_desc *da, const struct gsc_desc *db,
+	   const uint32_t *to, struct gsc_point *cb)
+{
+	double ax = 0, ay = 0, bx = 0, by = 0, re = 0, im = 0;
+	size_t n = da->n;
+	for (size_t i = 0; i < n; i++) {
+		ax += da->p[i].x / (double)n;
+		ay += da->p[i].y / (double)n;
+		bx += db->p[to[i]].x / (double)n;
+		by += db->p[to[i]].y / (double)n;
+	}
+	for (size_t i = 0; i < n; i++) {
+		double px = da->p[i].x - ax, py = da->p[i].y - ay;
+		double qx = db->p[to[i]].x - bx, qy = db->p[to[i]].y - by;
+		/* sum of conj(q) p */
+		re += qx * px + qy * py;
+		im += qx * py - qy * px;
+	}
+	cb->x = bx;
+	cb->y = by;
+	return atan2(im, re);
+}
+
+static struct gsc_point
+draw_rot(struct gsc_point p, struct gsc_point c, double a)
+{
+	double x = p.x - c.x, y = p.y - c.y;
+	return (struct gsc_point){c.x + x * cos(a) - y * sin(a),
+				  c.y + x * sin(a) + y * cos(a)};
+}
+
 int
 cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 	       const struct gsc_contour *cb, const struct gsc_desc *da,
@@ -94,15 +129,26 @@ cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 	cairo_set_source_rgb(cr, 1, 1, 1);
 	cairo_paint(cr);
 	struct draw_frame fa, fb;
+	struct gsc_point cen;
+	double rot = draw_align(da, db, to, &cen);
+	struct gsc_contour *rb = gsc_contour_copy(cb);
+	if (!rb) {
+		cairo_destroy(cr);
+		cairo_surface_destroy(sf);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	for (size_t i = 0; i < rb->n; i++)
+		rb->p[i] = draw_rot(cb->p[i], cen, rot);
 	draw_fit(ca, box, margin, top, &fa);
-	draw_fit(cb, box, margin + box + gap, top, &fb);
+	draw_fit(rb, box, margin + box + gap, top, &fb);
 	draw_shape(cr, ca, &fa);
-	draw_shape(cr, cb, &fb);
+	draw_shape(cr, rb, &fb);
+	gsc_contour_free(rb);
 	cairo_set_line_width(cr, 0.8);
 	for (size_t i = 0; i < da->n; i++) {
 		double x1, y1, x2, y2, r, g, b;
 		draw_xy(&fa, da->p[i], &x1, &y1);
-		draw_xy(&fb, db->p[to[i]], &x2, &y2);
+		draw_xy(&fb, draw_rot(db->p[to[i]], cen, rot), &x2, &y2);
 		draw_hue((double)i / (double)da->n, &r, &g, &b);
 		cairo_set_source_rgba(cr, r, g, b, 0.8);
 		cairo_move_to(cr, x1, y1);

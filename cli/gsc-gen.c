@@ -9,6 +9,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "gsc.h"
 
@@ -35,6 +36,7 @@ static void
 gen_usage(FILE *f)
 {
 	fputs("usage: gsc-gen NAME [options] -o out.png\n"
+	      "       gsc-gen --dataset DIR [--count K]\n"
 	      "Renders a built-in test shape (see --list) as an 8-bit\n"
 	      "grayscale PNG, shape 255 on background 0.\n"
 	      "\n"
@@ -54,6 +56,10 @@ gen_usage(FILE *f)
 	      "  --points N          polygon vertices, at least 8 "
 	      "(default 2000)\n"
 	      "  --list              print the shape names and exit\n"
+	      "  --dataset DIR       write a labelled set: every shape K times\n"
+	      "                      (its bent twin for odd k where there is one),\n"
+	      "                      rotated, scaled and noisy, plus DIR/labels.tsv\n"
+	      "  --count K           shapes per class for --dataset (default 6)\n"
 	      "  -h, --help          print this help and exit\n"
 	      "\n"
 	      "Exit status: 0 ok, 1 runtime error, 2 usage error.\n",
@@ -168,6 +174,64 @@ gen_write_png(const char *path, const struct gsc_mask *m)
 	return rc;
 }
 
+/* The built-in demo set: every base shape (the twins join their base's
+ * class), count placements each. */
+static int
+gen_dataset(const char *dir, size_t count, const struct gsc_shapegen_opts *base)
+{
+	char path[4096];
+	struct gsc_err err = {""};
+	if (mkdir(dir, 0777) && errno != EEXIST) {
+		gen_error("%s: cannot create: %s", dir, strerror(errno));
+		return -1;
+	}
+	snprintf(path, sizeof path, "%s/labels.tsv", dir);
+	FILE *lab = fopen(path, "w");
+	if (!lab) {
+		gen_error("%s: cannot create: %s", path, strerror(errno));
+		return -1;
+	}
+	fprintf(lab, "file\tclass\n");
+	int rc = 0;
+	for (const char *const *n = gsc_shapegen_names(); *n && !rc; n++) {
+		size_t len = strlen(*n);
+		if (len > 5 && !strcmp(*n + len - 5, "-bent"))
+			continue;
+		char twin[64];
+		snprintf(twin, sizeof twin, "%s-bent", *n);
+		int has_twin = 0;
+		for (const char *const *m = gsc_shapegen_names(); *m; m++)
+			has_twin |= !strcmp(*m, twin);
+		for (size_t k = 0; k < count && !rc; k++) {
+			struct gsc_shapegen_opts o = *base;
+			struct gsc_contour *poly = NULL;
+			struct gsc_mask *mask = NULL;
+			const char *which = has_twin && k % 2 ? twin : *n;
+			o.rotation = (double)(37 * k + 11) * M_PI / 180;
+			o.scale = 0.8 + 0.4 * (double)((k * 7) % 5) / 4;
+			o.noise = 0.4 * (double)(k % 3);
+			o.seed = k + 1;
+			snprintf(path, sizeof path, "%s/%s-%zu.png", dir, *n, k + 1);
+			if (gsc_shapegen_polygon(which, &o, &poly, &err) ||
+			    gsc_shapegen_render(poly, o.width, o.height, &mask, &err)) {
+				gen_error("%s: %s", which, err.msg);
+				rc = -1;
+			} else if (gen_write_png(path, mask)) {
+				rc = -1;
+			} else {
+				fprintf(lab, "%s-%zu.png\t%s\n", *n, k + 1, *n);
+			}
+			gsc_contour_free(poly);
+			gsc_mask_free(mask);
+		}
+	}
+	if (fclose(lab) && !rc) {
+		gen_error("%s/labels.tsv: write failed", dir);
+		rc = -1;
+	}
+	return rc;
+}
+
 int
 main(int argc, char **argv)
 {
@@ -176,6 +240,8 @@ main(int argc, char **argv)
 	struct gsc_mask *mask = NULL;
 	struct gsc_err err = {""};
 	const char *name = NULL, *out = NULL, *contour = NULL;
+	const char *dataset = NULL;
+	size_t count = 6;
 	int rc = GEN_EXIT_OK, have_center = 0;
 	double cx = 0, cy = 0;
 
@@ -224,6 +290,7 @@ main(int argc, char **argv)
 		static const char *const known[] = {
 			"-o", "--output", "--contour", "--rotate", "--scale",
 			"--size", "--center", "--noise", "--seed", "--points",
+			"--dataset", "--count",
 		};
 		int found = 0;
 		for (size_t k = 0; k < sizeof known / sizeof known[0]; k++)
@@ -245,6 +312,10 @@ main(int argc, char **argv)
 			out = val;
 		} else if (strcmp(opt, "--contour") == 0) {
 			contour = val;
+		} else if (strcmp(opt, "--dataset") == 0) {
+			dataset = val;
+		} else if (strcmp(opt, "--count") == 0) {
+			bad = gen_parse_size(val, &count) || count < 1 || count > 10000;
 		} else if (strcmp(opt, "--rotate") == 0) {
 			double deg;
 			bad = gen_parse_double(val, &deg);
@@ -275,6 +346,13 @@ main(int argc, char **argv)
 			gen_error("invalid value '%s' for %s", val, opt);
 			return GEN_EXIT_USAGE;
 		}
+	}
+	if (dataset) {
+		if (name || out || contour) {
+			gen_error("--dataset takes no shape name, -o or --contour");
+			return GEN_EXIT_USAGE;
+		}
+		return gen_dataset(dataset, count, &o) ? GEN_EXIT_RUNTIME : GEN_EXIT_OK;
 	}
 	if (!name) {
 		gen_error("no shape name given (see --list)");

@@ -48,13 +48,14 @@
  * counted (a uniform grid of segments, O(n) for a dense contour) and a
  * bend that adds any is redrawn with a smaller angle, up to
  * SHAPEGEN_BEND_TRIES times, then dropped (a non-simple input, such as a
- * traced one-pixel spur, only must not gain crossings).  On the traced
- * Kimia-99 and -216 silhouettes, 20 seeds each, the first draw was kept in
- * 6293 of 6300 bends at bend = 30 degrees and 4316 of 4320 at 40; none
- * was dropped.  A bend costs about 0.3 ms for their 250-450 vertices.
- * Then the stretch p += stretch (p . v) v along a random unit v, and
- * placement and noise as above; the noise parameter is the arc-length
- * fraction of the input (u may be anything, or absent).
+ * traced one-pixel spur, only must not gain crossings).  The wide band
+ * makes that rare: on the traced Kimia-99 and -216 silhouettes, 20 seeds
+ * each, the first draw was kept in all 6300 bends at bend = 30 degrees and
+ * at 40; on an I (two bars 100 px wide joined by a stem 8 x 40) at 90
+ * degrees 12 bends in 500 needed a second draw and none was dropped.  A
+ * bend of 250-450 vertices costs about 0.3 ms.  Then the stretch p += stretch (p . v) v along a
+ * random unit v, and placement and noise as above; the noise parameter is
+ * the arc-length fraction of the input (u may be anything, or absent).
  */
 #include <assert.h>
 #include <cairo.h>
@@ -911,6 +912,14 @@ static int
 shapegen_meet(const struct gsc_point *a, const struct gsc_point *b,
 	      const struct gsc_point *c, const struct gsc_point *d)
 {
+	/* Disjoint boxes first: the signs below are rounded, and for two
+	 * far-apart edges on one line (common on a pixel chain) they could
+	 * claim a crossing. */
+	if (fmax(a->x, b->x) < fmin(c->x, d->x) ||
+	    fmax(c->x, d->x) < fmin(a->x, b->x) ||
+	    fmax(a->y, b->y) < fmin(c->y, d->y) ||
+	    fmax(c->y, d->y) < fmin(a->y, b->y))
+		return 0;
 	int o1 = shapegen_orient(a, b, c), o2 = shapegen_orient(a, b, d);
 	int o3 = shapegen_orient(c, d, a), o4 = shapegen_orient(c, d, b);
 	if (o1 != o2 && o3 != o4)

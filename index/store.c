@@ -235,6 +235,35 @@ store_check(struct gsc_index *ix)
 	return 0;
 }
 
+/* Checks an existing file before anything can write to it: opened
+ * immutable (no locks, no -wal or -shm created), unless a -wal file shows
+ * that SQLite has used it in WAL mode already, in which case the WAL may hold
+ * committed data that an immutable read would miss, and the sidecars are
+ * there anyway. */
+static int
+store_precheck(struct gsc_index *ix)
+{
+	char wal[4200], uri[12800];
+	struct stat sb;
+	snprintf(wal, sizeof wal, "%s-wal", ix->path);
+	if (stat(wal, &sb) == 0)
+		return 0;
+	size_t k = 0;
+	k += (size_t)snprintf(uri, sizeof uri, "file:");
+	for (const unsigned char *p = (const unsigned char *)ix->path; *p && k + 4 < sizeof uri; p++) {
+		if (*p == '?' || *p == '#' || *p == '%' || *p < 0x21 || *p >= 0x7f)
+			k += (size_t)snprintf(uri + k, sizeof uri - k, "%%%02X", *p);
+		else
+			uri[k++] = (char)*p;
+	}
+	snprintf(uri + k, sizeof uri - k, "?immutable=1");
+	int src = sqlite3_open_v2(uri, &ix->db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, NULL);
+	int rc = src == SQLITE_OK ? store_check(ix) : ix_sqlite(ix, src, "cannot open");
+	sqlite3_close(ix->db);
+	ix->db = NULL;
+	return rc;
+}
+
 int
 gsc_index_open(const char *path, unsigned flags,
 	       const struct gsc_desc_opts *params, struct gsc_index **out,
@@ -268,6 +297,8 @@ gsc_index_open(const char *path, unsigned flags,
 		rc = ix_fail(ix, GSC_EIO, "%s: no such store", path);
 		goto out;
 	}
+	if (!fresh && (rc = store_precheck(ix)))
+		goto out;
 	int oflags = (flags & GSC_INDEX_READONLY)
 			     ? SQLITE_OPEN_READONLY
 			     : SQLITE_OPEN_READWRITE | (fresh ? SQLITE_OPEN_CREATE : 0);

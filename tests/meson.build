@@ -31,3 +31,10 @@ add_test_setup('valgrind',
   exe_wrapper: ['valgrind', '--error-exitcode=99', '--leak-check=full',
     '--errors-for-leak-kinds=definite', '-q'],
   timeout_multiplier: 20)
+
+make_foreign_db = executable('make-foreign-db', 'make-foreign-db.c',
+  dependencies: [sqlite_dep])
+test('index-cli', find_program('test-index-cli.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [make_foreign_db, gsc_index_exe, gsc_query, gsc_gen],
+  suite: 'cli', timeout: 300)

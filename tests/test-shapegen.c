@@ -466,6 +466,469 @@ test_errors(void)
 	gsc_contour_free(c);
 }
 
+/* --- gsc_shapegen_deform --- */
+
+static struct gsc_contour *
+deform(const struct gsc_contour *c, const struct gsc_deform_opts *o)
+{
+	struct gsc_contour *d = NULL;
+	struct gsc_err err = {""};
+	int rc = gsc_shapegen_deform(c, o, &d, &err);
+	if (rc)
+		fprintf(stderr, "deform (seed %llu): %s\n",
+			(unsigned long long)o->seed, err.msg);
+	require(rc == 0 && d);
+	return d;
+}
+
+static double
+max_dist(const struct gsc_contour *a, const struct gsc_contour *b)
+{
+	double m = 0;
+	require(a->n == b->n);
+	for (size_t i = 0; i < a->n; i++)
+		m = fmax(m, hypot(a->p[i].x - b->p[i].x, a->p[i].y - b->p[i].y));
+	return m;
+}
+
+static int
+orient(struct gsc_point a, struct gsc_point b, struct gsc_point c)
+{
+	double v = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+	return (v > 0) - (v < 0);
+}
+
+static int
+on_segment(struct gsc_point a, struct gsc_point b, struct gsc_point p)
+{
+	return fmin(a.x, b.x) <= p.x && p.x <= fmax(a.x, b.x) &&
+	       fmin(a.y, b.y) <= p.y && p.y <= fmax(a.y, b.y);
+}
+
+/* The polygon is simple: no two non-adjacent edges meet (touching counts),
+ * no edge folds back onto the next.  The plain O(n^2) check, independent
+ * of the grid in shapegen.c. */
+static int
+is_simple(const struct gsc_contour *c)
+{
+	size_t n = c->n;
+	for (size_t i = 0; i < n; i++) {
+		struct gsc_point a = c->p[i], b = c->p[(i + 1) % n];
+		struct gsc_point e = c->p[(i + 2) % n];
+		if (orient(a, b, e) == 0 &&
+		    (a.x - b.x) * (e.x - b.x) + (a.y - b.y) * (e.y - b.y) > 0)
+			return 0;
+		for (size_t j = i + 2; j < n; j++) {
+			if (i == 0 && j == n - 1)
+				continue;
+			struct gsc_point p = c->p[j], q = c->p[(j + 1) % n];
+			/* Boxes first: rounded signs can make two distant
+			 * edges of one line seem to cross. */
+			if (fmax(a.x, b.x) < fmin(p.x, q.x) ||
+			    fmax(p.x, q.x) < fmin(a.x, b.x) ||
+			    fmax(a.y, b.y) < fmin(p.y, q.y) ||
+			    fmax(p.y, q.y) < fmin(a.y, b.y))
+				continue;
+			int o1 = orient(a, b, p), o2 = orient(a, b, q);
+			int o3 = orient(p, q, a), o4 = orient(p, q, b);
+			if ((o1 != o2 && o3 != o4) ||
+			    (!o1 && on_segment(a, b, p)) ||
+			    (!o2 && on_segment(a, b, q)) ||
+			    (!o3 && on_segment(p, q, a)) ||
+			    (!o4 && on_segment(p, q, b)))
+				return 0;
+		}
+	}
+	return 1;
+}
+
+static void
+centroid(const struct gsc_contour *c, double *gx, double *gy)
+{
+	double a = 0, sx = 0, sy = 0;
+	for (size_t i = 0; i < c->n; i++) {
+		struct gsc_point p = c->p[i], q = c->p[(i + 1) % c->n];
+		double cr = p.x * q.y - q.x * p.y;
+		a += cr;
+		sx += (p.x + q.x) * cr;
+		sy += (p.y + q.y) * cr;
+	}
+	*gx = sx / (3 * a);
+	*gy = sy / (3 * a);
+}
+
+static void
+test_deform_identity(void)
+{
+	struct gsc_shapegen_opts so;
+	struct gsc_deform_opts o;
+
+	gsc_deform_opts_init(&o);
+	assert_near(o.rotation, 0, 0);
+	assert_near(o.scale, 1, 0);
+	assert_near(o.noise, 0, 0);
+	assert_near(o.bend, 0, 0);
+	assert_near(o.stretch, 0, 0);
+	assert_eq(o.seed, 1);
+	check(isnan(o.cx) && isnan(o.cy));
+
+	gsc_shapegen_opts_init(&so);
+	for (const char *const *nm = gsc_shapegen_names(); *nm; nm++) {
+		struct gsc_contour *c = gen(*nm, &so);
+		struct gsc_contour *d = deform(c, &o);
+		assert_near(max_dist(c, d), 0, 1e-9);
+		require(d->u);
+		double du = 0;
+		for (size_t i = 0; i < c->n; i++)
+			du = fmax(du, fabs(d->u[i] - c->u[i]));
+		assert_near(du, 0, 0);
+		check(gsc_contour_area(d) < 0);
+
+		/* A clockwise copy (the same first point) comes back
+		 * counter-clockwise: the original, u and all. */
+		struct gsc_contour *cw = gsc_contour_copy(c);
+		require(cw);
+		gsc_contour_reverse(cw);
+		for (size_t i = cw->n - 1; i > 0; i--) {
+			struct gsc_point tp = cw->p[i];
+			double tu = cw->u[i];
+			cw->p[i] = cw->p[i - 1];
+			cw->u[i] = cw->u[i - 1];
+			cw->p[i - 1] = tp;
+			cw->u[i - 1] = tu;
+		}
+		require(cw->p[0].x == c->p[0].x && cw->p[0].y == c->p[0].y);
+		check(gsc_contour_area(cw) > 0);
+		struct gsc_contour *ccw = deform(cw, &o);
+		assert_near(max_dist(c, ccw), 0, 1e-9);
+		du = 0;
+		for (size_t i = 0; i < c->n; i++)
+			du = fmax(du, fabs(ccw->u[i] - c->u[i]));
+		assert_near(du, 0, 0);
+		gsc_contour_free(ccw);
+		gsc_contour_free(cw);
+		gsc_contour_free(d);
+		gsc_contour_free(c);
+	}
+
+	/* No u in, no u out. */
+	struct gsc_contour *c = gen("star", &so);
+	free(c->u);
+	c->u = NULL;
+	struct gsc_contour *d = deform(c, &o);
+	check(d->u == NULL);
+	gsc_contour_free(d);
+	gsc_contour_free(c);
+}
+
+static void
+test_deform_placement(void)
+{
+	struct gsc_shapegen_opts so;
+	struct gsc_deform_opts o;
+
+	gsc_shapegen_opts_init(&so);
+	for (const char *const *nm = gsc_shapegen_names(); *nm; nm++) {
+		struct gsc_contour *c = gen(*nm, &so);
+		gsc_deform_opts_init(&o);
+		o.bend = 30 * M_PI / 180;
+		o.stretch = 0.1;
+		o.noise = 1;
+		o.seed = 1 + (uint64_t)(1e9 * rnd());
+		o.cx = 40 + 200 * rnd();
+		o.cy = 40 + 200 * rnd();
+		double a = 2 * M_PI * rnd(), s = 0.3 + 3 * rnd();
+
+		/* Rotation acts last, about (cx, cy), exactly. */
+		struct gsc_contour *d0 = deform(c, &o);
+		o.rotation = a;
+		struct gsc_contour *da = deform(c, &o);
+		for (size_t i = 0; i < d0->n; i++)
+			rotate_about(&d0->p[i], a, o.cx, o.cy);
+		assert_near(max_dist(d0, da), 0, 1e-9);
+		check(gsc_contour_area(da) < 0);
+
+		/* Scale too, noise aside (it is in px after scaling). */
+		o.rotation = 0;
+		o.noise = 0;
+		struct gsc_contour *s1 = deform(c, &o);
+		o.scale = s;
+		struct gsc_contour *ss = deform(c, &o);
+		for (size_t i = 0; i < s1->n; i++) {
+			s1->p[i].x = o.cx + s * (s1->p[i].x - o.cx);
+			s1->p[i].y = o.cy + s * (s1->p[i].y - o.cy);
+		}
+		assert_near(max_dist(s1, ss), 0, 1e-9 * s);
+		/* The bent shape's centroid lands on (cx, cy). */
+		double gx, gy;
+		centroid(ss, &gx, &gy);
+		assert_near(gx, o.cx, 1e-9);
+		assert_near(gy, o.cy, 1e-9);
+		gsc_contour_free(ss);
+		gsc_contour_free(s1);
+		gsc_contour_free(da);
+		gsc_contour_free(d0);
+
+		/* NAN keeps the input's centroid. */
+		gsc_deform_opts_init(&o);
+		o.rotation = a;
+		o.scale = s;
+		struct gsc_contour *dn = deform(c, &o);
+		double cx, cy;
+		centroid(c, &cx, &cy);
+		centroid(dn, &gx, &gy);
+		assert_near(gx, cx, 1e-9);
+		assert_near(gy, cy, 1e-9);
+		assert_near(gsc_contour_area(dn) / gsc_contour_area(c), s * s,
+			    1e-9);
+		gsc_contour_free(dn);
+		gsc_contour_free(c);
+	}
+}
+
+static void
+test_deform_seed(void)
+{
+	struct gsc_shapegen_opts so;
+	struct gsc_deform_opts o;
+
+	gsc_shapegen_opts_init(&so);
+	struct gsc_contour *c = gen("hand", &so);
+	gsc_deform_opts_init(&o);
+	o.bend = 30 * M_PI / 180;
+	o.stretch = 0.1;
+	o.noise = 1;
+	o.seed = 1 + (uint64_t)(1e9 * rnd());
+	struct gsc_contour *a = deform(c, &o), *b = deform(c, &o);
+	o.seed++;
+	struct gsc_contour *d = deform(c, &o);
+	assert_near(max_dist(a, b), 0, 0);
+	check(max_dist(a, d) > 1);
+	/* Each ingredient alone depends on the seed too. */
+	const double *knob[] = {&o.bend, &o.stretch, &o.noise};
+	for (size_t k = 0; k < 3; k++) {
+		gsc_deform_opts_init(&o);
+		o.bend = k == 0 ? 30 * M_PI / 180 : 0;
+		o.stretch = k == 1 ? 0.1 : 0;
+		o.noise = k == 2 ? 1 : 0;
+		check(*knob[k] > 0);
+		o.seed = 7;
+		struct gsc_contour *x = deform(c, &o);
+		o.seed = 8;
+		struct gsc_contour *y = deform(c, &o);
+		check(max_dist(x, y) > 0.2);
+		check(max_dist(x, c) > 0.2);
+		gsc_contour_free(y);
+		gsc_contour_free(x);
+	}
+	/* The noise amplitude bounds the displacement. */
+	gsc_deform_opts_init(&o);
+	o.noise = 2;
+	o.seed = 1 + (uint64_t)(1e9 * rnd());
+	struct gsc_contour *nz = deform(c, &o);
+	double dev = max_dist(nz, c);
+	check(dev <= 2 + 1e-9 && dev > 1);
+	gsc_contour_free(nz);
+	gsc_contour_free(d);
+	gsc_contour_free(b);
+	gsc_contour_free(a);
+	gsc_contour_free(c);
+}
+
+static void
+test_deform_stretch(void)
+{
+	struct gsc_shapegen_opts so;
+	struct gsc_deform_opts o;
+
+	gsc_shapegen_opts_init(&so);
+	struct gsc_contour *c = gen("circle", &so);
+	static const double amount[] = {0.1, 0.3, -0.2};
+	for (size_t k = 0; k < 3; k++) {
+		gsc_deform_opts_init(&o);
+		o.stretch = amount[k];
+		o.seed = 1 + (uint64_t)(1e9 * rnd());
+		struct gsc_contour *d = deform(c, &o);
+		double rmin = INFINITY, rmax = 0;
+		for (size_t i = 0; i < d->n; i++) {
+			double r = hypot(d->p[i].x - 127.5, d->p[i].y - 127.5);
+			rmin = fmin(rmin, r);
+			rmax = fmax(rmax, r);
+		}
+		/* The circle of radius 50 becomes an ellipse with axes
+		 * 50 (1 + stretch) and 50, and its area grows likewise. */
+		double lo = 50 * fmin(1, 1 + amount[k]);
+		double hi = 50 * fmax(1, 1 + amount[k]);
+		assert_near(rmin, lo, 1e-3);
+		assert_near(rmax, hi, 1e-3);
+		assert_near(gsc_contour_area(d) / gsc_contour_area(c),
+			    1 + amount[k], 1e-9);
+		gsc_contour_free(d);
+	}
+	gsc_contour_free(c);
+}
+
+/* Bending real silhouettes: the traced Kimia shapes (those whose traced
+ * chain is a simple polygon, i.e. without one-pixel spurs) stay simple and
+ * keep their perimeter within 15% at bend 30 degrees. */
+static void
+test_deform_kimia(void)
+{
+	const char *data = test_data_dir();
+	if (!data) {
+		printf("deform on Kimia: skipped (no shared data)\n");
+		return;
+	}
+	char path[8192], line[512];
+	snprintf(path, sizeof path, "%s/kimia99/labels.tsv", data);
+	FILE *f = fopen(path, "r");
+	require(f);
+	require(fgets(line, sizeof line, f)); /* header */
+	size_t shapes = 0, bends = 0, bent = 0;
+	double worst = 0;
+	while (shapes < 20 && fgets(line, sizeof line, f)) {
+		char *tab = strchr(line, '\t');
+		if (!tab)
+			continue;
+		*tab = '\0';
+		struct gsc_contour *c = NULL;
+		struct gsc_err err;
+		snprintf(path, sizeof path, "%s/kimia99/%s", data, line);
+		require(gsc_contour_load(path, 0, &c, &err) == 0);
+		if (!is_simple(c)) {
+			gsc_contour_free(c);
+			continue;
+		}
+		shapes++;
+		double per = gsc_contour_perimeter(c);
+		for (size_t k = 0; k < 5; k++) {
+			struct gsc_deform_opts o;
+			gsc_deform_opts_init(&o);
+			o.bend = 30 * M_PI / 180;
+			o.seed = 1 + (uint64_t)(1e9 * rnd());
+			struct gsc_contour *d = deform(c, &o);
+			int simple = is_simple(d);
+			double ratio = gsc_contour_perimeter(d) / per;
+			if (!simple || fabs(ratio - 1) > 0.15)
+				fprintf(stderr, "%s seed %llu: simple %d, "
+						"perimeter x %.3f\n",
+					line, (unsigned long long)o.seed,
+					simple, ratio);
+			check(simple);
+			check(fabs(ratio - 1) <= 0.15);
+			check(gsc_contour_area(d) < 0);
+			worst = fmax(worst, fabs(ratio - 1));
+			bends++;
+			bent += max_dist(c, d) > 2;
+			gsc_contour_free(d);
+		}
+		gsc_contour_free(c);
+	}
+	fclose(f);
+	assert_eq(shapes, 20);
+	/* Nearly every draw bends visibly (a small angle may not). */
+	check(bent * 10 >= bends * 8);
+	printf("deform on Kimia: %zu shapes, %zu bends (%zu by > 2 px), "
+	       "perimeter within %.1f%%\n",
+	       shapes, bends, bent, 100 * worst);
+}
+
+/* An I: two bars 100 px wide joined by a stem 8 x 40, its outline every
+ * 0.5 px.  Bent at the stem by up to 90 degrees, one bar could swing into
+ * the other; the redraw keeps it simple. */
+static void
+test_deform_collision(void)
+{
+	static const double v[][2] = {
+		{-50, -30}, {-50, -20}, {-4, -20}, {-4, 20},
+		{-50, 20},  {-50, 30},  {50, 30},  {50, 20},
+		{4, 20},    {4, -20},   {50, -20}, {50, -30},
+	};
+	const size_t nv = sizeof v / sizeof v[0];
+	size_t n = 0, bent = 0, trials = 100;
+
+	for (size_t k = 0; k < nv; k++) {
+		const double *a = v[k], *b = v[(k + 1) % nv];
+		n += (size_t)ceil(hypot(b[0] - a[0], b[1] - a[1]) / 0.5);
+	}
+	struct gsc_contour *c = gsc_contour_new(n);
+	require(c);
+	n = 0;
+	for (size_t k = 0; k < nv; k++) {
+		const double *a = v[k], *b = v[(k + 1) % nv];
+		size_t m = (size_t)ceil(hypot(b[0] - a[0], b[1] - a[1]) / 0.5);
+		for (size_t j = 0; j < m; j++, n++) {
+			c->p[n].x = a[0] + (b[0] - a[0]) * (double)j / (double)m;
+			c->p[n].y = a[1] + (b[1] - a[1]) * (double)j / (double)m;
+		}
+	}
+	require(n == c->n && is_simple(c));
+	for (size_t k = 0; k < trials; k++) {
+		struct gsc_deform_opts o;
+		gsc_deform_opts_init(&o);
+		o.bend = M_PI / 2;
+		o.seed = 1 + (uint64_t)(1e9 * rnd());
+		struct gsc_contour *d = deform(c, &o);
+		int simple = is_simple(d);
+		if (!simple)
+			fprintf(stderr, "I seed %llu: not simple\n",
+				(unsigned long long)o.seed);
+		check(simple);
+		bent += max_dist(c, d) > 2;
+		gsc_contour_free(d);
+	}
+	check(bent * 10 >= trials * 8);
+	gsc_contour_free(c);
+}
+
+static void
+test_deform_errors(void)
+{
+	struct gsc_shapegen_opts so;
+	struct gsc_deform_opts o;
+	struct gsc_contour *d = NULL;
+	struct gsc_err err = {""};
+
+	gsc_shapegen_opts_init(&so);
+	struct gsc_contour *c = gen("L", &so);
+	static const struct {
+		double scale, noise, bend, stretch, rotation, cx;
+	} bad[] = {
+		{0, 0, 0, 0, 0, 0},        {-1, 0, 0, 0, 0, 0},
+		{NAN, 0, 0, 0, 0, 0},      {1, -1, 0, 0, 0, 0},
+		{1, INFINITY, 0, 0, 0, 0}, {1, 0, -0.1, 0, 0, 0},
+		{1, 0, 2, 0, 0, 0},        {1, 0, 0, -1, 0, 0},
+		{1, 0, 0, NAN, 0, 0},      {1, 0, 0, 0, INFINITY, 0},
+		{1, 0, 0, 0, 0, INFINITY},
+	};
+	for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+		gsc_deform_opts_init(&o);
+		o.scale = bad[k].scale;
+		o.noise = bad[k].noise;
+		o.bend = bad[k].bend;
+		o.stretch = bad[k].stretch;
+		o.rotation = bad[k].rotation;
+		o.cx = bad[k].cx;
+		d = NULL;
+		assert_eq(gsc_shapegen_deform(c, &o, &d, &err), GSC_ERANGE);
+		check(d == NULL);
+	}
+	gsc_deform_opts_init(&o);
+	size_t n = c->n;
+	c->n = 2;
+	assert_eq(gsc_shapegen_deform(c, &o, &d, &err), GSC_ESMALL);
+	c->n = n;
+	c->p[5].x = NAN;
+	assert_eq(gsc_shapegen_deform(c, &o, &d, &err), GSC_EINVAL);
+	check(strstr(err.msg, "point 5") != NULL);
+	/* Collinear points enclose nothing. */
+	for (size_t i = 0; i < c->n; i++)
+		c->p[i].x = c->p[i].y = (double)i;
+	assert_eq(gsc_shapegen_deform(c, &o, &d, &err), GSC_ESMALL);
+	check(d == NULL);
+	gsc_contour_free(c);
+}
+
 int
 main(int argc, char **argv)
 {
@@ -488,5 +951,12 @@ main(int argc, char **argv)
 	test_noise();
 	test_udist();
 	test_errors();
+	test_deform_identity();
+	test_deform_placement();
+	test_deform_seed();
+	test_deform_stretch();
+	test_deform_kimia();
+	test_deform_collision();
+	test_deform_errors();
 	return test_exit();
 }

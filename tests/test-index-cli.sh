@@ -1,0 +1,159 @@
+#!/bin/sh
+# test-index-cli.sh: gsc-index and gsc-query end to end: build, resume,
+# changes, list/info/remove, queries, matrix and eval outputs, and the bad
+# inputs (foreign, damaged, newer stores left byte-for-byte untouched;
+# unreadable images skipped; a killed build resumed).
+# Usage: test-index-cli.sh BUILD_DIR SOURCE_DIR
+set -u
+B=${1:?build dir}
+I="$B/cli/gsc-index"
+Q="$B/cli/gsc-query"
+G="$B/cli/gsc-gen"
+T=$(mktemp -d "${TMPDIR:-/tmp}/gsc-icli-XXXXXX")
+trap 'rm -rf "$T"' EXIT
+pass=0
+fail=0
+ok() { pass=$((pass + 1)); }
+bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
+expect_exit() {
+	want=$1
+	shift
+	"$@" >"$T/out" 2>"$T/err"
+	got=$?
+	if [ "$got" -eq "$want" ]; then ok; else bad "exit $got, expected $want: $*"; cat "$T/err" >&2; fi
+}
+has() { if grep -qF -- "$1" "$2"; then ok; else bad "$2 lacks '$1'"; cat "$2" >&2; fi; }
+
+"$G" --dataset "$T/set" --count 4 >/dev/null 2>&1 || { echo "0 passed, 1 failed"; exit 1; }
+DB="$T/s.db"
+
+# --- build, resume, changes
+expect_exit 0 "$I" --help
+has "rebuild" "$T/out"
+expect_exit 0 "$I" build --db "$DB" --labels "$T/set/labels.tsv" "$T/set"
+has "40 new, 0 changed, 0 unchanged, 0 skipped" "$T/err"
+expect_exit 0 "$I" build --db "$DB" --labels "$T/set/labels.tsv" "$T/set"
+has "0 new, 0 changed, 40 unchanged" "$T/err"
+cp "$T/set/star-1.png" "$T/keep.png"
+"$G" star --rotate 77 -o "$T/set/star-1.png"
+expect_exit 0 "$I" add --db "$DB" "$T/set"
+has "0 new, 1 changed, 39 unchanged" "$T/err"
+# An unreadable image in a folder is reported, skipped and counted (exit 3).
+printf 'not an image' >"$T/set/junk.png"
+expect_exit 3 "$I" add --db "$DB" "$T/set"
+has "junk.png" "$T/err"
+has "1 skipped" "$T/err"
+rm "$T/set/junk.png"
+expect_exit 0 "$I" info --db "$DB"
+has "shapes      40 (40 labelled, 10 classes)" "$T/out"
+has "kind=gsc points=100" "$T/out"
+expect_exit 0 "$I" list --db "$DB"
+n=$(wc -l <"$T/out")
+if [ "$n" -eq 40 ]; then ok; else bad "list has $n lines, expected 40"; fi
+has "$(printf 'L-1.png\tL\t')" "$T/out"
+expect_exit 0 "$I" list --json --db "$DB"
+has '{"name": "L-1.png", "label": "L", "path": ' "$T/out"
+
+# --- parameters: a store refuses other descriptor options; rebuild changes them
+expect_exit 1 "$I" add --db "$DB" --points 64 "$T/set"
+has "points: 100 vs 64" "$T/err"
+cp "$DB" "$T/r.db"
+expect_exit 0 "$I" rebuild --db "$T/r.db" --nbins 6
+expect_exit 0 "$I" info --db "$T/r.db"
+has "nbins=6" "$T/out"
+has "12 floats" "$T/out"
+
+# --- queries
+expect_exit 0 "$Q" --db "$DB" --top 3 gen:hand-bent,rot=33
+n=$(wc -l <"$T/out")
+if [ "$n" -eq 3 ]; then ok; else bad "query printed $n lines, expected 3"; fi
+if head -n 1 "$T/out" | grep -q "$(printf '^1\thand-')"; then ok; else bad "rank 1 is not a hand: $(head -n 1 "$T/out")"; fi
+expect_exit 0 "$Q" --db "$DB" --json gen:L
+has '{"query": "gen:L", "results": [{"rank": 1, "name": "L-' "$T/out"
+has '"label": "L", "cost": ' "$T/out"
+"$Q" --db "$DB" --top 5 gen:fish,rot=10 >"$T/pf" 2>&1
+"$Q" --db "$DB" --top 5 --exact gen:fish,rot=10 >"$T/ex" 2>&1
+if cmp -s "$T/pf" "$T/ex"; then ok; else bad "prefiltered and exact top 5 differ"; fi
+expect_exit 0 "$Q" --db "$DB" --name cross-2.png --sheet "$T/sheet.png"
+if grep -q "cross-2.png" "$T/out"; then bad "--name lists the query itself"; else ok; fi
+if [ "$(head -c 8 "$T/sheet.png" | od -An -tx1 | tr -d ' \n')" = "89504e470d0a1a0a" ]; then ok; else bad "sheet is not a PNG"; fi
+expect_exit 1 "$Q" --db "$DB" --name nosuch.png
+has "no shape named 'nosuch.png'" "$T/err"
+expect_exit 2 "$Q" --db "$DB" --points 50 gen:L
+expect_exit 2 "$Q" --db "$DB"
+
+# --- matrix and eval
+expect_exit 0 "$I" matrix --db "$DB" --out "$T/m.csv" --png "$T/m.png"
+head -n 1 "$T/m.csv" | grep -q '^name,L-1.png,L-2.png,' && ok || bad "matrix header: $(head -c 80 "$T/m.csv")"
+rows=$(wc -l <"$T/m.csv")
+cols=$(head -n 2 "$T/m.csv" | tail -n 1 | awk -F, '{ print NF }')
+if [ "$rows" -eq 41 ] && [ "$cols" -eq 41 ]; then ok; else bad "matrix is $rows x $cols lines x fields"; fi
+if sed -n 2p "$T/m.csv" | grep -q '^L-1.png,0,'; then ok; else bad "diagonal not 0: $(sed -n 2p "$T/m.csv" | cut -c1-40)"; fi
+expect_exit 0 "$I" eval --db "$DB"
+has "exact" "$T/out"
+has "K=" "$T/out"
+has "prefilter loss" "$T/out"
+
+# --- remove
+expect_exit 0 "$I" remove --db "$DB" L-1.png
+expect_exit 1 "$I" remove --db "$DB" L-1.png
+has "no shape named 'L-1.png'" "$T/err"
+
+# --- bad stores are refused and left untouched
+printf 'hello, not a database at all\n' >"$T/text.db"
+head -c 8192 /dev/urandom >"$T/rand.db"
+"$B/tests/make-foreign-db" "$T/foreign.db" 0 && ok || bad "make-foreign-db"
+cp "$DB" "$T/newer.db"
+"$B/tests/make-foreign-db" "$T/newer.db" 99 && ok || bad "make-foreign-db newer"
+head -c 2000 "$DB" >"$T/trunc.db"
+for f in text rand foreign newer trunc; do
+	cp "$T/$f.db" "$T/$f.orig"
+	expect_exit 1 "$I" build --db "$T/$f.db" "$T/set"
+	if [ "$(wc -l <"$T/err")" -eq 1 ] && grep -qF "$T/$f.db" "$T/err"; then ok; else bad "$f.db: $(cat "$T/err")"; fi
+	expect_exit 1 "$Q" --db "$T/$f.db" gen:L
+	if cmp -s "$T/$f.db" "$T/$f.orig"; then ok; else bad "$f.db was modified"; fi
+	if [ -e "$T/$f.db-wal" ] || [ -e "$T/$f.db.flann" ]; then bad "$f.db got sidecar files"; else ok; fi
+done
+expect_exit 1 "$I" info --db "$T/newer.db"
+has "newer than this gsc" "$T/err"
+expect_exit 1 "$I" info --db "$T/missing.db"
+has "no such store" "$T/err"
+
+# --- a killed build resumes.  The kill lands wherever the build is; with
+# 1000 shapes on one thread it is usually part-way.
+"$G" --dataset "$T/big" --count 100 >/dev/null 2>&1
+"$I" build --jobs 1 --db "$T/k.db" "$T/big" >/dev/null 2>&1 &
+pid=$!
+sleep 0.3
+kill -KILL "$pid" 2>/dev/null
+wait "$pid" 2>/dev/null
+expect_exit 0 "$I" info --db "$T/k.db"
+stored=$(sed -n 's/^shapes *\([0-9]*\).*/\1/p' "$T/out")
+expect_exit 0 "$I" build --db "$T/k.db" "$T/big"
+has "$((1000 - ${stored:-0})) new, 0 changed, ${stored:-0} unchanged" "$T/err"
+expect_exit 0 "$I" info --db "$T/k.db"
+has "shapes      1000 " "$T/out"
+echo "killed build had stored ${stored:-?} of 1000; the rerun added the rest"
+# SIGINT stops after the chunk in flight, says so, and exits 130.
+"$I" build --jobs 1 --db "$T/i.db" "$T/big" >/dev/null 2>"$T/ierr" &
+pid=$!
+sleep 0.3
+kill -INT "$pid" 2>/dev/null
+wait "$pid"
+st=$?
+if [ "$st" -eq 130 ] && grep -q "interrupted" "$T/ierr"; then ok;
+elif [ "$st" -eq 0 ]; then ok; echo "(the interrupted build had finished)";
+else bad "interrupted build exited $st: $(cat "$T/ierr")"; fi
+expect_exit 0 "$I" build --db "$T/i.db" "$T/big"
+expect_exit 0 "$I" info --db "$T/i.db"
+has "shapes      1000 " "$T/out"
+# A query runs while a build is writing (WAL, busy timeout).
+"$I" build --jobs 1 --db "$T/c.db" "$T/big" >/dev/null 2>&1 &
+pid=$!
+sleep 0.3
+expect_exit 0 "$Q" --db "$T/c.db" --top 3 gen:L
+wait "$pid"
+expect_exit 0 "$Q" --db "$T/c.db" --top 3 gen:L
+
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]
