@@ -1,0 +1,125 @@
+/* query-bench: latency and recall of gsc-query's prefiltered pipeline
+ * against the exact rerank, on an existing store.  For Q stored shapes as
+ * queries (themselves excluded), the exact top 5 is computed once, then for
+ * every K of the curve the prefiltered top 5, its recall@5 and its latency.
+ * Prints medians, the recall-versus-K curve, the peak memory, and a
+ * checksum of the exact costs.
+ * Usage: query-bench STORE [QUERIES] [K,K,...] */
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/resource.h>
+
+#include "bench.h"
+#include "gsc-query.h"
+
+#define TOP 5
+
+int
+main(int argc, char **argv)
+{
+	if (argc < 2) {
+		fprintf(stderr, "usage: query-bench STORE [QUERIES] [K,K,...]\n");
+		return 2;
+	}
+	size_t nq = argc > 2 ? strtoul(argv[2], NULL, 10) : 50;
+	const char *klist = argc > 3 ? argv[3] : "5,10,20,40,80,160";
+	size_t ks[32], nk = 0;
+	for (const char *p = klist; *p && nk < 32;) {
+		ks[nk++] = strtoul(p, NULL, 10);
+		p = strchr(p, ',');
+		if (!p)
+			break;
+		p++;
+	}
+	struct gsc_index *ix;
+	struct gsc_err err;
+	struct gsc_index_info info;
+	if (gsc_index_open(argv[1], GSC_INDEX_READONLY, NULL, &ix, &err)) {
+		fprintf(stderr, "query-bench: %s\n", err.msg);
+		return 1;
+	}
+	gsc_index_info(ix, &info);
+	/* The queries: evenly spaced ids (ids are 1..n for a store built in
+	 * one go). */
+	int64_t *qid = malloc(nq * sizeof *qid);
+	struct gsc_desc **qd = calloc(nq, sizeof *qd);
+	size_t got = 0;
+	for (size_t i = 0; i < nq; i++) {
+		struct gsc_index_shape *s;
+		int64_t id = 1 + (int64_t)((i * info.shapes) / nq);
+		if (gsc_index_get_id(ix, id, GSC_GET_DESC, &s))
+			continue;
+		qid[got] = id;
+		qd[got++] = s->desc;
+		s->desc = NULL;
+		gsc_index_shape_free(s);
+	}
+	nq = got;
+	int rebuilt;
+	double t0 = bench_now();
+	if (gsc_index_prefilter_sync(ix, &rebuilt)) {
+		fprintf(stderr, "query-bench: %s\n", gsc_index_errmsg(ix));
+		return 1;
+	}
+	double tsync = bench_now() - t0;
+	struct gsc_query_opts o;
+	gsc_query_opts_init(&o);
+	o.top = TOP;
+	struct gsc_query_hit (*ex)[TOP] = calloc(nq, sizeof *ex), hits[TOP];
+	size_t *nex = calloc(nq, sizeof *nex);
+	double *lat = calloc(nq, sizeof *lat), checksum = 0;
+	o.exact = 1;
+	for (size_t q = 0; q < nq; q++) {
+		o.exclude = qid[q];
+		double a = bench_now();
+		if (gsc_query_run(ix, qd[q], &o, ex[q], &nex[q])) {
+			fprintf(stderr, "query-bench: %s\n", gsc_index_errmsg(ix));
+			return 1;
+		}
+		lat[q] = bench_now() - a;
+		for (size_t r = 0; r < nex[q]; r++)
+			checksum += ex[q][r].cost;
+	}
+	printf("store %s: %zu shapes, %zu queries, prefilter %s (%s, %.1f ms)\n",
+	       argv[1], info.shapes, nq,
+	       info.shapes >= 2000 ? "FLANN kd-forest" : "linear scan",
+	       rebuilt ? "built" : "loaded", 1e3 * tsync);
+	printf("exact rerank:  median %.2f ms per query\n", 1e3 * bench_median(lat, nq));
+	printf("%8s %10s %12s\n", "K", "recall@5", "median ms");
+	o.exact = 0;
+	for (size_t k = 0; k < nk; k++) {
+		o.candidates = ks[k];
+		double rec = 0;
+		for (size_t q = 0; q < nq; q++) {
+			size_t nh;
+			o.exclude = qid[q];
+			double a = bench_now();
+			if (gsc_query_run(ix, qd[q], &o, hits, &nh)) {
+				fprintf(stderr, "query-bench: %s\n", gsc_index_errmsg(ix));
+				return 1;
+			}
+			lat[q] = bench_now() - a;
+			size_t inter = 0;
+			for (size_t r = 0; r < nh; r++)
+				for (size_t s = 0; s < nex[q]; s++)
+					inter += hits[r].id == ex[q][s].id;
+			rec += nex[q] ? (double)inter / (double)nex[q] : 1;
+		}
+		printf("%8zu %10.4f %12.3f%s\n", ks[k], rec / (double)nq,
+		       1e3 * bench_median(lat, nq),
+		       ks[k] == 40 ? "   <- default" : "");
+	}
+	struct rusage ru;
+	getrusage(RUSAGE_SELF, &ru);
+	printf("peak memory %.1f MB; checksum %.6f\n", ru.ru_maxrss / 1024.0, checksum);
+	for (size_t q = 0; q < nq; q++)
+		gsc_desc_free(qd[q]);
+	free(qd);
+	free(qid);
+	free(ex);
+	free(nex);
+	free(lat);
+	gsc_index_close(ix);
+	return 0;
+}

@@ -1,0 +1,1633 @@
+/* test-index.c: the store and the search of index/: golden BLOB bytes,
+ * reading back what was written, refusing foreign, newer and damaged files
+ * without touching them, rebuilds, the FLANN prefilter and its stamp,
+ * readers beside a writer, a writer killed mid-transaction, and the
+ * all-pairs matrix with its retrieval scores.  Randomised parts (noise,
+ * batch sizes) print their seed and take it as argv[1]. */
+#include <dirent.h>
+#include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
+#include <sqlite3.h>
+#include <stdint.h>
+#include <sys/stat.h>
+#include <sys/types.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+#include <xxhash.h>
+
+#include "fixture.h"
+#include "gsc-query.h"
+#include "index-priv.h"
+
+/* ---- helpers ------------------------------------------------------------ */
+
+static uint64_t rng_state;
+
+static uint64_t
+rng_next(void)
+{
+	/* splitmix64 */
+	uint64_t z = (rng_state += 0x9e3779b97f4a7c15ull);
+	z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+	z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+	return z ^ (z >> 31);
+}
+
+/* Uniform in [-1, 1). */
+static double
+rng_sym(void)
+{
+	return (double)(rng_next() >> 11) / 9007199254740992.0 * 2 - 1;
+}
+
+static char tmp_dir[4096];
+
+/* tmp_dir/name into buf (4096 bytes). */
+static char *
+tpath(char *buf, const char *name)
+{
+	snprintf(buf, 4096, "%s/%s", tmp_dir, name);
+	return buf;
+}
+
+static int
+file_exists(const char *path)
+{
+	struct stat sb;
+	return stat(path, &sb) == 0;
+}
+
+static int
+sidecar_exists(const char *path, const char *suffix)
+{
+	char buf[4200];
+	snprintf(buf, sizeof buf, "%s%s", path, suffix);
+	return file_exists(buf);
+}
+
+/* The whole file, malloc'ed (NULL if it cannot be read); *len its size. */
+static unsigned char *
+file_read(const char *path, size_t *len)
+{
+	FILE *f = fopen(path, "rb");
+	*len = 0;
+	if (!f)
+		return NULL;
+	size_t cap = 4096;
+	unsigned char *b = malloc(cap);
+	require(b);
+	size_t got;
+	while ((got = fread(b + *len, 1, cap - *len, f)) > 0) {
+		*len += got;
+		if (*len == cap) {
+			cap *= 2;
+			b = realloc(b, cap);
+			require(b);
+		}
+	}
+	fclose(f);
+	return b;
+}
+
+static void
+file_write(const char *path, const void *b, size_t len)
+{
+	FILE *f = fopen(path, "wb");
+	require(f);
+	require(fwrite(b, 1, len, f) == len);
+	require(fclose(f) == 0);
+}
+
+static void
+tmp_remove(void)
+{
+	DIR *d = opendir(tmp_dir);
+	struct dirent *e;
+	char buf[4096];
+	if (!d)
+		return;
+	while ((e = readdir(d)))
+		if (strcmp(e->d_name, ".") && strcmp(e->d_name, ".."))
+			unlink(tpath(buf, e->d_name));
+	closedir(d);
+	rmdir(tmp_dir);
+}
+
+static void
+hex_of(const unsigned char *b, size_t n, char *out)
+{
+	for (size_t i = 0; i < n; i++)
+		snprintf(out + 2 * i, 3, "%02x", b[i]);
+}
+
+static void
+sql_run(const char *path, const char *sql)
+{
+	sqlite3 *db = NULL;
+	char *m = NULL;
+	require(sqlite3_open(path, &db) == SQLITE_OK);
+	int src = sqlite3_exec(db, sql, NULL, NULL, &m);
+	if (src != SQLITE_OK)
+		fprintf(stderr, "sqlite3 %s: %s: %s\n", path, sql, m);
+	sqlite3_free(m);
+	require(src == SQLITE_OK);
+	require(sqlite3_close(db) == SQLITE_OK);
+}
+
+static struct gsc_index *
+open_ok(const char *path, unsigned flags, const struct gsc_desc_opts *p)
+{
+	struct gsc_index *ix = NULL;
+	struct gsc_err e;
+	int rc = gsc_index_open(path, flags, p, &ix, &e);
+	if (rc) {
+		fprintf(stderr, "open %s: %s (%s)\n", path, gsc_strerror(rc), e.msg);
+		exit(1);
+	}
+	return ix;
+}
+
+static struct gsc_desc *
+desc_copy(const struct gsc_desc *d)
+{
+	struct gsc_desc *c = malloc(sizeof *c);
+	require(c);
+	*c = *d;
+	c->v = malloc(d->n * d->dim * sizeof *c->v);
+	c->s = malloc(d->n * sizeof *c->s);
+	c->p = malloc(d->n * sizeof *c->p);
+	require(c->v && c->s && c->p);
+	memcpy(c->v, d->v, d->n * d->dim * sizeof *c->v);
+	memcpy(c->s, d->s, d->n * sizeof *c->s);
+	memcpy(c->p, d->p, d->n * sizeof *c->p);
+	return c;
+}
+
+/* A decoded descriptor against the one encoded: floats bit for bit, the
+ * points as the binary32 they were stored as. */
+static int
+desc_same(const struct gsc_desc *got, const struct gsc_desc *want)
+{
+	if (got->kind != want->kind || got->form != want->form ||
+	    got->metric != want->metric || got->n != want->n ||
+	    got->dim != want->dim || got->perimeter != want->perimeter)
+		return 0;
+	if (memcmp(got->v, want->v, want->n * want->dim * sizeof *want->v) ||
+	    memcmp(got->s, want->s, want->n * sizeof *want->s))
+		return 0;
+	for (size_t i = 0; i < want->n; i++)
+		if (got->p[i].x != (double)(float)want->p[i].x ||
+		    got->p[i].y != (double)(float)want->p[i].y)
+			return 0;
+	return 1;
+}
+
+/* The generated collection: every shape of the generator in three
+ * placements, rendered, traced and described with the defaults. */
+struct shp {
+	char name[64], label[32];
+	uint8_t hash[16];
+	struct gsc_contour *c;
+	struct gsc_desc *d;
+};
+#define MAX_SHAPES 64
+static struct shp shapes[MAX_SHAPES];
+static size_t n_shapes;
+static struct gsc_desc_opts defaults;
+
+static void
+set_hash(uint8_t h[16], size_t i, unsigned salt)
+{
+	for (size_t k = 0; k < 16; k++)
+		h[k] = (uint8_t)(i * 31 + k * 7 + salt);
+}
+
+static void
+shapes_make(void)
+{
+	static const double rot[3] = {0, 40, 110}, scale[3] = {1.0, 0.8, 1.2};
+	const char *const *names = gsc_shapegen_names();
+	for (size_t k = 0; names[k]; k++)
+		for (size_t v = 0; v < 3; v++) {
+			require(n_shapes < MAX_SHAPES);
+			struct shp *s = &shapes[n_shapes];
+			snprintf(s->name, sizeof s->name, "%s-%zu", names[k], v);
+			snprintf(s->label, sizeof s->label, "%s", names[k]);
+			set_hash(s->hash, n_shapes, 0);
+			s->c = fixture_shape(names[k], rot[v], scale[v], 255.5, 255.5, 0, NULL);
+			s->d = fixture_desc(s->c, &defaults);
+			n_shapes++;
+		}
+}
+
+static int
+put_shape(struct gsc_index *ix, const struct shp *s, const char *label)
+{
+	char path[128];
+	snprintf(path, sizeof path, "gen/%s.png", s->name);
+	return gsc_index_put(ix, s->name, path, label, s->hash, s->c, s->d);
+}
+
+static int64_t
+id_of(struct gsc_index *ix, const char *name)
+{
+	struct gsc_index_shape *s = NULL;
+	if (gsc_index_get(ix, name, 0, &s))
+		return -1;
+	int64_t id = s->id;
+	gsc_index_shape_free(s);
+	return id;
+}
+
+static size_t
+shape_count(struct gsc_index *ix)
+{
+	struct gsc_index_info in;
+	require(gsc_index_info(ix, &in) == 0);
+	return in.shapes;
+}
+
+/* ---- 1. BLOB layouts ---------------------------------------------------- */
+
+/* Decodes from an exactly sized heap copy, so that valgrind sees any read
+ * past the end. */
+static int
+dec_desc(const unsigned char *b, size_t len, struct gsc_desc **out)
+{
+	struct gsc_err e = {{0}};
+	unsigned char *c = malloc(len ? len : 1);
+	require(c);
+	memcpy(c, b, len);
+	int rc = blob_desc_decode(c, len, out, &e);
+	free(c);
+	if (rc)
+		check(e.msg[0] != 0);
+	return rc;
+}
+
+static int
+dec_contour(const unsigned char *b, size_t len, struct gsc_contour **out)
+{
+	struct gsc_err e = {{0}};
+	unsigned char *c = malloc(len ? len : 1);
+	require(c);
+	memcpy(c, b, len);
+	int rc = blob_contour_decode(c, len, out, &e);
+	free(c);
+	if (rc)
+		check(e.msg[0] != 0);
+	return rc;
+}
+
+static void
+put_u32(unsigned char *p, uint32_t v)
+{
+	for (int i = 0; i < 4; i++)
+		p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static void
+test_blobs(void)
+{
+	/* Descriptor: n = 2, dim = 2, two-sided gsc, perimeter 10.5. */
+	struct gsc_point pts[2] = {{1, 2}, {3.5, -1}};
+	float s[2] = {0, 0.5f};
+	float v[4] = {1, -2, 0.25f, 0.1f};
+	struct gsc_desc d = {.kind = GSC_DESC_GSC, .metric = GSC_METRIC_L2,
+			     .form = GSC_FORM_TWOSIDED, .n = 2, .dim = 2,
+			     .v = v, .s = s, .p = pts, .perimeter = 10.5};
+	/* By hand from the table in blob.c: magic, version 1 (u16), kind 0,
+	 * form 1, n 2 (u32), dim 2 (u32), 10.5 = 0x4025000000000000 (f64),
+	 * points 1, 2, 3.5 = 0x40600000, -1 = 0xbf800000, s 0, 0.5 =
+	 * 0x3f000000, v 1, -2 = 0xc0000000, 0.25 = 0x3e800000, 0.1f =
+	 * 0x3dcccccd; all little-endian. */
+	static const char want_desc[] =
+		"47534431" "0100" "00" "01" "02000000" "02000000"
+		"0000000000002540"
+		"0000803f" "00000040" "00006040" "000080bf"
+		"00000000" "0000003f"
+		"0000803f" "000000c0" "0000803e" "cdcccc3d";
+	size_t len = blob_desc_size(&d);
+	assert_eq(len, 64);
+	unsigned char b[64], bad[64];
+	char hex[2 * 64 + 1];
+	memset(b, 0xee, sizeof b);
+	blob_desc_encode(&d, b);
+	hex_of(b, len, hex);
+	check(!strcmp(hex, want_desc));
+	if (strcmp(hex, want_desc))
+		fprintf(stderr, "  descriptor BLOB %s\n  expected        %s\n", hex, want_desc);
+
+	struct gsc_desc *got = NULL;
+	assert_eq(dec_desc(b, len, &got), 0);
+	require(got);
+	check(desc_same(got, &d));
+	assert_eq(got->p[1].x, 3.5);
+	assert_eq(got->p[1].y, -1);
+	check(got->v[3] == 0.1f && got->perimeter == 10.5);
+	gsc_desc_free(got);
+
+	/* Damage, one field at a time; *out stays NULL. */
+	struct {
+		const char *what;
+		size_t off;
+		int byte; /* -1: the u32 below at off */
+		uint32_t u32;
+		size_t len;
+	} dmg[] = {
+		{"magic", 0, 'X', 0, 64},
+		{"version 2", 4, 2, 0, 64},
+		{"version 0", 4, 0, 0, 64},
+		{"kind 3", 6, 3, 0, 64},
+		{"form 2", 7, 2, 0, 64},
+		{"truncated by one", 0, -2, 0, 63},
+		{"one byte extra", 0, -2, 0, 65},
+		{"header only", 0, -2, 0, 24},
+		{"shorter than the header", 0, -2, 0, 23},
+		{"empty", 0, -2, 0, 0},
+		{"n = 0", 8, -1, 0, 64},
+		{"n = 3", 8, -1, 3, 64},
+		{"huge n", 8, -1, 0xffffffffu, 64},
+		{"n = 2^24 + 1", 8, -1, (1u << 24) + 1, 64},
+		{"n = 2^24 (in range, length wrong)", 8, -1, 1u << 24, 64},
+		{"dim = 0", 12, -1, 0, 64},
+		{"huge dim", 12, -1, 0xffffffffu, 64},
+	};
+	for (size_t i = 0; i < sizeof dmg / sizeof dmg[0]; i++) {
+		unsigned char big[65];
+		memcpy(big, b, 64);
+		big[64] = 0;
+		if (dmg[i].byte >= 0)
+			big[dmg[i].off] = (unsigned char)dmg[i].byte;
+		else if (dmg[i].byte == -1)
+			put_u32(big + dmg[i].off, dmg[i].u32);
+		got = (struct gsc_desc *)&d; /* must be reset to NULL */
+		int rc = dec_desc(big, dmg[i].len, &got);
+		if (rc != GSC_EFORMAT)
+			fprintf(stderr, "  descriptor BLOB damage '%s' not refused\n",
+				dmg[i].what);
+		assert_eq(rc, GSC_EFORMAT);
+		check(got == NULL);
+		if (!rc)
+			gsc_desc_free(got);
+	}
+	/* The largest n with dim 4096 whose size would be 2^38 bytes: the
+	 * length check must not overflow into a match with 64. */
+	memcpy(bad, b, 64);
+	put_u32(bad + 8, 1u << 24);
+	put_u32(bad + 12, 4096);
+	assert_eq(dec_desc(bad, 64, &got), GSC_EFORMAT);
+
+	/* Contour: (0, 0), (10, 0.1), (-7.5, 2). */
+	struct gsc_contour *c = gsc_contour_new(3);
+	require(c);
+	c->p[0] = (struct gsc_point){0, 0};
+	c->p[1] = (struct gsc_point){10, 0.1};
+	c->p[2] = (struct gsc_point){-7.5, 2};
+	static const char want_contour[] =
+		"47534331" "0100" "0000" "03000000"
+		"00000000" "00000000"
+		"00002041" "cdcccc3d"
+		"0000f0c0" "00000040";
+	unsigned char cb[36];
+	assert_eq(blob_contour_size(c), 36);
+	blob_contour_encode(c, cb);
+	hex_of(cb, 36, hex);
+	check(!strcmp(hex, want_contour));
+	if (strcmp(hex, want_contour))
+		fprintf(stderr, "  contour BLOB %s\n  expected     %s\n", hex, want_contour);
+	struct gsc_contour *gc = NULL;
+	assert_eq(dec_contour(cb, 36, &gc), 0);
+	require(gc);
+	assert_eq(gc->n, 3);
+	check(gc->u == NULL);
+	for (size_t i = 0; i < 3; i++) {
+		check(gc->p[i].x == (double)(float)c->p[i].x);
+		check(gc->p[i].y == (double)(float)c->p[i].y);
+		assert_near(gc->p[i].y, c->p[i].y, 1e-6);
+	}
+	gsc_contour_free(gc);
+	struct {
+		const char *what;
+		size_t off;
+		int byte;
+		uint32_t u32;
+		size_t len;
+	} cdmg[] = {
+		{"magic", 3, '2', 0, 36},
+		{"version 2", 4, 2, 0, 36},
+		{"truncated by one", 0, -2, 0, 35},
+		{"one byte extra", 0, -2, 0, 37},
+		{"header only", 0, -2, 0, 12},
+		{"shorter than the header", 0, -2, 0, 11},
+		{"n = 0", 8, -1, 0, 36},
+		{"n = 2", 8, -1, 2, 36},
+		{"huge n", 8, -1, 0xffffffffu, 36},
+		{"n = 2^29 (8n wraps in 32 bits)", 8, -1, 1u << 29, 36},
+	};
+	for (size_t i = 0; i < sizeof cdmg / sizeof cdmg[0]; i++) {
+		unsigned char big[37];
+		memcpy(big, cb, 36);
+		big[36] = 0;
+		if (cdmg[i].byte >= 0)
+			big[cdmg[i].off] = (unsigned char)cdmg[i].byte;
+		else if (cdmg[i].byte == -1)
+			put_u32(big + cdmg[i].off, cdmg[i].u32);
+		gc = c;
+		int rc = dec_contour(big, cdmg[i].len, &gc);
+		if (rc != GSC_EFORMAT)
+			fprintf(stderr, "  contour BLOB damage '%s' not refused\n",
+				cdmg[i].what);
+		assert_eq(rc, GSC_EFORMAT);
+		check(gc == NULL);
+		if (!rc)
+			gsc_contour_free(gc);
+	}
+	/* n = 2 with a length that fits two points: still too few. */
+	memcpy(bad, cb, 28);
+	put_u32(bad + 8, 2);
+	assert_eq(dec_contour(bad, 28, &gc), GSC_EFORMAT);
+	gsc_contour_free(c);
+
+	/* Pooled floats: bare little-endian binary32, finite only. */
+	float fv[2] = {1, -0.5f}, fo[2];
+	unsigned char fb[8];
+	blob_floats_encode(fv, 2, fb);
+	hex_of(fb, 8, hex);
+	check(!strcmp(hex, "0000803f000000bf"));
+	assert_eq(blob_floats_decode(fb, 8, fo, 2), 0);
+	check(fo[0] == 1 && fo[1] == -0.5f);
+	assert_eq(blob_floats_decode(fb, 7, fo, 2), GSC_EFORMAT);
+	assert_eq(blob_floats_decode(fb, 8, fo, 3), GSC_EFORMAT);
+	put_u32(fb + 4, 0x7fc00000u); /* NaN */
+	assert_eq(blob_floats_decode(fb, 8, fo, 2), GSC_EFORMAT);
+	put_u32(fb + 4, 0x7f800000u); /* +inf */
+	assert_eq(blob_floats_decode(fb, 8, fo, 2), GSC_EFORMAT);
+}
+
+/* ---- 2. the store ------------------------------------------------------- */
+
+struct walk {
+	char last[64];
+	size_t n, stop_at;
+	int ordered;
+};
+
+static int
+walk_cb(const struct gsc_index_shape *s, void *ctx)
+{
+	struct walk *w = ctx;
+	if (w->n && strcmp(w->last, s->name) >= 0)
+		w->ordered = 0;
+	snprintf(w->last, sizeof w->last, "%s", s->name);
+	if (!s->desc || s->contour)
+		w->ordered = 0; /* asked for the descriptor only */
+	w->n++;
+	return w->n == w->stop_at ? 7 : 0;
+}
+
+static void
+test_hash_file(void)
+{
+	char p[4096];
+	uint8_t h[16], h2[16];
+	char hex[33];
+	struct gsc_err e;
+	file_write(tpath(p, "empty.bin"), "", 0);
+	assert_eq(gsc_index_hash_file(p, h, &e), 0);
+	hex_of(h, 16, hex);
+	/* XXH3-128 of no bytes, canonical (big-endian) form. */
+	check(!strcmp(hex, "99aa06d3014798d86001c324468d497f"));
+	file_write(tpath(p, "abc.bin"), "abc", 3);
+	assert_eq(gsc_index_hash_file(p, h, &e), 0);
+	XXH128_canonical_t can;
+	XXH128_canonicalFromHash(&can, XXH3_128bits("abc", 3));
+	check(!memcmp(h, can.digest, 16));
+	file_write(tpath(p, "abd.bin"), "abd", 3);
+	assert_eq(gsc_index_hash_file(p, h2, &e), 0);
+	check(memcmp(h, h2, 16) != 0);
+	assert_eq(gsc_index_hash_file(tpath(p, "no-such-file"), h, &e), GSC_EIO);
+	check(strstr(e.msg, "no-such-file") != NULL);
+}
+
+static void
+test_store(void)
+{
+	char path[4096];
+	struct gsc_index_info in;
+	tpath(path, "store.gsc");
+	struct gsc_index *ix = open_ok(path, GSC_INDEX_CREATE, NULL);
+	struct gsc_desc_opts p;
+	gsc_index_params(ix, &p);
+	check(gsc_desc_opts_diff(&p, &defaults, NULL, 0) == 0);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.shapes, 0);
+	assert_eq(in.generation, 1);
+	assert_eq(in.schema, 1);
+
+	/* Eight traced shapes (two without a label) and one polygon with
+	 * fractional coordinates, for the float rounding of the contour. */
+	for (size_t i = 0; i < 8; i++)
+		assert_eq(put_shape(ix, &shapes[i], i >= 6 ? NULL : shapes[i].label), 0);
+	struct shp poly = {.name = "poly-heart", .label = "heart"};
+	struct gsc_shapegen_opts so;
+	struct gsc_err e;
+	gsc_shapegen_opts_init(&so);
+	so.n = 500;
+	so.rotation = 0.3;
+	require(gsc_shapegen_polygon("heart", &so, &poly.c, &e) == 0);
+	poly.d = fixture_desc(poly.c, &defaults);
+	set_hash(poly.hash, 99, 5);
+	assert_eq(put_shape(ix, &poly, poly.label), 0);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.generation, 10);
+
+	/* A descriptor that does not fit the store: other point count, other
+	 * kind, and the ring form of the same bin count (same pooled length
+	 * as the store's two-sided one). */
+	struct gsc_desc_opts o64 = defaults, osc = defaults, oring = defaults;
+	o64.n_points = 64;
+	osc.kind = GSC_DESC_SC;
+	oring.form = GSC_FORM_RING;
+	struct gsc_desc *d64 = fixture_desc(shapes[0].c, &o64);
+	struct gsc_desc *dsc = fixture_desc(shapes[0].c, &osc);
+	struct gsc_desc *dring = fixture_desc(shapes[0].c, &oring);
+	assert_eq(gsc_index_put(ix, "x", NULL, NULL, shapes[0].hash, shapes[0].c, d64),
+		  GSC_EPARAM);
+	assert_eq(gsc_index_put(ix, "x", NULL, NULL, shapes[0].hash, shapes[0].c, dsc),
+		  GSC_EPARAM);
+	assert_eq(gsc_index_put(ix, "x", NULL, NULL, shapes[0].hash, shapes[0].c, dring),
+		  GSC_EPARAM);
+	check(strstr(gsc_index_errmsg(ix), "x") != NULL);
+	assert_eq(id_of(ix, "x"), -1);
+
+	/* Transactions: a rolled-back put and a put left open at close leave
+	 * nothing. */
+	assert_eq(gsc_index_begin(ix), 0);
+	assert_eq(gsc_index_put(ix, "rolled-back", NULL, NULL, shapes[8].hash,
+				shapes[8].c, shapes[8].d), 0);
+	assert_eq(gsc_index_rollback(ix), 0);
+	assert_eq(id_of(ix, "rolled-back"), -1);
+	assert_eq(gsc_index_begin(ix), 0);
+	assert_eq(gsc_index_put(ix, "left-open", NULL, NULL, shapes[8].hash,
+				shapes[8].c, shapes[8].d), 0);
+	gsc_index_close(ix);
+
+	ix = open_ok(path, 0, &defaults);
+	assert_eq(id_of(ix, "left-open"), -1);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.shapes, 9);
+	assert_eq(in.labelled, 7);
+	assert_eq(in.classes, 3); /* ellipse, circle, heart */
+	assert_eq(in.schema, 1);
+	assert_eq(in.generation, 10);
+	assert_eq(in.points, 100);
+	assert_eq(in.dim, 16);
+	assert_eq(in.pooled_dim, 40);
+	int64_t dbytes = 0;
+	for (size_t i = 0; i < 8; i++)
+		dbytes += (int64_t)blob_desc_size(shapes[i].d);
+	dbytes += (int64_t)blob_desc_size(poly.d);
+	assert_eq(in.desc_bytes, dbytes);
+	check(in.db_bytes > dbytes);
+	assert_eq(in.prefilter_bytes, 0);
+	char fmt[512];
+	gsc_desc_opts_format(&defaults, fmt, sizeof fmt);
+	check(!strcmp(in.params, fmt));
+
+	/* Everything reads back: descriptors bit for bit, contours to float
+	 * precision, names, paths, labels, hashes. */
+	for (size_t i = 0; i < 9; i++) {
+		const struct shp *s = i < 8 ? &shapes[i] : &poly;
+		struct gsc_index_shape *g = NULL;
+		int rc = gsc_index_get(ix, s->name, GSC_GET_CONTOUR | GSC_GET_DESC, &g);
+		assert_eq(rc, 0);
+		if (rc)
+			continue;
+		check(!strcmp(g->name, s->name));
+		char want_path[128];
+		snprintf(want_path, sizeof want_path, "gen/%s.png", s->name);
+		check(!strcmp(g->path, want_path));
+		if (i == 6 || i == 7)
+			check(g->label == NULL);
+		else
+			check(g->label && !strcmp(g->label, s->label));
+		check(!memcmp(g->hash, s->hash, 16));
+		require(g->desc && g->contour);
+		check(desc_same(g->desc, s->d));
+		assert_eq(g->contour->n, s->c->n);
+		double worst = 0;
+		for (size_t k = 0; k < s->c->n && k < g->contour->n; k++) {
+			double ex = fabs(g->contour->p[k].x - s->c->p[k].x) /
+				    fmax(1, fabs(s->c->p[k].x));
+			double ey = fabs(g->contour->p[k].y - s->c->p[k].y) /
+				    fmax(1, fabs(s->c->p[k].y));
+			worst = fmax(worst, fmax(ex, ey));
+		}
+		check(worst <= 1.2e-7); /* half an ulp of binary32 */
+		/* By id, without the BLOBs. */
+		struct gsc_index_shape *g2 = NULL;
+		assert_eq(gsc_index_get_id(ix, g->id, 0, &g2), 0);
+		if (g2) {
+			check(!strcmp(g2->name, s->name));
+			check(g2->contour == NULL && g2->desc == NULL);
+		}
+		gsc_index_shape_free(g2);
+		gsc_index_shape_free(g);
+	}
+	struct gsc_index_shape *g = NULL;
+	assert_eq(gsc_index_get(ix, "no-such", GSC_GET_DESC, &g), GSC_ENOTFOUND);
+	check(g == NULL);
+	assert_eq(gsc_index_get_id(ix, 123456, 0, &g), GSC_ENOTFOUND);
+
+	/* The walk: name order, the parts asked for, a stop returned. */
+	struct walk w = {.ordered = 1};
+	assert_eq(gsc_index_foreach(ix, GSC_GET_DESC, walk_cb, &w), 0);
+	assert_eq(w.n, 9);
+	check(w.ordered);
+	struct walk w2 = {.ordered = 1, .stop_at = 3};
+	assert_eq(gsc_index_foreach(ix, GSC_GET_DESC, walk_cb, &w2), 7);
+	assert_eq(w2.n, 3);
+
+	/* Lookup states. */
+	enum gsc_index_state st = GSC_INDEX_SAME;
+	uint8_t other[16];
+	set_hash(other, 0, 77);
+	assert_eq(gsc_index_lookup(ix, "no-such", shapes[0].hash, &st), 0);
+	assert_eq(st, GSC_INDEX_ABSENT);
+	assert_eq(gsc_index_lookup(ix, shapes[0].name, shapes[0].hash, &st), 0);
+	assert_eq(st, GSC_INDEX_SAME);
+	assert_eq(gsc_index_lookup(ix, shapes[0].name, other, &st), 0);
+	assert_eq(st, GSC_INDEX_CHANGED);
+
+	/* Replacing keeps the id and, with a NULL label, the label; the
+	 * generation moves. */
+	int64_t id0 = id_of(ix, shapes[0].name);
+	struct shp repl = shapes[0];
+	memcpy(repl.hash, other, 16);
+	repl.d = shapes[1].d;
+	assert_eq(put_shape(ix, &repl, NULL), 0);
+	assert_eq(id_of(ix, shapes[0].name), id0);
+	assert_eq(gsc_index_lookup(ix, shapes[0].name, other, &st), 0);
+	assert_eq(st, GSC_INDEX_SAME);
+	assert_eq(gsc_index_get(ix, shapes[0].name, GSC_GET_DESC, &g), 0);
+	if (g) {
+		check(g->label && !strcmp(g->label, shapes[0].label));
+		check(desc_same(g->desc, shapes[1].d));
+	}
+	gsc_index_shape_free(g);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.shapes, 9);
+	assert_eq(in.generation, 11);
+
+	/* Labels. */
+	assert_eq(gsc_index_set_label(ix, shapes[6].name, "star"), 0);
+	assert_eq(gsc_index_set_label(ix, shapes[0].name, NULL), 0);
+	assert_eq(gsc_index_set_label(ix, "no-such", "x"), GSC_ENOTFOUND);
+	check(strstr(gsc_index_errmsg(ix), "no-such") != NULL);
+	assert_eq(gsc_index_get(ix, shapes[6].name, 0, &g), 0);
+	check(g && g->label && !strcmp(g->label, "star"));
+	gsc_index_shape_free(g);
+	assert_eq(gsc_index_get(ix, shapes[0].name, 0, &g), 0);
+	check(g && g->label == NULL);
+	gsc_index_shape_free(g);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.labelled, 7);
+	assert_eq(in.classes, 4); /* ellipse, circle, heart, star */
+	int64_t gen = in.generation;
+
+	/* Removal. */
+	assert_eq(gsc_index_remove(ix, shapes[3].name), 0);
+	assert_eq(gsc_index_remove(ix, shapes[3].name), GSC_ENOTFOUND);
+	assert_eq(gsc_index_remove(ix, "no-such"), GSC_ENOTFOUND);
+	check(strstr(gsc_index_errmsg(ix), "no-such") != NULL);
+	assert_eq(gsc_index_lookup(ix, shapes[3].name, shapes[3].hash, &st), 0);
+	assert_eq(st, GSC_INDEX_ABSENT);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.shapes, 8);
+	assert_eq(in.generation, gen + 1);
+	gsc_index_close(ix);
+
+	/* Read-only: reads work, writes are refused. */
+	ix = open_ok(path, GSC_INDEX_READONLY, NULL);
+	assert_eq(shape_count(ix), 8);
+	check(put_shape(ix, &shapes[3], NULL) != 0);
+	check(gsc_index_remove(ix, shapes[4].name) != 0);
+	assert_eq(shape_count(ix), 8);
+	gsc_index_close(ix);
+	gsc_index_close(NULL);
+
+	gsc_desc_free(d64);
+	gsc_desc_free(dsc);
+	gsc_desc_free(dring);
+	gsc_desc_free(poly.d);
+	gsc_contour_free(poly.c);
+}
+
+/* ---- 3. files that are not (this version of) a store ---------------------- */
+
+/* Opening path must fail with want, a message naming the file (and
+ * `names` if not NULL), and leave the file and its sidecars as they were. */
+static void
+refused(const char *what, const char *path, unsigned flags,
+	const struct gsc_desc_opts *p, int want, const char *names)
+{
+	static const char *const side[] = {"-wal", "-shm", "-journal"};
+	int had[3];
+	size_t len0, len1;
+	unsigned char *b0 = file_read(path, &len0);
+	for (int i = 0; i < 3; i++)
+		had[i] = sidecar_exists(path, side[i]);
+	struct gsc_index *ix = (struct gsc_index *)&had; /* must become NULL */
+	struct gsc_err e = {{0}};
+	int rc = gsc_index_open(path, flags, p, &ix, &e);
+	if (rc != want)
+		fprintf(stderr, "  %s: open gave %s (%s), expected %s\n", what,
+			gsc_strerror(rc), e.msg, gsc_strerror(want));
+	assert_eq(rc, want);
+	check(ix == NULL);
+	if (!rc)
+		gsc_index_close(ix);
+	check(strstr(e.msg, path) != NULL);
+	if (names && !strstr(e.msg, names)) {
+		fprintf(stderr, "  %s: message '%s' lacks '%s'\n", what, e.msg, names);
+		check(0);
+	}
+	unsigned char *b1 = file_read(path, &len1);
+	check((b0 == NULL) == (b1 == NULL));
+	assert_eq(len1, len0);
+	check(len0 == len1 && (!len0 || !memcmp(b0, b1, len0)));
+	for (int i = 0; i < 3; i++) {
+		int now = sidecar_exists(path, side[i]);
+		if (now != had[i])
+			fprintf(stderr, "  %s: sidecar %s %s\n", what, side[i],
+				now ? "appeared" : "vanished");
+		assert_eq(now, had[i]);
+	}
+	free(b0);
+	free(b1);
+}
+
+static void
+test_schema(void)
+{
+	char p[4096];
+	const unsigned ro = GSC_INDEX_READONLY, cr = GSC_INDEX_CREATE;
+
+	const char text[] = "shape,label\nbat-1.gif,bat\nbat-2.gif,bat\n";
+	file_write(tpath(p, "text.csv"), text, strlen(text));
+	refused("text file", p, 0, NULL, GSC_ESCHEMA, NULL);
+	refused("text file, create", p, cr, NULL, GSC_ESCHEMA, NULL);
+	refused("text file, read-only", p, ro, NULL, GSC_ESCHEMA, NULL);
+
+	unsigned char rnd[4096];
+	for (size_t i = 0; i < sizeof rnd; i++)
+		rnd[i] = (unsigned char)rng_next();
+	file_write(tpath(p, "random.bin"), rnd, sizeof rnd);
+	refused("random bytes", p, 0, NULL, GSC_ESCHEMA, NULL);
+	refused("random bytes, create", p, cr, &defaults, GSC_ESCHEMA, NULL);
+
+	tpath(p, "foreign.db");
+	sql_run(p, "CREATE TABLE photo(id INTEGER PRIMARY KEY, file TEXT);"
+		   "INSERT INTO photo(file) VALUES ('a.jpg'), ('b.jpg');");
+	refused("foreign database", p, 0, NULL, GSC_ESCHEMA, "another application");
+	refused("foreign database, read-only", p, ro, NULL, GSC_ESCHEMA, NULL);
+	refused("foreign database, create", p, cr, NULL, GSC_ESCHEMA, NULL);
+
+	/* A store of a newer gsc: user_version 99 set behind our back. */
+	struct gsc_index *ix = open_ok(tpath(p, "newer.gsc"), cr, NULL);
+	assert_eq(put_shape(ix, &shapes[0], NULL), 0);
+	gsc_index_close(ix);
+	sql_run(p, "PRAGMA user_version = 99;");
+	check(!sidecar_exists(p, "-wal") && !sidecar_exists(p, "-shm"));
+	refused("newer store", p, 0, NULL, GSC_ESCHEMA, "99");
+	refused("newer store, read-only", p, ro, NULL, GSC_ESCHEMA, "99");
+	refused("newer store, create", p, cr, &defaults, GSC_ESCHEMA, "99");
+
+	/* Version 0 (what an unfinished creation would leave), and a store
+	 * whose meta lost its parameters. */
+	ix = open_ok(tpath(p, "v0.gsc"), cr, NULL);
+	gsc_index_close(ix);
+	sql_run(p, "PRAGMA user_version = 0;");
+	refused("version 0", p, 0, NULL, GSC_ESCHEMA, NULL);
+	ix = open_ok(tpath(p, "noparams.gsc"), cr, NULL);
+	gsc_index_close(ix);
+	sql_run(p, "DELETE FROM meta WHERE key = 'params';");
+	refused("no params", p, 0, NULL, GSC_ESCHEMA, "params");
+
+	/* Other descriptor parameters. */
+	struct gsc_desc_opts o64 = defaults;
+	o64.n_points = 64;
+	tpath(p, "store.gsc");
+	refused("other points", p, 0, &o64, GSC_EPARAM, "points");
+	refused("other points, read-only", p, ro, &o64, GSC_EPARAM, "points");
+	struct gsc_desc_opts ow = defaults;
+	ow.w = 5;
+	ow.form = GSC_FORM_RING;
+	refused("other w and form", p, 0, &ow, GSC_EPARAM, "form");
+	refused("other w and form", p, 0, &ow, GSC_EPARAM, "w:");
+
+	/* A zero-byte file is not a store unless we may create one there. */
+	file_write(tpath(p, "zero.gsc"), "", 0);
+	refused("zero bytes", p, 0, NULL, GSC_ESCHEMA, NULL);
+	refused("zero bytes, read-only", p, ro, NULL, GSC_EIO, NULL);
+	refused("zero bytes, read-only create", p, ro | cr, NULL, GSC_EIO, NULL);
+	ix = open_ok(p, cr, NULL);
+	assert_eq(shape_count(ix), 0);
+	gsc_index_close(ix);
+	ix = open_ok(p, 0, &defaults);
+	gsc_index_close(ix);
+
+	/* Missing files are not created without CREATE; bad parameters do not
+	 * leave a file behind either. */
+	tpath(p, "missing.gsc");
+	refused("missing", p, 0, NULL, GSC_EIO, NULL);
+	refused("missing, read-only", p, ro, NULL, GSC_EIO, NULL);
+	check(!file_exists(p));
+	struct gsc_desc_opts obad = defaults;
+	obad.w = 9;
+	refused("missing, bad parameters", p, cr, &obad, GSC_ERANGE, NULL);
+	check(!file_exists(p));
+	refused("a directory", tmp_dir, 0, NULL, GSC_EIO, NULL);
+}
+
+/* ---- 4. rebuild ----------------------------------------------------------- */
+
+static int
+cancel_at_2(size_t done, size_t total, void *ctx)
+{
+	(void)total;
+	*(size_t *)ctx = done;
+	return done >= 2;
+}
+
+static void
+test_rebuild(void)
+{
+	char p[4096];
+	tpath(p, "rebuild.gsc");
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	for (size_t i = 0; i < 6; i++)
+		assert_eq(put_shape(ix, &shapes[3 * i], shapes[3 * i].label), 0);
+	struct gsc_index_info in;
+	require(gsc_index_info(ix, &in) == 0);
+	int64_t gen = in.generation;
+
+	struct gsc_desc_opts o6 = defaults, o4 = defaults;
+	o6.n_bins = 6;
+	o4.n_bins = 4;
+	size_t calls = 0;
+	assert_eq(gsc_index_rebuild(ix, &o6, cancel_at_2, &calls), 0);
+	assert_eq(calls, 6);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.dim, 12);
+	assert_eq(in.pooled_dim, 30);
+	check(strstr(in.params, "nbins=6") != NULL);
+	assert_eq(in.shapes, 6);
+	check(in.generation > gen);
+	struct gsc_desc_opts got;
+	gsc_index_params(ix, &got);
+	assert_eq(got.n_bins, 6);
+	gsc_index_close(ix);
+
+	/* Reopened with the old parameters: refused, naming nbins. */
+	struct gsc_err e;
+	ix = NULL;
+	assert_eq(gsc_index_open(p, 0, &defaults, &ix, &e), GSC_EPARAM);
+	check(strstr(e.msg, "nbins") != NULL);
+	check(strstr(e.msg, p) != NULL);
+	check(ix == NULL);
+
+	ix = open_ok(p, 0, &o6);
+	for (size_t i = 0; i < 6; i++) {
+		const struct shp *s = &shapes[3 * i];
+		struct gsc_index_shape *g = NULL;
+		assert_eq(gsc_index_get(ix, s->name, GSC_GET_DESC | GSC_GET_CONTOUR, &g), 0);
+		if (!g)
+			continue;
+		assert_eq(g->desc->dim, 12);
+		assert_eq(g->desc->n, 100);
+		check(g->label && !strcmp(g->label, s->label));
+		check(!memcmp(g->hash, s->hash, 16));
+		/* The traced contours have integer coordinates, so the stored
+		 * copy is exact and the rebuilt descriptor is reproducible. */
+		struct gsc_desc *want = fixture_desc(s->c, &o6);
+		check(desc_same(g->desc, want));
+		gsc_desc_free(want);
+		gsc_index_shape_free(g);
+	}
+	/* Old descriptors no longer fit. */
+	struct gsc_query_opts qo;
+	struct gsc_query_hit hits[5];
+	size_t nh = 9;
+	gsc_query_opts_init(&qo);
+	assert_eq(gsc_query_run(ix, shapes[0].d, &qo, hits, &nh), GSC_EPARAM);
+	assert_eq(nh, 0);
+	assert_eq(put_shape(ix, &shapes[1], NULL), GSC_EPARAM);
+	struct gsc_desc *q6 = fixture_desc(shapes[1].c, &o6);
+	assert_eq(gsc_query_run(ix, q6, &qo, hits, &nh), 0);
+	assert_eq(nh, 5);
+	assert_eq(hits[0].id, id_of(ix, shapes[0].name)); /* ellipse-1 ~ ellipse-0 */
+	gsc_desc_free(q6);
+
+	/* A cancelled rebuild changes nothing, on disk or in the handle. */
+	require(gsc_index_info(ix, &in) == 0);
+	gen = in.generation;
+	calls = 0;
+	assert_eq(gsc_index_rebuild(ix, &o4, cancel_at_2, &calls), GSC_EINTR);
+	assert_eq(calls, 2);
+	gsc_index_params(ix, &got);
+	assert_eq(got.n_bins, 6);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.dim, 12);
+	assert_eq(in.generation, gen);
+	check(strstr(in.params, "nbins=6") != NULL);
+	struct gsc_index_shape *g = NULL;
+	assert_eq(gsc_index_get(ix, shapes[0].name, GSC_GET_DESC, &g), 0);
+	check(g && g->desc->dim == 12);
+	gsc_index_shape_free(g);
+	/* Bad parameters are refused before anything starts. */
+	struct gsc_desc_opts obad = o6;
+	obad.n_bins = 0;
+	check(gsc_index_rebuild(ix, &obad, NULL, NULL) != 0);
+	gsc_index_close(ix);
+	ix = open_ok(p, 0, &o6);
+	gsc_index_close(ix);
+}
+
+/* ---- 5. prefilter and query ---------------------------------------------- */
+
+struct qres {
+	size_t n;
+	struct gsc_query_hit h[5];
+};
+
+static int
+qres_same(const struct qres *a, const struct qres *b, int with_prefilter)
+{
+	if (a->n != b->n)
+		return 0;
+	for (size_t i = 0; i < a->n; i++)
+		if (a->h[i].id != b->h[i].id || a->h[i].cost != b->h[i].cost ||
+		    (with_prefilter && a->h[i].prefilter != b->h[i].prefilter))
+			return 0;
+	return 1;
+}
+
+static int
+qres_sorted(const struct qres *r)
+{
+	for (size_t i = 1; i < r->n; i++)
+		if (r->h[i].cost < r->h[i - 1].cost)
+			return 0;
+	return 1;
+}
+
+static void
+query(struct gsc_index *ix, const struct gsc_desc *q, int exact, size_t cand,
+      int64_t exclude, struct qres *r)
+{
+	struct gsc_query_opts o;
+	gsc_query_opts_init(&o);
+	o.top = 5;
+	o.candidates = cand;
+	o.exact = exact;
+	o.exclude = exclude;
+	int rc = gsc_query_run(ix, q, &o, r->h, &r->n);
+	if (rc)
+		fprintf(stderr, "query: %s\n", gsc_index_errmsg(ix));
+	assert_eq(rc, 0);
+	check(qres_sorted(r));
+}
+
+static float
+pooled_dist(const struct gsc_desc *a, const struct gsc_desc *b)
+{
+	float pa[64], pb[64];
+	struct gsc_err e;
+	size_t n = gsc_desc_pool_dim(a);
+	require(n <= 64);
+	require(gsc_desc_pool(a, pa, &e) == 0 && gsc_desc_pool(b, pb, &e) == 0);
+	double s = 0;
+	for (size_t i = 0; i < n; i++)
+		s += ((double)pa[i] - pb[i]) * ((double)pa[i] - pb[i]);
+	return (float)s;
+}
+
+static void
+test_query_small(void)
+{
+	char p[4096];
+	tpath(p, "query.gsc");
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	assert_eq(gsc_index_begin(ix), 0);
+	for (size_t i = 0; i < n_shapes; i++)
+		assert_eq(put_shape(ix, &shapes[i], shapes[i].label), 0);
+	assert_eq(gsc_index_commit(ix), 0);
+	assert_eq(shape_count(ix), n_shapes);
+
+	size_t same_class = 0;
+	for (size_t i = 0; i < n_shapes; i++) {
+		struct qres ex, pf, ex2, pf2;
+		int64_t self = id_of(ix, shapes[i].name);
+		query(ix, shapes[i].d, 1, 0, 0, &ex);
+		query(ix, shapes[i].d, 0, 64, 0, &pf);
+		assert_eq(ex.n, 5);
+		check(qres_same(&ex, &pf, 0));
+		/* The shape itself comes first, at no cost. */
+		assert_eq(ex.h[0].id, self);
+		assert_near(ex.h[0].cost, 0, 1e-9);
+		assert_eq(ex.h[0].prefilter, 0);
+		/* The prefilter distance is the squared L2 of the pooled
+		 * descriptors. */
+		struct gsc_index_shape *g = NULL;
+		require(gsc_index_get_id(ix, pf.h[1].id, GSC_GET_DESC, &g) == 0);
+		float want = pooled_dist(shapes[i].d, g->desc);
+		assert_near(pf.h[1].prefilter, want, 1e-4 * want + 1e-6);
+		gsc_index_shape_free(g);
+		/* Excluding the shape itself. */
+		query(ix, shapes[i].d, 1, 0, self, &ex2);
+		query(ix, shapes[i].d, 0, 64, self, &pf2);
+		check(qres_same(&ex2, &pf2, 0));
+		assert_eq(ex2.n, 5);
+		for (size_t k = 0; k < ex2.n; k++)
+			check(ex2.h[k].id != self);
+		assert_eq(ex2.h[0].id, ex.h[1].id);
+		g = NULL;
+		if (gsc_index_get_id(ix, ex2.h[0].id, 0, &g) == 0 && g->label &&
+		    !strcmp(g->label, shapes[i].label))
+			same_class++;
+		gsc_index_shape_free(g);
+	}
+	printf("small store: nearest other shape of the same class for %zu of %zu\n",
+	       same_class, n_shapes);
+	/* A store this small is scanned: no FLANN file. */
+	int rebuilt = 7;
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 0);
+	check(!sidecar_exists(p, ".flann") && !sidecar_exists(p, ".flann.stamp"));
+	/* Fewer candidates than wanted results: still top results, sorted. */
+	struct qres few;
+	query(ix, shapes[4].d, 0, 2, 0, &few);
+	assert_eq(few.n, 5);
+	gsc_index_close(ix);
+}
+
+#define N_SYNTH 2000
+#define N_Q 4
+
+static void
+big_queries(struct gsc_index *ix, struct gsc_desc *const *q, struct qres *r)
+{
+	for (size_t i = 0; i < N_Q; i++)
+		query(ix, q[i], 0, 40, 0, &r[i]);
+}
+
+static int
+big_same(const struct qres *a, const struct qres *b)
+{
+	int ok = 1;
+	for (size_t i = 0; i < N_Q; i++)
+		ok &= qres_same(&a[i], &b[i], 1);
+	return ok;
+}
+
+static void
+flann_sync(const char *path, int want_rebuilt, const char *what)
+{
+	struct gsc_index *ix = open_ok(path, 0, NULL);
+	int rebuilt = 7;
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	if (rebuilt != want_rebuilt)
+		fprintf(stderr, "  prefilter after %s: rebuilt = %d, expected %d\n", what,
+			rebuilt, want_rebuilt);
+	assert_eq(rebuilt, want_rebuilt);
+	gsc_index_close(ix);
+}
+
+static void
+test_query_flann(void)
+{
+	char p[4096], fp[4200], sp[4200];
+	tpath(p, "big.gsc");
+	snprintf(fp, sizeof fp, "%s.flann", p);
+	snprintf(sp, sizeof sp, "%s.flann.stamp", p);
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	/* The generated shapes, then N_SYNTH near copies of them (descriptor
+	 * values moved by up to 0.002) under their own names. */
+	assert_eq(gsc_index_begin(ix), 0);
+	for (size_t i = 0; i < n_shapes; i++)
+		assert_eq(put_shape(ix, &shapes[i], shapes[i].label), 0);
+	for (size_t j = 0; j < N_SYNTH; j++) {
+		const struct shp *b = &shapes[j % n_shapes];
+		struct gsc_desc *d = desc_copy(b->d);
+		for (size_t k = 0; k < d->n * d->dim; k++)
+			d->v[k] += (float)(0.002 * rng_sym());
+		char name[64];
+		uint8_t h[16];
+		snprintf(name, sizeof name, "synth/%04zu", j);
+		set_hash(h, j, 3);
+		int rc = gsc_index_put(ix, name, NULL, b->label, h, b->c, d);
+		if (rc)
+			fprintf(stderr, "put %s: %s\n", name, gsc_index_errmsg(ix));
+		require(rc == 0);
+		gsc_desc_free(d);
+	}
+	assert_eq(gsc_index_commit(ix), 0);
+	size_t total = n_shapes + N_SYNTH;
+	assert_eq(shape_count(ix), total);
+	check(!file_exists(fp));
+
+	/* Queries: three stored shapes and a copy moved further. */
+	struct gsc_desc *q[N_Q] = {shapes[0].d, shapes[10].d, shapes[25].d, NULL};
+	q[3] = desc_copy(shapes[31].d);
+	for (size_t k = 0; k < q[3]->n * q[3]->dim; k++)
+		q[3]->v[k] += (float)(0.01 * rng_sym());
+	int64_t qid[3] = {id_of(ix, shapes[0].name), id_of(ix, shapes[10].name),
+			  id_of(ix, shapes[25].name)};
+
+	int rebuilt = 7;
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 1);
+	check(file_exists(fp) && file_exists(sp));
+	struct stat sb;
+	struct gsc_index_info in;
+	require(stat(fp, &sb) == 0);
+	require(gsc_index_info(ix, &in) == 0);
+	check(sb.st_size > 0);
+	assert_eq(in.prefilter_bytes, sb.st_size);
+	size_t slen;
+	char *stamp = (char *)file_read(sp, &slen);
+	require(stamp);
+	stamp = realloc(stamp, slen + 1);
+	require(stamp);
+	stamp[slen] = 0;
+	char want_head[64];
+	snprintf(want_head, sizeof want_head, "gsc-prefilter 1\nrows %zu\n", total);
+	check(!strncmp(stamp, want_head, strlen(want_head)));
+	char want_gen[64];
+	snprintf(want_gen, sizeof want_gen, "\ngeneration %lld\n", (long long)in.generation);
+	check(strstr(stamp, want_gen) != NULL);
+	char want_bytes[64];
+	snprintf(want_bytes, sizeof want_bytes, "\nbytes %lld\n", (long long)sb.st_size);
+	check(strstr(stamp, want_bytes) != NULL);
+	free(stamp);
+	/* A second sync on the same handle has nothing to do. */
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 0);
+
+	struct qres base[N_Q], now[N_Q];
+	big_queries(ix, q, base);
+	for (size_t i = 0; i < 3; i++) {
+		/* The stored copy itself is at pooled distance 0. */
+		assert_eq(base[i].n, 5);
+		assert_eq(base[i].h[0].id, qid[i]);
+		assert_near(base[i].h[0].cost, 0, 1e-9);
+	}
+	assert_eq(base[3].n, 5);
+	gsc_index_close(ix);
+
+	/* Reopened: loaded, not rebuilt, same answers. */
+	ix = open_ok(p, 0, NULL);
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 0);
+	big_queries(ix, q, now);
+	check(big_same(base, now));
+	gsc_index_close(ix);
+
+	/* Damaged in the middle, same size: not trusted, rebuilt. */
+	size_t flen;
+	unsigned char *fb = file_read(fp, &flen);
+	require(fb && flen > 64);
+	for (size_t k = flen / 2; k < flen / 2 + 16; k++)
+		fb[k] ^= 0x5a;
+	file_write(fp, fb, flen);
+	free(fb);
+	require(stat(fp, &sb) == 0 && (size_t)sb.st_size == flen);
+	ix = open_ok(p, 0, NULL);
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 1);
+	big_queries(ix, q, now);
+	check(big_same(base, now));
+	gsc_index_close(ix);
+	flann_sync(p, 0, "the rebuild of a damaged file");
+
+	/* Damaged at the start (FLANN's own header) and truncated. */
+	fb = file_read(fp, &flen);
+	require(fb);
+	for (size_t k = 0; k < 32; k++)
+		fb[k] = (unsigned char)rng_next();
+	file_write(fp, fb, flen / 3);
+	free(fb);
+	ix = open_ok(p, 0, NULL);
+	big_queries(ix, q, now); /* the query syncs by itself */
+	check(big_same(base, now));
+	gsc_index_close(ix);
+	flann_sync(p, 0, "a query over a truncated file");
+
+	/* Deleted: rebuilt; a deleted stamp too. */
+	require(unlink(fp) == 0);
+	ix = open_ok(p, 0, NULL);
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 1);
+	check(file_exists(fp) && file_exists(sp));
+	big_queries(ix, q, now);
+	check(big_same(base, now));
+	gsc_index_close(ix);
+	require(unlink(sp) == 0);
+	flann_sync(p, 1, "a deleted stamp");
+	flann_sync(p, 0, "the rebuild of a deleted stamp");
+
+	/* A put makes the stamp stale: the writer rebuilds; another handle
+	 * that had the old index picks up the new file instead of building
+	 * its own. */
+	struct gsc_index *other = open_ok(p, GSC_INDEX_READONLY, NULL);
+	assert_eq(gsc_index_prefilter_sync(other, &rebuilt), 0);
+	assert_eq(rebuilt, 0);
+	ix = open_ok(p, 0, NULL);
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 0);
+	struct shp extra = shapes[5];
+	snprintf(extra.name, sizeof extra.name, "extra");
+	extra.d = q[3];
+	assert_eq(put_shape(ix, &extra, "extra"), 0);
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 1);
+	int64_t xid = id_of(ix, "extra");
+	struct qres r;
+	query(ix, q[3], 0, 40, 0, &r);
+	assert_eq(r.h[0].id, xid);
+	assert_near(r.h[0].cost, 0, 1e-9);
+	assert_eq(gsc_index_prefilter_sync(other, &rebuilt), 0);
+	assert_eq(rebuilt, 0);
+	query(other, q[3], 0, 40, 0, &r);
+	assert_eq(r.h[0].id, xid);
+	/* Removed again: the same rows as before, the same answers. */
+	assert_eq(gsc_index_remove(ix, "extra"), 0);
+	big_queries(other, q, now);
+	check(big_same(base, now));
+	big_queries(ix, q, now);
+	check(big_same(base, now));
+	/* Excluding the shape itself. */
+	query(ix, q[0], 0, 40, qid[0], &r);
+	assert_eq(r.n, 5);
+	for (size_t k = 0; k < r.n; k++)
+		check(r.h[k].id != qid[0]);
+	gsc_index_close(other);
+	gsc_index_close(ix);
+	gsc_desc_free(q[3]);
+}
+
+/* ---- 6. a reader beside a writer ------------------------------------------ */
+
+static void
+test_concurrency(void)
+{
+	char p[4096];
+	tpath(p, "query.gsc");
+	struct gsc_index *w = open_ok(p, 0, NULL);
+	size_t n0 = shape_count(w);
+	assert_eq(n0, n_shapes);
+	assert_eq(gsc_index_begin(w), 0);
+	for (size_t i = 0; i < 3; i++) {
+		struct shp s = shapes[i];
+		snprintf(s.name, sizeof s.name, "pending-%zu", i);
+		assert_eq(put_shape(w, &s, s.label), 0);
+	}
+	assert_eq(shape_count(w), n0 + 3); /* the writer sees its own */
+
+	struct gsc_index *r = open_ok(p, GSC_INDEX_READONLY, &defaults);
+	struct gsc_index_info in;
+	assert_eq(gsc_index_info(r, &in), 0);
+	assert_eq(in.shapes, n0);
+	struct qres ex, pf;
+	query(r, shapes[0].d, 1, 0, 0, &ex);
+	query(r, shapes[0].d, 0, 64, 0, &pf);
+	assert_eq(ex.n, 5);
+	check(qres_same(&ex, &pf, 0));
+	assert_eq(ex.h[0].id, id_of(r, shapes[0].name));
+	int64_t pid = id_of(w, "pending-0");
+	check(pid > 0);
+	for (size_t k = 0; k < ex.n; k++)
+		check(ex.h[k].id != pid);
+	assert_eq(id_of(r, "pending-0"), -1);
+
+	/* A writer that is still writing after the reader looked. */
+	struct shp s = shapes[3];
+	snprintf(s.name, sizeof s.name, "pending-3");
+	assert_eq(put_shape(w, &s, s.label), 0);
+	assert_eq(gsc_index_info(r, &in), 0);
+	assert_eq(in.shapes, n0);
+
+	assert_eq(gsc_index_commit(w), 0);
+	assert_eq(gsc_index_info(r, &in), 0);
+	assert_eq(in.shapes, n0 + 4);
+	check(id_of(r, "pending-0") == pid);
+	/* The reader's prefilter follows the generation: the new copy of
+	 * shape 0 now ties with it at cost 0. */
+	query(r, shapes[0].d, 0, 64, 0, &pf);
+	query(r, shapes[0].d, 1, 0, 0, &ex);
+	check(qres_same(&ex, &pf, 0));
+	int seen = 0;
+	for (size_t k = 0; k < pf.n; k++)
+		seen |= pf.h[k].id == pid;
+	check(seen);
+	gsc_index_close(r);
+
+	/* Leave the store as test_matrix expects it. */
+	for (size_t i = 0; i < 4; i++) {
+		char name[32];
+		snprintf(name, sizeof name, "pending-%zu", i);
+		assert_eq(gsc_index_remove(w, name), 0);
+	}
+	assert_eq(shape_count(w), n0);
+	gsc_index_close(w);
+}
+
+/* ---- 7. a writer killed mid-transaction ----------------------------------- */
+
+static void
+test_crash(void)
+{
+	char p[4096];
+	tpath(p, "crash.gsc");
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	for (size_t i = 0; i < 4; i++)
+		assert_eq(put_shape(ix, &shapes[i], shapes[i].label), 0);
+	struct gsc_index_info in;
+	require(gsc_index_info(ix, &in) == 0);
+	int64_t gen0 = in.generation;
+	gsc_index_close(ix);
+
+	size_t batches = 1 + rng_next() % 4, partial = 1 + rng_next() % 4;
+	printf("crash: %zu committed batches of 5, killed after %zu more puts\n",
+	       batches, partial);
+	fflush(stdout);
+	fflush(stderr);
+	pid_t pid = fork();
+	require(pid >= 0);
+	if (pid == 0) {
+		struct gsc_index *c = NULL;
+		if (gsc_index_open(p, 0, NULL, &c, NULL) || gsc_index_begin(c))
+			_exit(3);
+		for (size_t j = 0;; j++) {
+			if (j == 5 * batches + partial)
+				raise(SIGKILL);
+			struct shp s = shapes[4 + j % (n_shapes - 4)];
+			snprintf(s.name, sizeof s.name, "crash-%02zu", j);
+			if (put_shape(c, &s, s.label))
+				_exit(4);
+			if ((j + 1) % 5 == 0 && (gsc_index_commit(c) || gsc_index_begin(c)))
+				_exit(5);
+		}
+	}
+	int status = 0;
+	require(waitpid(pid, &status, 0) == pid);
+	check(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL);
+	if (WIFEXITED(status))
+		fprintf(stderr, "  crash child exited with %d\n", WEXITSTATUS(status));
+
+	ix = open_ok(p, 0, &defaults);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.shapes, 4 + 5 * batches);
+	assert_eq(in.generation, gen0 + (int64_t)(5 * batches));
+	for (size_t j = 0; j < 5 * batches + partial; j++) {
+		char name[32];
+		snprintf(name, sizeof name, "crash-%02zu", j);
+		if (j < 5 * batches)
+			check(id_of(ix, name) > 0);
+		else
+			assert_eq(id_of(ix, name), -1);
+	}
+	/* Everything committed reads back whole. */
+	struct walk w = {.ordered = 1};
+	assert_eq(gsc_index_foreach(ix, GSC_GET_DESC, walk_cb, &w), 0);
+	assert_eq(w.n, 4 + 5 * batches);
+	struct shp s = shapes[8];
+	snprintf(s.name, sizeof s.name, "after-crash");
+	assert_eq(put_shape(ix, &s, s.label), 0);
+	gsc_index_close(ix);
+	ix = open_ok(p, 0, NULL);
+	assert_eq(shape_count(ix), 5 + 5 * batches);
+	check(id_of(ix, "after-crash") > 0);
+	gsc_index_close(ix);
+}
+
+/* ---- 8. retrieval scores --------------------------------------------------- */
+
+static void
+test_eval(void)
+{
+	/* Six shapes: a a a b b and one unlabelled.  Row i: distances from
+	 * query i; the diagonal is 0 and must not count as a hit. */
+	const double I = INFINITY;
+	static char la[] = "a", lb[] = "b";
+	char *label[6] = {la, la, la, lb, lb, NULL};
+	double D[36] = {
+		0, 1, 5, 2, 3, 4, /* 1(a) 3 4 5 2(a): hit at ranks 1 and 5 */
+		3, 0, I, 1, 2, I, /* 3 4 0(a) 2(a, inf) 5(inf): hit at rank 3 only */
+		I, I, 0, I, I, I, /* all infinite: nothing */
+		2, 2, 7, 0, 2, 0.5, /* 5 0 1 4(b) 2: ties by index, hit at rank 4 */
+		1, 2, 3, 0.1, 0, 4, /* 3(b) first */
+		1, 2, 3, 4, 5, 0, /* unlabelled: a class of its own */
+	};
+	struct gsc_eval ev;
+	assert_eq(gsc_eval_matrix(D, 6, label, 4, &ev), 0);
+	assert_eq(ev.ranks, 4);
+	assert_eq(ev.queries, 6);
+	assert_eq(ev.counts[0], 2); /* rows 0 and 4 */
+	assert_eq(ev.counts[1], 0);
+	assert_eq(ev.counts[2], 1); /* row 1 */
+	assert_eq(ev.counts[3], 1); /* row 3 */
+	assert_eq(ev.sum, 4);
+	assert_near(ev.top1, 2.0 / 6, 1e-12);
+	/* Bull's eye: window 2 x class size, self included.
+	 * row 0: class 3, window 6: self + ranks 1 and 5 = 3 of 3
+	 * row 1: 3, window 6: self + rank 3 (rank 4 is inf) = 2 of 3
+	 * row 2: 3, self only = 1 of 3
+	 * row 3: class 2, window 4: self + none in ranks 1..3 = 1 of 2
+	 * row 4: 2, window 4: self + rank 1 = 2 of 2
+	 * row 5: 1, window 2: self = 1 of 1 */
+	assert_near(ev.bullseye, 10.0 / 14, 1e-12);
+
+	assert_eq(gsc_eval_matrix(D, 6, label, 6, &ev), 0);
+	assert_eq(ev.counts[4], 1); /* row 0, rank 5 */
+	assert_eq(ev.counts[5], 0); /* only 5 others */
+	assert_eq(ev.sum, 5);
+	assert_eq(gsc_eval_matrix(D, 6, label, 1000, &ev), 0);
+	assert_eq(ev.ranks, 64);
+	assert_eq(ev.sum, 5);
+
+	/* Every entry infinite: no hit anywhere, bull's eye only the selves. */
+	double Z[36];
+	for (size_t i = 0; i < 36; i++)
+		Z[i] = i % 7 ? I : 0;
+	assert_eq(gsc_eval_matrix(Z, 6, label, 5, &ev), 0);
+	assert_eq(ev.sum, 0);
+	assert_eq(ev.top1, 0);
+	assert_near(ev.bullseye, 6.0 / 14, 1e-12);
+
+	assert_eq(gsc_eval_matrix(D, 1, label, 4, &ev), 0);
+	assert_eq(ev.queries, 1);
+	assert_eq(ev.sum, 0);
+}
+
+/* ---- 9. the all-pairs matrix ----------------------------------------------- */
+
+struct prog {
+	size_t calls, last, total, cancel_at;
+};
+
+static int
+prog_cb(size_t done, size_t total, void *ctx)
+{
+	struct prog *p = ctx;
+	p->calls++;
+	if (done > p->last)
+		p->last = done;
+	p->total = total;
+	return p->cancel_at && done >= p->cancel_at;
+}
+
+static void
+test_matrix(void)
+{
+	char p[4096];
+	tpath(p, "query.gsc");
+	struct gsc_index *ix = open_ok(p, 0, NULL);
+	struct gsc_index_all *a = NULL;
+	assert_eq(gsc_index_all_load(ix, &a), 0);
+	require(a);
+	size_t n = a->n;
+	assert_eq(n, n_shapes);
+	assert_eq(a->pooled_dim, 40);
+	for (size_t i = 1; i < n; i++)
+		check(strcmp(a->name[i - 1], a->name[i]) < 0);
+	/* Every loaded shape is the one stored under its name. */
+	struct gsc_err e;
+	for (size_t i = 0; i < n; i++) {
+		const struct shp *s = NULL;
+		for (size_t k = 0; k < n_shapes; k++)
+			if (!strcmp(shapes[k].name, a->name[i]))
+				s = &shapes[k];
+		require(s);
+		check(a->label[i] && !strcmp(a->label[i], s->label));
+		assert_eq(a->id[i], id_of(ix, s->name));
+		check(desc_same(a->desc[i], s->d));
+		float pool[40];
+		require(gsc_desc_pool(s->d, pool, &e) == 0);
+		check(!memcmp(pool, a->pooled + i * 40, sizeof pool));
+	}
+
+	struct gsc_match_opts mo;
+	gsc_match_opts_init(&mo);
+	double *D1 = malloc(n * n * sizeof *D1), *D2 = malloc(n * n * sizeof *D2);
+	require(D1 && D2);
+	for (size_t i = 0; i < n * n; i++)
+		D1[i] = D2[i] = -1;
+	struct prog pr = {0};
+	assert_eq(gsc_matrix_compute(a, &mo, 1, D1, prog_cb, &pr, &e), 0);
+	assert_eq(pr.calls, n);
+	assert_eq(pr.last, n);
+	assert_eq(pr.total, n);
+	assert_eq(gsc_matrix_compute(a, &mo, 2, D2, NULL, NULL, &e), 0);
+	check(!memcmp(D1, D2, n * n * sizeof *D1));
+	struct gsc_match_ws *ws = gsc_match_ws_new();
+	require(ws);
+	size_t bad = 0;
+	for (size_t i = 0; i < n; i++) {
+		assert_eq(D1[i * n + i], 0);
+		for (size_t j = 0; j < n; j++) {
+			if (j == i)
+				continue;
+			double c = -1;
+			require(gsc_match(ws, a->desc[i], a->desc[j], &mo, &c, NULL, NULL, &e) == 0);
+			bad += D1[i * n + j] != c || !(c > 0);
+		}
+	}
+	assert_eq(bad, 0);
+	gsc_match_ws_free(ws);
+
+	/* Cancelled: GSC_EINTR. */
+	struct prog pc = {.cancel_at = 3};
+	assert_eq(gsc_matrix_compute(a, &mo, 2, D2, prog_cb, &pc, &e), GSC_EINTR);
+	check(pc.calls >= 3 && pc.calls < n);
+
+	/* The prefiltered matrix: with every shape a candidate it is the full
+	 * one; with 3 candidates each row has 3 finite others, equal to the
+	 * full matrix there. */
+	struct gsc_query_opts qo;
+	gsc_query_opts_init(&qo);
+	qo.candidates = n;
+	for (size_t i = 0; i < n * n; i++)
+		D2[i] = -1;
+	assert_eq(gsc_matrix_prefiltered(ix, a, &qo, 2, D2, NULL, NULL), 0);
+	check(!memcmp(D1, D2, n * n * sizeof *D1));
+	qo.candidates = 3;
+	qo.top = 3;
+	assert_eq(gsc_matrix_prefiltered(ix, a, &qo, 2, D2, NULL, NULL), 0);
+	size_t rows_ok = 0;
+	for (size_t i = 0; i < n; i++) {
+		size_t finite = 0, same = 0;
+		for (size_t j = 0; j < n; j++) {
+			if (j == i || !isfinite(D2[i * n + j]))
+				continue;
+			finite++;
+			same += D2[i * n + j] == D1[i * n + j];
+		}
+		rows_ok += D2[i * n + i] == 0 && finite == 3 && same == 3;
+	}
+	assert_eq(rows_ok, n);
+
+	struct gsc_eval ev;
+	assert_eq(gsc_eval_matrix(D1, n, a->label, 2, &ev), 0);
+	printf("small store matrix: top-1 %.3f, bull's eye %.3f\n", ev.top1, ev.bullseye);
+	check(ev.top1 > 0.5);
+
+	free(D1);
+	free(D2);
+	gsc_index_all_free(a);
+	gsc_index_all_free(NULL);
+	gsc_index_close(ix);
+}
+
+/* ---- main ------------------------------------------------------------------ */
+
+int
+main(int argc, char **argv)
+{
+	uint64_t seed = argc > 1 ? strtoull(argv[1], NULL, 0)
+				 : (uint64_t)time(NULL) ^ ((uint64_t)getpid() << 16);
+	printf("seed %llu\n", (unsigned long long)seed);
+	rng_state = seed;
+
+	const char *tmp = getenv("TMPDIR");
+	snprintf(tmp_dir, sizeof tmp_dir, "%s/gsc-test-index-XXXXXX",
+		 tmp && *tmp ? tmp : "/tmp");
+	require(mkdtemp(tmp_dir));
+
+	gsc_desc_opts_init(&defaults);
+	test_blobs();
+	shapes_make();
+	require(n_shapes >= 30);
+	test_hash_file();
+	test_store();
+	test_schema();
+	test_rebuild();
+	test_query_small();
+	test_query_flann();
+	test_concurrency();
+	test_crash();
+	test_eval();
+	test_matrix();
+
+	for (size_t i = 0; i < n_shapes; i++) {
+		gsc_contour_free(shapes[i].c);
+		gsc_desc_free(shapes[i].d);
+	}
+	tmp_remove();
+	check(!file_exists(tmp_dir));
+	return test_exit();
+}
