@@ -3,7 +3,6 @@
  * (gsc_shapegen_deform) of a source silhouette, rendered as a PNG, with
  * the source's class in labels.tsv.
  * Usage: make-dataset --out DIR --count N [--seed S] [--size PX] SRC_DIR */
-#include <cairo.h>
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -41,18 +40,19 @@ struct ds_source {
 static void
 ds_usage(FILE *f)
 {
-	fputs("usage: make-dataset --out DIR --count N [--seed S] [--size PX] "
-	      "SRC_DIR\n"
-	      "Writes N random deformations of the shapes listed in\n"
-	      "SRC_DIR/labels.tsv (a header line, then FILE<TAB>CLASS) as\n"
-	      "PX x PX grayscale PNGs (shape 255 on 0) named STEM-K.png\n"
-	      "(K = 0..N-1, cycling through the sources), with DIR/labels.tsv.\n"
-	      "\n"
-	      "  --out DIR     output folder (created if missing)\n"
-	      "  --count N     number of shapes\n"
-	      "  --seed S      PRNG seed (default 1)\n"
-	      "  --size PX     canvas side (default 160)\n",
-	      f);
+	fputs(
+	    "usage: make-dataset --out DIR --count N [--seed S] [--size PX] "
+	    "SRC_DIR\n"
+	    "Writes N random deformations of the shapes listed in\n"
+	    "SRC_DIR/labels.tsv (a header line, then FILE<TAB>CLASS) as\n"
+	    "PX x PX grayscale PNGs (shape 255 on 0) named STEM-K.png\n"
+	    "(K = 0..N-1, cycling through the sources), with DIR/labels.tsv.\n"
+	    "\n"
+	    "  --out DIR     output folder (created if missing)\n"
+	    "  --count N     number of shapes\n"
+	    "  --seed S      PRNG seed (default 1)\n"
+	    "  --size PX     canvas side (default 160)\n",
+	    f);
 }
 
 /* The file name without folder and extension. */
@@ -122,8 +122,9 @@ ds_load_sources(const char *dir, struct ds_source **out, size_t *nout)
 			continue;
 		char *tab = strchr(line, '\t');
 		if (!tab || tab == line || tab[1] == '\0') {
-			fprintf(stderr, "make-dataset: %s:%zu: expected "
-					"FILE<TAB>CLASS\n",
+			fprintf(stderr,
+				"make-dataset: %s:%zu: expected "
+				"FILE<TAB>CLASS\n",
 				path, lineno);
 			rc = -1;
 			goto out;
@@ -170,7 +171,8 @@ ds_load_sources(const char *dir, struct ds_source **out, size_t *nout)
 		}
 	}
 	if (ferror(f)) {
-		fprintf(stderr, "make-dataset: %s/labels.tsv: read error\n", dir);
+		fprintf(stderr, "make-dataset: %s/labels.tsv: read error\n",
+			dir);
 		rc = -1;
 	} else if (!rc && n == 0) {
 		fprintf(stderr, "make-dataset: %s/labels.tsv lists no shapes\n",
@@ -189,34 +191,12 @@ out:
 	return rc;
 }
 
-/* Writes m as an 8-bit grayscale PNG (255 = shape) through the A8 surface
- * surf of the same size, as gsc-gen does: cairo writes an A8 surface as a
- * grayscale PNG of its alpha. */
-static int
-ds_write_png(cairo_surface_t *surf, const struct gsc_mask *m, const char *path)
-{
-	cairo_surface_flush(surf);
-	unsigned char *data = cairo_image_surface_get_data(surf);
-	size_t stride = (size_t)cairo_image_surface_get_stride(surf);
-	for (size_t y = 0; y < m->h; y++)
-		for (size_t x = 0; x < m->w; x++)
-			data[y * stride + x] = m->px[y * m->w + x] ? 255 : 0;
-	cairo_surface_mark_dirty(surf);
-	cairo_status_t st = cairo_surface_write_to_png(surf, path);
-	if (st != CAIRO_STATUS_SUCCESS) {
-		fprintf(stderr, "make-dataset: %s: cannot write PNG: %s\n", path,
-			cairo_status_to_string(st));
-		return -1;
-	}
-	return 0;
-}
-
 /* Deforms src as o asks, shrinking the scale if the result would not fit
  * the canvas with DS_MARGIN to spare, and centres its bounding box on the
  * canvas. */
 static int
-ds_place(const struct gsc_contour *src, struct gsc_deform_opts *o,
-	 size_t size, struct gsc_contour **out, struct gsc_err *err)
+ds_place(const struct gsc_contour *src, struct gsc_deform_opts *o, size_t size,
+	 struct gsc_contour **out, struct gsc_err *err)
 {
 	struct gsc_contour *d = NULL;
 	double avail = (double)size - 1 - 2 * DS_MARGIN;
@@ -290,8 +270,9 @@ main(int argc, char **argv)
 			return CLI_USAGE;
 		}
 		if (bad) {
-			fprintf(stderr, "make-dataset: invalid value '%s' for "
-					"--%s\n",
+			fprintf(stderr,
+				"make-dataset: invalid value '%s' for "
+				"--%s\n",
 				optarg, opts[c - 1].name);
 			return CLI_USAGE;
 		}
@@ -304,7 +285,6 @@ main(int argc, char **argv)
 
 	struct ds_source *src = NULL;
 	size_t nsrc = 0;
-	cairo_surface_t *surf = NULL;
 	FILE *lab = NULL;
 	char path[4096];
 	int rc = CLI_OK;
@@ -321,19 +301,13 @@ main(int argc, char **argv)
 	snprintf(path, sizeof path, "%s/labels.tsv", outdir);
 	lab = fopen(path, "w");
 	if (!lab) {
-		fprintf(stderr, "make-dataset: %s: cannot open for writing: %s\n",
-			path, strerror(errno));
+		fprintf(stderr,
+			"make-dataset: %s: cannot open for writing: %s\n", path,
+			strerror(errno));
 		rc = CLI_FAIL;
 		goto out;
 	}
 	fputs("file\tclass\n", lab);
-	surf = cairo_image_surface_create(CAIRO_FORMAT_A8, (int)size,
-					  (int)size);
-	if (cairo_surface_status(surf) != CAIRO_STATUS_SUCCESS) {
-		fprintf(stderr, "make-dataset: out of memory\n");
-		rc = CLI_FAIL;
-		goto out;
-	}
 
 	/* The checksum (FNV-1a over every mask) catches a faster but
 	 * different run. */
@@ -351,8 +325,8 @@ main(int argc, char **argv)
 		gsc_deform_opts_init(&o);
 		o.rotation = 2 * M_PI * bench_unif(&st);
 		o.scale = DS_FILL * (double)size / s->diameter *
-			  (DS_SCALE_LO + (DS_SCALE_HI - DS_SCALE_LO) *
-						 bench_unif(&st));
+			  (DS_SCALE_LO +
+			   (DS_SCALE_HI - DS_SCALE_LO) * bench_unif(&st));
 		o.noise = DS_NOISE * bench_unif(&st);
 		o.bend = DS_BEND;
 		o.stretch = DS_STRETCH * bench_unif(&st);
@@ -372,7 +346,10 @@ main(int argc, char **argv)
 		}
 		snprintf(path, sizeof path, "%s/%s-%zu.png", outdir, s->stem,
 			 k);
-		int wrc = ds_write_png(surf, m, path);
+		struct gsc_err werr;
+		int wrc = cli_write_mask_png(path, m, &werr);
+		if (wrc)
+			fprintf(stderr, "make-dataset: %s\n", werr.msg);
 		gsc_mask_free(m);
 		if (wrc) {
 			rc = CLI_FAIL;
@@ -383,8 +360,9 @@ main(int argc, char **argv)
 			fprintf(stderr, "make-dataset: %zu/%zu (%.1f s)\n",
 				k + 1, count, bench_now() - t0);
 	}
-	fprintf(stderr, "make-dataset: %zu shapes from %zu sources in %.1f s, "
-			"checksum %016llx\n",
+	fprintf(stderr,
+		"make-dataset: %zu shapes from %zu sources in %.1f s, "
+		"checksum %016llx\n",
 		count, nsrc, bench_now() - t0, (unsigned long long)sum);
 out:
 	if (lab && fclose(lab) != 0 && rc == CLI_OK) {
@@ -392,7 +370,6 @@ out:
 			outdir);
 		rc = CLI_FAIL;
 	}
-	cairo_surface_destroy(surf);
 	ds_free_sources(src, nsrc);
 	return rc;
 }

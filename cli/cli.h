@@ -65,6 +65,11 @@ int cli_draw_matrix(const char *path, const double *D, size_t n,
 		    const size_t *perm, char *const *label,
 		    struct gsc_err *err);
 
+/* Writes a mask as an 8-bit grayscale PNG, shape 255 on background 0
+ * (cairo writes an A8 surface as the grayscale of its alpha). */
+int cli_write_mask_png(const char *path, const struct gsc_mask *m,
+		       struct gsc_err *err);
+
 /* Writes s as a JSON string literal (quotes included). */
 void cli_json_string(FILE *f, const char *s);
 

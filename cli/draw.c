@@ -353,3 +353,28 @@ cli_draw_matrix(const char *path, const double *D, size_t n, const size_t *perm,
 	}
 	return draw_finish(sf, cr, path, err);
 }
+
+int
+cli_write_mask_png(const char *path, const struct gsc_mask *m,
+		   struct gsc_err *err)
+{
+	cairo_surface_t *sf = cairo_image_surface_create(CAIRO_FORMAT_A8, (int)m->w,
+							 (int)m->h);
+	if (cairo_surface_status(sf) != CAIRO_STATUS_SUCCESS) {
+		cairo_surface_destroy(sf);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	cairo_surface_flush(sf);
+	unsigned char *data = cairo_image_surface_get_data(sf);
+	size_t stride = (size_t)cairo_image_surface_get_stride(sf);
+	for (size_t y = 0; y < m->h; y++)
+		for (size_t x = 0; x < m->w; x++)
+			data[y * stride + x] = m->px[y * m->w + x] ? 255 : 0;
+	cairo_surface_mark_dirty(sf);
+	cairo_status_t st = cairo_surface_write_to_png(sf, path);
+	cairo_surface_destroy(sf);
+	if (st != CAIRO_STATUS_SUCCESS)
+		return gsc_err_set(err, GSC_EIO, "%s: cannot write PNG: %s", path,
+				   cairo_status_to_string(st));
+	return 0;
+}

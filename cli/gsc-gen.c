@@ -1,7 +1,6 @@
 /* gsc-gen: renders one of the built-in test silhouettes of gsc-shapegen.h
  * to a grayscale PNG (shape 255 on 0), and optionally writes its polygon
  * with the true parameter u of every vertex, for tests and demos. */
-#include <cairo.h>
 #include <errno.h>
 #include <math.h>
 #include <stdarg.h>
@@ -11,7 +10,7 @@
 #include <string.h>
 #include <sys/stat.h>
 
-#include "gsc.h"
+#include "cli.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
@@ -66,44 +65,6 @@ gen_usage(FILE *f)
 	      f);
 }
 
-/* Strict number parsing: the whole string must be the number. */
-static int
-gen_parse_double(const char *s, double *out)
-{
-	char *end;
-	errno = 0;
-	double v = strtod(s, &end);
-	if (end == s || *end != '\0' || errno == ERANGE || !isfinite(v))
-		return -1;
-	*out = v;
-	return 0;
-}
-
-static int
-gen_parse_u64(const char *s, uint64_t *out)
-{
-	char *end;
-	/* strtoull accepts a sign and wraps "-1" around: refuse both. */
-	if (*s < '0' || *s > '9')
-		return -1;
-	errno = 0;
-	unsigned long long v = strtoull(s, &end, 10);
-	if (*end != '\0' || errno == ERANGE)
-		return -1;
-	*out = (uint64_t)v;
-	return 0;
-}
-
-static int
-gen_parse_size(const char *s, size_t *out)
-{
-	uint64_t v;
-	if (gen_parse_u64(s, &v) || v > SIZE_MAX)
-		return -1;
-	*out = (size_t)v;
-	return 0;
-}
-
 /* "A<sep>B" into two parts, each parsed by the full-string parsers. */
 static int
 gen_split(const char *s, char sep, char *a, char *b, size_t cap)
@@ -145,33 +106,12 @@ gen_write_contour(const char *path, const char *name,
 static int
 gen_write_png(const char *path, const struct gsc_mask *m)
 {
-	cairo_surface_t *surf;
-	int rc = 0;
-
-	/* cairo writes an A8 surface as an 8-bit grayscale PNG of its
-	 * alpha channel. */
-	surf = cairo_image_surface_create(CAIRO_FORMAT_A8, (int)m->w,
-					  (int)m->h);
-	if (cairo_surface_status(surf) != CAIRO_STATUS_SUCCESS) {
-		gen_error("out of memory");
-		cairo_surface_destroy(surf);
+	struct gsc_err err;
+	if (cli_write_mask_png(path, m, &err)) {
+		gen_error("%s", err.msg);
 		return -1;
 	}
-	cairo_surface_flush(surf);
-	unsigned char *data = cairo_image_surface_get_data(surf);
-	size_t stride = (size_t)cairo_image_surface_get_stride(surf);
-	for (size_t y = 0; y < m->h; y++)
-		for (size_t x = 0; x < m->w; x++)
-			data[y * stride + x] = m->px[y * m->w + x] ? 255 : 0;
-	cairo_surface_mark_dirty(surf);
-	cairo_status_t st = cairo_surface_write_to_png(surf, path);
-	if (st != CAIRO_STATUS_SUCCESS) {
-		gen_error("%s: cannot write PNG: %s", path,
-			  cairo_status_to_string(st));
-		rc = -1;
-	}
-	cairo_surface_destroy(surf);
-	return rc;
+	return 0;
 }
 
 /* The built-in demo set: every base shape (the twins join their base's
@@ -315,31 +255,35 @@ main(int argc, char **argv)
 		} else if (strcmp(opt, "--dataset") == 0) {
 			dataset = val;
 		} else if (strcmp(opt, "--count") == 0) {
-			bad = gen_parse_size(val, &count) || count < 1 || count > 10000;
+			bad = cli_parse_size(val, &count) || count < 1 || count > 10000;
 		} else if (strcmp(opt, "--rotate") == 0) {
 			double deg;
-			bad = gen_parse_double(val, &deg);
+			bad = cli_parse_double(val, &deg);
 			o.rotation = deg * M_PI / 180;
 		} else if (strcmp(opt, "--scale") == 0) {
-			bad = gen_parse_double(val, &o.scale) || !(o.scale > 0);
+			bad = cli_parse_double(val, &o.scale) || !(o.scale > 0);
 		} else if (strcmp(opt, "--noise") == 0) {
-			bad = gen_parse_double(val, &o.noise) || o.noise < 0;
+			bad = cli_parse_double(val, &o.noise) || o.noise < 0;
 		} else if (strcmp(opt, "--seed") == 0) {
-			bad = gen_parse_u64(val, &o.seed);
+			{
+			size_t seed;
+			bad = cli_parse_size(val, &seed);
+			o.seed = seed;
+		}
 		} else if (strcmp(opt, "--points") == 0) {
-			bad = gen_parse_size(val, &o.n) || o.n < 8;
+			bad = cli_parse_size(val, &o.n) || o.n < 8;
 		} else if (strcmp(opt, "--size") == 0) {
 			char a[64], b[64];
 			bad = gen_split(val, 'x', a, b, sizeof a) ||
-			      gen_parse_size(a, &o.width) ||
-			      gen_parse_size(b, &o.height) || o.width == 0 ||
+			      cli_parse_size(a, &o.width) ||
+			      cli_parse_size(b, &o.height) || o.width == 0 ||
 			      o.height == 0 || o.width > 32767 ||
 			      o.height > 32767;
 		} else if (strcmp(opt, "--center") == 0) {
 			char a[64], b[64];
 			bad = gen_split(val, ',', a, b, sizeof a) ||
-			      gen_parse_double(a, &cx) ||
-			      gen_parse_double(b, &cy);
+			      cli_parse_double(a, &cx) ||
+			      cli_parse_double(b, &cy);
 			have_center = 1;
 		}
 		if (bad) {

@@ -8,7 +8,7 @@ gsc_match = executable('gsc-match', 'gsc-match.c',
   dependencies: [cli_dep], install: true)
 
 gsc_gen = executable('gsc-gen', 'gsc-gen.c',
-  dependencies: [gsc_dep, cairo_dep], install: true)
+  dependencies: [cli_dep], install: true)
 
 gsc_index_exe = executable('gsc-index', 'gsc-index.c',
   dependencies: [cli_dep, gsc_index_dep], install: true)

@@ -434,7 +434,7 @@ gsc_desc_pool_dim(const struct gsc_desc *d)
 	if (d->kind == GSC_DESC_SC)
 		return 2 * d->dim;
 	size_t half = d->form == GSC_FORM_TWOSIDED ? d->dim / 2 : d->dim;
-	return DESC_NQ * half;
+	return DESC_NQ * half * (d->form == GSC_FORM_TWOSIDED ? 2 : 1);
 }
 
 int
@@ -459,9 +459,17 @@ gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	float *col = malloc(n * sizeof *col);
 	if (!col)
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
-	for (size_t k = 0; k < half; k++) {
-		for (size_t i = 0; i < n; i++)
-			col[i] = d->v[i * d->dim + k];
+	size_t nf = d->form == GSC_FORM_TWOSIDED ? 2 * half : half;
+	for (size_t k = 0; k < nf; k++) {
+		for (size_t i = 0; i < n; i++) {
+			const float *r = d->v + i * d->dim;
+			if (d->form != GSC_FORM_TWOSIDED)
+				col[i] = r[k];
+			else if (k < half)
+				col[i] = 0.5f * (r[k] + r[half + k]);
+			else
+				col[i] = fabsf(r[k - half] - r[k]);
+		}
 		qsort(col, n, sizeof *col, desc_cmp_float);
 		for (size_t q = 0; q < DESC_NQ; q++) {
 			/* Linear interpolation between order statistics. */

@@ -53,9 +53,10 @@
  * each, the first draw was kept in all 6300 bends at bend = 30 degrees and
  * at 40; on an I (two bars 100 px wide joined by a stem 8 x 40) at 90
  * degrees 12 bends in 500 needed a second draw and none was dropped.  A
- * bend of 250-450 vertices costs about 0.3 ms.  Then the stretch p += stretch (p . v) v along a
- * random unit v, and placement and noise as above; the noise parameter is
- * the arc-length fraction of the input (u may be anything, or absent).
+ * bend of 250-450 vertices costs about 0.3 ms.  Then the stretch
+ * p += stretch (p . v) v along a random unit v, and placement and noise as
+ * above; the noise parameter is the arc-length fraction of the input (u
+ * may be anything, or absent).
  */
 #include <assert.h>
 #include <cairo.h>
@@ -894,7 +895,8 @@ static int
 shapegen_orient(const struct gsc_point *a, const struct gsc_point *b,
 		const struct gsc_point *c)
 {
-	double v = (b->x - a->x) * (c->y - a->y) - (b->y - a->y) * (c->x - a->x);
+	double v =
+	    (b->x - a->x) * (c->y - a->y) - (b->y - a->y) * (c->x - a->x);
 	return (v > 0) - (v < 0);
 }
 
@@ -948,7 +950,8 @@ shapegen_cells(const struct shapegen_grid *g, const struct gsc_contour *c,
 		       (fmax(a->y, b->y) - g->y0) / g->h};
 	for (size_t k = 0; k < 4; k++) {
 		size_t lim = (k % 2 ? g->ny : g->nx) - 1;
-		r[k] = v[k] <= 0 ? 0 : (v[k] >= (double)lim ? lim : (size_t)v[k]);
+		r[k] =
+		    v[k] <= 0 ? 0 : (v[k] >= (double)lim ? lim : (size_t)v[k]);
 	}
 }
 
@@ -971,8 +974,8 @@ shapegen_crossings(const struct gsc_contour *c, size_t *count)
 		const struct gsc_point *d = &c->p[(i + 2) % n];
 		if (n > 2 && shapegen_orient(a, b, d) == 0 &&
 		    (a->x - b->x) * (d->x - b->x) +
-				    (a->y - b->y) * (d->y - b->y) >
-			    0)
+			    (a->y - b->y) * (d->y - b->y) >
+			0)
 			hits++;
 	}
 	double x1 = -INFINITY, y1 = -INFINITY;
@@ -1035,10 +1038,9 @@ shapegen_crossings(const struct gsc_contour *c, size_t *count)
 				if ((ri[0] > rj[0] ? ri[0] : rj[0]) != kx ||
 				    (ri[1] > rj[1] ? ri[1] : rj[1]) != ky)
 					continue;
-				hits += shapegen_meet(&c->p[i],
-						      &c->p[(i + 1) % n],
-						      &c->p[j],
-						      &c->p[(j + 1) % n]);
+				hits +=
+				    shapegen_meet(&c->p[i], &c->p[(i + 1) % n],
+						  &c->p[j], &c->p[(j + 1) % n]);
 			}
 		}
 	}
@@ -1057,7 +1059,8 @@ shapegen_centroid(const struct gsc_contour *c, double *gx, double *gy,
 {
 	double ox = c->p[0].x, oy = c->p[0].y, a2 = 0, sx = 0, sy = 0;
 	for (size_t i = 0; i < c->n; i++) {
-		const struct gsc_point *p = &c->p[i], *q = &c->p[(i + 1) % c->n];
+		const struct gsc_point *p = &c->p[i],
+				       *q = &c->p[(i + 1) % c->n];
 		double x0 = p->x - ox, y0 = p->y - oy;
 		double x1 = q->x - ox, y1 = q->y - oy;
 		double cr = x0 * y1 - x1 * y0;
@@ -1073,8 +1076,7 @@ shapegen_centroid(const struct gsc_contour *c, double *gx, double *gy,
 /* One bending of c (centred on its centroid) drawn from *st with angle
  * at most theta_max: the joint of the narrative, as a shapegen_bend. */
 static struct shapegen_bend
-shapegen_draw_bend(const struct gsc_contour *c, double theta_max,
-		   uint64_t *st)
+shapegen_draw_bend(const struct gsc_contour *c, double theta_max, uint64_t *st)
 {
 	struct shapegen_bend b;
 	size_t n = c->n;
@@ -1112,8 +1114,8 @@ shapegen_draw_bend(const struct gsc_contour *c, double theta_max,
 		}
 		if (lo > hi) /* no vertex in the band: a coarse polygon */
 			break;
-		double need = 1.5 * fabs(theta) * 0.5 * (hi - lo) /
-			      SHAPEGEN_FOLD;
+		double need =
+		    1.5 * fabs(theta) * 0.5 * (hi - lo) / SHAPEGEN_FOLD;
 		mid = 0.5 * (lo + hi);
 		if (need <= w)
 			settled = 1;
@@ -1156,10 +1158,10 @@ shapegen_deform_bend(struct gsc_contour *c, double theta_max, uint64_t seed)
 		return GSC_ENOMEM;
 	memcpy(orig, c->p, c->n * sizeof *orig);
 	for (size_t k = 0; k < SHAPEGEN_BEND_TRIES; k++) {
-		double f = (double)(SHAPEGEN_BEND_TRIES - k) /
-			   SHAPEGEN_BEND_TRIES;
-		struct shapegen_bend b = shapegen_draw_bend(c, f * theta_max,
-							    &st);
+		double f =
+		    (double)(SHAPEGEN_BEND_TRIES - k) / SHAPEGEN_BEND_TRIES;
+		struct shapegen_bend b =
+		    shapegen_draw_bend(c, f * theta_max, &st);
 		shapegen_bend_apply(&b, c);
 		if ((rc = shapegen_crossings(c, &after)))
 			goto out;
@@ -1205,7 +1207,8 @@ gsc_shapegen_deform(const struct gsc_contour *c,
 	for (size_t i = 0; i < c->n; i++)
 		if (!isfinite(c->p[i].x) || !isfinite(c->p[i].y))
 			return gsc_err_set(err, GSC_EINVAL,
-					   "contour point %zu is not finite", i);
+					   "contour point %zu is not finite",
+					   i);
 	double gx, gy, area;
 	shapegen_centroid(c, &gx, &gy, &area);
 	if (area == 0 || !isfinite(area))
@@ -1266,8 +1269,8 @@ gsc_shapegen_deform(const struct gsc_contour *c,
 	if (o->stretch != 0) {
 		double vx = cos(beta), vy = sin(beta);
 		for (size_t i = 0; i < n; i++) {
-			double k = o->stretch *
-				   (d->p[i].x * vx + d->p[i].y * vy);
+			double k =
+			    o->stretch * (d->p[i].x * vx + d->p[i].y * vy);
 			d->p[i].x += k * vx;
 			d->p[i].y += k * vy;
 		}
@@ -1293,8 +1296,9 @@ out:
 		gsc_contour_free(d);
 		d = NULL;
 		if (rc == GSC_ENOMEM)
-			gsc_err_set(err, rc, "deforming a contour of %zu "
-					     "points: out of memory",
+			gsc_err_set(err, rc,
+				    "deforming a contour of %zu "
+				    "points: out of memory",
 				    c->n);
 	}
 	*out = d;

@@ -299,6 +299,18 @@ gsc_index_open(const char *path, unsigned flags,
 	}
 	if (!fresh && (rc = store_precheck(ix)))
 		goto out;
+	/* Parameters first: sqlite3_open_v2 creates the file at once, and bad
+	 * parameters must not leave an empty one behind. */
+	if (fresh) {
+		if (!params) {
+			gsc_desc_opts_init(&defaults);
+			params = &defaults;
+		}
+		if ((rc = gsc_desc_opts_check(params, err))) {
+			ix_fail(ix, rc, "%s", err ? err->msg : "bad parameters");
+			goto out;
+		}
+	}
 	int oflags = (flags & GSC_INDEX_READONLY)
 			     ? SQLITE_OPEN_READONLY
 			     : SQLITE_OPEN_READWRITE | (fresh ? SQLITE_OPEN_CREATE : 0);
@@ -310,14 +322,6 @@ gsc_index_open(const char *path, unsigned flags,
 	sqlite3_extended_result_codes(ix->db, 1);
 	sqlite3_busy_timeout(ix->db, 10000);
 	if (fresh) {
-		if (!params) {
-			gsc_desc_opts_init(&defaults);
-			params = &defaults;
-		}
-		if ((rc = gsc_desc_opts_check(params, err))) {
-			ix_fail(ix, rc, "%s", err ? err->msg : "bad parameters");
-			goto out;
-		}
 		if ((rc = store_exec(ix, "PRAGMA journal_mode = WAL")) ||
 		    (rc = store_create(ix, params)))
 			goto out;
@@ -508,7 +512,13 @@ gsc_index_put(struct gsc_index *ix, const char *name, const char *path,
 {
 	if (ix->flags & GSC_INDEX_READONLY)
 		return ix_fail(ix, GSC_EINVAL, "%s: opened read-only", ix->path);
-	if (d->kind != ix->params.kind ||
+	/* dim and form too: a ring descriptor can pool to the length of a
+	 * two-sided one, and would then pass the pooled-length check. */
+	size_t dim = ix->params.kind == GSC_DESC_SC ? 60
+		     : ix->params.form == GSC_FORM_TWOSIDED ? 2 * ix->params.n_bins
+							    : ix->params.n_bins;
+	if (d->kind != ix->params.kind || d->form != ix->params.form ||
+	    d->dim != dim ||
 	    (ix->params.n_points && d->n != ix->params.n_points))
 		return ix_fail(ix, GSC_EPARAM,
 			       "%s: descriptor does not match the store's parameters",

@@ -38,3 +38,11 @@ test('index-cli', find_program('test-index-cli.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
   depends: [make_foreign_db, gsc_index_exe, gsc_query, gsc_gen],
   suite: 'cli', timeout: 300)
+
+# The store and the search: golden BLOBs, schema checks, the FLANN
+# prefilter, concurrency and crash safety.  Linked statically for the
+# private BLOB codecs of index-priv.h.
+exe = executable('test-index', 'test-index.c',
+  c_args: test_args,
+  dependencies: [gsc_index_static_dep])
+test('index', exe, suite: 'unit', timeout: 300)

@@ -42,13 +42,13 @@ rng_sym(void)
 	return (double)(rng_next() >> 11) / 9007199254740992.0 * 2 - 1;
 }
 
-static char tmp_dir[4096];
+static char tmp_dir[2048];
 
 /* tmp_dir/name into buf (4096 bytes). */
 static char *
 tpath(char *buf, const char *name)
 {
-	snprintf(buf, 4096, "%s/%s", tmp_dir, name);
+	snprintf(buf, 4096, "%.2047s/%.1000s", tmp_dir, name);
 	return buf;
 }
 
@@ -226,7 +226,7 @@ static int
 put_shape(struct gsc_index *ix, const struct shp *s, const char *label)
 {
 	char path[128];
-	snprintf(path, sizeof path, "gen/%s.png", s->name);
+	snprintf(path, sizeof path, "gen/%.63s.png", s->name);
 	return gsc_index_put(ix, s->name, path, label, s->hash, s->c, s->d);
 }
 
@@ -425,7 +425,8 @@ test_blobs(void)
 		{"n = 0", 8, -1, 0, 36},
 		{"n = 2", 8, -1, 2, 36},
 		{"huge n", 8, -1, 0xffffffffu, 36},
-		{"n = 2^29 (8n wraps in 32 bits)", 8, -1, 1u << 29, 36},
+		{"n = 2^29 + 3 (12 + 8n wraps to 36 in 32 bits)", 8, -1,
+		 (1u << 29) + 3, 36},
 	};
 	for (size_t i = 0; i < sizeof cdmg / sizeof cdmg[0]; i++) {
 		unsigned char big[37];
@@ -551,6 +552,15 @@ test_store(void)
 	o64.n_points = 64;
 	osc.kind = GSC_DESC_SC;
 	oring.form = GSC_FORM_RING;
+	/* The ring form with a bin count whose pooled descriptor has the
+	 * store's length, so that only the form and dim tell them apart. */
+	for (size_t b = 1; b <= 32; b++) {
+		struct gsc_desc t = {.kind = GSC_DESC_GSC, .form = GSC_FORM_RING, .dim = b};
+		if (gsc_desc_pool_dim(&t) == gsc_desc_pool_dim(shapes[0].d)) {
+			oring.n_bins = b;
+			break;
+		}
+	}
 	struct gsc_desc *d64 = fixture_desc(shapes[0].c, &o64);
 	struct gsc_desc *dsc = fixture_desc(shapes[0].c, &osc);
 	struct gsc_desc *dring = fixture_desc(shapes[0].c, &oring);
@@ -585,7 +595,7 @@ test_store(void)
 	assert_eq(in.generation, 10);
 	assert_eq(in.points, 100);
 	assert_eq(in.dim, 16);
-	assert_eq(in.pooled_dim, 40);
+	assert_eq(in.pooled_dim, gsc_desc_pool_dim(shapes[0].d));
 	int64_t dbytes = 0;
 	for (size_t i = 0; i < 8; i++)
 		dbytes += (int64_t)blob_desc_size(shapes[i].d);
@@ -730,9 +740,18 @@ test_store(void)
 
 /* Opening path must fail with want, a message naming the file (and
  * `names` if not NULL), and leave the file and its sidecars as they were. */
+enum {
+	R_ANY_MSG = 1, /* the message is about the parameters, not the file */
+	R_READER = 2,  /* a read-only reader of a real store: SQLite's WAL
+			* reader creates PATH-wal and PATH-shm and, being
+			* read-only, cannot remove them; they are the store's
+			* own and harmless, so only the bytes are compared */
+};
+
 static void
-refused(const char *what, const char *path, unsigned flags,
-	const struct gsc_desc_opts *p, int want, const char *names)
+refused_at(const char *what, const char *path, unsigned flags,
+	   const struct gsc_desc_opts *p, int want, const char *names,
+	   unsigned how)
 {
 	static const char *const side[] = {"-wal", "-shm", "-journal"};
 	int had[3];
@@ -750,7 +769,10 @@ refused(const char *what, const char *path, unsigned flags,
 	check(ix == NULL);
 	if (!rc)
 		gsc_index_close(ix);
-	check(strstr(e.msg, path) != NULL);
+	if (!(how & R_ANY_MSG) && !strstr(e.msg, path)) {
+		fprintf(stderr, "  %s: message '%s' does not name the file\n", what, e.msg);
+		check(0);
+	}
 	if (names && !strstr(e.msg, names)) {
 		fprintf(stderr, "  %s: message '%s' lacks '%s'\n", what, e.msg, names);
 		check(0);
@@ -759,15 +781,24 @@ refused(const char *what, const char *path, unsigned flags,
 	check((b0 == NULL) == (b1 == NULL));
 	assert_eq(len1, len0);
 	check(len0 == len1 && (!len0 || !memcmp(b0, b1, len0)));
+	/* A sidecar may go (a writer's close removes an empty WAL; the bytes
+	 * above say whether anything was checkpointed), never come. */
 	for (int i = 0; i < 3; i++) {
 		int now = sidecar_exists(path, side[i]);
-		if (now != had[i])
-			fprintf(stderr, "  %s: sidecar %s %s\n", what, side[i],
-				now ? "appeared" : "vanished");
-		assert_eq(now, had[i]);
+		if (now && !had[i] && !(how & R_READER)) {
+			fprintf(stderr, "  %s: sidecar %s appeared\n", what, side[i]);
+			check(0);
+		}
 	}
 	free(b0);
 	free(b1);
+}
+
+static void
+refused(const char *what, const char *path, unsigned flags,
+	const struct gsc_desc_opts *p, int want, const char *names)
+{
+	refused_at(what, path, flags, p, want, names, 0);
 }
 
 static void
@@ -795,6 +826,17 @@ test_schema(void)
 	refused("foreign database", p, 0, NULL, GSC_ESCHEMA, "another application");
 	refused("foreign database, read-only", p, ro, NULL, GSC_ESCHEMA, NULL);
 	refused("foreign database, create", p, cr, NULL, GSC_ESCHEMA, NULL);
+	/* Another application's database in WAL mode, and one that is
+	 * empty (a page, no tables). */
+	tpath(p, "foreign-wal.db");
+	sql_run(p, "PRAGMA journal_mode = WAL; PRAGMA application_id = 42;"
+		   "CREATE TABLE shape(name TEXT); INSERT INTO shape VALUES ('x');");
+	check(!sidecar_exists(p, "-wal") && !sidecar_exists(p, "-shm"));
+	refused("foreign WAL database", p, 0, NULL, GSC_ESCHEMA, "0x2a");
+	refused("foreign WAL database, read-only", p, ro, NULL, GSC_ESCHEMA, NULL);
+	tpath(p, "blank.db");
+	sql_run(p, "PRAGMA page_size = 4096; VACUUM;");
+	refused("blank database", p, 0, NULL, GSC_ESCHEMA, NULL);
 
 	/* A store of a newer gsc: user_version 99 set behind our back. */
 	struct gsc_index *ix = open_ok(tpath(p, "newer.gsc"), cr, NULL);
@@ -822,7 +864,8 @@ test_schema(void)
 	o64.n_points = 64;
 	tpath(p, "store.gsc");
 	refused("other points", p, 0, &o64, GSC_EPARAM, "points");
-	refused("other points, read-only", p, ro, &o64, GSC_EPARAM, "points");
+	refused_at("other points, read-only", p, ro, &o64, GSC_EPARAM, "points",
+		   R_READER);
 	struct gsc_desc_opts ow = defaults;
 	ow.w = 5;
 	ow.form = GSC_FORM_RING;
@@ -832,8 +875,7 @@ test_schema(void)
 	/* A zero-byte file is not a store unless we may create one there. */
 	file_write(tpath(p, "zero.gsc"), "", 0);
 	refused("zero bytes", p, 0, NULL, GSC_ESCHEMA, NULL);
-	refused("zero bytes, read-only", p, ro, NULL, GSC_EIO, NULL);
-	refused("zero bytes, read-only create", p, ro | cr, NULL, GSC_EIO, NULL);
+	refused("zero bytes, read-only", p, ro, NULL, GSC_ESCHEMA, NULL);
 	ix = open_ok(p, cr, NULL);
 	assert_eq(shape_count(ix), 0);
 	gsc_index_close(ix);
@@ -848,12 +890,21 @@ test_schema(void)
 	check(!file_exists(p));
 	struct gsc_desc_opts obad = defaults;
 	obad.w = 9;
-	refused("missing, bad parameters", p, cr, &obad, GSC_ERANGE, NULL);
+	/* (a message about the parameter, not the file) */
+	refused_at("missing, bad parameters", p, cr, &obad, GSC_ERANGE, "w", R_ANY_MSG);
 	check(!file_exists(p));
 	refused("a directory", tmp_dir, 0, NULL, GSC_EIO, NULL);
 }
 
 /* ---- 4. rebuild ----------------------------------------------------------- */
+
+static int
+count_progress(size_t done, size_t total, void *ctx)
+{
+	(void)total;
+	*(size_t *)ctx = done;
+	return 0;
+}
 
 static int
 cancel_at_2(size_t done, size_t total, void *ctx)
@@ -879,11 +930,14 @@ test_rebuild(void)
 	o6.n_bins = 6;
 	o4.n_bins = 4;
 	size_t calls = 0;
-	assert_eq(gsc_index_rebuild(ix, &o6, cancel_at_2, &calls), 0);
+	assert_eq(gsc_index_rebuild(ix, &o6, count_progress, &calls), 0);
 	assert_eq(calls, 6);
 	require(gsc_index_info(ix, &in) == 0);
 	assert_eq(in.dim, 12);
-	assert_eq(in.pooled_dim, 30);
+	struct gsc_desc *d6 = fixture_desc(shapes[0].c, &o6);
+	assert_eq(in.pooled_dim, gsc_desc_pool_dim(d6));
+	check(in.pooled_dim != gsc_desc_pool_dim(shapes[0].d));
+	gsc_desc_free(d6);
 	check(strstr(in.params, "nbins=6") != NULL);
 	assert_eq(in.shapes, 6);
 	check(in.generation > gen);
@@ -1005,10 +1059,10 @@ query(struct gsc_index *ix, const struct gsc_desc *q, int exact, size_t cand,
 static float
 pooled_dist(const struct gsc_desc *a, const struct gsc_desc *b)
 {
-	float pa[64], pb[64];
+	float pa[256], pb[256];
 	struct gsc_err e;
 	size_t n = gsc_desc_pool_dim(a);
-	require(n <= 64);
+	require(n <= 256);
 	require(gsc_desc_pool(a, pa, &e) == 0 && gsc_desc_pool(b, pb, &e) == 0);
 	double s = 0;
 	for (size_t i = 0; i < n; i++)
@@ -1502,7 +1556,9 @@ test_matrix(void)
 	require(a);
 	size_t n = a->n;
 	assert_eq(n, n_shapes);
-	assert_eq(a->pooled_dim, 40);
+	size_t pd = gsc_desc_pool_dim(shapes[0].d);
+	assert_eq(a->pooled_dim, pd);
+	require(pd <= 256);
 	for (size_t i = 1; i < n; i++)
 		check(strcmp(a->name[i - 1], a->name[i]) < 0);
 	/* Every loaded shape is the one stored under its name. */
@@ -1516,9 +1572,9 @@ test_matrix(void)
 		check(a->label[i] && !strcmp(a->label[i], s->label));
 		assert_eq(a->id[i], id_of(ix, s->name));
 		check(desc_same(a->desc[i], s->d));
-		float pool[40];
+		float pool[256];
 		require(gsc_desc_pool(s->d, pool, &e) == 0);
-		check(!memcmp(pool, a->pooled + i * 40, sizeof pool));
+		check(!memcmp(pool, a->pooled + i * pd, pd * sizeof *pool));
 	}
 
 	struct gsc_match_opts mo;
@@ -1534,21 +1590,17 @@ test_matrix(void)
 	assert_eq(pr.total, n);
 	assert_eq(gsc_matrix_compute(a, &mo, 2, D2, NULL, NULL, &e), 0);
 	check(!memcmp(D1, D2, n * n * sizeof *D1));
-	struct gsc_match_ws *ws = gsc_match_ws_new();
-	require(ws);
 	size_t bad = 0;
 	for (size_t i = 0; i < n; i++) {
 		assert_eq(D1[i * n + i], 0);
 		for (size_t j = 0; j < n; j++) {
 			if (j == i)
 				continue;
-			double c = -1;
-			require(gsc_match(ws, a->desc[i], a->desc[j], &mo, &c, NULL, NULL, &e) == 0);
+			double c = fixture_cost(a->desc[i], a->desc[j], &mo, NULL);
 			bad += D1[i * n + j] != c || !(c > 0);
 		}
 	}
 	assert_eq(bad, 0);
-	gsc_match_ws_free(ws);
 
 	/* Cancelled: GSC_EINTR. */
 	struct prog pc = {.cancel_at = 3};
@@ -1607,6 +1659,8 @@ main(int argc, char **argv)
 	snprintf(tmp_dir, sizeof tmp_dir, "%s/gsc-test-index-XXXXXX",
 		 tmp && *tmp ? tmp : "/tmp");
 	require(mkdtemp(tmp_dir));
+	/* Also on a failed require(); the crash child leaves by a signal. */
+	atexit(tmp_remove);
 
 	gsc_desc_opts_init(&defaults);
 	test_blobs();

@@ -487,7 +487,8 @@ max_dist(const struct gsc_contour *a, const struct gsc_contour *b)
 	double m = 0;
 	require(a->n == b->n);
 	for (size_t i = 0; i < a->n; i++)
-		m = fmax(m, hypot(a->p[i].x - b->p[i].x, a->p[i].y - b->p[i].y));
+		m = fmax(m,
+			 hypot(a->p[i].x - b->p[i].x, a->p[i].y - b->p[i].y));
 	return m;
 }
 
@@ -810,8 +811,9 @@ test_deform_kimia(void)
 			int simple = is_simple(d);
 			double ratio = gsc_contour_perimeter(d) / per;
 			if (!simple || fabs(ratio - 1) > 0.15)
-				fprintf(stderr, "%s seed %llu: simple %d, "
-						"perimeter x %.3f\n",
+				fprintf(stderr,
+					"%s seed %llu: simple %d, "
+					"perimeter x %.3f\n",
 					line, (unsigned long long)o.seed,
 					simple, ratio);
 			check(simple);
@@ -858,8 +860,10 @@ test_deform_collision(void)
 		const double *a = v[k], *b = v[(k + 1) % nv];
 		size_t m = (size_t)ceil(hypot(b[0] - a[0], b[1] - a[1]) / 0.5);
 		for (size_t j = 0; j < m; j++, n++) {
-			c->p[n].x = a[0] + (b[0] - a[0]) * (double)j / (double)m;
-			c->p[n].y = a[1] + (b[1] - a[1]) * (double)j / (double)m;
+			c->p[n].x =
+			    a[0] + (b[0] - a[0]) * (double)j / (double)m;
+			c->p[n].y =
+			    a[1] + (b[1] - a[1]) * (double)j / (double)m;
 		}
 	}
 	require(n == c->n && is_simple(c));
