@@ -23,9 +23,10 @@ for jobs in 1 2; do
 	t0=$(date +%s.%N)
 	"$B/cli/gsc-index" build --jobs "$jobs" --db "$db" --labels "$set/labels.tsv" "$set" 2>/dev/null
 	t1=$(date +%s.%N)
-	echo "build, $jobs job(s): $(echo "$N / ($t1 - $t0)" | bc -l | xargs printf '%.0f') shapes/s (wall, prefilter included)"
+	awk -v n="$N" -v a="$t0" -v b="$t1" -v j="$jobs" \
+		'BEGIN { printf "build, %d job(s): %.0f shapes/s (wall, hashing and prefilter included)\n", j, n / (b - a) }'
 done
 db="$W/s-$N-j2.db"
 "$B/cli/gsc-index" info --db "$db" | sed -n 's/^on disk *//p'
-"$B/bench/query-bench" "$db" "$NQ" 20,40,80,160,320,640
+"$B/bench/query-bench" "$db" "$NQ" 20,40,80,160,200,320,640
 rm -f "$W/s-$N-j1.db"*

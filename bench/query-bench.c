@@ -63,8 +63,9 @@ main(int argc, char **argv)
 		return 1;
 	}
 	double tsync = bench_now() - t0;
-	struct gsc_query_opts o;
+	struct gsc_query_opts o, o0;
 	gsc_query_opts_init(&o);
+	gsc_query_opts_init(&o0);
 	o.top = TOP;
 	struct gsc_query_hit (*ex)[TOP] = calloc(nq, sizeof *ex), hits[TOP];
 	size_t *nex = calloc(nq, sizeof *nex);
@@ -108,7 +109,7 @@ main(int argc, char **argv)
 		}
 		printf("%8zu %10.4f %12.3f%s\n", ks[k], rec / (double)nq,
 		       1e3 * bench_median(lat, nq),
-		       ks[k] == 40 ? "   <- default" : "");
+		       ks[k] == o0.candidates ? "   <- default" : "");
 	}
 	struct rusage ru;
 	getrusage(RUSAGE_SELF, &ru);

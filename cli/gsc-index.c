@@ -261,13 +261,22 @@ files_free(struct files *fs)
 	free(fs->f);
 }
 
-/* ---- workers: contour and descriptors of a chunk of files */
+/* ---- workers: contour and descriptors, ahead of the writer
+ *
+ * The workers take files in order, at most WORK_AHEAD ahead of the one
+ * being written, so that computing and writing overlap while memory stays
+ * bounded; the main thread writes them in order, in batched transactions. */
+
+#define WORK_AHEAD 256
 
 struct work {
 	struct file **f;
-	size_t n, next;
+	unsigned char *ready;
+	size_t n, next, written;
+	int stop;
 	const struct gsc_desc_opts *opts;
 	pthread_mutex_t mu;
+	pthread_cond_t more, done;
 };
 
 static void *
@@ -276,9 +285,14 @@ work_run(void *arg)
 	struct work *w = arg;
 	for (;;) {
 		pthread_mutex_lock(&w->mu);
-		size_t i = w->next++;
+		while (!w->stop && w->next < w->n && w->next >= w->written + WORK_AHEAD)
+			pthread_cond_wait(&w->more, &w->mu);
+		size_t i = w->next;
+		int quit = w->stop || i >= w->n;
+		if (!quit)
+			w->next++;
 		pthread_mutex_unlock(&w->mu);
-		if (i >= w->n)
+		if (quit)
 			break;
 		struct file *f = w->f[i];
 		struct gsc_err e;
@@ -293,8 +307,75 @@ work_run(void *arg)
 		}
 		if (f->rc)
 			snprintf(f->msg, sizeof f->msg, "%s", e.msg);
+		pthread_mutex_lock(&w->mu);
+		w->ready[i] = 1;
+		pthread_cond_broadcast(&w->done);
+		pthread_mutex_unlock(&w->mu);
 	}
 	return NULL;
+}
+
+/* Waits until file i is computed (the caller writes it next). */
+static void
+work_wait(struct work *w, size_t i)
+{
+	pthread_mutex_lock(&w->mu);
+	while (!w->ready[i])
+		pthread_cond_wait(&w->done, &w->mu);
+	pthread_mutex_unlock(&w->mu);
+}
+
+static void
+work_written(struct work *w, size_t i)
+{
+	pthread_mutex_lock(&w->mu);
+	w->written = i + 1;
+	pthread_cond_broadcast(&w->more);
+	pthread_mutex_unlock(&w->mu);
+}
+
+/* Hashes files [0, n) over the threads, so that a rerun on an unchanged
+ * folder costs a parallel read and n lookups. */
+struct hash_job {
+	struct files *fs;
+	size_t next;
+	pthread_mutex_t mu;
+};
+
+static void *
+hash_run(void *arg)
+{
+	struct hash_job *h = arg;
+	for (;;) {
+		pthread_mutex_lock(&h->mu);
+		size_t i = h->next++;
+		pthread_mutex_unlock(&h->mu);
+		if (i >= h->fs->n)
+			break;
+		struct file *f = &h->fs->f[i];
+		struct gsc_err e;
+		f->rc = gsc_index_hash_file(f->path, f->hash, &e);
+		if (f->rc)
+			snprintf(f->msg, sizeof f->msg, "%s", e.msg);
+	}
+	return NULL;
+}
+
+static void
+hash_all(struct files *fs, size_t jobs)
+{
+	struct hash_job h = {.fs = fs};
+	pthread_t th[256];
+	size_t started = 0;
+	pthread_mutex_init(&h.mu, NULL);
+	for (size_t t = 0; t < jobs && t < 256; t++)
+		if (pthread_create(&th[t], NULL, hash_run, &h) == 0)
+			started++;
+	if (!started)
+		hash_run(&h);
+	for (size_t t = 0; t < started; t++)
+		pthread_join(th[t], NULL);
+	pthread_mutex_destroy(&h.mu);
 }
 
 static size_t
@@ -302,24 +383,6 @@ cores(void)
 {
 	long n = sysconf(_SC_NPROCESSORS_ONLN);
 	return n > 0 ? (size_t)n : 1;
-}
-
-static void
-work_chunk(struct file **f, size_t n, const struct gsc_desc_opts *opts,
-	   size_t jobs)
-{
-	struct work w = {.f = f, .n = n, .opts = opts};
-	pthread_t th[256];
-	size_t started = 0;
-	pthread_mutex_init(&w.mu, NULL);
-	for (size_t t = 0; t < jobs && t < 256; t++)
-		if (pthread_create(&th[t], NULL, work_run, &w) == 0)
-			started++;
-	if (!started)
-		work_run(&w);
-	for (size_t t = 0; t < started; t++)
-		pthread_join(th[t], NULL);
-	pthread_mutex_destroy(&w.mu);
 }
 
 /* ---- commands */
@@ -351,7 +414,7 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 	struct labels lab = {0};
 	struct files fs = {0};
 	struct file **todo = NULL;
-	int errors = 0, rc = CLI_FAIL;
+	int errors = 0, rc = CLI_FAIL, wfail = 0;
 	size_t added = 0, changed = 0, same = 0, failed = 0;
 	if (argc == 0) {
 		fprintf(stderr, "gsc-index: %s: no folders or files given (see --help)\n",
@@ -383,14 +446,14 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 	gsc_index_params(ix, &params);
 	if (!(todo = malloc((fs.n ? fs.n : 1) * sizeof *todo)))
 		goto oom;
-	size_t ntodo = 0;
+	size_t ntodo = 0, jobs = c->jobs ? c->jobs : cores();
 	/* Hash every file; the unchanged ones are done already. */
+	hash_all(&fs, jobs);
 	for (size_t i = 0; i < fs.n; i++) {
 		struct file *f = &fs.f[i];
-		struct gsc_err e;
 		f->label = c->labels ? labels_find(&lab, f->name) : NULL;
-		if (gsc_index_hash_file(f->path, f->hash, &e)) {
-			fprintf(stderr, "gsc-index: %s\n", e.msg);
+		if (f->rc) {
+			fprintf(stderr, "gsc-index: %s (skipped)\n", f->msg);
 			failed++;
 			continue;
 		}
@@ -412,52 +475,92 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 	signal(SIGTERM, on_signal);
 	struct progress pr;
 	progress_init(&pr, "gsc-index: indexing");
-	size_t jobs = c->jobs ? c->jobs : cores();
-	/* Chunks computed in parallel, each written in one transaction, so a
-	 * kill loses at most the chunk in flight. */
-	size_t chunk = 32 * jobs;
-	for (size_t at = 0; at < ntodo && !interrupted; at += chunk) {
-		size_t n = ntodo - at < chunk ? ntodo - at : chunk;
-		work_chunk(todo + at, n, &params, jobs);
-		if (gsc_index_begin(ix)) {
-			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
-			goto out;
-		}
-		for (size_t k = 0; k < n; k++) {
-			struct file *f = todo[at + k];
-			if (f->rc) {
-				if (pr.tty)
-					fprintf(stderr, "\r\033[K");
-				fprintf(stderr, "gsc-index: %s (skipped)\n", f->msg);
-				failed++;
-				continue;
-			}
-			if (gsc_index_put(ix, f->name, f->path, f->label, f->hash,
-					  f->contour, f->desc)) {
-				fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
-				gsc_index_rollback(ix);
-				goto out;
-			}
-			if (f->state == GSC_INDEX_CHANGED)
-				changed++;
-			else
-				added++;
-			gsc_contour_free(f->contour);
-			gsc_desc_free(f->desc);
-			f->contour = NULL;
-			f->desc = NULL;
-		}
-		if (gsc_index_commit(ix)) {
-			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
-			goto out;
-		}
-		progress_cb(at + n, ntodo, &pr);
+	struct work w = {.f = todo, .n = ntodo, .opts = &params};
+	pthread_t th[256];
+	size_t started = 0;
+	if (!(w.ready = calloc(ntodo ? ntodo : 1, 1)))
+		goto oom;
+	pthread_mutex_init(&w.mu, NULL);
+	pthread_cond_init(&w.more, NULL);
+	pthread_cond_init(&w.done, NULL);
+	for (size_t t = 0; t < jobs && t < 256; t++)
+		if (pthread_create(&th[t], NULL, work_run, &w) == 0)
+			started++;
+	if (!started && ntodo) {
+		fprintf(stderr, "gsc-index: cannot start a thread\n");
+		goto out_threads;
 	}
+	/* Transactions of BATCH shapes: a kill loses at most the batch in
+	 * flight. */
+	const size_t batch = 64;
+	int in_tx = 0;
+	size_t at;
+	for (at = 0; at < ntodo && !interrupted; at++) {
+		struct file *f = todo[at];
+		work_wait(&w, at);
+		if (!in_tx) {
+			if (gsc_index_begin(ix)) {
+				wfail = 1;
+				break;
+			}
+			in_tx = 1;
+		}
+		if (f->rc) {
+			if (pr.tty)
+				fprintf(stderr, "\r\033[K");
+			fprintf(stderr, "gsc-index: %s (skipped)\n", f->msg);
+			failed++;
+		} else if (gsc_index_put(ix, f->name, f->path, f->label, f->hash,
+					 f->contour, f->desc)) {
+			wfail = 1;
+			break;
+		} else if (f->state == GSC_INDEX_CHANGED) {
+			changed++;
+		} else {
+			added++;
+		}
+		gsc_contour_free(f->contour);
+		gsc_desc_free(f->desc);
+		f->contour = NULL;
+		f->desc = NULL;
+		work_written(&w, at);
+		if ((at + 1) % batch == 0 || at + 1 == ntodo) {
+			if (gsc_index_commit(ix)) {
+				wfail = 1;
+				break;
+			}
+			in_tx = 0;
+			progress_cb(at + 1, ntodo, &pr);
+		}
+	}
+	if (!wfail && in_tx && gsc_index_commit(ix))
+		wfail = 1;
+	else if (!wfail)
+		in_tx = 0;
+	if (wfail) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		if (in_tx)
+			gsc_index_rollback(ix);
+	}
+out_threads:
+	pthread_mutex_lock(&w.mu);
+	w.stop = 1;
+	pthread_cond_broadcast(&w.more);
+	pthread_mutex_unlock(&w.mu);
+	for (size_t t = 0; t < started; t++)
+		pthread_join(th[t], NULL);
+	pthread_mutex_destroy(&w.mu);
+	pthread_cond_destroy(&w.more);
+	pthread_cond_destroy(&w.done);
+	free(w.ready);
+	if (wfail || (!started && ntodo))
+		goto out;
 	progress_end(&pr);
 	if (interrupted) {
 		fprintf(stderr,
 			"gsc-index: interrupted: %zu shapes stored; run the same command again to resume\n",
 			added + changed);
+		(void)at;
 		rc = 130;
 		goto out;
 	}

@@ -428,6 +428,47 @@ out:
 #define DESC_NQ 5
 static const double desc_quantiles[DESC_NQ] = {0.1, 0.3, 0.5, 0.7, 0.9};
 
+/* Sorts n floats in place: quicksort with insertion sort below 16, no
+ * comparison callback (qsort's was a tenth of a whole index build). */
+static void
+desc_sort(float *v, size_t n)
+{
+	while (n > 16) {
+		float p = v[n / 2];
+		size_t i = 0, j = n - 1;
+		for (;;) {
+			while (v[i] < p)
+				i++;
+			while (v[j] > p)
+				j--;
+			if (i >= j)
+				break;
+			float t = v[i];
+			v[i++] = v[j];
+			v[j--] = t;
+		}
+		/* Recurse on the smaller part, loop on the larger. */
+		size_t left = j + 1;
+		if (left < n - left) {
+			desc_sort(v, left);
+			v += left;
+			n -= left;
+		} else {
+			desc_sort(v + left, n - left);
+			n = left;
+		}
+	}
+	for (size_t i = 1; i < n; i++) {
+		float x = v[i];
+		size_t j = i;
+		while (j > 0 && v[j - 1] > x) {
+			v[j] = v[j - 1];
+			j--;
+		}
+		v[j] = x;
+	}
+}
+
 size_t
 gsc_desc_pool_dim(const struct gsc_desc *d)
 {
@@ -470,7 +511,7 @@ gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
 			else
 				col[i] = fabsf(r[k - half] - r[k]);
 		}
-		qsort(col, n, sizeof *col, desc_cmp_float);
+		desc_sort(col, n);
 		for (size_t q = 0; q < DESC_NQ; q++) {
 			/* Linear interpolation between order statistics. */
 			double x = desc_quantiles[q] * (double)(n - 1);

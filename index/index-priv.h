@@ -14,6 +14,8 @@ struct gsc_index {
 	char *path;
 	unsigned flags;
 	int in_tx;
+	int dirty;              /* shapes changed in the open transaction */
+	sqlite3_stmt *put_stmt; /* the upsert of gsc_index_put, kept */
 	struct gsc_desc_opts params;
 	size_t pooled_dim;
 	char msg[512];

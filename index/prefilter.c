@@ -273,8 +273,12 @@ ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 	int *idx = malloc(k * sizeof *idx);
 	if (!idx)
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	/* The forest must look at many more leaves than it returns, or the
+	 * last of the k are guesses. */
+	struct FLANNParameters fp = pf->fp;
+	fp.checks = (int)(8 * k > PF_CHECKS ? 8 * k : PF_CHECKS);
 	if (flann_find_nearest_neighbors_index_float(pf->fi, (float *)q, 1, idx, dist,
-						     (int)k, &pf->fp) != 0) {
+						     (int)k, &fp) != 0) {
 		free(idx);
 		return ix_fail(ix, GSC_EDB, "%s: prefilter search failed", ix->path);
 	}

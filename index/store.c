@@ -162,6 +162,18 @@ store_bump(struct gsc_index *ix)
 	return store_meta_set(ix, "generation", buf);
 }
 
+/* Marks the shapes changed: the generation is bumped once per transaction
+ * (at commit), or at once outside one. */
+static int
+store_changed(struct gsc_index *ix)
+{
+	if (ix->in_tx) {
+		ix->dirty = 1;
+		return 0;
+	}
+	return store_bump(ix);
+}
+
 /* A dummy descriptor of the store's parameters, for the pooled length. */
 static size_t
 store_pooled_dim(const struct gsc_desc_opts *o)
@@ -362,6 +374,7 @@ gsc_index_close(struct gsc_index *ix)
 	if (ix->in_tx)
 		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
 	ix_prefilter_free(ix->pf);
+	sqlite3_finalize(ix->put_stmt);
 	sqlite3_close(ix->db);
 	free(ix->path);
 	free(ix);
@@ -385,7 +398,11 @@ gsc_index_begin(struct gsc_index *ix)
 int
 gsc_index_commit(struct gsc_index *ix)
 {
-	int rc = store_exec(ix, "COMMIT");
+	int rc = 0;
+	if (ix->dirty && (rc = store_bump(ix)))
+		return rc;
+	ix->dirty = 0;
+	rc = store_exec(ix, "COMMIT");
 	if (!rc)
 		ix->in_tx = 0;
 	return rc;
@@ -395,6 +412,7 @@ int
 gsc_index_rollback(struct gsc_index *ix)
 {
 	ix->in_tx = 0;
+	ix->dirty = 0;
 	return store_exec(ix, "ROLLBACK");
 }
 
@@ -475,12 +493,16 @@ store_write(struct gsc_index *ix, const char *name, const char *path,
 	blob_contour_encode(c, bc);
 	blob_desc_encode(d, bd);
 	blob_floats_encode(pool, pd, bp);
-	src = sqlite3_prepare_v2(ix->db,
+	if (!ix->put_stmt)
+		src = sqlite3_prepare_v2(ix->db,
 				 "INSERT INTO shape(name, path, label, hash, contour, desc, pooled, added)"
 				 " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)"
 				 " ON CONFLICT(name) DO UPDATE SET path = ?2, label = coalesce(?3, label),"
 				 " hash = ?4, contour = ?5, desc = ?6, pooled = ?7, added = ?8",
-				 -1, &st, NULL);
+				 -1, &ix->put_stmt, NULL);
+	else
+		src = SQLITE_OK;
+	st = ix->put_stmt;
 	if (src == SQLITE_OK) {
 		sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
 		sqlite3_bind_text(st, 2, path ? path : name, -1, SQLITE_STATIC);
@@ -497,7 +519,10 @@ store_write(struct gsc_index *ix, const char *name, const char *path,
 	if (src != SQLITE_OK)
 		rc = ix_sqlite(ix, src, "cannot store a shape");
 out:
-	sqlite3_finalize(st);
+	if (st) {
+		sqlite3_reset(st);
+		sqlite3_clear_bindings(st);
+	}
 	free(bc);
 	free(bd);
 	free(bp);
@@ -524,7 +549,7 @@ gsc_index_put(struct gsc_index *ix, const char *name, const char *path,
 			       "%s: descriptor does not match the store's parameters",
 			       name);
 	int rc = store_write(ix, name, path, label, hash, c, d);
-	return rc ? rc : store_bump(ix);
+	return rc ? rc : store_changed(ix);
 }
 
 int
@@ -562,7 +587,7 @@ gsc_index_remove(struct gsc_index *ix, const char *name)
 		return ix_sqlite(ix, src, "cannot remove");
 	if (sqlite3_changes(ix->db) == 0)
 		return ix_fail(ix, GSC_ENOTFOUND, "%s: no shape named '%s'", ix->path, name);
-	return store_bump(ix);
+	return store_changed(ix);
 }
 
 void
@@ -791,7 +816,7 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	gsc_desc_opts_format(params, buf, sizeof buf);
 	snprintf(pd, sizeof pd, "%zu", ix->pooled_dim);
 	if ((rc = store_meta_set(ix, "params", buf)) ||
-	    (rc = store_meta_set(ix, "pooled_dim", pd)) || (rc = store_bump(ix)))
+	    (rc = store_meta_set(ix, "pooled_dim", pd)) || (rc = store_changed(ix)))
 		goto out;
 	sqlite3_finalize(st);
 	st = NULL;
