@@ -111,13 +111,15 @@ pf_load(struct gsc_index *ix, struct ix_prefilter *pf)
 /* Builds the forest and saves it beside the store (best effort: a store in
  * a folder we cannot write still gets an index in memory). */
 static int
-pf_build(struct gsc_index *ix, struct ix_prefilter *pf)
+pf_build(struct gsc_index *ix, struct ix_prefilter *pf, int save)
 {
 	float speedup;
 	pf->fi = flann_build_index_float(pf->data, (int)pf->n, (int)pf->dim,
 					 &speedup, &pf->fp);
 	if (!pf->fi)
 		return ix_fail(ix, GSC_EDB, "%s: cannot build the prefilter index", ix->path);
+	if (!save)
+		return 0;
 	char fpath[4200], spath[4200], ftmp[4300], stmp[4300], hex[33], text[2048];
 	long long bytes;
 	snprintf(fpath, sizeof fpath, "%s.flann", ix->path);
@@ -153,14 +155,18 @@ pf_refresh(struct gsc_index *ix, int *rebuilt)
 	*rebuilt = 0;
 	if ((rc = ix_generation(ix, &gen)))
 		return rc;
-	if (ix->pf && ix->pf->gen == gen)
+	/* Inside a transaction with uncommitted changes the generation on
+	 * disk is not yet the one of the data seen here: build in memory,
+	 * save nothing, and refresh again next time. */
+	int uncommitted = ix->in_tx && ix->dirty;
+	if (ix->pf && ix->pf->gen == gen && !uncommitted)
 		return 0;
 	ix_prefilter_free(ix->pf);
 	ix->pf = NULL;
 	struct ix_prefilter *pf = calloc(1, sizeof *pf);
 	if (!pf)
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
-	pf->gen = gen;
+	pf->gen = uncommitted ? -1 : gen;
 	pf->dim = ix->pooled_dim;
 	pf->fp = DEFAULT_FLANN_PARAMETERS;
 	pf->fp.algorithm = FLANN_INDEX_KDTREE;
@@ -207,9 +213,9 @@ pf_refresh(struct gsc_index *ix, int *rebuilt)
 		rc = ix_sqlite(ix, src, "cannot read");
 		goto out;
 	}
-	if (pf->n >= PF_SCAN_MAX && pf_load(ix, pf)) {
+	if (pf->n >= PF_SCAN_MAX && (uncommitted || pf_load(ix, pf))) {
 		*rebuilt = 1;
-		if ((rc = pf_build(ix, pf)))
+		if ((rc = pf_build(ix, pf, !uncommitted)))
 			goto out;
 	}
 out:

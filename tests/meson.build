@@ -29,7 +29,8 @@ test('kimia216', eval_core, args: ['--expect-min', '1960', data_dir / 'kimia216'
 
 add_test_setup('valgrind',
   exe_wrapper: ['valgrind', '--error-exitcode=99', '--leak-check=full',
-    '--errors-for-leak-kinds=definite', '-q'],
+    '--errors-for-leak-kinds=definite', '-q',
+    '--suppressions=' + meson.current_source_dir() / 'flann.supp'],
   timeout_multiplier: 20)
 
 make_foreign_db = executable('make-foreign-db', 'make-foreign-db.c',

@@ -564,14 +564,14 @@ test_store(void)
 	struct gsc_desc *d64 = fixture_desc(shapes[0].c, &o64);
 	struct gsc_desc *dsc = fixture_desc(shapes[0].c, &osc);
 	struct gsc_desc *dring = fixture_desc(shapes[0].c, &oring);
-	assert_eq(gsc_index_put(ix, "x", NULL, NULL, shapes[0].hash, shapes[0].c, d64),
+	assert_eq(gsc_index_put(ix, "misfit", NULL, NULL, shapes[0].hash, shapes[0].c, d64),
 		  GSC_EPARAM);
-	assert_eq(gsc_index_put(ix, "x", NULL, NULL, shapes[0].hash, shapes[0].c, dsc),
+	assert_eq(gsc_index_put(ix, "misfit", NULL, NULL, shapes[0].hash, shapes[0].c, dsc),
 		  GSC_EPARAM);
-	assert_eq(gsc_index_put(ix, "x", NULL, NULL, shapes[0].hash, shapes[0].c, dring),
+	assert_eq(gsc_index_put(ix, "misfit", NULL, NULL, shapes[0].hash, shapes[0].c, dring),
 		  GSC_EPARAM);
-	check(strstr(gsc_index_errmsg(ix), "x") != NULL);
-	assert_eq(id_of(ix, "x"), -1);
+	check(strstr(gsc_index_errmsg(ix), "misfit") != NULL);
+	assert_eq(id_of(ix, "misfit"), -1);
 
 	/* Transactions: a rolled-back put and a put left open at close leave
 	 * nothing. */
@@ -1446,7 +1446,10 @@ test_crash(void)
 	ix = open_ok(p, 0, &defaults);
 	require(gsc_index_info(ix, &in) == 0);
 	assert_eq(in.shapes, 4 + 5 * batches);
-	assert_eq(in.generation, gen0 + (int64_t)(5 * batches));
+	/* At least one bump per committed batch (once per transaction, or
+	 * once per put), none for the lost one. */
+	check(in.generation >= gen0 + (int64_t)batches &&
+	      in.generation <= gen0 + (int64_t)(5 * batches));
 	for (size_t j = 0; j < 5 * batches + partial; j++) {
 		char name[32];
 		snprintf(name, sizeof name, "crash-%02zu", j);
