@@ -134,6 +134,7 @@ enum {
 	OPT_MIRROR,
 	OPT_NO_MIRROR,
 	OPT_COST,
+	OPT_SC_WEIGHT,
 };
 
 const struct option cli_shape_longopts[] = {
@@ -162,6 +163,7 @@ const struct option cli_shape_longopts[] = {
 	{"mirror", no_argument, NULL, OPT_MIRROR},
 	{"no-mirror", no_argument, NULL, OPT_NO_MIRROR},
 	{"cost", required_argument, NULL, OPT_COST},
+	{"sc-weight", required_argument, NULL, OPT_SC_WEIGHT},
 	{NULL, 0, NULL, 0},
 };
 
@@ -212,8 +214,10 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 			d->kind = GSC_DESC_SC;
 		else if (!strcmp(arg, "cmap"))
 			d->kind = GSC_DESC_CMAP;
+		else if (!strcmp(arg, "gsc+sc"))
+			d->kind = GSC_DESC_GSCSC;
 		else
-			return cli_bad(prog, "descriptor", arg, "gsc, sc or cmap");
+			return cli_bad(prog, "descriptor", arg, "gsc, sc, cmap or gsc+sc");
 		return 0;
 	case OPT_PRESET:
 		if (strcmp(arg, "paper") && strcmp(arg, "default"))
@@ -329,6 +333,10 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	case OPT_NO_MIRROR:
 		m->mirror = 0;
 		return 0;
+	case OPT_SC_WEIGHT:
+		if (cli_parse_double(arg, &m->sc_weight) || m->sc_weight < 0)
+			return cli_bad(prog, "sc-weight", arg, "a number >= 0");
+		return 0;
 	case OPT_COST:
 		if (!strcmp(arg, "dissim"))
 			m->cost = GSC_COST_DISSIM;
@@ -363,8 +371,8 @@ cli_shape_help(FILE *f)
 		snprintf(cp, sizeof cp, "%g", d.cprime_value);
 	fprintf(f,
 		"Descriptor options:\n"
-		"  --descriptor gsc|sc|cmap  geodesic shape context, shape context,\n"
-		"                            or curvature map (default gsc)\n"
+		"  --descriptor gsc|sc|cmap|gsc+sc  geodesic shape context, shape context,\n"
+		"                            curvature map, or gsc and sc together (default gsc)\n"
 		"  --preset default|paper    paper: the method exactly as printed\n"
 		"                            (Eq. 2, C' = max, ring, repeated bins)\n"
 		"  --points N                points per shape, 0 = every boundary pixel (%zu)\n"
@@ -387,7 +395,8 @@ cli_shape_help(FILE *f)
 		"  --symmetric, --one-way    cost both ways or A to B only (%s)\n"
 		"  --mirror, --no-mirror     also try B's mirror image (%s)\n"
 		"  --cost dissim|desc        charge the matched DisSim, or only the\n"
-		"                            descriptor distance A_S (%s)\n",
+		"                            descriptor distance A_S (%s)\n"
+		"  --sc-weight X             gsc+sc: weight of the shape context (%g)\n",
 		d.n_points, d.w, d.n_signal, d.unit, d.clip,
 		cli_name_thresh(d.thresh), cp, d.tau_factor,
 		d.clip_pos ? "on" : "off",
@@ -395,7 +404,7 @@ cli_shape_help(FILE *f)
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
 		m.matching == GSC_MATCHING_BEST ? "best" : "anchor", m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
-		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim");
+		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight);
 }
 
 void

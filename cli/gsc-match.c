@@ -30,7 +30,7 @@ usage(FILE *f)
 static const char *
 kind_name(enum gsc_desc_kind k)
 {
-	return k == GSC_DESC_SC ? "sc" : k == GSC_DESC_CMAP ? "cmap" : "gsc";
+	return k == GSC_DESC_SC ? "sc" : k == GSC_DESC_CMAP ? "cmap" : k == GSC_DESC_GSCSC ? "gsc+sc" : "gsc";
 }
 
 int

@@ -19,8 +19,9 @@ int desc_curv_signal(const struct gsc_contour *c, const struct gsc_desc_opts *o,
  * edge[0] = 0 < edge[1] < ... < edge[nb] = 0.5. */
 void desc_bin_edges(const struct gsc_desc_opts *o, double *edge);
 
-/* Shape context of the n points p into v (n x 60). */
-int sc_compute(const struct gsc_point *p, size_t n, float *v,
+/* Shape context of the n points p: 60 floats per point into v, rows
+ * stride floats apart. */
+int sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 	       struct gsc_err *err);
 #define SC_NR 5
 #define SC_NT 12

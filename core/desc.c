@@ -73,7 +73,7 @@ gsc_desc_opts_paper(struct gsc_desc_opts *o)
 int
 gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
 {
-	if (o->kind > GSC_DESC_CMAP)
+	if (o->kind > GSC_DESC_GSCSC)
 		return gsc_err_set(err, GSC_ERANGE, "unknown descriptor kind %d",
 				   (int)o->kind);
 	if (o->n_points != 0 && (o->n_points < 16 || o->n_points > 100000))
@@ -112,6 +112,14 @@ gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
 		return gsc_err_set(err, GSC_ERANGE,
 				   "bins = %zu out of range (1..32)", o->n_bins);
 	return 0;
+}
+
+size_t
+gsc_desc_opts_dim(const struct gsc_desc_opts *o)
+{
+	size_t g = o->form == GSC_FORM_TWOSIDED ? 2 * o->n_bins : o->n_bins;
+	return o->kind == GSC_DESC_SC ? SC_DIM
+	       : o->kind == GSC_DESC_GSCSC ? g + SC_DIM : g;
 }
 
 size_t
@@ -236,9 +244,12 @@ void
 gsc_desc_mirror_row(const struct gsc_desc *d, const float *src, float *dst)
 {
 	if (d->form == GSC_FORM_TWOSIDED && d->kind != GSC_DESC_SC) {
-		size_t h = d->dim / 2;
+		/* The curvature part only: a mirrored shape context would
+		 * need its angular bins reflected too. */
+		size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim, h = g / 2;
 		memcpy(dst, src + h, h * sizeof *src);
 		memcpy(dst + h, src, h * sizeof *src);
+		memcpy(dst + g, src + g, (d->dim - g) * sizeof *src);
 	} else {
 		memcpy(dst, src, d->dim * sizeof *src);
 	}
@@ -324,11 +335,12 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		goto out;
 	}
 	d->kind = o->kind;
-	d->metric = o->kind == GSC_DESC_SC ? GSC_METRIC_CHI2 : GSC_METRIC_L2;
+	d->metric = o->kind == GSC_DESC_SC ? GSC_METRIC_CHI2
+		    : o->kind == GSC_DESC_GSCSC ? GSC_METRIC_MIXED : GSC_METRIC_L2;
 	d->form = o->form;
 	d->n = n;
-	d->dim = o->kind == GSC_DESC_SC ? SC_DIM
-		 : o->form == GSC_FORM_TWOSIDED ? 2 * nb : nb;
+	d->dim = gsc_desc_opts_dim(o);
+	d->split = o->kind == GSC_DESC_GSCSC ? d->dim - SC_DIM : d->dim;
 	d->perimeter = L;
 	d->v = malloc(n * d->dim * sizeof *d->v);
 	d->s = malloc(n * sizeof *d->s);
@@ -349,9 +361,12 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		acc += hypot(b->x - a->x, b->y - a->y);
 	}
 	if (o->kind == GSC_DESC_SC) {
-		rc = sc_compute(d->p, n, d->v, err);
+		rc = sc_compute(d->p, n, d->v, d->dim, err);
 		goto out;
 	}
+	if (o->kind == GSC_DESC_GSCSC &&
+	    (rc = sc_compute(d->p, n, d->v + d->split, d->dim, err)))
+		goto out;
 	sig = malloc(m * sizeof *sig);
 	P = malloc((m + 1) * sizeof *P);
 	if (!sig || !P) {
@@ -473,9 +488,27 @@ size_t
 gsc_desc_pool_dim(const struct gsc_desc *d)
 {
 	if (d->kind == GSC_DESC_SC)
-		return 2 * d->dim;
-	size_t half = d->form == GSC_FORM_TWOSIDED ? d->dim / 2 : d->dim;
-	return DESC_NQ * half * (d->form == GSC_FORM_TWOSIDED ? 2 : 1);
+		return 2 * SC_DIM;
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
+	return DESC_NQ * g + (d->kind == GSC_DESC_GSCSC ? 2 * SC_DIM : 0);
+}
+
+/* Mean and standard deviation of each histogram bin across points. */
+static void
+desc_pool_sc(const struct gsc_desc *d, size_t off, float *out)
+{
+	size_t n = d->n;
+	for (size_t k = 0; k < SC_DIM; k++) {
+		double s = 0, s2 = 0;
+		for (size_t i = 0; i < n; i++) {
+			double v = d->v[i * d->dim + off + k];
+			s += v;
+			s2 += v * v;
+		}
+		double m = s / (double)n, var = s2 / (double)n - m * m;
+		out[2 * k] = (float)m;
+		out[2 * k + 1] = (float)sqrt(var > 0 ? var : 0);
+	}
 }
 
 int
@@ -483,20 +516,11 @@ gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
 {
 	size_t n = d->n;
 	if (d->kind == GSC_DESC_SC) {
-		for (size_t k = 0; k < d->dim; k++) {
-			double s = 0, s2 = 0;
-			for (size_t i = 0; i < n; i++) {
-				double v = d->v[i * d->dim + k];
-				s += v;
-				s2 += v * v;
-			}
-			double m = s / (double)n, var = s2 / (double)n - m * m;
-			out[2 * k] = (float)m;
-			out[2 * k + 1] = (float)sqrt(var > 0 ? var : 0);
-		}
+		desc_pool_sc(d, 0, out);
 		return 0;
 	}
-	size_t half = d->form == GSC_FORM_TWOSIDED ? d->dim / 2 : d->dim;
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
+	size_t half = d->form == GSC_FORM_TWOSIDED ? g / 2 : g;
 	float *col = malloc(n * sizeof *col);
 	if (!col)
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
@@ -522,10 +546,12 @@ gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
 		}
 	}
 	free(col);
+	if (d->kind == GSC_DESC_GSCSC)
+		desc_pool_sc(d, g, out + DESC_NQ * g);
 	return 0;
 }
 
-static const char *const desc_kind_names[] = {"gsc", "sc", "cmap"};
+static const char *const desc_kind_names[] = {"gsc", "sc", "cmap", "gsc+sc"};
 static const char *const desc_thresh_names[] = {"off", "hard", "hyst"};
 static const char *const desc_cprime_names[] = {"max", "pctl", "const"};
 static const char *const desc_bins_names[] = {"repeat", "exp"};
@@ -573,7 +599,7 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 			return gsc_err_set(err, GSC_EFORMAT, "parameter '%s' has no value", kv);
 		*v++ = 0;
 		int e;
-		if (!strcmp(kv, "kind") && (e = desc_enum(v, desc_kind_names, 3)) >= 0)
+		if (!strcmp(kv, "kind") && (e = desc_enum(v, desc_kind_names, 4)) >= 0)
 			o->kind = (enum gsc_desc_kind)e, seen |= 1u << 0;
 		else if (!strcmp(kv, "points"))
 			o->n_points = strtoull(v, &end, 10), seen |= 1u << 1;

@@ -17,6 +17,9 @@ enum gsc_desc_kind {
 	GSC_DESC_GSC = 0,  /* geodesic shape context (sections 3, 3.1) */
 	GSC_DESC_SC = 1,   /* shape context, 5 x 12 log-polar, chi-squared */
 	GSC_DESC_CMAP = 2, /* curvature map: curvature sampled at offsets */
+	GSC_DESC_GSCSC = 3, /* both: geodesic shape context, then shape
+			     * context, per point; matched on a weighted sum
+			     * of their normalised distances (match.c) */
 };
 
 enum gsc_thresh {
@@ -73,6 +76,9 @@ GSC_API void gsc_desc_opts_paper(struct gsc_desc_opts *o);
 GSC_API int gsc_desc_opts_check(const struct gsc_desc_opts *o,
 				struct gsc_err *err);
 
+/* Floats per point of the descriptors computed with o. */
+GSC_API size_t gsc_desc_opts_dim(const struct gsc_desc_opts *o);
+
 /* Canonical text of o ("kind=gsc points=100 w=3 ..."), exact for every
  * value, into buf (cap bytes, always terminated).  Returns the length. */
 GSC_API size_t gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf,
@@ -90,6 +96,8 @@ GSC_API size_t gsc_desc_opts_diff(const struct gsc_desc_opts *a,
 enum gsc_metric {
 	GSC_METRIC_L2 = 0,   /* squared Euclidean (DisSim of section 3) */
 	GSC_METRIC_CHI2 = 1, /* chi-squared, for histograms */
+	GSC_METRIC_MIXED = 2, /* squared Euclidean on the first split floats,
+			       * chi-squared on the rest */
 };
 
 /* Descriptors of one contour: n points, dim floats each, row-major in v. */
@@ -98,6 +106,7 @@ struct gsc_desc {
 	enum gsc_metric metric;
 	enum gsc_form form;   /* for the mirror match of two-sided gsc */
 	size_t n, dim;
+	size_t split;         /* GSC_METRIC_MIXED: floats of the L2 part */
 	float *v;             /* n * dim */
 	float *s;             /* arc position of each point / perimeter, [0,1) */
 	struct gsc_point *p;  /* the (resampled) points, image coordinates */

@@ -33,6 +33,9 @@ struct gsc_match_opts {
 	int symmetric;     /* cost = mean of both directions */
 	int mirror;        /* also match B's mirror image; keep the cheaper */
 	enum gsc_cost cost;
+	double sc_weight;  /* gsc+sc descriptors: weight of the shape-context
+			    * distance against the geodesic one, each
+			    * normalised by its mean over the pair */
 };
 
 /* Fills the default (the best measured setting; see README "Choices"). */

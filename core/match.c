@@ -31,12 +31,13 @@
 
 struct gsc_match_ws {
 	float *A;       /* na x nb */
+	float *A2;      /* na x nb, the second distance of a mixed metric */
 	float *bt;      /* dim x nb, B transposed (mirrored when asked) */
 	float *row;     /* scratch, one row */
 	float *colmin;  /* nb */
 	uint32_t *colarg; /* nb */
 	float *da, *db; /* 2 x na, 2 x nb: distances to the anchors */
-	size_t capA, capbt, caprow, capcol, capcarg, capda, capdb;
+	size_t capA, capA2, capbt, caprow, capcol, capcarg, capda, capdb;
 };
 
 void
@@ -51,6 +52,7 @@ gsc_match_opts_init(struct gsc_match_opts *o)
 	o->symmetric = 0;
 	o->mirror = 0;
 	o->cost = GSC_COST_DESC;
+	o->sc_weight = 2;
 }
 
 void
@@ -77,6 +79,7 @@ gsc_match_ws_free(struct gsc_match_ws *ws)
 	if (!ws)
 		return;
 	free(ws->A);
+	free(ws->A2);
 	free(ws->bt);
 	free(ws->row);
 	free(ws->colmin);
@@ -102,10 +105,12 @@ match_grow(void *pp, size_t *cap, size_t need, size_t elem)
 }
 
 static int
-match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim)
+match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim,
+	      int mixed)
 {
 	size_t n = na > nb ? na : nb;
 	if (match_grow(&ws->A, &ws->capA, na * nb, sizeof(float)) ||
+	    (mixed && match_grow(&ws->A2, &ws->capA2, na * nb, sizeof(float))) ||
 	    match_grow(&ws->bt, &ws->capbt, dim * nb, sizeof(float)) ||
 	    match_grow(&ws->row, &ws->caprow, n > dim ? n : dim, sizeof(float)) ||
 	    match_grow(&ws->colmin, &ws->capcol, nb, sizeof(float)) ||
@@ -122,15 +127,16 @@ match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim)
 #define MATCH_CLONES
 #endif
 
-/* A[i][j] = sum_k (a[i][k] - bt[k][j])^2. */
+/* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, k1); rows of a are
+ * stride floats apart. */
 MATCH_CLONES static void
-match_l2(const float *restrict a, size_t na, size_t dim,
-	 const float *restrict bt, size_t nb, float *restrict A)
+match_l2(const float *restrict a, size_t na, size_t stride, size_t k0,
+	 size_t dim, const float *restrict bt, size_t nb, float *restrict A)
 {
 	for (size_t i = 0; i < na; i++) {
 		float *restrict r = A + i * nb;
-		const float *ai = a + i * dim;
-		size_t k = 0;
+		const float *ai = a + i * stride;
+		size_t k = k0;
 		for (size_t j = 0; j < nb; j++)
 			r[j] = 0;
 		/* Four dimensions per sweep: a quarter of the row traffic. */
@@ -155,17 +161,18 @@ match_l2(const float *restrict a, size_t na, size_t dim,
 	}
 }
 
-/* A[i][j] = 1/2 sum_k (g - h)^2 / (g + h), histograms summing to 1. */
+/* A[i][j] = 1/2 sum_k (g - h)^2 / (g + h) over k in [k0, dim), histograms
+ * summing to 1. */
 MATCH_CLONES static void
-match_chi2(const float *restrict a, size_t na, size_t dim,
-	   const float *restrict bt, size_t nb, float *restrict A)
+match_chi2(const float *restrict a, size_t na, size_t stride, size_t k0,
+	   size_t dim, const float *restrict bt, size_t nb, float *restrict A)
 {
 	for (size_t i = 0; i < na; i++) {
 		float *restrict r = A + i * nb;
-		const float *ai = a + i * dim;
+		const float *ai = a + i * stride;
 		for (size_t j = 0; j < nb; j++)
 			r[j] = 0;
-		for (size_t k = 0; k < dim; k++) {
+		for (size_t k = k0; k < dim; k++) {
 			const float av = ai[k], *restrict bk = bt + k * nb;
 			for (size_t j = 0; j < nb; j++) {
 				float d = av - bk[j], s = av + bk[j];
@@ -204,14 +211,43 @@ match_check(const struct gsc_desc *a, const struct gsc_desc *b,
 	return 0;
 }
 
-static void
-match_fill(const struct gsc_desc *a, const struct gsc_desc *b,
-	   const float *bt, float *A)
+MATCH_CLONES static double
+match_sum(const float *restrict A, size_t n)
 {
-	if (a->metric == GSC_METRIC_CHI2)
-		match_chi2(a->v, a->n, a->dim, bt, b->n, A);
-	else
-		match_l2(a->v, a->n, a->dim, bt, b->n, A);
+	float s = 0;
+	double tot = 0;
+	for (size_t i = 0; i < n; i += 4096) {
+		size_t e = i + 4096 < n ? i + 4096 : n;
+		s = 0;
+#pragma omp simd reduction(+ : s)
+		for (size_t k = i; k < e; k++)
+			s += A[k];
+		tot += s;
+	}
+	return tot;
+}
+
+/* A_S of the pair.  The mixed metric (gsc+sc) weighs the two distances by
+ * the inverse of their means over the pair, so that neither dominates by
+ * its units: A = A_gsc / mean(A_gsc) + w A_sc / mean(A_sc).  A2 is
+ * scratch of the size of A. */
+static void
+match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
+	   float *A, float *A2, float w)
+{
+	size_t na = a->n, nb = b->n, nn = na * nb;
+	if (a->metric == GSC_METRIC_CHI2) {
+		match_chi2(a->v, na, a->dim, 0, a->dim, bt, nb, A);
+	} else if (a->metric == GSC_METRIC_L2) {
+		match_l2(a->v, na, a->dim, 0, a->dim, bt, nb, A);
+	} else {
+		match_l2(a->v, na, a->dim, 0, a->split, bt, nb, A);
+		match_chi2(a->v, na, a->dim, a->split, a->dim, bt, nb, A2);
+		double m1 = match_sum(A, nn) / (double)nn, m2 = match_sum(A2, nn) / (double)nn;
+		float f1 = m1 > 0 ? (float)(1 / m1) : 1, f2 = m2 > 0 ? (float)(w / m2) : w;
+		for (size_t k = 0; k < nn; k++)
+			A[k] = f1 * A[k] + f2 * A2[k];
+	}
 }
 
 int
@@ -221,12 +257,18 @@ gsc_match_dissim(const struct gsc_desc *a, const struct gsc_desc *b,
 	int rc = match_check(a, b, err);
 	if (rc)
 		return rc;
+	struct gsc_match_opts o;
+	gsc_match_opts_init(&o);
 	float *bt = malloc(b->n * b->dim * sizeof *bt);
-	if (!bt)
+	float *A2 = a->metric == GSC_METRIC_MIXED ? malloc(a->n * b->n * sizeof *A2) : NULL;
+	if (!bt || (a->metric == GSC_METRIC_MIXED && !A2)) {
+		free(bt);
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
 	match_transpose(b, 0, bt, NULL);
-	match_fill(a, b, bt, out);
+	match_fill(a, b, bt, out, A2, (float)o.sc_weight);
 	free(bt);
+	free(A2);
 	return 0;
 }
 
@@ -395,7 +437,7 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 {
 	size_t na = a->n, nb = b->n;
 	float *A = ws->A;
-	match_fill(a, b, ws->bt, A);
+	match_fill(a, b, ws->bt, A, ws->A2, (float)o->sc_weight);
 	unsigned nanch = o->matching == GSC_MATCHING_ANCHOR ? o->anchors : 0;
 	float c1 = 0, c2 = 0;
 	size_t ai[2] = {0, 0}, bj[2] = {0, 0};
@@ -448,7 +490,7 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		return rc;
 	if (o->anchors > 2 || o->matching > GSC_MATCHING_ANCHOR)
 		return gsc_err_set(err, GSC_ERANGE, "anchors must be 0, 1 or 2");
-	if (match_reserve(ws, a->n, b->n, b->dim))
+	if (match_reserve(ws, a->n, b->n, b->dim, a->metric == GSC_METRIC_MIXED))
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	struct gsc_match_info i0, i1;
 	match_transpose(b, 0, ws->bt, ws->row);

@@ -14,7 +14,8 @@
 #include "desc-priv.h"
 
 int
-sc_compute(const struct gsc_point *p, size_t n, float *v, struct gsc_err *err)
+sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
+	   struct gsc_err *err)
 {
 	(void)err;
 	double mean = 0;
@@ -27,7 +28,7 @@ sc_compute(const struct gsc_point *p, size_t n, float *v, struct gsc_err *err)
 	const double r_in = 0.125, r_out = 2.0;
 	const double lin = log(r_in), lstep = (log(r_out) - log(r_in)) / SC_NR;
 	for (size_t i = 0; i < n; i++) {
-		float *h = v + i * SC_DIM;
+		float *h = v + i * stride;
 		for (size_t b = 0; b < SC_DIM; b++)
 			h[b] = 0;
 		const struct gsc_point *a = &p[(i + n - 1) % n], *b = &p[(i + 1) % n];

@@ -8,7 +8,8 @@
  *   offset  size        field
  *   0       4           magic "GSD1"
  *   4       2           layout version = 1 (u16)
- *   6       1           descriptor kind (0 gsc, 1 sc, 2 cmap)
+ *   6       1           descriptor kind (0 gsc, 1 sc, 2 cmap, 3 gsc+sc:
+ *                       the last 60 floats of a row are the shape context)
  *   7       1           form (0 ring, 1 two-sided)
  *   8       4           n, points (u32)
  *   12      4           dim, floats per point (u32)
@@ -135,8 +136,9 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 				   blob_get_u16(p + 4));
 	unsigned kind = p[6], form = p[7];
 	uint32_t n = blob_get_u32(p + 8), dim = blob_get_u32(p + 12);
-	if (kind > GSC_DESC_CMAP || form > GSC_FORM_TWOSIDED || n == 0 ||
-	    dim == 0 || dim > 4096 || n > (1u << 24))
+	if (kind > GSC_DESC_GSCSC || form > GSC_FORM_TWOSIDED || n == 0 ||
+	    dim == 0 || dim > 4096 || n > (1u << 24) ||
+	    (kind == GSC_DESC_GSCSC && dim <= 60))
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad fields");
 	if (len != 24 + 12 * (size_t)n + 4 * (size_t)n * dim)
 		return gsc_err_set(err, GSC_EFORMAT,
@@ -147,7 +149,9 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	d->kind = (enum gsc_desc_kind)kind;
 	d->form = (enum gsc_form)form;
-	d->metric = kind == GSC_DESC_SC ? GSC_METRIC_CHI2 : GSC_METRIC_L2;
+	d->metric = kind == GSC_DESC_SC ? GSC_METRIC_CHI2
+		    : kind == GSC_DESC_GSCSC ? GSC_METRIC_MIXED : GSC_METRIC_L2;
+	d->split = kind == GSC_DESC_GSCSC ? dim - 60 : dim;
 	d->n = n;
 	d->dim = dim;
 	d->perimeter = blob_get_f64(p + 16);

@@ -44,8 +44,7 @@ static int
 query_check(struct gsc_index *ix, const struct gsc_desc *q)
 {
 	struct gsc_desc_opts *p = &ix->params;
-	size_t dim = p->kind == GSC_DESC_SC ? 60
-		     : p->form == GSC_FORM_TWOSIDED ? 2 * p->n_bins : p->n_bins;
+	size_t dim = gsc_desc_opts_dim(p);
 	if (q->kind != p->kind || q->dim != dim || q->form != p->form)
 		return ix_fail(ix, GSC_EPARAM,
 			       "%s: the query descriptor was computed with other parameters than the store's",

@@ -179,8 +179,8 @@ static size_t
 store_pooled_dim(const struct gsc_desc_opts *o)
 {
 	struct gsc_desc d = {.kind = o->kind, .form = o->form};
-	d.dim = o->kind == GSC_DESC_SC ? 60
-		: o->form == GSC_FORM_TWOSIDED ? 2 * o->n_bins : o->n_bins;
+	d.dim = gsc_desc_opts_dim(o);
+	d.split = o->kind == GSC_DESC_GSCSC ? d.dim - 60 : d.dim;
 	return gsc_desc_pool_dim(&d);
 }
 
@@ -539,9 +539,7 @@ gsc_index_put(struct gsc_index *ix, const char *name, const char *path,
 		return ix_fail(ix, GSC_EINVAL, "%s: opened read-only", ix->path);
 	/* dim and form too: a ring descriptor can pool to the length of a
 	 * two-sided one, and would then pass the pooled-length check. */
-	size_t dim = ix->params.kind == GSC_DESC_SC ? 60
-		     : ix->params.form == GSC_FORM_TWOSIDED ? 2 * ix->params.n_bins
-							    : ix->params.n_bins;
+	size_t dim = gsc_desc_opts_dim(&ix->params);
 	if (d->kind != ix->params.kind || d->form != ix->params.form ||
 	    d->dim != dim ||
 	    (ix->params.n_points && d->n != ix->params.n_points))
@@ -753,9 +751,7 @@ gsc_index_info(struct gsc_index *ix, struct gsc_index_info *out)
 	out->db_bytes = store_file_size(ix->path, "") + store_file_size(ix->path, "-wal");
 	out->prefilter_bytes = store_file_size(ix->path, ".flann");
 	out->points = ix->params.n_points;
-	out->dim = ix->params.kind == GSC_DESC_SC ? 60
-		   : ix->params.form == GSC_FORM_TWOSIDED ? 2 * ix->params.n_bins
-							  : ix->params.n_bins;
+	out->dim = gsc_desc_opts_dim(&ix->params);
 	out->pooled_dim = ix->pooled_dim;
 	gsc_desc_opts_format(&ix->params, out->params, sizeof out->params);
 	return 0;
