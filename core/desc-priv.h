@@ -20,9 +20,9 @@ int desc_curv_signal(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 void desc_bin_edges(const struct gsc_desc_opts *o, double *edge);
 
 /* Shape context of the n points p: 60 floats per point into v, rows
- * stride floats apart. */
+ * stride floats apart; square-rooted if hellinger (see sc.c). */
 int sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
-	       struct gsc_err *err);
+	       int hellinger, struct gsc_err *err);
 #define SC_NR 5
 #define SC_NT 12
 #define SC_DIM (SC_NR * SC_NT)

@@ -240,19 +240,36 @@ gsc_threshold(const float *k, size_t n, const struct gsc_desc_opts *o,
 	return 0;
 }
 
+/* Mirror of shape-context histograms: reflecting the shape and reversing
+ * its traversal (to keep it counter-clockwise) turns the angle phi from the
+ * tangent into -phi - pi, which maps angular bin t to (5 - t) mod 12; radii
+ * are unchanged. */
+static void
+desc_mirror_sc(const float *src, float *dst)
+{
+	for (size_t r = 0; r < SC_NR; r++)
+		for (size_t t = 0; t < SC_NT; t++)
+			dst[r * SC_NT + (SC_NT + 5 - t) % SC_NT] = src[r * SC_NT + t];
+}
+
 void
 gsc_desc_mirror_row(const struct gsc_desc *d, const float *src, float *dst)
 {
-	if (d->form == GSC_FORM_TWOSIDED && d->kind != GSC_DESC_SC) {
-		/* The curvature part only: a mirrored shape context would
-		 * need its angular bins reflected too. */
-		size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim, h = g / 2;
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
+	if (d->kind == GSC_DESC_SC) {
+		desc_mirror_sc(src, dst);
+		return;
+	}
+	if (d->form == GSC_FORM_TWOSIDED) {
+		/* Reversed traversal: forward and backward bins swap. */
+		size_t h = g / 2;
 		memcpy(dst, src + h, h * sizeof *src);
 		memcpy(dst + h, src, h * sizeof *src);
-		memcpy(dst + g, src + g, (d->dim - g) * sizeof *src);
 	} else {
-		memcpy(dst, src, d->dim * sizeof *src);
+		memcpy(dst, src, g * sizeof *src);
 	}
+	if (d->kind == GSC_DESC_GSCSC)
+		desc_mirror_sc(src + g, dst + g);
 }
 
 /* Running integral of a signal of m samples over one period, in sample
@@ -361,11 +378,11 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		acc += hypot(b->x - a->x, b->y - a->y);
 	}
 	if (o->kind == GSC_DESC_SC) {
-		rc = sc_compute(d->p, n, d->v, d->dim, err);
+		rc = sc_compute(d->p, n, d->v, d->dim, 0, err);
 		goto out;
 	}
 	if (o->kind == GSC_DESC_GSCSC &&
-	    (rc = sc_compute(d->p, n, d->v + d->split, d->dim, err)))
+	    (rc = sc_compute(d->p, n, d->v + d->split, d->dim, 1, err)))
 		goto out;
 	sig = malloc(m * sizeof *sig);
 	P = malloc((m + 1) * sizeof *P);

@@ -96,8 +96,8 @@ GSC_API size_t gsc_desc_opts_diff(const struct gsc_desc_opts *a,
 enum gsc_metric {
 	GSC_METRIC_L2 = 0,   /* squared Euclidean (DisSim of section 3) */
 	GSC_METRIC_CHI2 = 1, /* chi-squared, for histograms */
-	GSC_METRIC_MIXED = 2, /* squared Euclidean on the first split floats,
-			       * chi-squared on the rest */
+	GSC_METRIC_MIXED = 2, /* squared Euclidean on the first split floats
+			       * and on the rest, apart, then combined */
 };
 
 /* Descriptors of one contour: n points, dim floats each, row-major in v. */
@@ -151,8 +151,10 @@ GSC_API int gsc_threshold(const float *k, size_t n,
 			  const struct gsc_desc_opts *o, float *out,
 			  struct gsc_err *err);
 
-/* Mirror image of a two-sided descriptor row: forward and backward halves
- * swapped (a copy of src for the ring form and the other kinds). */
+/* The descriptor row of the same point on the mirror image of the shape:
+ * forward and backward halves swapped for a two-sided curvature
+ * descriptor, angular bins reflected for shape context (a copy for the
+ * ring form, its own mirror image). */
 GSC_API void gsc_desc_mirror_row(const struct gsc_desc *d, const float *src,
 				 float *dst);
 

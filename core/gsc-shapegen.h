@@ -9,6 +9,7 @@
 #include <stdint.h>
 
 #include "gsc-contour.h"
+#include "gsc-desc.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -107,6 +108,91 @@ GSC_API void gsc_deform_opts_init(struct gsc_deform_opts *o);
 GSC_API int gsc_shapegen_deform(const struct gsc_contour *c,
 				const struct gsc_deform_opts *o,
 				struct gsc_contour **out, struct gsc_err *err);
+
+
+/* Articulated objects: rigid parts (filleted polygons, ellipses, discs,
+ * capsules) joined at revolute joints in a tree, the equivalent of the
+ * articulated set of Ling and Jacobs (section 4 of the paper) but with the
+ * true correspondence known.  An instance is one pose of one object: the
+ * angle of every joint.  Its silhouette is the union of its parts, one
+ * connected piece in every pose (the parts overlap at every joint, like a
+ * pivot under a disc), rendered into a mask and traced like any image;
+ * the material point under a boundary point is found from the part it
+ * lies on. */
+struct gsc_artic;
+
+/* Names of the built-in objects, NULL-terminated, most distinct first:
+ * "scissors", "pliers", "human", "lamp", "dog", "bird", "excavator",
+ * "hand", "compass". */
+GSC_API const char *const *gsc_artic_names(void);
+
+/* Pose `pose` of n_poses of object `name`.  Every joint sweeps its range
+ * (scissors open from 5 to 60 degrees, limbs swing through 60 to 130) over
+ * the poses, each group of joints (a limb, say) shifted cyclically by its
+ * own number of steps so that every pose differs from every other in
+ * every group.  Seed 0 puts the angles exactly on that schedule; any other
+ * seed moves each joint by up to a quarter of the step between poses,
+ * the same seed giving the same angles.  *out is freed with
+ * gsc_artic_free.  GSC_ENOTFOUND for an unknown name (the message lists
+ * the known ones), GSC_ERANGE for pose >= n_poses. */
+GSC_API int gsc_artic_pose(const char *name, size_t pose, size_t n_poses,
+			   uint64_t seed, struct gsc_artic **out,
+			   struct gsc_err *err);
+GSC_API void gsc_artic_free(struct gsc_artic *a);
+
+/* The joints of a: the number of them, and (when the arrays are not NULL)
+ * the first cap of their angles (radians, counter-clockwise on screen,
+ * relative to the parent part) and of their positions in the image as o
+ * places a (o may be NULL when `at` is). */
+GSC_API size_t gsc_artic_joints(const struct gsc_artic *a,
+				const struct gsc_shapegen_opts *o,
+				double *angle, struct gsc_point *at,
+				size_t cap);
+
+/* Renders a placed by o into a new o->width x o->height mask: the centre
+ * of a's bounding box goes to (o->cx, o->cy), sizes are multiplied by
+ * o->scale (scale 1: the objects are 100 to 140 px across) and a is turned
+ * by o->rotation about that centre, as gsc_shapegen_polygon places its
+ * shapes.  With o->noise > 0 every part's outline is displaced along its
+ * normal by the noise of gsc_shapegen_polygon, a function of the position
+ * along the part drawn from o->seed: the same material bumps in every
+ * pose.  o->n is not used.  Every part is filled (cairo, no antialiasing)
+ * into one surface; only the outer boundary of the union is meaningful.
+ * *out is freed with gsc_mask_free.  GSC_ERANGE for bad options. */
+GSC_API int gsc_artic_render(const struct gsc_artic *a,
+			     const struct gsc_shapegen_opts *o,
+			     struct gsc_mask **out, struct gsc_err *err);
+
+/* The ground truth: maps p, a point on the boundary of `from` as placed by
+ * ofrom (a traced boundary pixel, say), to *q, where the same material
+ * point lies on `to` (a pose of the same object) as placed by oto.  The
+ * material point is taken on the part whose outline (without noise) is
+ * nearest to p; near a joint, where two outlines meet, either may be
+ * chosen.  *q may fall inside to's silhouette where that part is hidden
+ * under another in to's pose.  Mapping an instance onto itself with the
+ * same placement is the identity.  GSC_EINVAL when from and to are
+ * different objects, GSC_ERANGE for a bad placement. */
+GSC_API int gsc_artic_map(const struct gsc_artic *from,
+			  const struct gsc_shapegen_opts *ofrom,
+			  const struct gsc_artic *to,
+			  const struct gsc_shapegen_opts *oto,
+			  struct gsc_point p, struct gsc_point *q);
+
+/* Errors of a correspondence against the truth, like
+ * gsc_shapegen_match_errors: da and db describe instances a and b as
+ * placed by oa and ob (descriptors of their traced renderings).  For every
+ * point i of da matched to point to[i] of db, the true match is the point
+ * of db nearest to gsc_artic_map of da->p[i], and err[i] (da->n entries)
+ * receives the cyclic distance between the arc positions (db->s) of to[i]
+ * and the true match, as a fraction of b's perimeter, in [0, 0.5].
+ * Errors as gsc_artic_map. */
+GSC_API int gsc_artic_match_errors(const struct gsc_artic *a,
+				   const struct gsc_shapegen_opts *oa,
+				   const struct gsc_desc *da,
+				   const struct gsc_artic *b,
+				   const struct gsc_shapegen_opts *ob,
+				   const struct gsc_desc *db,
+				   const uint32_t *to, double *err);
 
 #ifdef __cplusplus
 }

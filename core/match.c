@@ -229,8 +229,9 @@ match_sum(const float *restrict A, size_t n)
 
 /* A_S of the pair.  The mixed metric (gsc+sc) weighs the two distances by
  * the inverse of their means over the pair, so that neither dominates by
- * its units: A = A_gsc / mean(A_gsc) + w A_sc / mean(A_sc).  A2 is
- * scratch of the size of A. */
+ * its units: A = A_gsc / mean(A_gsc) + w A_sc / mean(A_sc), A_sc the
+ * (squared) Hellinger distance of the shape contexts (stored square-rooted,
+ * sc.c).  A2 is scratch of the size of A. */
 static void
 match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
 	   float *A, float *A2, float w)
@@ -242,7 +243,7 @@ match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
 		match_l2(a->v, na, a->dim, 0, a->dim, bt, nb, A);
 	} else {
 		match_l2(a->v, na, a->dim, 0, a->split, bt, nb, A);
-		match_chi2(a->v, na, a->dim, a->split, a->dim, bt, nb, A2);
+		match_l2(a->v, na, a->dim, a->split, a->dim, bt, nb, A2);
 		double m1 = match_sum(A, nn) / (double)nn, m2 = match_sum(A2, nn) / (double)nn;
 		float f1 = m1 > 0 ? (float)(1 / m1) : 1, f2 = m2 > 0 ? (float)(w / m2) : w;
 		for (size_t k = 0; k < nn; k++)
@@ -496,8 +497,9 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	match_transpose(b, 0, ws->bt, ws->row);
 	double c = match_pass(ws, a, b, o, to, &i0);
 	i0.mirrored = 0;
-	int mirror = o->mirror && b->form == GSC_FORM_TWOSIDED &&
-		     b->kind != GSC_DESC_SC;
+	/* A ring curvature descriptor is its own mirror image. */
+	int mirror = o->mirror && (b->form == GSC_FORM_TWOSIDED ||
+				   b->kind == GSC_DESC_SC || b->kind == GSC_DESC_GSCSC);
 	if (mirror) {
 		/* The mirrored pass overwrites to only if it wins: run it
 		 * into scratch first when correspondences are wanted. */

@@ -7,7 +7,13 @@
  * steps, as in Belongie et al.; angles are measured from the local tangent
  * (rotation invariance, the variant the paper discusses in section 1.1).
  * Each histogram is normalised to sum 1 and compared with the chi-squared
- * cost (match.c).  Points outside the outer radius are not counted. */
+ * cost (match.c).  Points outside the outer radius are not counted.
+ *
+ * Inside the combined gsc+sc descriptor the histograms are stored square-
+ * rooted, so that the squared Euclidean distance between them is the
+ * (squared) Hellinger distance: it ranks shapes as chi-squared does
+ * (shape context alone on Kimia-99: 947 vs 946, Kimia-216: 2234 vs 2235)
+ * and runs in the same vectorised loop as the curvature part. */
 #include <math.h>
 #include <stdlib.h>
 
@@ -15,7 +21,7 @@
 
 int
 sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
-	   struct gsc_err *err)
+	   int hellinger, struct gsc_err *err)
 {
 	(void)err;
 	double mean = 0;
@@ -55,6 +61,9 @@ sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 		if (cnt)
 			for (size_t k = 0; k < SC_DIM; k++)
 				h[k] /= (float)cnt;
+		if (hellinger)
+			for (size_t k = 0; k < SC_DIM; k++)
+				h[k] = sqrtf(h[k]);
 	}
 	return 0;
 }

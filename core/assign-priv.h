@@ -1,0 +1,53 @@
+/* assign-priv.h: one-to-one correspondence on a dense cost matrix (A_S or
+ * DisSim), the alternatives to the best match of section 4 that the paper
+ * sets aside (section 1.1, Scott et al.; section 2, item 5): the minimum-cost
+ * bipartite assignment and the order-preserving matching of two closed
+ * contours.  Private to the core; match.c wires them into gsc_match. */
+#ifndef GSC_ASSIGN_PRIV_H
+#define GSC_ASSIGN_PRIV_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* to[i] of a point of A that has no partner. */
+#define ASSIGN_NONE UINT32_MAX
+
+/* Scratch memory of both solvers, grown on demand and reused, so that a
+ * loop over many pairs allocates nothing once it has seen its largest pair.
+ * One per thread.  assign_ws_free(NULL) does nothing. */
+struct assign_ws;
+struct assign_ws *assign_ws_new(void);
+void assign_ws_free(struct assign_ws *ws);
+
+/* In all three solvers C is na x nb, row-major, C[i * nb + j] the cost of
+ * pairing point i of A with point j of B; entries must be finite.  C is
+ * borrowed for the call.  to has na entries; *cost receives the cost of the
+ * returned matching, summed in double.  na and nb may be 0 and must be
+ * below UINT32_MAX.  Returns 0 or GSC_ENOMEM (ws is left usable). */
+
+/* Minimum-cost one-to-one assignment (shortest augmenting paths with dual
+ * potentials, O(min^2 max)).  The smaller side is matched completely:
+ * when na > nb, na - nb rows get ASSIGN_NONE.  *cost = sum of C[i][to[i]]. */
+int assign_hungarian(struct assign_ws *ws, const float *C, size_t na,
+		     size_t nb, uint32_t *to, double *cost);
+
+/* Order-preserving matching of two closed contours, both ordered the same
+ * way round (counter-clockwise): A's points in order go to B's points in
+ * cyclic order from the best starting point of B, monotonically and at
+ * most once each; every point of either side left without a partner costs
+ * occlusion.  reverse walks B the other way round (B mirrored).
+ * to[i] = partner of i or ASSIGN_NONE; *cost = sum of the matched C +
+ * occlusion x (unmatched points of A + unmatched points of B).
+ * Exact, O(na nb log nb) (Maes' divide and conquer on the start of B). */
+int assign_dp_cyclic(struct assign_ws *ws, const float *C, size_t na,
+		     size_t nb, float occlusion, int reverse, uint32_t *to,
+		     double *cost);
+
+/* The same problem by one full DP per starting point of B, O(na nb^2): the
+ * reference for tests and benchmarks.  Same result as assign_dp_cyclic up
+ * to ties between equally cheap matchings. */
+int assign_dp_cyclic_naive(struct assign_ws *ws, const float *C, size_t na,
+			   size_t nb, float occlusion, int reverse,
+			   uint32_t *to, double *cost);
+
+#endif
