@@ -6,3 +6,7 @@ corr = executable('corr', 'corr.c', dependencies: [cli_dep])
 make_dataset = executable('make-dataset', 'make-dataset.c', dependencies: [cli_dep])
 query_bench = executable('query-bench', 'query-bench.c',
   dependencies: [gsc_index_dep])
+assign_speed = executable('assign-speed', 'assign-speed.c',
+  dependencies: [gsc_static_dep])
+benchmark('assign-speed', assign_speed, timeout: 600)
+articulated = executable('articulated', 'articulated.c', dependencies: [cli_dep, thread_dep])

@@ -7,6 +7,7 @@ core_src = files(
   'desc.c',
   'sc.c',
   'match.c',
+  'assign.c',
   'shapegen.c',
 )
 core_headers = files('gsc.h', 'gsc-error.h', 'gsc-contour.h', 'gsc-desc.h',

@@ -19,6 +19,40 @@
 
 #include "desc-priv.h"
 
+/* Angular bin of (x, y), 12 sectors of 30 degrees counter-clockwise from
+ * the x axis (in the contour's own coordinates), without atan2: the
+ * quadrant from the signs, then two slope comparisons inside it. */
+static inline int
+sc_sector(double x, double y)
+{
+	const double t30 = 0.57735026918962576, t60 = 1.7320508075688772;
+	int q;
+	double u, v; /* the vector turned into the first quadrant */
+	if (y >= 0) {
+		if (x > 0) {
+			q = 0;
+			u = x;
+			v = y;
+		} else {
+			q = 1;
+			u = y;
+			v = -x;
+		}
+	} else {
+		if (x <= 0) {
+			q = 2;
+			u = -x;
+			v = -y;
+		} else {
+			q = 3;
+			u = -y;
+			v = x;
+		}
+	}
+	int k = v < t30 * u ? 0 : v < t60 * u ? 1 : 2;
+	return 3 * q + k;
+}
+
 int
 sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 	   int hellinger, struct gsc_err *err)
@@ -26,35 +60,42 @@ sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 	(void)err;
 	double mean = 0;
 	for (size_t i = 0; i < n; i++)
-		for (size_t j = i + 1; j < n; j++)
-			mean += hypot(p[j].x - p[i].x, p[j].y - p[i].y);
+		for (size_t j = i + 1; j < n; j++) {
+			double dx = p[j].x - p[i].x, dy = p[j].y - p[i].y;
+			mean += sqrt(dx * dx + dy * dy);
+		}
 	mean /= 0.5 * (double)n * (double)(n - 1);
 	if (!(mean > 0))
 		return gsc_err_set(err, GSC_ESMALL, "degenerate contour");
+	/* Radial bin edges 1/8 .. 2 of the mean distance in log steps, as
+	 * squared distances so that no root or log is taken per pair; the
+	 * innermost bin also takes every closer point. */
 	const double r_in = 0.125, r_out = 2.0;
-	const double lin = log(r_in), lstep = (log(r_out) - log(r_in)) / SC_NR;
+	double edge2[SC_NR + 1];
+	for (int b = 0; b <= SC_NR; b++) {
+		double r = r_in * pow(r_out / r_in, (double)b / SC_NR) * mean;
+		edge2[b] = r * r;
+	}
 	for (size_t i = 0; i < n; i++) {
 		float *h = v + i * stride;
 		for (size_t b = 0; b < SC_DIM; b++)
 			h[b] = 0;
 		const struct gsc_point *a = &p[(i + n - 1) % n], *b = &p[(i + 1) % n];
-		double tang = atan2(b->y - a->y, b->x - a->x);
+		double tx = b->x - a->x, ty = b->y - a->y, tl = sqrt(tx * tx + ty * ty);
+		double c = tl > 0 ? tx / tl : 1, s = tl > 0 ? ty / tl : 0;
 		size_t cnt = 0;
 		for (size_t j = 0; j < n; j++) {
 			if (j == i)
 				continue;
 			double dx = p[j].x - p[i].x, dy = p[j].y - p[i].y;
-			double r = hypot(dx, dy) / mean;
-			if (r >= r_out)
+			double r2 = dx * dx + dy * dy;
+			if (r2 >= edge2[SC_NR])
 				continue;
-			int rb = r <= r_in ? 0 : (int)((log(r) - lin) / lstep);
-			if (rb >= SC_NR)
-				rb = SC_NR - 1;
-			double t = atan2(dy, dx) - tang;
-			t -= 2 * M_PI * floor(t / (2 * M_PI));
-			int tb = (int)(t / (2 * M_PI) * SC_NT);
-			if (tb >= SC_NT)
-				tb = SC_NT - 1;
+			int rb = 0;
+			while (rb < SC_NR - 1 && r2 >= edge2[rb + 1])
+				rb++;
+			/* Angle from the tangent: rotate by its inverse. */
+			int tb = sc_sector(c * dx + s * dy, c * dy - s * dx);
 			h[rb * SC_NT + tb] += 1;
 			cnt++;
 		}

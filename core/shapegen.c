@@ -1304,3 +1304,850 @@ out:
 	*out = d;
 	return rc;
 }
+
+/*
+ * Articulated objects (gsc_artic_*).  An object is a tree of rigid bodies,
+ * each made of a few primitives (filleted polygons, tilted ellipses, and
+ * capsules: two discs and their outer tangents, for limbs that taper),
+ * drawn in the body's own frame with the joint that carries it at the
+ * origin.  Body b hangs from its parent at the point a_b of the parent's
+ * frame and turns there by its joint angle theta_b, so its frame maps to
+ * the object's by
+ *
+ *	M_b(l) = M_parent(a_b) + R(phi_b) l,	phi_b = phi_parent + theta_b,
+ *
+ * R turning counter-clockwise on screen.  Every primitive that touches a
+ * joint covers a disc about it (a capsule ends on the joint), and the
+ * parent covers the joint point with a margin of a few px, so the union
+ * stays one piece at every angle.  Bodies come parents first.
+ *
+ * Poses.  Joint b sweeps [lo_b, hi_b]: in pose k of K it sits at
+ * t = ((k + g_b) mod K) / (K - 1) of its range, g_b the joint's group, so
+ * the joints of one group (the two halves of the scissors, the two wings
+ * of the bird) move together and different groups (the limbs of the
+ * figure) are out of step; a seed adds jitter of up to a quarter step.
+ *
+ * Truth.  Each primitive's outline is kept, in the object's frame of the
+ * pose, resampled every 0.5 px; a boundary point of the silhouette is
+ * put back into that frame (undoing the placement), given to the body of
+ * the primitive whose outline is nearest (the union's boundary is made of
+ * pieces of these outlines: the nearest one is the one the point is on,
+ * except within a px or so of where two outlines cross), written in that
+ * body's frame, and carried to the other pose by its M_b.
+ */
+
+#define ARTIC_MAXBODY 24
+#define ARTIC_MAXPOLY 12
+/* Outline spacing for the map, px (at unit size). */
+#define ARTIC_STEP 0.5
+
+enum artic_kind { ARTIC_POLY, ARTIC_CAPSULE, ARTIC_ELLIPSE };
+
+/* A primitive of body `body`: a filleted polygon (poly, npoly), a capsule
+ * (v = x0, y0, r0, x1, y1, r1) or an ellipse (v = cx, cy, a, b, tilt in
+ * degrees counter-clockwise on screen). */
+struct artic_prim {
+	unsigned body;
+	enum artic_kind kind;
+	double v[6];
+	const struct shapegen_vert *poly;
+	size_t npoly;
+};
+
+/* A body hanging from `parent` (-1 for the root) at (ax, ay) of the
+ * parent's frame, its joint sweeping lo..hi degrees in step with the
+ * joints of its group. */
+struct artic_body {
+	int parent;
+	double ax, ay, lo, hi;
+	unsigned group;
+};
+
+struct artic_object {
+	const char *name;
+	double unit; /* px per unit of the tables */
+	const struct artic_body *body;
+	size_t nbody;
+	const struct artic_prim *prim;
+	size_t nprim;
+};
+
+struct gsc_artic {
+	const struct artic_object *obj;
+	double theta[ARTIC_MAXBODY]; /* joint angles, radians */
+	double phi[ARTIC_MAXBODY];   /* body rotations */
+	struct gsc_point org[ARTIC_MAXBODY]; /* body origins */
+	struct gsc_contour **outline; /* per primitive, object frame */
+	double (*box)[4];             /* per primitive: x0, y0, x1, y1 */
+	double gx, gy;                /* centre of the bounding box */
+};
+
+#define ARTIC_N(a) (sizeof(a) / sizeof((a)[0]))
+#define ARTIC_P(b, arr) {b, ARTIC_POLY, {0}, arr, ARTIC_N(arr)}
+#define ARTIC_CAP(b, x0, y0, r0, x1, y1, r1)                                   \
+	{b, ARTIC_CAPSULE, {x0, y0, r0, x1, y1, r1}, NULL, 0}
+#define ARTIC_ELL(b, cx, cy, ra, rb, tilt)                                     \
+	{b, ARTIC_ELLIPSE, {cx, cy, ra, rb, tilt, 0}, NULL, 0}
+
+/* Scissors, blades to the right: each half is a blade, a shank crossing
+ * over the pivot and a finger loop (solid: only the outer contour counts);
+ * the halves open symmetrically from 5 to 60 degrees. */
+static const struct shapegen_vert artic_scissors_blade_a[] = {
+	{-10, -5.5, 2}, {20, -7, 10}, {63, 0, 1.5}, {-4, 3.5, 2},
+};
+static const struct shapegen_vert artic_scissors_blade_b[] = {
+	{-10, 5.5, 2}, {20, 7, 10}, {63, 0, 1.5}, {-4, -3.5, 2},
+};
+static const struct artic_body artic_scissors_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, 0, 0, 2.5, 30, 0},
+	{0, 0, 0, -2.5, -30, 0},
+};
+static const struct artic_prim artic_scissors_prim[] = {
+	ARTIC_ELL(0, 0, 0, 5, 5, 0),
+	ARTIC_P(1, artic_scissors_blade_a),
+	ARTIC_CAP(1, -4, 1, 5.5, -30, 9, 4.5),
+	ARTIC_ELL(1, -44, 13, 14, 10, -15),
+	ARTIC_P(2, artic_scissors_blade_b),
+	ARTIC_CAP(2, -4, -1, 5.5, -30, -9, 4.5),
+	ARTIC_ELL(2, -47, -14, 17, 11, 15),
+};
+
+/* Pliers: short thick jaws, a large pivot, long handles with grips. */
+static const struct shapegen_vert artic_pliers_jaw_a[] = {
+	{-8, -8, 3}, {14, -8, 8}, {35, -2.5, 2.5}, {35, 0.5, 1}, {-4, 1.5, 1},
+};
+static const struct shapegen_vert artic_pliers_jaw_b[] = {
+	{-8, 8, 3}, {14, 8, 8}, {35, 2.5, 2.5}, {35, -0.5, 1}, {-4, -1.5, 1},
+};
+static const struct artic_body artic_pliers_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, 0, 0, 1, 22, 0},
+	{0, 0, 0, -1, -22, 0},
+};
+static const struct artic_prim artic_pliers_prim[] = {
+	ARTIC_ELL(0, 0, 0, 8, 8, 0),
+	ARTIC_P(1, artic_pliers_jaw_a),
+	ARTIC_CAP(1, -2, 2, 7, -35, 8, 5.5),
+	ARTIC_CAP(1, -35, 9, 6.5, -80, 14, 6),
+	ARTIC_P(2, artic_pliers_jaw_b),
+	ARTIC_CAP(2, -2, -2, 7, -35, -8, 5.5),
+	ARTIC_CAP(2, -35, -9, 6.5, -80, -14, 6),
+};
+
+/* A standing figure, front view: torso, head on a neck, two-segment arms
+ * and legs; the arms swing 120 degrees at the shoulder. */
+static const struct shapegen_vert artic_human_torso[] = {
+	{-17, -30, 6}, {-13, 8, 3}, {-14, 24, 4},
+	{14, 24, 4},   {13, 8, 3},  {17, -30, 6},
+};
+static const struct artic_body artic_human_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, 0, -28, -20, 20, 4},      /* head */
+	{0, -13, -25, -15, -135, 0},  /* left upper arm */
+	{2, 0, 26, 0, -90, 1},        /* left forearm */
+	{0, 13, -25, 15, 135, 2},     /* right upper arm */
+	{4, 0, 26, 0, 90, 3},         /* right forearm */
+	{0, -8, 20, -5, -55, 1},      /* left thigh */
+	{6, 0, 30, 0, 90, 4},         /* left shin */
+	{0, 8, 20, 5, 55, 3},         /* right thigh */
+	{8, 0, 30, 0, -90, 0},        /* right shin */
+};
+static const struct artic_prim artic_human_prim[] = {
+	ARTIC_P(0, artic_human_torso),
+	ARTIC_CAP(1, 0, 0, 4.5, 0, -8, 4.5),
+	ARTIC_ELL(1, 0, -19, 9, 11, 0),
+	ARTIC_CAP(2, 0, 0, 5, 0, 26, 4.5),
+	ARTIC_CAP(3, 0, 0, 4.5, 0, 23, 3.5),
+	ARTIC_ELL(3, 0, 27, 4.5, 6, 0),
+	ARTIC_CAP(4, 0, 0, 5, 0, 26, 4.5),
+	ARTIC_CAP(5, 0, 0, 4.5, 0, 23, 3.5),
+	ARTIC_ELL(5, 0, 27, 4.5, 6, 0),
+	ARTIC_CAP(6, 0, 0, 7, 0, 30, 5.5),
+	ARTIC_CAP(7, 0, 0, 5.5, 0, 28, 4),
+	ARTIC_CAP(7, 0, 28, 4, -9, 31, 3),
+	ARTIC_CAP(8, 0, 0, 7, 0, 30, 5.5),
+	ARTIC_CAP(9, 0, 0, 5.5, 0, 28, 4),
+	ARTIC_CAP(9, 0, 28, 4, 9, 31, 3),
+};
+
+/* A desk lamp, side view: a heavy base with a post, two arms, a conical
+ * shade. */
+static const struct shapegen_vert artic_lamp_base[] = {
+	{-26, 0, 3}, {26, 0, 3}, {22, -8, 4}, {-22, -8, 4},
+};
+static const struct shapegen_vert artic_lamp_shade[] = {
+	{-5, -5, 2}, {-16, -26, 2}, {16, -26, 2}, {5, -5, 2},
+};
+static const struct artic_body artic_lamp_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, 0, -15, -55, 35, 0},   /* lower arm */
+	{1, 0, -46, 60, 150, 1},   /* upper arm */
+	{2, 0, -42, -70, 50, 2},   /* head */
+};
+static const struct artic_prim artic_lamp_prim[] = {
+	ARTIC_P(0, artic_lamp_base),
+	ARTIC_CAP(0, 0, -6, 6, 0, -15, 4.5),
+	ARTIC_CAP(1, 0, 0, 4.5, 0, -46, 4),
+	ARTIC_CAP(2, 0, 0, 4, 0, -42, 3.5),
+	ARTIC_CAP(3, 0, 0, 3.5, 0, -8, 3.5),
+	ARTIC_P(3, artic_lamp_shade),
+	ARTIC_ELL(3, 0, -27, 8, 4, 0),
+};
+
+/* A dog, side view: body, neck and head, tail, four two-segment legs
+ * walking out of step. */
+static const struct shapegen_vert artic_dog_ear[] = {
+	{8, -22, 1}, {12, -33, 1.5}, {17, -22, 1},
+};
+static const struct artic_body artic_dog_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, 26, -6, -25, 35, 4},    /* head */
+	{0, -31, -4, -40, 50, 2},   /* tail */
+	{0, 22, 6, -35, 35, 0},     /* front leg, near */
+	{3, 0, 18, 0, -60, 1},
+	{0, 16, 6, 35, -35, 0},     /* front leg, far */
+	{5, 0, 18, -60, 0, 1},
+	{0, -22, 6, 35, -35, 3},    /* hind leg, near */
+	{7, 0, 18, 0, 60, 2},
+	{0, -16, 6, -35, 35, 3},    /* hind leg, far */
+	{9, 0, 18, 60, 0, 2},
+};
+static const struct artic_prim artic_dog_prim[] = {
+	ARTIC_ELL(0, 0, 0, 34, 13, 0),
+	ARTIC_CAP(1, 0, 0, 7, 12, -14, 6),
+	ARTIC_ELL(1, 15, -18, 10, 7, -10),
+	ARTIC_CAP(1, 18, -17, 5, 30, -13, 3.5),
+	ARTIC_P(1, artic_dog_ear),
+	ARTIC_CAP(2, 0, 0, 3.5, -22, -10, 2),
+	ARTIC_CAP(3, 0, 0, 6, 0, 18, 4.5),
+	ARTIC_CAP(4, 0, 0, 4.5, 0, 16, 3.5),
+	ARTIC_CAP(4, 0, 16, 3.5, 5, 17, 3),
+	ARTIC_CAP(5, 0, 0, 6, 0, 18, 4.5),
+	ARTIC_CAP(6, 0, 0, 4.5, 0, 16, 3.5),
+	ARTIC_CAP(6, 0, 16, 3.5, 5, 17, 3),
+	ARTIC_CAP(7, 0, 0, 6, 0, 18, 4.5),
+	ARTIC_CAP(8, 0, 0, 4.5, 0, 16, 3.5),
+	ARTIC_CAP(8, 0, 16, 3.5, 5, 17, 3),
+	ARTIC_CAP(9, 0, 0, 6, 0, 18, 4.5),
+	ARTIC_CAP(10, 0, 0, 4.5, 0, 16, 3.5),
+	ARTIC_CAP(10, 0, 16, 3.5, 5, 17, 3),
+};
+
+/* A bird in flight seen from above: body, head and beak, a fanned tail,
+ * two-segment wings flapping together. */
+static const struct shapegen_vert artic_bird_beak[] = {
+	{-3.5, -32, 0.5}, {0, -42, 1}, {3.5, -32, 0.5},
+};
+static const struct shapegen_vert artic_bird_tail[] = {
+	{-4, 16, 2}, {-15, 40, 3}, {0, 36, 2}, {15, 40, 3}, {4, 16, 2},
+};
+static const struct shapegen_vert artic_bird_inner_l[] = {
+	{3, -6, 3}, {-30, -5, 6}, {-32, 7, 3}, {3, 6, 3},
+};
+static const struct shapegen_vert artic_bird_outer_l[] = {
+	{2, -6, 3}, {-36, -1, 4}, {-38, 6, 1.5}, {2, 6, 2},
+};
+static const struct shapegen_vert artic_bird_inner_r[] = {
+	{-3, -6, 3}, {30, -5, 6}, {32, 7, 3}, {-3, 6, 3},
+};
+static const struct shapegen_vert artic_bird_outer_r[] = {
+	{-2, -6, 3}, {36, -1, 4}, {38, 6, 1.5}, {-2, 6, 2},
+};
+static const struct artic_body artic_bird_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, -6, -8, -40, 40, 0},   /* left wing, inner */
+	{1, -28, 1, -35, 35, 1},   /* left wing, outer */
+	{0, 6, -8, 40, -40, 0},    /* right wing */
+	{3, 28, 1, 35, -35, 1},
+};
+static const struct artic_prim artic_bird_prim[] = {
+	ARTIC_ELL(0, 0, 0, 9, 22, 0),
+	ARTIC_ELL(0, 0, -25, 7, 7, 0),
+	ARTIC_P(0, artic_bird_beak),
+	ARTIC_P(0, artic_bird_tail),
+	ARTIC_P(1, artic_bird_inner_l),
+	ARTIC_P(2, artic_bird_outer_l),
+	ARTIC_P(3, artic_bird_inner_r),
+	ARTIC_P(4, artic_bird_outer_r),
+};
+
+/* An excavator, side view: tracks and cab, a bent boom, the stick and a
+ * toothed bucket. */
+static const struct shapegen_vert artic_exc_tracks[] = {
+	{-32, 0, 7}, {-32, 13, 6}, {32, 13, 6}, {32, 0, 7},
+};
+static const struct shapegen_vert artic_exc_cab[] = {
+	{-24, 2, 2}, {12, 2, 2}, {12, -18, 3}, {-6, -28, 3}, {-24, -28, 3},
+};
+static const struct shapegen_vert artic_exc_bucket[] = {
+	{-4, -4, 3}, {6, -4, 2}, {16, 8, 2}, {14, 18, 1},
+	{9, 16, 0.5}, {7, 19, 0.5}, {2, 15, 0.5}, {-4, 10, 4},
+};
+static const struct artic_body artic_exc_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, 8, -12, -25, 25, 0},    /* boom */
+	{1, 56, -8, -55, 55, 1},    /* stick */
+	{2, 0, 36, -70, 60, 2},     /* bucket */
+};
+static const struct artic_prim artic_exc_prim[] = {
+	ARTIC_P(0, artic_exc_tracks),
+	ARTIC_P(0, artic_exc_cab),
+	ARTIC_CAP(1, 0, 0, 6.5, 34, -30, 5.5),
+	ARTIC_CAP(1, 34, -30, 5.5, 56, -8, 4.5),
+	ARTIC_CAP(2, 0, 0, 4.5, 0, 36, 3.5),
+	ARTIC_P(3, artic_exc_bucket),
+};
+
+/* A hand, palm on: four two-segment fingers that spread and bend, and a
+ * thumb that swings out. */
+static const struct shapegen_vert artic_hand_palm[] = {
+	{-22, -22, 6}, {-18, 24, 10}, {18, 24, 8}, {22, -22, 6},
+};
+static const struct artic_body artic_hand_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, -16, -20, 5, 25, 0},    /* little */
+	{1, 0, -17, 0, 30, 1},
+	{0, -6, -22, 0, 15, 1},     /* ring */
+	{3, 0, -21, 0, 25, 2},
+	{0, 5, -22, -5, 10, 2},     /* middle */
+	{5, 0, -23, -25, 20, 3},
+	{0, 16, -20, -20, 5, 3},    /* index */
+	{7, 0, -21, -30, 10, 4},
+	{0, 18, 8, -20, -85, 4},    /* thumb */
+	{9, 0, -18, -35, 10, 0},
+};
+static const struct artic_prim artic_hand_prim[] = {
+	ARTIC_P(0, artic_hand_palm),
+	ARTIC_CAP(0, 0, 20, 15, 0, 36, 13),
+	ARTIC_CAP(1, 0, 0, 4.5, 0, -17, 4),
+	ARTIC_CAP(2, 0, 0, 4, 0, -13, 3.5),
+	ARTIC_CAP(3, 0, 0, 5, 0, -21, 4.5),
+	ARTIC_CAP(4, 0, 0, 4.5, 0, -17, 4),
+	ARTIC_CAP(5, 0, 0, 5, 0, -23, 4.5),
+	ARTIC_CAP(6, 0, 0, 4.5, 0, -18, 4),
+	ARTIC_CAP(7, 0, 0, 5, 0, -21, 4.5),
+	ARTIC_CAP(8, 0, 0, 4.5, 0, -16, 4),
+	ARTIC_CAP(9, 0, 0, 6.5, 0, -18, 5.5),
+	ARTIC_CAP(10, 0, 0, 5.5, 0, -15, 4.5),
+};
+
+/* A drawing compass: a knob on a hinge disc, a needle leg and a pencil
+ * leg, opening from 16 to 70 degrees. */
+static const struct shapegen_vert artic_compass_needle[] = {
+	{-4.5, 0, 2}, {-3, 58, 1}, {-0.8, 72, 0.3},
+	{0.8, 72, 0.3}, {3, 58, 1}, {4.5, 0, 2},
+};
+static const struct shapegen_vert artic_compass_pencil[] = {
+	{-4.5, 0, 2}, {-3.5, 46, 1}, {-7, 48, 1.5}, {-7, 56, 1.5},
+	{-2.5, 58, 1}, {0, 70, 0.8}, {2.5, 58, 1}, {4, 56, 1}, {4.5, 0, 2},
+};
+static const struct artic_body artic_compass_body[] = {
+	{-1, 0, 0, 0, 0, 0},
+	{0, 0, 0, 8, 35, 0},
+	{0, 0, 0, -8, -35, 0},
+};
+static const struct artic_prim artic_compass_prim[] = {
+	ARTIC_CAP(0, 0, -24, 3.5, 0, -4, 3.5),
+	ARTIC_ELL(0, 0, 0, 8, 8, 0),
+	ARTIC_P(1, artic_compass_needle),
+	ARTIC_P(2, artic_compass_pencil),
+};
+
+#define ARTIC_OBJ(nm, u, pre)                                                  \
+	{nm, u, pre##_body, ARTIC_N(pre##_body), pre##_prim,                   \
+	 ARTIC_N(pre##_prim)}
+
+static const struct artic_object artic_objects[] = {
+	ARTIC_OBJ("scissors", 1, artic_scissors),
+	ARTIC_OBJ("pliers", 1, artic_pliers),
+	ARTIC_OBJ("human", 1, artic_human),
+	ARTIC_OBJ("lamp", 1, artic_lamp),
+	ARTIC_OBJ("dog", 1, artic_dog),
+	ARTIC_OBJ("bird", 1, artic_bird),
+	ARTIC_OBJ("excavator", 1, artic_exc),
+	ARTIC_OBJ("hand", 1, artic_hand),
+	ARTIC_OBJ("compass", 1, artic_compass),
+};
+
+#define ARTIC_NOBJ ARTIC_N(artic_objects)
+
+const char *const *
+gsc_artic_names(void)
+{
+	static const char *names[ARTIC_NOBJ + 1];
+	/* Filled from the table on every call: the same values each time,
+	 * so concurrent callers race only to store identical pointers. */
+	for (size_t i = 0; i < ARTIC_NOBJ; i++)
+		names[i] = artic_objects[i].name;
+	names[ARTIC_NOBJ] = NULL;
+	return names;
+}
+
+/* Turns v by a counter-clockwise on screen (y down). */
+static struct gsc_point
+artic_rot(struct gsc_point v, double a)
+{
+	double c = cos(a), s = sin(a);
+	struct gsc_point r = {v.x * c + v.y * s, -v.x * s + v.y * c};
+	return r;
+}
+
+/* Appends the capsule of discs (x0, y0, r0) and (x1, y1, r1) joined by
+ * their outer tangents. */
+static int
+artic_capsule(struct shapegen_path *pa, const double *v, double unit)
+{
+	double x0 = v[0] * unit, y0 = v[1] * unit, r0 = v[2] * unit;
+	double x1 = v[3] * unit, y1 = v[4] * unit, r1 = v[5] * unit;
+	double d = hypot(x1 - x0, y1 - y0);
+	double al = atan2(y1 - y0, x1 - x0);
+	/* The tangents touch both discs where the normal makes phi with the
+	 * axis; a disc inside the other (|r0 - r1| >= d) is a table error. */
+	assert(d > fabs(r0 - r1));
+	double ph = acos((r0 - r1) / d);
+	const double cx[2] = {x1, x0}, cy[2] = {y1, y0}, r[2] = {r1, r0};
+	const double a0[2] = {al - ph, al + ph};
+	const double sw[2] = {2 * ph, 2 * M_PI - 2 * ph};
+	for (size_t k = 0; k < 2; k++) {
+		size_t steps = (size_t)ceil(sw[k] * r[k] / SHAPEGEN_STEP);
+		if (steps < 2)
+			steps = 2;
+		for (size_t j = 0; j <= steps; j++) {
+			double t = a0[k] + sw[k] * (double)j / (double)steps;
+			int rc = shapegen_push(pa, cx[k] + r[k] * cos(t),
+					       cy[k] + r[k] * sin(t));
+			if (rc)
+				return rc;
+		}
+	}
+	return 0;
+}
+
+/* The dense outline of primitive pr in its body's frame. */
+static int
+artic_prim_path(const struct artic_prim *pr, double unit,
+		struct shapegen_path *pa)
+{
+	if (pr->kind == ARTIC_CAPSULE)
+		return artic_capsule(pa, pr->v, unit);
+	if (pr->kind == ARTIC_ELLIPSE) {
+		double a = pr->v[2] * unit, b = pr->v[3] * unit;
+		double big = a > b ? a : b;
+		size_t steps = (size_t)ceil(2 * M_PI * big / SHAPEGEN_STEP);
+		struct gsc_point c = {pr->v[0] * unit, pr->v[1] * unit};
+		for (size_t k = 0; k < steps; k++) {
+			double t = 2 * M_PI * (double)k / (double)steps;
+			struct gsc_point e = {a * cos(t), -b * sin(t)};
+			e = artic_rot(e, pr->v[4] * SHAPEGEN_DEG);
+			int rc = shapegen_push(pa, c.x + e.x, c.y + e.y);
+			if (rc)
+				return rc;
+		}
+		return 0;
+	}
+	struct shapegen_vert v[ARTIC_MAXPOLY];
+	assert(pr->npoly >= 3 && pr->npoly <= ARTIC_MAXPOLY);
+	for (size_t i = 0; i < pr->npoly; i++) {
+		v[i].x = pr->poly[i].x * unit;
+		v[i].y = pr->poly[i].y * unit;
+		v[i].r = pr->poly[i].r * unit;
+	}
+	return shapegen_polygon(pa, v, pr->npoly);
+}
+
+static const struct artic_object *
+artic_find(const char *name)
+{
+	for (size_t i = 0; i < ARTIC_NOBJ; i++)
+		if (strcmp(artic_objects[i].name, name) == 0)
+			return &artic_objects[i];
+	return NULL;
+}
+
+void
+gsc_artic_free(struct gsc_artic *a)
+{
+	if (!a)
+		return;
+	if (a->outline)
+		for (size_t i = 0; i < a->obj->nprim; i++)
+			gsc_contour_free(a->outline[i]);
+	free(a->outline);
+	free(a->box);
+	free(a);
+}
+
+int
+gsc_artic_pose(const char *name, size_t pose, size_t n_poses, uint64_t seed,
+	       struct gsc_artic **out, struct gsc_err *err)
+{
+	const struct artic_object *ob;
+	struct gsc_artic *a = NULL;
+	struct shapegen_path pa = {0, 0, NULL};
+	int rc = 0;
+
+	assert(name && out);
+	*out = NULL;
+	ob = artic_find(name);
+	if (!ob) {
+		char known[400] = "";
+		size_t len = 0;
+		for (size_t i = 0; i < ARTIC_NOBJ; i++) {
+			int k = snprintf(known + len, sizeof known - len,
+					 "%s%s", i ? ", " : "",
+					 artic_objects[i].name);
+			if (k < 0 || (size_t)k >= sizeof known - len)
+				break;
+			len += (size_t)k;
+		}
+		return gsc_err_set(err, GSC_ENOTFOUND,
+				   "unknown articulated object '%s' "
+				   "(known: %s)",
+				   name, known);
+	}
+	if (pose >= n_poses)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "pose %zu of %zu: poses count from 0", pose,
+				   n_poses);
+	assert(ob->nbody <= ARTIC_MAXBODY);
+
+	a = calloc(1, sizeof *a);
+	if (!a) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	a->obj = ob;
+	a->outline = calloc(ob->nprim, sizeof *a->outline);
+	a->box = malloc(ob->nprim * sizeof *a->box);
+	if (!a->outline || !a->box) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	/* Joint angles on the schedule, then the body frames, parents
+	 * first. */
+	uint64_t st = seed;
+	double step = n_poses > 1 ? 1.0 / (double)(n_poses - 1) : 0;
+	for (size_t b = 0; b < ob->nbody; b++) {
+		const struct artic_body *bd = &ob->body[b];
+		double t = n_poses > 1
+			       ? (double)((pose + bd->group) % n_poses) * step
+			       : 0.5;
+		if (seed) {
+			t += 0.5 * (shapegen_uniform(&st) - 0.5) * step;
+			t = t < 0 ? 0 : (t > 1 ? 1 : t);
+		}
+		a->theta[b] = (bd->lo + t * (bd->hi - bd->lo)) * SHAPEGEN_DEG;
+		if (bd->parent < 0) {
+			a->phi[b] = a->theta[b];
+			a->org[b].x = bd->ax * ob->unit;
+			a->org[b].y = bd->ay * ob->unit;
+			continue;
+		}
+		size_t p = (size_t)bd->parent;
+		assert(p < b);
+		struct gsc_point at = {bd->ax * ob->unit, bd->ay * ob->unit};
+		at = artic_rot(at, a->phi[p]);
+		a->org[b].x = a->org[p].x + at.x;
+		a->org[b].y = a->org[p].y + at.y;
+		a->phi[b] = a->phi[p] + a->theta[b];
+	}
+	double x0 = INFINITY, y0 = INFINITY, x1 = -INFINITY, y1 = -INFINITY;
+	for (size_t i = 0; i < ob->nprim; i++) {
+		const struct artic_prim *pr = &ob->prim[i];
+		struct gsc_contour *c;
+		pa.n = 0;
+		if ((rc = artic_prim_path(pr, ob->unit, &pa)))
+			goto out;
+		double len = 0;
+		for (size_t k = 0; k < pa.n; k++) {
+			const struct gsc_point *p = &pa.p[k];
+			const struct gsc_point *q = &pa.p[(k + 1) % pa.n];
+			len += hypot(q->x - p->x, q->y - p->y);
+		}
+		size_t n = (size_t)ceil(len / ARTIC_STEP);
+		if ((rc = shapegen_resample(&pa, n < 16 ? 16 : n, &c)))
+			goto out;
+		a->outline[i] = c;
+		double *bx = a->box[i];
+		bx[0] = bx[1] = INFINITY;
+		bx[2] = bx[3] = -INFINITY;
+		for (size_t k = 0; k < c->n; k++) {
+			struct gsc_point q = artic_rot(c->p[k], a->phi[pr->body]);
+			c->p[k].x = a->org[pr->body].x + q.x;
+			c->p[k].y = a->org[pr->body].y + q.y;
+			bx[0] = fmin(bx[0], c->p[k].x);
+			bx[1] = fmin(bx[1], c->p[k].y);
+			bx[2] = fmax(bx[2], c->p[k].x);
+			bx[3] = fmax(bx[3], c->p[k].y);
+		}
+		x0 = fmin(x0, bx[0]);
+		y0 = fmin(y0, bx[1]);
+		x1 = fmax(x1, bx[2]);
+		y1 = fmax(y1, bx[3]);
+	}
+	a->gx = 0.5 * (x0 + x1);
+	a->gy = 0.5 * (y0 + y1);
+out:
+	free(pa.p);
+	if (rc) {
+		gsc_artic_free(a);
+		a = NULL;
+		gsc_err_set(err, rc, "articulated '%s': out of memory", name);
+	}
+	*out = a;
+	return rc;
+}
+
+/* GSC_ERANGE unless o is a usable placement. */
+static int
+artic_check(const struct gsc_shapegen_opts *o, struct gsc_err *err)
+{
+	if (!(o->scale > 0) || !isfinite(o->scale))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "shape scale %g is not positive", o->scale);
+	if (!(o->noise >= 0) || !isfinite(o->noise))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "noise amplitude %g is negative", o->noise);
+	if (!isfinite(o->rotation) || isinf(o->cx) || isinf(o->cy))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "rotation and centre must be finite");
+	return 0;
+}
+
+/* Where o puts the object-frame point p of a (without noise), and back. */
+static struct gsc_point
+artic_place(const struct gsc_artic *a, const struct gsc_shapegen_opts *o,
+	    struct gsc_point p)
+{
+	double cx = isnan(o->cx) ? 0.5 * (double)(o->width - 1) : o->cx;
+	double cy = isnan(o->cy) ? 0.5 * (double)(o->height - 1) : o->cy;
+	struct gsc_point d = {(p.x - a->gx) * o->scale,
+			      (p.y - a->gy) * o->scale};
+	d = artic_rot(d, o->rotation);
+	d.x += cx;
+	d.y += cy;
+	return d;
+}
+
+static struct gsc_point
+artic_unplace(const struct gsc_artic *a, const struct gsc_shapegen_opts *o,
+	      struct gsc_point p)
+{
+	double cx = isnan(o->cx) ? 0.5 * (double)(o->width - 1) : o->cx;
+	double cy = isnan(o->cy) ? 0.5 * (double)(o->height - 1) : o->cy;
+	struct gsc_point d = {p.x - cx, p.y - cy};
+	d = artic_rot(d, -o->rotation);
+	d.x = d.x / o->scale + a->gx;
+	d.y = d.y / o->scale + a->gy;
+	return d;
+}
+
+size_t
+gsc_artic_joints(const struct gsc_artic *a, const struct gsc_shapegen_opts *o,
+		 double *angle, struct gsc_point *at, size_t cap)
+{
+	size_t n = 0;
+
+	assert(a && (!at || o));
+	for (size_t b = 0; b < a->obj->nbody; b++) {
+		if (a->obj->body[b].parent < 0)
+			continue;
+		if (n < cap) {
+			if (angle)
+				angle[n] = a->theta[b];
+			if (at)
+				at[n] = artic_place(a, o, a->org[b]);
+		}
+		n++;
+	}
+	return n;
+}
+
+int
+gsc_artic_render(const struct gsc_artic *a, const struct gsc_shapegen_opts *o,
+		 struct gsc_mask **out, struct gsc_err *err)
+{
+	cairo_surface_t *surf = NULL;
+	cairo_t *cr = NULL;
+	struct gsc_mask *m = NULL;
+	struct gsc_contour *c = NULL;
+	int rc;
+
+	assert(a && o && out);
+	*out = NULL;
+	if ((rc = artic_check(o, err)))
+		return rc;
+	if (o->width == 0 || o->height == 0 || o->width > 32767 ||
+	    o->height > 32767)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "canvas %zu x %zu out of range (1..32767)",
+				   o->width, o->height);
+	surf = cairo_image_surface_create(CAIRO_FORMAT_A8, (int)o->width,
+					  (int)o->height);
+	if (cairo_surface_status(surf) != CAIRO_STATUS_SUCCESS) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	cr = cairo_create(surf);
+	if (cairo_status(cr) != CAIRO_STATUS_SUCCESS) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	cairo_set_antialias(cr, CAIRO_ANTIALIAS_NONE);
+	cairo_set_fill_rule(cr, CAIRO_FILL_RULE_WINDING);
+	cairo_set_source_rgba(cr, 0, 0, 0, 1);
+	/* Pixel centres at the integers, as gsc_shapegen_render. */
+	cairo_translate(cr, 0.5, 0.5);
+	double cx = isnan(o->cx) ? 0.5 * (double)(o->width - 1) : o->cx;
+	double cy = isnan(o->cy) ? 0.5 * (double)(o->height - 1) : o->cy;
+	uint64_t st = o->seed;
+	for (size_t i = 0; i < a->obj->nprim; i++) {
+		/* One noise stream per primitive, drawn whether or not it is
+		 * used, so that a part's bumps do not depend on the rest. */
+		uint64_t nseed = shapegen_rand(&st);
+		c = gsc_contour_copy(a->outline[i]);
+		if (!c) {
+			rc = GSC_ENOMEM;
+			goto out;
+		}
+		for (size_t k = 0; k < c->n; k++) {
+			c->p[k].x = (c->p[k].x - a->gx) * o->scale;
+			c->p[k].y = (c->p[k].y - a->gy) * o->scale;
+		}
+		if (o->noise > 0 &&
+		    (rc = shapegen_noise(c, c->u, o->noise, nseed)))
+			goto out;
+		for (size_t k = 0; k < c->n; k++) {
+			struct gsc_point q = artic_rot(c->p[k], o->rotation);
+			if (k == 0)
+				cairo_move_to(cr, cx + q.x, cy + q.y);
+			else
+				cairo_line_to(cr, cx + q.x, cy + q.y);
+		}
+		cairo_close_path(cr);
+		/* Each part on its own: the union, whatever the outlines'
+		 * windings where they overlap. */
+		cairo_fill(cr);
+		gsc_contour_free(c);
+		c = NULL;
+	}
+	if (cairo_status(cr) != CAIRO_STATUS_SUCCESS) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	cairo_surface_flush(surf);
+	m = gsc_mask_new(o->width, o->height);
+	if (!m) {
+		rc = GSC_ENOMEM;
+		goto out;
+	}
+	const unsigned char *data = cairo_image_surface_get_data(surf);
+	size_t stride = (size_t)cairo_image_surface_get_stride(surf);
+	for (size_t y = 0; y < o->height; y++)
+		for (size_t x = 0; x < o->width; x++)
+			m->px[y * o->width + x] = data[y * stride + x] >= 128;
+out:
+	gsc_contour_free(c);
+	cairo_destroy(cr);
+	cairo_surface_destroy(surf);
+	if (rc) {
+		gsc_mask_free(m);
+		m = NULL;
+		gsc_err_set(err, rc, "cannot render '%s' on a %zu x %zu canvas",
+			    a->obj->name, o->width, o->height);
+	}
+	*out = m;
+	return rc;
+}
+
+/* Squared distance from p to the closed polygon c. */
+static double
+artic_dist2(const struct gsc_contour *c, struct gsc_point p)
+{
+	double best = INFINITY;
+	for (size_t i = 0; i < c->n; i++) {
+		const struct gsc_point *a = &c->p[i], *b = &c->p[(i + 1) % c->n];
+		double ex = b->x - a->x, ey = b->y - a->y;
+		double ll = ex * ex + ey * ey, t = 0;
+		if (ll > 0) {
+			t = ((p.x - a->x) * ex + (p.y - a->y) * ey) / ll;
+			t = t < 0 ? 0 : (t > 1 ? 1 : t);
+		}
+		double dx = a->x + t * ex - p.x, dy = a->y + t * ey - p.y;
+		double d2 = dx * dx + dy * dy;
+		if (d2 < best)
+			best = d2;
+	}
+	return best;
+}
+
+int
+gsc_artic_map(const struct gsc_artic *from,
+	      const struct gsc_shapegen_opts *ofrom, const struct gsc_artic *to,
+	      const struct gsc_shapegen_opts *oto, struct gsc_point p,
+	      struct gsc_point *q)
+{
+	int rc;
+
+	assert(from && ofrom && to && oto && q);
+	if (from->obj != to->obj)
+		return GSC_EINVAL;
+	if ((rc = artic_check(ofrom, NULL)) || (rc = artic_check(oto, NULL)))
+		return rc;
+	struct gsc_point l = artic_unplace(from, ofrom, p);
+	/* The nearest outline; a primitive whose box is farther than the
+	 * best so far cannot hold a nearer point. */
+	double best = INFINITY;
+	size_t bi = 0;
+	for (size_t i = 0; i < from->obj->nprim; i++) {
+		const double *bx = from->box[i];
+		double dx = fmax(0, fmax(bx[0] - l.x, l.x - bx[2]));
+		double dy = fmax(0, fmax(bx[1] - l.y, l.y - bx[3]));
+		if (dx * dx + dy * dy >= best)
+			continue;
+		double d2 = artic_dist2(from->outline[i], l);
+		if (d2 < best) {
+			best = d2;
+			bi = i;
+		}
+	}
+	size_t b = from->obj->prim[bi].body;
+	struct gsc_point v = {l.x - from->org[b].x, l.y - from->org[b].y};
+	v = artic_rot(artic_rot(v, -from->phi[b]), to->phi[b]);
+	v.x += to->org[b].x;
+	v.y += to->org[b].y;
+	*q = artic_place(to, oto, v);
+	return 0;
+}
+
+int
+gsc_artic_match_errors(const struct gsc_artic *a,
+		       const struct gsc_shapegen_opts *oa,
+		       const struct gsc_desc *da, const struct gsc_artic *b,
+		       const struct gsc_shapegen_opts *ob,
+		       const struct gsc_desc *db, const uint32_t *to,
+		       double *err)
+{
+	assert(a && oa && da && b && ob && db && to && err);
+	for (size_t i = 0; i < da->n; i++) {
+		struct gsc_point q;
+		int rc = gsc_artic_map(a, oa, b, ob, da->p[i], &q);
+		if (rc)
+			return rc;
+		size_t best = 0;
+		double bd = INFINITY;
+		for (size_t j = 0; j < db->n; j++) {
+			double dx = db->p[j].x - q.x, dy = db->p[j].y - q.y;
+			double d2 = dx * dx + dy * dy;
+			if (d2 < bd) {
+				bd = d2;
+				best = j;
+			}
+		}
+		assert(to[i] < db->n);
+		double e = fabs((double)db->s[to[i]] - (double)db->s[best]);
+		err[i] = e > 0.5 ? 1 - e : e;
+	}
+	return 0;
+}

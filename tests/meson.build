@@ -7,6 +7,7 @@ unit_tests = [
   'desc',
   'match',
   'shapegen',
+  'assign',
 ]
 foreach t : unit_tests
   exe = executable('test-' + t, 'test-' + t + '.c',

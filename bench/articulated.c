@@ -1,0 +1,345 @@
+/* articulated: the articulated-shape experiment of section 4 of the paper
+ * (Ling and Jacobs' 8 objects x 5 articulations) on the generator's
+ * articulated objects, whose true correspondence is known: the retrieval
+ * counts of the paper (for each query, is the r-th most similar other shape
+ * of the same object, r = 1..4: four counts out of 40) and the share of
+ * points matched within 2%, 5% and 10% of the perimeter of their true match
+ * over every ordered pair of poses of one object.
+ * Usage: articulated [shape options] [--objects N] [--poses K] [--seed N]
+ *        [--noise PX] [--jobs N] [--png-dir DIR] */
+#include <errno.h>
+#include <getopt.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+#include "bench.h"
+#include "cli.h"
+
+#ifndef M_PI
+#define M_PI 3.14159265358979323846
+#endif
+
+#define RANKS 4
+
+struct item {
+	size_t obj, pose;
+	struct gsc_artic *a;
+	struct gsc_shapegen_opts go;
+	struct gsc_contour *c;
+	struct gsc_desc *d;
+};
+
+struct job {
+	struct item *it;
+	size_t n, next;
+	const struct gsc_match_opts *mo;
+	double *D;   /* n x n costs, row = query */
+	double *acc; /* n x n x 3 within-tolerance shares, same object only */
+	pthread_mutex_t mu;
+	int rc;
+};
+
+static const double tol[3] = {0.02, 0.05, 0.10};
+
+static void *
+worker(void *arg)
+{
+	struct job *j = arg;
+	struct gsc_match_ws *ws = gsc_match_ws_new();
+	struct gsc_err err;
+	size_t cap = 0;
+	uint32_t *to = NULL;
+	double *e = NULL;
+	if (!ws) {
+		j->rc = -1;
+		return NULL;
+	}
+	for (;;) {
+		pthread_mutex_lock(&j->mu);
+		size_t i = j->next++;
+		pthread_mutex_unlock(&j->mu);
+		if (i >= j->n)
+			break;
+		const struct item *a = &j->it[i];
+		if (a->d->n > cap) {
+			cap = a->d->n;
+			free(to);
+			free(e);
+			to = malloc(cap * sizeof *to);
+			e = malloc(cap * sizeof *e);
+			if (!to || !e) {
+				j->rc = -1;
+				break;
+			}
+		}
+		for (size_t k = 0; k < j->n; k++) {
+			const struct item *b = &j->it[k];
+			double c = 0;
+			int same = a->obj == b->obj;
+			if (k == i)
+				continue;
+			if (gsc_match(ws, a->d, b->d, j->mo, &c, same ? to : NULL,
+				      NULL, &err)) {
+				fprintf(stderr, "articulated: %s\n", err.msg);
+				j->rc = -1;
+			}
+			j->D[i * j->n + k] = c;
+			if (!same)
+				continue;
+			if (gsc_artic_match_errors(a->a, &a->go, a->d, b->a, &b->go,
+						   b->d, to, e)) {
+				j->rc = -1;
+				continue;
+			}
+			double *acc = j->acc + 3 * (i * j->n + k);
+			for (size_t p = 0; p < a->d->n; p++)
+				for (int t = 0; t < 3; t++)
+					acc[t] += (e[p] <= tol[t]) / (double)a->d->n;
+		}
+	}
+	free(to);
+	free(e);
+	gsc_match_ws_free(ws);
+	return NULL;
+}
+
+/* Indices of row's entries other than self, by increasing cost (insertion
+ * sort: n is small, and ties keep index order). */
+static void
+sort_row(size_t *idx, size_t n, size_t self, const double *row, size_t *m)
+{
+	size_t k = 0;
+	for (size_t i = 0; i < n; i++) {
+		if (i == self)
+			continue;
+		size_t j = k++;
+		while (j > 0 && row[idx[j - 1]] > row[i]) {
+			idx[j] = idx[j - 1];
+			j--;
+		}
+		idx[j] = i;
+	}
+	*m = k;
+}
+
+/* Silhouettes, one sheet of poses per object, and the correspondence of
+ * the first pose onto the last. */
+static int
+write_pictures(const char *dir, const struct item *it, size_t nobj,
+	       size_t npose, const struct gsc_match_opts *mo)
+{
+	const char *const *names = gsc_artic_names();
+	struct gsc_match_ws *ws = gsc_match_ws_new();
+	struct gsc_contour **row = malloc(npose * sizeof *row);
+	char **cap = malloc(npose * sizeof *cap);
+	char path[4096], title[256];
+	struct gsc_err err;
+	int rc = 0;
+	if (!ws || !row || !cap)
+		return -1;
+	if (mkdir(dir, 0777) && errno != EEXIST) {
+		fprintf(stderr, "articulated: %s: cannot create\n", dir);
+		rc = -1;
+		goto out;
+	}
+	for (size_t o = 0; o < nobj && !rc; o++) {
+		for (size_t k = 0; k < npose; k++) {
+			const struct item *x = &it[o * npose + k];
+			struct gsc_mask *m = NULL;
+			double ang[32];
+			size_t nj = gsc_artic_joints(x->a, NULL, ang, NULL, 32);
+			size_t len = 0;
+			cap[k] = malloc(160);
+			if (!cap[k])
+				return -1;
+			cap[k][0] = 0;
+			for (size_t q = 0; q < nj && q < 32 && len + 8 < 160; q++)
+				len += (size_t)snprintf(cap[k] + len, 160 - len, "%s%.0f",
+							q ? " " : "", ang[q] * 180 / M_PI);
+			row[k] = x->c;
+			snprintf(path, sizeof path, "%s/%s-%zu.png", dir, names[o], k);
+			if (gsc_artic_render(x->a, &x->go, &m, &err) ||
+			    cli_write_mask_png(path, m, &err)) {
+				fprintf(stderr, "articulated: %s\n", err.msg);
+				rc = -1;
+			}
+			gsc_mask_free(m);
+		}
+		snprintf(path, sizeof path, "%s/%s.png", dir, names[o]);
+		if (!rc && cli_draw_sheet(path, row, npose, NULL, cap, &err)) {
+			fprintf(stderr, "articulated: %s\n", err.msg);
+			rc = -1;
+		}
+		for (size_t k = 0; k < npose; k++)
+			free(cap[k]);
+		const struct item *a = &it[o * npose], *b = &it[o * npose + npose - 1];
+		uint32_t *to = malloc(a->d->n * sizeof *to);
+		double cost;
+		snprintf(path, sizeof path, "%s/match-%s.png", dir, names[o]);
+		snprintf(title, sizeof title, "%s: pose 0 onto pose %zu", names[o],
+			 npose - 1);
+		if (!rc && (!to || gsc_match(ws, a->d, b->d, mo, &cost, to, NULL, &err) ||
+			    cli_draw_match(path, 0, a->c, b->c, a->d, b->d, to, title,
+					   &err))) {
+			fprintf(stderr, "articulated: %s\n", to ? err.msg : "out of memory");
+			rc = -1;
+		}
+		free(to);
+	}
+out:
+	free(row);
+	free(cap);
+	gsc_match_ws_free(ws);
+	return rc;
+}
+
+int
+main(int argc, char **argv)
+{
+	struct cli_shape_opts so;
+	size_t nobj = 8, npose = 5, jobs = 4, z;
+	uint64_t seed = 1;
+	double noise = 0;
+	const char *png_dir = NULL;
+	struct option opts[64];
+	size_t no = 0;
+	enum { OPT_OBJECTS = 1, OPT_POSES, OPT_SEED, OPT_NOISE, OPT_JOBS, OPT_PNG };
+	opts[no++] = (struct option){"objects", required_argument, NULL, OPT_OBJECTS};
+	opts[no++] = (struct option){"poses", required_argument, NULL, OPT_POSES};
+	opts[no++] = (struct option){"seed", required_argument, NULL, OPT_SEED};
+	opts[no++] = (struct option){"noise", required_argument, NULL, OPT_NOISE};
+	opts[no++] = (struct option){"jobs", required_argument, NULL, OPT_JOBS};
+	opts[no++] = (struct option){"png-dir", required_argument, NULL, OPT_PNG};
+	for (const struct option *o = cli_shape_longopts; o->name; o++)
+		opts[no++] = *o;
+	opts[no] = (struct option){NULL, 0, NULL, 0};
+	cli_shape_opts_init(&so, argc, argv);
+	size_t known = 0;
+	for (const char *const *nm = gsc_artic_names(); *nm; nm++)
+		known++;
+	int c;
+	while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
+		if (c == OPT_OBJECTS) {
+			if (cli_parse_size(optarg, &nobj) || nobj < 2 || nobj > known) {
+				fprintf(stderr, "articulated: --objects: 2..%zu\n", known);
+				return CLI_USAGE;
+			}
+		} else if (c == OPT_POSES) {
+			if (cli_parse_size(optarg, &npose) || npose < 2)
+				return CLI_USAGE;
+		} else if (c == OPT_SEED) {
+			if (cli_parse_size(optarg, &z))
+				return CLI_USAGE;
+			seed = z;
+		} else if (c == OPT_NOISE) {
+			if (cli_parse_double(optarg, &noise) || !(noise >= 0))
+				return CLI_USAGE;
+		} else if (c == OPT_JOBS) {
+			if (cli_parse_size(optarg, &jobs) || !jobs)
+				return CLI_USAGE;
+		} else if (c == OPT_PNG) {
+			png_dir = optarg;
+		} else if (c == '?' || c < CLI_OPT_BASE ||
+			   cli_shape_opt("articulated", c, optarg, &so)) {
+			return CLI_USAGE;
+		}
+	}
+	if (optind != argc) {
+		fprintf(stderr, "usage: articulated [shape options] [--objects N] "
+				"[--poses K] [--seed N] [--noise PX] [--jobs N] "
+				"[--png-dir DIR]\n");
+		return CLI_USAGE;
+	}
+
+	/* Every instance: a pose (jittered by its own seed, never 0) placed at
+	 * a random rotation and scale on a canvas that holds the largest. */
+	const char *const *names = gsc_artic_names();
+	size_t n = nobj * npose;
+	struct item *it = calloc(n, sizeof *it);
+	if (!it)
+		return CLI_FAIL;
+	uint64_t s = seed;
+	struct gsc_err err;
+	for (size_t i = 0; i < n; i++) {
+		struct item *x = &it[i];
+		struct gsc_mask *m = NULL;
+		x->obj = i / npose;
+		x->pose = i % npose;
+		uint64_t ps = bench_rand(&s) | 1;
+		gsc_shapegen_opts_init(&x->go);
+		x->go.rotation = 2 * M_PI * bench_unif(&s);
+		x->go.scale = 0.8 + 0.5 * bench_unif(&s);
+		x->go.noise = noise;
+		x->go.seed = bench_rand(&s);
+		x->go.width = x->go.height = 320;
+		if (gsc_artic_pose(names[x->obj], x->pose, npose, ps, &x->a, &err) ||
+		    gsc_artic_render(x->a, &x->go, &m, &err) ||
+		    gsc_contour_trace(m, &x->c, &err) ||
+		    gsc_desc_compute(x->c, &so.desc, &x->d, &err)) {
+			fprintf(stderr, "articulated: %s pose %zu: %s\n", names[x->obj],
+				x->pose, err.msg);
+			return CLI_FAIL;
+		}
+		gsc_mask_free(m);
+	}
+
+	double *D = calloc(n * n, sizeof *D), *acc = calloc(3 * n * n, sizeof *acc);
+	size_t *idx = malloc(n * sizeof *idx);
+	if (!D || !acc || !idx)
+		return CLI_FAIL;
+	struct job j = {.it = it, .n = n, .mo = &so.match, .D = D, .acc = acc};
+	pthread_mutex_init(&j.mu, NULL);
+	pthread_t th[64];
+	if (jobs > 64)
+		jobs = 64;
+	for (size_t k = 0; k < jobs; k++)
+		pthread_create(&th[k], NULL, worker, &j);
+	for (size_t k = 0; k < jobs; k++)
+		pthread_join(th[k], NULL);
+	if (j.rc) {
+		fprintf(stderr, "articulated: a match failed\n");
+		return CLI_FAIL;
+	}
+
+	size_t cnt[RANKS] = {0}, sum = 0;
+	double within[3] = {0}, pairs = 0;
+	for (size_t i = 0; i < n; i++) {
+		size_t m;
+		sort_row(idx, n, i, D + i * n, &m);
+		for (size_t r = 0; r < RANKS && r < m; r++)
+			cnt[r] += it[idx[r]].obj == it[i].obj;
+		for (size_t k = 0; k < n; k++) {
+			if (k == i || it[k].obj != it[i].obj)
+				continue;
+			for (int t = 0; t < 3; t++)
+				within[t] += acc[3 * (i * n + k) + t];
+			pairs++;
+		}
+	}
+	for (size_t r = 0; r < RANKS; r++)
+		sum += cnt[r];
+	printf("articulated: top-1..4");
+	for (size_t r = 0; r < RANKS; r++)
+		printf(" %zu", cnt[r]);
+	printf(" (sum %zu of %zu); within 2%% %.3f, 5%% %.3f, 10%% %.3f; "
+	       "%zu objects x %zu poses, seed %llu\n",
+	       sum, RANKS * n, within[0] / pairs, within[1] / pairs,
+	       within[2] / pairs, nobj, npose, (unsigned long long)seed);
+
+	int rc = CLI_OK;
+	if (png_dir && write_pictures(png_dir, it, nobj, npose, &so.match))
+		rc = CLI_FAIL;
+	for (size_t i = 0; i < n; i++) {
+		gsc_artic_free(it[i].a);
+		gsc_contour_free(it[i].c);
+		gsc_desc_free(it[i].d);
+	}
+	free(it);
+	free(D);
+	free(acc);
+	free(idx);
+	return rc;
+}
