@@ -3,10 +3,11 @@
  * the cyclic order-preserving DP (Maes' bisection, and the full DP per start
  * for comparison), on random costs and on the A_S matrix of a real pair
  * (the L and its bent twin of Fig. 1, default gsc descriptors).  Medians
- * over batches; the checksums (sum of the costs of one batch) catch a
- * faster but wrong run.  Occlusion is half the mean entry of the matrix.
- * Usage: assign-speed [REPS] (calls per batch at n = 100, default 200;
- * scaled by (100 / n)^2 at the other sizes). */
+ * over batches; the checksum (sum of the costs of the distinct matrices,
+ * the same for the fast and the full DP) catches a faster but wrong run.
+ * Occlusion is half the mean entry of the matrix. Usage: assign-speed [REPS]
+ * (calls per batch at n = 100, default 200; scaled by (100 / n)^2 at the other
+ * sizes). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -20,7 +21,7 @@
 
 enum { S_HUNG, S_DP, S_DPREV, S_NAIVE, NSOLVERS };
 static const char *solver_name[NSOLVERS] = {
-	"hungarian", "dp-cyclic", "dp-cyclic reverse", "dp-cyclic naive"};
+    "hungarian", "dp-cyclic", "dp-cyclic reverse", "dp-cyclic naive"};
 
 /* The A_S matrix (na = nb = n) of L against L-bent; 0 or -1. */
 static int
@@ -47,7 +48,8 @@ real_pair(size_t n, float *C)
 		gsc_contour_free(c);
 		gsc_mask_free(m);
 		if (r) {
-			fprintf(stderr, "assign-speed: %s: %s\n", names[k], err.msg);
+			fprintf(stderr, "assign-speed: %s: %s\n", names[k],
+				err.msg);
 			goto out;
 		}
 	}
@@ -99,9 +101,11 @@ main(int argc, char **argv)
 	uint64_t rs = 20240611;
 	if (!ws || !pool || !to || !reps100)
 		return 1;
-	printf("assign-speed, 1 thread, n = na = nb, %d batches (median us per call)\n",
+	printf("assign-speed, 1 thread, n = na = nb, %d batches (median us per "
+	       "call)\n",
 	       BATCHES);
-	printf("  %4s  %-18s %-7s %10s  %s\n", "n", "solver", "costs", "us", "checksum");
+	printf("  %4s  %-18s %-7s %10s  %s\n", "n", "solver", "costs", "us",
+	       "checksum");
 	for (size_t a = 0; a < sizeof sizes / sizeof sizes[0]; a++) {
 		size_t n = sizes[a], nn = n * n;
 		size_t reps = (size_t)((double)reps100 * 1e4 / (double)nn);
@@ -124,24 +128,30 @@ main(int argc, char **argv)
 			}
 			for (int solver = 0; solver < NSOLVERS; solver++) {
 				/* The full DP is O(n^3): fewer calls. */
-				size_t r = solver == S_NAIVE ? reps / 8 + 1 : reps;
+				size_t r =
+				    solver == S_NAIVE ? reps / 8 + 1 : reps;
 				double t[BATCHES], checksum = 0;
 				for (int b = 0; b < BATCHES; b++) {
 					double sum = 0, t0 = bench_now();
 					for (size_t k = 0; k < r; k++) {
 						size_t p = k % npool;
 						double cost;
-						if (run(ws, solver, pool + p * nn, n, occ[p], to, &cost))
+						if (run(ws, solver,
+							pool + p * nn, n,
+							occ[p], to, &cost))
 							return 1;
-						sum += cost;
+						if (k < npool)
+							sum += cost;
 					}
 					t[b] = (bench_now() - t0) / (double)r;
 					if (b == 0)
 						checksum = sum;
 				}
-				printf("  %4zu  %-18s %-7s %10.1f  %.6f over %zu calls\n", n,
-				       solver_name[solver], input ? "real" : "random",
-				       1e6 * bench_median(t, BATCHES), checksum, r);
+				printf("  %4zu  %-18s %-7s %10.1f  %.9g\n", n,
+				       solver_name[solver],
+				       input ? "real" : "random",
+				       1e6 * bench_median(t, BATCHES),
+				       checksum);
 			}
 		}
 	}

@@ -28,8 +28,8 @@ void assign_ws_free(struct assign_ws *ws);
 /* Minimum-cost one-to-one assignment (shortest augmenting paths with dual
  * potentials, O(min^2 max)).  The smaller side is matched completely:
  * when na > nb, na - nb rows get ASSIGN_NONE.  *cost = sum of C[i][to[i]]. */
-int assign_hungarian(struct assign_ws *ws, const float *C, size_t na,
-		     size_t nb, uint32_t *to, double *cost);
+int assign_hungarian(struct assign_ws *ws, const float *C, size_t na, size_t nb,
+		     uint32_t *to, double *cost);
 
 /* Order-preserving matching of two closed contours, both ordered the same
  * way round (counter-clockwise): A's points in order go to B's points in
@@ -39,9 +39,8 @@ int assign_hungarian(struct assign_ws *ws, const float *C, size_t na,
  * to[i] = partner of i or ASSIGN_NONE; *cost = sum of the matched C +
  * occlusion x (unmatched points of A + unmatched points of B).
  * Exact, O(na nb log nb) (Maes' divide and conquer on the start of B). */
-int assign_dp_cyclic(struct assign_ws *ws, const float *C, size_t na,
-		     size_t nb, float occlusion, int reverse, uint32_t *to,
-		     double *cost);
+int assign_dp_cyclic(struct assign_ws *ws, const float *C, size_t na, size_t nb,
+		     float occlusion, int reverse, uint32_t *to, double *cost);
 
 /* The same problem by one full DP per starting point of B, O(na nb^2): the
  * reference for tests and benchmarks.  Same result as assign_dp_cyclic up

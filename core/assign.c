@@ -16,9 +16,9 @@
  * search ends as early as it can); the potentials are then updated once, and
  * the path is flipped.  Every row is matched to a distinct column and no
  * reassignment lowers the sum: min(na, nb)^2 max(na, nb) in the worst case.
- * The potentials and path lengths are double: they accumulate sums of up to
- * n costs and are compared for equality at ties, where float would drift by
- * 1e-7 of the total per step.
+ * The potentials and path lengths are double: they accumulate sums and
+ * differences of up to n costs and are compared for equality at ties, which
+ * float's 24 bits would blur.
  *
  * Order-preserving matching.  Double B (positions k = 0 .. 2nb - 1, position
  * k is point k mod nb, or nb - 1 - k mod nb when reverse) and take the grid
@@ -65,8 +65,14 @@
  * unmatched).  The DP keeps two rows of double and one byte of direction per
  * strip cell for the traceback.
  *
- * Measured on one core, n = na = nb, random costs (bench/assign-speed.c,
- * median per call): see the report in bench/assign-speed.c's header. */
+ * Measured (bench/assign-speed, one thread on a shared two-core AMD EPYC,
+ * median us per call, na = nb = n, random costs / the A_S of a real pair):
+ *   n                        50        100          200
+ *   assignment            17 / 20   258 / 151   1191 / 2554
+ *   cyclic DP, bisection  39 / 39   188 / 179    908 / 1033
+ *   cyclic DP, per start 201 / 201 1719 / 1729 15051 / 15974
+ * The bisection visits 8.5 na nb DP cells at n = 100 (85 000, against
+ * 1 000 000 for one DP per start) at about 2 ns a cell. */
 #include <assert.h>
 #include <math.h>
 #include <stdlib.h>
@@ -110,12 +116,11 @@ assign_ws_free(struct assign_ws *ws)
 {
 	if (!ws)
 		return;
-	struct assign_buf *b[] = {&ws->ct,  &ws->u,       &ws->v,
-				  &ws->spc, &ws->path,    &ws->row4col,
-				  &ws->col4row, &ws->rem, &ws->sr,
-				  &ws->sc,  &ws->cd,      &ws->dir,
-				  &ws->rows, &ws->lo,     &ws->hi,
-				  &ws->pc};
+	struct assign_buf *b[] = {
+		&ws->ct,  &ws->u,  &ws->v,    &ws->spc, &ws->path, &ws->row4col,
+		&ws->col4row, &ws->rem, &ws->sr, &ws->sc, &ws->cd, &ws->dir,
+		&ws->rows, &ws->lo, &ws->hi,  &ws->pc,
+	};
 	for (size_t i = 0; i < sizeof b / sizeof b[0]; i++)
 		free(b[i]->p);
 	free(ws);
@@ -185,15 +190,17 @@ assign_lsap(struct assign_ws *ws, const float *c, size_t n, size_t m,
 			for (size_t t = 0; t < nrem; t++) {
 				size_t j = rem[t];
 				double r = minval + (double)ci[j] - ui - v[j];
-				if (r < spc[j]) {
-					path[j] = (uint32_t)i;
-					spc[j] = r;
-				}
+				/* Selects, not branches: which column
+				 * improves is unpredictable. */
+				int better = r < spc[j];
+				double sp = better ? r : spc[j];
+				path[j] = better ? (uint32_t)i : path[j];
+				spc[j] = sp;
 				/* A free column at the same length ends the
 				 * search now rather than after more scans. */
-				if (spc[j] < low ||
-				    (spc[j] == low && row4col[j] == ASSIGN_NONE)) {
-					low = spc[j];
+				if (sp < low ||
+				    (sp == low && row4col[j] == ASSIGN_NONE)) {
+					low = sp;
 					idx = t;
 				}
 			}
@@ -276,6 +283,7 @@ assign_hungarian(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 
 /* ---- Order-preserving cyclic matching ---------------------------------- */
 
+/* Traceback codes: bit 1 = horizontal, else bit 0 = vertical. */
 enum { ASSIGN_DIAG = 0, ASSIGN_UP = 1, ASSIGN_LEFT = 2 };
 
 /* The state of one call of the cyclic DP. */
@@ -301,6 +309,30 @@ assign_dp_reserve(struct assign_ws *ws, size_t na, size_t nb)
 	    assign_grow(&ws->pc, nb + 1, 1, sizeof(double)))
 		return -1;
 	return 0;
+}
+
+/* Row i of the DP over columns [L, R] from row i-1 (pv; both indexed
+ * k + 1), c the diagonal costs into row i, dr its traceback codes. */
+static void
+assign_dp_row(const double *restrict pv, double *restrict cv,
+	      const float *restrict c, unsigned char *restrict dr, size_t L,
+	      size_t R, double occ)
+{
+	/* Without branches (the choices on random costs are unpredictable):
+	 * the running minimum along the row, left + occ against the best
+	 * from row i-1, is the only dependency from cell to cell. */
+	double left = HUGE_VAL;
+	for (size_t k = L; k <= R; k++) {
+		double dg = pv[k] + (double)c[k];
+		double up = pv[k + 1] + occ;
+		int hu = up < dg;
+		double t = hu ? up : dg;
+		double lf = left + occ;
+		int hl = lf < t;
+		left = hl ? lf : t;
+		cv[k + 1] = left;
+		dr[k] = (unsigned char)(hu | hl << 1);
+	}
 }
 
 /* Shortest path from (0, s) to (na, s + nb), row i restricted to columns
@@ -337,27 +369,8 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 		pv[pl] = HUGE_VAL;
 		for (size_t k = pr + 1; k <= R; k++)
 			pv[k + 1] = HUGE_VAL;
-		const float *c = d->cd + (i - 1) * w;
-		dr = d->dir + i * w;
-		double left = HUGE_VAL;
-		for (size_t k = L; k <= R; k++) {
-			double dg = pv[k] + (double)c[k];
-			double up = pv[k + 1] + occ;
-			double lf = left + occ;
-			double b = dg;
-			unsigned char how = ASSIGN_DIAG;
-			if (up < b) {
-				b = up;
-				how = ASSIGN_UP;
-			}
-			if (lf < b) {
-				b = lf;
-				how = ASSIGN_LEFT;
-			}
-			cv[k + 1] = b;
-			dr[k] = how;
-			left = b;
-		}
+		assign_dp_row(pv, cv, d->cd + (i - 1) * w, d->dir + i * w, L, R,
+			      occ);
 		double *t = pv;
 		pv = cv;
 		cv = t;
@@ -369,7 +382,7 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	for (size_t i = na;; i--) {
 		const unsigned char *r = d->dir + i * w;
 		hi[i] = (uint32_t)k;
-		while (r[k] == ASSIGN_LEFT)
+		while (r[k] & ASSIGN_LEFT)
 			k--;
 		lo[i] = (uint32_t)k;
 		if (i == 0)

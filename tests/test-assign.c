@@ -64,7 +64,8 @@ struct bf_lsap {
 static void
 bf_lsap_rec(struct bf_lsap *b, size_t i, double sum)
 {
-	size_t n = b->na <= b->nb ? b->na : b->nb, m = b->na <= b->nb ? b->nb : b->na;
+	size_t n = b->na <= b->nb ? b->na : b->nb,
+	       m = b->na <= b->nb ? b->nb : b->na;
 	if (i == n) {
 		if (sum < b->best)
 			b->best = sum;
@@ -74,7 +75,8 @@ bf_lsap_rec(struct bf_lsap *b, size_t i, double sum)
 		if (b->used[j])
 			continue;
 		b->used[j] = 1;
-		double c = b->na <= b->nb ? b->C[i * b->nb + j] : b->C[j * b->nb + i];
+		double c =
+		    b->na <= b->nb ? b->C[i * b->nb + j] : b->C[j * b->nb + i];
 		bf_lsap_rec(b, i + 1, sum + c);
 		b->used[j] = 0;
 	}
@@ -137,7 +139,9 @@ test_hungarian_brute(struct assign_ws *ws)
 		double ref = bf_lsap(C, na, nb);
 		if (fabs(cost - ref) > 1e-9) {
 			if (bad++ < 5)
-				fprintf(stderr, "hungarian %zux%zu trial %d: %.9g, brute force %.9g\n",
+				fprintf(stderr,
+					"hungarian %zux%zu trial %d: %.9g, "
+					"brute force %.9g\n",
 					na, nb, trial, cost, ref);
 		}
 	}
@@ -158,7 +162,8 @@ test_hungarian_brute(struct assign_ws *ws)
 static void
 test_hungarian_large(struct assign_ws *ws)
 {
-	static const size_t shapes[][2] = {{60, 60}, {40, 70}, {70, 40}, {200, 200}};
+	static const size_t shapes[][2] = {
+	    {60, 60}, {40, 70}, {70, 40}, {200, 200}};
 	static float C[200 * 200], P[200 * 200];
 	static uint32_t to[200], to2[200];
 	static size_t pa[200], pb[200];
@@ -167,7 +172,8 @@ test_hungarian_large(struct assign_ws *ws)
 		for (int kind = 0; kind < 2; kind++) {
 			fill_random(C, na * nb, kind);
 			double cost;
-			require(assign_hungarian(ws, C, na, nb, to, &cost) == 0);
+			require(assign_hungarian(ws, C, na, nb, to, &cost) ==
+				0);
 			check_lsap_result(C, na, nb, to, cost);
 			size_t improving = 0;
 			int used[200] = {0};
@@ -183,13 +189,15 @@ test_hungarian_large(struct assign_ws *ws)
 					if (to[k] == ASSIGN_NONE)
 						d = C[k * nb + to[i]] - ci;
 					else
-						d = C[i * nb + to[k]] + C[k * nb + to[i]] -
-						    ci - C[k * nb + to[k]];
+						d = C[i * nb + to[k]] +
+						    C[k * nb + to[i]] - ci -
+						    C[k * nb + to[k]];
 					improving += d < -1e-9;
 				}
 				for (size_t j = 0; j < nb; j++)
 					if (!used[j])
-						improving += C[i * nb + j] - ci < -1e-9;
+						improving +=
+						    C[i * nb + j] - ci < -1e-9;
 			}
 			assert_eq(improving, 0);
 			/* Relabel: P[i][j] = C[pa[i]][pb[j]]. */
@@ -211,7 +219,8 @@ test_hungarian_large(struct assign_ws *ws)
 				for (size_t j = 0; j < nb; j++)
 					P[i * nb + j] = C[pa[i] * nb + pb[j]];
 			double cost2;
-			require(assign_hungarian(ws, P, na, nb, to2, &cost2) == 0);
+			require(assign_hungarian(ws, P, na, nb, to2, &cost2) ==
+				0);
 			assert_near(cost2, cost, 1e-9 * cost);
 		}
 	}
@@ -247,7 +256,8 @@ bf_dp_rec(struct bf_dp *b, size_t i, size_t k, double sum, size_t m)
 static double
 bf_dp(const float *C, size_t na, size_t nb, double occ, int reverse)
 {
-	struct bf_dp b = {.C = C, .na = na, .nb = nb, .occ = occ, .best = HUGE_VAL};
+	struct bf_dp b = {
+	    .C = C, .na = na, .nb = nb, .occ = occ, .best = HUGE_VAL};
 	if (na == 0 || nb == 0)
 		return occ * (double)(na + nb);
 	for (size_t t = 0; t < na; t++)
@@ -255,7 +265,8 @@ bf_dp(const float *C, size_t na, size_t nb, double occ, int reverse)
 			for (size_t i = 0; i < na; i++)
 				b.ia[i] = (t + i) % na;
 			for (size_t q = 0; q < nb; q++)
-				b.kb[q] = reverse ? (s + nb - q) % nb : (s + q) % nb;
+				b.kb[q] =
+				    reverse ? (s + nb - q) % nb : (s + q) % nb;
 			bf_dp_rec(&b, 0, 0, 0, 0);
 		}
 	return b.best;
@@ -264,8 +275,8 @@ bf_dp(const float *C, size_t na, size_t nb, double occ, int reverse)
 /* to is a cyclic order-preserving matching (its partners, taken in A's
  * order, go once round B in the given direction) and costs *cost. */
 static void
-check_dp_result(const float *C, size_t na, size_t nb, double occ,
-		int reverse, const uint32_t *to, double cost)
+check_dp_result(const float *C, size_t na, size_t nb, double occ, int reverse,
+		const uint32_t *to, double cost)
 {
 	size_t matched = 0, turn = 0;
 	uint32_t first = ASSIGN_NONE, prev = ASSIGN_NONE;
@@ -284,7 +295,8 @@ check_dp_result(const float *C, size_t na, size_t nb, double occ,
 		if (first == ASSIGN_NONE)
 			first = j;
 		else
-			turn += reverse ? (prev + nb - j) % nb : (j + nb - prev) % nb;
+			turn += reverse ? (prev + nb - j) % nb
+					: (j + nb - prev) % nb;
 		if (prev != ASSIGN_NONE && prev == j)
 			ok = 0;
 		prev = j;
@@ -327,14 +339,23 @@ test_dp_brute(struct assign_ws *ws)
 		double ref = bf_dp(C, na, nb, (float)occ, reverse);
 		for (int naive = 0; naive < 2; naive++) {
 			double cost = -1;
-			int rc = naive ? assign_dp_cyclic_naive(ws, C, na, nb, (float)occ, reverse, to, &cost)
-				       : assign_dp_cyclic(ws, C, na, nb, (float)occ, reverse, to, &cost);
+			int rc =
+			    naive ? assign_dp_cyclic_naive(ws, C, na, nb,
+							   (float)occ, reverse,
+							   to, &cost)
+				  : assign_dp_cyclic(ws, C, na, nb, (float)occ,
+						     reverse, to, &cost);
 			require(rc == 0);
-			check_dp_result(C, na, nb, (float)occ, reverse, to, cost);
+			check_dp_result(C, na, nb, (float)occ, reverse, to,
+					cost);
 			if (fabs(cost - ref) > 1e-9 * (1 + ref)) {
 				if (bad++ < 5)
-					fprintf(stderr, "dp%s %zux%zu occ %g rev %d trial %d: %.9g, brute force %.9g\n",
-						naive ? " naive" : "", na, nb, occ, reverse, trial, cost, ref);
+					fprintf(
+					    stderr,
+					    "dp%s %zux%zu occ %g rev %d trial "
+					    "%d: %.9g, brute force %.9g\n",
+					    naive ? " naive" : "", na, nb, occ,
+					    reverse, trial, cost, ref);
 			}
 		}
 	}
@@ -357,13 +378,17 @@ test_dp_fast_vs_naive(struct assign_ws *ws)
 		fill_random(C, na * nb, kind);
 		float occ = kind ? (float)rndn(3) : (float)(0.8 * rnd());
 		double cf, cn;
-		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to, &cf) == 0);
+		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to,
+					 &cf) == 0);
 		check_dp_result(C, na, nb, occ, reverse, to, cf);
-		require(assign_dp_cyclic_naive(ws, C, na, nb, occ, reverse, to, &cn) == 0);
+		require(assign_dp_cyclic_naive(ws, C, na, nb, occ, reverse, to,
+					       &cn) == 0);
 		check_dp_result(C, na, nb, occ, reverse, to, cn);
 		if (fabs(cf - cn) > 1e-9 * (1 + cn)) {
 			if (bad++ < 5)
-				fprintf(stderr, "dp %zux%zu occ %g rev %d: fast %.12g, naive %.12g\n",
+				fprintf(stderr,
+					"dp %zux%zu occ %g rev %d: fast %.12g, "
+					"naive %.12g\n",
 					na, nb, (double)occ, reverse, cf, cn);
 		}
 	}
@@ -383,17 +408,21 @@ test_dp_starts(struct assign_ws *ws)
 		float occ = (float)(0.2 + 0.6 * rnd());
 		fill_random(C, na * nb, 0);
 		double c0, c1, c2;
-		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to, &c0) == 0);
+		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to,
+					 &c0) == 0);
 		size_t t = rndn(na), u = rndn(nb);
 		for (size_t i = 0; i < na; i++)
 			for (size_t j = 0; j < nb; j++)
-				R[i * nb + j] = C[((i + t) % na) * nb + (j + u) % nb];
-		require(assign_dp_cyclic(ws, R, na, nb, occ, reverse, to, &c1) == 0);
+				R[i * nb + j] =
+				    C[((i + t) % na) * nb + (j + u) % nb];
+		require(assign_dp_cyclic(ws, R, na, nb, occ, reverse, to,
+					 &c1) == 0);
 		assert_near(c1, c0, 1e-9 * c0);
 		for (size_t i = 0; i < na; i++)
 			for (size_t j = 0; j < nb; j++)
 				R[i * nb + j] = C[i * nb + nb - 1 - j];
-		require(assign_dp_cyclic(ws, R, na, nb, occ, !reverse, to, &c2) == 0);
+		require(assign_dp_cyclic(ws, R, na, nb, occ, !reverse, to,
+					 &c2) == 0);
 		assert_near(c2, c0, 1e-9 * c0);
 	}
 }
@@ -415,26 +444,40 @@ test_diagonal(struct assign_ws *ws)
 					for (size_t j = 0; j < n; j++)
 						C[i * n + j] = 1;
 				for (size_t i = 0; i < n; i++)
-					C[i * n + (rev ? (s + n - i) % n : (i + s) % n)] = 0;
+					C[i * n + (rev ? (s + n - i) % n
+						       : (i + s) % n)] = 0;
 				for (int solver = 0; solver < 3; solver++) {
-					int rc = solver == 0 ? assign_hungarian(ws, C, n, n, to, &cost)
-						 : solver == 1 ? assign_dp_cyclic(ws, C, n, n, 0.75f, rev, to, &cost)
-							       : assign_dp_cyclic_naive(ws, C, n, n, 0.75f, rev, to, &cost);
+					int rc =
+					    solver == 0
+						? assign_hungarian(ws, C, n, n,
+								   to, &cost)
+					    : solver == 1
+						? assign_dp_cyclic(ws, C, n, n,
+								   0.75f, rev,
+								   to, &cost)
+						: assign_dp_cyclic_naive(
+						      ws, C, n, n, 0.75f, rev,
+						      to, &cost);
 					require(rc == 0);
 					wrong += cost != 0;
 					for (size_t i = 0; i < n; i++)
-						wrong += to[i] != (rev ? (s + n - i) % n : (i + s) % n);
+						wrong += to[i] !=
+							 (rev ? (s + n - i) % n
+							      : (i + s) % n);
 				}
 				if (n >= 3) {
 					/* The other way round, the diagonal
 					 * cannot be walked. */
-					require(assign_dp_cyclic(ws, C, n, n, 0.75f, !rev, to, &cost) == 0);
+					require(assign_dp_cyclic(
+						    ws, C, n, n, 0.75f, !rev,
+						    to, &cost) == 0);
 					wrong += !(cost > 0);
 				}
 			}
 		}
 		if (wrong)
-			fprintf(stderr, "diagonal n = %zu: %zu wrong\n", n, wrong);
+			fprintf(stderr, "diagonal n = %zu: %zu wrong\n", n,
+				wrong);
 		assert_eq(wrong, 0);
 	}
 }
@@ -451,7 +494,8 @@ test_occlusion(struct assign_ws *ws)
 		int reverse = trial % 2;
 		double cost;
 		fill_random(C, na * nb, 2);
-		require(assign_dp_cyclic(ws, C, na, nb, 0, reverse, to, &cost) == 0);
+		require(assign_dp_cyclic(ws, C, na, nb, 0, reverse, to,
+					 &cost) == 0);
 		assert_near(cost, 0, 0);
 		size_t matched = 0;
 		for (size_t i = 0; i < na; i++)
@@ -459,20 +503,24 @@ test_occlusion(struct assign_ws *ws)
 		assert_eq(matched, 0);
 
 		const float big = 1e4f;
-		require(assign_dp_cyclic(ws, C, na, nb, big, reverse, to, &cost) == 0);
+		require(assign_dp_cyclic(ws, C, na, nb, big, reverse, to,
+					 &cost) == 0);
 		check_dp_result(C, na, nb, big, reverse, to, cost);
 		size_t n = na < nb ? na : nb, gap = na < nb ? nb - na : na - nb;
 		matched = 0;
 		for (size_t i = 0; i < na; i++)
 			matched += to[i] != ASSIGN_NONE;
 		assert_eq(matched, n);
-		check(cost >= big * (double)gap && cost < big * (double)gap + (double)n + 1e-6);
+		check(cost >= big * (double)gap &&
+		      cost < big * (double)gap + (double)n + 1e-6);
 		if (na == nb) {
 			/* No skip: a cyclic shift of B, in the asked
 			 * direction. */
 			size_t off = 0;
 			for (size_t i = 0; i < na; i++) {
-				size_t want = reverse ? (to[0] + nb - i % nb) % nb : (to[0] + i) % nb;
+				size_t want = reverse
+						  ? (to[0] + nb - i % nb) % nb
+						  : (to[0] + i) % nb;
 				off += to[i] != want;
 			}
 			assert_eq(off, 0);
