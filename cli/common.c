@@ -135,6 +135,7 @@ enum {
 	OPT_NO_MIRROR,
 	OPT_COST,
 	OPT_SC_WEIGHT,
+	OPT_OCCLUSION,
 };
 
 const struct option cli_shape_longopts[] = {
@@ -164,6 +165,7 @@ const struct option cli_shape_longopts[] = {
 	{"no-mirror", no_argument, NULL, OPT_NO_MIRROR},
 	{"cost", required_argument, NULL, OPT_COST},
 	{"sc-weight", required_argument, NULL, OPT_SC_WEIGHT},
+	{"occlusion", required_argument, NULL, OPT_OCCLUSION},
 	{NULL, 0, NULL, 0},
 };
 
@@ -305,8 +307,12 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 			m->matching = GSC_MATCHING_BEST;
 		else if (!strcmp(arg, "anchor"))
 			m->matching = GSC_MATCHING_ANCHOR;
+		else if (!strcmp(arg, "hungarian"))
+			m->matching = GSC_MATCHING_HUNGARIAN;
+		else if (!strcmp(arg, "dp"))
+			m->matching = GSC_MATCHING_DP;
 		else
-			return cli_bad(prog, "matching", arg, "best or anchor");
+			return cli_bad(prog, "matching", arg, "best, anchor, hungarian or dp");
 		return 0;
 	case OPT_ANCHORS:
 		if (cli_parse_size(arg, &z) || z > 2)
@@ -332,6 +338,10 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 		return 0;
 	case OPT_NO_MIRROR:
 		m->mirror = 0;
+		return 0;
+	case OPT_OCCLUSION:
+		if (cli_parse_double(arg, &m->occlusion) || m->occlusion < 0)
+			return cli_bad(prog, "occlusion", arg, "a number >= 0");
 		return 0;
 	case OPT_SC_WEIGHT:
 		if (cli_parse_double(arg, &m->sc_weight) || m->sc_weight < 0)
@@ -388,23 +398,28 @@ cli_shape_help(FILE *f)
 		"  --nbins N                 bins per side (%zu)\n"
 		"  --form ring|two-sided     pool both sides or keep them apart (%s)\n"
 		"Matching options:\n"
-		"  --matching best|anchor    best match, or with anchors (%s)\n"
-		"  --anchors 0|1|2           anchor pairs (%u)\n"
+		"  --matching M              best, anchor (section 3.2), hungarian\n"
+		"                            (one-to-one) or dp (order-preserving) (%s)\n"
+		"  --anchors 0|1|2           anchor pairs (all but best) (%u)\n"
 		"  --c1 X, --c2 X            anchor weights, in mean A_S entries (%g, %g)\n"
 		"  --penalty X               second-anchor penalty, same unit (%g)\n"
 		"  --symmetric, --one-way    cost both ways or A to B only (%s)\n"
 		"  --mirror, --no-mirror     also try B's mirror image (%s)\n"
 		"  --cost dissim|desc        charge the matched DisSim, or only the\n"
 		"                            descriptor distance A_S (%s)\n"
-		"  --sc-weight X             gsc+sc: weight of the shape context (%g)\n",
+		"  --sc-weight X             gsc+sc: weight of the shape context (%g)\n"
+		"  --occlusion X             dp: cost of an unmatched point, in mean\n"
+		"                            A_S entries (%g)\n",
 		d.n_points, d.w, d.n_signal, d.unit, d.clip,
 		cli_name_thresh(d.thresh), cp, d.tau_factor,
 		d.clip_pos ? "on" : "off",
 		d.bins == GSC_BINS_EXP ? "exp" : "repeat", d.n_bins,
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
-		m.matching == GSC_MATCHING_BEST ? "best" : "anchor", m.anchors,
+		m.matching == GSC_MATCHING_BEST ? "best"
+		: m.matching == GSC_MATCHING_ANCHOR ? "anchor"
+		: m.matching == GSC_MATCHING_HUNGARIAN ? "hungarian" : "dp", m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
-		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight);
+		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight, m.occlusion);
 }
 
 void

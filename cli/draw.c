@@ -82,13 +82,20 @@ draw_align(const struct gsc_desc *da, const struct gsc_desc *db,
 {
 	double ax = 0, ay = 0, bx = 0, by = 0, re = 0, im = 0;
 	size_t n = da->n;
+	size_t m = 0;
+	for (size_t i = 0; i < n; i++)
+		m += to[i] != GSC_MATCH_NONE;
 	for (size_t i = 0; i < n; i++) {
-		ax += da->p[i].x / (double)n;
-		ay += da->p[i].y / (double)n;
-		bx += db->p[to[i]].x / (double)n;
-		by += db->p[to[i]].y / (double)n;
+		if (to[i] == GSC_MATCH_NONE)
+			continue;
+		ax += da->p[i].x / (double)m;
+		ay += da->p[i].y / (double)m;
+		bx += db->p[to[i]].x / (double)m;
+		by += db->p[to[i]].y / (double)m;
 	}
 	for (size_t i = 0; i < n; i++) {
+		if (to[i] == GSC_MATCH_NONE)
+			continue;
 		double px = da->p[i].x - ax, py = da->p[i].y - ay;
 		double qx = db->p[to[i]].x - bx, qy = db->p[to[i]].y - by;
 		/* sum of conj(q) p */
@@ -147,6 +154,8 @@ cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 	cairo_set_line_width(cr, 0.8);
 	for (size_t i = 0; i < da->n; i++) {
 		double x1, y1, x2, y2, r, g, b;
+		if (to[i] == GSC_MATCH_NONE)
+			continue;
 		draw_xy(&fa, da->p[i], &x1, &y1);
 		draw_xy(&fb, draw_rot(db->p[to[i]], cen, rot), &x2, &y2);
 		draw_hue((double)i / (double)da->n, &r, &g, &b);

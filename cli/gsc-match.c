@@ -17,8 +17,10 @@ usage(FILE *f)
 		".xy, one \"x y\" per line), or a generated shape gen:NAME[,rot=DEG]\n"
 		"[,scale=S][,noise=PX][,seed=N][,size=WxH] (see gsc-gen --list).\n\n"
 		"Output options:\n"
-		"  --json            print {\"a\", \"b\", \"descriptor\", \"cost\", \"pairs\"}\n"
-		"                    with pairs [xa, ya, xb, yb] in image pixel coordinates\n"
+		"  --json            print {\"a\", \"b\", \"descriptor\", \"cost\", \"pairs\",\n"
+		"                    \"unmatched\"}: pairs [xa, ya, xb, yb] in image pixel\n"
+		"                    coordinates, one per point of A; the order-preserving\n"
+		"                    matcher (dp) may leave points unmatched (occluded)\n"
 		"  --png FILE        draw the correspondence as a PNG\n"
 		"  --svg FILE        draw the correspondence as an SVG\n"
 		"  --invert          swap shape and background in images\n"
@@ -116,11 +118,17 @@ main(int argc, char **argv)
 		cli_json_string(stdout, pb);
 		printf(", \"descriptor\": \"%s\", \"cost\": %.9g, \"pairs\": [",
 		       kind_name(so.desc.kind), cost);
+		/* Points the order-preserving matcher left unmatched have
+		 * no pair. */
+		for (size_t i = 0, k = 0; i < da->n; i++)
+			if (to[i] != GSC_MATCH_NONE)
+				printf("%s[%.3f, %.3f, %.3f, %.3f]", k++ ? ", " : "",
+				       da->p[i].x, da->p[i].y, db->p[to[i]].x,
+				       db->p[to[i]].y);
+		size_t un = 0;
 		for (size_t i = 0; i < da->n; i++)
-			printf("%s[%.3f, %.3f, %.3f, %.3f]", i ? ", " : "",
-			       da->p[i].x, da->p[i].y, db->p[to[i]].x,
-			       db->p[to[i]].y);
-		printf("]}\n");
+			un += to[i] == GSC_MATCH_NONE;
+		printf("], \"unmatched\": %zu}\n", un);
 	} else {
 		printf("%.9g\n", cost);
 	}

@@ -38,7 +38,7 @@ void
 gsc_desc_opts_init(struct gsc_desc_opts *o)
 {
 	memset(o, 0, sizeof *o);
-	o->kind = GSC_DESC_GSC;
+	o->kind = GSC_DESC_GSCSC;
 	o->n_points = 100;
 	o->w = 3;
 	o->n_signal = 100;
@@ -58,6 +58,7 @@ void
 gsc_desc_opts_paper(struct gsc_desc_opts *o)
 {
 	gsc_desc_opts_init(o);
+	o->kind = GSC_DESC_GSC;
 	o->thresh = GSC_THRESH_HYST;
 	o->cprime = GSC_CPRIME_MAX;
 	o->cprime_value = 0;

@@ -15,8 +15,16 @@ extern "C" {
 
 enum gsc_matching {
 	GSC_MATCHING_BEST = 0,   /* each point of A to its nearest in B on A_S */
-	GSC_MATCHING_ANCHOR = 1, /* section 3.2: A_S + c1 A_SD1 + c2 A_SD2 */
+	GSC_MATCHING_ANCHOR = 1, /* section 3.2: A_S + c1 A_SD1 + c2 A_SD2,
+				  * each point to its nearest on that */
+	GSC_MATCHING_HUNGARIAN = 2, /* one-to-one assignment on the same */
+	GSC_MATCHING_DP = 3,     /* cyclic order-preserving matching (Scott and
+				  * Longuet-Higgins, as in IDSC), every
+				  * starting point, with an occlusion cost */
 };
+
+/* A point left unmatched by the order-preserving matcher. */
+#define GSC_MATCH_NONE UINT32_MAX
 
 enum gsc_cost {
 	GSC_COST_DISSIM = 0, /* sum of the matched DisSim, anchor terms
@@ -33,6 +41,8 @@ struct gsc_match_opts {
 	int symmetric;     /* cost = mean of both directions */
 	int mirror;        /* also match B's mirror image; keep the cheaper */
 	enum gsc_cost cost;
+	double occlusion;  /* DP: cost of leaving a point unmatched, in mean
+			    * A_S entries */
 	double sc_weight;  /* gsc+sc descriptors: weight of the shape-context
 			    * distance against the geodesic one, each
 			    * normalised by its mean over the pair */
@@ -58,7 +68,9 @@ struct gsc_match_info {
 };
 
 /* Matches a onto b.  to (if not NULL, a->n entries) receives, for every point
- * i of a, the index of its match in b; info (if not NULL) the details.
+ * i of a, the index of its match in b (GSC_MATCH_NONE for a point the DP
+ * left unmatched, or that the Hungarian had no partner for); info (if not
+ * NULL) the details.
  * *cost is the shape dissimilarity: the sum over a's points of DisSim with
  * their matches (mean of both directions if o->symmetric).  Descriptors must
  * be of the same kind and dimension (GSC_EINVAL otherwise). */

@@ -60,7 +60,8 @@ GSC_API int gsc_shapegen_label(const struct gsc_contour *poly,
  * (generator parameter ua[i]) matched to point to[i] of B (parameters ub,
  * arc positions sb as fractions of B's perimeter), err[i] receives the
  * geodesic distance, as a fraction of B's perimeter, from to[i] to the true
- * match (the point of B whose parameter is nearest ua[i]). */
+ * match (the point of B whose parameter is nearest ua[i]); 0.5, the worst,
+ * for a point left unmatched (to[i] >= nb). */
 GSC_API void gsc_shapegen_match_errors(const double *ua, size_t na,
 				       const double *ub, const float *sb,
 				       size_t nb, const uint32_t *to,
@@ -177,6 +178,17 @@ GSC_API int gsc_artic_map(const struct gsc_artic *from,
 			  const struct gsc_artic *to,
 			  const struct gsc_shapegen_opts *oto,
 			  struct gsc_point p, struct gsc_point *q);
+
+/* The part gsc_artic_map takes p (a boundary point of a as placed by o) to
+ * lie on: the index of its body in the order of the tree, 0 the root, the
+ * k-th joint of gsc_artic_joints carrying body k + 1.  With margin not
+ * NULL, *margin receives how much farther (px) the nearest outline of any
+ * other part is: small within a px or so of where two parts' outlines
+ * meet (at a joint, or where one part crosses another), where the material
+ * point is ambiguous. */
+GSC_API size_t gsc_artic_part(const struct gsc_artic *a,
+			      const struct gsc_shapegen_opts *o,
+			      struct gsc_point p, double *margin);
 
 /* Errors of a correspondence against the truth, like
  * gsc_shapegen_match_errors: da and db describe instances a and b as

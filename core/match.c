@@ -27,6 +27,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "assign-priv.h"
 #include "gsc-match.h"
 
 struct gsc_match_ws {
@@ -36,15 +37,17 @@ struct gsc_match_ws {
 	float *row;     /* scratch, one row */
 	float *colmin;  /* nb */
 	uint32_t *colarg; /* nb */
+	uint32_t *to;   /* na, the solvers' matching when the caller wants none */
+	struct assign_ws *as;
 	float *da, *db; /* 2 x na, 2 x nb: distances to the anchors */
-	size_t capA, capA2, capbt, caprow, capcol, capcarg, capda, capdb;
+	size_t capto, capA, capA2, capbt, caprow, capcol, capcarg, capda, capdb;
 };
 
 void
 gsc_match_opts_init(struct gsc_match_opts *o)
 {
 	memset(o, 0, sizeof *o);
-	o->matching = GSC_MATCHING_ANCHOR;
+	o->matching = GSC_MATCHING_DP;
 	o->anchors = 2;
 	o->c1 = 4;
 	o->c2 = 4;
@@ -52,13 +55,15 @@ gsc_match_opts_init(struct gsc_match_opts *o)
 	o->symmetric = 0;
 	o->mirror = 0;
 	o->cost = GSC_COST_DESC;
-	o->sc_weight = 2;
+	o->sc_weight = 4;
+	o->occlusion = 0.4;
 }
 
 void
 gsc_match_opts_paper(struct gsc_match_opts *o)
 {
 	gsc_match_opts_init(o);
+	o->matching = GSC_MATCHING_ANCHOR;
 	o->c1 = 1;
 	o->c2 = 1;
 	o->penalty = 1;
@@ -70,7 +75,12 @@ gsc_match_opts_paper(struct gsc_match_opts *o)
 struct gsc_match_ws *
 gsc_match_ws_new(void)
 {
-	return calloc(1, sizeof(struct gsc_match_ws));
+	struct gsc_match_ws *ws = calloc(1, sizeof *ws);
+	if (ws && !(ws->as = assign_ws_new())) {
+		free(ws);
+		return NULL;
+	}
+	return ws;
 }
 
 void
@@ -84,6 +94,8 @@ gsc_match_ws_free(struct gsc_match_ws *ws)
 	free(ws->row);
 	free(ws->colmin);
 	free(ws->colarg);
+	free(ws->to);
+	assign_ws_free(ws->as);
 	free(ws->da);
 	free(ws->db);
 	free(ws);
@@ -115,6 +127,7 @@ match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim,
 	    match_grow(&ws->row, &ws->caprow, n > dim ? n : dim, sizeof(float)) ||
 	    match_grow(&ws->colmin, &ws->capcol, nb, sizeof(float)) ||
 	    match_grow(&ws->colarg, &ws->capcarg, nb, sizeof(uint32_t)) ||
+	    match_grow(&ws->to, &ws->capto, na, sizeof(uint32_t)) ||
 	    match_grow(&ws->da, &ws->capda, 2 * na, sizeof(float)) ||
 	    match_grow(&ws->db, &ws->capdb, 2 * nb, sizeof(float)))
 		return -1;
@@ -430,24 +443,47 @@ match_final(float *restrict A, size_t na, size_t nb, const float *restrict da,
 	return sum;
 }
 
-/* One orientation of B: fills A, runs the matcher, returns the cost. */
-static double
+/* Adds the anchor terms to A in place (the DisSim of section 3.2), for the
+ * one-to-one and order-preserving solvers. */
+MATCH_CLONES static void
+match_add_terms(float *restrict A, size_t na, size_t nb, const float *restrict da,
+		const float *restrict db, float c1, float c2, unsigned nanch)
+{
+	for (size_t i = 0; i < na && nanch; i++) {
+		float *restrict r = A + i * nb;
+		const float x1 = da[i], x2 = nanch >= 2 ? da[na + i] : 0;
+		const float *db1 = db, *db2 = db + nb;
+		for (size_t j = 0; j < nb; j++) {
+			float e1 = x1 - db1[j], e2 = nanch >= 2 ? x2 - db2[j] : 0;
+			r[j] += c1 * e1 * e1 + c2 * e2 * e2;
+		}
+	}
+}
+
+/* One orientation of B (mirrored: B's rows are its mirror image, so its
+ * order runs backwards): fills A, runs the matcher, returns the cost. */
+static int
 match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	   const struct gsc_desc *b, const struct gsc_match_opts *o,
-	   uint32_t *to, struct gsc_match_info *info)
+	   int mirrored, uint32_t *to, struct gsc_match_info *info,
+	   double *out)
 {
 	size_t na = a->n, nb = b->n;
 	float *A = ws->A;
 	match_fill(a, b, ws->bt, A, ws->A2, (float)o->sc_weight);
+	/* The proximity heuristic belongs to the best-match family; the
+	 * one-to-one and order-preserving solvers work on A_S itself. */
 	unsigned nanch = o->matching == GSC_MATCHING_ANCHOR ? o->anchors : 0;
-	float c1 = 0, c2 = 0;
+	int solver = o->matching == GSC_MATCHING_HUNGARIAN || o->matching == GSC_MATCHING_DP;
+	float c1 = 0, c2 = 0, mean = 0;
 	size_t ai[2] = {0, 0}, bj[2] = {0, 0};
-	if (nanch) {
-		float mean;
+	if (nanch || solver) {
 		size_t at;
 		match_stats(A, na * nb, nb, &mean, &at);
 		ai[0] = at / nb;
 		bj[0] = at % nb;
+	}
+	if (nanch) {
 		match_geodesic(a->s, na, a->s[ai[0]], ws->da);
 		match_geodesic(b->s, nb, b->s[bj[0]], ws->db);
 		c1 = (float)o->c1 * mean;
@@ -461,14 +497,38 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		}
 	}
 	int desc_only = o->cost == GSC_COST_DESC && nanch;
-	double cs = 0;
-	double cost = match_final(A, na, nb, ws->da, ws->db, c1, c2, nanch,
-				  desc_only, o->symmetric ? ws->colmin : NULL,
-				  o->symmetric && desc_only ? ws->colarg : NULL,
-				  &cs, to);
-	/* Both directions, on the scale of A's point count. */
-	if (o->symmetric)
-		cost = 0.5 * (cost + cs * (double)na / (double)nb);
+	double cost;
+	if (solver) {
+		/* One-to-one (Hungarian) or order-preserving (cyclic DP) on
+		 * the DisSim matrix; the cost charged is the matched A_S (or
+		 * DisSim) plus the occlusion cost of every skipped point. */
+		uint32_t *t = to ? to : ws->to;
+		double sc;
+		int rc;
+		match_add_terms(A, na, nb, ws->da, ws->db, c1, c2, nanch);
+		if (o->matching == GSC_MATCHING_HUNGARIAN)
+			rc = assign_hungarian(ws->as, A, na, nb, t, &sc);
+		else
+			rc = assign_dp_cyclic(ws->as, A, na, nb, (float)o->occlusion * mean,
+					      mirrored, t, &sc);
+		if (rc)
+			return rc;
+		cost = sc;
+		if (desc_only)
+			for (size_t i = 0; i < na; i++)
+				if (t[i] != GSC_MATCH_NONE)
+					cost -= match_terms(ws->da, ws->db, na, nb, i, t[i],
+							    c1, c2, nanch);
+	} else {
+		double cs = 0;
+		cost = match_final(A, na, nb, ws->da, ws->db, c1, c2, nanch,
+				   desc_only, o->symmetric ? ws->colmin : NULL,
+				   o->symmetric && desc_only ? ws->colarg : NULL,
+				   &cs, to);
+		/* Both directions, on the scale of A's point count. */
+		if (o->symmetric)
+			cost = 0.5 * (cost + cs * (double)na / (double)nb);
+	}
 	if (info) {
 		info->cost = cost;
 		info->n_anchors = nanch;
@@ -477,7 +537,8 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 			info->anchor_b[k] = bj[k];
 		}
 	}
-	return cost;
+	*out = cost;
+	return 0;
 }
 
 int
@@ -489,13 +550,17 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	int rc = match_check(a, b, err);
 	if (rc)
 		return rc;
-	if (o->anchors > 2 || o->matching > GSC_MATCHING_ANCHOR)
+	if (o->anchors > 2 || o->matching > GSC_MATCHING_DP)
 		return gsc_err_set(err, GSC_ERANGE, "anchors must be 0, 1 or 2");
+	if (!(o->occlusion >= 0))
+		return gsc_err_set(err, GSC_ERANGE, "occlusion cost must be >= 0");
 	if (match_reserve(ws, a->n, b->n, b->dim, a->metric == GSC_METRIC_MIXED))
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	struct gsc_match_info i0, i1;
+	double c, cm;
 	match_transpose(b, 0, ws->bt, ws->row);
-	double c = match_pass(ws, a, b, o, to, &i0);
+	if ((rc = match_pass(ws, a, b, o, 0, to, &i0, &c)))
+		return gsc_err_set(err, rc, "out of memory");
 	i0.mirrored = 0;
 	/* A ring curvature descriptor is its own mirror image. */
 	int mirror = o->mirror && (b->form == GSC_FORM_TWOSIDED ||
@@ -504,13 +569,14 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		/* The mirrored pass overwrites to only if it wins: run it
 		 * into scratch first when correspondences are wanted. */
 		match_transpose(b, 1, ws->bt, ws->row);
-		double cm = match_pass(ws, a, b, o, NULL, &i1);
+		if ((rc = match_pass(ws, a, b, o, 1, NULL, &i1, &cm)))
+			return gsc_err_set(err, rc, "out of memory");
 		if (cm < c) {
 			c = cm;
 			i1.mirrored = 1;
 			i0 = i1;
-			if (to)
-				match_pass(ws, a, b, o, to, NULL);
+			if (to && (rc = match_pass(ws, a, b, o, 1, to, NULL, &cm)))
+				return gsc_err_set(err, rc, "out of memory");
 		}
 	}
 	if (info)

@@ -863,6 +863,11 @@ gsc_shapegen_match_errors(const double *ua, size_t na, const double *ub,
 				best = j;
 			}
 		}
+		/* A point left unmatched counts as the worst error. */
+		if (to[i] >= nb) {
+			err[i] = 0.5;
+			continue;
+		}
 		double e = fabs((double)sb[to[i]] - (double)sb[best]);
 		err[i] = e > 0.5 ? 1 - e : e;
 	}
@@ -1415,10 +1420,10 @@ static const struct artic_prim artic_scissors_prim[] = {
 
 /* Pliers: short thick jaws, a large pivot, long handles with grips. */
 static const struct shapegen_vert artic_pliers_jaw_a[] = {
-	{-8, -8, 3}, {14, -8, 8}, {35, -2.5, 2.5}, {35, 0.5, 1}, {-4, 1.5, 1},
+	{-9, -11, 4}, {12, -11, 8}, {36, -4, 3}, {37, 0.5, 1}, {-4, 1.5, 1},
 };
 static const struct shapegen_vert artic_pliers_jaw_b[] = {
-	{-8, 8, 3}, {14, 8, 8}, {35, 2.5, 2.5}, {35, -0.5, 1}, {-4, -1.5, 1},
+	{-9, 11, 4}, {12, 11, 8}, {36, 4, 3}, {37, -0.5, 1}, {-4, -1.5, 1},
 };
 static const struct artic_body artic_pliers_body[] = {
 	{-1, 0, 0, 0, 0, 0},
@@ -1426,7 +1431,7 @@ static const struct artic_body artic_pliers_body[] = {
 	{0, 0, 0, -1, -22, 0},
 };
 static const struct artic_prim artic_pliers_prim[] = {
-	ARTIC_ELL(0, 0, 0, 8, 8, 0),
+	ARTIC_ELL(0, 0, 0, 9, 9, 0),
 	ARTIC_P(1, artic_pliers_jaw_a),
 	ARTIC_CAP(1, -2, 2, 7, -35, 8, 5.5),
 	ARTIC_CAP(1, -35, 9, 6.5, -80, 14, 6),
@@ -1449,9 +1454,9 @@ static const struct artic_body artic_human_body[] = {
 	{0, 13, -25, 15, 135, 2},     /* right upper arm */
 	{4, 0, 26, 0, 90, 3},         /* right forearm */
 	{0, -8, 20, -5, -55, 1},      /* left thigh */
-	{6, 0, 30, 0, 90, 4},         /* left shin */
+	{6, 0, 30, 10, -70, 4},       /* left shin */
 	{0, 8, 20, 5, 55, 3},         /* right thigh */
-	{8, 0, 30, 0, -90, 0},        /* right shin */
+	{8, 0, 30, -10, 70, 0},       /* right shin */
 };
 static const struct artic_prim artic_human_prim[] = {
 	ARTIC_P(0, artic_human_torso),
@@ -1482,8 +1487,8 @@ static const struct shapegen_vert artic_lamp_shade[] = {
 static const struct artic_body artic_lamp_body[] = {
 	{-1, 0, 0, 0, 0, 0},
 	{0, 0, -15, -55, 35, 0},   /* lower arm */
-	{1, 0, -46, 60, 150, 1},   /* upper arm */
-	{2, 0, -42, -70, 50, 2},   /* head */
+	{1, 0, -46, 40, 125, 1},   /* upper arm */
+	{2, 0, -42, -60, 40, 2},   /* head */
 };
 static const struct artic_prim artic_lamp_prim[] = {
 	ARTIC_P(0, artic_lamp_base),
@@ -1502,42 +1507,43 @@ static const struct shapegen_vert artic_dog_ear[] = {
 };
 static const struct artic_body artic_dog_body[] = {
 	{-1, 0, 0, 0, 0, 0},
-	{0, 26, -6, -25, 35, 4},    /* head */
-	{0, -31, -4, -40, 50, 2},   /* tail */
-	{0, 22, 6, -35, 35, 0},     /* front leg, near */
-	{3, 0, 18, 0, -60, 1},
-	{0, 16, 6, 35, -35, 0},     /* front leg, far */
-	{5, 0, 18, -60, 0, 1},
-	{0, -22, 6, 35, -35, 3},    /* hind leg, near */
-	{7, 0, 18, 0, 60, 2},
-	{0, -16, 6, -35, 35, 3},    /* hind leg, far */
-	{9, 0, 18, 60, 0, 2},
+	{0, 28, -5, -25, 25, 4},    /* head */
+	{0, -33, -3, -40, 50, 2},   /* tail */
+	{0, 21, 6, -20, 32, 0},     /* front leg, near */
+	{3, 0, 22, 0, -40, 1},
+	{0, 21, 6, 32, -20, 0},     /* front leg, far */
+	{5, 0, 22, -40, 0, 1},
+	{0, -21, 5, 20, -32, 3},    /* hind leg, near */
+	{7, 0, 22, 10, -40, 2},
+	{0, -21, 5, -32, 20, 3},    /* hind leg, far */
+	{9, 0, 22, -40, 10, 2},
 };
 static const struct artic_prim artic_dog_prim[] = {
-	ARTIC_ELL(0, 0, 0, 34, 13, 0),
+	ARTIC_ELL(0, 0, 0, 36, 11, 0),
+	ARTIC_ELL(0, 20, 1, 15, 12, 0),
 	ARTIC_CAP(1, 0, 0, 7, 12, -14, 6),
 	ARTIC_ELL(1, 15, -18, 10, 7, -10),
 	ARTIC_CAP(1, 18, -17, 5, 30, -13, 3.5),
 	ARTIC_P(1, artic_dog_ear),
 	ARTIC_CAP(2, 0, 0, 3.5, -22, -10, 2),
-	ARTIC_CAP(3, 0, 0, 6, 0, 18, 4.5),
-	ARTIC_CAP(4, 0, 0, 4.5, 0, 16, 3.5),
-	ARTIC_CAP(4, 0, 16, 3.5, 5, 17, 3),
-	ARTIC_CAP(5, 0, 0, 6, 0, 18, 4.5),
-	ARTIC_CAP(6, 0, 0, 4.5, 0, 16, 3.5),
-	ARTIC_CAP(6, 0, 16, 3.5, 5, 17, 3),
-	ARTIC_CAP(7, 0, 0, 6, 0, 18, 4.5),
-	ARTIC_CAP(8, 0, 0, 4.5, 0, 16, 3.5),
-	ARTIC_CAP(8, 0, 16, 3.5, 5, 17, 3),
-	ARTIC_CAP(9, 0, 0, 6, 0, 18, 4.5),
-	ARTIC_CAP(10, 0, 0, 4.5, 0, 16, 3.5),
-	ARTIC_CAP(10, 0, 16, 3.5, 5, 17, 3),
+	ARTIC_CAP(3, 0, 0, 6.5, 0, 22, 4.5),
+	ARTIC_CAP(4, 0, 0, 4.5, 0, 20, 3.5),
+	ARTIC_CAP(4, 0, 20, 3.5, 6, 21, 3),
+	ARTIC_CAP(5, 0, 0, 6.5, 0, 22, 4.5),
+	ARTIC_CAP(6, 0, 0, 4.5, 0, 20, 3.5),
+	ARTIC_CAP(6, 0, 20, 3.5, 6, 21, 3),
+	ARTIC_CAP(7, 0, 0, 6.5, 0, 22, 4.5),
+	ARTIC_CAP(8, 0, 0, 4.5, 0, 20, 3.5),
+	ARTIC_CAP(8, 0, 20, 3.5, 6, 21, 3),
+	ARTIC_CAP(9, 0, 0, 6.5, 0, 22, 4.5),
+	ARTIC_CAP(10, 0, 0, 4.5, 0, 20, 3.5),
+	ARTIC_CAP(10, 0, 20, 3.5, 6, 21, 3),
 };
 
 /* A bird in flight seen from above: body, head and beak, a fanned tail,
  * two-segment wings flapping together. */
 static const struct shapegen_vert artic_bird_beak[] = {
-	{-3.5, -32, 0.5}, {0, -42, 1}, {3.5, -32, 0.5},
+	{-3.5, -29, 0.5}, {0, -42, 1}, {3.5, -29, 0.5},
 };
 static const struct shapegen_vert artic_bird_tail[] = {
 	{-4, 16, 2}, {-15, 40, 3}, {0, 36, 2}, {15, 40, 3}, {4, 16, 2},
@@ -1587,8 +1593,8 @@ static const struct shapegen_vert artic_exc_bucket[] = {
 static const struct artic_body artic_exc_body[] = {
 	{-1, 0, 0, 0, 0, 0},
 	{0, 8, -12, -25, 25, 0},    /* boom */
-	{1, 56, -8, -55, 55, 1},    /* stick */
-	{2, 0, 36, -70, 60, 2},     /* bucket */
+	{1, 56, -8, -20, 65, 1},    /* stick */
+	{2, 0, 36, -60, 40, 2},     /* bucket */
 };
 static const struct artic_prim artic_exc_prim[] = {
 	ARTIC_P(0, artic_exc_tracks),
@@ -1599,35 +1605,38 @@ static const struct artic_prim artic_exc_prim[] = {
 	ARTIC_P(3, artic_exc_bucket),
 };
 
-/* A hand, palm on: four two-segment fingers that spread and bend, and a
- * thumb that swings out. */
+/* A hand, palm on: four two-segment fingers that spread, and a thumb
+ * that swings out. */
 static const struct shapegen_vert artic_hand_palm[] = {
-	{-22, -22, 6}, {-18, 24, 10}, {18, 24, 8}, {22, -22, 6},
+	{-25, -22, 7}, {-19, 24, 10}, {19, 24, 8}, {25, -22, 7},
 };
+/* The fingers fan out together (base joints in one group, tips in
+ * another), each at least as far as its inner neighbour, so that they
+ * never close onto each other. */
 static const struct artic_body artic_hand_body[] = {
 	{-1, 0, 0, 0, 0, 0},
-	{0, -16, -20, 5, 25, 0},    /* little */
-	{1, 0, -17, 0, 30, 1},
-	{0, -6, -22, 0, 15, 1},     /* ring */
-	{3, 0, -21, 0, 25, 2},
-	{0, 5, -22, -5, 10, 2},     /* middle */
-	{5, 0, -23, -25, 20, 3},
-	{0, 16, -20, -20, 5, 3},    /* index */
-	{7, 0, -21, -30, 10, 4},
-	{0, 18, 8, -20, -85, 4},    /* thumb */
-	{9, 0, -18, -35, 10, 0},
+	{0, -19, -19, 0, 30, 0},    /* little */
+	{1, 0, -20, 0, 25, 1},
+	{0, -6.5, -21, 0, 12, 0},   /* ring */
+	{3, 0, -25, 0, 12, 1},
+	{0, 6.5, -21, 0, -6, 0},    /* middle */
+	{5, 0, -27, 0, -5, 1},
+	{0, 19, -19, 0, -22, 0},    /* index */
+	{7, 0, -25, 0, -20, 1},
+	{0, 20, 8, -15, -85, 2},    /* thumb */
+	{9, 0, -18, -35, 10, 3},
 };
 static const struct artic_prim artic_hand_prim[] = {
 	ARTIC_P(0, artic_hand_palm),
 	ARTIC_CAP(0, 0, 20, 15, 0, 36, 13),
-	ARTIC_CAP(1, 0, 0, 4.5, 0, -17, 4),
-	ARTIC_CAP(2, 0, 0, 4, 0, -13, 3.5),
-	ARTIC_CAP(3, 0, 0, 5, 0, -21, 4.5),
-	ARTIC_CAP(4, 0, 0, 4.5, 0, -17, 4),
-	ARTIC_CAP(5, 0, 0, 5, 0, -23, 4.5),
-	ARTIC_CAP(6, 0, 0, 4.5, 0, -18, 4),
-	ARTIC_CAP(7, 0, 0, 5, 0, -21, 4.5),
-	ARTIC_CAP(8, 0, 0, 4.5, 0, -16, 4),
+	ARTIC_CAP(1, 0, 0, 4, 0, -20, 3.5),
+	ARTIC_CAP(2, 0, 0, 3.5, 0, -15, 3),
+	ARTIC_CAP(3, 0, 0, 4.5, 0, -25, 4),
+	ARTIC_CAP(4, 0, 0, 4, 0, -20, 3.5),
+	ARTIC_CAP(5, 0, 0, 4.5, 0, -27, 4),
+	ARTIC_CAP(6, 0, 0, 4, 0, -21, 3.5),
+	ARTIC_CAP(7, 0, 0, 4.5, 0, -25, 4),
+	ARTIC_CAP(8, 0, 0, 4, 0, -19, 3.5),
 	ARTIC_CAP(9, 0, 0, 6.5, 0, -18, 5.5),
 	ARTIC_CAP(10, 0, 0, 5.5, 0, -15, 4.5),
 };
@@ -1635,12 +1644,13 @@ static const struct artic_prim artic_hand_prim[] = {
 /* A drawing compass: a knob on a hinge disc, a needle leg and a pencil
  * leg, opening from 16 to 70 degrees. */
 static const struct shapegen_vert artic_compass_needle[] = {
-	{-4.5, 0, 2}, {-3, 58, 1}, {-0.8, 72, 0.3},
-	{0.8, 72, 0.3}, {3, 58, 1}, {4.5, 0, 2},
+	{-4.5, 0, 2}, {-3, 58, 1}, {-1.5, 72, 0.5},
+	{1.5, 72, 0.5}, {3, 58, 1}, {4.5, 0, 2},
 };
 static const struct shapegen_vert artic_compass_pencil[] = {
 	{-4.5, 0, 2}, {-3.5, 46, 1}, {-7, 48, 1.5}, {-7, 56, 1.5},
-	{-2.5, 58, 1}, {0, 70, 0.8}, {2.5, 58, 1}, {4, 56, 1}, {4.5, 0, 2},
+	{-2.5, 58, 1}, {-1.5, 70, 0.5}, {1.5, 70, 0.5}, {2.5, 58, 1},
+	{4, 56, 1}, {4.5, 0, 2},
 };
 static const struct artic_body artic_compass_body[] = {
 	{-1, 0, 0, 0, 0, 0},
@@ -2082,6 +2092,51 @@ artic_dist2(const struct gsc_contour *c, struct gsc_point p)
 	return best;
 }
 
+/* The body whose primitives' outlines come nearest to the object-frame
+ * point l, and (margin != NULL) how much farther the nearest outline of
+ * any other body is. */
+static size_t
+artic_nearest(const struct gsc_artic *a, struct gsc_point l, double *margin)
+{
+	double d1 = INFINITY, d2 = INFINITY;
+	size_t b1 = 0;
+	for (size_t i = 0; i < a->obj->nprim; i++) {
+		size_t b = a->obj->prim[i].body;
+		/* A primitive whose box is farther than the bound cannot
+		 * hold a nearer point: the best for the body, or for the
+		 * margin the second best too. */
+		const double *bx = a->box[i];
+		double dx = fmax(0, fmax(bx[0] - l.x, l.x - bx[2]));
+		double dy = fmax(0, fmax(bx[1] - l.y, l.y - bx[3]));
+		double bound = margin ? d2 : d1;
+		if (dx * dx + dy * dy >= bound)
+			continue;
+		double d = artic_dist2(a->outline[i], l);
+		if (d < d1) {
+			if (b != b1)
+				d2 = d1;
+			d1 = d;
+			b1 = b;
+		} else if (b != b1 && d < d2) {
+			d2 = d;
+		}
+	}
+	if (margin)
+		*margin = sqrt(d2) - sqrt(d1);
+	return b1;
+}
+
+size_t
+gsc_artic_part(const struct gsc_artic *a, const struct gsc_shapegen_opts *o,
+	       struct gsc_point p, double *margin)
+{
+	assert(a && o);
+	size_t b = artic_nearest(a, artic_unplace(a, o, p), margin);
+	if (margin)
+		*margin *= o->scale;
+	return b;
+}
+
 int
 gsc_artic_map(const struct gsc_artic *from,
 	      const struct gsc_shapegen_opts *ofrom, const struct gsc_artic *to,
@@ -2096,23 +2151,7 @@ gsc_artic_map(const struct gsc_artic *from,
 	if ((rc = artic_check(ofrom, NULL)) || (rc = artic_check(oto, NULL)))
 		return rc;
 	struct gsc_point l = artic_unplace(from, ofrom, p);
-	/* The nearest outline; a primitive whose box is farther than the
-	 * best so far cannot hold a nearer point. */
-	double best = INFINITY;
-	size_t bi = 0;
-	for (size_t i = 0; i < from->obj->nprim; i++) {
-		const double *bx = from->box[i];
-		double dx = fmax(0, fmax(bx[0] - l.x, l.x - bx[2]));
-		double dy = fmax(0, fmax(bx[1] - l.y, l.y - bx[3]));
-		if (dx * dx + dy * dy >= best)
-			continue;
-		double d2 = artic_dist2(from->outline[i], l);
-		if (d2 < best) {
-			best = d2;
-			bi = i;
-		}
-	}
-	size_t b = from->obj->prim[bi].body;
+	size_t b = artic_nearest(from, l, NULL);
 	struct gsc_point v = {l.x - from->org[b].x, l.y - from->org[b].y};
 	v = artic_rot(artic_rot(v, -from->phi[b]), to->phi[b]);
 	v.x += to->org[b].x;

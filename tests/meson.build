@@ -23,9 +23,9 @@ test('cli', find_program('test-cli.sh'),
 # Retrieval on the shared Kimia data, a regression floor for the defaults
 # (the measured figures are in README "Results"); skipped without the data.
 data_dir = meson.project_source_root() / '..' / 'shared' / 'data'
-test('kimia99', eval_core, args: ['--expect-min', '860', data_dir / 'kimia99'],
+test('kimia99', eval_core, args: ['--expect-min', '965', data_dir / 'kimia99'],
   suite: 'data', timeout: 300)
-test('kimia216', eval_core, args: ['--expect-min', '1960', data_dir / 'kimia216'],
+test('kimia216', eval_core, args: ['--expect-min', '2270', data_dir / 'kimia216'],
   suite: 'data', timeout: 300)
 
 add_test_setup('valgrind',

@@ -58,11 +58,18 @@ if grep -Eq '^[0-9.e+-]+$' "$T/out"; then ok; else bad "cost is not a number: $(
 expect_exit 0 "$M" "$T/L.png" "$T/L.png"
 if [ "$(cat "$T/out")" = "0" ]; then ok; else bad "self cost $(cat "$T/out"), expected 0"; fi
 expect_exit 0 "$M" --json --png "$T/m.png" --svg "$T/m.svg" "$T/L.png" gen:L-bent,rot=30
-for k in '"a": ' '"b": "gen:L-bent,rot=30"' '"descriptor": "gsc"' '"cost": ' '"pairs": [['; do
+for k in '"a": ' '"b": "gen:L-bent,rot=30"' '"descriptor": "gsc+sc"' '"cost": ' '"pairs": [[' '"unmatched": '; do
 	if grep -qF -- "$k" "$T/out"; then ok; else bad "json lacks $k"; fi
 done
+# The order-preserving default may leave points unmatched: pairs and
+# unmatched add up to the 100 points of A.
 n=$(grep -o '\], \[' "$T/out" | wc -l)
-if [ "$n" -eq 99 ]; then ok; else bad "json has $((n + 1)) pairs, expected 100"; fi
+u=$(sed 's/.*"unmatched": \([0-9]*\)}/\1/' "$T/out")
+if [ $((n + 1 + u)) -eq 100 ] && [ "$u" -lt 20 ]; then ok; else bad "json has $((n + 1)) pairs and $u unmatched"; fi
+# Best match and the anchors of section 3.2 match every point.
+expect_exit 0 "$M" --json --matching anchor "$T/L.png" "$T/Lb.png"
+n=$(grep -o '\], \[' "$T/out" | wc -l)
+if [ "$n" -eq 99 ] && grep -qF '"unmatched": 0}' "$T/out"; then ok; else bad "anchor json has $((n + 1)) pairs, expected 100"; fi
 if [ "$(head -c 8 "$T/m.png" | od -An -tx1 | tr -d ' \n')" = "89504e470d0a1a0a" ]; then ok; else bad "m.png is not a PNG"; fi
 if grep -q '<svg' "$T/m.svg"; then ok; else bad "m.svg is not an SVG"; fi
 for d in sc cmap; do

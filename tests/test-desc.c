@@ -78,7 +78,7 @@ test_invariances(const char *name, double tol)
 	struct gsc_desc_opts o2 = dopt;
 	o2.n_points = 200;
 	struct gsc_desc *dd = fixture_desc(c0, &o2);
-	if (dopt.kind != GSC_DESC_SC) {
+	if (dopt.kind == GSC_DESC_GSC || dopt.kind == GSC_DESC_CMAP) {
 		double md = 0;
 		for (size_t i = 0; i < d0->n; i++)
 			for (size_t k = 0; k < d0->dim; k++)
@@ -111,6 +111,10 @@ test_invariances(const char *name, double tol)
 static void
 test_exact_transforms(void)
 {
+	/* The curvature descriptor is exact under similarity transforms; the
+	 * shape context's hard bins let a point on a bin edge fall either
+	 * side, so it is held to the cost test above. */
+	dopt.kind = GSC_DESC_GSC;
 	struct gsc_contour *c = fixture_shape("mushroom", 0, 1, 256, 256, 0, NULL);
 	struct gsc_desc *d0 = fixture_desc(c, &dopt);
 	struct gsc_contour *t = gsc_contour_copy(c);
@@ -144,6 +148,7 @@ test_layout(void)
 {
 	struct gsc_desc_opts o;
 	gsc_desc_opts_init(&o);
+	o.kind = GSC_DESC_GSC;
 	double e[33];
 	o.bins = GSC_BINS_EXP;
 	o.n_bins = 4;
@@ -227,8 +232,14 @@ main(void)
 {
 	gsc_desc_opts_init(&dopt);
 	gsc_match_opts_init(&mopt);
-	/* gsc: a transformed copy costs a small fraction of the nearest
+	/* The default (gsc+sc, order-preserving matching) first: its shape
+	 * context half carries the pixel noise of the tangent, so a copy
+	 * is held to a third of the nearest other shape. */
+	test_invariances("L", 0.35);
+	test_invariances("hand", 0.35);
+	/* gsc alone: a transformed copy costs a small fraction of the nearest
 	 * different shape. */
+	dopt.kind = GSC_DESC_GSC;
 	test_invariances("L", 0.25);
 	test_invariances("mushroom", 0.25);
 	test_invariances("hand", 0.25);

@@ -46,7 +46,7 @@ has "1 skipped" "$T/err"
 rm "$T/set/junk.png"
 expect_exit 0 "$I" info --db "$DB"
 has "shapes      40 (40 labelled, 10 classes)" "$T/out"
-has "kind=gsc points=100" "$T/out"
+has "kind=gsc+sc points=100" "$T/out"
 expect_exit 0 "$I" list --db "$DB"
 n=$(wc -l <"$T/out")
 if [ "$n" -eq 40 ]; then ok; else bad "list has $n lines, expected 40"; fi
@@ -61,7 +61,7 @@ cp "$DB" "$T/r.db"
 expect_exit 0 "$I" rebuild --db "$T/r.db" --nbins 6
 expect_exit 0 "$I" info --db "$T/r.db"
 has "nbins=6" "$T/out"
-has "12 floats" "$T/out"
+has "72 floats" "$T/out"
 
 # --- queries
 expect_exit 0 "$Q" --db "$DB" --top 3 gen:hand-bent,rot=33

@@ -594,7 +594,7 @@ test_store(void)
 	assert_eq(in.schema, 1);
 	assert_eq(in.generation, 10);
 	assert_eq(in.points, 100);
-	assert_eq(in.dim, 16);
+	assert_eq(in.dim, shapes[0].d->dim);
 	assert_eq(in.pooled_dim, gsc_desc_pool_dim(shapes[0].d));
 	int64_t dbytes = 0;
 	for (size_t i = 0; i < 8; i++)
@@ -933,7 +933,7 @@ test_rebuild(void)
 	assert_eq(gsc_index_rebuild(ix, &o6, count_progress, &calls), 0);
 	assert_eq(calls, 6);
 	require(gsc_index_info(ix, &in) == 0);
-	assert_eq(in.dim, 12);
+	assert_eq(in.dim, gsc_desc_opts_dim(&o6));
 	struct gsc_desc *d6 = fixture_desc(shapes[0].c, &o6);
 	assert_eq(in.pooled_dim, gsc_desc_pool_dim(d6));
 	check(in.pooled_dim != gsc_desc_pool_dim(shapes[0].d));
@@ -961,7 +961,7 @@ test_rebuild(void)
 		assert_eq(gsc_index_get(ix, s->name, GSC_GET_DESC | GSC_GET_CONTOUR, &g), 0);
 		if (!g)
 			continue;
-		assert_eq(g->desc->dim, 12);
+		assert_eq(g->desc->dim, gsc_desc_opts_dim(&o6));
 		assert_eq(g->desc->n, 100);
 		check(g->label && !strcmp(g->label, s->label));
 		check(!memcmp(g->hash, s->hash, 16));
@@ -995,12 +995,12 @@ test_rebuild(void)
 	gsc_index_params(ix, &got);
 	assert_eq(got.n_bins, 6);
 	require(gsc_index_info(ix, &in) == 0);
-	assert_eq(in.dim, 12);
+	assert_eq(in.dim, gsc_desc_opts_dim(&got));
 	assert_eq(in.generation, gen);
 	check(strstr(in.params, "nbins=6") != NULL);
 	struct gsc_index_shape *g = NULL;
 	assert_eq(gsc_index_get(ix, shapes[0].name, GSC_GET_DESC, &g), 0);
-	check(g && g->desc->dim == 12);
+	check(g && g->desc->dim == gsc_desc_opts_dim(&got));
 	gsc_index_shape_free(g);
 	/* Bad parameters are refused before anything starts. */
 	struct gsc_desc_opts obad = o6;

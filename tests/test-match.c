@@ -97,6 +97,8 @@ test_options(void)
 	struct gsc_err err;
 	gsc_desc_opts_init(&o);
 	gsc_match_opts_init(&mo);
+	/* The proximity heuristic of section 3.2 and its options. */
+	mo.matching = GSC_MATCHING_ANCHOR;
 	struct gsc_desc *da = fixture_desc(ca, &o), *db = fixture_desc(cb, &o);
 	struct gsc_match_ws *ws = gsc_match_ws_new();
 	double ab, ba, c;

@@ -933,6 +933,426 @@ test_deform_errors(void)
 	gsc_contour_free(c);
 }
 
+/* Articulated objects. */
+
+static struct gsc_artic *
+artic(const char *name, size_t pose, size_t n_poses, uint64_t seed)
+{
+	struct gsc_artic *a = NULL;
+	struct gsc_err err = {""};
+	int rc = gsc_artic_pose(name, pose, n_poses, seed, &a, &err);
+	if (rc)
+		fprintf(stderr, "%s: %s\n", name, err.msg);
+	require(rc == 0 && a);
+	return a;
+}
+
+static struct gsc_mask *
+artic_mask(const struct gsc_artic *a, const struct gsc_shapegen_opts *o)
+{
+	struct gsc_mask *m = NULL;
+	struct gsc_err err = {""};
+	int rc = gsc_artic_render(a, o, &m, &err);
+	if (rc)
+		fprintf(stderr, "render: %s\n", err.msg);
+	require(rc == 0 && m);
+	return m;
+}
+
+static struct gsc_contour *
+artic_trace(const struct gsc_artic *a, const struct gsc_shapegen_opts *o)
+{
+	struct gsc_mask *m = artic_mask(a, o);
+	struct gsc_contour *c = NULL;
+	require(gsc_contour_trace(m, &c, NULL) == 0);
+	gsc_mask_free(m);
+	return c;
+}
+
+/* A random placement on a 320 x 320 canvas that holds every object. */
+static void
+artic_place_random(struct gsc_shapegen_opts *o)
+{
+	gsc_shapegen_opts_init(o);
+	o->width = o->height = 320;
+	o->rotation = 2 * M_PI * rnd();
+	o->scale = 0.8 + 0.5 * rnd();
+	o->cx = 150 + 20 * rnd();
+	o->cy = 150 + 20 * rnd();
+}
+
+/* 8-connected components of the foreground, and whether any touches the
+ * canvas edge. */
+static size_t
+components(const struct gsc_mask *m, int *edge)
+{
+	size_t w = m->w, h = m->h, n = 0;
+	unsigned char *seen = calloc(w * h, 1);
+	size_t *stack = malloc(w * h * sizeof *stack);
+	require(seen && stack);
+	*edge = 0;
+	for (size_t s = 0; s < w * h; s++) {
+		if (!m->px[s] || seen[s])
+			continue;
+		n++;
+		size_t top = 0;
+		stack[top++] = s;
+		seen[s] = 1;
+		while (top) {
+			size_t q = stack[--top], x = q % w, y = q / w;
+			if (x == 0 || y == 0 || x == w - 1 || y == h - 1)
+				*edge = 1;
+			for (int dy = -1; dy <= 1; dy++)
+				for (int dx = -1; dx <= 1; dx++) {
+					if ((!x && dx < 0) || (!y && dy < 0) ||
+					    (x == w - 1 && dx > 0) ||
+					    (y == h - 1 && dy > 0))
+						continue;
+					size_t r = (y + dy) * w + (x + dx);
+					if (m->px[r] && !seen[r]) {
+						seen[r] = 1;
+						stack[top++] = r;
+					}
+				}
+		}
+	}
+	free(seen);
+	free(stack);
+	return n;
+}
+
+static void
+test_artic_names(void)
+{
+	const char *const *nm = gsc_artic_names();
+	size_t n = 0;
+	for (; nm[n]; n++)
+		for (size_t k = 0; k < n; k++)
+			check(strcmp(nm[k], nm[n]) != 0);
+	check(n >= 8);
+	struct gsc_artic *a = NULL;
+	struct gsc_err err = {""};
+	assert_eq(gsc_artic_pose("teapot", 0, 5, 0, &a, &err), GSC_ENOTFOUND);
+	check(a == NULL && strstr(err.msg, "scissors"));
+	assert_eq(gsc_artic_pose("scissors", 5, 5, 0, &a, &err), GSC_ERANGE);
+	assert_eq(gsc_artic_pose("scissors", 0, 0, 0, &a, &err), GSC_ERANGE);
+	check(a == NULL);
+	gsc_artic_free(NULL);
+
+	struct gsc_artic *s = artic("scissors", 0, 5, 0), *p = artic("pliers", 0, 5, 0);
+	struct gsc_shapegen_opts o;
+	struct gsc_point q, x = {128, 128};
+	struct gsc_mask *m = NULL;
+	gsc_shapegen_opts_init(&o);
+	assert_eq(gsc_artic_map(s, &o, p, &o, x, &q), GSC_EINVAL);
+	o.scale = 0;
+	assert_eq(gsc_artic_map(s, &o, s, &o, x, &q), GSC_ERANGE);
+	assert_eq(gsc_artic_render(s, &o, &m, &err), GSC_ERANGE);
+	check(m == NULL);
+	gsc_shapegen_opts_init(&o);
+	o.width = 0;
+	assert_eq(gsc_artic_render(s, &o, &m, &err), GSC_ERANGE);
+	gsc_artic_free(s);
+	gsc_artic_free(p);
+}
+
+/* Every pose of every object, on the schedule and jittered, at a random
+ * placement and with 1 px of noise: one 8-connected piece inside the
+ * canvas, whose traced outline encloses about the mask's pixels: the
+ * pixel-centre polygon loses half a pixel along its perimeter, and gains
+ * any hole (two limbs touching) the outer contour closes, which must stay
+ * small. */
+static void
+test_artic_connected(void)
+{
+	const char *const *nm = gsc_artic_names();
+	for (size_t i = 0; nm[i]; i++)
+		for (size_t k = 0; k < 7; k++)
+			for (int v = 0; v < 3; v++) {
+				uint64_t seed = v ? 1 + (uint64_t)(rnd() * 1e9) : 0;
+				struct gsc_artic *a = artic(nm[i], k, 7, seed);
+				struct gsc_shapegen_opts o;
+				artic_place_random(&o);
+				if (v == 2) {
+					o.noise = 1;
+					o.seed = seed;
+				}
+				struct gsc_mask *m = artic_mask(a, &o);
+				int edge;
+				size_t nc = components(m, &edge), px = 0;
+				if (nc != 1 || edge)
+					fprintf(stderr, "%s pose %zu seed %llu: %zu "
+						"components%s\n", nm[i], k,
+						(unsigned long long)seed, nc,
+						edge ? ", on the edge" : "");
+				assert_eq(nc, 1);
+				check(!edge);
+				for (size_t q = 0; q < m->w * m->h; q++)
+					px += m->px[q];
+				struct gsc_contour *c = NULL;
+				require(gsc_contour_trace(m, &c, NULL) == 0);
+				double area = -gsc_contour_area(c);
+				double hole = area - ((double)px -
+						      0.5 * gsc_contour_perimeter(c));
+				if (fabs(hole) > 0.05 * (double)px)
+					fprintf(stderr, "%s pose %zu seed %llu: "
+						"area %.0f of %zu px\n", nm[i], k,
+						(unsigned long long)seed, area, px);
+				check(fabs(hole) <= 0.05 * (double)px);
+				gsc_contour_free(c);
+				gsc_mask_free(m);
+				gsc_artic_free(a);
+			}
+}
+
+/* Every joint takes a different angle in every pose, and the
+ * silhouettes differ. */
+static void
+test_artic_poses_differ(void)
+{
+	const char *const *nm = gsc_artic_names();
+	const size_t K = 5;
+	for (size_t i = 0; nm[i]; i++) {
+		struct gsc_artic *a[5];
+		struct gsc_mask *m[5];
+		double ang[5][32];
+		struct gsc_shapegen_opts o;
+		gsc_shapegen_opts_init(&o);
+		o.width = o.height = 320;
+		size_t nj = 0;
+		for (size_t k = 0; k < K; k++) {
+			a[k] = artic(nm[i], k, K, 0);
+			nj = gsc_artic_joints(a[k], NULL, ang[k], NULL, 32);
+			require(nj <= 32);
+			m[k] = artic_mask(a[k], &o);
+		}
+		check(nj >= 2);
+		for (size_t k = 0; k < K; k++)
+			for (size_t l = k + 1; l < K; l++) {
+				for (size_t j = 0; j < nj; j++)
+					check(fabs(ang[k][j] - ang[l][j]) > 1e-3);
+				size_t diff = 0, area = 0;
+				for (size_t q = 0; q < m[k]->w * m[k]->h; q++) {
+					diff += m[k]->px[q] != m[l]->px[q];
+					area += m[k]->px[q];
+				}
+				if (diff < area / 10)
+					fprintf(stderr, "%s: poses %zu and %zu differ by "
+						"%zu of %zu px\n", nm[i], k, l, diff, area);
+				check(diff >= area / 10);
+			}
+		/* A seed jitters the angles, and repeats. */
+		struct gsc_artic *b = artic(nm[i], 2, K, 7), *c = artic(nm[i], 2, K, 7);
+		double bj[32], cj[32];
+		gsc_artic_joints(b, NULL, bj, NULL, 32);
+		gsc_artic_joints(c, NULL, cj, NULL, 32);
+		size_t moved = 0;
+		for (size_t j = 0; j < nj; j++) {
+			assert_near(bj[j], cj[j], 0);
+			moved += bj[j] != ang[2][j];
+		}
+		check(moved > 0);
+		gsc_artic_free(b);
+		gsc_artic_free(c);
+		for (size_t k = 0; k < K; k++) {
+			gsc_artic_free(a[k]);
+			gsc_mask_free(m[k]);
+		}
+	}
+}
+
+/* The map of a pose onto itself, same placement, is the identity; onto
+ * itself at another placement it is that change of placement exactly, and
+ * lands on the other rendering's boundary: within 2 px of it (a boundary
+ * pixel moves by up to a px between two pixel grids) but for a few points
+ * at the tip of a narrow gap (the handles of closed pliers, 2 degrees
+ * apart), which moves along the gap by many px when its width changes by a
+ * fraction of one. */
+static void
+test_artic_map_placement(void)
+{
+	const char *const *nm = gsc_artic_names();
+	for (size_t i = 0; nm[i]; i++) {
+		struct gsc_artic *a = artic(nm[i], (size_t)(rnd() * 5), 5, 3);
+		struct gsc_shapegen_opts o1, o2;
+		artic_place_random(&o1);
+		artic_place_random(&o2);
+		struct gsc_contour *c1 = artic_trace(a, &o1), *c2 = artic_trace(a, &o2);
+		double k = o2.scale / o1.scale, ca = cos(o2.rotation - o1.rotation);
+		double sa = sin(o2.rotation - o1.rotation), worst = 0;
+		size_t far = 0;
+		for (size_t j = 0; j < c1->n; j++) {
+			struct gsc_point p = c1->p[j], q, r;
+			require(gsc_artic_map(a, &o1, a, &o1, p, &q) == 0);
+			assert_near(q.x, p.x, 1e-9);
+			assert_near(q.y, p.y, 1e-9);
+			require(gsc_artic_map(a, &o1, a, &o2, p, &q) == 0);
+			double dx = p.x - o1.cx, dy = p.y - o1.cy;
+			r.x = o2.cx + k * (dx * ca + dy * sa);
+			r.y = o2.cy + k * (-dx * sa + dy * ca);
+			worst = fmax(worst, hypot(q.x - r.x, q.y - r.y));
+			double best = INFINITY;
+			for (size_t l = 0; l < c2->n; l++)
+				best = fmin(best, hypot(c2->p[l].x - q.x,
+							c2->p[l].y - q.y));
+			far += best > 2;
+		}
+		assert_near(worst, 0, 1e-9);
+		if (far > c1->n / 50)
+			fprintf(stderr, "%s: %zu of %zu mapped points off the "
+				"rendered boundary\n", nm[i], far, c1->n);
+		check(far <= c1->n / 50);
+		gsc_contour_free(c1);
+		gsc_contour_free(c2);
+		gsc_artic_free(a);
+	}
+}
+
+/* A -> B -> A returns to the start for boundary points away from the
+ * joints and visible in both poses (on the traced boundary of B too, not
+ * hidden under another part), where the part a point lies on is
+ * unambiguous (no other part's outline within 2 px, in either pose: not
+ * where one part crosses another); the part is the same in both. */
+static void
+test_artic_roundtrip(void)
+{
+	const char *const *nm = gsc_artic_names();
+	for (size_t i = 0; nm[i]; i++)
+		for (size_t t = 0; t < 3; t++) {
+			size_t ka = (size_t)(rnd() * 5), kb = (ka + 1 + t) % 5;
+			struct gsc_artic *a = artic(nm[i], ka, 5, 11 + t);
+			struct gsc_artic *b = artic(nm[i], kb, 5, 11 + t);
+			struct gsc_shapegen_opts oa, ob;
+			artic_place_random(&oa);
+			artic_place_random(&ob);
+			struct gsc_point ja[32], jb[32];
+			size_t nj = gsc_artic_joints(a, &oa, NULL, ja, 32);
+			gsc_artic_joints(b, &ob, NULL, jb, 32);
+			struct gsc_contour *c = artic_trace(a, &oa);
+			struct gsc_contour *cb = artic_trace(b, &ob);
+			size_t used = 0, bad = 0;
+			/* Away from a joint: beyond the widest part's radius
+			 * and a margin. */
+			double ra = 12 * oa.scale, rb = 12 * ob.scale;
+			for (size_t j = 0; j < c->n; j++) {
+				struct gsc_point p = c->p[j], q, r;
+				require(gsc_artic_map(a, &oa, b, &ob, p, &q) == 0);
+				int near = 0;
+				for (size_t l = 0; l < nj; l++)
+					near |= hypot(p.x - ja[l].x, p.y - ja[l].y) < ra ||
+						hypot(q.x - jb[l].x, q.y - jb[l].y) < rb;
+				double vis = INFINITY;
+				for (size_t l = 0; l < cb->n && !near; l++)
+					vis = fmin(vis, hypot(cb->p[l].x - q.x,
+							      cb->p[l].y - q.y));
+				double ma, mb;
+				size_t pa = gsc_artic_part(a, &oa, p, &ma);
+				size_t pb = gsc_artic_part(b, &ob, q, &mb);
+				if (near || vis > 1.5 || ma < 2 || mb < 2)
+					continue;
+				used++;
+				assert_eq(pa, pb);
+				require(gsc_artic_map(b, &ob, a, &oa, q, &r) == 0);
+				if (hypot(r.x - p.x, r.y - p.y) > 1e-6) {
+					bad++;
+					fprintf(stderr, "%s %zu -> %zu: (%.2f, %.2f) "
+						"comes back at (%.2f, %.2f)\n", nm[i],
+						ka, kb, p.x, p.y, r.x, r.y);
+				}
+			}
+			if (used <= c->n / 5)
+				fprintf(stderr, "%s %zu -> %zu: %zu of %zu points "
+					"away from joints\n", nm[i], ka, kb, used,
+					c->n);
+			assert_eq(bad, 0);
+			check(used > c->n / 5);
+			gsc_contour_free(c);
+			gsc_contour_free(cb);
+			gsc_artic_free(a);
+			gsc_artic_free(b);
+		}
+}
+
+/* The bench's error measure: zero for the true correspondence, the shift
+ * for a shifted one. */
+static void
+test_artic_match_errors(void)
+{
+	struct gsc_desc_opts dopt;
+	gsc_desc_opts_init(&dopt);
+	dopt.n_points = 100;
+	struct gsc_artic *a = artic("human", 1, 5, 0), *b = artic("human", 3, 5, 0);
+	struct gsc_shapegen_opts oa, ob;
+	artic_place_random(&oa);
+	artic_place_random(&ob);
+	struct gsc_contour *ca = artic_trace(a, &oa), *cb = artic_trace(b, &ob);
+	struct gsc_desc *da = NULL, *db = NULL;
+	require(gsc_desc_compute(ca, &dopt, &da, NULL) == 0);
+	require(gsc_desc_compute(cb, &dopt, &db, NULL) == 0);
+	uint32_t *to = malloc(da->n * sizeof *to);
+	double *e = malloc(da->n * sizeof *e);
+	require(to && e);
+	for (size_t i = 0; i < da->n; i++) {
+		struct gsc_point q;
+		require(gsc_artic_map(a, &oa, b, &ob, da->p[i], &q) == 0);
+		double best = INFINITY;
+		for (size_t j = 0; j < db->n; j++) {
+			double d = hypot(db->p[j].x - q.x, db->p[j].y - q.y);
+			if (d < best) {
+				best = d;
+				to[i] = (uint32_t)j;
+			}
+		}
+	}
+	require(gsc_artic_match_errors(a, &oa, da, b, &ob, db, to, e) == 0);
+	for (size_t i = 0; i < da->n; i++)
+		assert_near(e[i], 0, 0);
+	for (size_t i = 0; i < da->n; i++)
+		to[i] = (uint32_t)((to[i] + 7) % db->n);
+	require(gsc_artic_match_errors(a, &oa, da, b, &ob, db, to, e) == 0);
+	for (size_t i = 0; i < da->n; i++)
+		assert_near(e[i], 0.07, 1e-6);
+	free(to);
+	free(e);
+	gsc_desc_free(da);
+	gsc_desc_free(db);
+	gsc_contour_free(ca);
+	gsc_contour_free(cb);
+	gsc_artic_free(a);
+	gsc_artic_free(b);
+}
+
+/* Noise is deterministic by seed, the same material bumps in every pose,
+ * and moves the outline by about its amplitude. */
+static void
+test_artic_noise(void)
+{
+	struct gsc_artic *a = artic("dog", 2, 5, 0);
+	struct gsc_shapegen_opts o;
+	gsc_shapegen_opts_init(&o);
+	o.width = o.height = 320;
+	struct gsc_mask *clean = artic_mask(a, &o);
+	o.noise = 2;
+	o.seed = 5;
+	struct gsc_mask *n1 = artic_mask(a, &o), *n2 = artic_mask(a, &o);
+	o.seed = 6;
+	struct gsc_mask *n3 = artic_mask(a, &o);
+	size_t d12 = 0, d13 = 0, d0 = 0;
+	for (size_t q = 0; q < clean->w * clean->h; q++) {
+		d12 += n1->px[q] != n2->px[q];
+		d13 += n1->px[q] != n3->px[q];
+		d0 += n1->px[q] != clean->px[q];
+	}
+	assert_eq(d12, 0);
+	check(d13 > 0);
+	check(d0 > 0);
+	gsc_mask_free(clean);
+	gsc_mask_free(n1);
+	gsc_mask_free(n2);
+	gsc_mask_free(n3);
+	gsc_artic_free(a);
+}
+
 int
 main(int argc, char **argv)
 {
@@ -962,5 +1382,12 @@ main(int argc, char **argv)
 	test_deform_kimia();
 	test_deform_collision();
 	test_deform_errors();
+	test_artic_names();
+	test_artic_connected();
+	test_artic_poses_differ();
+	test_artic_map_placement();
+	test_artic_roundtrip();
+	test_artic_match_errors();
+	test_artic_noise();
 	return test_exit();
 }
