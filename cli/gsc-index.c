@@ -921,6 +921,8 @@ usage(FILE *f, size_t candidates)
 		"  --png FILE        matrix picture, ordered by label\n"
 		"  --ranks R         eval ranks (default: largest class size - 1)\n"
 		"  --candidates K    eval: prefilter candidates (default %zu)\n"
+		"  --refine R        eval: dp/hungarian rerank the best R of the K\n"
+		"                    ranked by the anchor matching (as gsc-query)\n"
 		"  --json            list as JSON\n"
 		"  -h, --help        this help\n\n",
 		candidates);
@@ -937,7 +939,7 @@ main(int argc, char **argv)
 {
 	struct common c = {0};
 	enum { OPT_DB = 1, OPT_LABELS, OPT_JOBS, OPT_OUT, OPT_PNG, OPT_RANKS,
-	       OPT_CAND, OPT_JSON };
+	       OPT_CAND, OPT_JSON, OPT_REFINE };
 	struct option opts[64];
 	size_t no = 0;
 	opts[no++] = (struct option){"db", required_argument, NULL, OPT_DB};
@@ -948,6 +950,7 @@ main(int argc, char **argv)
 	opts[no++] = (struct option){"ranks", required_argument, NULL, OPT_RANKS};
 	opts[no++] = (struct option){"candidates", required_argument, NULL, OPT_CAND};
 	opts[no++] = (struct option){"json", no_argument, NULL, OPT_JSON};
+	opts[no++] = (struct option){"refine", required_argument, NULL, OPT_REFINE};
 	opts[no++] = (struct option){"help", no_argument, NULL, 'h'};
 	for (const struct option *o = cli_shape_longopts; o->name; o++)
 		opts[no++] = *o;
@@ -979,6 +982,12 @@ main(int argc, char **argv)
 			if (cli_parse_size(optarg, &c.qo.candidates) || !c.qo.candidates) {
 				fprintf(stderr, "gsc-index: --candidates '%s': expected a count\n",
 					optarg);
+				return CLI_USAGE;
+			}
+			break;
+		case OPT_REFINE:
+			if (cli_parse_size(optarg, &c.qo.refine)) {
+				fprintf(stderr, "gsc-index: --refine '%s': expected a count\n", optarg);
 				return CLI_USAGE;
 			}
 			break;

@@ -19,6 +19,9 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"  --db STORE        the store built by gsc-index (required)\n"
 		"  --top N           results (default %zu)\n"
 		"  --candidates K    prefilter candidates reranked (default %zu)\n"
+		"  --refine R        with dp or hungarian: the anchor matching ranks the\n"
+		"                    K candidates, the matcher reranks the best R\n"
+		"                    (default %zu; 0 = the matcher on all K)\n"
 		"  --exact           rerank every stored shape (no prefilter)\n"
 		"  --name NAME       query by a stored shape (itself left out)\n"
 		"  --json            print {\"query\", \"results\": [{\"rank\", \"name\",\n"
@@ -27,11 +30,12 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"  --invert          swap shape and background in the query image\n"
 		"  -h, --help        this help\n\n"
 		"Matching options (descriptor options come from the store):\n"
-		"  --matching best|anchor, --anchors N, --c1 X, --c2 X, --penalty X,\n"
-		"  --symmetric/--one-way, --mirror/--no-mirror, --cost dissim|desc\n"
+		"  --matching best|anchor|hungarian|dp, --anchors N, --c1 X, --c2 X,\n"
+		"  --penalty X, --occlusion X, --sc-weight X, --symmetric/--one-way,\n"
+		"  --mirror/--no-mirror, --cost dissim|desc\n"
 		"  (defaults as in gsc-match --help)\n\n"
 		"Exit status: 0 success, 1 failure, 2 usage error.\n",
-		q->top, q->candidates);
+		q->top, q->candidates, q->refine);
 }
 
 int
@@ -42,13 +46,14 @@ main(int argc, char **argv)
 	const char *db = NULL, *name = NULL, *sheet = NULL;
 	int json = 0, invert = 0, rc = CLI_FAIL;
 	enum { OPT_DB = 1, OPT_TOP, OPT_CAND, OPT_EXACT, OPT_NAME, OPT_JSON,
-	       OPT_SHEET, OPT_INVERT };
+	       OPT_SHEET, OPT_INVERT, OPT_REFINE };
 	struct option opts[64];
 	size_t no = 0;
 	opts[no++] = (struct option){"db", required_argument, NULL, OPT_DB};
 	opts[no++] = (struct option){"top", required_argument, NULL, OPT_TOP};
 	opts[no++] = (struct option){"candidates", required_argument, NULL, OPT_CAND};
 	opts[no++] = (struct option){"exact", no_argument, NULL, OPT_EXACT};
+	opts[no++] = (struct option){"refine", required_argument, NULL, OPT_REFINE};
 	opts[no++] = (struct option){"name", required_argument, NULL, OPT_NAME};
 	opts[no++] = (struct option){"json", no_argument, NULL, OPT_JSON};
 	opts[no++] = (struct option){"sheet", required_argument, NULL, OPT_SHEET};
@@ -80,6 +85,12 @@ main(int argc, char **argv)
 			    qo.candidates > 1000000) {
 				fprintf(stderr, "gsc-query: --candidates '%s': expected a count\n",
 					optarg);
+				return CLI_USAGE;
+			}
+			break;
+		case OPT_REFINE:
+			if (cli_parse_size(optarg, &qo.refine)) {
+				fprintf(stderr, "gsc-query: --refine '%s': expected a count\n", optarg);
 				return CLI_USAGE;
 			}
 			break;

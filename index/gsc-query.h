@@ -14,6 +14,9 @@ struct gsc_query_opts {
 	size_t top;        /* results wanted (default 5) */
 	size_t candidates; /* K: prefilter candidates reranked (default in
 			    * gsc_query_opts_init, chosen by measurement) */
+	size_t refine;     /* with a slow matcher (dp, hungarian): rank the K
+			    * candidates with the anchor matching first and
+			    * rerank only the best refine (0: no cascade) */
 	int exact;         /* rerank every stored shape (no prefilter) */
 	int64_t exclude;   /* id left out of the results (0: none) */
 	struct gsc_match_opts match;

@@ -17,6 +17,7 @@ gsc_query_opts_init(struct gsc_query_opts *o)
 	memset(o, 0, sizeof *o);
 	o->top = 5;
 	o->candidates = 200;
+	o->refine = 40;
 	gsc_match_opts_init(&o->match);
 }
 
@@ -52,6 +53,37 @@ query_check(struct gsc_index *ix, const struct gsc_desc *q)
 	return 0;
 }
 
+/* Whether the query reranks in two stages (see gsc_query_opts.refine). */
+static int
+query_cascade(const struct gsc_query_opts *o)
+{
+	return o->refine && o->refine < o->candidates &&
+	       (o->match.matching == GSC_MATCHING_DP ||
+		o->match.matching == GSC_MATCHING_HUNGARIAN);
+}
+
+/* Reads and decodes the descriptor of shape id (*d = NULL if it is gone). */
+static int
+query_load(struct gsc_index *ix, sqlite3_stmt *st, int64_t id,
+	   struct gsc_desc **d)
+{
+	struct gsc_err e;
+	*d = NULL;
+	sqlite3_reset(st);
+	sqlite3_bind_int64(st, 1, id);
+	int src = sqlite3_step(st);
+	if (src == SQLITE_DONE)
+		return 0;
+	if (src != SQLITE_ROW)
+		return ix_sqlite(ix, src, "cannot read");
+	int rc = blob_desc_decode(sqlite3_column_blob(st, 0),
+				  (size_t)sqlite3_column_bytes(st, 0), d, &e);
+	if (rc)
+		return ix_fail(ix, rc, "%s: shape id %lld: %s", ix->path, (long long)id,
+			       e.msg);
+	return 0;
+}
+
 int
 gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 	      const struct gsc_query_opts *o, struct gsc_query_hit *hits,
@@ -60,6 +92,7 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 	struct gsc_err e;
 	sqlite3_stmt *st = NULL;
 	struct gsc_match_ws *ws = NULL;
+	struct gsc_query_hit *stage = NULL;
 	int64_t *cand = NULL;
 	float *cdist = NULL, *pool = NULL;
 	int rc, src;
@@ -116,28 +149,49 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 		rc = ix_sqlite(ix, src, "cannot read");
 		goto out;
 	}
-	size_t used = 0;
+	/* Two stages when the matcher is slow: the fast anchor matching of
+	 * section 3.2 ranks the K candidates, the requested matcher reranks
+	 * the best o->refine of them. */
+	struct gsc_match_opts fast = o->match;
+	size_t keep = o->top;
+	int cascade = query_cascade(o);
+	if (cascade) {
+		fast.matching = GSC_MATCHING_ANCHOR;
+		keep = o->refine > o->top ? o->refine : o->top;
+		if (!(stage = calloc(keep, sizeof *stage))) {
+			rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+			goto out;
+		}
+	}
+	size_t used = 0, nstage = 0;
 	for (size_t c = 0; c < nk && used < k - 1; c++) {
 		struct gsc_query_hit h = {.id = cand[c], .prefilter = cdist[c]};
 		struct gsc_desc *d;
 		if (h.id == o->exclude)
 			continue;
 		used++;
-		sqlite3_reset(st);
-		sqlite3_bind_int64(st, 1, h.id);
-		src = sqlite3_step(st);
-		if (src == SQLITE_DONE)
+		if ((rc = query_load(ix, st, h.id, &d)))
+			goto out;
+		if (!d)
 			continue; /* removed since the prefilter was read */
-		if (src != SQLITE_ROW) {
-			rc = ix_sqlite(ix, src, "cannot read");
+		rc = gsc_match(ws, q, d, cascade ? &fast : &o->match, &h.cost, NULL, NULL, &e);
+		gsc_desc_free(d);
+		if (rc) {
+			ix_fail(ix, rc, "%s", e.msg);
 			goto out;
 		}
-		if ((rc = blob_desc_decode(sqlite3_column_blob(st, 0),
-					   (size_t)sqlite3_column_bytes(st, 0), &d, &e))) {
-			ix_fail(ix, rc, "%s: shape id %lld: %s", ix->path,
-				(long long)h.id, e.msg);
+		if (cascade)
+			query_keep(stage, &nstage, keep, h);
+		else
+			query_keep(hits, n_hits, o->top, h);
+	}
+	for (size_t c = 0; c < nstage; c++) {
+		struct gsc_query_hit h = stage[c];
+		struct gsc_desc *d;
+		if ((rc = query_load(ix, st, h.id, &d)))
 			goto out;
-		}
+		if (!d)
+			continue;
 		rc = gsc_match(ws, q, d, &o->match, &h.cost, NULL, NULL, &e);
 		gsc_desc_free(d);
 		if (rc) {
@@ -149,6 +203,7 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 out:
 	sqlite3_finalize(st);
 	gsc_match_ws_free(ws);
+	free(stage);
 	free(cand);
 	free(cdist);
 	free(pool);
@@ -245,6 +300,8 @@ struct mx_job {
 	double *D;
 	const int64_t *cand; /* NULL: all columns; else kc candidates per row */
 	size_t kc;
+	const struct gsc_match_opts *fast; /* first stage of a cascade, or NULL */
+	size_t refine;
 	size_t next, done;
 	pthread_mutex_t mu;
 	gsc_progress_fn progress;
@@ -253,6 +310,28 @@ struct mx_job {
 	char msg[512];
 };
 
+/* The refine-th smallest finite cost of row (self excluded), via a copy in
+ * tmp; INFINITY if the row has fewer. */
+static int
+mx_cmp_double(const void *x, const void *y)
+{
+	double a = *(const double *)x, b = *(const double *)y;
+	return (a > b) - (a < b);
+}
+
+static double
+mx_kth(const double *row, size_t n, size_t self, size_t refine, double *tmp)
+{
+	size_t m = 0;
+	for (size_t k = 0; k < n; k++)
+		if (k != self && isfinite(row[k]))
+			tmp[m++] = row[k];
+	if (m <= refine)
+		return INFINITY;
+	qsort(tmp, m, sizeof *tmp, mx_cmp_double);
+	return tmp[refine - 1];
+}
+
 static void *
 mx_worker(void *arg)
 {
@@ -260,7 +339,10 @@ mx_worker(void *arg)
 	struct gsc_match_ws *ws = gsc_match_ws_new();
 	struct gsc_err e;
 	size_t n = j->a->n;
-	if (!ws) {
+	double *tmp = j->fast ? malloc((n ? n : 1) * sizeof *tmp) : NULL;
+	if (!ws || (j->fast && !tmp)) {
+		gsc_match_ws_free(ws);
+		free(tmp);
 		pthread_mutex_lock(&j->mu);
 		j->rc = GSC_ENOMEM;
 		pthread_mutex_unlock(&j->mu);
@@ -286,11 +368,26 @@ mx_worker(void *arg)
 			for (size_t k = 0; k < n; k++)
 				row[k] = INFINITY;
 			row[i] = 0;
+			/* As gsc_query_run: the fast matcher first, then the
+			 * requested one on the best refine candidates. */
+			const struct gsc_match_opts *m1 = j->fast ? j->fast : j->mo;
 			for (size_t c = 0; c < j->kc && !rc; c++) {
 				int64_t k = j->cand[i * j->kc + c];
 				if (k >= 0 && (size_t)k != i)
 					rc = gsc_match(ws, j->a->desc[i], j->a->desc[k],
-						       j->mo, &row[k], NULL, NULL, &e);
+						       m1, &row[k], NULL, NULL, &e);
+			}
+			if (j->fast && !rc) {
+				double cut = mx_kth(row, n, i, j->refine, tmp);
+				for (size_t k = 0; k < n && !rc; k++) {
+					if (k == i || !isfinite(row[k]))
+						continue;
+					if (row[k] <= cut)
+						rc = gsc_match(ws, j->a->desc[i], j->a->desc[k],
+							       j->mo, &row[k], NULL, NULL, &e);
+					else
+						row[k] = INFINITY;
+				}
 			}
 		}
 		pthread_mutex_lock(&j->mu);
@@ -305,6 +402,7 @@ mx_worker(void *arg)
 		pthread_mutex_unlock(&j->mu);
 	}
 	gsc_match_ws_free(ws);
+	free(tmp);
 	return NULL;
 }
 
@@ -400,8 +498,14 @@ gsc_matrix_prefiltered(struct gsc_index *ix, const struct gsc_index_all *a,
 				kept++;
 		}
 	}
+	struct gsc_match_opts fast = o->match;
+	fast.matching = GSC_MATCHING_ANCHOR;
 	struct mx_job j = {.a = a, .mo = &o->match, .D = D, .cand = cand, .kc = kc,
 			   .progress = progress, .ctx = ctx};
+	if (query_cascade(o)) {
+		j.fast = &fast;
+		j.refine = o->refine > o->top ? o->refine : o->top;
+	}
 	if ((rc = mx_run(&j, jobs)))
 		ix_fail(ix, rc, "%s", j.msg);
 out:
