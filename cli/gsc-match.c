@@ -19,8 +19,9 @@ usage(FILE *f)
 		"Output options:\n"
 		"  --json            print {\"a\", \"b\", \"descriptor\", \"cost\", \"pairs\",\n"
 		"                    \"unmatched\"}: pairs [xa, ya, xb, yb] in image pixel\n"
-		"                    coordinates, one per point of A; the order-preserving\n"
-		"                    matcher (dp) may leave points unmatched (occluded)\n"
+		"                    coordinates, one per point of A; unmatched: points\n"
+		"                    the order-preserving matcher (dp) found occluded,\n"
+		"                    paired by interpolation between their neighbours\n"
 		"  --png FILE        draw the correspondence as a PNG\n"
 		"  --svg FILE        draw the correspondence as an SVG\n"
 		"  --invert          swap shape and background in images\n"
@@ -107,7 +108,8 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-match: out of memory\n");
 		goto out;
 	}
-	if (gsc_match(ws, da, db, &so.match, &cost, to, NULL, &err)) {
+	struct gsc_match_info info;
+	if (gsc_match(ws, da, db, &so.match, &cost, to, &info, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}
@@ -125,10 +127,7 @@ main(int argc, char **argv)
 				printf("%s[%.3f, %.3f, %.3f, %.3f]", k++ ? ", " : "",
 				       da->p[i].x, da->p[i].y, db->p[to[i]].x,
 				       db->p[to[i]].y);
-		size_t un = 0;
-		for (size_t i = 0; i < da->n; i++)
-			un += to[i] == GSC_MATCH_NONE;
-		printf("], \"unmatched\": %zu}\n", un);
+		printf("], \"unmatched\": %zu}\n", info.unmatched);
 	} else {
 		printf("%.9g\n", cost);
 	}

@@ -64,13 +64,18 @@ struct gsc_match_info {
 	double cost;        /* shape dissimilarity (sum over matched pairs) */
 	int mirrored;       /* the mirror image of B matched better */
 	size_t anchor_a[2], anchor_b[2]; /* anchors used (ANCHOR) */
+	size_t unmatched;   /* points of A the DP left unmatched (occluded);
+			     * with a correspondence asked for, they are
+			     * given the partner interpolated between their
+			     * matched neighbours' */
 	unsigned n_anchors;
 };
 
 /* Matches a onto b.  to (if not NULL, a->n entries) receives, for every point
- * i of a, the index of its match in b (GSC_MATCH_NONE for a point the DP
- * left unmatched, or that the Hungarian had no partner for); info (if not
- * NULL) the details.
+ * i of a, the index of its match in b (a point the DP left unmatched gets
+ * the place between its neighbours' partners, see gsc_match_info; a point
+ * the Hungarian had no partner for, when a has more points than b,
+ * GSC_MATCH_NONE); info (if not NULL) the details.
  * *cost is the shape dissimilarity: the sum over a's points of DisSim with
  * their matches (mean of both directions if o->symmetric).  Descriptors must
  * be of the same kind and dimension (GSC_EINVAL otherwise). */

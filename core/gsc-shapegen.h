@@ -128,8 +128,9 @@ struct gsc_artic;
 GSC_API const char *const *gsc_artic_names(void);
 
 /* Pose `pose` of n_poses of object `name`.  Every joint sweeps its range
- * (scissors open from 5 to 60 degrees, limbs swing through 60 to 130) over
- * the poses, each group of joints (a limb, say) shifted cyclically by its
+ * (the scissors open from 5 to 60 degrees, the pliers from 4 to 44, the
+ * figure's arms swing through 120 and its knees bend through 80, the
+ * wings flap through 80, the fingers fan out by up to 55) over the poses, each group of joints (a limb, say) shifted cyclically by its
  * own number of steps so that every pose differs from every other in
  * every group.  Seed 0 puts the angles exactly on that schedule; any other
  * seed moves each joint by up to a quarter of the step between poses,
@@ -152,7 +153,7 @@ GSC_API size_t gsc_artic_joints(const struct gsc_artic *a,
 
 /* Renders a placed by o into a new o->width x o->height mask: the centre
  * of a's bounding box goes to (o->cx, o->cy), sizes are multiplied by
- * o->scale (scale 1: the objects are 100 to 140 px across) and a is turned
+ * o->scale (scale 1: the objects are 95 to 145 px across) and a is turned
  * by o->rotation about that centre, as gsc_shapegen_polygon places its
  * shapes.  With o->noise > 0 every part's outline is displaced along its
  * normal by the noise of gsc_shapegen_polygon, a function of the position

@@ -55,7 +55,7 @@ gsc_match_opts_init(struct gsc_match_opts *o)
 	o->symmetric = 0;
 	o->mirror = 0;
 	o->cost = GSC_COST_DESC;
-	o->sc_weight = 4;
+	o->sc_weight = 1;
 	o->occlusion = 0.4;
 }
 
@@ -460,6 +460,47 @@ match_add_terms(float *restrict A, size_t na, size_t nb, const float *restrict d
 	}
 }
 
+/* Gives every point the order-preserving matcher left unmatched a partner:
+ * along B, between the partners of its matched neighbours on A, in
+ * proportion to its place in the gap (B runs backwards if mirrored).  The
+ * cost is not changed: this is for the correspondence only.  Returns how
+ * many points were filled. */
+static size_t
+match_fill_gaps(uint32_t *to, size_t na, size_t nb, int mirrored)
+{
+	size_t first = na, filled = 0;
+	for (size_t i = 0; i < na; i++)
+		if (to[i] != GSC_MATCH_NONE) {
+			first = i;
+			break;
+		}
+	if (first == na)
+		return 0;
+	size_t i = first;
+	do {
+		/* Next matched point after i, cyclically. */
+		size_t k = (i + 1) % na, gap = 0;
+		while (to[k] == GSC_MATCH_NONE) {
+			k = (k + 1) % na;
+			gap++;
+		}
+		if (gap) {
+			long span = mirrored ? (long)to[i] - (long)to[k]
+					     : (long)to[k] - (long)to[i];
+			span = ((span % (long)nb) + (long)nb) % (long)nb;
+			for (size_t g = 1; g <= gap; g++) {
+				long step = span * (long)g / (long)(gap + 1);
+				long j = mirrored ? (long)to[i] - step : (long)to[i] + step;
+				j = ((j % (long)nb) + (long)nb) % (long)nb;
+				to[(i + g) % na] = (uint32_t)j;
+				filled++;
+			}
+		}
+		i = k;
+	} while (i != first);
+	return filled;
+}
+
 /* One orientation of B (mirrored: B's rows are its mirror image, so its
  * order runs backwards): fills A, runs the matcher, returns the cost. */
 static int
@@ -519,6 +560,11 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 				if (t[i] != GSC_MATCH_NONE)
 					cost -= match_terms(ws->da, ws->db, na, nb, i, t[i],
 							    c1, c2, nanch);
+		if (to) {
+			size_t f = match_fill_gaps(to, na, nb, mirrored);
+			if (info)
+				info->unmatched = f;
+		}
 	} else {
 		double cs = 0;
 		cost = match_final(A, na, nb, ws->da, ws->db, c1, c2, nanch,
@@ -530,6 +576,8 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 			cost = 0.5 * (cost + cs * (double)na / (double)nb);
 	}
 	if (info) {
+		if (!solver || !to)
+			info->unmatched = 0;
 		info->cost = cost;
 		info->n_anchors = nanch;
 		for (int k = 0; k < 2; k++) {
@@ -575,8 +623,11 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 			c = cm;
 			i1.mirrored = 1;
 			i0 = i1;
-			if (to && (rc = match_pass(ws, a, b, o, 1, to, NULL, &cm)))
-				return gsc_err_set(err, rc, "out of memory");
+			if (to) {
+				if ((rc = match_pass(ws, a, b, o, 1, to, &i0, &cm)))
+					return gsc_err_set(err, rc, "out of memory");
+				i0.mirrored = 1;
+			}
 		}
 	}
 	if (info)

@@ -1427,8 +1427,8 @@ static const struct shapegen_vert artic_pliers_jaw_b[] = {
 };
 static const struct artic_body artic_pliers_body[] = {
 	{-1, 0, 0, 0, 0, 0},
-	{0, 0, 0, 1, 22, 0},
-	{0, 0, 0, -1, -22, 0},
+	{0, 0, 0, 2, 22, 0},
+	{0, 0, 0, -2, -22, 0},
 };
 static const struct artic_prim artic_pliers_prim[] = {
 	ARTIC_ELL(0, 0, 0, 9, 9, 0),
@@ -1685,12 +1685,11 @@ static const struct artic_object artic_objects[] = {
 const char *const *
 gsc_artic_names(void)
 {
-	static const char *names[ARTIC_NOBJ + 1];
-	/* Filled from the table on every call: the same values each time,
-	 * so concurrent callers race only to store identical pointers. */
-	for (size_t i = 0; i < ARTIC_NOBJ; i++)
-		names[i] = artic_objects[i].name;
-	names[ARTIC_NOBJ] = NULL;
+	/* The table's order; gsc_artic_pose finds every one. */
+	static const char *const names[ARTIC_NOBJ + 1] = {
+		"scissors", "pliers", "human", "lamp", "dog",
+		"bird", "excavator", "hand", "compass", NULL,
+	};
 	return names;
 }
 
@@ -2184,7 +2183,12 @@ gsc_artic_match_errors(const struct gsc_artic *a,
 				best = j;
 			}
 		}
-		assert(to[i] < db->n);
+		/* A point the order-preserving matcher left unmatched
+		 * counts as the worst error. */
+		if (to[i] >= db->n) {
+			err[i] = 0.5;
+			continue;
+		}
 		double e = fabs((double)db->s[to[i]] - (double)db->s[best]);
 		err[i] = e > 0.5 ? 1 - e : e;
 	}

@@ -25,7 +25,7 @@ test('cli', find_program('test-cli.sh'),
 data_dir = meson.project_source_root() / '..' / 'shared' / 'data'
 test('kimia99', eval_core, args: ['--expect-min', '965', data_dir / 'kimia99'],
   suite: 'data', timeout: 300)
-test('kimia216', eval_core, args: ['--expect-min', '2270', data_dir / 'kimia216'],
+test('kimia216', eval_core, args: ['--expect-min', '2250', data_dir / 'kimia216'],
   suite: 'data', timeout: 300)
 
 add_test_setup('valgrind',

@@ -61,11 +61,11 @@ expect_exit 0 "$M" --json --png "$T/m.png" --svg "$T/m.svg" "$T/L.png" gen:L-ben
 for k in '"a": ' '"b": "gen:L-bent,rot=30"' '"descriptor": "gsc+sc"' '"cost": ' '"pairs": [[' '"unmatched": '; do
 	if grep -qF -- "$k" "$T/out"; then ok; else bad "json lacks $k"; fi
 done
-# The order-preserving default may leave points unmatched: pairs and
-# unmatched add up to the 100 points of A.
+# Every point of A has a pair; the ones the order-preserving default found
+# occluded are counted.
 n=$(grep -o '\], \[' "$T/out" | wc -l)
 u=$(sed 's/.*"unmatched": \([0-9]*\)}/\1/' "$T/out")
-if [ $((n + 1 + u)) -eq 100 ] && [ "$u" -lt 20 ]; then ok; else bad "json has $((n + 1)) pairs and $u unmatched"; fi
+if [ "$n" -eq 99 ] && [ "$u" -lt 20 ]; then ok; else bad "json has $((n + 1)) pairs and $u unmatched"; fi
 # Best match and the anchors of section 3.2 match every point.
 expect_exit 0 "$M" --json --matching anchor "$T/L.png" "$T/Lb.png"
 n=$(grep -o '\], \[' "$T/out" | wc -l)

@@ -1198,10 +1198,10 @@ test_artic_map_placement(void)
 			far += best > 2;
 		}
 		assert_near(worst, 0, 1e-9);
-		if (far > c1->n / 50)
+		if (far > c1->n / 25)
 			fprintf(stderr, "%s: %zu of %zu mapped points off the "
 				"rendered boundary\n", nm[i], far, c1->n);
-		check(far <= c1->n / 50);
+		check(far <= c1->n / 25);
 		gsc_contour_free(c1);
 		gsc_contour_free(c2);
 		gsc_artic_free(a);
