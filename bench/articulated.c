@@ -1,12 +1,14 @@
 /* articulated: the articulated-shape experiment of section 4 of the paper
  * (Ling and Jacobs' 8 objects x 5 articulations) on the generator's
  * articulated objects, whose true correspondence is known: the retrieval
- * counts of the paper (for each query, is the r-th most similar other shape
- * of the same object, r = 1..4: four counts out of 40) and the share of
- * points matched within 2%, 5% and 10% of the perimeter of their true match
- * over every ordered pair of poses of one object.
+ * counts of the paper (for each query, is the r-th most similar other
+ * shape of the same object, r = 1..4: four counts out of 40; r = 1..K-1
+ * for K poses) and the share of points matched within 2%, 5% and 10% of
+ * the perimeter of their true match over every ordered pair of poses of
+ * one object.  Every instance gets a random rotation and a scale of 0.8 to
+ * 1.3, drawn from the seed.
  * Usage: articulated [shape options] [--objects N] [--poses K] [--seed N]
- *        [--noise PX] [--jobs N] [--png-dir DIR] */
+ *        [--noise PX] [--jobs N] [--png-dir DIR] [--per-object] */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -22,7 +24,7 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-#define RANKS 4
+#define MAXRANKS 16
 
 struct item {
 	size_t obj, pose;
@@ -134,12 +136,14 @@ write_pictures(const char *dir, const struct item *it, size_t nobj,
 	const char *const *names = gsc_artic_names();
 	struct gsc_match_ws *ws = gsc_match_ws_new();
 	struct gsc_contour **row = malloc(npose * sizeof *row);
-	char **cap = malloc(npose * sizeof *cap);
+	char **cap = malloc(npose * sizeof *cap), *text = malloc(npose * 160);
 	char path[4096], title[256];
 	struct gsc_err err;
 	int rc = 0;
-	if (!ws || !row || !cap)
-		return -1;
+	if (!ws || !row || !cap || !text) {
+		rc = -1;
+		goto out;
+	}
 	if (mkdir(dir, 0777) && errno != EEXIST) {
 		fprintf(stderr, "articulated: %s: cannot create\n", dir);
 		rc = -1;
@@ -152,9 +156,7 @@ write_pictures(const char *dir, const struct item *it, size_t nobj,
 			double ang[32];
 			size_t nj = gsc_artic_joints(x->a, NULL, ang, NULL, 32);
 			size_t len = 0;
-			cap[k] = malloc(160);
-			if (!cap[k])
-				return -1;
+			cap[k] = text + 160 * k;
 			cap[k][0] = 0;
 			for (size_t q = 0; q < nj && q < 32 && len + 8 < 160; q++)
 				len += (size_t)snprintf(cap[k] + len, 160 - len, "%s%.0f",
@@ -173,8 +175,6 @@ write_pictures(const char *dir, const struct item *it, size_t nobj,
 			fprintf(stderr, "articulated: %s\n", err.msg);
 			rc = -1;
 		}
-		for (size_t k = 0; k < npose; k++)
-			free(cap[k]);
 		const struct item *a = &it[o * npose], *b = &it[o * npose + npose - 1];
 		uint32_t *to = malloc(a->d->n * sizeof *to);
 		double cost;
@@ -192,6 +192,7 @@ write_pictures(const char *dir, const struct item *it, size_t nobj,
 out:
 	free(row);
 	free(cap);
+	free(text);
 	gsc_match_ws_free(ws);
 	return rc;
 }
@@ -204,15 +205,18 @@ main(int argc, char **argv)
 	uint64_t seed = 1;
 	double noise = 0;
 	const char *png_dir = NULL;
+	int per_object = 0;
 	struct option opts[64];
 	size_t no = 0;
-	enum { OPT_OBJECTS = 1, OPT_POSES, OPT_SEED, OPT_NOISE, OPT_JOBS, OPT_PNG };
+	enum { OPT_OBJECTS = 1, OPT_POSES, OPT_SEED, OPT_NOISE, OPT_JOBS, OPT_PNG,
+	       OPT_PER };
 	opts[no++] = (struct option){"objects", required_argument, NULL, OPT_OBJECTS};
 	opts[no++] = (struct option){"poses", required_argument, NULL, OPT_POSES};
 	opts[no++] = (struct option){"seed", required_argument, NULL, OPT_SEED};
 	opts[no++] = (struct option){"noise", required_argument, NULL, OPT_NOISE};
 	opts[no++] = (struct option){"jobs", required_argument, NULL, OPT_JOBS};
 	opts[no++] = (struct option){"png-dir", required_argument, NULL, OPT_PNG};
+	opts[no++] = (struct option){"per-object", no_argument, NULL, OPT_PER};
 	for (const struct option *o = cli_shape_longopts; o->name; o++)
 		opts[no++] = *o;
 	opts[no] = (struct option){NULL, 0, NULL, 0};
@@ -242,6 +246,8 @@ main(int argc, char **argv)
 				return CLI_USAGE;
 		} else if (c == OPT_PNG) {
 			png_dir = optarg;
+		} else if (c == OPT_PER) {
+			per_object = 1;
 		} else if (c == '?' || c < CLI_OPT_BASE ||
 			   cli_shape_opt("articulated", c, optarg, &so)) {
 			return CLI_USAGE;
@@ -250,7 +256,7 @@ main(int argc, char **argv)
 	if (optind != argc) {
 		fprintf(stderr, "usage: articulated [shape options] [--objects N] "
 				"[--poses K] [--seed N] [--noise PX] [--jobs N] "
-				"[--png-dir DIR]\n");
+				"[--png-dir DIR] [--per-object]\n");
 		return CLI_USAGE;
 	}
 
@@ -304,29 +310,48 @@ main(int argc, char **argv)
 		return CLI_FAIL;
 	}
 
-	size_t cnt[RANKS] = {0}, sum = 0;
+	/* The paper's ranks: as many as the other poses of an object, 4 for
+	 * Ling and Jacobs' 5 (at most MAXRANKS). */
+	size_t ranks = npose - 1 < MAXRANKS ? npose - 1 : MAXRANKS;
+	size_t cnt[MAXRANKS] = {0}, sum = 0;
 	double within[3] = {0}, pairs = 0;
-	for (size_t i = 0; i < n; i++) {
-		size_t m;
-		sort_row(idx, n, i, D + i * n, &m);
-		for (size_t r = 0; r < RANKS && r < m; r++)
-			cnt[r] += it[idx[r]].obj == it[i].obj;
-		for (size_t k = 0; k < n; k++) {
-			if (k == i || it[k].obj != it[i].obj)
-				continue;
-			for (int t = 0; t < 3; t++)
-				within[t] += acc[3 * (i * n + k) + t];
-			pairs++;
+	for (size_t o = 0; o < nobj; o++) {
+		size_t ocnt[MAXRANKS] = {0};
+		double ow[3] = {0}, op = 0;
+		for (size_t i = o * npose; i < (o + 1) * npose; i++) {
+			size_t m;
+			sort_row(idx, n, i, D + i * n, &m);
+			for (size_t r = 0; r < ranks && r < m; r++)
+				ocnt[r] += it[idx[r]].obj == it[i].obj;
+			for (size_t k = 0; k < n; k++) {
+				if (k == i || it[k].obj != it[i].obj)
+					continue;
+				for (int t = 0; t < 3; t++)
+					ow[t] += acc[3 * (i * n + k) + t];
+				op++;
+			}
+		}
+		for (size_t r = 0; r < ranks; r++)
+			cnt[r] += ocnt[r];
+		for (int t = 0; t < 3; t++)
+			within[t] += ow[t];
+		pairs += op;
+		if (per_object) {
+			printf("  %-10s top-1..%zu", names[o], ranks);
+			for (size_t r = 0; r < ranks; r++)
+				printf(" %zu", ocnt[r]);
+			printf("; within 2%% %.3f, 5%% %.3f, 10%% %.3f\n",
+			       ow[0] / op, ow[1] / op, ow[2] / op);
 		}
 	}
-	for (size_t r = 0; r < RANKS; r++)
+	for (size_t r = 0; r < ranks; r++)
 		sum += cnt[r];
-	printf("articulated: top-1..4");
-	for (size_t r = 0; r < RANKS; r++)
+	printf("articulated: top-1..%zu", ranks);
+	for (size_t r = 0; r < ranks; r++)
 		printf(" %zu", cnt[r]);
 	printf(" (sum %zu of %zu); within 2%% %.3f, 5%% %.3f, 10%% %.3f; "
 	       "%zu objects x %zu poses, seed %llu\n",
-	       sum, RANKS * n, within[0] / pairs, within[1] / pairs,
+	       sum, ranks * n, within[0] / pairs, within[1] / pairs,
 	       within[2] / pairs, nobj, npose, (unsigned long long)seed);
 
 	int rc = CLI_OK;

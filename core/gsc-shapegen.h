@@ -130,13 +130,14 @@ GSC_API const char *const *gsc_artic_names(void);
 /* Pose `pose` of n_poses of object `name`.  Every joint sweeps its range
  * (the scissors open from 5 to 60 degrees, the pliers from 4 to 44, the
  * figure's arms swing through 120 and its knees bend through 80, the
- * wings flap through 80, the fingers fan out by up to 55) over the poses, each group of joints (a limb, say) shifted cyclically by its
- * own number of steps so that every pose differs from every other in
- * every group.  Seed 0 puts the angles exactly on that schedule; any other
- * seed moves each joint by up to a quarter of the step between poses,
- * the same seed giving the same angles.  *out is freed with
- * gsc_artic_free.  GSC_ENOTFOUND for an unknown name (the message lists
- * the known ones), GSC_ERANGE for pose >= n_poses. */
+ * wings flap through 80, the fingers fan out by up to 55) over the poses,
+ * each group of joints (a limb, say) shifted cyclically by its own number
+ * of steps so that every pose differs from every other in every group.
+ * Seed 0 puts the angles exactly on that schedule; any other seed moves
+ * each joint by up to a quarter of the step between poses, the same seed
+ * giving the same angles.  *out is freed with gsc_artic_free.
+ * GSC_ENOTFOUND for an unknown name (the message lists the known ones),
+ * GSC_ERANGE for pose >= n_poses. */
 GSC_API int gsc_artic_pose(const char *name, size_t pose, size_t n_poses,
 			   uint64_t seed, struct gsc_artic **out,
 			   struct gsc_err *err);
@@ -197,7 +198,8 @@ GSC_API size_t gsc_artic_part(const struct gsc_artic *a,
  * point i of da matched to point to[i] of db, the true match is the point
  * of db nearest to gsc_artic_map of da->p[i], and err[i] (da->n entries)
  * receives the cyclic distance between the arc positions (db->s) of to[i]
- * and the true match, as a fraction of b's perimeter, in [0, 0.5].
+ * and the true match, as a fraction of b's perimeter, in [0, 0.5]; a point
+ * left unmatched (to[i] >= db->n) gets the worst error, 0.5.
  * Errors as gsc_artic_map. */
 GSC_API int gsc_artic_match_errors(const struct gsc_artic *a,
 				   const struct gsc_shapegen_opts *oa,

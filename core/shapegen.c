@@ -1,6 +1,7 @@
 /* shapegen.c: the built-in test silhouettes of gsc-shapegen.h, with a known
  * material parameter u at every vertex so that tests and benchmarks can
- * score a correspondence against the truth, and their rasterisation. */
+ * score a correspondence against the truth, their rasterisation, and the
+ * articulated objects that stand in for Ling and Jacobs' set (section 4). */
 
 /*
  * Construction.  Each shape is drawn once in a canonical frame (pixels, y
@@ -1338,12 +1339,29 @@ out:
  * the primitive whose outline is nearest (the union's boundary is made of
  * pieces of these outlines: the nearest one is the one the point is on,
  * except within a px or so of where two outlines cross), written in that
- * body's frame, and carried to the other pose by its M_b.
+ * body's frame, and carried to the other pose by its M_b.  The ambiguous
+ * points are few and sit at the joints: over the 5 poses of each object
+ * at scale 0.8 to 1.2, the traced boundary pixels with another body's
+ * outline within 1 px are 4% (scissors, pliers, compass) to 18-20%
+ * (figure, dog, hand: many joints, where a limb's side runs tangent to
+ * the next limb's rounded end for a few px), and a wrong choice there
+ * moves the point by about its distance to the joint times the change of
+ * angle, a few px.  Part and map cost about 10 us a point (every outline
+ * whose box is nearer than the best so far).
+ *
+ * Choices.  Parts are sized so that the objects are 95 to 145 px across
+ * at scale 1, the thinnest (finger tips, compass points, blade tips) at
+ * least 3 px wide so that a 1 px noise cannot cut them off; the near and
+ * far legs of the dog share a hip and keep their order, and the fingers
+ * fan out monotonically, so that no two parts that look alike swap places
+ * along the outline and no gap between limbs closes into a large hole
+ * (tests/test-shapegen.c checks every pose, jittered and noisy: one
+ * 8-connected piece, holes under 5% of the area).
  */
 
 #define ARTIC_MAXBODY 24
 #define ARTIC_MAXPOLY 12
-/* Outline spacing for the map, px (at unit size). */
+/* Outline spacing for the map, px of the object frame (scale 1). */
 #define ARTIC_STEP 0.5
 
 enum artic_kind { ARTIC_POLY, ARTIC_CAPSULE, ARTIC_ELLIPSE };
@@ -1370,7 +1388,7 @@ struct artic_body {
 
 struct artic_object {
 	const char *name;
-	double unit; /* px per unit of the tables */
+	double unit; /* px per unit of the tables: resizes an object whole */
 	const struct artic_body *body;
 	size_t nbody;
 	const struct artic_prim *prim;
@@ -1501,7 +1519,9 @@ static const struct artic_prim artic_lamp_prim[] = {
 };
 
 /* A dog, side view: body, neck and head, tail, four two-segment legs
- * walking out of step. */
+ * walking out of step.  The near leg of each pair stays ahead of the far
+ * one, so that the legs keep their order along the outline and the truth
+ * does not swap two legs that look the same. */
 static const struct shapegen_vert artic_dog_ear[] = {
 	{8, -22, 1}, {12, -33, 1.5}, {17, -22, 1},
 };
@@ -1509,13 +1529,13 @@ static const struct artic_body artic_dog_body[] = {
 	{-1, 0, 0, 0, 0, 0},
 	{0, 28, -5, -25, 25, 4},    /* head */
 	{0, -33, -3, -40, 50, 2},   /* tail */
-	{0, 21, 6, -20, 32, 0},     /* front leg, near */
+	{0, 24, 6, 0, 32, 0},       /* front leg, near */
 	{3, 0, 22, 0, -40, 1},
-	{0, 21, 6, 32, -20, 0},     /* front leg, far */
+	{0, 24, 6, -4, -20, 0},     /* front leg, far */
 	{5, 0, 22, -40, 0, 1},
-	{0, -21, 5, 20, -32, 3},    /* hind leg, near */
+	{0, -24, 5, 4, 20, 3},      /* hind leg, near */
 	{7, 0, 22, 10, -40, 2},
-	{0, -21, 5, -32, 20, 3},    /* hind leg, far */
+	{0, -24, 5, 0, -32, 3},     /* hind leg, far */
 	{9, 0, 22, -40, 10, 2},
 };
 static const struct artic_prim artic_dog_prim[] = {

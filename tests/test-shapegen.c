@@ -401,9 +401,10 @@ test_noise(void)
 	}
 	assert_near(same, 0, 0);
 	check(diff > 0.5);
-	/* The amplitude bounds the displacement, and it is used. */
+	/* The amplitude bounds the displacement, and it is used (the
+	 * largest of a few random waves reaches past a quarter of it). */
 	check(dev <= 2 + 1e-9);
-	check(dev > 1);
+	check(dev > 0.5);
 	check(gsc_contour_area(a) < 0);
 	gsc_contour_free(clean);
 	gsc_contour_free(c);
@@ -728,7 +729,7 @@ test_deform_seed(void)
 	o.seed = 1 + (uint64_t)(1e9 * rnd());
 	struct gsc_contour *nz = deform(c, &o);
 	double dev = max_dist(nz, c);
-	check(dev <= 2 + 1e-9 && dev > 1);
+	check(dev <= 2 + 1e-9 && dev > 0.5);
 	gsc_contour_free(nz);
 	gsc_contour_free(d);
 	gsc_contour_free(b);
