@@ -206,20 +206,20 @@ main(int argc, char **argv)
 	double noise = 0;
 	const char *png_dir = NULL;
 	int per_object = 0;
-	struct option opts[64];
-	size_t no = 0;
 	enum { OPT_OBJECTS = 1, OPT_POSES, OPT_SEED, OPT_NOISE, OPT_JOBS, OPT_PNG,
 	       OPT_PER };
-	opts[no++] = (struct option){"objects", required_argument, NULL, OPT_OBJECTS};
-	opts[no++] = (struct option){"poses", required_argument, NULL, OPT_POSES};
-	opts[no++] = (struct option){"seed", required_argument, NULL, OPT_SEED};
-	opts[no++] = (struct option){"noise", required_argument, NULL, OPT_NOISE};
-	opts[no++] = (struct option){"jobs", required_argument, NULL, OPT_JOBS};
-	opts[no++] = (struct option){"png-dir", required_argument, NULL, OPT_PNG};
-	opts[no++] = (struct option){"per-object", no_argument, NULL, OPT_PER};
-	for (const struct option *o = cli_shape_longopts; o->name; o++)
-		opts[no++] = *o;
-	opts[no] = (struct option){NULL, 0, NULL, 0};
+	const struct option own[] = {
+		{"objects", required_argument, NULL, OPT_OBJECTS},
+		{"poses", required_argument, NULL, OPT_POSES},
+		{"seed", required_argument, NULL, OPT_SEED},
+		{"noise", required_argument, NULL, OPT_NOISE},
+		{"jobs", required_argument, NULL, OPT_JOBS},
+		{"png-dir", required_argument, NULL, OPT_PNG},
+		{"per-object", no_argument, NULL, OPT_PER},
+		{NULL, 0, NULL, 0},
+	};
+	struct option opts[64];
+	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&so, argc, argv);
 	size_t known = 0;
 	for (const char *const *nm = gsc_artic_names(); *nm; nm++)

@@ -53,15 +53,15 @@ main(int argc, char **argv)
 	uint64_t seed = 1;
 	size_t trials = 10;
 	double noise = 0;
-	struct option opts[64];
-	size_t no = 0;
 	enum { OPT_SEED = 1, OPT_TRIALS, OPT_NOISE };
-	opts[no++] = (struct option){"seed", required_argument, NULL, OPT_SEED};
-	opts[no++] = (struct option){"trials", required_argument, NULL, OPT_TRIALS};
-	opts[no++] = (struct option){"noise", required_argument, NULL, OPT_NOISE};
-	for (const struct option *o = cli_shape_longopts; o->name; o++)
-		opts[no++] = *o;
-	opts[no] = (struct option){NULL, 0, NULL, 0};
+	const struct option own[] = {
+		{"seed", required_argument, NULL, OPT_SEED},
+		{"trials", required_argument, NULL, OPT_TRIALS},
+		{"noise", required_argument, NULL, OPT_NOISE},
+		{NULL, 0, NULL, 0},
+	};
+	struct option opts[64];
+	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&so, argc, argv);
 	int c;
 	while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {

@@ -79,17 +79,17 @@ main(int argc, char **argv)
 	size_t ranks = 0, jobs = 2, expect_min = 0;
 	const char *csv = NULL;
 	int quiet = 0;
-	struct option opts[64];
-	size_t no = 0;
 	enum { OPT_RANKS = 1, OPT_JOBS, OPT_CSV, OPT_QUIET, OPT_EXPECT };
-	opts[no++] = (struct option){"ranks", required_argument, NULL, OPT_RANKS};
-	opts[no++] = (struct option){"jobs", required_argument, NULL, OPT_JOBS};
-	opts[no++] = (struct option){"csv", required_argument, NULL, OPT_CSV};
-	opts[no++] = (struct option){"quiet", no_argument, NULL, OPT_QUIET};
-	opts[no++] = (struct option){"expect-min", required_argument, NULL, OPT_EXPECT};
-	for (const struct option *o = cli_shape_longopts; o->name; o++)
-		opts[no++] = *o;
-	opts[no] = (struct option){NULL, 0, NULL, 0};
+	const struct option own[] = {
+		{"ranks", required_argument, NULL, OPT_RANKS},
+		{"jobs", required_argument, NULL, OPT_JOBS},
+		{"csv", required_argument, NULL, OPT_CSV},
+		{"quiet", no_argument, NULL, OPT_QUIET},
+		{"expect-min", required_argument, NULL, OPT_EXPECT},
+		{NULL, 0, NULL, 0},
+	};
+	struct option opts[64];
+	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&so, argc, argv);
 	int c;
 	while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {

@@ -33,6 +33,9 @@ void cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv);
  * zero entry; their values are >= CLI_OPT_BASE. */
 #define CLI_OPT_BASE 1000
 extern const struct option cli_shape_longopts[];
+/* Copies own (ended by a zero entry), then cli_shape_longopts, into out
+ * (cap entries, the zero entry included) for getopt_long. */
+void cli_opts_merge(struct option *out, size_t cap, const struct option *own);
 /* Applies one option (opt from getopt_long, arg its argument).  Returns 0,
  * or CLI_USAGE after printing a one-line message naming prog. */
 int cli_shape_opt(const char *prog, int opt, const char *arg,

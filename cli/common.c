@@ -1,5 +1,6 @@
 /* common.c: shape loading (files and "gen:" specs) and the descriptor and
  * matching options shared by the gsc commands. */
+#include <assert.h>
 #include <errno.h>
 #include <math.h>
 #include <stdlib.h>
@@ -168,6 +169,19 @@ const struct option cli_shape_longopts[] = {
 	{"occlusion", required_argument, NULL, OPT_OCCLUSION},
 	{NULL, 0, NULL, 0},
 };
+
+void
+cli_opts_merge(struct option *out, size_t cap, const struct option *own)
+{
+	size_t n = 0;
+	for (; own->name && n + 1 < cap; own++)
+		out[n++] = *own;
+	for (const struct option *o = cli_shape_longopts; o->name && n + 1 < cap; o++)
+		out[n++] = *o;
+	/* Every table is sized with room to spare; running out is a bug. */
+	assert(!own->name && n + 1 < cap);
+	out[n] = (struct option){NULL, 0, NULL, 0};
+}
 
 void
 cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv)

@@ -940,21 +940,21 @@ main(int argc, char **argv)
 	struct common c = {0};
 	enum { OPT_DB = 1, OPT_LABELS, OPT_JOBS, OPT_OUT, OPT_PNG, OPT_RANKS,
 	       OPT_CAND, OPT_JSON, OPT_REFINE };
+	const struct option own[] = {
+		{"db", required_argument, NULL, OPT_DB},
+		{"labels", required_argument, NULL, OPT_LABELS},
+		{"jobs", required_argument, NULL, OPT_JOBS},
+		{"out", required_argument, NULL, OPT_OUT},
+		{"png", required_argument, NULL, OPT_PNG},
+		{"ranks", required_argument, NULL, OPT_RANKS},
+		{"candidates", required_argument, NULL, OPT_CAND},
+		{"json", no_argument, NULL, OPT_JSON},
+		{"refine", required_argument, NULL, OPT_REFINE},
+		{"help", no_argument, NULL, 'h'},
+		{NULL, 0, NULL, 0},
+	};
 	struct option opts[64];
-	size_t no = 0;
-	opts[no++] = (struct option){"db", required_argument, NULL, OPT_DB};
-	opts[no++] = (struct option){"labels", required_argument, NULL, OPT_LABELS};
-	opts[no++] = (struct option){"jobs", required_argument, NULL, OPT_JOBS};
-	opts[no++] = (struct option){"out", required_argument, NULL, OPT_OUT};
-	opts[no++] = (struct option){"png", required_argument, NULL, OPT_PNG};
-	opts[no++] = (struct option){"ranks", required_argument, NULL, OPT_RANKS};
-	opts[no++] = (struct option){"candidates", required_argument, NULL, OPT_CAND};
-	opts[no++] = (struct option){"json", no_argument, NULL, OPT_JSON};
-	opts[no++] = (struct option){"refine", required_argument, NULL, OPT_REFINE};
-	opts[no++] = (struct option){"help", no_argument, NULL, 'h'};
-	for (const struct option *o = cli_shape_longopts; o->name; o++)
-		opts[no++] = *o;
-	opts[no] = (struct option){NULL, 0, NULL, 0};
+	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&c.so, argc, argv);
 	gsc_query_opts_init(&c.qo);
 	opterr = 0;

@@ -43,16 +43,16 @@ main(int argc, char **argv)
 	const char *png = NULL, *svg = NULL;
 	int json = 0, invert = 0, rc = CLI_FAIL;
 	enum { OPT_JSON = 1, OPT_PNG, OPT_SVG, OPT_INVERT };
+	const struct option own[] = {
+		{"json", no_argument, NULL, OPT_JSON},
+		{"png", required_argument, NULL, OPT_PNG},
+		{"svg", required_argument, NULL, OPT_SVG},
+		{"invert", no_argument, NULL, OPT_INVERT},
+		{"help", no_argument, NULL, 'h'},
+		{NULL, 0, NULL, 0},
+	};
 	struct option opts[64];
-	size_t no = 0;
-	opts[no++] = (struct option){"json", no_argument, NULL, OPT_JSON};
-	opts[no++] = (struct option){"png", required_argument, NULL, OPT_PNG};
-	opts[no++] = (struct option){"svg", required_argument, NULL, OPT_SVG};
-	opts[no++] = (struct option){"invert", no_argument, NULL, OPT_INVERT};
-	opts[no++] = (struct option){"help", no_argument, NULL, 'h'};
-	for (const struct option *o = cli_shape_longopts; o->name; o++)
-		opts[no++] = *o;
-	opts[no] = (struct option){NULL, 0, NULL, 0};
+	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
 
 	cli_shape_opts_init(&so, argc, argv);
 	int c;

@@ -47,21 +47,21 @@ main(int argc, char **argv)
 	int json = 0, invert = 0, rc = CLI_FAIL;
 	enum { OPT_DB = 1, OPT_TOP, OPT_CAND, OPT_EXACT, OPT_NAME, OPT_JSON,
 	       OPT_SHEET, OPT_INVERT, OPT_REFINE };
+	const struct option own[] = {
+		{"db", required_argument, NULL, OPT_DB},
+		{"top", required_argument, NULL, OPT_TOP},
+		{"candidates", required_argument, NULL, OPT_CAND},
+		{"exact", no_argument, NULL, OPT_EXACT},
+		{"refine", required_argument, NULL, OPT_REFINE},
+		{"name", required_argument, NULL, OPT_NAME},
+		{"json", no_argument, NULL, OPT_JSON},
+		{"sheet", required_argument, NULL, OPT_SHEET},
+		{"invert", no_argument, NULL, OPT_INVERT},
+		{"help", no_argument, NULL, 'h'},
+		{NULL, 0, NULL, 0},
+	};
 	struct option opts[64];
-	size_t no = 0;
-	opts[no++] = (struct option){"db", required_argument, NULL, OPT_DB};
-	opts[no++] = (struct option){"top", required_argument, NULL, OPT_TOP};
-	opts[no++] = (struct option){"candidates", required_argument, NULL, OPT_CAND};
-	opts[no++] = (struct option){"exact", no_argument, NULL, OPT_EXACT};
-	opts[no++] = (struct option){"refine", required_argument, NULL, OPT_REFINE};
-	opts[no++] = (struct option){"name", required_argument, NULL, OPT_NAME};
-	opts[no++] = (struct option){"json", no_argument, NULL, OPT_JSON};
-	opts[no++] = (struct option){"sheet", required_argument, NULL, OPT_SHEET};
-	opts[no++] = (struct option){"invert", no_argument, NULL, OPT_INVERT};
-	opts[no++] = (struct option){"help", no_argument, NULL, 'h'};
-	for (const struct option *o = cli_shape_longopts; o->name; o++)
-		opts[no++] = *o;
-	opts[no] = (struct option){NULL, 0, NULL, 0};
+	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&so, argc, argv);
 	gsc_query_opts_init(&qo);
 	opterr = 0;

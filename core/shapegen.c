@@ -638,6 +638,20 @@ shapegen_find(const char *name)
 	return NULL;
 }
 
+/* "a, b, c": the names of a NULL-terminated list, for error messages. */
+static void
+shapegen_list(const char *const *names, char *buf, size_t cap)
+{
+	size_t len = 0;
+	buf[0] = '\0';
+	for (size_t i = 0; names[i]; i++) {
+		int k = snprintf(buf + len, cap - len, "%s%s", i ? ", " : "", names[i]);
+		if (k < 0 || (size_t)k >= cap - len)
+			break;
+		len += (size_t)k;
+	}
+}
+
 int
 gsc_shapegen_polygon(const char *name, const struct gsc_shapegen_opts *o,
 		     struct gsc_contour **out, struct gsc_err *err)
@@ -651,16 +665,8 @@ gsc_shapegen_polygon(const char *name, const struct gsc_shapegen_opts *o,
 	*out = NULL;
 	sh = shapegen_find(name);
 	if (!sh) {
-		char known[400] = "";
-		size_t len = 0;
-		for (size_t i = 0; i < SHAPEGEN_NSHAPES; i++) {
-			int k = snprintf(known + len, sizeof known - len,
-					 "%s%s", i ? ", " : "",
-					 shapegen_shapes[i].name);
-			if (k < 0 || (size_t)k >= sizeof known - len)
-				break;
-			len += (size_t)k;
-		}
+		char known[400];
+		shapegen_list(gsc_shapegen_names(), known, sizeof known);
 		return gsc_err_set(err, GSC_ENOTFOUND,
 				   "unknown shape '%s' (known: %s)", name,
 				   known);
@@ -1820,16 +1826,8 @@ gsc_artic_pose(const char *name, size_t pose, size_t n_poses, uint64_t seed,
 	*out = NULL;
 	ob = artic_find(name);
 	if (!ob) {
-		char known[400] = "";
-		size_t len = 0;
-		for (size_t i = 0; i < ARTIC_NOBJ; i++) {
-			int k = snprintf(known + len, sizeof known - len,
-					 "%s%s", i ? ", " : "",
-					 artic_objects[i].name);
-			if (k < 0 || (size_t)k >= sizeof known - len)
-				break;
-			len += (size_t)k;
-		}
+		char known[400];
+		shapegen_list(gsc_artic_names(), known, sizeof known);
 		return gsc_err_set(err, GSC_ENOTFOUND,
 				   "unknown articulated object '%s' "
 				   "(known: %s)",
