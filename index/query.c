@@ -16,7 +16,7 @@ gsc_query_opts_init(struct gsc_query_opts *o)
 {
 	memset(o, 0, sizeof *o);
 	o->top = 5;
-	o->candidates = 200;
+	o->candidates = 320;
 	o->refine = 40;
 	gsc_match_opts_init(&o->match);
 }
