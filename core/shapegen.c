@@ -730,6 +730,49 @@ out:
 	return rc;
 }
 
+/* A width x height A8 canvas for filling silhouettes: no antialiasing,
+ * winding fill, opaque source, and our pixel centres (integers) on cairo's
+ * (x + 0.5).  0 or GSC_ERANGE / GSC_ENOMEM; the caller destroys both. */
+static int
+shapegen_canvas_new(size_t width, size_t height, cairo_surface_t **surf,
+		    cairo_t **cr, struct gsc_err *err)
+{
+	*surf = NULL;
+	*cr = NULL;
+	/* cairo's image surfaces are limited to 32767 px a side. */
+	if (width == 0 || height == 0 || width > 32767 || height > 32767)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "canvas %zu x %zu out of range (1..32767)",
+				   width, height);
+	*surf = cairo_image_surface_create(CAIRO_FORMAT_A8, (int)width, (int)height);
+	if (cairo_surface_status(*surf) != CAIRO_STATUS_SUCCESS)
+		return GSC_ENOMEM;
+	*cr = cairo_create(*surf);
+	if (cairo_status(*cr) != CAIRO_STATUS_SUCCESS)
+		return GSC_ENOMEM;
+	cairo_set_antialias(*cr, CAIRO_ANTIALIAS_NONE);
+	cairo_set_fill_rule(*cr, CAIRO_FILL_RULE_WINDING);
+	cairo_set_source_rgba(*cr, 0, 0, 0, 1);
+	cairo_translate(*cr, 0.5, 0.5);
+	return 0;
+}
+
+/* The filled canvas as a mask (alpha >= 128 is shape); NULL on failure. */
+static struct gsc_mask *
+shapegen_canvas_mask(cairo_surface_t *surf, size_t width, size_t height)
+{
+	cairo_surface_flush(surf);
+	struct gsc_mask *m = gsc_mask_new(width, height);
+	if (!m)
+		return NULL;
+	const unsigned char *data = cairo_image_surface_get_data(surf);
+	size_t stride = (size_t)cairo_image_surface_get_stride(surf);
+	for (size_t y = 0; y < height; y++)
+		for (size_t x = 0; x < width; x++)
+			m->px[y * width + x] = data[y * stride + x] >= 128;
+	return m;
+}
+
 int
 gsc_shapegen_render(const struct gsc_contour *poly, size_t width,
 		    size_t height, struct gsc_mask **out, struct gsc_err *err)
@@ -745,49 +788,19 @@ gsc_shapegen_render(const struct gsc_contour *poly, size_t width,
 		return gsc_err_set(err, GSC_EINVAL,
 				   "cannot render a polygon of %zu points",
 				   poly->n);
-	/* cairo's image surfaces are limited to 32767 px a side. */
-	if (width == 0 || height == 0 || width > 32767 || height > 32767)
-		return gsc_err_set(err, GSC_ERANGE,
-				   "canvas %zu x %zu out of range (1..32767)",
-				   width, height);
-	surf = cairo_image_surface_create(CAIRO_FORMAT_A8, (int)width,
-					  (int)height);
-	if (cairo_surface_status(surf) != CAIRO_STATUS_SUCCESS) {
-		rc = GSC_ENOMEM;
+	if ((rc = shapegen_canvas_new(width, height, &surf, &cr, err))) {
+		if (rc == GSC_ERANGE)
+			return rc;
 		goto out;
 	}
-	cr = cairo_create(surf);
-	if (cairo_status(cr) != CAIRO_STATUS_SUCCESS) {
-		rc = GSC_ENOMEM;
-		goto out;
-	}
-	cairo_set_antialias(cr, CAIRO_ANTIALIAS_NONE);
-	cairo_set_fill_rule(cr, CAIRO_FILL_RULE_WINDING);
-	/* Our pixel (x, y) has its centre at the integers; cairo's covers
-	 * [x, x+1), centre at x + 0.5. */
-	cairo_translate(cr, 0.5, 0.5);
 	cairo_move_to(cr, poly->p[0].x, poly->p[0].y);
 	for (size_t i = 1; i < poly->n; i++)
 		cairo_line_to(cr, poly->p[i].x, poly->p[i].y);
 	cairo_close_path(cr);
-	cairo_set_source_rgba(cr, 0, 0, 0, 1);
 	cairo_fill(cr);
-	if (cairo_status(cr) != CAIRO_STATUS_SUCCESS) {
+	if (cairo_status(cr) != CAIRO_STATUS_SUCCESS ||
+	    !(m = shapegen_canvas_mask(surf, width, height)))
 		rc = GSC_ENOMEM;
-		goto out;
-	}
-	cairo_surface_flush(surf);
-
-	m = gsc_mask_new(width, height);
-	if (!m) {
-		rc = GSC_ENOMEM;
-		goto out;
-	}
-	const unsigned char *data = cairo_image_surface_get_data(surf);
-	size_t stride = (size_t)cairo_image_surface_get_stride(surf);
-	for (size_t y = 0; y < height; y++)
-		for (size_t x = 0; x < width; x++)
-			m->px[y * width + x] = data[y * stride + x] >= 128;
 out:
 	cairo_destroy(cr);
 	cairo_surface_destroy(surf);
@@ -2005,27 +2018,11 @@ gsc_artic_render(const struct gsc_artic *a, const struct gsc_shapegen_opts *o,
 	*out = NULL;
 	if ((rc = artic_check(o, err)))
 		return rc;
-	if (o->width == 0 || o->height == 0 || o->width > 32767 ||
-	    o->height > 32767)
-		return gsc_err_set(err, GSC_ERANGE,
-				   "canvas %zu x %zu out of range (1..32767)",
-				   o->width, o->height);
-	surf = cairo_image_surface_create(CAIRO_FORMAT_A8, (int)o->width,
-					  (int)o->height);
-	if (cairo_surface_status(surf) != CAIRO_STATUS_SUCCESS) {
-		rc = GSC_ENOMEM;
+	if ((rc = shapegen_canvas_new(o->width, o->height, &surf, &cr, err))) {
+		if (rc == GSC_ERANGE)
+			return rc;
 		goto out;
 	}
-	cr = cairo_create(surf);
-	if (cairo_status(cr) != CAIRO_STATUS_SUCCESS) {
-		rc = GSC_ENOMEM;
-		goto out;
-	}
-	cairo_set_antialias(cr, CAIRO_ANTIALIAS_NONE);
-	cairo_set_fill_rule(cr, CAIRO_FILL_RULE_WINDING);
-	cairo_set_source_rgba(cr, 0, 0, 0, 1);
-	/* Pixel centres at the integers, as gsc_shapegen_render. */
-	cairo_translate(cr, 0.5, 0.5);
 	double cx = isnan(o->cx) ? 0.5 * (double)(o->width - 1) : o->cx;
 	double cy = isnan(o->cy) ? 0.5 * (double)(o->height - 1) : o->cy;
 	uint64_t st = o->seed;
@@ -2059,21 +2056,9 @@ gsc_artic_render(const struct gsc_artic *a, const struct gsc_shapegen_opts *o,
 		gsc_contour_free(c);
 		c = NULL;
 	}
-	if (cairo_status(cr) != CAIRO_STATUS_SUCCESS) {
+	if (cairo_status(cr) != CAIRO_STATUS_SUCCESS ||
+	    !(m = shapegen_canvas_mask(surf, o->width, o->height)))
 		rc = GSC_ENOMEM;
-		goto out;
-	}
-	cairo_surface_flush(surf);
-	m = gsc_mask_new(o->width, o->height);
-	if (!m) {
-		rc = GSC_ENOMEM;
-		goto out;
-	}
-	const unsigned char *data = cairo_image_surface_get_data(surf);
-	size_t stride = (size_t)cairo_image_surface_get_stride(surf);
-	for (size_t y = 0; y < o->height; y++)
-		for (size_t x = 0; x < o->width; x++)
-			m->px[y * o->width + x] = data[y * stride + x] >= 128;
 out:
 	gsc_contour_free(c);
 	cairo_destroy(cr);
