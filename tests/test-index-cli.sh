@@ -150,7 +150,12 @@ has "shapes      1000 " "$T/out"
 # A query runs while a build is writing (WAL, busy timeout).
 "$I" build --jobs 1 --db "$T/c.db" "$T/big" >/dev/null 2>&1 &
 pid=$!
-sleep 0.3
+# Wait for the store to exist (a slow machine may take a while to start).
+for _ in 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20; do
+	[ -s "$T/c.db" ] && break
+	sleep 0.1
+done
+sleep 0.2
 expect_exit 0 "$Q" --db "$T/c.db" --top 3 gen:L
 wait "$pid"
 expect_exit 0 "$Q" --db "$T/c.db" --top 3 gen:L
