@@ -539,16 +539,7 @@ test_occlusion(struct assign_ws *ws)
 int
 main(int argc, char **argv)
 {
-	uint64_t seed = (uint64_t)time(NULL);
-	if (argc > 1) {
-		char *end;
-		seed = strtoull(argv[1], &end, 10);
-		if (*end) {
-			fprintf(stderr, "usage: %s [SEED]\n", argv[0]);
-			return 2;
-		}
-	}
-	printf("seed %" PRIu64 "\n", seed);
+	uint64_t seed = test_seed(argc, argv, (uint64_t)time(NULL));
 	rng_state = seed;
 
 	struct assign_ws *ws = assign_ws_new();

@@ -9,31 +9,7 @@ M="$B/cli/gsc-match"
 G="$B/cli/gsc-gen"
 T=$(mktemp -d "${TMPDIR:-/tmp}/gsc-cli-XXXXXX")
 trap 'rm -rf "$T"' EXIT
-pass=0
-fail=0
-
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
-
-# expect_exit CODE CMD...: runs CMD, stdout to $T/out, stderr to $T/err.
-expect_exit() {
-	want=$1
-	shift
-	"$@" >"$T/out" 2>"$T/err"
-	got=$?
-	if [ "$got" -eq "$want" ]; then ok; else bad "exit $got, expected $want: $*"; cat "$T/err" >&2; fi
-}
-# expect_error CODE NEEDLE CMD...: fails with CODE and a single stderr line
-# containing NEEDLE.
-expect_error() {
-	want=$1
-	needle=$2
-	shift 2
-	expect_exit "$want" "$@"
-	lines=$(wc -l <"$T/err")
-	if [ "$lines" -eq 1 ] && grep -qF -- "$needle" "$T/err"; then ok; else
-		bad "stderr of '$*' should be one line with '$needle':"; cat "$T/err" >&2; fi
-}
+. "$S/tests/cli-lib.sh"
 
 # --- help and usage
 expect_exit 0 "$M" --help
@@ -111,5 +87,4 @@ expect_error 1 "two.txt" "$M" "$T/two.txt" "$T/L.png"
 expect_error 1 "unknown shape" "$M" gen:nosuchshape gen:L
 expect_error 1 "cannot" "$M" --png "$T/nodir/x.png" gen:L gen:L
 
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+finish

@@ -1110,7 +1110,7 @@ remove_tmpdir(void)
 int
 main(int argc, char **argv)
 {
-	uint64_t seed = argc > 1 ? strtoull(argv[1], NULL, 0) : 20240611;
+	uint64_t seed = test_seed(argc, argv, 20240611);
 	const char *base = getenv("TMPDIR");
 	snprintf(tmpdir, sizeof tmpdir, "%s/gsc-test-image-XXXXXX",
 		 base && *base ? base : "/tmp");

@@ -11,18 +11,7 @@ Q="$B/cli/gsc-query"
 G="$B/cli/gsc-gen"
 T=$(mktemp -d "${TMPDIR:-/tmp}/gsc-icli-XXXXXX")
 trap 'rm -rf "$T"' EXIT
-pass=0
-fail=0
-ok() { pass=$((pass + 1)); }
-bad() { fail=$((fail + 1)); echo "FAIL: $*" >&2; }
-expect_exit() {
-	want=$1
-	shift
-	"$@" >"$T/out" 2>"$T/err"
-	got=$?
-	if [ "$got" -eq "$want" ]; then ok; else bad "exit $got, expected $want: $*"; cat "$T/err" >&2; fi
-}
-has() { if grep -qF -- "$1" "$2"; then ok; else bad "$2 lacks '$1'"; cat "$2" >&2; fi; }
+. "${2:?source dir}/tests/cli-lib.sh"
 
 "$G" --dataset "$T/set" --count 4 >/dev/null 2>&1 || { echo "0 passed, 1 failed"; exit 1; }
 DB="$T/s.db"
@@ -160,5 +149,4 @@ expect_exit 0 "$Q" --db "$T/c.db" --top 3 gen:L
 wait "$pid"
 expect_exit 0 "$Q" --db "$T/c.db" --top 3 gen:L
 
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+finish

@@ -1653,9 +1653,8 @@ test_matrix(void)
 int
 main(int argc, char **argv)
 {
-	uint64_t seed = argc > 1 ? strtoull(argv[1], NULL, 0)
-				 : (uint64_t)time(NULL) ^ ((uint64_t)getpid() << 16);
-	printf("seed %llu\n", (unsigned long long)seed);
+	uint64_t seed = test_seed(argc, argv,
+				  (uint64_t)time(NULL) ^ ((uint64_t)getpid() << 16));
 	rng_state = seed;
 
 	const char *tmp = getenv("TMPDIR");

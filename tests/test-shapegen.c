@@ -1357,16 +1357,7 @@ test_artic_noise(void)
 int
 main(int argc, char **argv)
 {
-	uint64_t seed = (uint64_t)time(NULL);
-	if (argc > 1) {
-		char *end;
-		seed = strtoull(argv[1], &end, 10);
-		if (*end) {
-			fprintf(stderr, "usage: %s [SEED]\n", argv[0]);
-			return 2;
-		}
-	}
-	printf("seed %llu\n", (unsigned long long)seed);
+	uint64_t seed = test_seed(argc, argv, (uint64_t)time(NULL));
 	rng_state = seed;
 
 	test_every_shape();

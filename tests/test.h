@@ -4,6 +4,7 @@
 #ifndef GSC_TEST_H
 #define GSC_TEST_H
 
+#include <inttypes.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -64,6 +65,25 @@ test_exit(void)
 {
 	printf("%d checks, %d failed\n", test_checks, test_failures);
 	return test_failures ? 1 : 0;
+}
+
+/* The seed of a randomised test: argv[1] if given (a decimal number, or
+ * the program exits with status 2), else fallback; printed so that a
+ * failing run can be repeated. */
+static inline uint64_t
+test_seed(int argc, char **argv, uint64_t fallback)
+{
+	uint64_t seed = fallback;
+	if (argc > 1) {
+		char *end;
+		seed = strtoull(argv[1], &end, 10);
+		if (!*argv[1] || *end) {
+			fprintf(stderr, "usage: %s [SEED]\n", argv[0]);
+			exit(2);
+		}
+	}
+	printf("seed %" PRIu64 "\n", seed);
+	return seed;
 }
 
 /* The shared data folder (../shared/data beside the checkout), or NULL when
