@@ -152,7 +152,7 @@ main(int argc, char **argv)
 	for (size_t i = 0; i < n; i++) {
 		struct gsc_contour *ct = NULL;
 		snprintf(path, sizeof path, "%s/%s", dir, it[i].file);
-		if (gsc_contour_load(path, 0, &ct, &err) ||
+		if (gsc_contour_load(path, NULL, &ct, &err) ||
 		    gsc_desc_compute(ct, &so.desc, &it[i].d, &err)) {
 			fprintf(stderr, "eval-core: %s\n", err.msg);
 			return CLI_FAIL;

@@ -157,7 +157,7 @@ ds_load_sources(const char *dir, struct ds_source **out, size_t *nout)
 			rc = -1;
 			goto out;
 		}
-		if (gsc_contour_load(path, 0, &it->c, &err)) {
+		if (gsc_contour_load(path, NULL, &it->c, &err)) {
 			fprintf(stderr, "make-dataset: %s\n", err.msg);
 			rc = -1;
 			goto out;

@@ -15,14 +15,16 @@ enum { CLI_OK = 0, CLI_FAIL = 1, CLI_USAGE = 2 };
 /* Loads the contour named by spec: an image (PNG, GIF, PGM, PBM), a text
  * contour (.txt, .xy) or "gen:NAME[,rot=DEG][,scale=S][,noise=PX]
  * [,seed=N][,size=WxH]", a generated shape rendered and traced like an
- * image.  *out is freed with gsc_contour_free; the message names spec. */
-int cli_load_contour(const char *spec, int invert, struct gsc_contour **out,
-		     struct gsc_err *err);
+ * image (its canvas within lo's pixel limit).  lo: NULL for the defaults.
+ * *out is freed with gsc_contour_free; the message names spec. */
+int cli_load_contour(const char *spec, const struct gsc_load_opts *lo,
+		     struct gsc_contour **out, struct gsc_err *err);
 
-/* Descriptor and matching options given on the command line. */
+/* Descriptor, matching and input options given on the command line. */
 struct cli_shape_opts {
 	struct gsc_desc_opts desc;
 	struct gsc_match_opts match;
+	struct gsc_load_opts load;
 	int desc_given; /* a descriptor option or a preset was given */
 };
 
@@ -43,9 +45,42 @@ int cli_shape_opt(const char *prog, int opt, const char *arg,
 /* Prints the help lines of these options, with the defaults. */
 void cli_shape_help(FILE *f);
 
-/* Strict number parsing: the whole string must be the number. */
+/* Strict number parsing: the whole string must be the number: finite (a
+ * number too small for a double reads as that tiny number), or a decimal
+ * integer without sign that fits.  0 or -1. */
 int cli_parse_double(const char *s, double *v);
+int cli_parse_u64(const char *s, uint64_t *v);
 int cli_parse_size(const char *s, size_t *v);
+
+/* An option's value, parsed and checked against its range: 0, or
+ * CLI_USAGE after a one-line message "PROG: --OPT 'ARG': expected ..."
+ * that gives the range. */
+int cli_opt_count(const char *prog, const char *opt, const char *arg,
+		  size_t lo, size_t hi, size_t *v);
+int cli_opt_number(const char *prog, const char *opt, const char *arg,
+		   double lo, double hi, double *v);
+
+/* Checks, before a command does any work, that it may write each of its
+ * outputs outs[0..nout) (NULL entries skipped; "-" is standard output, at
+ * most once): an existing output must be a regular file, not one of the
+ * inputs ins[0..nin) (same device and inode), not the store (store may be
+ * NULL) nor its -wal, -shm, -journal, .flann or .flann.stamp (by file or,
+ * for those that do not exist yet, by name), not an SQLite database of any
+ * kind, and not named twice; its folder must take a new file.  0, or
+ * CLI_FAIL / CLI_USAGE after a one-line message naming prog and the file. */
+int cli_check_outputs(const char *prog, const char *const *outs, size_t nout,
+		      const char *const *ins, size_t nin, const char *store);
+
+/* An output written atomically: cli_out_open gives a stream to a temporary
+ * file beside path (unnamed where the file system allows), cli_out_commit
+ * flushes it to disk and renames it over path (keeping the permissions of
+ * the file it replaces), cli_out_abort throws it away.  Either frees o.
+ * path "-" is standard output.  A symbolic link is written through. */
+struct cli_out;
+int cli_out_open(const char *path, struct cli_out **o, FILE **f,
+		 struct gsc_err *err);
+int cli_out_commit(struct cli_out *o, struct gsc_err *err);
+void cli_out_abort(struct cli_out *o);
 
 /* Draws two shapes side by side, one line per match from every point of da
  * to its match to[i] in db, like Fig. 6 of the paper.  svg selects the
@@ -73,7 +108,16 @@ int cli_draw_matrix(const char *path, const double *D, size_t n,
 int cli_write_mask_png(const char *path, const struct gsc_mask *m,
 		       struct gsc_err *err);
 
-/* Writes s as a JSON string literal (quotes included). */
+/* Writes s as a JSON string literal (quotes included), always valid
+ * UTF-8: a byte that is not part of a well-formed UTF-8 sequence is written
+ * as the escape \udcXX (XX its value), the rule of Python's
+ * surrogateescape, so that os.fsencode(name) restores the original bytes. */
 void cli_json_string(FILE *f, const char *s);
+/* Writes s as one CSV field (RFC 4180: quoted, with quotes doubled, when it
+ * holds a comma, a quote, CR or LF). */
+void cli_csv_field(FILE *f, const char *s);
+/* Writes s as one field of tab-separated text: tab, newline, carriage
+ * return and backslash as \t, \n, \r and \\. */
+void cli_tsv_field(FILE *f, const char *s);
 
 #endif

@@ -16,29 +16,76 @@ cli_parse_double(const char *s, double *v)
 		return -1;
 	errno = 0;
 	double x = strtod(s, &end);
-	if (*end || errno || !isfinite(x))
+	/* ERANGE on underflow still gives the (tiny) value: a number. */
+	if (*end || !isfinite(x) || (errno && fabs(x) >= 1))
 		return -1;
 	*v = x;
 	return 0;
 }
 
 int
-cli_parse_size(const char *s, size_t *v)
+cli_parse_u64(const char *s, uint64_t *v)
 {
 	char *end;
-	if (!s || !*s || *s == '-' || *s == '+')
+	if (!s || *s < '0' || *s > '9')
 		return -1;
 	errno = 0;
 	unsigned long long x = strtoull(s, &end, 10);
-	if (*end || errno)
+	if (*end || errno || x > UINT64_MAX)
+		return -1;
+	*v = (uint64_t)x;
+	return 0;
+}
+
+int
+cli_parse_size(const char *s, size_t *v)
+{
+	uint64_t x;
+	if (cli_parse_u64(s, &x) || x > SIZE_MAX)
 		return -1;
 	*v = (size_t)x;
 	return 0;
 }
 
+int
+cli_opt_count(const char *prog, const char *opt, const char *arg, size_t lo,
+	      size_t hi, size_t *v)
+{
+	size_t x;
+	if (cli_parse_size(arg, &x) || x < lo || x > hi) {
+		fprintf(stderr, "%s: --%s '%s': expected an integer in %zu..%zu\n", prog,
+			opt, arg, lo, hi);
+		return CLI_USAGE;
+	}
+	*v = x;
+	return 0;
+}
+
+int
+cli_opt_number(const char *prog, const char *opt, const char *arg, double lo,
+	       double hi, double *v)
+{
+	double x;
+	if (cli_parse_double(arg, &x) || !(x >= lo && x <= hi)) {
+		fprintf(stderr, "%s: --%s '%s': expected a number in [%g, %g]\n", prog,
+			opt, arg, lo, hi);
+		return CLI_USAGE;
+	}
+	*v = x;
+	return 0;
+}
+
+/* The ranges of a gen: spec's keys. */
+#define GEN_ROT_MAX 36000.0
+#define GEN_SCALE_MIN 0.01
+#define GEN_SCALE_MAX 100.0
+#define GEN_NOISE_MAX 100.0
+#define GEN_SIDE_MAX 32767
+
 /* "gen:NAME,key=value,..." */
 static int
-cli_load_gen(const char *spec, struct gsc_contour **out, struct gsc_err *err)
+cli_load_gen(const char *spec, const struct gsc_load_opts *lo,
+	     struct gsc_contour **out, struct gsc_err *err)
 {
 	int rc = 0;
 	struct gsc_shapegen_opts go;
@@ -47,7 +94,7 @@ cli_load_gen(const char *spec, struct gsc_contour **out, struct gsc_err *err)
 	char buf[512];
 	gsc_shapegen_opts_init(&go);
 	if (strlen(spec) >= sizeof buf)
-		return gsc_err_set(err, GSC_ERANGE, "%s: spec too long", spec);
+		return gsc_err_set(err, GSC_ERANGE, "%.40s...: spec too long", spec);
 	strcpy(buf, spec + 4);
 	char *save = NULL, *name = strtok_r(buf, ",", &save), *kv;
 	if (!name)
@@ -61,34 +108,56 @@ cli_load_gen(const char *spec, struct gsc_contour **out, struct gsc_err *err)
 		*eq++ = 0;
 		if (!strcmp(kv, "size")) {
 			char *xs = strchr(eq, 'x');
-			if (!xs)
+			if (xs)
+				*xs++ = 0;
+			if (!xs || cli_parse_size(eq, &go.width) ||
+			    cli_parse_size(xs, &go.height) || !go.width || !go.height ||
+			    go.width > GEN_SIDE_MAX || go.height > GEN_SIDE_MAX)
 				return gsc_err_set(err, GSC_ERANGE,
-						   "%s: size must be WxH", spec);
-			*xs++ = 0;
-			if (cli_parse_size(eq, &go.width) ||
-			    cli_parse_size(xs, &go.height))
-				return gsc_err_set(err, GSC_ERANGE,
-						   "%s: size must be WxH", spec);
+						   "%s: size must be WxH, each 1..%d", spec,
+						   GEN_SIDE_MAX);
 			go.cx = go.width / 2.0;
 			go.cy = go.height / 2.0;
 			continue;
 		}
-		if (cli_parse_double(eq, &x))
-			return gsc_err_set(err, GSC_ERANGE,
-					   "%s: '%s' is not a number", spec, eq);
+		if (!strcmp(kv, "seed")) {
+			if (cli_parse_u64(eq, &go.seed))
+				return gsc_err_set(err, GSC_ERANGE,
+						   "%s: seed '%s' is not an integer in 0..%llu",
+						   spec, eq, (unsigned long long)UINT64_MAX);
+			continue;
+		}
+		double lo_v = 0, hi_v = 0;
 		if (!strcmp(kv, "rot"))
-			go.rotation = x * M_PI / 180;
+			lo_v = -GEN_ROT_MAX, hi_v = GEN_ROT_MAX;
 		else if (!strcmp(kv, "scale"))
-			go.scale = x;
+			lo_v = GEN_SCALE_MIN, hi_v = GEN_SCALE_MAX;
 		else if (!strcmp(kv, "noise"))
-			go.noise = x;
-		else if (!strcmp(kv, "seed"))
-			go.seed = (uint64_t)x;
+			lo_v = 0, hi_v = GEN_NOISE_MAX;
 		else
 			return gsc_err_set(err, GSC_ERANGE,
 					   "%s: unknown key '%s' (rot, scale, noise, seed, size)",
 					   spec, kv);
+		if (cli_parse_double(eq, &x))
+			return gsc_err_set(err, GSC_ERANGE,
+					   "%s: %s '%s' is not a number", spec, kv, eq);
+		if (!(x >= lo_v && x <= hi_v))
+			return gsc_err_set(err, GSC_ERANGE,
+					   "%s: %s = %s out of range [%g, %g]", spec, kv, eq,
+					   lo_v, hi_v);
+		if (!strcmp(kv, "rot"))
+			go.rotation = x * M_PI / 180;
+		else if (!strcmp(kv, "scale"))
+			go.scale = x;
+		else
+			go.noise = x;
 	}
+	size_t max_pixels = lo ? lo->max_pixels : GSC_MAX_PIXELS_DEFAULT;
+	if (go.width * go.height > max_pixels)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "%s: canvas %zux%zu = %zu pixels is over the limit of %zu "
+				   "(--max-pixels raises it)",
+				   spec, go.width, go.height, go.width * go.height, max_pixels);
 	struct gsc_err e2;
 	if ((rc = gsc_shapegen_polygon(name, &go, &poly, &e2)) ||
 	    (rc = gsc_shapegen_render(poly, go.width, go.height, &mask, &e2)) ||
@@ -100,13 +169,13 @@ cli_load_gen(const char *spec, struct gsc_contour **out, struct gsc_err *err)
 }
 
 int
-cli_load_contour(const char *spec, int invert, struct gsc_contour **out,
-		 struct gsc_err *err)
+cli_load_contour(const char *spec, const struct gsc_load_opts *lo,
+		 struct gsc_contour **out, struct gsc_err *err)
 {
 	*out = NULL;
 	if (!strncmp(spec, "gen:", 4))
-		return cli_load_gen(spec, out, err);
-	return gsc_contour_load(spec, invert, out, err);
+		return cli_load_gen(spec, lo, out, err);
+	return gsc_contour_load(spec, lo, out, err);
 }
 
 enum {
@@ -137,6 +206,7 @@ enum {
 	OPT_COST,
 	OPT_SC_WEIGHT,
 	OPT_OCCLUSION,
+	OPT_MAX_PIXELS,
 };
 
 const struct option cli_shape_longopts[] = {
@@ -167,6 +237,7 @@ const struct option cli_shape_longopts[] = {
 	{"cost", required_argument, NULL, OPT_COST},
 	{"sc-weight", required_argument, NULL, OPT_SC_WEIGHT},
 	{"occlusion", required_argument, NULL, OPT_OCCLUSION},
+	{"max-pixels", required_argument, NULL, OPT_MAX_PIXELS},
 	{NULL, 0, NULL, 0},
 };
 
@@ -196,6 +267,7 @@ cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv)
 			paper = 1;
 	}
 	o->desc_given = 0;
+	gsc_load_opts_init(&o->load);
 	if (paper) {
 		gsc_desc_opts_paper(&o->desc);
 		gsc_match_opts_paper(&o->match);
@@ -222,6 +294,9 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	size_t z;
 	if (opt < OPT_MATCHING)
 		o->desc_given = 1;
+	/* The values are checked here, at parse time, against the ranges of
+	 * gsc_desc_opts_check and gsc_match_opts_check, with the range in
+	 * the message. */
 	switch (opt) {
 	case OPT_DESCRIPTOR:
 		if (!strcmp(arg, "gsc"))
@@ -240,28 +315,32 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 			return cli_bad(prog, "preset", arg, "default or paper");
 		return 0; /* applied by cli_shape_opts_init */
 	case OPT_POINTS:
-		if (cli_parse_size(arg, &z))
-			return cli_bad(prog, "points", arg, "a count (0 = every pixel)");
-		d->n_points = z;
+	case OPT_SIGNAL: {
+		size_t hi = opt == OPT_POINTS ? GSC_DESC_MAX_POINTS : GSC_DESC_MAX_SIGNAL;
+		const char *name = opt == OPT_POINTS ? "points" : "signal";
+		if (cli_parse_size(arg, &z) || (z && z < 16) || z > hi) {
+			char want[80];
+			snprintf(want, sizeof want, "0 or an integer in 16..%zu", hi);
+			return cli_bad(prog, name, arg, want);
+		}
+		*(opt == OPT_POINTS ? &d->n_points : &d->n_signal) = z;
 		return 0;
+	}
 	case OPT_W:
-		if (cli_parse_size(arg, &z) || z > 100)
-			return cli_bad(prog, "w", arg, "an integer 3..5");
+		if (cli_opt_count(prog, "w", arg, 3, 5, &z))
+			return CLI_USAGE;
 		d->w = (unsigned)z;
 		return 0;
-	case OPT_SIGNAL:
-		if (cli_parse_size(arg, &z))
-			return cli_bad(prog, "signal", arg, "a count");
-		d->n_signal = z;
-		return 0;
 	case OPT_UNIT:
-		if (cli_parse_double(arg, &d->unit))
-			return cli_bad(prog, "unit", arg, "a number");
+		if (cli_parse_double(arg, &d->unit) ||
+		    !(d->unit > 0 && d->unit <= GSC_DESC_MAX_UNIT)) {
+			char want[80];
+			snprintf(want, sizeof want, "a number in (0, %g]", GSC_DESC_MAX_UNIT);
+			return cli_bad(prog, "unit", arg, want);
+		}
 		return 0;
 	case OPT_CLIP:
-		if (cli_parse_double(arg, &d->clip))
-			return cli_bad(prog, "clip", arg, "a number");
-		return 0;
+		return cli_opt_number(prog, "clip", arg, 0, GSC_DESC_MAX_CLIP, &d->clip);
 	case OPT_THRESHOLD:
 		if (!strcmp(arg, "off"))
 			d->thresh = GSC_THRESH_OFF;
@@ -275,21 +354,23 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	case OPT_CPRIME:
 		if (!strcmp(arg, "max")) {
 			d->cprime = GSC_CPRIME_MAX;
-		} else if (arg[0] == 'p' && !cli_parse_double(arg + 1, &x)) {
+		} else if (arg[0] == 'p' && !cli_parse_double(arg + 1, &x) && x > 0 &&
+			   x <= 100) {
 			d->cprime = GSC_CPRIME_PCTL;
 			d->cprime_value = x;
-		} else if (!cli_parse_double(arg, &x)) {
+		} else if (!cli_parse_double(arg, &x) && x > 0 && x <= GSC_DESC_MAX_CPRIME) {
 			d->cprime = GSC_CPRIME_CONST;
 			d->cprime_value = x;
 		} else {
-			return cli_bad(prog, "cprime", arg,
-				       "max, pNN (a percentile) or a constant");
+			char want[120];
+			snprintf(want, sizeof want,
+				 "max, pNN (a percentile in (0, 100]) or a constant in (0, %g]",
+				 GSC_DESC_MAX_CPRIME);
+			return cli_bad(prog, "cprime", arg, want);
 		}
 		return 0;
 	case OPT_TAU:
-		if (cli_parse_double(arg, &d->tau_factor))
-			return cli_bad(prog, "tau", arg, "a number");
-		return 0;
+		return cli_opt_number(prog, "tau", arg, 0, GSC_DESC_MAX_TAU, &d->tau_factor);
 	case OPT_CLIP_POS:
 		d->clip_pos = 1;
 		return 0;
@@ -305,9 +386,7 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 			return cli_bad(prog, "bins", arg, "exp or repeat");
 		return 0;
 	case OPT_NBINS:
-		if (cli_parse_size(arg, &d->n_bins))
-			return cli_bad(prog, "nbins", arg, "a count");
-		return 0;
+		return cli_opt_count(prog, "nbins", arg, 1, 32, &d->n_bins);
 	case OPT_FORM:
 		if (!strcmp(arg, "ring"))
 			d->form = GSC_FORM_RING;
@@ -329,18 +408,17 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 			return cli_bad(prog, "matching", arg, "best, anchor, hungarian or dp");
 		return 0;
 	case OPT_ANCHORS:
-		if (cli_parse_size(arg, &z) || z > 2)
-			return cli_bad(prog, "anchors", arg, "0, 1 or 2");
+		if (cli_opt_count(prog, "anchors", arg, 0, 2, &z))
+			return CLI_USAGE;
 		m->anchors = (unsigned)z;
 		return 0;
 	case OPT_C1:
+		return cli_opt_number(prog, "c1", arg, 0, GSC_MATCH_MAX_WEIGHT, &m->c1);
 	case OPT_C2:
+		return cli_opt_number(prog, "c2", arg, 0, GSC_MATCH_MAX_WEIGHT, &m->c2);
 	case OPT_PENALTY:
-		if (cli_parse_double(arg, &x) || x < 0)
-			return cli_bad(prog, opt == OPT_C1 ? "c1" : opt == OPT_C2 ? "c2" : "penalty",
-				       arg, "a number >= 0");
-		*(opt == OPT_C1 ? &m->c1 : opt == OPT_C2 ? &m->c2 : &m->penalty) = x;
-		return 0;
+		return cli_opt_number(prog, "penalty", arg, 0, GSC_MATCH_MAX_WEIGHT,
+				      &m->penalty);
 	case OPT_SYMMETRIC:
 		m->symmetric = 1;
 		return 0;
@@ -354,13 +432,14 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 		m->mirror = 0;
 		return 0;
 	case OPT_OCCLUSION:
-		if (cli_parse_double(arg, &m->occlusion) || m->occlusion < 0)
-			return cli_bad(prog, "occlusion", arg, "a number >= 0");
-		return 0;
+		return cli_opt_number(prog, "occlusion", arg, 0, GSC_MATCH_MAX_OCCLUSION,
+				      &m->occlusion);
 	case OPT_SC_WEIGHT:
-		if (cli_parse_double(arg, &m->sc_weight) || m->sc_weight < 0)
-			return cli_bad(prog, "sc-weight", arg, "a number >= 0");
-		return 0;
+		return cli_opt_number(prog, "sc-weight", arg, 0, GSC_MATCH_MAX_SC_WEIGHT,
+				      &m->sc_weight);
+	case OPT_MAX_PIXELS:
+		return cli_opt_count(prog, "max-pixels", arg, 1, GSC_MAX_SIDE * GSC_MAX_SIDE,
+				     &o->load.max_pixels);
 	case OPT_COST:
 		if (!strcmp(arg, "dissim"))
 			m->cost = GSC_COST_DISSIM;
@@ -423,7 +502,10 @@ cli_shape_help(FILE *f)
 		"                            descriptor distance A_S (%s)\n"
 		"  --sc-weight X             gsc+sc: weight of the shape context (%g)\n"
 		"  --occlusion X             dp: cost of an unmatched point, in mean\n"
-		"                            A_S entries (%g)\n",
+		"                            A_S entries (%g)\n"
+		"Input options:\n"
+		"  --max-pixels N            refuse larger images and gen: canvases\n"
+		"                            (%zu; about 2 bytes a pixel to load)\n",
 		d.n_points, d.w, d.n_signal, d.unit, d.clip,
 		cli_name_thresh(d.thresh), cp, d.tau_factor,
 		d.clip_pos ? "on" : "off",
@@ -433,20 +515,6 @@ cli_shape_help(FILE *f)
 		: m.matching == GSC_MATCHING_ANCHOR ? "anchor"
 		: m.matching == GSC_MATCHING_HUNGARIAN ? "hungarian" : "dp", m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
-		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight, m.occlusion);
-}
-
-void
-cli_json_string(FILE *f, const char *s)
-{
-	fputc('"', f);
-	for (const unsigned char *p = (const unsigned char *)s; *p; p++) {
-		if (*p == '"' || *p == '\\')
-			fprintf(f, "\\%c", *p);
-		else if (*p < 0x20)
-			fprintf(f, "\\u%04x", *p);
-		else
-			fputc(*p, f);
-	}
-	fputc('"', f);
+		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight, m.occlusion,
+		(size_t)GSC_MAX_PIXELS_DEFAULT);
 }

@@ -115,6 +115,32 @@ draw_rot(struct gsc_point p, struct gsc_point c, double a)
 				  c.y + x * sin(a) + y * cos(a)};
 }
 
+/* cairo's stream writer onto a cli_out file. */
+static cairo_status_t
+draw_write(void *closure, const unsigned char *data, unsigned int len)
+{
+	return fwrite(data, 1, len, closure) == len ? CAIRO_STATUS_SUCCESS
+						    : CAIRO_STATUS_WRITE_ERROR;
+}
+
+/* Writes an image surface to path as a PNG, atomically (cli_out). */
+static int
+draw_png(cairo_surface_t *sf, const char *path, struct gsc_err *err)
+{
+	struct cli_out *o;
+	FILE *f;
+	int rc = cli_out_open(path, &o, &f, err);
+	if (rc)
+		return rc;
+	cairo_status_t st = cairo_surface_write_to_png_stream(sf, draw_write, f);
+	if (st != CAIRO_STATUS_SUCCESS) {
+		cli_out_abort(o);
+		return gsc_err_set(err, GSC_EIO, "%s: cannot write: %s", path,
+				   cairo_status_to_string(st));
+	}
+	return cli_out_commit(o, err);
+}
+
 int
 cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 	       const struct gsc_contour *cb, const struct gsc_desc *da,
@@ -123,13 +149,21 @@ cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 {
 	const double box = 360, gap = 120, margin = 30, top = 40;
 	double W = 2 * box + gap + 2 * margin, H = box + top + margin;
-	cairo_surface_t *sf = svg ? cairo_svg_surface_create(path, W, H)
+	struct cli_out *out = NULL;
+	FILE *f = NULL;
+	if (svg) {
+		int rc = cli_out_open(path, &out, &f, err);
+		if (rc)
+			return rc;
+	}
+	cairo_surface_t *sf = svg ? cairo_svg_surface_create_for_stream(draw_write, f, W, H)
 				  : cairo_image_surface_create(CAIRO_FORMAT_RGB24,
 							       (int)W, (int)H);
 	if (cairo_surface_status(sf) != CAIRO_STATUS_SUCCESS) {
 		int rc = gsc_err_set(err, GSC_EIO, "%s: cannot create: %s", path,
 				     cairo_status_to_string(cairo_surface_status(sf)));
 		cairo_surface_destroy(sf);
+		cli_out_abort(out);
 		return rc;
 	}
 	cairo_t *cr = cairo_create(sf);
@@ -142,6 +176,7 @@ cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 	if (!rb) {
 		cairo_destroy(cr);
 		cairo_surface_destroy(sf);
+		cli_out_abort(out);
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
 	for (size_t i = 0; i < rb->n; i++)
@@ -178,17 +213,20 @@ cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 	}
 	cairo_destroy(cr);
 	cairo_surface_flush(sf);
-	cairo_status_t st = CAIRO_STATUS_SUCCESS;
-	if (!svg)
-		st = cairo_surface_write_to_png(sf, path);
+	if (!svg) {
+		int rc = draw_png(sf, path, err);
+		cairo_surface_destroy(sf);
+		return rc;
+	}
 	cairo_surface_finish(sf);
-	if (st == CAIRO_STATUS_SUCCESS)
-		st = cairo_surface_status(sf);
+	cairo_status_t st = cairo_surface_status(sf);
 	cairo_surface_destroy(sf);
-	if (st != CAIRO_STATUS_SUCCESS)
+	if (st != CAIRO_STATUS_SUCCESS) {
+		cli_out_abort(out);
 		return gsc_err_set(err, GSC_EIO, "%s: cannot write: %s", path,
 				   cairo_status_to_string(st));
-	return 0;
+	}
+	return cli_out_commit(out, err);
 }
 
 /* Fits contour c into a box x0, y0, side s (with a margin) and fills it. */
@@ -235,12 +273,9 @@ draw_finish(cairo_surface_t *sf, cairo_t *cr, const char *path,
 	    struct gsc_err *err)
 {
 	cairo_destroy(cr);
-	cairo_status_t st = cairo_surface_write_to_png(sf, path);
+	int rc = draw_png(sf, path, err);
 	cairo_surface_destroy(sf);
-	if (st != CAIRO_STATUS_SUCCESS)
-		return gsc_err_set(err, GSC_EIO, "%s: cannot write: %s", path,
-				   cairo_status_to_string(st));
-	return 0;
+	return rc;
 }
 
 int
@@ -380,10 +415,7 @@ cli_write_mask_png(const char *path, const struct gsc_mask *m,
 		for (size_t x = 0; x < m->w; x++)
 			data[y * stride + x] = m->px[y * m->w + x] ? 255 : 0;
 	cairo_surface_mark_dirty(sf);
-	cairo_status_t st = cairo_surface_write_to_png(sf, path);
+	int rc = draw_png(sf, path, err);
 	cairo_surface_destroy(sf);
-	if (st != CAIRO_STATUS_SUCCESS)
-		return gsc_err_set(err, GSC_EIO, "%s: cannot write PNG: %s", path,
-				   cairo_status_to_string(st));
-	return 0;
+	return rc;
 }

@@ -41,7 +41,7 @@ main(int argc, char **argv)
 {
 	struct cli_shape_opts so;
 	const char *png = NULL, *svg = NULL;
-	int json = 0, invert = 0, rc = CLI_FAIL;
+	int json = 0, rc = CLI_FAIL;
 	enum { OPT_JSON = 1, OPT_PNG, OPT_SVG, OPT_INVERT };
 	const struct option own[] = {
 		{"json", no_argument, NULL, OPT_JSON},
@@ -62,7 +62,7 @@ main(int argc, char **argv)
 		case OPT_JSON: json = 1; break;
 		case OPT_PNG: png = optarg; break;
 		case OPT_SVG: svg = optarg; break;
-		case OPT_INVERT: invert = 1; break;
+		case OPT_INVERT: so.load.invert = 1; break;
 		case 'h': usage(stdout); return CLI_OK;
 		case '?':
 			fprintf(stderr, "gsc-match: unknown or incomplete option '%s' (see --help)\n",
@@ -79,18 +79,22 @@ main(int argc, char **argv)
 		return CLI_USAGE;
 	}
 	struct gsc_err err;
-	if (gsc_desc_opts_check(&so.desc, &err)) {
+	if (gsc_desc_opts_check(&so.desc, &err) || gsc_match_opts_check(&so.match, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		return CLI_USAGE;
 	}
 	const char *pa = argv[optind], *pb = argv[optind + 1];
+	const char *outs[] = {png, svg}, *ins[] = {pa, pb};
+	if ((rc = cli_check_outputs("gsc-match", outs, 2, ins, 2, NULL)))
+		return rc;
+	rc = CLI_FAIL;
 	struct gsc_contour *ca = NULL, *cb = NULL;
 	struct gsc_desc *da = NULL, *db = NULL;
 	struct gsc_match_ws *ws = NULL;
 	uint32_t *to = NULL;
 	double cost;
-	if (cli_load_contour(pa, invert, &ca, &err) ||
-	    cli_load_contour(pb, invert, &cb, &err)) {
+	if (cli_load_contour(pa, &so.load, &ca, &err) ||
+	    cli_load_contour(pb, &so.load, &cb, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}

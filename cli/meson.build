@@ -1,4 +1,4 @@
-cli_common = static_library('gsc-cli', 'common.c', 'draw.c',
+cli_common = static_library('gsc-cli', 'common.c', 'draw.c', 'output.c',
   dependencies: [gsc_dep, cairo_dep])
 cli_dep = declare_dependency(link_with: cli_common,
   include_directories: include_directories('.'),

@@ -6,7 +6,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "gsc-contour.h"
+#include "gsc-io.h"
+#include "image-priv.h"
 
 struct gsc_contour *
 gsc_contour_new(size_t n)
@@ -152,38 +153,100 @@ gsc_contour_resample(const struct gsc_contour *c, size_t n,
 	return 0;
 }
 
-int
-gsc_contour_load_text(const char *path, struct gsc_contour **out,
-		      struct gsc_err *err)
+void
+gsc_load_opts_init(struct gsc_load_opts *o)
 {
+	memset(o, 0, sizeof *o);
+	o->max_pixels = GSC_MAX_PIXELS_DEFAULT;
+	o->max_lines = GSC_TEXT_MAX_LINES_DEFAULT;
+}
+
+/* One line into buf (cap bytes), without its line break.  Returns its
+ * length, -1 at the end of the file, -2 for a line longer than cap - 1
+ * bytes, -3 for a NUL byte (binary data). */
+static long
+contour_getline(FILE *f, char *buf, size_t cap)
+{
+	size_t n = 0;
+	int ch;
+	while ((ch = getc(f)) != EOF) {
+		if (ch == '\n')
+			break;
+		if (ch == '\0')
+			return -3;
+		if (n + 1 >= cap)
+			return -2;
+		buf[n++] = (char)ch;
+	}
+	if (ch == EOF && n == 0)
+		return -1;
+	if (n && buf[n - 1] == '\r')
+		n--;
+	buf[n] = '\0';
+	return (long)n;
+}
+
+/* A coordinate: a finite number within +-GSC_COORD_MAX (underflow reads
+ * as the tiny number it is).  Returns 0 or -1; *end after it. */
+static int
+contour_coord(const char *s, char **end, double *v)
+{
+	errno = 0;
+	*v = strtod(s, end);
+	if (*end == s)
+		return -1;
+	if (errno == ERANGE && fabs(*v) < 1)
+		errno = 0;
+	return errno || !(fabs(*v) <= GSC_COORD_MAX) ? -2 : 0;
+}
+
+int
+contour_parse_text(FILE *f, const char *path, const struct gsc_load_opts *o,
+		   struct gsc_contour **out, struct gsc_err *err)
+{
+	struct gsc_load_opts defaults;
 	int rc = 0;
 	size_t n = 0, cap = 0, lineno = 0;
 	struct gsc_point *p = NULL;
-	char line[512];
+	char line[GSC_TEXT_LINE_MAX + 1];
+	long len;
 	*out = NULL;
-	FILE *f = fopen(path, "r");
-	if (!f)
-		return gsc_err_set(err, GSC_EIO, "%s: cannot open: %s", path,
-				   strerror(errno));
-	while (fgets(line, sizeof line, f)) {
+	if (!o) {
+		gsc_load_opts_init(&defaults);
+		o = &defaults;
+	}
+	while ((len = contour_getline(f, line, sizeof line)) != -1) {
 		lineno++;
+		if (len == -2 || len == -3) {
+			rc = gsc_err_set(err, GSC_EFORMAT,
+					 len == -2 ? "%s:%zu: line longer than %d bytes"
+						   : "%s:%zu: a NUL byte: binary data, not a text contour",
+					 path, lineno, GSC_TEXT_LINE_MAX);
+			goto out;
+		}
+		if (lineno > o->max_lines) {
+			rc = gsc_err_set(err, GSC_ERANGE,
+					 "%s: more than %zu lines (the limit for a text contour)",
+					 path, o->max_lines);
+			goto out;
+		}
 		char *s = line, *end;
 		while (*s == ' ' || *s == '\t')
 			s++;
-		if (*s == '#' || *s == '\n' || *s == '\r' || *s == 0)
+		if (*s == '#' || *s == 0)
 			continue;
-		errno = 0;
-		double x = strtod(s, &end);
-		if (end == s) {
+		double x, y;
+		int bx = contour_coord(s, &end, &x);
+		int by = bx ? bx : contour_coord(end, &end, &y);
+		if (bx == -1 || by == -1) {
 			rc = gsc_err_set(err, GSC_EFORMAT,
 					 "%s:%zu: expected \"x y\"", path, lineno);
 			goto out;
 		}
-		s = end;
-		double y = strtod(s, &end);
-		if (end == s || errno || !isfinite(x) || !isfinite(y)) {
-			rc = gsc_err_set(err, GSC_EFORMAT,
-					 "%s:%zu: expected \"x y\"", path, lineno);
+		if (bx || by) {
+			rc = gsc_err_set(err, GSC_ERANGE,
+					 "%s:%zu: coordinate out of range (finite, within +-%g)",
+					 path, lineno, GSC_COORD_MAX);
 			goto out;
 		}
 		if (n == cap) {
@@ -218,6 +281,19 @@ gsc_contour_load_text(const char *path, struct gsc_contour **out,
 	*out = c;
 out:
 	free(p);
+	return rc;
+}
+
+int
+gsc_contour_load_text(const char *path, const struct gsc_load_opts *o,
+		      struct gsc_contour **out, struct gsc_err *err)
+{
+	FILE *f;
+	int rc;
+	*out = NULL;
+	if ((rc = gsc_input_open(path, &f, err)))
+		return rc;
+	rc = contour_parse_text(f, path, o, out, err);
 	fclose(f);
 	return rc;
 }

@@ -26,6 +26,7 @@
  * Kimia-99 (see README, "Choices"): the number of points n, the signal
  * density m, w, the curvature unit fed to e^C, the clip, the threshold and
  * its C', the bin layout and count, and the form. */
+#include <errno.h>
 #include <float.h>
 #include <stdio.h>
 #include <math.h>
@@ -77,21 +78,27 @@ gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
 	if (o->kind > GSC_DESC_GSCSC)
 		return gsc_err_set(err, GSC_ERANGE, "unknown descriptor kind %d",
 				   (int)o->kind);
-	if (o->n_points != 0 && (o->n_points < 16 || o->n_points > 100000))
+	if (o->n_points != 0 &&
+	    (o->n_points < 16 || o->n_points > GSC_DESC_MAX_POINTS))
 		return gsc_err_set(err, GSC_ERANGE,
-				   "points = %zu out of range (16..100000, or 0 for every boundary pixel)",
-				   o->n_points);
+				   "points = %zu out of range (16..%d, or 0 for every boundary pixel)",
+				   o->n_points, GSC_DESC_MAX_POINTS);
 	if (o->w < 3 || o->w > 5)
 		return gsc_err_set(err, GSC_ERANGE,
 				   "w = %u out of range (3..5, section 3)", o->w);
-	if (o->n_signal != 0 && (o->n_signal < 16 || o->n_signal > 100000))
+	if (o->n_signal != 0 &&
+	    (o->n_signal < 16 || o->n_signal > GSC_DESC_MAX_SIGNAL))
 		return gsc_err_set(err, GSC_ERANGE,
-				   "signal samples = %zu out of range (16..100000, or 0)",
-				   o->n_signal);
-	if (!(o->unit > 0) || !isfinite(o->unit))
-		return gsc_err_set(err, GSC_ERANGE, "curvature unit must be > 0");
-	if (!(o->clip >= 0) || !isfinite(o->clip))
-		return gsc_err_set(err, GSC_ERANGE, "clip must be >= 0");
+				   "signal samples = %zu out of range (16..%d, or 0)",
+				   o->n_signal, GSC_DESC_MAX_SIGNAL);
+	if (!(o->unit > 0 && o->unit <= GSC_DESC_MAX_UNIT))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "curvature unit = %g out of range (0, %g]", o->unit,
+				   GSC_DESC_MAX_UNIT);
+	if (!(o->clip >= 0 && o->clip <= GSC_DESC_MAX_CLIP))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "clip = %g out of range [0, %g]", o->clip,
+				   GSC_DESC_MAX_CLIP);
 	if (o->thresh > GSC_THRESH_HYST)
 		return gsc_err_set(err, GSC_ERANGE, "unknown threshold %d",
 				   (int)o->thresh);
@@ -100,13 +107,18 @@ gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
 		return gsc_err_set(err, GSC_ERANGE,
 				   "C' percentile %g out of range (0, 100]",
 				   o->cprime_value);
-	if (o->cprime == GSC_CPRIME_CONST && !(o->cprime_value > 0))
-		return gsc_err_set(err, GSC_ERANGE, "C' constant must be > 0");
+	if (o->cprime == GSC_CPRIME_CONST &&
+	    !(o->cprime_value > 0 && o->cprime_value <= GSC_DESC_MAX_CPRIME))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "C' constant = %g out of range (0, %g]",
+				   o->cprime_value, GSC_DESC_MAX_CPRIME);
 	if (o->cprime > GSC_CPRIME_CONST)
 		return gsc_err_set(err, GSC_ERANGE, "unknown C' rule %d",
 				   (int)o->cprime);
-	if (!(o->tau_factor >= 0) || !isfinite(o->tau_factor))
-		return gsc_err_set(err, GSC_ERANGE, "tau factor must be >= 0");
+	if (!(o->tau_factor >= 0 && o->tau_factor <= GSC_DESC_MAX_TAU))
+		return gsc_err_set(err, GSC_ERANGE,
+				   "tau factor = %g out of range [0, %g]",
+				   o->tau_factor, GSC_DESC_MAX_TAU);
 	if (o->bins > GSC_BINS_EXP || o->form > GSC_FORM_TWOSIDED)
 		return gsc_err_set(err, GSC_ERANGE, "unknown bin layout or form");
 	if (o->n_bins < 1 || o->n_bins > 32)
@@ -324,9 +336,26 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 	if (c->n < 3)
 		return gsc_err_set(err, GSC_ESMALL,
 				   "contour has %zu points (need >= 3)", c->n);
+	if (!o->n_points && c->n > GSC_DESC_MAX_POINTS)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "contour has %zu points, over the %d that points = 0 "
+				   "(every boundary pixel) allows; resample it (points = N)",
+				   c->n, GSC_DESC_MAX_POINTS);
+	/* The numerics below hold for coordinates of this range and for
+	 * shapes not vanishingly small (a perimeter of 1e-300 underflows the
+	 * curvature fit): a contour outside is refused, not computed. */
+	for (size_t i = 0; i < c->n; i++)
+		if (!(fabs(c->p[i].x) <= GSC_COORD_MAX &&
+		      fabs(c->p[i].y) <= GSC_COORD_MAX))
+			return gsc_err_set(err, GSC_ERANGE,
+					   "contour point %zu (%g, %g) out of range "
+					   "(finite, within +-%g)", i, c->p[i].x,
+					   c->p[i].y, GSC_COORD_MAX);
 	double L = gsc_contour_perimeter(c);
-	if (!(L > 0) || !isfinite(L))
-		return gsc_err_set(err, GSC_ESMALL, "contour has zero perimeter");
+	if (!(L >= GSC_DESC_MIN_PERIMETER))
+		return gsc_err_set(err, GSC_ESMALL,
+				   "contour too small: perimeter %g (at least %g)", L,
+				   GSC_DESC_MIN_PERIMETER);
 	if (!(cc = gsc_contour_copy(c))) {
 		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
 		goto out;
@@ -445,6 +474,17 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		}
 	}
 out:
+	/* Whatever the contour, no non-finite value leaves: everything
+	 * downstream (matching, the store) may rely on finite descriptors. */
+	if (!rc && d) {
+		for (size_t k = 0; k < d->n * d->dim; k++)
+			if (!isfinite(d->v[k])) {
+				rc = gsc_err_set(err, GSC_ERANGE,
+						 "contour is numerically degenerate "
+						 "(non-finite descriptor)");
+				break;
+			}
+	}
 	if (rc) {
 		gsc_desc_free(d);
 		d = NULL;
@@ -600,6 +640,60 @@ desc_enum(const char *v, const char *const *names, int n)
 	return -1;
 }
 
+/* A decimal integer, the whole string, within [0, max]. */
+static int
+desc_uint(const char *v, unsigned long long max, unsigned long long *out)
+{
+	char *end;
+	if (*v < '0' || *v > '9')
+		return -1;
+	errno = 0;
+	unsigned long long x = strtoull(v, &end, 10);
+	if (*end || errno || x > max)
+		return -1;
+	*out = x;
+	return 0;
+}
+
+/* A finite number, the whole string. */
+static int
+desc_double(const char *v, double *out)
+{
+	char *end;
+	if (!*v)
+		return -1;
+	errno = 0;
+	double x = strtod(v, &end);
+	if (*end || !isfinite(x) || (errno && fabs(x) >= 1))
+		return -1;
+	*out = x;
+	return 0;
+}
+
+/* The parameters of a store written by the first gsc: what every key that
+ * a stored text lacks takes (a key added later reads as the value the code
+ * had before it existed, so an older store keeps its meaning).  Frozen:
+ * gsc_desc_opts_init may change, this may not. */
+static void
+desc_opts_v1(struct gsc_desc_opts *o)
+{
+	memset(o, 0, sizeof *o);
+	o->kind = GSC_DESC_GSCSC;
+	o->n_points = 100;
+	o->w = 3;
+	o->n_signal = 100;
+	o->unit = 0.3;
+	o->clip = 20;
+	o->thresh = GSC_THRESH_HARD;
+	o->cprime = GSC_CPRIME_CONST;
+	o->cprime_value = 1;
+	o->tau_factor = 0.25;
+	o->clip_pos = 1;
+	o->bins = GSC_BINS_EXP;
+	o->n_bins = 8;
+	o->form = GSC_FORM_TWOSIDED;
+}
+
 int
 gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 		    struct gsc_err *err)
@@ -609,56 +703,86 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 	if (strlen(s) >= sizeof buf)
 		return gsc_err_set(err, GSC_EFORMAT, "parameters too long");
 	strcpy(buf, s);
-	gsc_desc_opts_init(o);
+	desc_opts_v1(o);
 	char *save = NULL;
 	for (char *kv = strtok_r(buf, " ", &save); kv; kv = strtok_r(NULL, " ", &save)) {
-		char *v = strchr(kv, '='), *end = NULL;
+		static const char *const keys[] = {
+			"kind", "points", "w", "signal", "unit", "clip", "threshold",
+			"cprime", "tau", "clip_pos", "bins", "nbins", "form",
+		};
+		char *v = strchr(kv, '=');
 		if (!v)
 			return gsc_err_set(err, GSC_EFORMAT, "parameter '%s' has no value", kv);
 		*v++ = 0;
-		int e;
-		if (!strcmp(kv, "kind") && (e = desc_enum(v, desc_kind_names, 4)) >= 0)
-			o->kind = (enum gsc_desc_kind)e, seen |= 1u << 0;
-		else if (!strcmp(kv, "points"))
-			o->n_points = strtoull(v, &end, 10), seen |= 1u << 1;
-		else if (!strcmp(kv, "w"))
-			o->w = (unsigned)strtoul(v, &end, 10), seen |= 1u << 2;
-		else if (!strcmp(kv, "signal"))
-			o->n_signal = strtoull(v, &end, 10), seen |= 1u << 3;
-		else if (!strcmp(kv, "unit"))
-			o->unit = strtod(v, &end), seen |= 1u << 4;
-		else if (!strcmp(kv, "clip"))
-			o->clip = strtod(v, &end), seen |= 1u << 5;
-		else if (!strcmp(kv, "threshold") && (e = desc_enum(v, desc_thresh_names, 3)) >= 0)
-			o->thresh = (enum gsc_thresh)e, seen |= 1u << 6;
-		else if (!strcmp(kv, "cprime")) {
+		int key = desc_enum(kv, keys, (int)(sizeof keys / sizeof keys[0]));
+		if (key < 0)
+			return gsc_err_set(err, GSC_ESCHEMA,
+					   "unknown descriptor parameter '%s' (written by a newer gsc?)",
+					   kv);
+		if (seen & (1u << key))
+			return gsc_err_set(err, GSC_EFORMAT, "parameter '%s' given twice", kv);
+		seen |= 1u << key;
+		unsigned long long u = 0;
+		int e = 0, bad = 0;
+		switch (key) {
+		case 0:
+			bad = (e = desc_enum(v, desc_kind_names, 4)) < 0;
+			o->kind = (enum gsc_desc_kind)e;
+			break;
+		case 1:
+			bad = desc_uint(v, GSC_DESC_MAX_POINTS, &u);
+			o->n_points = (size_t)u;
+			break;
+		case 2:
+			bad = desc_uint(v, 100, &u);
+			o->w = (unsigned)u;
+			break;
+		case 3:
+			bad = desc_uint(v, GSC_DESC_MAX_SIGNAL, &u);
+			o->n_signal = (size_t)u;
+			break;
+		case 4: bad = desc_double(v, &o->unit); break;
+		case 5: bad = desc_double(v, &o->clip); break;
+		case 6:
+			bad = (e = desc_enum(v, desc_thresh_names, 3)) < 0;
+			o->thresh = (enum gsc_thresh)e;
+			break;
+		case 7: {
 			char *colon = strchr(v, ':');
 			if (!colon)
 				return gsc_err_set(err, GSC_EFORMAT, "bad cprime '%s'", v);
 			*colon = 0;
-			if ((e = desc_enum(v, desc_cprime_names, 3)) < 0)
-				return gsc_err_set(err, GSC_EFORMAT, "bad cprime '%s'", v);
+			bad = (e = desc_enum(v, desc_cprime_names, 3)) < 0 ||
+			      desc_double(colon + 1, &o->cprime_value);
 			o->cprime = (enum gsc_cprime)e;
-			o->cprime_value = strtod(colon + 1, &end);
-			seen |= 1u << 7;
-		} else if (!strcmp(kv, "tau"))
-			o->tau_factor = strtod(v, &end), seen |= 1u << 8;
-		else if (!strcmp(kv, "clip_pos"))
-			o->clip_pos = (int)strtol(v, &end, 10), seen |= 1u << 9;
-		else if (!strcmp(kv, "bins") && (e = desc_enum(v, desc_bins_names, 2)) >= 0)
-			o->bins = (enum gsc_bins)e, seen |= 1u << 10;
-		else if (!strcmp(kv, "nbins"))
-			o->n_bins = strtoull(v, &end, 10), seen |= 1u << 11;
-		else if (!strcmp(kv, "form") && (e = desc_enum(v, desc_form_names, 2)) >= 0)
-			o->form = (enum gsc_form)e, seen |= 1u << 12;
-		else
-			return gsc_err_set(err, GSC_EFORMAT, "bad parameter '%s=%s'", kv, v);
-		if (end && *end)
+			*colon = ':';
+			break;
+		}
+		case 8: bad = desc_double(v, &o->tau_factor); break;
+		case 9:
+			bad = desc_uint(v, 1, &u);
+			o->clip_pos = (int)u;
+			break;
+		case 10:
+			bad = (e = desc_enum(v, desc_bins_names, 2)) < 0;
+			o->bins = (enum gsc_bins)e;
+			break;
+		case 11:
+			bad = desc_uint(v, 32, &u);
+			o->n_bins = (size_t)u;
+			break;
+		case 12:
+			bad = (e = desc_enum(v, desc_form_names, 2)) < 0;
+			o->form = (enum gsc_form)e;
+			break;
+		}
+		if (bad)
 			return gsc_err_set(err, GSC_EFORMAT, "bad value for '%s': '%s'", kv, v);
 	}
-	if (seen != (1u << 13) - 1)
-		return gsc_err_set(err, GSC_EFORMAT, "incomplete parameters '%s'", s);
-	return gsc_desc_opts_check(o, err) ? GSC_EFORMAT : 0;
+	struct gsc_err e2;
+	if (gsc_desc_opts_check(o, &e2))
+		return gsc_err_set(err, GSC_EFORMAT, "%s", e2.msg);
+	return 0;
 }
 
 size_t

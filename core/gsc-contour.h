@@ -53,10 +53,37 @@ GSC_API void gsc_contour_reverse(struct gsc_contour *c);
 GSC_API int gsc_contour_resample(const struct gsc_contour *c, size_t n,
 				 struct gsc_contour **out, struct gsc_err *err);
 
-/* Reads a contour from a text file: one "x y" pair per line; blank lines and
- * lines starting with '#' are skipped.  At least 3 points. */
-GSC_API int gsc_contour_load_text(const char *path, struct gsc_contour **out,
-				  struct gsc_err *err);
+/* Limits of the input side (gsc_load_opts_init's defaults, README
+ * "Reliability"): they bound the memory and time a hostile file can cost. */
+#define GSC_MAX_PIXELS_DEFAULT ((size_t)1 << 26) /* 8192 x 8192 */
+#define GSC_MAX_SIDE ((size_t)32768)  /* pixels per side, any limit */
+#define GSC_TEXT_MAX_LINES_DEFAULT ((size_t)1000000)
+#define GSC_TEXT_LINE_MAX 511         /* bytes per text-contour line */
+#define GSC_COORD_MAX 1e6             /* |x|, |y| of a text contour */
+
+/* How inputs are read.  Fill with gsc_load_opts_init, then change fields;
+ * every loader takes NULL for the defaults. */
+struct gsc_load_opts {
+	int invert;         /* swap shape and background (images) */
+	size_t max_pixels;  /* an image of more pixels (width x height, or a
+			     * GIF's logical screen) is refused before its
+			     * pixels are decoded; default GSC_MAX_PIXELS_DEFAULT,
+			     * at most GSC_MAX_SIDE x GSC_MAX_SIDE.  Decoding
+			     * and tracing take about 2 bytes a pixel. */
+	size_t max_lines;   /* a text contour of more lines (comments and
+			     * blank lines included) is refused; default
+			     * GSC_TEXT_MAX_LINES_DEFAULT */
+};
+GSC_API void gsc_load_opts_init(struct gsc_load_opts *o);
+
+/* Reads a contour from a text file: one "x y" pair per line (further
+ * fields ignored, so gsc-gen's "x y u" reads back); blank lines and lines
+ * starting with '#' are skipped.  At least 3 points, coordinates within
+ * +-GSC_COORD_MAX, lines of at most GSC_TEXT_LINE_MAX bytes, no NUL bytes,
+ * at most o->max_lines lines.  Errors name the file and the line. */
+GSC_API int gsc_contour_load_text(const char *path,
+				  const struct gsc_load_opts *o,
+				  struct gsc_contour **out, struct gsc_err *err);
 
 /* Allocates a w x h mask of zeros; free with gsc_mask_free. */
 GSC_API struct gsc_mask *gsc_mask_new(size_t w, size_t h);
@@ -65,10 +92,12 @@ GSC_API void gsc_mask_free(struct gsc_mask *m);
 /* Loads a PNG, GIF, PGM or PBM (the format is taken from the file's magic
  * bytes) and binarises it: gray >= 128 is "bright"; the background is
  * whichever of bright/dark is the majority on the image border, and the
- * shape is the rest.  invert swaps the two.  *out is freed with
- * gsc_mask_free.  Errors name the file: GSC_EIO, GSC_EFORMAT, GSC_EEMPTY. */
-GSC_API int gsc_mask_load(const char *path, int invert, struct gsc_mask **out,
-			  struct gsc_err *err);
+ * shape is the rest.  o->invert swaps the two; o NULL: the defaults.
+ * Regular files only (gsc_input_open).  *out is freed with gsc_mask_free.
+ * Errors name the file: GSC_EIO, GSC_EFORMAT, GSC_EEMPTY, GSC_ERANGE (more
+ * pixels than o->max_pixels). */
+GSC_API int gsc_mask_load(const char *path, const struct gsc_load_opts *o,
+			  struct gsc_mask **out, struct gsc_err *err);
 
 /* Outer boundary of the largest 8-connected foreground component, as the
  * closed chain of boundary pixel centres, counter-clockwise on screen.  Holes
@@ -78,8 +107,9 @@ GSC_API int gsc_contour_trace(const struct gsc_mask *m, struct gsc_contour **out
 			      struct gsc_err *err);
 
 /* Convenience: a contour from a path.  A file whose name ends in ".txt" or
- * ".xy" is read as text; any other is loaded as an image and traced. */
-GSC_API int gsc_contour_load(const char *path, int invert,
+ * ".xy" is read as text; any other is loaded as an image and traced.  o
+ * NULL: the defaults. */
+GSC_API int gsc_contour_load(const char *path, const struct gsc_load_opts *o,
 			     struct gsc_contour **out, struct gsc_err *err);
 
 #ifdef __cplusplus

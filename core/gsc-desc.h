@@ -66,6 +66,18 @@ struct gsc_desc_opts {
 	enum gsc_form form;
 };
 
+/* The ranges gsc_desc_opts_check enforces.  The matching is quadratic in
+ * the points of a shape (memory and time), hence their bound. */
+#define GSC_DESC_MAX_POINTS 4096
+#define GSC_DESC_MAX_SIGNAL 100000
+#define GSC_DESC_MAX_UNIT 1000.0
+#define GSC_DESC_MAX_CLIP 1000.0
+#define GSC_DESC_MAX_CPRIME 1e6
+#define GSC_DESC_MAX_TAU 100.0
+/* A contour's perimeter must be at least this (a vanishingly small one
+ * underflows the curvature fit); its points lie within +-GSC_COORD_MAX. */
+#define GSC_DESC_MIN_PERIMETER 1e-6
+
 /* Fills the default: the best setting measured on the shared data, one for
  * every dataset (see README, "Choices"). */
 GSC_API void gsc_desc_opts_init(struct gsc_desc_opts *o);
@@ -83,8 +95,12 @@ GSC_API size_t gsc_desc_opts_dim(const struct gsc_desc_opts *o);
  * value, into buf (cap bytes, always terminated).  Returns the length. */
 GSC_API size_t gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf,
 				    size_t cap);
-/* Parses the text of gsc_desc_opts_format into o (every key required).
- * GSC_EFORMAT with a message naming the bad key. */
+/* Parses the text of gsc_desc_opts_format into o.  A key the text lacks
+ * takes the value it had in the first version of the format (the key did
+ * not exist yet, or the text is older): an older store keeps its meaning
+ * when a parameter is added.  GSC_ESCHEMA for a key this version does not
+ * know (a newer writer), GSC_EFORMAT with a message naming the key for a
+ * bad or repeated value, or for parameters out of range. */
 GSC_API int gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 				struct gsc_err *err);
 /* Writes "key: a vs b; ..." for every parameter that differs into buf and
@@ -114,7 +130,11 @@ struct gsc_desc {
 };
 
 /* Resamples c as o says and computes the descriptor of every point.  c is
- * borrowed.  *out is freed with gsc_desc_free. */
+ * borrowed.  *out is freed with gsc_desc_free.  The contour's points must
+ * be finite and within +-GSC_COORD_MAX, its perimeter at least
+ * GSC_DESC_MIN_PERIMETER, and with points = 0 it has at most
+ * GSC_DESC_MAX_POINTS points (GSC_ERANGE, GSC_ESMALL); every value of the
+ * result is finite (GSC_ERANGE otherwise). */
 GSC_API int gsc_desc_compute(const struct gsc_contour *c,
 			     const struct gsc_desc_opts *o,
 			     struct gsc_desc **out, struct gsc_err *err);

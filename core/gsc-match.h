@@ -48,8 +48,18 @@ struct gsc_match_opts {
 			    * normalised by its mean over the pair */
 };
 
+/* The ranges gsc_match_opts_check enforces: weights are relative to the
+ * pair's mean A_S entry, and no setting past these means anything. */
+#define GSC_MATCH_MAX_WEIGHT 1e6     /* c1, c2, penalty */
+#define GSC_MATCH_MAX_OCCLUSION 1000.0
+#define GSC_MATCH_MAX_SC_WEIGHT 1000.0
+
 /* Fills the default (the best measured setting; see README "Choices"). */
 GSC_API void gsc_match_opts_init(struct gsc_match_opts *o);
+/* GSC_ERANGE with a message naming the option and its range if o is out
+ * of range; gsc_match checks it too. */
+GSC_API int gsc_match_opts_check(const struct gsc_match_opts *o,
+				 struct gsc_err *err);
 /* The paper's matching: two anchors, c1 = c2 = 1, penalty 1, one way. */
 GSC_API void gsc_match_opts_paper(struct gsc_match_opts *o);
 
@@ -78,7 +88,9 @@ struct gsc_match_info {
  * GSC_MATCH_NONE); info (if not NULL) the details.
  * *cost is the shape dissimilarity: the sum over a's points of DisSim with
  * their matches (mean of both directions if o->symmetric).  Descriptors must
- * be of the same kind and dimension (GSC_EINVAL otherwise). */
+ * be of the same kind and dimension (GSC_EINVAL otherwise).  Descriptors
+ * whose distances are not finite (values not finite, or so large that
+ * their squares overflow) give GSC_ERANGE, never a non-finite cost. */
 GSC_API int gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		      const struct gsc_desc *b, const struct gsc_match_opts *o,
 		      double *cost, uint32_t *to, struct gsc_match_info *info,

@@ -24,8 +24,11 @@ struct gsc_shapegen_opts {
 	size_t width, height; /* canvas for rendering; default 256 x 256 */
 	double noise;     /* boundary noise amplitude in px (0 = none) */
 	uint64_t seed;    /* PRNG seed for noise; default 1 */
-	size_t n;         /* polygon vertices; default 2000 */
+	size_t n;         /* polygon vertices, 8..GSC_SHAPEGEN_MAX_VERTICES;
+			   * default 2000 */
 };
+
+#define GSC_SHAPEGEN_MAX_VERTICES ((size_t)1000000)
 
 /* Fills the defaults above. */
 GSC_API void gsc_shapegen_opts_init(struct gsc_shapegen_opts *o);

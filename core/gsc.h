@@ -2,6 +2,7 @@
 #ifndef GSC_H
 #define GSC_H
 #include "gsc-error.h"
+#include "gsc-io.h"
 #include "gsc-contour.h"
 #include "gsc-desc.h"
 #include "gsc-match.h"

@@ -21,7 +21,14 @@
  * (libnetpbm calls exit() unless given a jmp_buf) and print to stderr unless
  * given handlers; both are silenced and their message is carried into the
  * gsc_err.  libnetpbm keeps its handlers in globals, so its use is serialised
- * by a mutex. */
+ * by a mutex.
+ *
+ * Bounds.  The size in the header is checked against the caller's pixel
+ * limit before any pixel buffer exists (a 39-byte GIF can declare a
+ * 16384 x 13056 screen).  Memory is one gray byte a pixel, binarised in
+ * place into the mask; PNG rows with alpha go through a one-row buffer
+ * unless the file is interlaced (then libpng needs the whole image, two
+ * bytes a pixel). */
 #include <assert.h>
 #include <errno.h>
 #include <pthread.h>
@@ -35,13 +42,8 @@
 #include <netpbm/pnm.h>
 #include <png.h>
 
-#include "gsc-contour.h"
-
-/* Larger images are refused before any pixel buffer is allocated: a shape
- * silhouette needs nowhere near this, and a hostile header must not make us
- * allocate gigabytes. */
-#define IMAGE_MAX_SIDE ((size_t)1 << 15)
-#define IMAGE_MAX_PIXELS ((size_t)1 << 28)
+#include "gsc-io.h"
+#include "image-priv.h"
 
 #define IMAGE_BRIGHT 128
 
@@ -83,21 +85,24 @@ gsc_mask_free(struct gsc_mask *m)
 	free(m);
 }
 
+/* Refuses a size before anything of that size is allocated. */
 static int
 image_check_size(const char *path, const char *fmt, size_t w, size_t h,
-		 struct gsc_err *err)
+		 size_t max_pixels, struct gsc_err *err)
 {
 	if (w == 0 || h == 0)
 		return gsc_err_set(err, GSC_EFORMAT,
 				   "%s: damaged %s: image has no pixels (%zux%zu)",
 				   path, fmt, w, h);
-	if (w > IMAGE_MAX_SIDE || h > IMAGE_MAX_SIDE ||
-	    w * h > IMAGE_MAX_PIXELS)
-		return gsc_err_set(err, GSC_EFORMAT,
-				   "%s: %s image too large (%zux%zu; the limit "
-				   "is %zu per side and %zu pixels)",
-				   path, fmt, w, h, IMAGE_MAX_SIDE,
-				   IMAGE_MAX_PIXELS);
+	if (w > GSC_MAX_SIDE || h > GSC_MAX_SIDE)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "%s: %s image too large (%zux%zu; at most %zu "
+				   "pixels a side)", path, fmt, w, h, GSC_MAX_SIDE);
+	if (w * h > max_pixels)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "%s: %s image too large (%zux%zu = %zu pixels, "
+				   "over the limit of %zu; --max-pixels raises it)",
+				   path, fmt, w, h, w * h, max_pixels);
 	return 0;
 }
 
@@ -175,20 +180,20 @@ image_png_read(png_structp png, png_bytep data, size_t len)
 /* Returns 0, a GSC_E* code (message in err), or 1 after a libpng error (the
  * message in st->msg). */
 static int
-image_png_decode(struct image_png *st, const char *path,
+image_png_decode(struct image_png *st, const char *path, size_t max_pixels,
 		 struct image_gray *out, struct gsc_err *err)
 {
 	png_uint_32 w, h;
-	int depth, ctype, rc;
+	int depth, ctype, interlace, rc;
 	size_t y, rowbytes, channels;
 
 	if (setjmp(png_jmpbuf(st->png)))
 		return 1;
 	png_set_read_fn(st->png, st, image_png_read);
 	png_read_info(st->png, st->info);
-	png_get_IHDR(st->png, st->info, &w, &h, &depth, &ctype, NULL, NULL,
-		     NULL);
-	rc = image_check_size(path, "PNG", w, h, err);
+	png_get_IHDR(st->png, st->info, &w, &h, &depth, &ctype, &interlace,
+		     NULL, NULL);
+	rc = image_check_size(path, "PNG", w, h, max_pixels, err);
 	if (rc)
 		return rc;
 
@@ -208,40 +213,62 @@ image_png_decode(struct image_png *st, const char *path,
 
 	channels = png_get_channels(st->png, st->info);
 	rowbytes = png_get_rowbytes(st->png, st->info);
-	assert(png_get_bit_depth(st->png, st->info) == 8);
-	assert(channels == 1 || channels == 2);
-	assert(rowbytes == channels * w);
+	/* What the transforms above promise; checked, not assumed, since no
+	 * file may reach an assert. */
+	if (png_get_bit_depth(st->png, st->info) != 8 ||
+	    (channels != 1 && channels != 2) || rowbytes != channels * w)
+		return gsc_err_set(err, GSC_EFORMAT,
+				   "%s: damaged PNG: unexpected pixel layout "
+				   "(depth %d, %zu channels)", path,
+				   (int)png_get_bit_depth(st->png, st->info),
+				   channels);
 
 	rc = image_alloc_gray(out, w, h, path, err);
 	if (rc)
 		return rc;
-	st->rows = malloc(h * sizeof *st->rows);
-	if (channels == 2)
-		st->raw = malloc(h * rowbytes);
-	if (!st->rows || (channels == 2 && !st->raw))
-		return gsc_err_set(err, GSC_ENOMEM,
-				   "%s: out of memory for a %lux%lu image",
-				   path, (unsigned long)w, (unsigned long)h);
-	for (y = 0; y < h; y++)
-		st->rows[y] = channels == 1 ? out->px + y * w
-					    : st->raw + y * rowbytes;
-	png_read_image(st->png, st->rows);
+	if (channels == 2 && interlace == PNG_INTERLACE_NONE) {
+		/* Gray + alpha, row by row through one row of raw pixels. */
+		if (!(st->raw = malloc(rowbytes)))
+			return gsc_err_set(err, GSC_ENOMEM, "%s: out of memory",
+					   path);
+		for (y = 0; y < h; y++) {
+			unsigned char *dst = out->px + y * (size_t)w;
+
+			png_read_row(st->png, st->raw, NULL);
+			for (size_t x = 0; x < w; x++)
+				dst[x] = st->raw[2 * x + 1] < 128 ? 0
+								  : st->raw[2 * x];
+		}
+	} else {
+		st->rows = malloc(h * sizeof *st->rows);
+		if (channels == 2)
+			st->raw = malloc(h * rowbytes);
+		if (!st->rows || (channels == 2 && !st->raw))
+			return gsc_err_set(err, GSC_ENOMEM,
+					   "%s: out of memory for a %lux%lu image",
+					   path, (unsigned long)w,
+					   (unsigned long)h);
+		for (y = 0; y < h; y++)
+			st->rows[y] = channels == 1 ? out->px + y * w
+						    : st->raw + y * rowbytes;
+		png_read_image(st->png, st->rows);
+		if (channels == 2) {
+			size_t i, n = (size_t)w * h;
+
+			for (i = 0; i < n; i++)
+				out->px[i] = st->raw[2 * i + 1] < 128
+						     ? 0
+						     : st->raw[2 * i];
+		}
+	}
 	/* Reading up to IEND catches a file truncated after the pixels. */
 	png_read_end(st->png, NULL);
-
-	if (channels == 2) {
-		size_t i, n = (size_t)w * h;
-
-		for (i = 0; i < n; i++)
-			out->px[i] = st->raw[2 * i + 1] < 128 ? 0
-							      : st->raw[2 * i];
-	}
 	return 0;
 }
 
 static int
-image_load_png(FILE *f, const char *path, struct image_gray *out,
-	       struct gsc_err *err)
+image_load_png(FILE *f, const char *path, size_t max_pixels,
+	       struct image_gray *out, struct gsc_err *err)
 {
 	struct image_png st;
 	int rc;
@@ -256,7 +283,7 @@ image_load_png(FILE *f, const char *path, struct image_gray *out,
 		rc = gsc_err_set(err, GSC_ENOMEM, "%s: out of memory", path);
 		goto out;
 	}
-	rc = image_png_decode(&st, path, out, err);
+	rc = image_png_decode(&st, path, max_pixels, out, err);
 	if (rc == 1 && st.read_errno)
 		rc = gsc_err_set(err, GSC_EIO, "%s: cannot read: %s", path,
 				 strerror(st.read_errno));
@@ -290,8 +317,8 @@ image_gif_damaged(const char *path, int code, struct gsc_err *err)
 }
 
 static int
-image_load_gif(FILE *f, const char *path, struct image_gray *out,
-	       struct gsc_err *err)
+image_load_gif(FILE *f, const char *path, size_t max_pixels,
+	       struct image_gray *out, struct gsc_err *err)
 {
 	/* GIF interlacing stores rows in four passes. */
 	static const int pass_start[4] = {0, 4, 2, 1};
@@ -363,10 +390,14 @@ image_load_gif(FILE *f, const char *path, struct image_gray *out,
 	top = gif->Image.Top;
 	iw = gif->Image.Width;
 	ih = gif->Image.Height;
-	assert(left >= 0 && top >= 0 && iw >= 0 && ih >= 0);
+	if (left < 0 || top < 0 || iw < 0 || ih < 0) {
+		rc = gsc_err_set(err, GSC_EFORMAT,
+				 "%s: damaged GIF: negative frame geometry", path);
+		goto out;
+	}
 	w = (size_t)(gif->SWidth > left + iw ? gif->SWidth : left + iw);
 	h = (size_t)(gif->SHeight > top + ih ? gif->SHeight : top + ih);
-	rc = image_check_size(path, "GIF", w, h, err);
+	rc = image_check_size(path, "GIF", w, h, max_pixels, err);
 	if (rc)
 		goto out;
 
@@ -469,7 +500,7 @@ struct image_pnm {
  * (the message in image_pnm_msg). */
 static int
 image_pnm_decode(struct image_pnm *st, const char *path, const char *fmt,
-		 struct image_gray *out, struct gsc_err *err)
+		 size_t max_pixels, struct image_gray *out, struct gsc_err *err)
 {
 	size_t x, y, w, h;
 	int rc;
@@ -477,10 +508,12 @@ image_pnm_decode(struct image_pnm *st, const char *path, const char *fmt,
 	if (setjmp(st->jb))
 		return 1;
 	pnm_readpnminit(st->f, &st->cols, &st->rows, &st->maxval, &st->format);
-	assert(st->cols >= 0 && st->rows >= 0);
+	if (st->cols < 0 || st->rows < 0)
+		return gsc_err_set(err, GSC_EFORMAT, "%s: damaged %s: negative "
+				   "size", path, fmt);
 	w = (size_t)st->cols;
 	h = (size_t)st->rows;
-	rc = image_check_size(path, fmt, w, h, err);
+	rc = image_check_size(path, fmt, w, h, max_pixels, err);
 	if (rc)
 		return rc;
 	if (st->maxval == 0)
@@ -521,7 +554,7 @@ image_pnm_decode(struct image_pnm *st, const char *path, const char *fmt,
 }
 
 static int
-image_load_pnm(FILE *f, const char *path, const char *fmt,
+image_load_pnm(FILE *f, const char *path, const char *fmt, size_t max_pixels,
 	       struct image_gray *out, struct gsc_err *err)
 {
 	struct image_pnm st;
@@ -541,7 +574,7 @@ image_load_pnm(FILE *f, const char *path, const char *fmt,
 	/* With a jmp_buf, libnetpbm longjmps on errors instead of exit(). */
 	pm_setjmpbufsave(&st.jb, &saved);
 
-	rc = image_pnm_decode(&st, path, fmt, out, err);
+	rc = image_pnm_decode(&st, path, fmt, max_pixels, out, err);
 
 	pm_setjmpbuf(saved);
 	pm_setusererrormsgfn(NULL);
@@ -560,14 +593,15 @@ image_load_pnm(FILE *f, const char *path, const char *fmt,
 
 /* ---- binarisation ------------------------------------------------------ */
 
+/* Binarises g in place and hands its pixels over to the mask *out (g->px is
+ * NULL afterwards). */
 static int
-image_binarise(const struct image_gray *g, int invert, const char *path,
+image_binarise(struct image_gray *g, int invert, const char *path,
 	       struct gsc_mask **out, struct gsc_err *err)
 {
-	struct gsc_mask *m = NULL;
+	struct gsc_mask *m;
 	size_t x, y, i, n, bright = 0, border = 0, fg = 0;
 	unsigned char bg_bright;
-	int rc = 0;
 
 	/* Border pixels, each once, also for 1-pixel-wide or -high images. */
 	for (x = 0; x < g->w; x++) {
@@ -589,48 +623,44 @@ image_binarise(const struct image_gray *g, int invert, const char *path,
 	/* A tie makes dark the background. */
 	bg_bright = bright > border - bright;
 
-	m = gsc_mask_new(g->w, g->h);
-	if (!m) {
-		rc = gsc_err_set(err, GSC_ENOMEM, "%s: out of memory", path);
-		goto out;
-	}
 	n = g->w * g->h;
 	for (i = 0; i < n; i++) {
 		unsigned char is_bright = g->px[i] >= IMAGE_BRIGHT;
 
-		m->px[i] = (unsigned char)((is_bright != bg_bright) ^ !!invert);
-		fg += m->px[i];
+		g->px[i] = (unsigned char)((is_bright != bg_bright) ^ !!invert);
+		fg += g->px[i];
 	}
-	if (fg == 0) {
-		rc = gsc_err_set(err, GSC_EEMPTY,
-				 "%s: empty mask (no shape pixels)", path);
-		goto out;
-	}
+	if (fg == 0)
+		return gsc_err_set(err, GSC_EEMPTY,
+				   "%s: empty mask (no shape pixels)", path);
+	if (!(m = malloc(sizeof *m)))
+		return gsc_err_set(err, GSC_ENOMEM, "%s: out of memory", path);
+	m->w = g->w;
+	m->h = g->h;
+	m->px = g->px;
+	g->px = NULL;
 	*out = m;
-	m = NULL;
-out:
-	gsc_mask_free(m);
-	return rc;
+	return 0;
 }
 
 int
-gsc_mask_load(const char *path, int invert, struct gsc_mask **out,
-	      struct gsc_err *err)
+image_load_stream(FILE *f, const char *path, const struct gsc_load_opts *o,
+		  struct gsc_mask **out, struct gsc_err *err)
 {
+	struct gsc_load_opts defaults;
 	struct image_gray g = {0, 0, NULL};
 	unsigned char magic[8];
-	FILE *f = NULL;
-	size_t n;
+	size_t n, max_pixels;
 	int rc;
 
-	assert(path && out);
 	*out = NULL;
-	f = fopen(path, "rb");
-	if (!f) {
-		rc = gsc_err_set(err, GSC_EIO, "%s: cannot open: %s", path,
-				 strerror(errno));
-		goto out;
+	if (!o) {
+		gsc_load_opts_init(&defaults);
+		o = &defaults;
 	}
+	max_pixels = o->max_pixels;
+	if (max_pixels > GSC_MAX_SIDE * GSC_MAX_SIDE)
+		max_pixels = GSC_MAX_SIDE * GSC_MAX_SIDE;
 	n = fread(magic, 1, sizeof magic, f);
 	if (ferror(f)) {
 		rc = gsc_err_set(err, GSC_EIO, "%s: cannot read: %s", path,
@@ -644,10 +674,10 @@ gsc_mask_load(const char *path, int invert, struct gsc_mask **out,
 	}
 
 	if (n >= 8 && png_sig_cmp(magic, 0, 8) == 0)
-		rc = image_load_png(f, path, &g, err);
+		rc = image_load_png(f, path, max_pixels, &g, err);
 	else if (n >= 6 && (memcmp(magic, "GIF87a", 6) == 0 ||
 			    memcmp(magic, "GIF89a", 6) == 0))
-		rc = image_load_gif(f, path, &g, err);
+		rc = image_load_gif(f, path, max_pixels, &g, err);
 	else if (n >= 2 && magic[0] == 'P' && magic[1] >= '1' &&
 		 magic[1] <= '6')
 		rc = image_load_pnm(f, path,
@@ -655,7 +685,7 @@ gsc_mask_load(const char *path, int invert, struct gsc_mask **out,
 				    : magic[1] == '2' || magic[1] == '5'
 					    ? "PGM"
 					    : "PPM",
-				    &g, err);
+				    max_pixels, &g, err);
 	else
 		rc = gsc_err_set(err, GSC_EFORMAT,
 				 "%s: not a PNG, GIF, PGM or PBM image", path);
@@ -665,10 +695,24 @@ gsc_mask_load(const char *path, int invert, struct gsc_mask **out,
 	if (rc)
 		goto out;
 
-	rc = image_binarise(&g, invert, path, out, err);
+	rc = image_binarise(&g, o->invert, path, out, err);
 out:
 	free(g.px);
-	if (f)
-		fclose(f);
+	return rc;
+}
+
+int
+gsc_mask_load(const char *path, const struct gsc_load_opts *o,
+	      struct gsc_mask **out, struct gsc_err *err)
+{
+	FILE *f;
+	int rc;
+
+	assert(path && out);
+	*out = NULL;
+	if ((rc = gsc_input_open(path, &f, err)))
+		return rc;
+	rc = image_load_stream(f, path, o, out, err);
+	fclose(f);
 	return rc;
 }

@@ -72,6 +72,35 @@ gsc_match_opts_paper(struct gsc_match_opts *o)
 	o->cost = GSC_COST_DISSIM;
 }
 
+int
+gsc_match_opts_check(const struct gsc_match_opts *o, struct gsc_err *err)
+{
+	if (o->matching > GSC_MATCHING_DP)
+		return gsc_err_set(err, GSC_ERANGE, "unknown matching %d",
+				   (int)o->matching);
+	if (o->anchors > 2)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "anchors = %u out of range (0, 1 or 2)", o->anchors);
+	if (o->cost > GSC_COST_DESC)
+		return gsc_err_set(err, GSC_ERANGE, "unknown cost %d", (int)o->cost);
+	const struct {
+		const char *name;
+		double v, max;
+	} r[] = {
+		{"c1", o->c1, GSC_MATCH_MAX_WEIGHT},
+		{"c2", o->c2, GSC_MATCH_MAX_WEIGHT},
+		{"penalty", o->penalty, GSC_MATCH_MAX_WEIGHT},
+		{"occlusion", o->occlusion, GSC_MATCH_MAX_OCCLUSION},
+		{"sc-weight", o->sc_weight, GSC_MATCH_MAX_SC_WEIGHT},
+	};
+	for (size_t k = 0; k < sizeof r / sizeof r[0]; k++)
+		if (!(r[k].v >= 0 && r[k].v <= r[k].max))
+			return gsc_err_set(err, GSC_ERANGE,
+					   "%s = %g out of range [0, %g]", r[k].name,
+					   r[k].v, r[k].max);
+	return 0;
+}
+
 struct gsc_match_ws *
 gsc_match_ws_new(void)
 {
@@ -521,6 +550,10 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	if (nanch || solver) {
 		size_t at;
 		match_stats(A, na * nb, nb, &mean, &at);
+		/* Entries are >= 0: a finite mean means every entry is
+		 * finite, which the solvers and the weights below need. */
+		if (!isfinite(mean))
+			return GSC_ERANGE;
 		ai[0] = at / nb;
 		bj[0] = at % nb;
 	}
@@ -547,11 +580,14 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		double sc;
 		int rc;
 		match_add_terms(A, na, nb, ws->da, ws->db, c1, c2, nanch);
+		double occ = o->occlusion * (double)mean;
+		if (!(occ <= FLT_MAX))
+			return GSC_ERANGE;
 		if (o->matching == GSC_MATCHING_HUNGARIAN)
 			rc = assign_hungarian(ws->as, A, na, nb, t, &sc);
 		else
-			rc = assign_dp_cyclic(ws->as, A, na, nb, (float)o->occlusion * mean,
-					      mirrored, t, &sc);
+			rc = assign_dp_cyclic(ws->as, A, na, nb, (float)occ, mirrored,
+					      t, &sc);
 		if (rc)
 			return rc;
 		cost = sc;
@@ -575,6 +611,8 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		if (o->symmetric)
 			cost = 0.5 * (cost + cs * (double)na / (double)nb);
 	}
+	if (!isfinite(cost))
+		return GSC_ERANGE;
 	if (info) {
 		if (!solver || !to)
 			info->unmatched = 0;
@@ -589,6 +627,15 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	return 0;
 }
 
+static int
+match_fail(struct gsc_err *err, int rc)
+{
+	return rc == GSC_ERANGE
+		       ? gsc_err_set(err, rc, "descriptor distances are not finite "
+					      "(damaged or out-of-range descriptor values)")
+		       : gsc_err_set(err, rc, "out of memory");
+}
+
 int
 gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	  const struct gsc_desc *b, const struct gsc_match_opts *o,
@@ -596,19 +643,15 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	  struct gsc_err *err)
 {
 	int rc = match_check(a, b, err);
-	if (rc)
+	if (rc || (rc = gsc_match_opts_check(o, err)))
 		return rc;
-	if (o->anchors > 2 || o->matching > GSC_MATCHING_DP)
-		return gsc_err_set(err, GSC_ERANGE, "anchors must be 0, 1 or 2");
-	if (!(o->occlusion >= 0))
-		return gsc_err_set(err, GSC_ERANGE, "occlusion cost must be >= 0");
 	if (match_reserve(ws, a->n, b->n, b->dim, a->metric == GSC_METRIC_MIXED))
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	struct gsc_match_info i0, i1;
 	double c, cm;
 	match_transpose(b, 0, ws->bt, ws->row);
 	if ((rc = match_pass(ws, a, b, o, 0, to, &i0, &c)))
-		return gsc_err_set(err, rc, "out of memory");
+		return match_fail(err, rc);
 	i0.mirrored = 0;
 	/* A ring curvature descriptor is its own mirror image. */
 	int mirror = o->mirror && (b->form == GSC_FORM_TWOSIDED ||
@@ -618,14 +661,14 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		 * into scratch first when correspondences are wanted. */
 		match_transpose(b, 1, ws->bt, ws->row);
 		if ((rc = match_pass(ws, a, b, o, 1, NULL, &i1, &cm)))
-			return gsc_err_set(err, rc, "out of memory");
+			return match_fail(err, rc);
 		if (cm < c) {
 			c = cm;
 			i1.mirrored = 1;
 			i0 = i1;
 			if (to) {
 				if ((rc = match_pass(ws, a, b, o, 1, to, &i0, &cm)))
-					return gsc_err_set(err, rc, "out of memory");
+					return match_fail(err, rc);
 				i0.mirrored = 1;
 			}
 		}

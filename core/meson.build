@@ -1,5 +1,6 @@
 core_src = files(
   'error.c',
+  'io.c',
   'contour.c',
   'image.c',
   'trace.c',
@@ -10,7 +11,7 @@ core_src = files(
   'assign.c',
   'shapegen.c',
 )
-core_headers = files('gsc.h', 'gsc-error.h', 'gsc-contour.h', 'gsc-desc.h',
+core_headers = files('gsc.h', 'gsc-error.h', 'gsc-io.h', 'gsc-contour.h', 'gsc-desc.h',
   'gsc-match.h', 'gsc-shapegen.h')
 
 core_inc = include_directories('.')

@@ -674,10 +674,10 @@ gsc_shapegen_polygon(const char *name, const struct gsc_shapegen_opts *o,
 	if (!(o->scale > 0) || !isfinite(o->scale))
 		return gsc_err_set(err, GSC_ERANGE,
 				   "shape scale %g is not positive", o->scale);
-	if (o->n < 8)
+	if (o->n < 8 || o->n > GSC_SHAPEGEN_MAX_VERTICES)
 		return gsc_err_set(err, GSC_ERANGE,
-				   "%zu polygon vertices: at least 8 needed",
-				   o->n);
+				   "%zu polygon vertices out of range (8..%zu)",
+				   o->n, GSC_SHAPEGEN_MAX_VERTICES);
 	if (o->width == 0 || o->height == 0)
 		return gsc_err_set(err, GSC_ERANGE, "empty canvas %zu x %zu",
 				   o->width, o->height);

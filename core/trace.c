@@ -6,7 +6,10 @@
  * neighbours and a shape touching the image border is traced like any other.
  * 8-connected components are found by breadth-first flood fill with an
  * explicit queue (no recursion, so no stack limit on large shapes); the
- * largest is kept, a tie going to the one met first in raster order.
+ * largest is kept, a tie going to the one met first in raster order.  The
+ * queue is a ring of 32-bit indices that grows with the fill's frontier
+ * (a few times the image's side for real shapes), not with its area, so
+ * that tracing costs about one byte a pixel beyond the mask.
  *
  * Tracing.  Moore-neighbour tracing starts at the component's first pixel in
  * raster order, whose west neighbour is known to be background.  At each
@@ -60,30 +63,68 @@ trace_step(size_t p, const ptrdiff_t off[8], int d)
 	return (size_t)((ptrdiff_t)p + off[d]);
 }
 
-/* Marks the component containing seed as seen; returns its pixel count.
- * queue holds at least as many entries as there are foreground pixels. */
-static size_t
-trace_flood(unsigned char *pad, size_t seed, const ptrdiff_t off[8],
-	    size_t *queue)
+/* The breadth-first queue: a ring of padded indices, grown on demand. */
+struct trace_ring {
+	uint32_t *q;
+	size_t cap, head, len;
+};
+
+static int
+trace_ring_push(struct trace_ring *r, size_t p)
 {
-	size_t head = 0, tail = 0;
+	if (r->len == r->cap) {
+		size_t ncap = r->cap ? 2 * r->cap : 4096;
+		uint32_t *nq;
+
+		if (ncap > SIZE_MAX / sizeof *nq)
+			return GSC_ENOMEM;
+		nq = malloc(ncap * sizeof *nq);
+		if (!nq)
+			return GSC_ENOMEM;
+		/* Unwrap into the new ring. */
+		for (size_t i = 0; i < r->len; i++)
+			nq[i] = r->q[(r->head + i) % r->cap];
+		free(r->q);
+		r->q = nq;
+		r->cap = ncap;
+		r->head = 0;
+	}
+	r->q[(r->head + r->len) % r->cap] = (uint32_t)p;
+	r->len++;
+	return 0;
+}
+
+/* Marks the component containing seed as seen; its pixel count goes to
+ * *size.  0 or GSC_ENOMEM. */
+static int
+trace_flood(unsigned char *pad, size_t seed, const ptrdiff_t off[8],
+	    struct trace_ring *r, size_t *size)
+{
+	size_t count = 1;
 	int d;
 
+	r->head = r->len = 0;
 	pad[seed] = TRACE_SEEN;
-	queue[tail++] = seed;
-	while (head < tail) {
-		size_t p = queue[head++];
+	if (trace_ring_push(r, seed))
+		return GSC_ENOMEM;
+	while (r->len) {
+		size_t p = r->q[r->head];
 
+		r->head = (r->head + 1) % r->cap;
+		r->len--;
 		for (d = 0; d < 8; d++) {
 			size_t q = trace_step(p, off, d);
 
 			if (pad[q] == TRACE_FG) {
 				pad[q] = TRACE_SEEN;
-				queue[tail++] = q;
+				count++;
+				if (trace_ring_push(r, q))
+					return GSC_ENOMEM;
 			}
 		}
 	}
-	return tail;
+	*size = count;
+	return 0;
 }
 
 static int
@@ -158,7 +199,9 @@ trace_boundary(const unsigned char *pad, size_t seed, size_t npx,
 			      trace_dy[prev] - trace_dy[d]);
 		p = q;
 		if (*n > limit) {
-			assert(!"boundary trace closes");
+			/* Cannot happen (each state once per lap); a bound
+			 * instead of an assert, so no mask can hang or abort
+			 * the trace. */
 			rc = gsc_err_set(err, GSC_EINVAL,
 					 "boundary trace did not close");
 			goto out;
@@ -195,7 +238,8 @@ gsc_contour_trace(const struct gsc_mask *m, struct gsc_contour **out,
 {
 	struct gsc_contour *c = NULL;
 	unsigned char *pad = NULL;
-	size_t *queue = NULL, *chain = NULL;
+	struct trace_ring ring = {NULL, 0, 0, 0};
+	size_t *chain = NULL;
 	size_t pw, ph, x, y, i, n = 0, nfg = 0, best = 0, seed = 0;
 	ptrdiff_t off[8];
 	int d, rc = 0;
@@ -207,9 +251,9 @@ gsc_contour_trace(const struct gsc_mask *m, struct gsc_contour **out,
 				 "mask is empty (no shape pixels)");
 		goto out;
 	}
-	if (m->w > SIZE_MAX - 2 || m->h > SIZE_MAX - 2 ||
-	    m->h + 2 > SIZE_MAX / (m->w + 2) ||
-	    (m->h + 2) * (m->w + 2) > (size_t)PTRDIFF_MAX / sizeof *queue) {
+	/* Padded indices must fit the queue's 32 bits. */
+	if (m->w > UINT32_MAX / 4 || m->h > UINT32_MAX / 4 ||
+	    (m->h + 2) > UINT32_MAX / (m->w + 2)) {
 		rc = gsc_err_set(err, GSC_ENOMEM, "mask too large to trace");
 		goto out;
 	}
@@ -240,26 +284,26 @@ gsc_contour_trace(const struct gsc_mask *m, struct gsc_contour **out,
 
 	for (d = 0; d < 8; d++)
 		off[d] = (ptrdiff_t)trace_dy[d] * (ptrdiff_t)pw + trace_dx[d];
-	queue = malloc(nfg * sizeof *queue);
-	if (!queue) {
-		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory tracing a "
-				 "%zux%zu mask", m->w, m->h);
-		goto out;
-	}
 	/* Raster order, so each component is first met at its top-left
 	 * pixel and ties keep the earlier one. */
 	for (i = pw; i < pw * (ph - 1); i++) {
 		if (pad[i] == TRACE_FG) {
-			size_t size = trace_flood(pad, i, off, queue);
+			size_t size;
 
+			if (trace_flood(pad, i, off, &ring, &size)) {
+				rc = gsc_err_set(err, GSC_ENOMEM,
+						 "out of memory tracing a "
+						 "%zux%zu mask", m->w, m->h);
+				goto out;
+			}
 			if (size > best) {
 				best = size;
 				seed = i;
 			}
 		}
 	}
-	free(queue);
-	queue = NULL;
+	free(ring.q);
+	ring.q = NULL;
 
 	rc = trace_boundary(pad, seed, best, off, &chain, &n, err);
 	if (rc)
@@ -297,7 +341,7 @@ gsc_contour_trace(const struct gsc_mask *m, struct gsc_contour **out,
 out:
 	gsc_contour_free(c);
 	free(chain);
-	free(queue);
+	free(ring.q);
 	free(pad);
 	return rc;
 }
@@ -311,8 +355,8 @@ trace_has_suffix(const char *s, const char *suffix)
 }
 
 int
-gsc_contour_load(const char *path, int invert, struct gsc_contour **out,
-		 struct gsc_err *err)
+gsc_contour_load(const char *path, const struct gsc_load_opts *o,
+		 struct gsc_contour **out, struct gsc_err *err)
 {
 	struct gsc_mask *m = NULL;
 	struct gsc_err terr;
@@ -321,9 +365,9 @@ gsc_contour_load(const char *path, int invert, struct gsc_contour **out,
 	assert(path && out);
 	*out = NULL;
 	if (trace_has_suffix(path, ".txt") || trace_has_suffix(path, ".xy"))
-		return gsc_contour_load_text(path, out, err);
+		return gsc_contour_load_text(path, o, out, err);
 
-	rc = gsc_mask_load(path, invert, &m, err);
+	rc = gsc_mask_load(path, o, &m, err);
 	if (rc)
 		goto out;
 	terr.msg[0] = '\0';

@@ -26,7 +26,12 @@
  *   12      8 n         x, y per point
  *
  * Pooled BLOB (shape.pooled): pooled_dim floats, nothing else; pooled_dim
- * follows from the store's parameters. */
+ * follows from the store's parameters.
+ *
+ * Decoders trust nothing: every length and field is checked, and every
+ * float must be finite (s in [0, 1], the perimeter > 0), so that a flipped
+ * byte in a page gives GSC_EFORMAT naming the BLOB, never a NaN in the
+ * matching. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -155,6 +160,10 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 	d->n = n;
 	d->dim = dim;
 	d->perimeter = blob_get_f64(p + 16);
+	if (!(d->perimeter > 0 && d->perimeter < 1e300)) {
+		free(d);
+		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad perimeter");
+	}
 	d->p = malloc(n * sizeof *d->p);
 	d->s = malloc(n * sizeof *d->s);
 	d->v = malloc((size_t)n * dim * sizeof *d->v);
@@ -163,14 +172,25 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
 	const unsigned char *q = p + 24;
+	int bad = 0;
 	for (size_t i = 0; i < n; i++, q += 8) {
 		d->p[i].x = blob_get_f32(q);
 		d->p[i].y = blob_get_f32(q + 4);
+		bad |= !isfinite(d->p[i].x) || !isfinite(d->p[i].y);
 	}
-	for (size_t i = 0; i < n; i++, q += 4)
+	for (size_t i = 0; i < n; i++, q += 4) {
 		d->s[i] = blob_get_f32(q);
-	for (size_t k = 0; k < (size_t)n * dim; k++, q += 4)
+		bad |= !(d->s[i] >= 0 && d->s[i] <= 1);
+	}
+	for (size_t k = 0; k < (size_t)n * dim; k++, q += 4) {
 		d->v[k] = blob_get_f32(q);
+		bad |= !isfinite(d->v[k]);
+	}
+	if (bad) {
+		gsc_desc_free(d);
+		return gsc_err_set(err, GSC_EFORMAT,
+				   "descriptor BLOB: a value is not finite or out of range");
+	}
 	*out = d;
 	return 0;
 }
@@ -213,6 +233,11 @@ blob_contour_decode(const void *b, size_t len, struct gsc_contour **out,
 	for (size_t i = 0; i < n; i++, q += 8) {
 		c->p[i].x = blob_get_f32(q);
 		c->p[i].y = blob_get_f32(q + 4);
+		if (!isfinite(c->p[i].x) || !isfinite(c->p[i].y)) {
+			gsc_contour_free(c);
+			return gsc_err_set(err, GSC_EFORMAT,
+					   "contour BLOB: a coordinate is not finite");
+		}
 	}
 	*out = c;
 	return 0;

@@ -27,8 +27,12 @@ enum gsc_index_flags {
  * store, if not NULL, they must equal the stored ones (GSC_EPARAM, with the
  * differences in the message).  A file that is not a gsc store, a damaged
  * one or one of a newer schema gives GSC_ESCHEMA or GSC_EDB and is left
- * untouched.  On failure *out is NULL and err says why.  Close with
- * gsc_index_close. */
+ * untouched (no sidecar files either).  A new store appears whole, also
+ * when several processes create it at once.  Without GSC_INDEX_READONLY
+ * the store must pass SQLite's integrity check (GSC_ESCHEMA otherwise:
+ * nothing is written to a damaged store).  A read-only store, or one in a
+ * folder this process cannot write, opens with GSC_INDEX_READONLY.  On
+ * failure *out is NULL and err says why.  Close with gsc_index_close. */
 GSC_API int gsc_index_open(const char *path, unsigned flags,
 			   const struct gsc_desc_opts *params,
 			   struct gsc_index **out, struct gsc_err *err);
@@ -43,10 +47,21 @@ GSC_API void gsc_index_params(const struct gsc_index *ix,
 			      struct gsc_desc_opts *out);
 
 /* Transactions: writes between begin and commit land together or not at
- * all.  Calls outside a transaction commit by themselves. */
+ * all.  A call outside a transaction runs in one of its own.  begin waits
+ * for another writer (up to two minutes) and fails with GSC_ESTALE if the
+ * store's parameters changed since it was opened (another process rebuilt
+ * it). */
 GSC_API int gsc_index_begin(struct gsc_index *ix);
 GSC_API int gsc_index_commit(struct gsc_index *ix);
 GSC_API int gsc_index_rollback(struct gsc_index *ix);
+
+/* A read snapshot: every read until gsc_index_read_end sees the store as it
+ * was at gsc_index_read_begin, and gsc_index_params gives the parameters of
+ * that moment, so that a query computes its descriptor with the parameters
+ * of the descriptors it is matched against, whatever a concurrent rebuild
+ * commits.  Not inside a transaction. */
+GSC_API int gsc_index_read_begin(struct gsc_index *ix);
+GSC_API int gsc_index_read_end(struct gsc_index *ix);
 
 enum gsc_index_state {
 	GSC_INDEX_ABSENT = 0,  /* no shape of that name */

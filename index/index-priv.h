@@ -14,6 +14,7 @@ struct gsc_index {
 	char *path;
 	unsigned flags;
 	int in_tx;
+	int in_read;            /* a read snapshot is open */
 	int dirty;              /* shapes changed in the open transaction */
 	sqlite3_stmt *put_stmt; /* the upsert of gsc_index_put, kept */
 	struct gsc_desc_opts params;
@@ -24,6 +25,10 @@ struct gsc_index {
 	struct ix_prefilter *pf;
 };
 
+/* What a message about a damaged row tells the user to do. */
+#define IX_REMEDY_DESC "gsc-index rebuild recomputes the descriptors"
+#define IX_REMEDY_CONTOUR "remove the shape (gsc-index remove) and add its file again"
+
 /* Sets ix->msg and returns rc. */
 int ix_fail(struct gsc_index *ix, int rc, const char *fmt, ...)
 #ifdef __GNUC__
@@ -33,6 +38,10 @@ int ix_fail(struct gsc_index *ix, int rc, const char *fmt, ...)
 /* Translates an SQLite failure (src = the sqlite3 result code) into a GSC
  * code with a message "PATH: what: sqlite's message". */
 int ix_sqlite(struct gsc_index *ix, int src, const char *what);
+
+/* Removes the temporaries (store, prefilter, stamp) that killed processes
+ * left beside the store; best effort. */
+void ix_remove_orphans(struct gsc_index *ix);
 
 /* Reads meta.generation. */
 int ix_generation(struct gsc_index *ix, int64_t *gen);

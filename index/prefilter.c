@@ -5,26 +5,34 @@
  * Files beside the store PATH:
  *   PATH.flann        FLANN's own saved kd-forest (flann_save_index_float)
  *   PATH.flann.stamp  text, one "key value" per line:
- *                       gsc-prefilter 1
+ *                       gsc-prefilter 2
  *                       rows N           shapes indexed
  *                       generation G     meta.generation of the store
  *                       params P         the store's descriptor parameters
+ *                       content C        XXH3-128, hex, of every (id as 8
+ *                                        bytes LE, pooled BLOB) in id order:
+ *                                        what the forest indexes
  *                       flann V          FLANN version that wrote it
  *                       bytes B          size of PATH.flann
  *                       xxh3 H           XXH3-128 of PATH.flann, hex
- * The index is used only if every line matches the store and the file;
- * otherwise (missing, stale, damaged) it is rebuilt from the pooled
+ * The index is used only if every line matches the store and the file, and
+ * if it then finds a few stored vectors at distance 0; otherwise (missing,
+ * stale, damaged, another store's) it is rebuilt from the pooled
  * descriptors and both files are replaced atomically (write, then rename,
- * stamp last).  A store too small to gain from a tree (fewer than
+ * stamp last; temporaries of killed processes are removed).  A search that
+ * fails falls back to the exact scan.  FLANN's log, which goes to standard
+ * output, is silenced.  A store too small to gain from a tree (fewer than
  * PF_SCAN_MAX shapes) is scanned instead.  FLANN's data are the pooled
  * vectors in memory, so memory grows with the store by pooled_dim floats
  * and one id per shape, plus the forest. */
 #include <errno.h>
 #include <flann/flann.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <unistd.h>
 #include <xxhash.h>
 
@@ -36,6 +44,7 @@
 
 struct ix_prefilter {
 	int64_t gen;
+	char content[33];  /* hex XXH3-128 of the ids and pooled vectors */
 	size_t n, dim;
 	int64_t *ids;
 	float *data;
@@ -55,21 +64,37 @@ ix_prefilter_free(struct ix_prefilter *pf)
 	free(pf);
 }
 
-static int
-pf_hash_file(const char *path, char hex[33], long long *bytes)
+static void
+pf_hex(const XXH128_hash_t *h, char hex[33])
 {
-	uint8_t h[16];
-	struct gsc_err e;
-	FILE *f = fopen(path, "rb");
-	if (!f)
-		return -1;
-	fseek(f, 0, SEEK_END);
-	*bytes = ftell(f);
-	fclose(f);
-	if (gsc_index_hash_file(path, h, &e))
-		return -1;
+	XXH128_canonical_t c;
+	XXH128_canonicalFromHash(&c, *h);
 	for (int i = 0; i < 16; i++)
-		snprintf(hex + 2 * i, 3, "%02x", h[i]);
+		snprintf(hex + 2 * i, 3, "%02x", c.digest[i]);
+}
+
+/* Size and hex XXH3-128 of the open file f (read from the start). */
+static int
+pf_hash_stream(FILE *f, char hex[33], long long *bytes)
+{
+	XXH3_state_t *st = XXH3_createState();
+	unsigned char buf[65536];
+	size_t got;
+	long long n = 0;
+	if (!st)
+		return -1;
+	XXH3_128bits_reset(st);
+	rewind(f);
+	while ((got = fread(buf, 1, sizeof buf, f)) > 0) {
+		XXH3_128bits_update(st, buf, got);
+		n += (long long)got;
+	}
+	XXH128_hash_t h = XXH3_128bits_digest(st);
+	XXH3_freeState(st);
+	if (ferror(f))
+		return -1;
+	pf_hex(&h, hex);
+	*bytes = n;
 	return 0;
 }
 
@@ -80,31 +105,74 @@ pf_stamp_text(const struct gsc_index *ix, const struct ix_prefilter *pf,
 	char params[1024];
 	gsc_desc_opts_format(&ix->params, params, sizeof params);
 	snprintf(buf, cap,
-		 "gsc-prefilter 1\nrows %zu\ngeneration %lld\nparams %s\nflann %s\n"
-		 "bytes %lld\nxxh3 %s\n",
-		 pf->n, (long long)pf->gen, params, FLANN_VERSION_, bytes, hex);
+		 "gsc-prefilter 2\nrows %zu\ngeneration %lld\nparams %s\ncontent %s\n"
+		 "flann %s\nbytes %lld\nxxh3 %s\n",
+		 pf->n, (long long)pf->gen, params, pf->content, FLANN_VERSION_, bytes, hex);
 }
 
-/* Loads PATH.flann if its stamp matches; 0 on success. */
+/* FLANN logs to standard output by default, which would corrupt the
+ * commands' JSON: silenced once per process. */
+static pthread_once_t pf_quiet_once = PTHREAD_ONCE_INIT;
+
+static void
+pf_quiet(void)
+{
+	flann_log_verbosity(FLANN_LOG_NONE);
+}
+
+/* Whether the forest finds a few stored vectors (spread over the rows) at
+ * distance 0: an index of other data, or a damaged one, does not. */
+static int
+pf_sane(struct ix_prefilter *pf)
+{
+	size_t probes = pf->n < 8 ? pf->n : 8;
+	for (size_t k = 0; k < probes; k++) {
+		size_t r = k * (pf->n - 1) / (probes > 1 ? probes - 1 : 1);
+		int idx = -1;
+		float d = -1;
+		struct FLANNParameters fp = pf->fp;
+		if (flann_find_nearest_neighbors_index_float(pf->fi, pf->data + r * pf->dim, 1,
+							     &idx, &d, 1, &fp) != 0 ||
+		    idx < 0 || (size_t)idx >= pf->n || !(d == 0))
+			return 0;
+	}
+	return 1;
+}
+
+/* Loads PATH.flann if its stamp matches the store and the file; 0 on
+ * success.  The file is hashed through the descriptor it was opened with,
+ * and must still be the same file after FLANN has loaded it by name (a
+ * concurrent process may rename a new one into place). */
 static int
 pf_load(struct gsc_index *ix, struct ix_prefilter *pf)
 {
 	char fpath[4200], spath[4200], hex[33], want[2048], got[2048];
 	long long bytes;
+	struct stat s0, s1;
 	snprintf(fpath, sizeof fpath, "%s.flann", ix->path);
 	snprintf(spath, sizeof spath, "%s.flann.stamp", ix->path);
-	FILE *f = fopen(spath, "r");
-	if (!f)
+	FILE *f;
+	if (gsc_input_open(spath, &f, NULL))
 		return -1;
 	size_t len = fread(got, 1, sizeof got - 1, f);
 	fclose(f);
 	got[len] = 0;
-	if (pf_hash_file(fpath, hex, &bytes))
+	if (gsc_input_open(fpath, &f, NULL))
+		return -1;
+	int bad = fstat(fileno(f), &s0) != 0 || pf_hash_stream(f, hex, &bytes);
+	fclose(f);
+	if (bad)
 		return -1;
 	pf_stamp_text(ix, pf, bytes, hex, want, sizeof want);
 	if (strcmp(want, got))
 		return -1;
+	pthread_once(&pf_quiet_once, pf_quiet);
 	pf->fi = flann_load_index_float(fpath, pf->data, (int)pf->n, (int)pf->dim);
+	if (pf->fi && (stat(fpath, &s1) != 0 || s1.st_ino != s0.st_ino ||
+		       s1.st_dev != s0.st_dev || !pf_sane(pf))) {
+		flann_free_index_float(pf->fi, &pf->fp);
+		pf->fi = NULL;
+	}
 	return pf->fi ? 0 : -1;
 }
 
@@ -114,6 +182,7 @@ static int
 pf_build(struct gsc_index *ix, struct ix_prefilter *pf, int save)
 {
 	float speedup;
+	pthread_once(&pf_quiet_once, pf_quiet);
 	pf->fi = flann_build_index_float(pf->data, (int)pf->n, (int)pf->dim,
 					 &speedup, &pf->fp);
 	if (!pf->fi)
@@ -124,12 +193,20 @@ pf_build(struct gsc_index *ix, struct ix_prefilter *pf, int save)
 	long long bytes;
 	snprintf(fpath, sizeof fpath, "%s.flann", ix->path);
 	snprintf(spath, sizeof spath, "%s.flann.stamp", ix->path);
-	snprintf(ftmp, sizeof ftmp, "%s.tmp%ld", fpath, (long)getpid());
-	snprintf(stmp, sizeof stmp, "%s.tmp%ld", spath, (long)getpid());
+	snprintf(ftmp, sizeof ftmp, "%s.tmp-%ld", fpath, (long)getpid());
+	snprintf(stmp, sizeof stmp, "%s.tmp-%ld", spath, (long)getpid());
+	ix_remove_orphans(ix);
 	/* The old stamp goes first, so that a crash between the renames
 	 * leaves no stamp that vouches for the wrong file. */
 	unlink(spath);
-	if (flann_save_index_float(pf->fi, ftmp) != 0 || pf_hash_file(ftmp, hex, &bytes))
+	if (flann_save_index_float(pf->fi, ftmp) != 0)
+		goto fail;
+	FILE *hf;
+	if (gsc_input_open(ftmp, &hf, NULL))
+		goto fail;
+	int hbad = pf_hash_stream(hf, hex, &bytes);
+	fclose(hf);
+	if (hbad)
 		goto fail;
 	pf_stamp_text(ix, pf, bytes, hex, text, sizeof text);
 	FILE *f = fopen(stmp, "w");
@@ -177,7 +254,13 @@ pf_refresh(struct gsc_index *ix, int *rebuilt)
 	pf->fp.cores = 1;
 	sqlite3_stmt *st = NULL;
 	size_t cap = 0;
-	int src = sqlite3_prepare_v2(ix->db, "SELECT id, pooled FROM shape ORDER BY id",
+	XXH3_state_t *hs = XXH3_createState();
+	if (!hs) {
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	XXH3_128bits_reset(hs);
+	int src = sqlite3_prepare_v2(ix->db, "SELECT id, pooled, name FROM shape ORDER BY id",
 				     -1, &st, NULL);
 	if (src != SQLITE_OK) {
 		rc = ix_sqlite(ix, src, "cannot read");
@@ -198,17 +281,25 @@ pf_refresh(struct gsc_index *ix, int *rebuilt)
 			}
 			cap = nc;
 		}
-		pf->ids[pf->n] = sqlite3_column_int64(st, 0);
-		if (blob_floats_decode(sqlite3_column_blob(st, 1),
-				       (size_t)sqlite3_column_bytes(st, 1),
-				       pf->data + pf->n * pf->dim, pf->dim)) {
+		int64_t id = sqlite3_column_int64(st, 0);
+		const void *blob = sqlite3_column_blob(st, 1);
+		size_t bytes = (size_t)sqlite3_column_bytes(st, 1);
+		pf->ids[pf->n] = id;
+		if (blob_floats_decode(blob, bytes, pf->data + pf->n * pf->dim, pf->dim)) {
 			rc = ix_fail(ix, GSC_EFORMAT,
-				     "%s: damaged pooled descriptor of shape id %lld",
-				     ix->path, (long long)pf->ids[pf->n]);
+				     "%s: shape '%s': damaged pooled descriptor; " IX_REMEDY_DESC,
+				     ix->path, (const char *)sqlite3_column_text(st, 2));
 			goto out;
 		}
+		unsigned char le[8];
+		for (int b = 0; b < 8; b++)
+			le[b] = (unsigned char)((uint64_t)id >> (8 * b));
+		XXH3_128bits_update(hs, le, 8);
+		XXH3_128bits_update(hs, blob, bytes);
 		pf->n++;
 	}
+	XXH128_hash_t ch = XXH3_128bits_digest(hs);
+	pf_hex(&ch, pf->content);
 	if (src != SQLITE_DONE) {
 		rc = ix_sqlite(ix, src, "cannot read");
 		goto out;
@@ -220,6 +311,7 @@ pf_refresh(struct gsc_index *ix, int *rebuilt)
 	}
 out:
 	sqlite3_finalize(st);
+	XXH3_freeState(hs);
 	if (rc)
 		ix_prefilter_free(pf);
 	else
@@ -236,6 +328,36 @@ gsc_index_prefilter_sync(struct gsc_index *ix, int *rebuilt)
 	return rc;
 }
 
+/* Exact scan: keeps the k nearest by insertion. */
+static void
+pf_scan(const struct ix_prefilter *pf, const float *q, size_t k, int64_t *ids,
+	float *dist, size_t *nk)
+{
+	for (size_t i = 0; i < pf->n; i++) {
+		const float *x = pf->data + i * pf->dim;
+		float d = 0;
+		for (size_t j = 0; j < pf->dim; j++) {
+			float e = x[j] - q[j];
+			d += e * e;
+		}
+		size_t m;
+		if (*nk < k) {
+			m = (*nk)++;
+		} else {
+			if (d >= dist[k - 1])
+				continue;
+			m = k - 1;
+		}
+		while (m > 0 && dist[m - 1] > d) {
+			dist[m] = dist[m - 1];
+			ids[m] = ids[m - 1];
+			m--;
+		}
+		dist[m] = d;
+		ids[m] = pf->ids[i];
+	}
+}
+
 int
 ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 		   float *dist, size_t *nk)
@@ -250,30 +372,7 @@ ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 	if (!k)
 		return 0;
 	if (!pf->fi) {
-		/* Exact scan: keep the k nearest by insertion. */
-		for (size_t i = 0; i < pf->n; i++) {
-			const float *x = pf->data + i * pf->dim;
-			float d = 0;
-			for (size_t j = 0; j < pf->dim; j++) {
-				float e = x[j] - q[j];
-				d += e * e;
-			}
-			size_t m;
-			if (*nk < k) {
-				m = (*nk)++;
-			} else {
-				if (d >= dist[k - 1])
-					continue;
-				m = k - 1;
-			}
-			while (m > 0 && dist[m - 1] > d) {
-				dist[m] = dist[m - 1];
-				ids[m] = ids[m - 1];
-				m--;
-			}
-			dist[m] = d;
-			ids[m] = pf->ids[i];
-		}
+		pf_scan(pf, q, k, ids, dist, nk);
 		return 0;
 	}
 	int *idx = malloc(k * sizeof *idx);
@@ -285,8 +384,13 @@ ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 	fp.checks = (int)(8 * k > PF_CHECKS ? 8 * k : PF_CHECKS);
 	if (flann_find_nearest_neighbors_index_float(pf->fi, (float *)q, 1, idx, dist,
 						     (int)k, &fp) != 0) {
+		/* A failing index is a missing one: this handle scans from
+		 * now on. */
 		free(idx);
-		return ix_fail(ix, GSC_EDB, "%s: prefilter search failed", ix->path);
+		flann_free_index_float(pf->fi, &pf->fp);
+		pf->fi = NULL;
+		pf_scan(pf, q, k, ids, dist, nk);
+		return 0;
 	}
 	for (size_t i = 0; i < k; i++) {
 		if (idx[i] < 0 || (size_t)idx[i] >= pf->n)

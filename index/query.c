@@ -46,7 +46,8 @@ query_check(struct gsc_index *ix, const struct gsc_desc *q)
 {
 	struct gsc_desc_opts *p = &ix->params;
 	size_t dim = gsc_desc_opts_dim(p);
-	if (q->kind != p->kind || q->dim != dim || q->form != p->form)
+	if (q->kind != p->kind || q->dim != dim || q->form != p->form ||
+	    (p->n_points && q->n != p->n_points))
 		return ix_fail(ix, GSC_EPARAM,
 			       "%s: the query descriptor was computed with other parameters than the store's",
 			       ix->path);
@@ -79,15 +80,40 @@ query_load(struct gsc_index *ix, sqlite3_stmt *st, int64_t id,
 	int rc = blob_desc_decode(sqlite3_column_blob(st, 0),
 				  (size_t)sqlite3_column_bytes(st, 0), d, &e);
 	if (rc)
-		return ix_fail(ix, rc, "%s: shape id %lld: %s", ix->path, (long long)id,
+		return ix_fail(ix, rc, "%s: shape '%s': %s; " IX_REMEDY_DESC, ix->path,
+			       sqlite3_column_text(st, 1) ? (const char *)sqlite3_column_text(st, 1)
+							  : "?",
 			       e.msg);
 	return 0;
 }
+
+static int query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
+			      const struct gsc_query_opts *o,
+			      struct gsc_query_hit *hits, size_t *n_hits);
 
 int
 gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 	      const struct gsc_query_opts *o, struct gsc_query_hit *hits,
 	      size_t *n_hits)
+{
+	*n_hits = 0;
+	if (ix->in_tx || ix->in_read)
+		return query_snapshot_run(ix, q, o, hits, n_hits);
+	/* One snapshot for the parameters, the prefilter and the
+	 * descriptors; q was computed with the parameters the caller saw,
+	 * which query_check compares with the snapshot's. */
+	int rc = gsc_index_read_begin(ix);
+	if (rc)
+		return rc;
+	rc = query_snapshot_run(ix, q, o, hits, n_hits);
+	int rc2 = gsc_index_read_end(ix);
+	return rc ? rc : rc2;
+}
+
+static int
+query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
+		   const struct gsc_query_opts *o, struct gsc_query_hit *hits,
+		   size_t *n_hits)
 {
 	struct gsc_err e;
 	sqlite3_stmt *st = NULL;
@@ -102,7 +128,7 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 	if (!(ws = gsc_match_ws_new()))
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
 	if (o->exact) {
-		src = sqlite3_prepare_v2(ix->db, "SELECT id, desc FROM shape", -1, &st, NULL);
+		src = sqlite3_prepare_v2(ix->db, "SELECT id, desc, name FROM shape", -1, &st, NULL);
 		if (src != SQLITE_OK) {
 			rc = ix_sqlite(ix, src, "cannot read");
 			goto out;
@@ -114,8 +140,8 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 				continue;
 			if ((rc = blob_desc_decode(sqlite3_column_blob(st, 1),
 						   (size_t)sqlite3_column_bytes(st, 1), &d, &e))) {
-				ix_fail(ix, rc, "%s: shape id %lld: %s", ix->path,
-					(long long)h.id, e.msg);
+				ix_fail(ix, rc, "%s: shape '%s': %s; " IX_REMEDY_DESC, ix->path,
+					(const char *)sqlite3_column_text(st, 2), e.msg);
 				goto out;
 			}
 			rc = gsc_match(ws, q, d, &o->match, &h.cost, NULL, NULL, &e);
@@ -144,7 +170,8 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 	}
 	if ((rc = ix_prefilter_query(ix, pool, k, cand, cdist, &nk)))
 		goto out;
-	src = sqlite3_prepare_v2(ix->db, "SELECT desc FROM shape WHERE id = ?", -1, &st, NULL);
+	src = sqlite3_prepare_v2(ix->db, "SELECT desc, name FROM shape WHERE id = ?", -1, &st,
+				 NULL);
 	if (src != SQLITE_OK) {
 		rc = ix_sqlite(ix, src, "cannot read");
 		goto out;

@@ -22,22 +22,49 @@
  *          pooled    BLOB     pooled descriptor, pooled_dim float32 LE
  *          added     INTEGER  unix time of the last write
  *
- * A file that is not such a store is never written: the application id and
- * the version are read before anything else, and the journal mode is set
- * only after they check out. */
+ * Meta values missing from a store take the defaults of the first version
+ * (gsc_desc_opts_parse); a key this version does not know, or a newer
+ * user_version, is refused with a message that says so.
+ *
+ * What is promised, and how (README "Reliability"):
+ * - A file that is not such a store is never written, nor given sidecar
+ *   files: its first 100 bytes are read (a plain read, no SQLite) and
+ *   checked (SQLite magic, application id, version) before SQLite opens
+ *   it; the rest of the check runs on an immutable read-only connection (a
+ *   read-only one when a -wal file holds data the main file lacks).
+ * - A store comes into existence whole: it is built in a temporary file
+ *   beside PATH, closed (so its WAL is checkpointed away), and linked to
+ *   PATH, which fails if PATH appeared meanwhile (then that store is used).
+ *   An existing empty file is replaced under an flock(2), the first
+ *   holder of which creates it.  Concurrent first builds therefore meet
+ *   one complete store, and writers then wait on SQLite's busy timeout.
+ * - A writer refuses a store whose PRAGMA integrity_check fails before it
+ *   writes anything, and every change (put, remove, label, rebuild) runs
+ *   in a transaction with the generation bump: all of it lands or none.
+ * - Readers see one snapshot per gsc_index_read_begin (parameters and
+ *   descriptors together), and a store in a folder they cannot write is
+ *   read with immutable=1 when no -wal file exists. */
+#include <dirent.h>
 #include <errno.h>
+#include <fcntl.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/file.h>
 #include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 #include <xxhash.h>
 
 #include "index-priv.h"
 
 #define STORE_APP_ID 0x47534331
 #define STORE_VERSION 1
+/* How long a writer waits for another writer's transaction (a rebuild
+ * holds one for its whole run). */
+#define STORE_BUSY_MS 120000
 
 int
 ix_fail(struct gsc_index *ix, int rc, const char *fmt, ...)
@@ -139,15 +166,27 @@ store_meta_set(struct gsc_index *ix, const char *key, const char *value)
 	return src == SQLITE_OK ? 0 : ix_sqlite(ix, src, "cannot write meta");
 }
 
+/* A meta value that must be a decimal integer >= 1. */
+static int
+store_meta_int(struct gsc_index *ix, const char *key, int64_t *v)
+{
+	char buf[64], *end;
+	int rc = store_meta_get(ix, key, buf, sizeof buf);
+	if (rc)
+		return rc;
+	errno = 0;
+	long long x = strtoll(buf, &end, 10);
+	if (buf[0] < '0' || buf[0] > '9' || *end || errno || x < 1)
+		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: meta %s is '%s'",
+			       ix->path, key, buf);
+	*v = x;
+	return 0;
+}
+
 int
 ix_generation(struct gsc_index *ix, int64_t *gen)
 {
-	char buf[64];
-	int rc = store_meta_get(ix, "generation", buf, sizeof buf);
-	if (rc)
-		return rc;
-	*gen = strtoll(buf, NULL, 10);
-	return 0;
+	return store_meta_int(ix, "generation", gen);
 }
 
 static int
@@ -162,16 +201,43 @@ store_bump(struct gsc_index *ix)
 	return store_meta_set(ix, "generation", buf);
 }
 
-/* Marks the shapes changed: the generation is bumped once per transaction
- * (at commit), or at once outside one. */
-static int
+/* Marks the shapes changed: the generation is bumped once per transaction,
+ * at commit (every change runs inside one, store_tx_begin). */
+static void
 store_changed(struct gsc_index *ix)
 {
-	if (ix->in_tx) {
-		ix->dirty = 1;
+	ix->dirty = 1;
+}
+
+/* A change outside the caller's transaction gets its own: begin here,
+ * and store_tx_end commits it (bumping the generation) or rolls it back,
+ * so that a failure half-way changes nothing.  *own says which. */
+static int
+store_tx_begin(struct gsc_index *ix, int *own)
+{
+	*own = 0;
+	if (ix->flags & GSC_INDEX_READONLY)
+		return ix_fail(ix, GSC_EINVAL, "%s: opened read-only", ix->path);
+	if (ix->in_tx)
 		return 0;
+	int rc = gsc_index_begin(ix);
+	*own = !rc;
+	return rc;
+}
+
+static int
+store_tx_end(struct gsc_index *ix, int own, int rc)
+{
+	if (!own)
+		return rc;
+	if (rc) {
+		char keep[sizeof ix->msg];
+		memcpy(keep, ix->msg, sizeof keep);
+		gsc_index_rollback(ix);
+		memcpy(ix->msg, keep, sizeof keep);
+		return rc;
 	}
-	return store_bump(ix);
+	return gsc_index_commit(ix);
 }
 
 /* A dummy descriptor of the store's parameters, for the pooled length. */
@@ -184,8 +250,9 @@ store_pooled_dim(const struct gsc_desc_opts *o)
 	return gsc_desc_pool_dim(&d);
 }
 
+/* The schema and meta of a new store, on the connection ix->db. */
 static int
-store_create(struct gsc_index *ix, const struct gsc_desc_opts *params)
+store_schema(struct gsc_index *ix, const struct gsc_desc_opts *params)
 {
 	char buf[1024], pd[32];
 	int rc;
@@ -211,11 +278,122 @@ store_create(struct gsc_index *ix, const struct gsc_desc_opts *params)
 	return 0;
 }
 
-/* Reads and checks what makes a file a gsc store, writing nothing. */
+/* Writes a complete new store into the file tmp (which must not exist),
+ * closed and synced, in WAL mode with no -wal left. */
+static int
+store_build_tmp(struct gsc_index *ix, const char *tmp,
+		const struct gsc_desc_opts *params)
+{
+	int rc, src = sqlite3_open_v2(tmp, &ix->db,
+				      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE |
+					      SQLITE_OPEN_EXCLUSIVE | SQLITE_OPEN_NOMUTEX,
+				      NULL);
+	if (src != SQLITE_OK) {
+		rc = ix_sqlite(ix, src, "cannot create");
+	} else {
+		sqlite3_extended_result_codes(ix->db, 1);
+		rc = store_exec(ix, "PRAGMA journal_mode = WAL");
+		if (!rc)
+			rc = store_schema(ix, params);
+	}
+	/* The last connection's close checkpoints the WAL and removes it. */
+	if (sqlite3_close(ix->db) != SQLITE_OK && !rc)
+		rc = ix_fail(ix, GSC_EDB, "%s: cannot create: close failed", ix->path);
+	ix->db = NULL;
+	if (!rc) {
+		int fd = open(tmp, O_RDONLY | O_CLOEXEC);
+		if (fd < 0 || fsync(fd) != 0)
+			rc = ix_fail(ix, GSC_EIO, "%s: cannot create: %s", ix->path,
+				     strerror(errno));
+		if (fd >= 0)
+			close(fd);
+	}
+	return rc;
+}
+
+/* Whether PATH-wal exists and holds anything. */
+static int
+store_has_wal(const char *path)
+{
+	char wal[4200];
+	struct stat sb;
+	snprintf(wal, sizeof wal, "%s-wal", path);
+	return stat(wal, &sb) == 0 && sb.st_size > 0;
+}
+
+/* Makes PATH a new store with params, or finds that another process just
+ * made it (both return 0; the caller then opens PATH as an existing store).
+ * PATH does not exist, or is an empty file. */
+static int
+store_create_file(struct gsc_index *ix, const struct gsc_desc_opts *params)
+{
+	char tmp[4200];
+	struct stat sb, sf;
+	int rc, fd = -1;
+	snprintf(tmp, sizeof tmp, "%s.tmp-%ld-%lx", ix->path, (long)getpid(),
+		 (unsigned long)time(NULL) ^ (unsigned long)(uintptr_t)ix);
+	if ((rc = store_build_tmp(ix, tmp, params)))
+		goto out;
+	for (int tries = 0; tries < 8; tries++) {
+		if (link(tmp, ix->path) == 0)
+			goto out; /* ours */
+		if (errno != EEXIST && fd < 0) {
+			/* No hard links here (some file systems): claim the
+			 * name with O_EXCL instead, and fill it as an empty
+			 * file below. */
+			int e = errno;
+			fd = open(ix->path, O_RDONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+			if (fd < 0 && errno != EEXIST) {
+				rc = ix_fail(ix, GSC_EIO, "%s: cannot create: %s", ix->path,
+					     strerror(e));
+				goto out;
+			}
+			if (fd >= 0) {
+				close(fd);
+				fd = -1;
+			}
+		}
+		if (stat(ix->path, &sb) != 0)
+			continue; /* gone again: try once more */
+		if (sb.st_size > 0 || store_has_wal(ix->path) || !S_ISREG(sb.st_mode))
+			goto out; /* another process's store */
+		/* An empty file: whoever holds its lock first, and still finds
+		 * it empty and in place, replaces it. */
+		fd = open(ix->path, O_RDONLY | O_CLOEXEC);
+		if (fd < 0)
+			continue;
+		if (flock(fd, LOCK_EX) != 0) {
+			rc = ix_fail(ix, GSC_EIO, "%s: cannot lock: %s", ix->path,
+				     strerror(errno));
+			goto out;
+		}
+		int won = fstat(fd, &sf) == 0 && stat(ix->path, &sb) == 0 &&
+			  sf.st_ino == sb.st_ino && sf.st_dev == sb.st_dev &&
+			  sb.st_size == 0 && !store_has_wal(ix->path);
+		if (won && rename(tmp, ix->path) != 0) {
+			rc = ix_fail(ix, GSC_EIO, "%s: cannot create: %s", ix->path,
+				     strerror(errno));
+			won = 0;
+		}
+		close(fd);
+		fd = -1;
+		goto out;
+	}
+	rc = ix_fail(ix, GSC_EIO, "%s: cannot create: the file keeps changing", ix->path);
+out:
+	if (fd >= 0)
+		close(fd);
+	unlink(tmp);
+	return rc;
+}
+
+/* Reads and checks what makes the connection's database a gsc store,
+ * writing nothing: application id, version, parameters, pooled_dim and
+ * generation.  Fills ix->params and ix->pooled_dim. */
 static int
 store_check(struct gsc_index *ix)
 {
-	int64_t app, ver;
+	int64_t app, ver, pd, gen;
 	int rc;
 	if ((rc = store_int(ix, "PRAGMA application_id", &app)) ||
 	    (rc = store_int(ix, "PRAGMA user_version", &ver)))
@@ -235,44 +413,198 @@ store_check(struct gsc_index *ix)
 	struct gsc_err e;
 	if ((rc = store_meta_get(ix, "params", buf, sizeof buf)))
 		return rc;
-	if (gsc_desc_opts_parse(buf, &ix->params, &e))
+	rc = gsc_desc_opts_parse(buf, &ix->params, &e);
+	if (rc == GSC_ESCHEMA)
+		return ix_fail(ix, GSC_ESCHEMA, "%s: the store was written by a newer gsc: %s",
+			       ix->path, e.msg);
+	if (rc)
 		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store parameters: %s",
 			       ix->path, e.msg);
 	ix->pooled_dim = store_pooled_dim(&ix->params);
-	if ((rc = store_meta_get(ix, "pooled_dim", buf, sizeof buf)))
+	if ((rc = store_meta_int(ix, "pooled_dim", &pd)) ||
+	    (rc = store_meta_int(ix, "generation", &gen)))
 		return rc;
-	if ((size_t)strtoull(buf, NULL, 10) != ix->pooled_dim)
-		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: pooled_dim %s",
-			       ix->path, buf);
+	if ((size_t)pd != ix->pooled_dim)
+		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: pooled_dim %lld, expected %zu",
+			       ix->path, (long long)pd, ix->pooled_dim);
 	return 0;
 }
 
-/* Checks an existing file before anything can write to it: opened
- * immutable (no locks, no -wal or -shm created), unless a -wal file shows
- * that SQLite has used it in WAL mode already, in which case the WAL may hold
- * committed data that an immutable read would miss, and the sidecars are
- * there anyway. */
-static int
-store_precheck(struct gsc_index *ix)
+/* Percent-encodes path into an SQLite URI with the query q. */
+static void
+store_uri(const char *path, const char *q, char *uri, size_t cap)
 {
-	char wal[4200], uri[12800];
-	struct stat sb;
-	snprintf(wal, sizeof wal, "%s-wal", ix->path);
-	if (stat(wal, &sb) == 0)
-		return 0;
-	size_t k = 0;
-	k += (size_t)snprintf(uri, sizeof uri, "file:");
-	for (const unsigned char *p = (const unsigned char *)ix->path; *p && k + 4 < sizeof uri; p++) {
+	size_t k = (size_t)snprintf(uri, cap, "file:");
+	for (const unsigned char *p = (const unsigned char *)path; *p && k + 4 < cap; p++) {
 		if (*p == '?' || *p == '#' || *p == '%' || *p < 0x21 || *p >= 0x7f)
-			k += (size_t)snprintf(uri + k, sizeof uri - k, "%%%02X", *p);
+			k += (size_t)snprintf(uri + k, cap - k, "%%%02X", *p);
 		else
 			uri[k++] = (char)*p;
 	}
-	snprintf(uri + k, sizeof uri - k, "?immutable=1");
+	snprintf(uri + k, cap - k, "?%s", q);
+}
+
+static uint32_t
+store_be32(const unsigned char *p)
+{
+	return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
+}
+
+/* Checks an existing file before anything can write to it.  First its
+ * header, read as plain bytes: a file that is not SQLite, or whose
+ * application id is another's, is refused here, untouched by SQLite (a
+ * -wal file beside it could hold the id, for a store whose creation was
+ * never checkpointed: then SQLite reads it, read-only).  Then the meta, on
+ * an immutable connection (no locks, no sidecars), or a read-only one when
+ * a -wal holds data that an immutable read would miss. */
+static int
+store_precheck(struct gsc_index *ix)
+{
+	unsigned char h[100];
+	FILE *f;
+	struct gsc_err e;
+	int rc, wal = store_has_wal(ix->path);
+	if ((rc = gsc_input_open(ix->path, &f, &e)))
+		return ix_fail(ix, rc, "%s", e.msg);
+	size_t n = fread(h, 1, sizeof h, f);
+	fclose(f);
+	if (n < sizeof h || memcmp(h, "SQLite format 3", 16))
+		return ix_fail(ix, GSC_ESCHEMA, "%s: not a gsc store (not an SQLite database)",
+			       ix->path);
+	uint32_t app = store_be32(h + 68), ver = store_be32(h + 60);
+	if (app != STORE_APP_ID && !wal)
+		return ix_fail(ix, GSC_ESCHEMA,
+			       "%s: not a gsc store (an SQLite database of another application, id 0x%lx)",
+			       ix->path, (unsigned long)app);
+	if (app == STORE_APP_ID && ver > STORE_VERSION && !wal)
+		return ix_fail(ix, GSC_ESCHEMA,
+			       "%s: store schema version %lu is newer than this gsc understands (%d)",
+			       ix->path, (unsigned long)ver, STORE_VERSION);
+	char uri[12800];
+	store_uri(ix->path, wal ? "mode=ro" : "immutable=1", uri, sizeof uri);
 	int src = sqlite3_open_v2(uri, &ix->db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, NULL);
-	int rc = src == SQLITE_OK ? store_check(ix) : ix_sqlite(ix, src, "cannot open");
+	if (src == SQLITE_OK)
+		sqlite3_busy_timeout(ix->db, STORE_BUSY_MS);
+	rc = src == SQLITE_OK ? store_check(ix) : ix_sqlite(ix, src, "cannot open");
 	sqlite3_close(ix->db);
 	ix->db = NULL;
+	return rc;
+}
+
+/* Removes what a killed process left beside the store: PATH.tmp-PID-*,
+ * PATH.flann.tmp*PID* and PATH.flann.stamp.tmp*PID* whose process PID is
+ * gone.  Best effort, silent. */
+void
+ix_remove_orphans(struct gsc_index *ix)
+{
+	char dir[4200];
+	const char *slash = strrchr(ix->path, '/'), *base = slash ? slash + 1 : ix->path;
+	if (slash)
+		snprintf(dir, sizeof dir, "%.*s", (int)(slash - ix->path + 1), ix->path);
+	else
+		snprintf(dir, sizeof dir, "./");
+	DIR *d = opendir(dir);
+	if (!d)
+		return;
+	size_t bl = strlen(base);
+	struct dirent *de;
+	while ((de = readdir(d))) {
+		static const char *const mid[] = {".tmp", ".flann.tmp", ".flann.stamp.tmp"};
+		if (strncmp(de->d_name, base, bl))
+			continue;
+		for (size_t k = 0; k < 3; k++) {
+			size_t ml = strlen(mid[k]);
+			const char *p = de->d_name + bl;
+			if (strncmp(p, mid[k], ml))
+				continue;
+			p += ml;
+			if (*p == '-')
+				p++;
+			char *end;
+			long pid = strtol(p, &end, 10);
+			if (end == p || pid <= 0 || (*end && *end != '-'))
+				continue;
+			if (kill((pid_t)pid, 0) == 0 || errno != ESRCH)
+				continue;
+			char full[8400];
+			snprintf(full, sizeof full, "%s%s", dir, de->d_name);
+			unlink(full);
+			break;
+		}
+	}
+	closedir(d);
+}
+
+/* Whether this process may create files in the store's folder. */
+static int
+store_dir_writable(const char *path)
+{
+	char dir[4200];
+	const char *slash = strrchr(path, '/');
+	if (slash)
+		snprintf(dir, sizeof dir, "%.*s", (int)(slash - path + 1), path);
+	else
+		snprintf(dir, sizeof dir, ".");
+	return access(dir, W_OK) == 0;
+}
+
+/* The main connection.  A reader that SQLite cannot serve read-only (a WAL
+ * store whose -shm cannot be created, in a folder this process may not
+ * write) reads it immutable instead, which is exact while no -wal exists:
+ * nobody can write a store in a folder where no -wal can be created. */
+static int
+store_connect(struct gsc_index *ix)
+{
+	int ro = (ix->flags & GSC_INDEX_READONLY) != 0, rc;
+	int src = sqlite3_open_v2(ix->path, &ix->db,
+				  (ro ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE) |
+					  SQLITE_OPEN_NOMUTEX,
+				  NULL);
+	if (src != SQLITE_OK)
+		return ix_sqlite(ix, src, "cannot open");
+	sqlite3_extended_result_codes(ix->db, 1);
+	sqlite3_busy_timeout(ix->db, STORE_BUSY_MS);
+	rc = store_check(ix);
+	int prim = sqlite3_errcode(ix->db) & 0xff;
+	if (rc && ro && (prim == SQLITE_READONLY || prim == SQLITE_CANTOPEN) &&
+	    !store_dir_writable(ix->path)) {
+		if (store_has_wal(ix->path))
+			return ix_fail(ix, GSC_EDB,
+				       "%s: cannot read: the folder is read-only and %s-wal holds "
+				       "changes not yet in the store; open it once where it can be written",
+				       ix->path, ix->path);
+		char uri[12800];
+		sqlite3_close(ix->db);
+		store_uri(ix->path, "immutable=1", uri, sizeof uri);
+		src = sqlite3_open_v2(uri, &ix->db,
+				      SQLITE_OPEN_READONLY | SQLITE_OPEN_URI | SQLITE_OPEN_NOMUTEX,
+				      NULL);
+		if (src != SQLITE_OK)
+			return ix_sqlite(ix, src, "cannot open");
+		sqlite3_extended_result_codes(ix->db, 1);
+		rc = store_check(ix);
+	}
+	return rc;
+}
+
+/* Runs PRAGMA integrity_check: a writer must not add to a damaged store. */
+static int
+store_integrity(struct gsc_index *ix)
+{
+	sqlite3_stmt *st = NULL;
+	int src = sqlite3_prepare_v2(ix->db, "PRAGMA integrity_check(1)", -1, &st, NULL), rc = 0;
+	if (src == SQLITE_OK)
+		src = sqlite3_step(st);
+	if (src == SQLITE_ROW) {
+		const char *r = (const char *)sqlite3_column_text(st, 0);
+		if (!r || strcmp(r, "ok"))
+			rc = ix_fail(ix, GSC_ESCHEMA,
+				     "%s: damaged store (integrity check: %.200s); nothing written",
+				     ix->path, r ? r : "?");
+	} else {
+		rc = ix_sqlite(ix, src, "cannot check");
+	}
+	sqlite3_finalize(st);
 	return rc;
 }
 
@@ -284,7 +616,7 @@ gsc_index_open(const char *path, unsigned flags,
 	struct gsc_index *ix = calloc(1, sizeof *ix);
 	struct gsc_desc_opts defaults;
 	struct stat sb;
-	int rc = 0, src;
+	int rc = 0;
 	*out = NULL;
 	if (!ix || !(ix->path = strdup(path))) {
 		free(ix);
@@ -292,68 +624,47 @@ gsc_index_open(const char *path, unsigned flags,
 	}
 	ix->flags = flags;
 	int exists = stat(path, &sb) == 0;
-	if (exists && S_ISDIR(sb.st_mode)) {
-		rc = ix_fail(ix, GSC_EIO, "%s: is a directory", path);
+	if (exists && !S_ISREG(sb.st_mode)) {
+		rc = ix_fail(ix, GSC_EIO, "%s: is %s, not a gsc store", path,
+			     gsc_file_kind((unsigned)sb.st_mode));
 		goto out;
 	}
-	int fresh = !exists || (sb.st_size == 0 && (flags & GSC_INDEX_CREATE));
-	if (!exists && !(flags & GSC_INDEX_CREATE)) {
-		rc = ix_fail(ix, GSC_EIO, "%s: no such store", path);
+	int fresh = !exists || (sb.st_size == 0 && !store_has_wal(path));
+	if (fresh && (!(flags & GSC_INDEX_CREATE) || (flags & GSC_INDEX_READONLY))) {
+		rc = exists ? ix_fail(ix, GSC_ESCHEMA, "%s: empty file, not a gsc store", path)
+			    : ix_fail(ix, GSC_EIO, "%s: no such store", path);
 		goto out;
 	}
-	if (exists && sb.st_size == 0 && !fresh) {
-		rc = ix_fail(ix, GSC_ESCHEMA, "%s: empty file, not a gsc store", path);
-		goto out;
-	}
-	if (fresh && (flags & GSC_INDEX_READONLY)) {
-		rc = ix_fail(ix, GSC_EIO, "%s: no such store", path);
-		goto out;
-	}
-	if (!fresh && (rc = store_precheck(ix)))
-		goto out;
-	/* Parameters first: sqlite3_open_v2 creates the file at once, and bad
-	 * parameters must not leave an empty one behind. */
 	if (fresh) {
+		/* Parameters first: nothing is created for bad ones. */
 		if (!params) {
 			gsc_desc_opts_init(&defaults);
 			params = &defaults;
 		}
-		if ((rc = gsc_desc_opts_check(params, err))) {
-			ix_fail(ix, rc, "%s", err ? err->msg : "bad parameters");
+		struct gsc_err e;
+		if ((rc = gsc_desc_opts_check(params, &e))) {
+			ix_fail(ix, rc, "%s", e.msg);
 			goto out;
 		}
+		if ((rc = store_create_file(ix, params)))
+			goto out;
 	}
-	int oflags = (flags & GSC_INDEX_READONLY)
-			     ? SQLITE_OPEN_READONLY
-			     : SQLITE_OPEN_READWRITE | (fresh ? SQLITE_OPEN_CREATE : 0);
-	src = sqlite3_open_v2(path, &ix->db, oflags | SQLITE_OPEN_NOMUTEX, NULL);
-	if (src != SQLITE_OK) {
-		rc = ix_sqlite(ix, src, "cannot open");
+	if ((rc = store_precheck(ix)) || (rc = store_connect(ix)))
 		goto out;
-	}
-	sqlite3_extended_result_codes(ix->db, 1);
-	sqlite3_busy_timeout(ix->db, 10000);
-	if (fresh) {
-		if ((rc = store_exec(ix, "PRAGMA journal_mode = WAL")) ||
-		    (rc = store_create(ix, params)))
+	if (params) {
+		char diff[400];
+		if (gsc_desc_opts_diff(&ix->params, params, diff, sizeof diff)) {
+			rc = ix_fail(ix, GSC_EPARAM,
+				     "%s: the store was built with other descriptor parameters (%s); use gsc-index rebuild to change them",
+				     path, diff);
 			goto out;
-		ix->params = *params;
-		ix->pooled_dim = store_pooled_dim(params);
-	} else {
-		if ((rc = store_check(ix)))
-			goto out;
-		if (params) {
-			char diff[400];
-			if (gsc_desc_opts_diff(&ix->params, params, diff, sizeof diff)) {
-				rc = ix_fail(ix, GSC_EPARAM,
-					     "%s: the store was built with other descriptor parameters (%s); use gsc-index rebuild to change them",
-					     path, diff);
-				goto out;
-			}
 		}
-		if (!(flags & GSC_INDEX_READONLY) &&
-		    (rc = store_exec(ix, "PRAGMA journal_mode = WAL")))
+	}
+	if (!(flags & GSC_INDEX_READONLY)) {
+		if ((rc = store_exec(ix, "PRAGMA journal_mode = WAL")) ||
+		    (rc = store_integrity(ix)))
 			goto out;
+		ix_remove_orphans(ix);
 	}
 	store_exec(ix, "PRAGMA synchronous = NORMAL");
 out:
@@ -371,7 +682,7 @@ gsc_index_close(struct gsc_index *ix)
 {
 	if (!ix)
 		return;
-	if (ix->in_tx)
+	if (ix->in_tx || ix->in_read)
 		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
 	ix_prefilter_free(ix->pf);
 	sqlite3_finalize(ix->put_stmt);
@@ -386,13 +697,81 @@ gsc_index_params(const struct gsc_index *ix, struct gsc_desc_opts *out)
 	*out = ix->params;
 }
 
+/* Inside a transaction: the store's parameters as they are now.  They
+ * can change under an open handle (a rebuild by another process): a writer
+ * must not then put descriptors of the old ones, and a reader must compute
+ * its query with the new ones. */
+static int
+store_reload_params(struct gsc_index *ix, int *changed)
+{
+	char buf[1024], cur[1024];
+	struct gsc_err e;
+	struct gsc_desc_opts p;
+	int rc = store_meta_get(ix, "params", buf, sizeof buf);
+	*changed = 0;
+	if (rc)
+		return rc;
+	gsc_desc_opts_format(&ix->params, cur, sizeof cur);
+	if (!strcmp(buf, cur))
+		return 0;
+	if ((rc = gsc_desc_opts_parse(buf, &p, &e)))
+		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store parameters: %s", ix->path,
+			       e.msg);
+	/* The formats differ textually but may parse the same (an older
+	 * text without a newer key). */
+	*changed = gsc_desc_opts_diff(&ix->params, &p, NULL, 0) != 0;
+	ix->params = p;
+	ix->pooled_dim = store_pooled_dim(&p);
+	return 0;
+}
+
 int
 gsc_index_begin(struct gsc_index *ix)
 {
-	int rc = store_exec(ix, "BEGIN IMMEDIATE");
-	if (!rc)
-		ix->in_tx = 1;
-	return rc;
+	int changed, rc = store_exec(ix, "BEGIN IMMEDIATE");
+	if (rc)
+		return rc;
+	struct gsc_desc_opts before = ix->params;
+	if (!(rc = store_reload_params(ix, &changed)) && changed) {
+		char diff[400];
+		gsc_desc_opts_diff(&before, &ix->params, diff, sizeof diff);
+		rc = ix_fail(ix, GSC_ESTALE,
+			     "%s: the store's descriptor parameters changed while it was open "
+			     "(a rebuild: %s); run the command again",
+			     ix->path, diff);
+	}
+	if (rc) {
+		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
+		return rc;
+	}
+	ix->in_tx = 1;
+	return 0;
+}
+
+int
+gsc_index_read_begin(struct gsc_index *ix)
+{
+	int changed, rc;
+	if (ix->in_tx || ix->in_read)
+		return ix_fail(ix, GSC_EINVAL, "%s: a transaction is open already", ix->path);
+	if ((rc = store_exec(ix, "BEGIN DEFERRED")))
+		return rc;
+	/* The first read starts the snapshot; the parameters are its own. */
+	if ((rc = store_reload_params(ix, &changed))) {
+		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
+		return rc;
+	}
+	ix->in_read = 1;
+	return 0;
+}
+
+int
+gsc_index_read_end(struct gsc_index *ix)
+{
+	if (!ix->in_read)
+		return 0;
+	ix->in_read = 0;
+	return store_exec(ix, "COMMIT");
 }
 
 int
@@ -419,10 +798,10 @@ gsc_index_rollback(struct gsc_index *ix)
 int
 gsc_index_hash_file(const char *path, uint8_t hash[16], struct gsc_err *err)
 {
-	FILE *f = fopen(path, "rb");
-	if (!f)
-		return gsc_err_set(err, GSC_EIO, "%s: cannot open: %s", path,
-				   strerror(errno));
+	FILE *f;
+	int rc = gsc_input_open(path, &f, err);
+	if (rc)
+		return rc;
 	XXH3_state_t *st = XXH3_createState();
 	if (!st) {
 		fclose(f);
@@ -535,8 +914,6 @@ gsc_index_put(struct gsc_index *ix, const char *name, const char *path,
 	      const char *label, const uint8_t hash[16],
 	      const struct gsc_contour *c, const struct gsc_desc *d)
 {
-	if (ix->flags & GSC_INDEX_READONLY)
-		return ix_fail(ix, GSC_EINVAL, "%s: opened read-only", ix->path);
 	/* dim and form too: a ring descriptor can pool to the length of a
 	 * two-sided one, and would then pass the pooled-length check. */
 	size_t dim = gsc_desc_opts_dim(&ix->params);
@@ -546,46 +923,54 @@ gsc_index_put(struct gsc_index *ix, const char *name, const char *path,
 		return ix_fail(ix, GSC_EPARAM,
 			       "%s: descriptor does not match the store's parameters",
 			       name);
-	int rc = store_write(ix, name, path, label, hash, c, d);
-	return rc ? rc : store_changed(ix);
+	int own, rc = store_tx_begin(ix, &own);
+	if (rc)
+		return rc;
+	rc = store_write(ix, name, path, label, hash, c, d);
+	if (!rc)
+		store_changed(ix);
+	return store_tx_end(ix, own, rc);
+}
+
+/* Runs one UPDATE or DELETE by name (label bound first when given) in a
+ * transaction of its own unless the caller has one. */
+static int
+store_change_by_name(struct gsc_index *ix, const char *sql, const char *name,
+		     int with_label, const char *label, const char *what)
+{
+	sqlite3_stmt *st = NULL;
+	int own, rc = store_tx_begin(ix, &own);
+	if (rc)
+		return rc;
+	int src = sqlite3_prepare_v2(ix->db, sql, -1, &st, NULL);
+	if (src == SQLITE_OK) {
+		if (with_label && label)
+			sqlite3_bind_text(st, 1, label, -1, SQLITE_STATIC);
+		sqlite3_bind_text(st, with_label ? 2 : 1, name, -1, SQLITE_STATIC);
+		src = sqlite3_step(st);
+	}
+	sqlite3_finalize(st);
+	if (src != SQLITE_DONE)
+		rc = ix_sqlite(ix, src, what);
+	else if (sqlite3_changes(ix->db) == 0)
+		rc = ix_fail(ix, GSC_ENOTFOUND, "%s: no shape named '%s'", ix->path, name);
+	else
+		store_changed(ix);
+	return store_tx_end(ix, own, rc);
 }
 
 int
 gsc_index_set_label(struct gsc_index *ix, const char *name, const char *label)
 {
-	sqlite3_stmt *st = NULL;
-	int src = sqlite3_prepare_v2(ix->db, "UPDATE shape SET label = ? WHERE name = ?",
-				     -1, &st, NULL);
-	if (src == SQLITE_OK) {
-		if (label)
-			sqlite3_bind_text(st, 1, label, -1, SQLITE_STATIC);
-		sqlite3_bind_text(st, 2, name, -1, SQLITE_STATIC);
-		src = sqlite3_step(st);
-	}
-	sqlite3_finalize(st);
-	if (src != SQLITE_DONE)
-		return ix_sqlite(ix, src, "cannot write a label");
-	if (sqlite3_changes(ix->db) == 0)
-		return ix_fail(ix, GSC_ENOTFOUND, "%s: no shape named '%s'", ix->path, name);
-	return 0;
+	return store_change_by_name(ix, "UPDATE shape SET label = ? WHERE name = ?", name,
+				    1, label, "cannot write a label");
 }
 
 int
 gsc_index_remove(struct gsc_index *ix, const char *name)
 {
-	sqlite3_stmt *st = NULL;
-	int src = sqlite3_prepare_v2(ix->db, "DELETE FROM shape WHERE name = ?", -1,
-				     &st, NULL);
-	if (src == SQLITE_OK) {
-		sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
-		src = sqlite3_step(st);
-	}
-	sqlite3_finalize(st);
-	if (src != SQLITE_DONE)
-		return ix_sqlite(ix, src, "cannot remove");
-	if (sqlite3_changes(ix->db) == 0)
-		return ix_fail(ix, GSC_ENOTFOUND, "%s: no shape named '%s'", ix->path, name);
-	return store_changed(ix);
+	return store_change_by_name(ix, "DELETE FROM shape WHERE name = ?", name, 0, NULL,
+				    "cannot remove");
 }
 
 void
@@ -629,13 +1014,15 @@ store_row(struct gsc_index *ix, sqlite3_stmt *st, unsigned what,
 	    (rc = blob_contour_decode(sqlite3_column_blob(st, 5),
 				      (size_t)sqlite3_column_bytes(st, 5),
 				      &s->contour, &e))) {
-		ix_fail(ix, rc, "%s: shape '%s': %s", ix->path, s->name, e.msg);
+		ix_fail(ix, rc, "%s: shape '%s': %s; " IX_REMEDY_CONTOUR, ix->path,
+			s->name, e.msg);
 		goto out;
 	}
 	if ((what & GSC_GET_DESC) &&
 	    (rc = blob_desc_decode(sqlite3_column_blob(st, 6),
 				   (size_t)sqlite3_column_bytes(st, 6), &s->desc, &e))) {
-		ix_fail(ix, rc, "%s: shape '%s': %s", ix->path, s->name, e.msg);
+		ix_fail(ix, rc, "%s: shape '%s': %s; " IX_REMEDY_DESC, ix->path, s->name,
+			e.msg);
 		goto out;
 	}
 out:
@@ -812,8 +1199,9 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	gsc_desc_opts_format(params, buf, sizeof buf);
 	snprintf(pd, sizeof pd, "%zu", ix->pooled_dim);
 	if ((rc = store_meta_set(ix, "params", buf)) ||
-	    (rc = store_meta_set(ix, "pooled_dim", pd)) || (rc = store_changed(ix)))
+	    (rc = store_meta_set(ix, "pooled_dim", pd)))
 		goto out;
+	store_changed(ix);
 	sqlite3_finalize(st);
 	st = NULL;
 	return gsc_index_commit(ix);

@@ -21,7 +21,7 @@ done
 expect_error 2 "expected two shapes" "$M" gen:L
 expect_error 2 "unknown or incomplete option" "$M" --frobnicate gen:L gen:L
 expect_error 2 "points" "$M" --points 5 gen:L gen:L
-expect_error 2 "w = 9" "$M" --w 9 gen:L gen:L
+expect_error 2 "--w '9': expected an integer in 3..5" "$M" --w 9 gen:L gen:L
 expect_error 2 "--points 'abc'" "$M" --points abc gen:L gen:L
 expect_error 2 "--descriptor 'foo'" "$M" --descriptor foo gen:L gen:L
 expect_exit 0 "$G" --help

@@ -85,7 +85,7 @@ test_text(void)
 	fclose(f);
 	struct gsc_contour *c = NULL;
 	struct gsc_err err;
-	assert_eq(gsc_contour_load_text(path, &c, &err), 0);
+	assert_eq(gsc_contour_load_text(path, NULL, &c, &err), 0);
 	require(c);
 	assert_eq(c->n, 3);
 	assert_near(c->p[1].y, 4.5, 0);
@@ -95,15 +95,15 @@ test_text(void)
 	require(f);
 	fprintf(f, "0 0\n1 x\n2 2\n");
 	fclose(f);
-	assert_eq(gsc_contour_load_text(path, &c, &err), GSC_EFORMAT);
+	assert_eq(gsc_contour_load_text(path, NULL, &c, &err), GSC_EFORMAT);
 	check(strstr(err.msg, path) && strstr(err.msg, ":2:"));
 	f = fopen(path, "w");
 	require(f);
 	fprintf(f, "0 0\n1 1\n");
 	fclose(f);
-	assert_eq(gsc_contour_load_text(path, &c, &err), GSC_ESMALL);
+	assert_eq(gsc_contour_load_text(path, NULL, &c, &err), GSC_ESMALL);
 	unlink(path);
-	assert_eq(gsc_contour_load_text(path, &c, &err), GSC_EIO);
+	assert_eq(gsc_contour_load_text(path, NULL, &c, &err), GSC_EIO);
 	check(strstr(err.msg, path) != NULL);
 	rmdir(dir);
 }

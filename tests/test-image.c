@@ -462,7 +462,10 @@ test_formats(void)
 				struct gsc_mask *m = NULL;
 				struct gsc_err err = {""};
 				quiet_begin();
-				int rc = gsc_mask_load(path, inv, &m, &err);
+				struct gsc_load_opts lo;
+				gsc_load_opts_init(&lo);
+				lo.invert = inv;
+				int rc = gsc_mask_load(path, &lo, &m, &err);
 				long noise = quiet_end();
 				assert_eq(rc, 0);
 				assert_eq(noise, 0);
@@ -484,7 +487,7 @@ test_formats(void)
 	struct gsc_contour *c = NULL;
 	struct gsc_err err = {""};
 	tpath(path, "bod-gray8.png");
-	assert_eq(gsc_contour_load(path, 0, &c, &err), 0);
+	assert_eq(gsc_contour_load(path, NULL, &c, &err), 0);
 	require(c);
 	check(chain_ok(c));
 	check(area(c) < 0);
@@ -660,7 +663,7 @@ test_border(void)
 	tpath(path, "corner.png");
 	write_png(path, 30, 20, gray, PNG_GRAY8);
 	struct gsc_err err = {""};
-	assert_eq(gsc_contour_load(path, 0, &c, &err), 0);
+	assert_eq(gsc_contour_load(path, NULL, &c, &err), 0);
 	require(c);
 	assert_eq(c->n, 2 * 9 + 2 * 7);
 	check(contour_within(c, 20, 12, 29, 19));
@@ -755,8 +758,11 @@ expect_fail(const char *path, int invert, int contour, int want_rc,
 	struct gsc_contour *c = NULL;
 	struct gsc_err err = {""};
 	quiet_begin();
-	int rc = contour ? gsc_contour_load(path, invert, &c, &err)
-			 : gsc_mask_load(path, invert, &m, &err);
+	struct gsc_load_opts lo;
+	gsc_load_opts_init(&lo);
+	lo.invert = invert;
+	int rc = contour ? gsc_contour_load(path, &lo, &c, &err)
+			 : gsc_mask_load(path, &lo, &m, &err);
 	long noise = quiet_end();
 	assert_eq(rc, want_rc);
 	assert_eq(noise, 0);
@@ -786,7 +792,7 @@ test_errors(void)
 
 	tpath(path, "dir.png");
 	require(mkdir(path, 0700) == 0);
-	expect_fail(path, 0, 0, GSC_EIO, "cannot read");
+	expect_fail(path, 0, 0, GSC_EIO, "is a directory, not a regular file");
 
 	tpath(path, "empty.png");
 	write_bytes(path, "", 0);
@@ -842,10 +848,10 @@ test_errors(void)
 	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PBM: ");
 	tpath(path, "huge.pgm");
 	write_bytes(path, "P5\n40000 10\n255\n", 16);
-	expect_fail(path, 0, 0, GSC_EFORMAT, "too large");
+	expect_fail(path, 0, 0, GSC_ERANGE, "at most 32768 pixels a side");
 	tpath(path, "huge2.pgm");
 	write_bytes(path, "P5\n20000 20000\n255\n", 19);
-	expect_fail(path, 0, 0, GSC_EFORMAT, "too large");
+	expect_fail(path, 0, 0, GSC_ERANGE, "over the limit of 67108864");
 
 	/* Uniform images: no shape, or (inverted) no background. */
 	memset(gray, 0, SW * SH);
@@ -877,7 +883,7 @@ test_text(void)
 	struct gsc_contour *c = NULL;
 	tpath(path, "tri.txt");
 	write_bytes(path, "# a triangle\n0 0\n0 10\n10 0\n", 27);
-	assert_eq(gsc_contour_load(path, 0, &c, NULL), 0);
+	assert_eq(gsc_contour_load(path, NULL, &c, NULL), 0);
 	require(c);
 	assert_eq(c->n, 3);
 	gsc_contour_free(c);
@@ -1066,7 +1072,7 @@ test_kimia(void)
 		snprintf(path, sizeof path, "%s/kimia99/%s", data, line);
 		struct gsc_contour *c = NULL;
 		struct gsc_err err = {""};
-		int rc = gsc_contour_load(path, 0, &c, &err);
+		int rc = gsc_contour_load(path, NULL, &c, &err);
 		assert_eq(rc, 0);
 		if (rc) {
 			fprintf(stderr, "  %s\n", err.msg);

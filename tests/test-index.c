@@ -1219,7 +1219,7 @@ test_query_flann(void)
 	require(stamp);
 	stamp[slen] = 0;
 	char want_head[64];
-	snprintf(want_head, sizeof want_head, "gsc-prefilter 1\nrows %zu\n", total);
+	snprintf(want_head, sizeof want_head, "gsc-prefilter 2\nrows %zu\n", total);
 	check(!strncmp(stamp, want_head, strlen(want_head)));
 	char want_gen[64];
 	snprintf(want_gen, sizeof want_gen, "\ngeneration %lld\n", (long long)in.generation);

@@ -796,7 +796,7 @@ test_deform_kimia(void)
 		struct gsc_contour *c = NULL;
 		struct gsc_err err;
 		snprintf(path, sizeof path, "%s/kimia99/%s", data, line);
-		require(gsc_contour_load(path, 0, &c, &err) == 0);
+		require(gsc_contour_load(path, NULL, &c, &err) == 0);
 		if (!is_simple(c)) {
 			gsc_contour_free(c);
 			continue;

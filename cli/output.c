@@ -1,0 +1,418 @@
+/* output.c: how the gsc commands write files: every output is checked
+ * before any work (it must not be the store, one of its sidecar files, an
+ * input or any SQLite database, nor anything but a regular file), then
+ * written to an unnamed temporary beside it and renamed over it when
+ * complete, so that a failed or killed command leaves the old file or the
+ * new one, never a part.  Also the escapes of the text formats: JSON
+ * strings are valid UTF-8 whatever the bytes of a name, CSV follows
+ * RFC 4180, tab-separated text escapes its separators. */
+#define _GNU_SOURCE /* O_TMPFILE */
+#include <errno.h>
+#include <fcntl.h>
+#include <limits.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "cli.h"
+
+/* ---- what an output must not be */
+
+/* The absolute form of path: its folder resolved (symbolic links, "..")
+ * and its last name kept, so that a file that does not exist yet still has
+ * one.  0 or -1 (the folder does not exist). */
+static int
+out_abs(const char *path, char *buf, size_t cap)
+{
+	char dir[PATH_MAX], real[PATH_MAX];
+	const char *slash = strrchr(path, '/'), *base = slash ? slash + 1 : path;
+	if (slash) {
+		size_t n = (size_t)(slash - path);
+		if (n >= sizeof dir)
+			return -1;
+		memcpy(dir, path, n);
+		dir[n] = 0;
+		if (!n)
+			strcpy(dir, "/");
+	} else {
+		strcpy(dir, ".");
+	}
+	if (!realpath(dir, real))
+		return -1;
+	int w = snprintf(buf, cap, "%s/%s", strcmp(real, "/") ? real : "", base);
+	return w < 0 || (size_t)w >= cap ? -1 : 0;
+}
+
+/* Whether the file at path starts like an SQLite database or its WAL. */
+static int
+out_is_sqlite(const char *path)
+{
+	unsigned char h[16];
+	FILE *f;
+	if (gsc_input_open(path, &f, NULL))
+		return 0;
+	size_t n = fread(h, 1, sizeof h, f);
+	fclose(f);
+	if (n == 16 && !memcmp(h, "SQLite format 3", 16))
+		return 1;
+	/* WAL magic, big-endian 0x377f0682 or 0x377f0683. */
+	return n >= 4 && h[0] == 0x37 && h[1] == 0x7f && h[2] == 0x06 &&
+	       (h[3] == 0x82 || h[3] == 0x83);
+}
+
+static const char *const out_sidecars[] = {"", "-wal", "-shm", "-journal",
+					   ".flann", ".flann.stamp", NULL};
+
+int
+cli_check_outputs(const char *prog, const char *const *outs, size_t nout,
+		  const char *const *ins, size_t nin, const char *store)
+{
+	char a[PATH_MAX + 64], b[PATH_MAX + 64];
+	int stdout_taken = 0;
+	for (size_t i = 0; i < nout; i++) {
+		const char *o = outs[i];
+		struct stat so, si;
+		if (!o)
+			continue;
+		if (!strcmp(o, "-")) {
+			if (stdout_taken++) {
+				fprintf(stderr, "%s: two outputs to standard output\n", prog);
+				return CLI_USAGE;
+			}
+			continue;
+		}
+		if (!*o) {
+			fprintf(stderr, "%s: an empty output path\n", prog);
+			return CLI_USAGE;
+		}
+		int exists = stat(o, &so) == 0;
+		if (exists && !S_ISREG(so.st_mode)) {
+			fprintf(stderr, "%s: %s: is %s; an output must be a regular file "
+					"(or - for standard output)\n",
+				prog, o, gsc_file_kind((unsigned)so.st_mode));
+			return CLI_FAIL;
+		}
+		if (out_abs(o, a, sizeof a)) {
+			fprintf(stderr, "%s: %s: cannot create: %s\n", prog, o,
+				strerror(errno ? errno : ENOENT));
+			return CLI_FAIL;
+		}
+		for (size_t k = 0; k < i; k++) {
+			struct stat sk;
+			if (!outs[k] || !strcmp(outs[k], "-") || out_abs(outs[k], b, sizeof b))
+				continue;
+			if (!strcmp(a, b) || (exists && stat(outs[k], &sk) == 0 &&
+					      sk.st_dev == so.st_dev && sk.st_ino == so.st_ino)) {
+				fprintf(stderr, "%s: %s: named as two outputs\n", prog, o);
+				return CLI_USAGE;
+			}
+		}
+		for (size_t k = 0; k < nin; k++) {
+			if (!ins[k] || stat(ins[k], &si) != 0)
+				continue;
+			if (exists && si.st_dev == so.st_dev && si.st_ino == so.st_ino) {
+				fprintf(stderr, "%s: %s: is an input (%s); not overwritten\n",
+					prog, o, ins[k]);
+				return CLI_FAIL;
+			}
+		}
+		/* The store and its sidecars, by file and by name: a -wal or a
+		 * prefilter that does not exist yet is still the store's. */
+		for (size_t k = 0; store && out_sidecars[k]; k++) {
+			char side[PATH_MAX + 32];
+			snprintf(side, sizeof side, "%s%s", store, out_sidecars[k]);
+			int same = exists && stat(side, &si) == 0 &&
+				   si.st_dev == so.st_dev && si.st_ino == so.st_ino;
+			if (!same && !out_abs(side, b, sizeof b))
+				same = !strcmp(a, b);
+			if (same) {
+				fprintf(stderr, "%s: %s: is %s%s of the store %s; not overwritten\n",
+					prog, o, *out_sidecars[k] ? "the " : "",
+					*out_sidecars[k] ? out_sidecars[k] : "the file", store);
+				return CLI_FAIL;
+			}
+		}
+		if (exists && out_is_sqlite(o)) {
+			fprintf(stderr, "%s: %s: is an SQLite database (a gsc store?); "
+					"not overwritten\n", prog, o);
+			return CLI_FAIL;
+		}
+		/* The folder takes a new file: found out now, not after the
+		 * work. */
+		struct cli_out *probe;
+		struct gsc_err e;
+		FILE *f;
+		if (cli_out_open(o, &probe, &f, &e)) {
+			fprintf(stderr, "%s: %s\n", prog, e.msg);
+			return CLI_FAIL;
+		}
+		cli_out_abort(probe);
+	}
+	return 0;
+}
+
+/* ---- atomic writes */
+
+struct cli_out {
+	char *path;    /* the final name */
+	char *tmp;     /* a named temporary, or NULL with O_TMPFILE */
+	FILE *f;
+	int to_stdout;
+	mode_t mode;   /* of the file replaced, kept; 0: a new file */
+};
+
+/* A temporary beside path, with the permissions a new file would get. */
+static int
+out_tmp_open(struct cli_out *o, const char *dir)
+{
+	int fd;
+#ifdef O_TMPFILE
+	/* Unnamed until it is complete: nothing is left behind by a kill. */
+	fd = open(dir, O_TMPFILE | O_WRONLY | O_CLOEXEC, 0666);
+	if (fd >= 0)
+		return fd;
+#endif
+	size_t cap = strlen(o->path) + 64;
+	if (!(o->tmp = malloc(cap)))
+		return -1;
+	for (int tries = 0; tries < 100; tries++) {
+		struct timespec t;
+		clock_gettime(CLOCK_REALTIME, &t);
+		snprintf(o->tmp, cap, "%s.tmp-%ld-%lx", o->path, (long)getpid(),
+			 (unsigned long)(t.tv_nsec ^ (long)tries * 7919));
+		fd = open(o->tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
+		if (fd >= 0 || errno != EEXIST)
+			break;
+	}
+	if (fd < 0) {
+		free(o->tmp);
+		o->tmp = NULL;
+	}
+	return fd;
+}
+
+int
+cli_out_open(const char *path, struct cli_out **out, FILE **f,
+	     struct gsc_err *err)
+{
+	struct cli_out *o = calloc(1, sizeof *o);
+	char real[PATH_MAX], dir[PATH_MAX];
+	struct stat sb;
+	*out = NULL;
+	*f = NULL;
+	if (!o)
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	if (!strcmp(path, "-")) {
+		o->to_stdout = 1;
+		o->f = stdout;
+		*out = o;
+		*f = stdout;
+		return 0;
+	}
+	/* Through a symbolic link to the file it names, as a shell's > does. */
+	const char *target = path;
+	if (lstat(path, &sb) == 0 && S_ISLNK(sb.st_mode) && realpath(path, real))
+		target = real;
+	if (stat(target, &sb) == 0) {
+		if (!S_ISREG(sb.st_mode)) {
+			free(o);
+			return gsc_err_set(err, GSC_EIO, "%s: is %s, not a regular file",
+					   path, gsc_file_kind((unsigned)sb.st_mode));
+		}
+		o->mode = sb.st_mode & 07777;
+	}
+	if (!(o->path = strdup(target))) {
+		free(o);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	const char *slash = strrchr(o->path, '/');
+	if (!slash)
+		strcpy(dir, ".");
+	else if (slash == o->path)
+		strcpy(dir, "/");
+	else
+		snprintf(dir, sizeof dir, "%.*s", (int)(slash - o->path), o->path);
+	int fd = out_tmp_open(o, dir);
+	if (fd < 0) {
+		int e = errno;
+		free(o->path);
+		free(o);
+		return gsc_err_set(err, GSC_EIO, "%s: cannot create: %s", path, strerror(e));
+	}
+	if (o->mode)
+		(void)fchmod(fd, o->mode);
+	if (!(o->f = fdopen(fd, "wb"))) {
+		close(fd);
+		cli_out_abort(o);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	*out = o;
+	*f = o->f;
+	return 0;
+}
+
+static void
+out_free(struct cli_out *o)
+{
+	free(o->path);
+	free(o->tmp);
+	free(o);
+}
+
+void
+cli_out_abort(struct cli_out *o)
+{
+	if (!o)
+		return;
+	if (!o->to_stdout) {
+		if (o->f)
+			fclose(o->f);
+		if (o->tmp)
+			unlink(o->tmp);
+	}
+	out_free(o);
+}
+
+int
+cli_out_commit(struct cli_out *o, struct gsc_err *err)
+{
+	int rc = 0;
+	if (o->to_stdout) {
+		if (fflush(stdout) || ferror(stdout))
+			rc = gsc_err_set(err, GSC_EIO, "standard output: write error");
+		out_free(o);
+		return rc;
+	}
+	int bad = fflush(o->f) != 0 || ferror(o->f);
+	int e = errno;
+	/* Durable before it is visible: a crash after the rename must not
+	 * leave a named file whose data never reached the disk. */
+	if (!bad && fsync(fileno(o->f)) != 0 && errno != EINVAL)
+		bad = 1, e = errno;
+	if (!bad && !o->tmp) {
+		/* Give the unnamed temporary a name beside the target, then
+		 * move it over the target. */
+		char proc[64];
+		size_t cap = strlen(o->path) + 64;
+		snprintf(proc, sizeof proc, "/proc/self/fd/%d", fileno(o->f));
+		if (!(o->tmp = malloc(cap))) {
+			bad = 1, e = ENOMEM;
+		} else {
+			for (int tries = 0; tries < 100; tries++) {
+				struct timespec t;
+				clock_gettime(CLOCK_REALTIME, &t);
+				snprintf(o->tmp, cap, "%s.tmp-%ld-%lx", o->path, (long)getpid(),
+					 (unsigned long)(t.tv_nsec ^ (long)tries * 7919));
+				if (linkat(AT_FDCWD, proc, AT_FDCWD, o->tmp, AT_SYMLINK_FOLLOW) == 0)
+					break;
+				if (errno != EEXIST || tries == 99) {
+					bad = 1, e = errno;
+					free(o->tmp);
+					o->tmp = NULL;
+					break;
+				}
+			}
+		}
+	}
+	if (!bad && rename(o->tmp, o->path) != 0)
+		bad = 1, e = errno;
+	if (fclose(o->f) != 0 && !bad)
+		bad = 1, e = errno;
+	o->f = NULL;
+	if (bad) {
+		if (o->tmp)
+			unlink(o->tmp);
+		rc = gsc_err_set(err, GSC_EIO, "%s: cannot write: %s", o->path,
+				 strerror(e ? e : EIO));
+	}
+	out_free(o);
+	return rc;
+}
+
+/* ---- text escapes */
+
+/* Length of the well-formed UTF-8 sequence at s (1..4), or 0 when the byte
+ * at s does not start one (RFC 3629: no overlongs, no surrogates, nothing
+ * past U+10FFFF). */
+static size_t
+out_utf8_len(const unsigned char *s)
+{
+	unsigned c = s[0];
+	if (c < 0x80)
+		return 1;
+	if (c >= 0xc2 && c <= 0xdf)
+		return (s[1] & 0xc0) == 0x80 ? 2 : 0;
+	if (c >= 0xe0 && c <= 0xef) {
+		unsigned lo = c == 0xe0 ? 0xa0 : 0x80, hi = c == 0xed ? 0x9f : 0xbf;
+		return s[1] >= lo && s[1] <= hi && (s[2] & 0xc0) == 0x80 ? 3 : 0;
+	}
+	if (c >= 0xf0 && c <= 0xf4) {
+		unsigned lo = c == 0xf0 ? 0x90 : 0x80, hi = c == 0xf4 ? 0x8f : 0xbf;
+		return s[1] >= lo && s[1] <= hi && (s[2] & 0xc0) == 0x80 &&
+			       (s[3] & 0xc0) == 0x80
+			       ? 4
+			       : 0;
+	}
+	return 0;
+}
+
+void
+cli_json_string(FILE *f, const char *str)
+{
+	const unsigned char *s = (const unsigned char *)str;
+	fputc('"', f);
+	while (*s) {
+		size_t n = out_utf8_len(s);
+		if (n == 0) {
+			/* A byte that is not UTF-8: the lone surrogate U+DC00 +
+			 * byte, as Python's surrogateescape (PEP 383), so that
+			 * os.fsencode() gives the original bytes back. */
+			fprintf(f, "\\udc%02x", *s);
+			s++;
+		} else if (n > 1) {
+			fwrite(s, 1, n, f);
+			s += n;
+		} else {
+			if (*s == '"' || *s == '\\')
+				fprintf(f, "\\%c", *s);
+			else if (*s < 0x20 || *s == 0x7f)
+				fprintf(f, "\\u%04x", *s);
+			else
+				fputc(*s, f);
+			s++;
+		}
+	}
+	fputc('"', f);
+}
+
+void
+cli_csv_field(FILE *f, const char *s)
+{
+	if (!s[strcspn(s, ",\"\r\n")]) {
+		fputs(s, f);
+		return;
+	}
+	fputc('"', f);
+	for (; *s; s++) {
+		if (*s == '"')
+			fputc('"', f);
+		fputc(*s, f);
+	}
+	fputc('"', f);
+}
+
+void
+cli_tsv_field(FILE *f, const char *s)
+{
+	for (; *s; s++) {
+		switch (*s) {
+		case '\t': fputs("\\t", f); break;
+		case '\n': fputs("\\n", f); break;
+		case '\r': fputs("\\r", f); break;
+		case '\\': fputs("\\\\", f); break;
+		default: fputc(*s, f);
+		}
+	}
+}
