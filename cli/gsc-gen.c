@@ -52,8 +52,9 @@ gen_usage(FILE *f)
 	      "  --noise PX          boundary noise amplitude in px "
 	      "(default 0)\n"
 	      "  --seed N            noise seed (default 1)\n"
-	      "  --points N          polygon vertices, at least 8 "
+	      "  --points N          polygon vertices, 8..1000000 "
 	      "(default 2000)\n"
+	      "  --max-pixels N      refuse a larger canvas (default 67108864)\n"
 	      "  --list              print the shape names and exit\n"
 	      "  --dataset DIR       write a labelled set: every shape K times\n"
 	      "                      (its bent twin for odd k where there is one),\n"
@@ -82,25 +83,23 @@ static int
 gen_write_contour(const char *path, const char *name,
 		  const struct gsc_contour *c)
 {
-	FILE *f = fopen(path, "w");
-	int rc = 0;
+	struct cli_out *o;
+	struct gsc_err err;
+	FILE *f;
 
-	if (!f) {
-		gen_error("%s: cannot open for writing: %s", path,
-			  strerror(errno));
+	if (cli_out_open(path, &o, &f, &err)) {
+		gen_error("%s", err.msg);
 		return -1;
 	}
 	fprintf(f, "# gsc-gen %s: %zu points, x y u (counter-clockwise on "
 		   "screen, y down)\n", name, c->n);
 	for (size_t i = 0; i < c->n; i++)
 		fprintf(f, "%.6f %.6f %.9f\n", c->p[i].x, c->p[i].y, c->u[i]);
-	if (ferror(f))
-		rc = -1;
-	if (fclose(f) != 0)
-		rc = -1;
-	if (rc)
-		gen_error("%s: write failed", path);
-	return rc;
+	if (cli_out_commit(o, &err)) {
+		gen_error("%s", err.msg);
+		return -1;
+	}
+	return 0;
 }
 
 static int
@@ -126,9 +125,13 @@ gen_dataset(const char *dir, size_t count, const struct gsc_shapegen_opts *base)
 		return -1;
 	}
 	snprintf(path, sizeof path, "%s/labels.tsv", dir);
-	FILE *lab = fopen(path, "w");
-	if (!lab) {
-		gen_error("%s: cannot create: %s", path, strerror(errno));
+	const char *outs[] = {path};
+	if (cli_check_outputs("gsc-gen", outs, 1, NULL, 0, NULL))
+		return -1;
+	struct cli_out *lout;
+	FILE *lab;
+	if (cli_out_open(path, &lout, &lab, &err)) {
+		gen_error("%s", err.msg);
 		return -1;
 	}
 	fprintf(lab, "file\tclass\n");
@@ -152,7 +155,10 @@ gen_dataset(const char *dir, size_t count, const struct gsc_shapegen_opts *base)
 			o.noise = 0.4 * (double)(k % 3);
 			o.seed = k + 1;
 			snprintf(path, sizeof path, "%s/%s-%zu.png", dir, *n, k + 1);
-			if (gsc_shapegen_polygon(which, &o, &poly, &err) ||
+			const char *one[] = {path};
+			if (cli_check_outputs("gsc-gen", one, 1, NULL, 0, NULL))
+				rc = -1;
+			else if (gsc_shapegen_polygon(which, &o, &poly, &err) ||
 			    gsc_shapegen_render(poly, o.width, o.height, &mask, &err)) {
 				gen_error("%s: %s", which, err.msg);
 				rc = -1;
@@ -165,8 +171,10 @@ gen_dataset(const char *dir, size_t count, const struct gsc_shapegen_opts *base)
 			gsc_mask_free(mask);
 		}
 	}
-	if (fclose(lab) && !rc) {
-		gen_error("%s/labels.tsv: write failed", dir);
+	if (rc)
+		cli_out_abort(lout);
+	else if (cli_out_commit(lout, &err)) {
+		gen_error("%s", err.msg);
 		rc = -1;
 	}
 	return rc;
@@ -181,7 +189,7 @@ main(int argc, char **argv)
 	struct gsc_err err = {""};
 	const char *name = NULL, *out = NULL, *contour = NULL;
 	const char *dataset = NULL;
-	size_t count = 6;
+	size_t count = 6, max_pixels = GSC_MAX_PIXELS_DEFAULT;
 	int rc = GEN_EXIT_OK, have_center = 0;
 	double cx = 0, cy = 0;
 
@@ -230,7 +238,7 @@ main(int argc, char **argv)
 		static const char *const known[] = {
 			"-o", "--output", "--contour", "--rotate", "--scale",
 			"--size", "--center", "--noise", "--seed", "--points",
-			"--dataset", "--count",
+			"--dataset", "--count", "--max-pixels",
 		};
 		int found = 0;
 		for (size_t k = 0; k < sizeof known / sizeof known[0]; k++)
@@ -248,6 +256,7 @@ main(int argc, char **argv)
 		}
 
 		int bad = 0;
+		const char *range = "";
 		if (strcmp(opt, "-o") == 0 || strcmp(opt, "--output") == 0) {
 			out = val;
 		} else if (strcmp(opt, "--contour") == 0) {
@@ -256,22 +265,31 @@ main(int argc, char **argv)
 			dataset = val;
 		} else if (strcmp(opt, "--count") == 0) {
 			bad = cli_parse_size(val, &count) || count < 1 || count > 10000;
+			range = "an integer in 1..10000";
 		} else if (strcmp(opt, "--rotate") == 0) {
 			double deg;
-			bad = cli_parse_double(val, &deg);
+			bad = cli_parse_double(val, &deg) || !(fabs(deg) <= 36000);
 			o.rotation = deg * M_PI / 180;
+			range = "degrees in [-36000, 36000]";
 		} else if (strcmp(opt, "--scale") == 0) {
-			bad = cli_parse_double(val, &o.scale) || !(o.scale > 0);
+			bad = cli_parse_double(val, &o.scale) ||
+			      !(o.scale >= 0.01 && o.scale <= 100);
+			range = "a number in [0.01, 100]";
 		} else if (strcmp(opt, "--noise") == 0) {
-			bad = cli_parse_double(val, &o.noise) || o.noise < 0;
+			bad = cli_parse_double(val, &o.noise) ||
+			      !(o.noise >= 0 && o.noise <= 100);
+			range = "pixels in [0, 100]";
 		} else if (strcmp(opt, "--seed") == 0) {
-			{
-			size_t seed;
-			bad = cli_parse_size(val, &seed);
-			o.seed = seed;
-		}
+			bad = cli_parse_u64(val, &o.seed);
+			range = "an integer in 0..18446744073709551615";
 		} else if (strcmp(opt, "--points") == 0) {
-			bad = cli_parse_size(val, &o.n) || o.n < 8;
+			bad = cli_parse_size(val, &o.n) || o.n < 8 ||
+			      o.n > GSC_SHAPEGEN_MAX_VERTICES;
+			range = "an integer in 8..1000000";
+		} else if (strcmp(opt, "--max-pixels") == 0) {
+			bad = cli_parse_size(val, &max_pixels) || !max_pixels ||
+			      max_pixels > GSC_MAX_SIDE * GSC_MAX_SIDE;
+			range = "an integer in 1..1073741824";
 		} else if (strcmp(opt, "--size") == 0) {
 			char a[64], b[64];
 			bad = gen_split(val, 'x', a, b, sizeof a) ||
@@ -279,17 +297,27 @@ main(int argc, char **argv)
 			      cli_parse_size(b, &o.height) || o.width == 0 ||
 			      o.height == 0 || o.width > 32767 ||
 			      o.height > 32767;
+			range = "WxH, each 1..32767";
 		} else if (strcmp(opt, "--center") == 0) {
 			char a[64], b[64];
 			bad = gen_split(val, ',', a, b, sizeof a) ||
 			      cli_parse_double(a, &cx) ||
-			      cli_parse_double(b, &cy);
+			      cli_parse_double(b, &cy) || !(fabs(cx) <= 1e6) ||
+			      !(fabs(cy) <= 1e6);
 			have_center = 1;
+			range = "X,Y within +-1e6";
 		}
 		if (bad) {
-			gen_error("invalid value '%s' for %s", val, opt);
+			gen_error("invalid value '%s' for %s: expected %s", val, opt,
+				  range);
 			return GEN_EXIT_USAGE;
 		}
+	}
+	if (o.width * o.height > max_pixels) {
+		gen_error("canvas %zux%zu = %zu pixels is over the limit of %zu "
+			  "(--max-pixels raises it)", o.width, o.height,
+			  o.width * o.height, max_pixels);
+		return GEN_EXIT_USAGE;
 	}
 	if (dataset) {
 		if (name || out || contour) {
@@ -311,6 +339,9 @@ main(int argc, char **argv)
 		o.cx = cx;
 		o.cy = cy;
 	}
+	const char *outs[] = {out, contour};
+	if ((rc = cli_check_outputs("gsc-gen", outs, 2, NULL, 0, NULL)))
+		return rc;
 
 	int grc = gsc_shapegen_polygon(name, &o, &poly, &err);
 	if (grc) {

@@ -88,19 +88,28 @@ labels_free(struct labels *l)
 	memset(l, 0, sizeof *l);
 }
 
-/* file<TAB>class per line, a header line first. */
+/* file<TAB>class per line, a header line first; a regular file (no FIFO
+ * or device), lines of at most 4095 bytes. */
 static int
 labels_load(const char *path, struct labels *l)
 {
 	char line[4096];
 	size_t cap = 0, lineno = 0;
-	FILE *f = fopen(path, "r");
-	if (!f) {
-		fprintf(stderr, "gsc-index: %s: cannot open: %s\n", path, strerror(errno));
+	struct gsc_err e;
+	FILE *f;
+	if (gsc_input_open(path, &f, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return -1;
 	}
 	while (fgets(line, sizeof line, f)) {
-		if (lineno++ == 0)
+		lineno++;
+		if (!strchr(line, '\n') && !feof(f)) {
+			fprintf(stderr, "gsc-index: %s:%zu: line longer than %zu bytes\n", path,
+				lineno, sizeof line - 1);
+			fclose(f);
+			return -1;
+		}
+		if (lineno == 1)
 			continue;
 		line[strcspn(line, "\r\n")] = 0;
 		if (!*line)
@@ -109,6 +118,11 @@ labels_load(const char *path, struct labels *l)
 		if (!tab) {
 			fprintf(stderr, "gsc-index: %s:%zu: expected file<TAB>class\n", path,
 				lineno);
+			fclose(f);
+			return -1;
+		}
+		if (l->n >= 10000000) {
+			fprintf(stderr, "gsc-index: %s: more than 10000000 labels\n", path);
 			fclose(f);
 			return -1;
 		}
@@ -129,12 +143,20 @@ labels_load(const char *path, struct labels *l)
 		l->file[l->n] = strdup(line);
 		l->cls[l->n] = strdup(tab + 1);
 		if (!l->file[l->n] || !l->cls[l->n]) {
+			free(l->file[l->n]);
+			free(l->cls[l->n]);
 			fclose(f);
+			fprintf(stderr, "gsc-index: out of memory\n");
 			return -1;
 		}
 		l->n++;
 	}
+	int bad = ferror(f);
 	fclose(f);
+	if (bad) {
+		fprintf(stderr, "gsc-index: %s: read error\n", path);
+		return -1;
+	}
 	return 0;
 }
 
@@ -157,6 +179,8 @@ labels_find(const struct labels *l, const char *name)
 
 struct file {
 	char *path, *name;
+	dev_t dev;
+	ino_t ino;
 	const char *label;
 	uint8_t hash[16];
 	enum gsc_index_state state;
@@ -173,7 +197,8 @@ struct files {
 };
 
 static int
-files_add(struct files *fs, const char *path, const char *name)
+files_add(struct files *fs, const char *path, const char *name,
+	  const struct stat *sb)
 {
 	if (fs->n == fs->cap) {
 		size_t nc = fs->cap ? 2 * fs->cap : 256;
@@ -187,8 +212,13 @@ files_add(struct files *fs, const char *path, const char *name)
 	memset(f, 0, sizeof *f);
 	f->path = strdup(path);
 	f->name = strdup(name);
-	if (!f->path || !f->name)
+	f->dev = sb->st_dev;
+	f->ino = sb->st_ino;
+	if (!f->path || !f->name) {
+		free(f->path);
+		free(f->name);
 		return -1;
+	}
 	fs->n++;
 	return 0;
 }
@@ -207,9 +237,29 @@ image_ext(const char *name)
 	return 0;
 }
 
-/* Walks dir recursively; names are relative to root. */
+/* The folders on the way down from the folder given, to recognise a
+ * symbolic link back up (a loop) by device and inode. */
+struct walk_up {
+	dev_t dev;
+	ino_t ino;
+	const struct walk_up *up;
+};
+
+/* Reports an entry the walk skips, by name, and counts it. */
+static void
+walk_skip(const char *path, const char *why, int *errors)
+{
+	fprintf(stderr, "gsc-index: %s: %s (skipped)\n", path, why);
+	(*errors)++;
+}
+
+/* Walks dir recursively (symbolic links followed); names are relative to
+ * root.  Image files are taken; special files (FIFOs, devices, sockets),
+ * dangling links and links that loop back up are reported and skipped;
+ * other files are ignored. */
 static int
-files_walk(struct files *fs, const char *dir, const char *rel, int *errors)
+files_walk(struct files *fs, const char *dir, const char *rel,
+	   const struct walk_up *up, int *errors)
 {
 	DIR *d = opendir(dir);
 	if (!d) {
@@ -223,20 +273,42 @@ files_walk(struct files *fs, const char *dir, const char *rel, int *errors)
 			continue;
 		char path[4096], name[4096];
 		struct stat sb;
-		snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
-		snprintf(name, sizeof name, "%s%s%s", rel, *rel ? "/" : "", e->d_name);
-		if (stat(path, &sb))
+		int lp = snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+		int ln = snprintf(name, sizeof name, "%s%s%s", rel, *rel ? "/" : "", e->d_name);
+		if (lp < 0 || ln < 0 || (size_t)lp >= sizeof path || (size_t)ln >= sizeof name) {
+			walk_skip(dir, "a path under it is too long", errors);
 			continue;
+		}
+		if (stat(path, &sb)) {
+			char why[128];
+			snprintf(why, sizeof why, "%s", errno == ELOOP ? "a symbolic link loop"
+							   : errno == ENOENT ? "a dangling symbolic link"
+									     : strerror(errno));
+			walk_skip(path, why, errors);
+			continue;
+		}
 		if (S_ISDIR(sb.st_mode)) {
-			if (files_walk(fs, path, name, errors)) {
+			int loop = 0;
+			for (const struct walk_up *u = up; u && !loop; u = u->up)
+				loop = u->dev == sb.st_dev && u->ino == sb.st_ino;
+			if (loop) {
+				walk_skip(path, "a symbolic link back to a folder above it", errors);
+				continue;
+			}
+			struct walk_up here = {sb.st_dev, sb.st_ino, up};
+			if (files_walk(fs, path, name, &here, errors)) {
 				closedir(d);
 				return -1;
 			}
-		} else if (S_ISREG(sb.st_mode) && image_ext(e->d_name)) {
-			if (files_add(fs, path, name)) {
+		} else if (S_ISREG(sb.st_mode)) {
+			if (image_ext(e->d_name) && files_add(fs, path, name, &sb)) {
 				closedir(d);
 				return -1;
 			}
+		} else {
+			char why[64];
+			snprintf(why, sizeof why, "is %s", gsc_file_kind((unsigned)sb.st_mode));
+			walk_skip(path, why, errors);
 		}
 	}
 	closedir(d);
@@ -275,6 +347,7 @@ struct work {
 	size_t n, next, written;
 	int stop;
 	const struct gsc_desc_opts *opts;
+	const struct gsc_load_opts *load;
 	pthread_mutex_t mu;
 	pthread_cond_t more, done;
 };
@@ -296,7 +369,7 @@ work_run(void *arg)
 			break;
 		struct file *f = w->f[i];
 		struct gsc_err e;
-		f->rc = gsc_contour_load(f->path, 0, &f->contour, &e);
+		f->rc = gsc_contour_load(f->path, w->load, &f->contour, &e);
 		if (!f->rc) {
 			f->rc = gsc_desc_compute(f->contour, w->opts, &f->desc, &e);
 			if (f->rc) {
@@ -426,29 +499,71 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 	for (int i = 0; i < argc; i++) {
 		struct stat sb;
 		if (stat(argv[i], &sb)) {
-			fprintf(stderr, "gsc-index: %s: %s\n", argv[i], strerror(errno));
+			fprintf(stderr, "gsc-index: %s: %s (skipped)\n", argv[i], strerror(errno));
 			errors++;
 			continue;
 		}
 		if (S_ISDIR(sb.st_mode)) {
-			if (files_walk(&fs, argv[i], "", &errors))
+			struct walk_up top = {sb.st_dev, sb.st_ino, NULL};
+			if (files_walk(&fs, argv[i], "", &top, &errors))
 				goto oom;
+		} else if (!S_ISREG(sb.st_mode)) {
+			char why[64];
+			snprintf(why, sizeof why, "is %s", gsc_file_kind((unsigned)sb.st_mode));
+			walk_skip(argv[i], why, &errors);
 		} else {
 			const char *base = strrchr(argv[i], '/');
-			if (files_add(&fs, argv[i], base ? base + 1 : argv[i]))
+			if (files_add(&fs, argv[i], base ? base + 1 : argv[i], &sb))
 				goto oom;
 		}
 	}
 	qsort(fs.f, fs.n, sizeof *fs.f, files_cmp);
+	/* Two inputs of one name would be one row: the same file given twice
+	 * is kept once, two different files are refused before anything is
+	 * written. */
+	size_t kept = 0;
+	for (size_t i = 0; i < fs.n; i++) {
+		struct file *f = &fs.f[i];
+		if (kept && !strcmp(fs.f[kept - 1].name, f->name)) {
+			struct file *g = &fs.f[kept - 1];
+			if (g->dev == f->dev && g->ino == f->ino) {
+				free(f->path);
+				free(f->name);
+				continue;
+			}
+			fprintf(stderr,
+				"gsc-index: two inputs are both named '%s': %s and %s (a shape is "
+				"named by its path relative to the folder given, or by its base name "
+				"for a file given alone); nothing written\n",
+				f->name, g->path, f->path);
+			for (size_t k = i; k < fs.n; k++) {
+				free(fs.f[k].path);
+				free(fs.f[k].name);
+			}
+			fs.n = kept;
+			goto out;
+		}
+		fs.f[kept++] = *f;
+	}
+	fs.n = kept;
 	if (open_store(c, create ? GSC_INDEX_CREATE : 0, &ix))
 		goto out;
+	/* Every stored vector must be readable before anything is added: a
+	 * store that the prefilter could not read afterwards is refused now,
+	 * with nothing written. */
+	if (gsc_index_check(ix)) {
+		fprintf(stderr, "gsc-index: %s; nothing written\n", gsc_index_errmsg(ix));
+		goto out;
+	}
 	struct gsc_desc_opts params;
 	gsc_index_params(ix, &params);
 	if (!(todo = malloc((fs.n ? fs.n : 1) * sizeof *todo)))
 		goto oom;
 	size_t ntodo = 0, jobs = c->jobs ? c->jobs : cores();
-	/* Hash every file; the unchanged ones are done already. */
+	/* Hash every file; the unchanged ones are done already (but for
+	 * their labels, set in one transaction). */
 	hash_all(&fs, jobs);
+	int label_tx = 0;
 	for (size_t i = 0; i < fs.n; i++) {
 		struct file *f = &fs.f[i];
 		f->label = c->labels ? labels_find(&lab, f->name) : NULL;
@@ -463,19 +578,27 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 		}
 		if (f->state == GSC_INDEX_SAME) {
 			same++;
-			if (f->label && gsc_index_set_label(ix, f->name, f->label)) {
+			if (f->label && ((!label_tx && (label_tx = !gsc_index_begin(ix)) == 0) ||
+					 gsc_index_set_label(ix, f->name, f->label))) {
 				fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+				if (label_tx)
+					gsc_index_rollback(ix);
 				goto out;
 			}
 			continue;
 		}
 		todo[ntodo++] = f;
 	}
+	if (label_tx && gsc_index_commit(ix)) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		gsc_index_rollback(ix);
+		goto out;
+	}
 	signal(SIGINT, on_signal);
 	signal(SIGTERM, on_signal);
 	struct progress pr;
 	progress_init(&pr, "gsc-index: indexing");
-	struct work w = {.f = todo, .n = ntodo, .opts = &params};
+	struct work w = {.f = todo, .n = ntodo, .opts = &params, .load = &c->so.load};
 	pthread_t th[256];
 	size_t started = 0;
 	if (!(w.ready = calloc(ntodo ? ntodo : 1, 1)))
@@ -505,16 +628,29 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 			}
 			in_tx = 1;
 		}
+		/* Looked up again inside the write transaction: another
+		 * build may have stored the file meanwhile, and the counts are
+		 * of the rows this one writes. */
+		enum gsc_index_state now = GSC_INDEX_ABSENT;
 		if (f->rc) {
 			if (pr.tty)
 				fprintf(stderr, "\r\033[K");
 			fprintf(stderr, "gsc-index: %s (skipped)\n", f->msg);
 			failed++;
+		} else if (gsc_index_lookup(ix, f->name, f->hash, &now)) {
+			wfail = 1;
+			break;
+		} else if (now == GSC_INDEX_SAME) {
+			if (f->label && gsc_index_set_label(ix, f->name, f->label)) {
+				wfail = 1;
+				break;
+			}
+			same++;
 		} else if (gsc_index_put(ix, f->name, f->path, f->label, f->hash,
 					 f->contour, f->desc)) {
 			wfail = 1;
 			break;
-		} else if (f->state == GSC_INDEX_CHANGED) {
+		} else if (now == GSC_INDEX_CHANGED) {
 			changed++;
 		} else {
 			added++;
@@ -603,6 +739,11 @@ cmd_remove(struct common *c, int argc, char **argv)
 			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
 			rc = CLI_FAIL;
 		}
+	/* The prefilter saved for the store as it is now, as build does. */
+	if (gsc_index_prefilter_sync(ix, NULL)) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		rc = CLI_FAIL;
+	}
 	gsc_index_close(ix);
 	return rc;
 }
@@ -625,7 +766,12 @@ list_one(const struct gsc_index_shape *s, void *ctx)
 		printf("}");
 		first = 0;
 	} else {
-		printf("%s\t%s\t%s\n", s->name, s->label ? s->label : "-", s->path);
+		cli_tsv_field(stdout, s->name);
+		putchar('\t');
+		cli_tsv_field(stdout, s->label ? s->label : "-");
+		putchar('\t');
+		cli_tsv_field(stdout, s->path);
+		putchar('\n');
 	}
 	return 0;
 }
@@ -707,31 +853,32 @@ perm_cmp(const void *x, const void *y)
 	return r ? r : strcmp(sort_all->name[a], sort_all->name[b]);
 }
 
+/* The matrix as CSV (RFC 4180: names quoted where they need it, CRLF
+ * line breaks), written atomically. */
 static int
 write_csv(const char *path, const struct gsc_index_all *a, const double *D)
 {
-	FILE *f = !strcmp(path, "-") ? stdout : fopen(path, "w");
-	if (!f) {
-		fprintf(stderr, "gsc-index: %s: cannot create: %s\n", path, strerror(errno));
+	struct cli_out *o;
+	struct gsc_err e;
+	FILE *f;
+	if (cli_out_open(path, &o, &f, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return -1;
 	}
-	fprintf(f, "name");
-	for (size_t j = 0; j < a->n; j++)
-		fprintf(f, ",%s", a->name[j]);
-	fprintf(f, "\n");
+	fputs("name", f);
+	for (size_t j = 0; j < a->n; j++) {
+		fputc(',', f);
+		cli_csv_field(f, a->name[j]);
+	}
+	fputs("\r\n", f);
 	for (size_t i = 0; i < a->n; i++) {
-		fprintf(f, "%s", a->name[i]);
+		cli_csv_field(f, a->name[i]);
 		for (size_t j = 0; j < a->n; j++)
 			fprintf(f, ",%.9g", D[i * a->n + j]);
-		fprintf(f, "\n");
+		fputs("\r\n", f);
 	}
-	int bad = ferror(f);
-	if (f != stdout)
-		bad |= fclose(f) != 0;
-	else
-		bad |= fflush(f) != 0;
-	if (bad) {
-		fprintf(stderr, "gsc-index: %s: write error\n", path);
+	if (cli_out_commit(o, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return -1;
 	}
 	return 0;
@@ -750,6 +897,10 @@ cmd_matrix(struct common *c)
 		fprintf(stderr, "gsc-index: matrix: give --out FILE.csv and/or --png FILE.png\n");
 		return CLI_USAGE;
 	}
+	const char *outs[] = {c->out, c->png};
+	if ((rc = cli_check_outputs("gsc-index", outs, 2, NULL, 0, c->db)))
+		return rc;
+	rc = CLI_FAIL;
 	if (open_store(c, GSC_INDEX_READONLY, &ix))
 		return CLI_FAIL;
 	if (gsc_index_all_load(ix, &a)) {
@@ -815,7 +966,8 @@ cmd_eval(struct common *c)
 		labels_free(&lab);
 		return CLI_FAIL;
 	}
-	if (gsc_index_all_load(ix, &a)) {
+	/* The exact and the prefiltered pass see one snapshot. */
+	if (gsc_index_read_begin(ix) || gsc_index_all_load(ix, &a)) {
 		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
 		goto out;
 	}
@@ -967,29 +1119,22 @@ main(int argc, char **argv)
 		case OPT_PNG: c.png = optarg; break;
 		case OPT_JSON: c.json = 1; break;
 		case OPT_JOBS:
-			if (cli_parse_size(optarg, &c.jobs) || c.jobs > 256) {
-				fprintf(stderr, "gsc-index: --jobs '%s': expected 1..256\n", optarg);
+			if (cli_opt_count("gsc-index", "jobs", optarg, 1, 256, &c.jobs))
 				return CLI_USAGE;
-			}
 			break;
 		case OPT_RANKS:
-			if (cli_parse_size(optarg, &c.ranks) || !c.ranks || c.ranks > 64) {
-				fprintf(stderr, "gsc-index: --ranks '%s': expected 1..64\n", optarg);
+			if (cli_opt_count("gsc-index", "ranks", optarg, 1, 64, &c.ranks))
 				return CLI_USAGE;
-			}
 			break;
 		case OPT_CAND:
-			if (cli_parse_size(optarg, &c.qo.candidates) || !c.qo.candidates) {
-				fprintf(stderr, "gsc-index: --candidates '%s': expected a count\n",
-					optarg);
+			if (cli_opt_count("gsc-index", "candidates", optarg, 1, CLI_MAX_CANDIDATES,
+					  &c.qo.candidates))
 				return CLI_USAGE;
-			}
 			break;
 		case OPT_REFINE:
-			if (cli_parse_size(optarg, &c.qo.refine)) {
-				fprintf(stderr, "gsc-index: --refine '%s': expected a count\n", optarg);
+			if (cli_opt_count("gsc-index", "refine", optarg, 0, CLI_MAX_CANDIDATES,
+					  &c.qo.refine))
 				return CLI_USAGE;
-			}
 			break;
 		case 'h': usage(stdout, c.qo.candidates); return CLI_OK;
 		case '?':
@@ -1011,7 +1156,7 @@ main(int argc, char **argv)
 		return CLI_USAGE;
 	}
 	struct gsc_err e;
-	if (gsc_desc_opts_check(&c.so.desc, &e)) {
+	if (gsc_desc_opts_check(&c.so.desc, &e) || gsc_match_opts_check(&c.so.match, &e)) {
 		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return CLI_USAGE;
 	}

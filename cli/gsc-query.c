@@ -44,7 +44,7 @@ main(int argc, char **argv)
 	struct cli_shape_opts so;
 	struct gsc_query_opts qo;
 	const char *db = NULL, *name = NULL, *sheet = NULL;
-	int json = 0, invert = 0, rc = CLI_FAIL;
+	int json = 0, rc = CLI_FAIL;
 	enum { OPT_DB = 1, OPT_TOP, OPT_CAND, OPT_EXACT, OPT_NAME, OPT_JSON,
 	       OPT_SHEET, OPT_INVERT, OPT_REFINE };
 	const struct option own[] = {
@@ -73,26 +73,20 @@ main(int argc, char **argv)
 		case OPT_SHEET: sheet = optarg; break;
 		case OPT_JSON: json = 1; break;
 		case OPT_EXACT: qo.exact = 1; break;
-		case OPT_INVERT: invert = 1; break;
+		case OPT_INVERT: so.load.invert = 1; break;
 		case OPT_TOP:
-			if (cli_parse_size(optarg, &qo.top) || !qo.top || qo.top > 100000) {
-				fprintf(stderr, "gsc-query: --top '%s': expected 1..100000\n", optarg);
+			if (cli_opt_count("gsc-query", "top", optarg, 1, CLI_MAX_TOP, &qo.top))
 				return CLI_USAGE;
-			}
 			break;
 		case OPT_CAND:
-			if (cli_parse_size(optarg, &qo.candidates) || !qo.candidates ||
-			    qo.candidates > 1000000) {
-				fprintf(stderr, "gsc-query: --candidates '%s': expected a count\n",
-					optarg);
+			if (cli_opt_count("gsc-query", "candidates", optarg, 1,
+					  CLI_MAX_CANDIDATES, &qo.candidates))
 				return CLI_USAGE;
-			}
 			break;
 		case OPT_REFINE:
-			if (cli_parse_size(optarg, &qo.refine)) {
-				fprintf(stderr, "gsc-query: --refine '%s': expected a count\n", optarg);
+			if (cli_opt_count("gsc-query", "refine", optarg, 0, CLI_MAX_CANDIDATES,
+					  &qo.refine))
 				return CLI_USAGE;
-			}
 			break;
 		case 'h': usage(stdout, &qo); return CLI_OK;
 		case '?':
@@ -117,8 +111,17 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-query: give one query shape, or --name NAME (see --help)\n");
 		return CLI_USAGE;
 	}
+	struct gsc_err err;
+	if (gsc_match_opts_check(&so.match, &err)) {
+		fprintf(stderr, "gsc-query: %s\n", err.msg);
+		return CLI_USAGE;
+	}
 	qo.match = so.match;
 	const char *qname = name ? name : argv[optind];
+	const char *outs[] = {sheet}, *ins[] = {name ? NULL : qname};
+	if ((rc = cli_check_outputs("gsc-query", outs, 1, ins, 1, db)))
+		return rc;
+	rc = CLI_FAIL;
 	struct gsc_index *ix = NULL;
 	struct gsc_index_shape *self = NULL;
 	struct gsc_contour *qc = NULL;
@@ -126,10 +129,16 @@ main(int argc, char **argv)
 	struct gsc_query_hit *hits = NULL;
 	struct gsc_index_shape **hs = NULL;
 	size_t nh = 0;
-	struct gsc_err err;
 	if (gsc_index_open(db, GSC_INDEX_READONLY, NULL, &ix, &err)) {
 		fprintf(stderr, "gsc-query: %s\n", err.msg);
 		return CLI_FAIL;
+	}
+	/* One snapshot for the parameters, the query's descriptor, the
+	 * search and the hits' names: a rebuild committing meanwhile is not
+	 * seen half-way. */
+	if (gsc_index_read_begin(ix)) {
+		fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(ix));
+		goto out;
 	}
 	struct gsc_desc_opts params;
 	gsc_index_params(ix, &params);
@@ -142,7 +151,7 @@ main(int argc, char **argv)
 		qd = self->desc;
 		qc = self->contour;
 	} else {
-		if (cli_load_contour(qname, invert, &qc, &err)) {
+		if (cli_load_contour(qname, &so.load, &qc, &err)) {
 			fprintf(stderr, "gsc-query: %s\n", err.msg);
 			goto out;
 		}
@@ -182,10 +191,15 @@ main(int argc, char **argv)
 		}
 		printf("]}\n");
 	} else {
-		for (size_t i = 0; i < nh; i++)
-			printf("%zu\t%s\t%s\t%.6g\n", i + 1, hs[i]->name,
-			       hs[i]->label ? hs[i]->label : "-", hits[i].cost);
+		for (size_t i = 0; i < nh; i++) {
+			printf("%zu\t", i + 1);
+			cli_tsv_field(stdout, hs[i]->name);
+			putchar('\t');
+			cli_tsv_field(stdout, hs[i]->label ? hs[i]->label : "-");
+			printf("\t%.6g\n", hits[i].cost);
+		}
 	}
+	gsc_index_read_end(ix);
 	if (sheet) {
 		struct gsc_contour **cs = calloc(nh + 1, sizeof *cs);
 		char **top = calloc(nh + 1, sizeof *top), **bot = calloc(nh + 1, sizeof *bot);

@@ -128,9 +128,13 @@ cli_check_outputs(const char *prog, const char *const *outs, size_t nout,
 			if (!same && !out_abs(side, b, sizeof b))
 				same = !strcmp(a, b);
 			if (same) {
-				fprintf(stderr, "%s: %s: is %s%s of the store %s; not overwritten\n",
-					prog, o, *out_sidecars[k] ? "the " : "",
-					*out_sidecars[k] ? out_sidecars[k] : "the file", store);
+				if (*out_sidecars[k])
+					fprintf(stderr, "%s: %s: is the %s file of the store %s; "
+							"not overwritten\n",
+						prog, o, out_sidecars[k], store);
+				else
+					fprintf(stderr, "%s: %s: is the store; not overwritten\n",
+						prog, o);
 				return CLI_FAIL;
 			}
 		}

@@ -245,7 +245,7 @@ contour_parse_text(FILE *f, const char *path, const struct gsc_load_opts *o,
 		}
 		if (bx || by) {
 			rc = gsc_err_set(err, GSC_ERANGE,
-					 "%s:%zu: coordinate out of range (finite, within +-%g)",
+					 "%s:%zu: coordinate out of range (finite, within +-%.0f)",
 					 path, lineno, GSC_COORD_MAX);
 			goto out;
 		}

@@ -349,7 +349,7 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		      fabs(c->p[i].y) <= GSC_COORD_MAX))
 			return gsc_err_set(err, GSC_ERANGE,
 					   "contour point %zu (%g, %g) out of range "
-					   "(finite, within +-%g)", i, c->p[i].x,
+					   "(finite, within +-%.0f)", i, c->p[i].x,
 					   c->p[i].y, GSC_COORD_MAX);
 	double L = gsc_contour_perimeter(c);
 	if (!(L >= GSC_DESC_MIN_PERIMETER))

@@ -73,6 +73,13 @@ enum gsc_index_state {
 GSC_API int gsc_index_hash_file(const char *path, uint8_t hash[16],
 				struct gsc_err *err);
 
+/* Reads every stored pooled descriptor and checks it as the prefilter
+ * will: GSC_EFORMAT naming the first damaged shape and the remedy.  A
+ * command that adds to a store calls it before writing, so that a store it
+ * could not index afterwards is refused with nothing written.  Costs one
+ * read of the store. */
+GSC_API int gsc_index_check(struct gsc_index *ix);
+
 /* Whether name is stored, and with which content. */
 GSC_API int gsc_index_lookup(struct gsc_index *ix, const char *name,
 			     const uint8_t hash[16], enum gsc_index_state *state);

@@ -43,6 +43,11 @@ int ix_sqlite(struct gsc_index *ix, int src, const char *what);
  * left beside the store; best effort. */
 void ix_remove_orphans(struct gsc_index *ix);
 
+/* Reads and writes one meta value (index of the schema in store.c);
+ * ix_meta_get gives GSC_ENOTFOUND, with no message, for an absent key. */
+int ix_meta_get(struct gsc_index *ix, const char *key, char *buf, size_t cap);
+int ix_meta_set(struct gsc_index *ix, const char *key, const char *value);
+
 /* Reads meta.generation. */
 int ix_generation(struct gsc_index *ix, int64_t *gen);
 

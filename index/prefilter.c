@@ -2,10 +2,14 @@
  * candidates a query reranks, and the stamp that decides whether the index
  * file beside the store can be trusted.
  *
- * Files beside the store PATH:
- *   PATH.flann        FLANN's own saved kd-forest (flann_save_index_float)
- *   PATH.flann.stamp  text, one "key value" per line:
- *                       gsc-prefilter 2
+ * PATH.flann beside the store PATH is FLANN's own saved kd-forest
+ * (flann_save_index_float).  Its stamp is kept in the store, meta key
+ * "prefilter" (it used to be a file PATH.flann.stamp, which anyone who
+ * could damage the index could also rewrite: FLANN's loader is not safe on
+ * a crafted file, and aborts on some, so the file is loaded only when its
+ * hash matches what the store itself recorded).  The stamp is text, one
+ * "key value" per line:
+ *                       gsc-prefilter 3
  *                       rows N           shapes indexed
  *                       generation G     meta.generation of the store
  *                       params P         the store's descriptor parameters
@@ -18,10 +22,13 @@
  * The index is used only if every line matches the store and the file, and
  * if it then finds a few stored vectors at distance 0; otherwise (missing,
  * stale, damaged, another store's) it is rebuilt from the pooled
- * descriptors and both files are replaced atomically (write, then rename,
- * stamp last; temporaries of killed processes are removed).  A search that
- * fails falls back to the exact scan.  FLANN's log, which goes to standard
- * output, is silenced.  A store too small to gain from a tree (fewer than
+ * descriptors in memory.  Only a writer (gsc_index_prefilter_sync on a
+ * handle opened for writing) saves it: the file is written to a temporary
+ * and renamed into place, and the stamp is set in the same transaction
+ * (temporaries of killed processes are removed; a kill between the rename
+ * and the commit leaves a stamp that matches no file, so a rebuild).  A
+ * search that fails falls back to the exact scan.  FLANN's log, which goes
+ * to standard output, is silenced.  A store too small to gain from a tree (fewer than
  * PF_SCAN_MAX shapes) is scanned instead.  FLANN's data are the pooled
  * vectors in memory, so memory grows with the store by pooled_dim floats
  * and one id per shape, plus the forest. */
@@ -105,7 +112,7 @@ pf_stamp_text(const struct gsc_index *ix, const struct ix_prefilter *pf,
 	char params[1024];
 	gsc_desc_opts_format(&ix->params, params, sizeof params);
 	snprintf(buf, cap,
-		 "gsc-prefilter 2\nrows %zu\ngeneration %lld\nparams %s\ncontent %s\n"
+		 "gsc-prefilter 3\nrows %zu\ngeneration %lld\nparams %s\ncontent %s\n"
 		 "flann %s\nbytes %lld\nxxh3 %s\n",
 		 pf->n, (long long)pf->gen, params, pf->content, FLANN_VERSION_, bytes, hex);
 }
@@ -139,24 +146,20 @@ pf_sane(struct ix_prefilter *pf)
 	return 1;
 }
 
-/* Loads PATH.flann if its stamp matches the store and the file; 0 on
- * success.  The file is hashed through the descriptor it was opened with,
- * and must still be the same file after FLANN has loaded it by name (a
- * concurrent process may rename a new one into place). */
+/* Loads PATH.flann if the store's stamp matches the store and the file; 0
+ * on success.  The file is hashed through the descriptor it was opened
+ * with, and must still be the same file after FLANN has loaded it by name
+ * (a concurrent writer may rename a new one into place). */
 static int
 pf_load(struct gsc_index *ix, struct ix_prefilter *pf)
 {
-	char fpath[4200], spath[4200], hex[33], want[2048], got[2048];
+	char fpath[4200], hex[33], want[2048], got[2048];
 	long long bytes;
 	struct stat s0, s1;
 	snprintf(fpath, sizeof fpath, "%s.flann", ix->path);
-	snprintf(spath, sizeof spath, "%s.flann.stamp", ix->path);
-	FILE *f;
-	if (gsc_input_open(spath, &f, NULL))
+	if (ix_meta_get(ix, "prefilter", got, sizeof got))
 		return -1;
-	size_t len = fread(got, 1, sizeof got - 1, f);
-	fclose(f);
-	got[len] = 0;
+	FILE *f;
 	if (gsc_input_open(fpath, &f, NULL))
 		return -1;
 	int bad = fstat(fileno(f), &s0) != 0 || pf_hash_stream(f, hex, &bytes);
@@ -176,7 +179,8 @@ pf_load(struct gsc_index *ix, struct ix_prefilter *pf)
 	return pf->fi ? 0 : -1;
 }
 
-/* Builds the forest and saves it beside the store (best effort: a store in
+/* Builds the forest; with save (a writer, inside its transaction), saves
+ * it beside the store and its stamp in the store (best effort: a store in
  * a folder we cannot write still gets an index in memory). */
 static int
 pf_build(struct gsc_index *ix, struct ix_prefilter *pf, int save)
@@ -189,16 +193,11 @@ pf_build(struct gsc_index *ix, struct ix_prefilter *pf, int save)
 		return ix_fail(ix, GSC_EDB, "%s: cannot build the prefilter index", ix->path);
 	if (!save)
 		return 0;
-	char fpath[4200], spath[4200], ftmp[4300], stmp[4300], hex[33], text[2048];
+	char fpath[4200], ftmp[4300], hex[33], text[2048];
 	long long bytes;
 	snprintf(fpath, sizeof fpath, "%s.flann", ix->path);
-	snprintf(spath, sizeof spath, "%s.flann.stamp", ix->path);
 	snprintf(ftmp, sizeof ftmp, "%s.tmp-%ld", fpath, (long)getpid());
-	snprintf(stmp, sizeof stmp, "%s.tmp-%ld", spath, (long)getpid());
 	ix_remove_orphans(ix);
-	/* The old stamp goes first, so that a crash between the renames
-	 * leaves no stamp that vouches for the wrong file. */
-	unlink(spath);
 	if (flann_save_index_float(pf->fi, ftmp) != 0)
 		goto fail;
 	FILE *hf;
@@ -209,41 +208,27 @@ pf_build(struct gsc_index *ix, struct ix_prefilter *pf, int save)
 	if (hbad)
 		goto fail;
 	pf_stamp_text(ix, pf, bytes, hex, text, sizeof text);
-	FILE *f = fopen(stmp, "w");
-	if (!f)
+	/* The file, then its stamp: the transaction commits after both, and
+	 * until then no reader trusts the new file (its hash is not the
+	 * stamp's). */
+	if (rename(ftmp, fpath))
 		goto fail;
-	int bad = fputs(text, f) < 0;
-	bad |= fclose(f) != 0;
-	if (bad || rename(ftmp, fpath) || rename(stmp, spath))
-		goto fail;
-	return 0;
+	return ix_meta_set(ix, "prefilter", text);
 fail:
 	unlink(ftmp);
-	unlink(stmp);
 	return 0;
 }
 
-/* Reads every (id, pooled) of the store at its current generation. */
+/* Reads every (id, pooled) of the store, checking each vector, into a new
+ * *out (no forest yet). */
 static int
-pf_refresh(struct gsc_index *ix, int *rebuilt)
+pf_read(struct gsc_index *ix, struct ix_prefilter **out)
 {
-	int64_t gen;
-	int rc;
-	*rebuilt = 0;
-	if ((rc = ix_generation(ix, &gen)))
-		return rc;
-	/* Inside a transaction with uncommitted changes the generation on
-	 * disk is not yet the one of the data seen here: build in memory,
-	 * save nothing, and refresh again next time. */
-	int uncommitted = ix->in_tx && ix->dirty;
-	if (ix->pf && ix->pf->gen == gen && !uncommitted)
-		return 0;
-	ix_prefilter_free(ix->pf);
-	ix->pf = NULL;
+	int rc = 0;
 	struct ix_prefilter *pf = calloc(1, sizeof *pf);
+	*out = NULL;
 	if (!pf)
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
-	pf->gen = uncommitted ? -1 : gen;
 	pf->dim = ix->pooled_dim;
 	pf->fp = DEFAULT_FLANN_PARAMETERS;
 	pf->fp.algorithm = FLANN_INDEX_KDTREE;
@@ -298,31 +283,81 @@ pf_refresh(struct gsc_index *ix, int *rebuilt)
 		XXH3_128bits_update(hs, blob, bytes);
 		pf->n++;
 	}
-	XXH128_hash_t ch = XXH3_128bits_digest(hs);
-	pf_hex(&ch, pf->content);
 	if (src != SQLITE_DONE) {
 		rc = ix_sqlite(ix, src, "cannot read");
 		goto out;
 	}
-	if (pf->n >= PF_SCAN_MAX && (uncommitted || pf_load(ix, pf))) {
-		*rebuilt = 1;
-		if ((rc = pf_build(ix, pf, !uncommitted)))
-			goto out;
-	}
+	XXH128_hash_t ch = XXH3_128bits_digest(hs);
+	pf_hex(&ch, pf->content);
 out:
 	sqlite3_finalize(st);
 	XXH3_freeState(hs);
 	if (rc)
 		ix_prefilter_free(pf);
 	else
-		ix->pf = pf;
+		*out = pf;
+	return rc;
+}
+
+/* Brings ix->pf to the store's current generation; save: a writer in its
+ * transaction, which saves a forest it builds. */
+static int
+pf_refresh(struct gsc_index *ix, int *rebuilt, int save)
+{
+	int64_t gen;
+	int rc;
+	*rebuilt = 0;
+	if ((rc = ix_generation(ix, &gen)))
+		return rc;
+	/* Inside a transaction with uncommitted changes the generation on
+	 * disk is not yet the one of the data seen here: build in memory,
+	 * save nothing, and refresh again next time. */
+	int uncommitted = ix->in_tx && ix->dirty;
+	if (ix->pf && ix->pf->gen == gen && !uncommitted)
+		return 0;
+	ix_prefilter_free(ix->pf);
+	ix->pf = NULL;
+	struct ix_prefilter *pf;
+	if ((rc = pf_read(ix, &pf)))
+		return rc;
+	pf->gen = uncommitted ? -1 : gen;
+	if (pf->n >= PF_SCAN_MAX && (uncommitted || pf_load(ix, pf))) {
+		*rebuilt = 1;
+		if ((rc = pf_build(ix, pf, save && !uncommitted))) {
+			ix_prefilter_free(pf);
+			return rc;
+		}
+	}
+	ix->pf = pf;
+	return 0;
+}
+
+int
+gsc_index_check(struct gsc_index *ix)
+{
+	struct ix_prefilter *pf;
+	int rc = pf_read(ix, &pf);
+	ix_prefilter_free(pf);
 	return rc;
 }
 
 int
 gsc_index_prefilter_sync(struct gsc_index *ix, int *rebuilt)
 {
-	int r = 0, rc = pf_refresh(ix, &r);
+	int r = 0, rc;
+	if ((ix->flags & GSC_INDEX_READONLY) || ix->in_tx || ix->in_read) {
+		rc = pf_refresh(ix, &r, ix->in_tx && !(ix->flags & GSC_INDEX_READONLY));
+	} else {
+		/* A writer saves the forest with its stamp, in one
+		 * transaction that changes no shape (no generation bump). */
+		if (!(rc = gsc_index_begin(ix))) {
+			rc = pf_refresh(ix, &r, 1);
+			if (rc)
+				gsc_index_rollback(ix);
+			else
+				rc = gsc_index_commit(ix);
+		}
+	}
 	if (rebuilt)
 		*rebuilt = r;
 	return rc;
@@ -362,7 +397,7 @@ int
 ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 		   float *dist, size_t *nk)
 {
-	int rebuilt, rc = pf_refresh(ix, &rebuilt);
+	int rebuilt, rc = pf_refresh(ix, &rebuilt, 0);
 	struct ix_prefilter *pf = ix->pf;
 	*nk = 0;
 	if (rc)

@@ -8,8 +8,11 @@
  *   table  column    type     meaning
  *   meta   key       TEXT PK  "params": gsc_desc_opts_format of the store
  *          value     TEXT     "generation": bumped by every change of the
- *                             shapes (the prefilter's stamp)
+ *                             shapes (part of the prefilter's stamp)
  *                             "pooled_dim": length of shape.pooled
+ *                             "prefilter": the stamp of STORE.flann
+ *                             (prefilter.c), written with it by writers;
+ *                             absent until the first one
  *   shape  id        INTEGER  row id (stable while the shape is stored)
  *          name      TEXT     unique name: the file's path relative to the
  *                             folder it was found in (its base name for a
@@ -125,11 +128,12 @@ store_int(struct gsc_index *ix, const char *sql, int64_t *v)
 	return src == SQLITE_OK ? 0 : ix_sqlite(ix, src, "cannot read");
 }
 
-static int
-store_meta_get(struct gsc_index *ix, const char *key, char *buf, size_t cap)
+/* A meta value; GSC_ENOTFOUND (no message) when the key is absent. */
+int
+ix_meta_get(struct gsc_index *ix, const char *key, char *buf, size_t cap)
 {
 	sqlite3_stmt *st = NULL;
-	int rc = GSC_ESCHEMA;
+	int rc = GSC_ENOTFOUND;
 	int src = sqlite3_prepare_v2(ix->db, "SELECT value FROM meta WHERE key = ?",
 				     -1, &st, NULL);
 	if (src != SQLITE_OK)
@@ -139,10 +143,7 @@ store_meta_get(struct gsc_index *ix, const char *key, char *buf, size_t cap)
 	if (src == SQLITE_ROW && sqlite3_column_text(st, 0)) {
 		snprintf(buf, cap, "%s", (const char *)sqlite3_column_text(st, 0));
 		rc = 0;
-	} else if (src == SQLITE_ROW || src == SQLITE_DONE) {
-		rc = ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: no '%s' in meta",
-			     ix->path, key);
-	} else {
+	} else if (src != SQLITE_ROW && src != SQLITE_DONE) {
 		rc = ix_sqlite(ix, src, "cannot read meta");
 	}
 	sqlite3_finalize(st);
@@ -150,7 +151,16 @@ store_meta_get(struct gsc_index *ix, const char *key, char *buf, size_t cap)
 }
 
 static int
-store_meta_set(struct gsc_index *ix, const char *key, const char *value)
+store_meta_get(struct gsc_index *ix, const char *key, char *buf, size_t cap)
+{
+	int rc = ix_meta_get(ix, key, buf, cap);
+	return rc == GSC_ENOTFOUND ? ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: no '%s' in meta",
+					     ix->path, key)
+				   : rc;
+}
+
+int
+ix_meta_set(struct gsc_index *ix, const char *key, const char *value)
 {
 	sqlite3_stmt *st = NULL;
 	int src = sqlite3_prepare_v2(ix->db,
@@ -198,7 +208,7 @@ store_bump(struct gsc_index *ix)
 		return rc;
 	char buf[32];
 	snprintf(buf, sizeof buf, "%lld", (long long)(g + 1));
-	return store_meta_set(ix, "generation", buf);
+	return ix_meta_set(ix, "generation", buf);
 }
 
 /* Marks the shapes changed: the generation is bumped once per transaction,
@@ -268,9 +278,9 @@ store_schema(struct gsc_index *ix, const struct gsc_desc_opts *params)
 			     " added INTEGER NOT NULL);"
 			     "PRAGMA application_id = 1196639025;" /* 0x47534331 */
 			     "PRAGMA user_version = 1;")) ||
-	    (rc = store_meta_set(ix, "params", buf)) ||
-	    (rc = store_meta_set(ix, "generation", "1")) ||
-	    (rc = store_meta_set(ix, "pooled_dim", pd)) ||
+	    (rc = ix_meta_set(ix, "params", buf)) ||
+	    (rc = ix_meta_set(ix, "generation", "1")) ||
+	    (rc = ix_meta_set(ix, "pooled_dim", pd)) ||
 	    (rc = store_exec(ix, "COMMIT"))) {
 		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
 		return rc;
@@ -450,13 +460,45 @@ store_be32(const unsigned char *p)
 	return (uint32_t)p[0] << 24 | (uint32_t)p[1] << 16 | (uint32_t)p[2] << 8 | p[3];
 }
 
+/* The application id in the newest copy of page 1 that PATH-wal holds
+ * (frames whose salts match the WAL header's, checksums not verified): a
+ * store whose creation was never checkpointed has its id there only.  0,
+ * or -1 when the WAL holds no page 1 (or is not a WAL). */
+static int
+store_wal_app_id(const char *path, uint32_t *app)
+{
+	char wal[4200];
+	unsigned char h[32], fh[24], pg[100];
+	FILE *f;
+	int found = -1;
+	snprintf(wal, sizeof wal, "%s-wal", path);
+	if (gsc_input_open(wal, &f, NULL))
+		return -1;
+	if (fread(h, 1, 32, f) == 32 && store_be32(h) >> 1 == 0x377f0682 >> 1) {
+		uint32_t psz = store_be32(h + 8);
+		if (psz >= 512 && psz <= 65536 && !(psz & (psz - 1))) {
+			while (fread(fh, 1, 24, f) == 24 && !memcmp(fh + 8, h + 16, 8)) {
+				long at = ftell(f);
+				if (store_be32(fh) == 1 && fread(pg, 1, 100, f) == 100) {
+					*app = store_be32(pg + 68);
+					found = 0;
+				}
+				if (fseek(f, at + (long)psz, SEEK_SET))
+					break;
+			}
+		}
+	}
+	fclose(f);
+	return found;
+}
+
 /* Checks an existing file before anything can write to it.  First its
  * header, read as plain bytes: a file that is not SQLite, or whose
- * application id is another's, is refused here, untouched by SQLite (a
- * -wal file beside it could hold the id, for a store whose creation was
- * never checkpointed: then SQLite reads it, read-only).  Then the meta, on
- * an immutable connection (no locks, no sidecars), or a read-only one when
- * a -wal holds data that an immutable read would miss. */
+ * application id is another's (in the main file, or in the newest page 1
+ * of its -wal, where an unfinished creation leaves it) is refused here,
+ * untouched by SQLite, sidecars included.  Then the meta, on an immutable
+ * connection (no locks, no sidecars), or a read-only one when a -wal holds
+ * data that an immutable read would miss. */
 static int
 store_precheck(struct gsc_index *ix)
 {
@@ -472,7 +514,9 @@ store_precheck(struct gsc_index *ix)
 		return ix_fail(ix, GSC_ESCHEMA, "%s: not a gsc store (not an SQLite database)",
 			       ix->path);
 	uint32_t app = store_be32(h + 68), ver = store_be32(h + 60);
-	if (app != STORE_APP_ID && !wal)
+	if (wal)
+		store_wal_app_id(ix->path, &app);
+	if (app != STORE_APP_ID)
 		return ix_fail(ix, GSC_ESCHEMA,
 			       "%s: not a gsc store (an SQLite database of another application, id 0x%lx)",
 			       ix->path, (unsigned long)app);
@@ -510,6 +554,14 @@ ix_remove_orphans(struct gsc_index *ix)
 	struct dirent *de;
 	while ((de = readdir(d))) {
 		static const char *const mid[] = {".tmp", ".flann.tmp", ".flann.stamp.tmp"};
+		/* The stamp beside the index, of gsc before the stamp moved into
+		 * the store: never read, so removed. */
+		if (!strncmp(de->d_name, base, bl) && !strcmp(de->d_name + bl, ".flann.stamp")) {
+			char full[8400];
+			snprintf(full, sizeof full, "%s%s", dir, de->d_name);
+			unlink(full);
+			continue;
+		}
 		if (strncmp(de->d_name, base, bl))
 			continue;
 		for (size_t k = 0; k < 3; k++) {
@@ -564,6 +616,12 @@ store_connect(struct gsc_index *ix)
 		return ix_sqlite(ix, src, "cannot open");
 	sqlite3_extended_result_codes(ix->db, 1);
 	sqlite3_busy_timeout(ix->db, STORE_BUSY_MS);
+	/* SQLite opens a file it may not write read-only, silently. */
+	if (!ro && (sqlite3_db_readonly(ix->db, "main") == 1 || !store_dir_writable(ix->path)))
+		return ix_fail(ix, GSC_EIO,
+			       "%s: cannot write the store (the file or its folder is read-only); "
+			       "nothing written",
+			       ix->path);
 	rc = store_check(ix);
 	int prim = sqlite3_errcode(ix->db) & 0xff;
 	if (rc && ro && (prim == SQLITE_READONLY || prim == SQLITE_CANTOPEN) &&
@@ -1198,8 +1256,8 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	char buf[1024], pd[32];
 	gsc_desc_opts_format(params, buf, sizeof buf);
 	snprintf(pd, sizeof pd, "%zu", ix->pooled_dim);
-	if ((rc = store_meta_set(ix, "params", buf)) ||
-	    (rc = store_meta_set(ix, "pooled_dim", pd)))
+	if ((rc = ix_meta_set(ix, "params", buf)) ||
+	    (rc = ix_meta_set(ix, "pooled_dim", pd)))
 		goto out;
 	store_changed(ix);
 	sqlite3_finalize(st);

@@ -1132,6 +1132,9 @@ test_query_small(void)
 #define N_SYNTH 2000
 #define N_Q 4
 
+static void flann_adversarial(const char *p, struct gsc_desc *const *q,
+			      const struct qres *base);
+
 static void
 big_queries(struct gsc_index *ix, struct gsc_desc *const *q, struct qres *r)
 {
@@ -1159,6 +1162,203 @@ flann_sync(const char *path, int want_rebuilt, const char *what)
 			rebuilt, want_rebuilt);
 	assert_eq(rebuilt, want_rebuilt);
 	gsc_index_close(ix);
+}
+
+/* A meta value of the store at path, read with SQLite itself ("" if the
+ * key is absent). */
+static void
+meta_read(const char *path, const char *key, char *buf, size_t cap)
+{
+	sqlite3 *db = NULL;
+	sqlite3_stmt *st = NULL;
+	buf[0] = 0;
+	require(sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK);
+	require(sqlite3_prepare_v2(db, "SELECT value FROM meta WHERE key = ?", -1, &st, NULL) ==
+		SQLITE_OK);
+	sqlite3_bind_text(st, 1, key, -1, SQLITE_STATIC);
+	if (sqlite3_step(st) == SQLITE_ROW)
+		snprintf(buf, cap, "%s", (const char *)sqlite3_column_text(st, 0));
+	sqlite3_finalize(st);
+	sqlite3_close(db);
+}
+
+/* The stamp of the store, rewritten to vouch for the .flann file as it is
+ * now (what a careless tool would do), as the file PATH.flann.stamp that
+ * gsc kept beside the index before the stamp moved into the store. */
+static void
+stamp_file_forge(const char *path)
+{
+	char fp[4200], sp[4200], hex[33], line[4200], out[8192] = "", stamp[4096];
+	snprintf(fp, sizeof fp, "%s.flann", path);
+	snprintf(sp, sizeof sp, "%s.flann.stamp", path);
+	size_t flen;
+	unsigned char *fb = file_read(fp, &flen);
+	require(fb);
+	meta_read(path, "prefilter", stamp, sizeof stamp);
+	require(stamp[0]);
+	XXH128_canonical_t c;
+	XXH128_canonicalFromHash(&c, XXH3_128bits(fb, flen));
+	hex_of(c.digest, 16, hex);
+	for (char *save = NULL, *l = strtok_r(stamp, "\n", &save); l; l = strtok_r(NULL, "\n", &save)) {
+		if (!strncmp(l, "bytes ", 6))
+			snprintf(line, sizeof line, "bytes %zu\n", flen);
+		else if (!strncmp(l, "xxh3 ", 5))
+			snprintf(line, sizeof line, "xxh3 %s\n", hex);
+		else
+			snprintf(line, sizeof line, "%s\n", l);
+		strncat(out, line, sizeof out - strlen(out) - 1);
+	}
+	file_write(sp, out, strlen(out));
+	free(fb);
+}
+
+/* Standard output into a file for a while, to see that nothing reaches it. */
+static int
+stdout_begin(const char *path)
+{
+	fflush(stdout);
+	int saved = dup(1), fd = open(path, O_WRONLY | O_CREAT | O_TRUNC, 0600);
+	require(saved >= 0 && fd >= 0);
+	require(dup2(fd, 1) == 1);
+	close(fd);
+	return saved;
+}
+
+static size_t
+stdout_end(int saved, const char *path)
+{
+	struct stat sb;
+	fflush(stdout);
+	require(dup2(saved, 1) == 1);
+	close(saved);
+	require(stat(path, &sb) == 0);
+	unlink(path);
+	return (size_t)sb.st_size;
+}
+
+/* What the adversarial run did to the prefilter (issue 7, item 12): a
+ * damaged index whose stamp was recomputed, another store's index with its
+ * stamp, and the temporaries of killed builds. */
+static void
+flann_adversarial(const char *p, struct gsc_desc *const *q, const struct qres *base)
+{
+	char fp[4200], sp[4200], out[4096];
+	struct qres now[N_Q];
+	int rebuilt;
+	snprintf(fp, sizeof fp, "%s.flann", p);
+	snprintf(sp, sizeof sp, "%s.flann.stamp", p);
+	tpath(out, "stdout.txt");
+
+	/* Damaged, with a stamp file beside it recomputed to match: that file
+	 * is not what gsc trusts (the store's own record is), so the index
+	 * is rebuilt, by a reader in memory only, the answers are the same
+	 * and nothing reaches standard output (FLANN prints there). */
+	for (int round = 0; round < 4; round++) {
+		size_t flen;
+		unsigned char *fb = file_read(fp, &flen);
+		require(fb && flen > 256);
+		size_t at = round == 0 ? 0 : round == 1 ? flen / 2 : round == 2 ? 40 : flen - 64;
+		for (size_t k = at; k < at + 16; k++)
+			fb[k] ^= (unsigned char)(0x5a + round);
+		file_write(fp, fb, round == 3 ? flen - 32 : flen);
+		free(fb);
+		stamp_file_forge(p);
+		struct stat s0, s1;
+		require(stat(fp, &s0) == 0);
+		int saved = stdout_begin(out);
+		struct gsc_index *ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+		int rc = gsc_index_prefilter_sync(ix, &rebuilt);
+		big_queries(ix, q, now);
+		gsc_index_close(ix);
+		size_t printed = stdout_end(saved, out);
+		assert_eq(rc, 0);
+		assert_eq(rebuilt, 1);
+		assert_eq(printed, 0);
+		check(big_same(base, now));
+		/* A reader rebuilt it in memory and wrote nothing. */
+		require(stat(fp, &s1) == 0);
+		check(s1.st_ino == s0.st_ino && s1.st_size == s0.st_size &&
+		      s1.st_mtime == s0.st_mtime);
+	}
+	/* A writer saves a good one and removes the stale stamp file. */
+	flann_sync(p, 1, "a damaged file, for a writer");
+	check(!file_exists(sp));
+	flann_sync(p, 0, "the rebuild of a damaged file");
+
+	/* Another store's index: a copy of this store with one pooled
+	 * vector changed behind gsc's back (same rows, generation and
+	 * parameters), given this store's index and stamp.  The content hash
+	 * tells them apart. */
+	char twin[4096], tf[4200], ts[4200], sql[512];
+	tpath(twin, "twin.gsc");
+	snprintf(tf, sizeof tf, "%s.flann", twin);
+	snprintf(ts, sizeof ts, "%s.flann.stamp", twin);
+	size_t len;
+	unsigned char *b = file_read(p, &len);
+	require(b);
+	file_write(twin, b, len);
+	free(b);
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+	int64_t moved = id_of(ix, shapes[0].name), donor = id_of(ix, shapes[31].name);
+	gsc_index_close(ix);
+	snprintf(sql, sizeof sql,
+		 "UPDATE shape SET pooled = (SELECT pooled FROM shape WHERE id = %lld) WHERE id = %lld;",
+		 (long long)donor, (long long)moved);
+	sql_run(twin, sql);
+	b = file_read(fp, &len);
+	file_write(tf, b, len);
+	free(b);
+	char stamp[4096];
+	meta_read(p, "prefilter", stamp, sizeof stamp);
+	require(stamp[0]);
+	/* (the twin, a file copy, has this store's stamp in its meta too) */
+	char tstamp[4096];
+	meta_read(twin, "prefilter", tstamp, sizeof tstamp);
+	check(!strcmp(stamp, tstamp));
+	(void)ts;
+	ix = open_ok(twin, GSC_INDEX_READONLY, NULL);
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 1);
+	/* The moved row's pooled vector is the donor's now: the prefilter
+	 * finds it at distance 0 from the donor's descriptor. */
+	int64_t ids[4];
+	float dist[4];
+	size_t nk;
+	float pool[256];
+	struct gsc_err e;
+	require(gsc_desc_pool(shapes[31].d, pool, &e) == 0);
+	assert_eq(ix_prefilter_query(ix, pool, 4, ids, dist, &nk), 0);
+	int seen = 0;
+	for (size_t k = 0; k < nk; k++)
+		seen |= ids[k] == moved && dist[k] == 0;
+	check(seen);
+	gsc_index_close(ix);
+
+	/* Temporaries of killed processes (dead pids) go at the next open for
+	 * writing; a live process's stays. */
+	pid_t dead = fork();
+	require(dead >= 0);
+	if (dead == 0)
+		_exit(0);
+	require(waitpid(dead, NULL, 0) == dead);
+	char orphan[4][4300], live[4300];
+	snprintf(orphan[0], sizeof orphan[0], "%s.flann.tmp%ld", p, (long)dead);
+	snprintf(orphan[1], sizeof orphan[1], "%s.flann.tmp-%ld", p, (long)dead);
+	snprintf(orphan[2], sizeof orphan[2], "%s.flann.stamp.tmp-%ld", p, (long)dead);
+	snprintf(orphan[3], sizeof orphan[3], "%s.tmp-%ld-1a2b", p, (long)dead);
+	snprintf(live, sizeof live, "%s.flann.tmp-%ld", p, (long)getpid());
+	for (int k = 0; k < 4; k++)
+		file_write(orphan[k], "x", 1);
+	file_write(live, "x", 1);
+	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+	gsc_index_close(ix);
+	check(file_exists(orphan[1])); /* readers leave them */
+	ix = open_ok(p, 0, NULL);
+	gsc_index_close(ix);
+	for (int k = 0; k < 4; k++)
+		check(!file_exists(orphan[k]));
+	check(file_exists(live));
+	unlink(live);
 }
 
 static void
@@ -1205,21 +1405,18 @@ test_query_flann(void)
 	int rebuilt = 7;
 	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
 	assert_eq(rebuilt, 1);
-	check(file_exists(fp) && file_exists(sp));
+	check(file_exists(fp) && !file_exists(sp));
 	struct stat sb;
 	struct gsc_index_info in;
 	require(stat(fp, &sb) == 0);
 	require(gsc_index_info(ix, &in) == 0);
 	check(sb.st_size > 0);
 	assert_eq(in.prefilter_bytes, sb.st_size);
-	size_t slen;
-	char *stamp = (char *)file_read(sp, &slen);
+	char *stamp = malloc(4096);
 	require(stamp);
-	stamp = realloc(stamp, slen + 1);
-	require(stamp);
-	stamp[slen] = 0;
+	meta_read(p, "prefilter", stamp, 4096);
 	char want_head[64];
-	snprintf(want_head, sizeof want_head, "gsc-prefilter 2\nrows %zu\n", total);
+	snprintf(want_head, sizeof want_head, "gsc-prefilter 3\nrows %zu\n", total);
 	check(!strncmp(stamp, want_head, strlen(want_head)));
 	char want_gen[64];
 	snprintf(want_gen, sizeof want_gen, "\ngeneration %lld\n", (long long)in.generation);
@@ -1276,21 +1473,32 @@ test_query_flann(void)
 	file_write(fp, fb, flen / 3);
 	free(fb);
 	ix = open_ok(p, 0, NULL);
-	big_queries(ix, q, now); /* the query syncs by itself */
+	big_queries(ix, q, now); /* the query rebuilds it, in memory */
 	check(big_same(base, now));
 	gsc_index_close(ix);
-	flann_sync(p, 0, "a query over a truncated file");
+	/* A query writes nothing: the next sync (a writer's) rebuilds and
+	 * saves. */
+	flann_sync(p, 1, "a query over a truncated file");
+	flann_sync(p, 0, "the sync after a truncated file");
 
-	/* Deleted: rebuilt; a deleted stamp too. */
+	/* Deleted: rebuilt; a deleted stamp too.  A reader rebuilds in
+	 * memory only; a writer saves. */
 	require(unlink(fp) == 0);
-	ix = open_ok(p, 0, NULL);
+	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
 	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
 	assert_eq(rebuilt, 1);
-	check(file_exists(fp) && file_exists(sp));
+	check(!file_exists(fp));
 	big_queries(ix, q, now);
 	check(big_same(base, now));
 	gsc_index_close(ix);
-	require(unlink(sp) == 0);
+	ix = open_ok(p, 0, NULL);
+	assert_eq(gsc_index_prefilter_sync(ix, &rebuilt), 0);
+	assert_eq(rebuilt, 1);
+	check(file_exists(fp));
+	big_queries(ix, q, now);
+	check(big_same(base, now));
+	gsc_index_close(ix);
+	sql_run(p, "DELETE FROM meta WHERE key = 'prefilter';");
 	flann_sync(p, 1, "a deleted stamp");
 	flann_sync(p, 0, "the rebuild of a deleted stamp");
 
@@ -1331,6 +1539,8 @@ test_query_flann(void)
 		check(r.h[k].id != qid[0]);
 	gsc_index_close(other);
 	gsc_index_close(ix);
+
+	flann_adversarial(p, q, base);
 	gsc_desc_free(q[3]);
 }
 
