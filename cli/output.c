@@ -379,8 +379,13 @@ cli_json_string(FILE *f, const char *str)
 			fwrite(s, 1, n, f);
 			s += n;
 		} else {
+			/* Pairs: the byte, the letter of its short escape. */
+			static const char esc[] = "\bb\tt\nn\ff\rr";
+			const char *e = *s ? strchr(esc, *s) : NULL;
 			if (*s == '"' || *s == '\\')
 				fprintf(f, "\\%c", *s);
+			else if (e && (e - esc) % 2 == 0)
+				fprintf(f, "\\%c", e[1]);
 			else if (*s < 0x20 || *s == 0x7f)
 				fprintf(f, "\\u%04x", *s);
 			else

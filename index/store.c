@@ -655,10 +655,17 @@ store_integrity(struct gsc_index *ix)
 		src = sqlite3_step(st);
 	if (src == SQLITE_ROW) {
 		const char *r = (const char *)sqlite3_column_text(st, 0);
-		if (!r || strcmp(r, "ok"))
+		if (!r || strcmp(r, "ok")) {
+			/* One line: SQLite's report has line breaks. */
+			char why[200];
+			snprintf(why, sizeof why, "%s", r ? r : "?");
+			for (char *c = why; *c; c++)
+				if (*c == '\n' || *c == '\r')
+					*c = ' ';
 			rc = ix_fail(ix, GSC_ESCHEMA,
-				     "%s: damaged store (integrity check: %.200s); nothing written",
-				     ix->path, r ? r : "?");
+				     "%s: damaged store (integrity check: %s); nothing written",
+				     ix->path, why);
+		}
 	} else {
 		rc = ix_sqlite(ix, src, "cannot check");
 	}

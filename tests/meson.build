@@ -34,12 +34,16 @@ add_test_setup('valgrind',
     '--suppressions=' + meson.current_source_dir() / 'flann.supp'],
   timeout_multiplier: 20)
 
-make_foreign_db = executable('make-foreign-db', 'make-foreign-db.c',
-  dependencies: [sqlite_dep])
+sqlrun = executable('sqlrun', 'sqlrun.c', dependencies: [sqlite_dep])
 test('index-cli', find_program('test-index-cli.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
-  depends: [make_foreign_db, gsc_index_exe, gsc_query, gsc_gen],
+  depends: [sqlrun, gsc_index_exe, gsc_query, gsc_gen],
   suite: 'cli', timeout: 300)
+# The reproductions of the adversarial run of issue 7, one block a finding.
+test('adversarial', find_program('test-adversarial.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [sqlrun, gsc_index_exe, gsc_query, gsc_gen, gsc_match],
+  suite: 'cli', timeout: 600)
 
 # The store and the search: golden BLOBs, schema checks, the FLANN
 # prefilter, concurrency and crash safety.  Linked statically for the

@@ -1,5 +1,6 @@
 /* test-contour.c: polygon basics, arc-length resampling and the text
  * contour format. */
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "gsc.h"
@@ -108,11 +109,92 @@ test_text(void)
 	rmdir(dir);
 }
 
+/* Writes len bytes to path. */
+static void
+put_file(const char *path, const void *b, size_t len)
+{
+	FILE *f = fopen(path, "wb");
+	require(f && fwrite(b, 1, len, f) == len && fclose(f) == 0);
+}
+
+/* Text contours an adversary writes (issue 7, items 8 to 10): no read may
+ * hang, run away or take in a point it cannot compute with. */
+static void
+test_text_hostile(void)
+{
+	char dir[] = "/tmp/gsc-test-XXXXXX", path[256];
+	require(mkdtemp(dir));
+	snprintf(path, sizeof path, "%s/h.txt", dir);
+	struct gsc_contour *c = NULL;
+	struct gsc_err err;
+	static const struct {
+		const char *text;
+		int rc;
+		const char *msg;
+	} cases[] = {
+		{"0 0\n50 1e22\n10 0\n", GSC_ERANGE, ":2: coordinate out of range"},
+		{"0 0\n50 1e308\n10 0\n", GSC_ERANGE, ":2:"},
+		{"0 0\n50 1e400\n10 0\n", GSC_ERANGE, ":2:"},
+		{"0 0\nnan 1\n10 0\n", GSC_ERANGE, ":2:"},
+		{"0 0\n1 -inf\n10 0\n", GSC_ERANGE, ":2:"},
+		{"0 0\n1e-320 1\n10 0\n", 0, NULL}, /* underflow: a tiny number */
+		{"0 0\n1000000 1\n10 0\n", 0, NULL},
+		{"0 0\n1000001 1\n10 0\n", GSC_ERANGE, ":2:"},
+		{"0 0\r\n0 5\r\n5 0\r\n", 0, NULL},
+		{"0 0\n0 5 0.25 extra\n5 0\n", 0, NULL}, /* gsc-gen's x y u */
+	};
+	for (size_t k = 0; k < sizeof cases / sizeof cases[0]; k++) {
+		put_file(path, cases[k].text, strlen(cases[k].text));
+		int rc = gsc_contour_load_text(path, NULL, &c, &err);
+		assert_eq(rc, cases[k].rc);
+		if (rc && cases[k].msg && !strstr(err.msg, cases[k].msg)) {
+			fprintf(stderr, "  '%s': %s\n", cases[k].text, err.msg);
+			check(0);
+		}
+		gsc_contour_free(c);
+		c = NULL;
+	}
+	/* A NUL byte, a line over the limit, too many lines. */
+	put_file(path, "0 0\n1 1\0\n2 0\n", 13);
+	assert_eq(gsc_contour_load_text(path, NULL, &c, &err), GSC_EFORMAT);
+	check(strstr(err.msg, "NUL") != NULL);
+	char line[GSC_TEXT_LINE_MAX + 40];
+	memset(line, ' ', sizeof line);
+	memcpy(line + sizeof line - 8, "1 1\n0 2\n", 8);
+	put_file(path, line, sizeof line);
+	assert_eq(gsc_contour_load_text(path, NULL, &c, &err), GSC_EFORMAT);
+	check(strstr(err.msg, ":1: line longer than") != NULL);
+	struct gsc_load_opts lo;
+	gsc_load_opts_init(&lo);
+	lo.max_lines = 4;
+	put_file(path, "# a\n0 0\n0 1\n1 0\n", 16);
+	assert_eq(gsc_contour_load_text(path, &lo, &c, &err), 0);
+	gsc_contour_free(c);
+	put_file(path, "# a\n\n0 0\n0 1\n1 0\n", 17);
+	assert_eq(gsc_contour_load_text(path, &lo, &c, &err), GSC_ERANGE);
+	check(strstr(err.msg, "more than 4 lines") != NULL);
+	/* Not regular files: refused at once, never read (a FIFO without a
+	 * writer blocked open(2) forever; /dev/zero never ends). */
+	snprintf(path, sizeof path, "%s/fifo.txt", dir);
+	require(mkfifo(path, 0600) == 0);
+	assert_eq(gsc_contour_load_text(path, NULL, &c, &err), GSC_EIO);
+	check(strstr(err.msg, "is a FIFO") != NULL);
+	assert_eq(gsc_contour_load("/dev/zero", NULL, &c, &err), GSC_EIO);
+	check(strstr(err.msg, "character device") != NULL);
+	assert_eq(gsc_contour_load(dir, NULL, &c, &err), GSC_EIO);
+	check(strstr(err.msg, "is a directory") != NULL);
+	unlink(path);
+	snprintf(path, sizeof path, "%s/h.txt", dir);
+	unlink(path);
+	rmdir(dir);
+}
+
 int
 main(void)
 {
 	test_basics();
 	test_resample();
 	test_text();
+	test_text_hostile();
 	return test_exit();
 }

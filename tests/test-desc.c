@@ -227,6 +227,120 @@ test_options(void)
 	gsc_contour_free(c);
 }
 
+/* The stored-parameter text (issue 7, item 15): a key it lacks takes its
+ * first-version value, an unknown key is a newer writer's (GSC_ESCHEMA),
+ * values are parsed strictly (integers as integers, in range). */
+static void
+test_params_text(void)
+{
+	struct gsc_desc_opts o, d;
+	struct gsc_err err;
+	char buf[1024];
+	gsc_desc_opts_init(&d);
+	d.n_bins = 6;
+	d.w = 4;
+	gsc_desc_opts_format(&d, buf, sizeof buf);
+	assert_eq(gsc_desc_opts_parse(buf, &o, &err), 0);
+	assert_eq(gsc_desc_opts_diff(&o, &d, NULL, 0), 0);
+	/* Missing keys: the first version's values. */
+	assert_eq(gsc_desc_opts_parse("nbins=6", &o, &err), 0);
+	assert_eq(o.n_bins, 6);
+	assert_eq(o.kind, GSC_DESC_GSCSC);
+	assert_eq(o.n_points, 100);
+	assert_eq(o.form, GSC_FORM_TWOSIDED);
+	assert_near(o.unit, 0.3, 0);
+	assert_eq(gsc_desc_opts_parse("", &o, &err), 0);
+	assert_eq(o.n_bins, 8);
+	/* Unknown keys and bad values. */
+	assert_eq(gsc_desc_opts_parse("kind=gsc quant=8", &o, &err), GSC_ESCHEMA);
+	check(strstr(err.msg, "quant") && strstr(err.msg, "newer"));
+	static const char *const bad[] = {
+		"points=-1", "points=+100", "points=1e2", "points=99999999999999999999",
+		"points=5000", "w=9", "nbins=0", "nbins=33", "clip_pos=2", "unit=nan",
+		"unit=inf", "unit=0", "clip=1e309", "cprime=const:x", "cprime=pctl:101",
+		"kind=gsc kind=sc", "form=round", "tau=-1", "points", "signal=0x10",
+	};
+	for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+		int rc = gsc_desc_opts_parse(bad[k], &o, &err);
+		if (rc != GSC_EFORMAT)
+			fprintf(stderr, "  parse '%s' gave %d\n", bad[k], rc);
+		assert_eq(rc, GSC_EFORMAT);
+	}
+}
+
+/* What a descriptor refuses (issue 7, items 8 and 10): points out of
+ * range, a contour too small or too far out, more boundary pixels than
+ * points = 0 allows; what it computes is finite. */
+static void
+test_limits(void)
+{
+	struct gsc_desc_opts o;
+	struct gsc_desc *d = NULL;
+	struct gsc_err err;
+	gsc_desc_opts_init(&o);
+	o.n_points = GSC_DESC_MAX_POINTS + 1;
+	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
+	check(strstr(err.msg, "4096") != NULL);
+	o.n_points = 100;
+	o.unit = 1e308;
+	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
+	gsc_desc_opts_init(&o);
+
+	/* A circle of 64 points with one spike point at distance d. */
+	struct gsc_contour *c = gsc_contour_new(64);
+	require(c);
+	const double spike[] = {1e22, 1e200, 2e6, 999999, 1e5};
+	const int want[] = {GSC_ERANGE, GSC_ERANGE, GSC_ERANGE, 0, 0};
+	for (size_t k = 0; k < sizeof spike / sizeof spike[0]; k++) {
+		for (size_t i = 0; i < 64; i++)
+			c->p[i] = (struct gsc_point){50 + 20 * cos(2 * M_PI * (double)i / 64),
+						     50 + 20 * sin(2 * M_PI * (double)i / 64)};
+		c->p[0].y = spike[k];
+		int rc = gsc_desc_compute(c, &o, &d, &err);
+		assert_eq(rc, want[k]);
+		if (!rc) {
+			for (size_t i = 0; i < d->n * d->dim; i++)
+				if (!isfinite(d->v[i])) {
+					check(0);
+					break;
+				}
+			/* and the match of it with itself is finite, 0 */
+			struct gsc_match_opts mo;
+			gsc_match_opts_init(&mo);
+			for (int m = GSC_MATCHING_BEST; m <= GSC_MATCHING_DP; m++) {
+				mo.matching = (enum gsc_matching)m;
+				double cost = fixture_cost(d, d, &mo, NULL);
+				check(isfinite(cost) && fabs(cost) < 1e-6);
+			}
+		}
+		gsc_desc_free(d);
+		d = NULL;
+	}
+	/* NaN and a vanishingly small shape. */
+	c->p[5].x = NAN;
+	assert_eq(gsc_desc_compute(c, &o, &d, &err), GSC_ERANGE);
+	for (size_t i = 0; i < 64; i++)
+		c->p[i] = (struct gsc_point){1e-300 * cos(2 * M_PI * (double)i / 64),
+					     1e-300 * sin(2 * M_PI * (double)i / 64)};
+	assert_eq(gsc_desc_compute(c, &o, &d, &err), GSC_ESMALL);
+	check(strstr(err.msg, "too small") != NULL);
+	gsc_contour_free(c);
+
+	/* points = 0 on a contour of more points than allowed. */
+	c = gsc_contour_new(GSC_DESC_MAX_POINTS + 1);
+	require(c);
+	for (size_t i = 0; i < c->n; i++)
+		c->p[i] = (struct gsc_point){500 * cos(2 * M_PI * (double)i / (double)c->n),
+					     500 * sin(2 * M_PI * (double)i / (double)c->n)};
+	o.n_points = 0;
+	assert_eq(gsc_desc_compute(c, &o, &d, &err), GSC_ERANGE);
+	check(strstr(err.msg, "points = N") != NULL);
+	o.n_points = 100;
+	assert_eq(gsc_desc_compute(c, &o, &d, &err), 0);
+	gsc_desc_free(d);
+	gsc_contour_free(c);
+}
+
 int
 main(void)
 {
@@ -253,5 +367,7 @@ main(void)
 	test_exact_transforms();
 	test_layout();
 	test_options();
+	test_params_text();
+	test_limits();
 	return test_exit();
 }

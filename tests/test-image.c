@@ -52,6 +52,7 @@ enum png_kind {
 	PNG_GRAY8_ADAM7,
 	PNG_PALETTE4_TRNS,
 	PNG_RGBA,
+	PNG_RGBA_ADAM7, /* alpha, interlaced: decoded whole, not row by row */
 };
 
 static void
@@ -64,7 +65,8 @@ write_png(const char *path, size_t w, size_t h, const unsigned char *gray,
 						  NULL, NULL);
 	png_infop info = png ? png_create_info_struct(png) : NULL;
 	require(png && info);
-	size_t bpp = kind == PNG_GRAY16 ? 2 : kind == PNG_RGBA ? 4 : 1;
+	int rgba = kind == PNG_RGBA || kind == PNG_RGBA_ADAM7;
+	size_t bpp = kind == PNG_GRAY16 ? 2 : rgba ? 4 : 1;
 	unsigned char *buf = malloc(w * h * bpp);
 	png_bytep *rows = malloc(h * sizeof *rows);
 	require(buf && rows);
@@ -109,8 +111,11 @@ write_png(const char *path, size_t w, size_t h, const unsigned char *gray,
 		break;
 	}
 	case PNG_RGBA:
+	case PNG_RGBA_ADAM7:
 		png_set_IHDR(png, info, (png_uint_32)w, (png_uint_32)h, 8,
-			     PNG_COLOR_TYPE_RGB_ALPHA, PNG_INTERLACE_NONE,
+			     PNG_COLOR_TYPE_RGB_ALPHA,
+			     kind == PNG_RGBA_ADAM7 ? PNG_INTERLACE_ADAM7
+						    : PNG_INTERLACE_NONE,
 			     PNG_COMPRESSION_TYPE_DEFAULT,
 			     PNG_FILTER_TYPE_DEFAULT);
 		break;
@@ -118,7 +123,7 @@ write_png(const char *path, size_t w, size_t h, const unsigned char *gray,
 	png_write_info(png, info);
 	if (kind == PNG_GRAY1 || kind == PNG_PALETTE4_TRNS)
 		png_set_packing(png);
-	if (kind == PNG_GRAY8_ADAM7)
+	if (kind == PNG_GRAY8_ADAM7 || kind == PNG_RGBA_ADAM7)
 		png_set_interlace_handling(png);
 	for (size_t i = 0; i < w * h; i++) {
 		unsigned char g = gray[i];
@@ -141,6 +146,7 @@ write_png(const char *path, size_t w, size_t h, const unsigned char *gray,
 			buf[i] = bright ? 1 : (i % 2 ? 2 : 0);
 			break;
 		case PNG_RGBA:
+		case PNG_RGBA_ADAM7:
 			/* Dark pixels are transparent white, bright ones
 			 * opaque light blue. */
 			buf[4 * i] = bright ? 200 : 255;
@@ -425,6 +431,7 @@ test_formats(void)
 		{"adam7.png", 0, PNG_GRAY8_ADAM7},
 		{"palette.png", 0, PNG_PALETTE4_TRNS},
 		{"rgba.png", 0, PNG_RGBA},
+		{"rgba-adam7.png", 0, PNG_RGBA_ADAM7},
 		{"full.gif", 1, GIF_FULL},
 		{"offset.gif", 1, GIF_OFFSET},
 		{"interlaced.gif", 1, GIF_INTERLACED},
@@ -444,7 +451,8 @@ test_formats(void)
 			/* Transparency turns the bright background of a
 			 * dark-on-bright image dark; those variants only make
 			 * sense bright on dark. */
-			if (dob && (fmts[i].kind == PNG_RGBA) && fmts[i].type == 0)
+			if (dob && (fmts[i].kind == PNG_RGBA || fmts[i].kind == PNG_RGBA_ADAM7) &&
+			    fmts[i].type == 0)
 				continue;
 			if (dob && fmts[i].type == 1 &&
 			    fmts[i].kind == GIF_TRANSPARENT)
@@ -876,6 +884,48 @@ test_errors(void)
 	free(gray);
 }
 
+/* Sizes an adversary declares (issue 7, item 10): refused from the header,
+ * before any pixel buffer exists, under the caller's pixel limit. */
+static void
+test_limits(void)
+{
+	char path[PATH_LEN];
+	struct gsc_mask *m = NULL;
+	struct gsc_err err;
+	struct gsc_load_opts lo;
+	unsigned char *gray = shape_gray(0);
+	/* A 39-byte GIF whose logical screen is 16384 x 13056. */
+	static const unsigned char gif[] = {
+		'G', 'I', 'F', '8', '9', 'a', 0x00, 0x40, 0x00, 0x33, 0x00, 0x00, 0x00,
+		0x2c, 0x00, 0x00, 0x00, 0x00, 0x01, 0x00, 0x01, 0x00, 0x80, 0x00, 0x00,
+		0xff, 0xff, 0xff, 0x02, 0x02, 0x44, 0x01, 0x00, 0x3b,
+	};
+	tpath(path, "screen.gif");
+	write_bytes(path, gif, sizeof gif);
+	expect_fail(path, 0, 0, GSC_ERANGE, "16384x13056 = 213909504 pixels");
+	/* A PNG over a lowered limit, and just within it. */
+	tpath(path, "limit.png");
+	write_png(path, SW, SH, gray, PNG_RGBA);
+	gsc_load_opts_init(&lo);
+	lo.max_pixels = SW * SH - 1;
+	assert_eq(gsc_mask_load(path, &lo, &m, &err), GSC_ERANGE);
+	check(strstr(err.msg, "--max-pixels") != NULL && m == NULL);
+	lo.max_pixels = SW * SH;
+	assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
+	gsc_mask_free(m);
+	/* Beyond GSC_MAX_SIDE whatever the limit. */
+	lo.max_pixels = SIZE_MAX;
+	tpath(path, "wide.pgm");
+	write_bytes(path, "P5\n40000 1\n255\n", 15);
+	assert_eq(gsc_mask_load(path, &lo, &m, &err), GSC_ERANGE);
+	/* Not regular files. */
+	tpath(path, "fifo.png");
+	require(mkfifo(path, 0600) == 0);
+	expect_fail(path, 0, 0, GSC_EIO, "is a FIFO, not a regular file");
+	unlink(path);
+	free(gray);
+}
+
 static void
 test_text(void)
 {
@@ -1130,6 +1180,7 @@ main(int argc, char **argv)
 	test_border();
 	test_degenerate();
 	test_errors();
+	test_limits();
 	test_text();
 	test_random(seed);
 	test_kimia();

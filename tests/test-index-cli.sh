@@ -91,9 +91,9 @@ has "no shape named 'L-1.png'" "$T/err"
 # --- bad stores are refused and left untouched
 printf 'hello, not a database at all\n' >"$T/text.db"
 head -c 8192 /dev/urandom >"$T/rand.db"
-"$B/tests/make-foreign-db" "$T/foreign.db" 0 && ok || bad "make-foreign-db"
+"$B/tests/sqlrun" "$T/foreign.db" "CREATE TABLE t(x); INSERT INTO t VALUES (1);" && ok || bad "sqlrun foreign"
 cp "$DB" "$T/newer.db"
-"$B/tests/make-foreign-db" "$T/newer.db" 99 && ok || bad "make-foreign-db newer"
+"$B/tests/sqlrun" "$T/newer.db" "PRAGMA journal_mode = DELETE; PRAGMA user_version = 99;" && ok || bad "sqlrun newer"
 head -c 2000 "$DB" >"$T/trunc.db"
 for f in text rand foreign newer trunc; do
 	cp "$T/$f.db" "$T/$f.orig"

@@ -1858,6 +1858,469 @@ test_matrix(void)
 	gsc_index_close(ix);
 }
 
+/* ---- 10. what the adversarial run found (issue 7) -------------------------- */
+
+/* Compares a file's bytes with a copy taken before. */
+static int
+bytes_same(const char *path, const unsigned char *b0, size_t len0)
+{
+	size_t len;
+	unsigned char *b = file_read(path, &len);
+	int same = (b0 == NULL) == (b == NULL) && len == len0 && (!len || !memcmp(b, b0, len));
+	free(b);
+	return same;
+}
+
+/* Item 3: several processes creating one store at once all succeed, and
+ * the store holds every one's shape; also from an empty file. */
+static void
+test_concurrent_create(void)
+{
+	enum { WRITERS = 4, TRIES = 6 };
+	char p[4096];
+	size_t ok = 0;
+	for (int t = 0; t < 2 * TRIES; t++) {
+		snprintf(p, sizeof p, "%s/race-%d.gsc", tmp_dir, t);
+		if (t >= TRIES)
+			file_write(p, "", 0); /* an empty file, as mktemp leaves */
+		fflush(stdout);
+		fflush(stderr);
+		pid_t kid[WRITERS];
+		for (int w = 0; w < WRITERS; w++) {
+			kid[w] = fork();
+			require(kid[w] >= 0);
+			if (kid[w] == 0) {
+				struct gsc_index *ix = NULL;
+				struct gsc_err e;
+				if (gsc_index_open(p, GSC_INDEX_CREATE, NULL, &ix, &e)) {
+					fprintf(stderr, "  writer %d: %s\n", w, e.msg);
+					_exit(1);
+				}
+				struct shp s = shapes[w];
+				snprintf(s.name, sizeof s.name, "writer-%d", w);
+				int rc = put_shape(ix, &s, s.label);
+				if (rc)
+					fprintf(stderr, "  writer %d: %s\n", w, gsc_index_errmsg(ix));
+				gsc_index_close(ix);
+				_exit(rc ? 2 : 0);
+			}
+		}
+		int all = 1;
+		for (int w = 0; w < WRITERS; w++) {
+			int st = 0;
+			require(waitpid(kid[w], &st, 0) == kid[w]);
+			all &= WIFEXITED(st) && WEXITSTATUS(st) == 0;
+		}
+		struct gsc_index *ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+		all &= shape_count(ix) == WRITERS;
+		gsc_index_close(ix);
+		/* No temporary is left beside it. */
+		DIR *d = opendir(tmp_dir);
+		struct dirent *de;
+		char base[64];
+		snprintf(base, sizeof base, "race-%d.gsc.tmp", t);
+		while (d && (de = readdir(d)))
+			all &= strncmp(de->d_name, base, strlen(base)) != 0;
+		closedir(d);
+		ok += all;
+	}
+	printf("concurrent creation: %zu of %d tries with %d writers complete\n", ok,
+	       2 * TRIES, WRITERS);
+	assert_eq(ok, 2 * TRIES);
+}
+
+/* A store whose creation is still only in its -wal (what a gsc that set
+ * WAL mode before creating the schema left when killed): the child writes
+ * the schema with SQLite directly and exits without closing. */
+static void
+wal_only_store(const char *p)
+{
+	fflush(stdout);
+	fflush(stderr);
+	pid_t pid = fork();
+	require(pid >= 0);
+	if (pid == 0) {
+		sqlite3 *db;
+		char sql[2048], params[1024];
+		gsc_desc_opts_format(&defaults, params, sizeof params);
+		snprintf(sql, sizeof sql,
+			 "PRAGMA journal_mode = WAL; PRAGMA wal_autocheckpoint = 0; BEGIN;"
+			 "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+			 "CREATE TABLE shape(id INTEGER PRIMARY KEY, name TEXT NOT NULL UNIQUE,"
+			 " path TEXT NOT NULL, label TEXT, hash BLOB NOT NULL,"
+			 " contour BLOB NOT NULL, desc BLOB NOT NULL, pooled BLOB NOT NULL,"
+			 " added INTEGER NOT NULL);"
+			 "PRAGMA application_id = 1196639025; PRAGMA user_version = 1;"
+			 "INSERT INTO meta VALUES ('params', '%s'), ('generation', '1'),"
+			 " ('pooled_dim', '%zu'); COMMIT;",
+			 params, gsc_desc_pool_dim(shapes[0].d));
+		if (sqlite3_open(p, &db) || sqlite3_exec(db, sql, NULL, NULL, NULL))
+			_exit(1);
+		_exit(0); /* no close: no checkpoint */
+	}
+	int st = 0;
+	require(waitpid(pid, &st, 0) == pid && WIFEXITED(st) && WEXITSTATUS(st) == 0);
+}
+
+/* A foreign WAL database whose -wal holds data the main file lacks (its
+ * writer was killed): refused with none of the three files changed. */
+static void
+foreign_live_wal(const char *p)
+{
+	fflush(stdout);
+	fflush(stderr);
+	pid_t pid = fork();
+	require(pid >= 0);
+	if (pid == 0) {
+		sqlite3 *db;
+		if (sqlite3_open(p, &db) ||
+		    sqlite3_exec(db,
+				 "PRAGMA journal_mode = WAL; PRAGMA wal_autocheckpoint = 0;"
+				 "CREATE TABLE photo(file TEXT); INSERT INTO photo VALUES ('a.jpg');"
+				 "PRAGMA application_id = 7;",
+				 NULL, NULL, NULL))
+			_exit(1);
+		_exit(0);
+	}
+	int st = 0;
+	require(waitpid(pid, &st, 0) == pid && WIFEXITED(st) && WEXITSTATUS(st) == 0);
+}
+
+/* Items 4 and 15: refusals that leave every byte as it was, and stores of
+ * other versions. */
+static void
+test_refusals(void)
+{
+	char p[4096], w[4200], m[4200];
+	const unsigned ro = GSC_INDEX_READONLY, cr = GSC_INDEX_CREATE;
+
+	tpath(p, "foreign-live.db");
+	foreign_live_wal(p);
+	snprintf(w, sizeof w, "%s-wal", p);
+	snprintf(m, sizeof m, "%s-shm", p);
+	size_t l0, l1, l2;
+	unsigned char *b0 = file_read(p, &l0), *b1 = file_read(w, &l1), *b2 = file_read(m, &l2);
+	require(b1 && l1 > 0);
+	refused("foreign database with a live WAL", p, 0, NULL, GSC_ESCHEMA, "0x7");
+	refused("foreign database with a live WAL, read-only", p, ro, NULL, GSC_ESCHEMA, NULL);
+	refused("foreign database with a live WAL, create", p, cr, NULL, GSC_ESCHEMA, NULL);
+	check(bytes_same(p, b0, l0) && bytes_same(w, b1, l1) && bytes_same(m, b2, l2));
+	free(b0);
+	free(b1);
+	free(b2);
+
+	/* A store whose creation sits in its -wal only is a store. */
+	tpath(p, "wal-only.gsc");
+	wal_only_store(p);
+	b0 = file_read(p, &l0);
+	require(b0 && l0 >= 100 && b0[68] == 0); /* no application id in the main file */
+	free(b0);
+	struct gsc_index *ix = open_ok(p, ro, NULL);
+	assert_eq(shape_count(ix), 0);
+	gsc_index_close(ix);
+	ix = open_ok(p, 0, &defaults);
+	assert_eq(put_shape(ix, &shapes[0], NULL), 0);
+	gsc_index_close(ix);
+
+	/* Damaged meta: refused by readers and writers before anything is
+	 * done (remove used to delete the row, then fail on the bump). */
+	static const struct {
+		const char *what, *sql, *names;
+	} meta[] = {
+		{"no generation", "DELETE FROM meta WHERE key = 'generation';", "generation"},
+		{"generation not a number", "UPDATE meta SET value = '12abc' WHERE key = 'generation';",
+		 "generation"},
+		{"generation 0", "UPDATE meta SET value = '0' WHERE key = 'generation';", "generation"},
+		{"no pooled_dim", "DELETE FROM meta WHERE key = 'pooled_dim';", "pooled_dim"},
+		{"pooled_dim wrong", "UPDATE meta SET value = '7' WHERE key = 'pooled_dim';", "pooled_dim"},
+		{"points -1", "UPDATE meta SET value = replace(value, 'points=100', 'points=-1') WHERE key = 'params';",
+		 "points"},
+	};
+	for (size_t k = 0; k < sizeof meta / sizeof meta[0]; k++) {
+		snprintf(p, sizeof p, "%s/meta-%zu.gsc", tmp_dir, k);
+		ix = open_ok(p, cr, NULL);
+		assert_eq(put_shape(ix, &shapes[1], NULL), 0);
+		gsc_index_close(ix);
+		sql_run(p, meta[k].sql);
+		refused(meta[k].what, p, 0, NULL, GSC_ESCHEMA, meta[k].names);
+		refused(meta[k].what, p, ro, NULL, GSC_ESCHEMA, meta[k].names);
+	}
+
+	/* Item 15: a key the text lacks takes its first-version value; a key
+	 * this gsc does not know, or a newer version, is refused as newer. */
+	tpath(p, "old-params.gsc");
+	ix = open_ok(p, cr, NULL);
+	assert_eq(put_shape(ix, &shapes[2], NULL), 0);
+	gsc_index_close(ix);
+	sql_run(p, "UPDATE meta SET value = replace(value, ' form=two-sided', '') WHERE key = 'params';");
+	ix = open_ok(p, 0, &defaults);
+	struct gsc_desc_opts got;
+	gsc_index_params(ix, &got);
+	assert_eq(got.form, GSC_FORM_TWOSIDED);
+	assert_eq(got.n_bins, 8);
+	gsc_index_close(ix);
+	tpath(p, "new-params.gsc");
+	ix = open_ok(p, cr, NULL);
+	gsc_index_close(ix);
+	sql_run(p, "UPDATE meta SET value = value || ' quant=8' WHERE key = 'params';");
+	refused("unknown parameter", p, 0, NULL, GSC_ESCHEMA, "newer gsc");
+	refused("unknown parameter, read-only", p, ro, NULL, GSC_ESCHEMA, "quant");
+
+	/* A store whose integrity check fails: a writer refuses it whole, a
+	 * reader may still read it.  The shape-name index is pointed at the
+	 * table's own pages. */
+	tpath(p, "broken.gsc");
+	ix = open_ok(p, cr, NULL);
+	for (size_t i = 0; i < 4; i++)
+		assert_eq(put_shape(ix, &shapes[i], NULL), 0);
+	gsc_index_close(ix);
+	sql_run(p, "PRAGMA writable_schema = ON;"
+		   "UPDATE sqlite_schema SET rootpage = (SELECT rootpage FROM sqlite_schema"
+		   " WHERE name = 'meta') WHERE name = 'sqlite_autoindex_shape_1';");
+	refused("integrity check fails", p, 0, NULL, GSC_ESCHEMA, "integrity");
+	ix = open_ok(p, ro, NULL);
+	gsc_index_close(ix);
+}
+
+/* Flips the float at byte offset `at` of column col of shape name to the
+ * bit pattern hex (8 hex digits, little-endian bytes). */
+static void
+blob_poke(const char *path, const char *col, const char *name, size_t at, const char *hex)
+{
+	char sql[512];
+	snprintf(sql, sizeof sql,
+		 "UPDATE shape SET %s = substr(%s, 1, %zu) || x'%s' || substr(%s, %zu)"
+		 " WHERE name = '%s';",
+		 col, col, at, hex, col, at + 5, name);
+	sql_run(path, sql);
+}
+
+/* Item 6: one non-finite float anywhere in a stored descriptor, contour
+ * or pooled vector is reported with the shape's name and the remedy,
+ * never reaches the matching; rebuild repairs descriptors. */
+static void
+test_damaged_rows(void)
+{
+	char p[4096];
+	struct gsc_query_opts qo;
+	struct gsc_query_hit h[5];
+	size_t nh;
+	gsc_query_opts_init(&qo);
+	qo.exact = 1;
+	const size_t n = shapes[3].d->n, dim = shapes[3].d->dim;
+	/* desc BLOB: perimeter (f64 at 16), a point, an arc position, a
+	 * value; NaN, +inf and -inf. */
+	const struct {
+		size_t at;
+		const char *hex;
+	} hit[] = {
+		{16, "000000000000F87F"}, {24 + 8 * 7, "0000807F"}, {24 + 8 * n + 4 * 9, "0000C07F"},
+		{24 + 12 * n + 4 * (3 * dim + 5), "0000807F"},
+		{24 + 12 * n + 4 * (n * dim - 1), "000080FF"},
+	};
+	for (size_t k = 0; k < sizeof hit / sizeof hit[0]; k++) {
+		snprintf(p, sizeof p, "%s/damaged-%zu.gsc", tmp_dir, k);
+		struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+		for (size_t i = 0; i < 6; i++)
+			assert_eq(put_shape(ix, &shapes[i], NULL), 0);
+		gsc_index_close(ix);
+		if (k == 0) {
+			/* (the perimeter is 8 bytes) */
+			char sql[512];
+			snprintf(sql, sizeof sql,
+				 "UPDATE shape SET desc = substr(desc, 1, 16) || x'%s' ||"
+				 " substr(desc, 25) WHERE name = '%s';",
+				 hit[k].hex, shapes[3].name);
+			sql_run(p, sql);
+		} else {
+			blob_poke(p, "desc", shapes[3].name, hit[k].at, hit[k].hex);
+		}
+		ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+		assert_eq(gsc_query_run(ix, shapes[0].d, &qo, h, &nh), GSC_EFORMAT);
+		check(strstr(gsc_index_errmsg(ix), shapes[3].name) != NULL);
+		check(strstr(gsc_index_errmsg(ix), "rebuild") != NULL);
+		struct gsc_index_all *a = NULL;
+		assert_eq(gsc_index_all_load(ix, &a), GSC_EFORMAT);
+		check(a == NULL);
+		struct gsc_index_shape *sh = NULL;
+		assert_eq(gsc_index_get(ix, shapes[3].name, GSC_GET_DESC, &sh), GSC_EFORMAT);
+		gsc_index_close(ix);
+		/* rebuild recomputes the descriptors from the contours. */
+		ix = open_ok(p, 0, NULL);
+		assert_eq(gsc_index_rebuild(ix, &defaults, NULL, NULL), 0);
+		assert_eq(gsc_query_run(ix, shapes[3].d, &qo, h, &nh), 0);
+		assert_eq(nh, 5);
+		assert_near(h[0].cost, 0, 1e-9);
+		gsc_index_close(ix);
+	}
+
+	/* A damaged pooled vector: the check a writer runs first names it. */
+	tpath(p, "damaged-pooled.gsc");
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	for (size_t i = 0; i < 6; i++)
+		assert_eq(put_shape(ix, &shapes[i], NULL), 0);
+	assert_eq(gsc_index_check(ix), 0);
+	gsc_index_close(ix);
+	blob_poke(p, "pooled", shapes[2].name, 8, "0000C07F");
+	ix = open_ok(p, 0, NULL);
+	assert_eq(gsc_index_check(ix), GSC_EFORMAT);
+	check(strstr(gsc_index_errmsg(ix), shapes[2].name) != NULL);
+	qo.exact = 0;
+	assert_eq(gsc_query_run(ix, shapes[0].d, &qo, h, &nh), GSC_EFORMAT);
+	assert_eq(gsc_index_rebuild(ix, &defaults, NULL, NULL), 0);
+	assert_eq(gsc_index_check(ix), 0);
+	assert_eq(gsc_query_run(ix, shapes[2].d, &qo, h, &nh), 0);
+	gsc_index_close(ix);
+
+	/* A damaged contour: rebuild refuses, naming the shape and what to
+	 * do, and changes nothing. */
+	blob_poke(p, "contour", shapes[4].name, 12 + 8 * 3, "0000C07F");
+	size_t len;
+	unsigned char *b = file_read(p, &len);
+	ix = open_ok(p, 0, NULL);
+	assert_eq(gsc_index_rebuild(ix, &defaults, NULL, NULL), GSC_EFORMAT);
+	check(strstr(gsc_index_errmsg(ix), shapes[4].name) != NULL);
+	check(strstr(gsc_index_errmsg(ix), "remove") != NULL);
+	assert_eq(gsc_index_remove(ix, shapes[4].name), 0);
+	assert_eq(gsc_index_rebuild(ix, &defaults, NULL, NULL), 0);
+	gsc_index_close(ix);
+	check(!bytes_same(p, b, len));
+	free(b);
+}
+
+/* Item 5: queries during rebuilds by another process, each in one read
+ * snapshot: the parameters they compute the query with are those of the
+ * descriptors they are matched against, always.  A writer whose handle
+ * predates a rebuild is told so instead of storing stale descriptors. */
+static void
+test_snapshot(void)
+{
+	char p[4096];
+	tpath(p, "rebuilt.gsc");
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	for (size_t i = 0; i < 12; i++)
+		assert_eq(put_shape(ix, &shapes[i], NULL), 0);
+	gsc_index_close(ix);
+	struct gsc_desc_opts o6 = defaults;
+	o6.n_bins = 6;
+	fflush(stdout);
+	fflush(stderr);
+	pid_t pid = fork();
+	require(pid >= 0);
+	if (pid == 0) {
+		struct gsc_index *w = NULL;
+		if (gsc_index_open(p, 0, NULL, &w, NULL))
+			_exit(1);
+		for (int k = 0; k < 30; k++)
+			if (gsc_index_rebuild(w, k % 2 ? &defaults : &o6, NULL, NULL))
+				_exit(2);
+		gsc_index_close(w);
+		_exit(0);
+	}
+	struct gsc_query_opts qo;
+	gsc_query_opts_init(&qo);
+	qo.top = 3;
+	size_t queries = 0, failures = 0, seen6 = 0;
+	int st = 0;
+	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+	while (waitpid(pid, &st, WNOHANG) == 0) {
+		struct gsc_desc_opts now;
+		struct gsc_desc *q = NULL;
+		struct gsc_query_hit h[3];
+		size_t nh;
+		int rc = gsc_index_read_begin(ix);
+		gsc_index_params(ix, &now);
+		seen6 += now.n_bins == 6;
+		if (!rc)
+			rc = gsc_desc_compute(shapes[5].c, &now, &q, NULL);
+		if (!rc)
+			rc = gsc_query_run(ix, q, &qo, h, &nh);
+		if (rc)
+			fprintf(stderr, "  snapshot query: %s\n", gsc_index_errmsg(ix));
+		gsc_index_read_end(ix);
+		gsc_desc_free(q);
+		failures += rc != 0;
+		queries++;
+	}
+	gsc_index_close(ix);
+	check(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+	printf("queries during rebuilds: %zu, %zu failed, %zu saw the other parameters\n",
+	       queries, failures, seen6);
+	assert_eq(failures, 0);
+
+	/* A writer opened before a rebuild by another handle. */
+	struct gsc_index *a = open_ok(p, 0, NULL), *b = open_ok(p, 0, NULL);
+	struct gsc_desc_opts pa;
+	gsc_index_params(a, &pa);
+	assert_eq(gsc_index_rebuild(b, pa.n_bins == 6 ? &defaults : &o6, NULL, NULL), 0);
+	gsc_index_close(b);
+	assert_eq(gsc_index_begin(a), GSC_ESTALE);
+	check(strstr(gsc_index_errmsg(a), "rebuild") != NULL);
+	/* The handle has the new parameters now: a descriptor of the old
+	 * ones is refused. */
+	struct shp s = shapes[20];
+	assert_eq(put_shape(a, &s, NULL), GSC_EPARAM);
+	gsc_index_close(a);
+}
+
+/* Item 13: a store in a folder its reader cannot write (a read-only
+ * mount, another user's store) is read, immutable; a writer is told. */
+static void
+test_readonly(void)
+{
+	char dir[4096], p[4200];
+	tpath(dir, "ro");
+	require(mkdir(dir, 0755) == 0);
+	snprintf(p, sizeof p, "%s/s.gsc", dir);
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	for (size_t i = 0; i < 6; i++)
+		assert_eq(put_shape(ix, &shapes[i], NULL), 0);
+	gsc_index_close(ix);
+	check(!sidecar_exists(p, "-wal") && !sidecar_exists(p, "-shm"));
+	require(chmod(p, 0444) == 0 && chmod(dir, 0555) == 0 && chmod(tmp_dir, 0755) == 0);
+	fflush(stdout);
+	fflush(stderr);
+	pid_t pid = fork();
+	require(pid >= 0);
+	if (pid == 0) {
+		/* As root, permissions do not bind: become nobody. */
+		if (geteuid() == 0 && (setgid(65534) || setuid(65534)))
+			_exit(9);
+		struct gsc_index *r = NULL;
+		struct gsc_err e;
+		if (gsc_index_open(p, GSC_INDEX_READONLY, NULL, &r, &e)) {
+			fprintf(stderr, "  read-only open: %s\n", e.msg);
+			_exit(1);
+		}
+		struct gsc_index_info in;
+		struct gsc_query_opts qo;
+		struct gsc_query_hit h[5];
+		size_t nh;
+		gsc_query_opts_init(&qo);
+		if (gsc_index_info(r, &in) || in.shapes != 6 ||
+		    gsc_query_run(r, shapes[1].d, &qo, h, &nh) || nh != 5) {
+			fprintf(stderr, "  read-only reads: %s\n", gsc_index_errmsg(r));
+			_exit(2);
+		}
+		gsc_index_close(r);
+		int rc = gsc_index_open(p, 0, NULL, &r, &e);
+		if (rc != GSC_EIO || !strstr(e.msg, "read-only")) {
+			fprintf(stderr, "  read-only write open gave %d: %s\n", rc, e.msg);
+			_exit(3);
+		}
+		_exit(0);
+	}
+	int st = 0;
+	require(waitpid(pid, &st, 0) == pid);
+	check(WIFEXITED(st) && WEXITSTATUS(st) == 0);
+	if (WIFEXITED(st) && WEXITSTATUS(st))
+		fprintf(stderr, "  read-only child exited %d\n", WEXITSTATUS(st));
+	check(!sidecar_exists(p, "-wal") && !sidecar_exists(p, "-shm"));
+	require(chmod(dir, 0755) == 0 && chmod(tmp_dir, 0700) == 0);
+	unlink(p);
+	rmdir(dir);
+}
+
 /* ---- main ------------------------------------------------------------------ */
 
 int
@@ -1888,6 +2351,11 @@ main(int argc, char **argv)
 	test_crash();
 	test_eval();
 	test_matrix();
+	test_concurrent_create();
+	test_refusals();
+	test_damaged_rows();
+	test_snapshot();
+	test_readonly();
 
 	for (size_t i = 0; i < n_shapes; i++) {
 		gsc_contour_free(shapes[i].c);

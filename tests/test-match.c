@@ -190,9 +190,79 @@ test_bending(void)
 	}
 }
 
+/* Issue 7, items 6 to 8: out-of-range options are refused with their
+ * range; descriptors with non-finite values, or values whose squares
+ * overflow, give GSC_ERANGE in every matching mode (the DP used to abort
+ * on assert(isfinite(occlusion))), never a non-finite cost. */
+static void
+test_hostile(void)
+{
+	struct gsc_contour *ca = fixture_shape("hand", 0, 1, 256, 256, 0, NULL);
+	struct gsc_desc_opts o;
+	struct gsc_match_opts mo;
+	struct gsc_err err;
+	double c;
+	gsc_desc_opts_init(&o);
+	struct gsc_desc *da = fixture_desc(ca, &o), *db = fixture_desc(ca, &o);
+	struct gsc_match_ws *ws = gsc_match_ws_new();
+	require(ws);
+
+	const struct {
+		double *field;
+		double bad;
+		const char *name;
+	} opt[] = {
+		{&mo.occlusion, 1e308, "occlusion"}, {&mo.occlusion, -1, "occlusion"},
+		{&mo.sc_weight, 1e38, "sc-weight"},  {&mo.sc_weight, NAN, "sc-weight"},
+		{&mo.c1, 1e7, "c1"},                 {&mo.c2, INFINITY, "c2"},
+		{&mo.penalty, -0.5, "penalty"},
+	};
+	for (size_t k = 0; k < sizeof opt / sizeof opt[0]; k++) {
+		gsc_match_opts_init(&mo);
+		mo.symmetric = k % 2;
+		*opt[k].field = opt[k].bad;
+		assert_eq(gsc_match_opts_check(&mo, &err), GSC_ERANGE);
+		check(strstr(err.msg, opt[k].name) && strstr(err.msg, "range"));
+		assert_eq(gsc_match(ws, da, db, &mo, &c, NULL, NULL, &err), GSC_ERANGE);
+	}
+	gsc_match_opts_init(&mo);
+	mo.occlusion = GSC_MATCH_MAX_OCCLUSION;
+	mo.sc_weight = GSC_MATCH_MAX_SC_WEIGHT;
+	assert_eq(gsc_match(ws, da, db, &mo, &c, NULL, NULL, &err), 0);
+	check(isfinite(c));
+
+	/* One bad value in b, in each matching mode, mirrored and not. */
+	static const float bad[] = {NAN, INFINITY, -INFINITY, 1e30f, -3e38f};
+	uint32_t to[4096];
+	for (size_t v = 0; v < sizeof bad / sizeof bad[0]; v++)
+		for (int m = GSC_MATCHING_BEST; m <= GSC_MATCHING_DP; m++) {
+			gsc_match_opts_init(&mo);
+			mo.matching = (enum gsc_matching)m;
+			mo.mirror = (int)v % 2;
+			mo.symmetric = m == GSC_MATCHING_BEST;
+			size_t at = (v * 37 + (size_t)m * 11) % db->n * db->dim + (size_t)m;
+			float keep = db->v[at];
+			db->v[at] = bad[v];
+			c = 12345;
+			int rc = gsc_match(ws, da, db, &mo, &c, to, NULL, &err);
+			db->v[at] = keep;
+			/* Finite huge values may still give a finite cost for
+			 * best match (a row minimum ignores them): then it must
+			 * be finite. */
+			check(rc == GSC_ERANGE || (rc == 0 && isfinite(c)));
+			if (rc)
+				check(strstr(err.msg, "not finite") != NULL);
+		}
+	gsc_match_ws_free(ws);
+	gsc_desc_free(da);
+	gsc_desc_free(db);
+	gsc_contour_free(ca);
+}
+
 int
 main(void)
 {
+	test_hostile();
 	test_self();
 	test_options();
 	test_bending();
