@@ -11,6 +11,11 @@ add_project_arguments('-D_POSIX_C_SOURCE=200809L', '-D_DEFAULT_SOURCE',
 add_project_arguments(cc.get_supported_arguments(['-O3', '-ffp-contract=fast', '-fopenmp-simd']),
   language: 'c')
 
+if get_option('fuzz')
+  # Coverage for libFuzzer in every object; the harnesses link the runtime.
+  add_project_arguments('-fsanitize=fuzzer-no-link', language: 'c')
+endif
+
 m_dep = cc.find_library('m', required: false)
 thread_dep = dependency('threads')
 png_dep = dependency('libpng')
@@ -23,3 +28,4 @@ subdir('index')
 subdir('cli')
 subdir('bench')
 subdir('tests')
+subdir('tests/fuzz')

@@ -28,6 +28,12 @@ test('kimia99', eval_core, args: ['--expect-min', '965', data_dir / 'kimia99'],
 test('kimia216', eval_core, args: ['--expect-min', '2250', data_dir / 'kimia216'],
   suite: 'data', timeout: 300)
 
+# In a sanitizer build (tests/sanitize.sh makes one): every report fatal.
+add_test_setup('asan',
+  env: ['ASAN_OPTIONS=abort_on_error=1:detect_leaks=1:strict_string_checks=1',
+    'UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1',
+    'LSAN_OPTIONS=suppressions=' + meson.current_source_dir() / 'lsan.supp'])
+
 add_test_setup('valgrind',
   exe_wrapper: ['valgrind', '--error-exitcode=99', '--leak-check=full',
     '--errors-for-leak-kinds=definite', '-q',
@@ -52,3 +58,12 @@ exe = executable('test-index', 'test-index.c',
   c_args: test_args,
   dependencies: [gsc_index_static_dep])
 test('index', exe, suite: 'unit', timeout: 300)
+
+# The unit suite under ASan and UBSan, and the fuzzers for a bounded time,
+# each in a build of its own beside this one (see the scripts).
+test('sanitize', find_program('sanitize.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  suite: 'sanitize', timeout: 3600, is_parallel: false)
+test('fuzz', find_program('fuzz/run.sh'),
+  args: [meson.project_build_root(), meson.project_source_root(), '15'],
+  suite: 'fuzz', timeout: 1800, is_parallel: false)

@@ -1,0 +1,52 @@
+/* fuzz-blob: libFuzzer harness for the store's BLOB decoders (descriptor,
+ * contour, pooled vector: blob.c), the bytes a damaged or hostile store
+ * hands back.  A decoded descriptor is finite by contract: it is matched
+ * with itself in every mode, which must not abort and must give a finite
+ * cost or an error. */
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+
+#include "index-priv.h"
+
+int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
+
+int
+LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
+{
+	struct gsc_err err;
+	struct gsc_desc *d = NULL;
+	struct gsc_contour *c = NULL;
+	float v[64];
+	if (blob_desc_decode(data, size, &d, &err) == 0) {
+		for (size_t k = 0; k < d->n * d->dim; k++)
+			if (!isfinite(d->v[k]))
+				abort();
+		/* Matching is quadratic: only the small ones. */
+		if (d->n <= 256) {
+			struct gsc_match_ws *ws = gsc_match_ws_new();
+			struct gsc_match_opts mo;
+			double cost;
+			gsc_match_opts_init(&mo);
+			for (int m = GSC_MATCHING_BEST; ws && m <= GSC_MATCHING_DP; m++) {
+				mo.matching = (enum gsc_matching)m;
+				mo.mirror = m & 1;
+				if (gsc_match(ws, d, d, &mo, &cost, NULL, NULL, &err) == 0 &&
+				    !isfinite(cost))
+					abort();
+			}
+			gsc_match_ws_free(ws);
+		}
+		gsc_desc_free(d);
+	}
+	if (blob_contour_decode(data, size, &c, &err) == 0) {
+		if (c->n < 3)
+			abort();
+		gsc_contour_free(c);
+	}
+	if (size % 4 == 0 && size / 4 <= 64 && blob_floats_decode(data, size, v, size / 4) == 0)
+		for (size_t k = 0; k < size / 4; k++)
+			if (!isfinite(v[k]))
+				abort();
+	return 0;
+}
