@@ -28,6 +28,7 @@
  * its C', the bin layout and count, and the form. */
 #include <errno.h>
 #include <float.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <math.h>
 #include <stdlib.h>
@@ -321,6 +322,20 @@ gsc_desc_free(struct gsc_desc *d)
 	free(d);
 }
 
+/* Whether every float is finite: the exponent bits of a NaN or an
+ * infinity are all ones.  Branch-free, so that it vectorises. */
+static int
+desc_all_finite(const float *v, size_t n)
+{
+	uint32_t bad = 0;
+	for (size_t k = 0; k < n; k++) {
+		uint32_t b;
+		memcpy(&b, &v[k], 4);
+		bad |= (uint32_t)((b & 0x7f800000u) == 0x7f800000u);
+	}
+	return !bad;
+}
+
 int
 gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		 struct gsc_desc **out, struct gsc_err *err)
@@ -476,15 +491,9 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 out:
 	/* Whatever the contour, no non-finite value leaves: everything
 	 * downstream (matching, the store) may rely on finite descriptors. */
-	if (!rc && d) {
-		for (size_t k = 0; k < d->n * d->dim; k++)
-			if (!isfinite(d->v[k])) {
-				rc = gsc_err_set(err, GSC_ERANGE,
-						 "contour is numerically degenerate "
-						 "(non-finite descriptor)");
-				break;
-			}
-	}
+	if (!rc && d && !desc_all_finite(d->v, d->n * d->dim))
+		rc = gsc_err_set(err, GSC_ERANGE,
+				 "contour is numerically degenerate (non-finite descriptor)");
 	if (rc) {
 		gsc_desc_free(d);
 		d = NULL;

@@ -580,14 +580,14 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		double sc;
 		int rc;
 		match_add_terms(A, na, nb, ws->da, ws->db, c1, c2, nanch);
-		double occ = o->occlusion * (double)mean;
-		if (!(occ <= FLT_MAX))
+		/* In float, as always: the costs stay bit for bit. */
+		float occ = (float)o->occlusion * mean;
+		if (!isfinite(occ))
 			return GSC_ERANGE;
 		if (o->matching == GSC_MATCHING_HUNGARIAN)
 			rc = assign_hungarian(ws->as, A, na, nb, t, &sc);
 		else
-			rc = assign_dp_cyclic(ws->as, A, na, nb, (float)occ, mirrored,
-					      t, &sc);
+			rc = assign_dp_cyclic(ws->as, A, na, nb, occ, mirrored, t, &sc);
 		if (rc)
 			return rc;
 		cost = sc;

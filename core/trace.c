@@ -63,7 +63,8 @@ trace_step(size_t p, const ptrdiff_t off[8], int d)
 	return (size_t)((ptrdiff_t)p + off[d]);
 }
 
-/* The breadth-first queue: a ring of padded indices, grown on demand. */
+/* The breadth-first queue: a ring of padded indices, grown on demand; its
+ * capacity is a power of two, so that wrapping is a mask. */
 struct trace_ring {
 	uint32_t *q;
 	size_t cap, head, len;
@@ -83,13 +84,13 @@ trace_ring_push(struct trace_ring *r, size_t p)
 			return GSC_ENOMEM;
 		/* Unwrap into the new ring. */
 		for (size_t i = 0; i < r->len; i++)
-			nq[i] = r->q[(r->head + i) % r->cap];
+			nq[i] = r->q[(r->head + i) & (r->cap - 1)];
 		free(r->q);
 		r->q = nq;
 		r->cap = ncap;
 		r->head = 0;
 	}
-	r->q[(r->head + r->len) % r->cap] = (uint32_t)p;
+	r->q[(r->head + r->len) & (r->cap - 1)] = (uint32_t)p;
 	r->len++;
 	return 0;
 }
@@ -110,7 +111,7 @@ trace_flood(unsigned char *pad, size_t seed, const ptrdiff_t off[8],
 	while (r->len) {
 		size_t p = r->q[r->head];
 
-		r->head = (r->head + 1) % r->cap;
+		r->head = (r->head + 1) & (r->cap - 1);
 		r->len--;
 		for (d = 0; d < 8; d++) {
 			size_t q = trace_step(p, off, d);
