@@ -1929,11 +1929,11 @@ test_concurrent_create(void)
 	assert_eq(ok, 2 * TRIES);
 }
 
-/* A store whose creation is still only in its -wal (what a gsc that set
- * WAL mode before creating the schema left when killed): the child writes
- * the schema with SQLite directly and exits without closing. */
+/* Runs sql on path in a child that exits without closing the database, so
+ * that a WAL database keeps a -wal holding what its main file lacks (what
+ * a killed writer leaves). */
 static void
-wal_only_store(const char *p)
+sql_run_killed(const char *path, const char *sql)
 {
 	fflush(stdout);
 	fflush(stderr);
@@ -1941,20 +1941,7 @@ wal_only_store(const char *p)
 	require(pid >= 0);
 	if (pid == 0) {
 		sqlite3 *db;
-		char sql[2048], params[1024];
-		gsc_desc_opts_format(&defaults, params, sizeof params);
-		snprintf(sql, sizeof sql,
-			 "PRAGMA journal_mode = WAL; PRAGMA wal_autocheckpoint = 0; BEGIN;"
-			 "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
-			 "CREATE TABLE shape(id INTEGER PRIMARY KEY, name TEXT NOT NULL UNIQUE,"
-			 " path TEXT NOT NULL, label TEXT, hash BLOB NOT NULL,"
-			 " contour BLOB NOT NULL, desc BLOB NOT NULL, pooled BLOB NOT NULL,"
-			 " added INTEGER NOT NULL);"
-			 "PRAGMA application_id = 1196639025; PRAGMA user_version = 1;"
-			 "INSERT INTO meta VALUES ('params', '%s'), ('generation', '1'),"
-			 " ('pooled_dim', '%zu'); COMMIT;",
-			 params, gsc_desc_pool_dim(shapes[0].d));
-		if (sqlite3_open(p, &db) || sqlite3_exec(db, sql, NULL, NULL, NULL))
+		if (sqlite3_open(path, &db) || sqlite3_exec(db, sql, NULL, NULL, NULL))
 			_exit(1);
 		_exit(0); /* no close: no checkpoint */
 	}
@@ -1962,28 +1949,25 @@ wal_only_store(const char *p)
 	require(waitpid(pid, &st, 0) == pid && WIFEXITED(st) && WEXITSTATUS(st) == 0);
 }
 
-/* A foreign WAL database whose -wal holds data the main file lacks (its
- * writer was killed): refused with none of the three files changed. */
+/* A store whose creation is still only in its -wal (what a gsc that set
+ * WAL mode before creating the schema left when killed). */
 static void
-foreign_live_wal(const char *p)
+wal_only_store(const char *p)
 {
-	fflush(stdout);
-	fflush(stderr);
-	pid_t pid = fork();
-	require(pid >= 0);
-	if (pid == 0) {
-		sqlite3 *db;
-		if (sqlite3_open(p, &db) ||
-		    sqlite3_exec(db,
-				 "PRAGMA journal_mode = WAL; PRAGMA wal_autocheckpoint = 0;"
-				 "CREATE TABLE photo(file TEXT); INSERT INTO photo VALUES ('a.jpg');"
-				 "PRAGMA application_id = 7;",
-				 NULL, NULL, NULL))
-			_exit(1);
-		_exit(0);
-	}
-	int st = 0;
-	require(waitpid(pid, &st, 0) == pid && WIFEXITED(st) && WEXITSTATUS(st) == 0);
+	char sql[2048], params[1024];
+	gsc_desc_opts_format(&defaults, params, sizeof params);
+	snprintf(sql, sizeof sql,
+		 "PRAGMA journal_mode = WAL; PRAGMA wal_autocheckpoint = 0; BEGIN;"
+		 "CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);"
+		 "CREATE TABLE shape(id INTEGER PRIMARY KEY, name TEXT NOT NULL UNIQUE,"
+		 " path TEXT NOT NULL, label TEXT, hash BLOB NOT NULL,"
+		 " contour BLOB NOT NULL, desc BLOB NOT NULL, pooled BLOB NOT NULL,"
+		 " added INTEGER NOT NULL);"
+		 "PRAGMA application_id = 1196639025; PRAGMA user_version = 1;"
+		 "INSERT INTO meta VALUES ('params', '%s'), ('generation', '1'),"
+		 " ('pooled_dim', '%zu'); COMMIT;",
+		 params, gsc_desc_pool_dim(shapes[0].d));
+	sql_run_killed(p, sql);
 }
 
 /* Items 4 and 15: refusals that leave every byte as it was, and stores of
@@ -1994,8 +1978,12 @@ test_refusals(void)
 	char p[4096], w[4200], m[4200];
 	const unsigned ro = GSC_INDEX_READONLY, cr = GSC_INDEX_CREATE;
 
+	/* A foreign WAL database whose -wal holds data the main file lacks:
+	 * refused with none of the three files changed. */
 	tpath(p, "foreign-live.db");
-	foreign_live_wal(p);
+	sql_run_killed(p, "PRAGMA journal_mode = WAL; PRAGMA wal_autocheckpoint = 0;"
+			  "CREATE TABLE photo(file TEXT); INSERT INTO photo VALUES ('a.jpg');"
+			  "PRAGMA application_id = 7;");
 	snprintf(w, sizeof w, "%s-wal", p);
 	snprintf(m, sizeof m, "%s-shm", p);
 	size_t l0, l1, l2;

@@ -7,6 +7,7 @@
 #include <stdint.h>
 #include <stdlib.h>
 
+#include "fuzz.h"
 #include "index-priv.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
@@ -23,20 +24,8 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 			if (!isfinite(d->v[k]))
 				abort();
 		/* Matching is quadratic: only the small ones. */
-		if (d->n <= 256) {
-			struct gsc_match_ws *ws = gsc_match_ws_new();
-			struct gsc_match_opts mo;
-			double cost;
-			gsc_match_opts_init(&mo);
-			for (int m = GSC_MATCHING_BEST; ws && m <= GSC_MATCHING_DP; m++) {
-				mo.matching = (enum gsc_matching)m;
-				mo.mirror = m & 1;
-				if (gsc_match(ws, d, d, &mo, &cost, NULL, NULL, &err) == 0 &&
-				    !isfinite(cost))
-					abort();
-			}
-			gsc_match_ws_free(ws);
-		}
+		if (d->n <= 256)
+			fuzz_self_match(d);
 		gsc_desc_free(d);
 	}
 	if (blob_contour_decode(data, size, &c, &err) == 0) {

@@ -7,7 +7,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 
-#include "gsc.h"
+#include "fuzz.h"
 #include "image-priv.h"
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
@@ -37,17 +37,7 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 	o.n_points = 32;
 	o.n_signal = 64;
 	if (gsc_desc_compute(c, &o, &d, &err) == 0) {
-		struct gsc_match_ws *ws = gsc_match_ws_new();
-		struct gsc_match_opts mo;
-		double cost;
-		gsc_match_opts_init(&mo);
-		for (int m = GSC_MATCHING_BEST; ws && m <= GSC_MATCHING_DP; m++) {
-			mo.matching = (enum gsc_matching)m;
-			if (gsc_match(ws, d, d, &mo, &cost, NULL, NULL, &err) == 0 &&
-			    !isfinite(cost))
-				abort();
-		}
-		gsc_match_ws_free(ws);
+		fuzz_self_match(d);
 		gsc_desc_free(d);
 	}
 	gsc_contour_free(c);
