@@ -337,6 +337,26 @@ desc_all_finite(const float *v, size_t n)
 }
 
 int
+gsc_desc_check(const struct gsc_desc *d, struct gsc_err *err)
+{
+	enum gsc_metric want = d->kind == GSC_DESC_SC ? GSC_METRIC_CHI2
+			       : d->kind == GSC_DESC_GSCSC ? GSC_METRIC_MIXED : GSC_METRIC_L2;
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->dim - SC_DIM : d->dim;
+	int ok = d->kind <= GSC_DESC_GSCSC && d->form <= GSC_FORM_TWOSIDED &&
+		 d->metric == want && d->n > 0 && d->dim > 0 && d->v && d->s && d->p;
+	if (ok && d->kind == GSC_DESC_SC)
+		ok = d->dim == SC_DIM && d->split == SC_DIM;
+	else if (ok)
+		ok = (d->kind != GSC_DESC_GSCSC || (d->dim > SC_DIM && d->split == g)) &&
+		     (d->kind == GSC_DESC_GSCSC || d->split == d->dim) &&
+		     (d->form != GSC_FORM_TWOSIDED || g % 2 == 0);
+	return ok ? 0
+		  : gsc_err_set(err, GSC_EFORMAT,
+				"descriptor fields disagree (kind %d, form %d, %zu points of %zu floats, split %zu)",
+				(int)d->kind, (int)d->form, d->n, d->dim, d->split);
+}
+
+int
 gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		 struct gsc_desc **out, struct gsc_err *err)
 {

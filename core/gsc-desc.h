@@ -140,6 +140,14 @@ GSC_API int gsc_desc_compute(const struct gsc_contour *c,
 			     struct gsc_desc **out, struct gsc_err *err);
 GSC_API void gsc_desc_free(struct gsc_desc *d);
 
+/* Whether the fields of d agree with each other as gsc_desc_compute makes
+ * them (a shape context has 60 floats a point; gsc+sc splits after the
+ * geodesic part, which a two-sided form makes even; metric, n and dim
+ * non-zero): for descriptors read from elsewhere (a store, a caller's
+ * arrays) before anything indexes them by those fields.  GSC_EFORMAT with
+ * a message, or 0. */
+GSC_API int gsc_desc_check(const struct gsc_desc *d, struct gsc_err *err);
+
 /* Pooled descriptor: a fixed-length summary of a shape for prefiltering
  * candidates before the full correspondence cost.  For the curvature
  * descriptors, the 10, 30, 50, 70 and 90% quantiles across points of each

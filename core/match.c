@@ -250,7 +250,9 @@ match_check(const struct gsc_desc *a, const struct gsc_desc *b,
 				   (int)a->kind, (int)b->kind, a->dim, b->dim);
 	if (a->n == 0 || b->n == 0)
 		return gsc_err_set(err, GSC_EINVAL, "empty descriptor");
-	return 0;
+	/* The mirror and the mixed metric index rows by these fields. */
+	int rc = gsc_desc_check(a, err);
+	return rc ? rc : gsc_desc_check(b, err);
 }
 
 MATCH_CLONES static double

@@ -191,6 +191,11 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 		return gsc_err_set(err, GSC_EFORMAT,
 				   "descriptor BLOB: a value is not finite or out of range");
 	}
+	struct gsc_err e2;
+	if (gsc_desc_check(d, &e2)) {
+		gsc_desc_free(d);
+		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: %s", e2.msg);
+	}
 	*out = d;
 	return 0;
 }
