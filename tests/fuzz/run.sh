@@ -47,7 +47,8 @@ for h in $names; do
 	else
 		fail=$((fail + 1))
 		tail -n 40 "$work.log"
-		echo "fuzz-$h: FAILED (exit $st); input kept as $F/crash-$h-*"
+		mv "$work.log" "$F/fuzz-$h.log"
+		echo "fuzz-$h: FAILED (exit $st); input kept as $F/crash-$h-*, log as $F/fuzz-$h.log"
 	fi
 	rm -rf "$work" "$work.log"
 done
