@@ -138,9 +138,14 @@ cli_load_gen(const char *spec, const struct gsc_load_opts *lo,
 			return gsc_err_set(err, GSC_ERANGE,
 					   "%s: unknown key '%s' (rot, scale, noise, seed, size)",
 					   spec, kv);
-		if (cli_parse_double(eq, &x))
+		if (cli_parse_double(eq, &x)) {
+			char *end;
+			(void)strtod(eq, &end);
 			return gsc_err_set(err, GSC_ERANGE,
-					   "%s: %s '%s' is not a number", spec, kv, eq);
+					   *eq && !*end ? "%s: %s = %s out of range" /* overflow */
+							: "%s: %s '%s' is not a number",
+					   spec, kv, eq);
+		}
 		if (!(x >= lo_v && x <= hi_v))
 			return gsc_err_set(err, GSC_ERANGE,
 					   "%s: %s = %s out of range [%g, %g]", spec, kv, eq,

@@ -101,17 +101,18 @@ labels_load(const char *path, struct labels *l)
 		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return -1;
 	}
-	while (fgets(line, sizeof line, f)) {
+	long len;
+	while ((len = gsc_read_line(f, line, sizeof line)) != -1) {
 		lineno++;
-		if (!strchr(line, '\n') && !feof(f)) {
-			fprintf(stderr, "gsc-index: %s:%zu: line longer than %zu bytes\n", path,
-				lineno, sizeof line - 1);
+		if (len < 0) {
+			fprintf(stderr, len == -2 ? "gsc-index: %s:%zu: line longer than 4095 bytes\n"
+						  : "gsc-index: %s:%zu: a NUL byte: not a text file\n",
+				path, lineno);
 			fclose(f);
 			return -1;
 		}
 		if (lineno == 1)
 			continue;
-		line[strcspn(line, "\r\n")] = 0;
 		if (!*line)
 			continue;
 		char *tab = strchr(line, '\t');

@@ -84,8 +84,9 @@ main(int argc, char **argv)
 		return CLI_USAGE;
 	}
 	const char *pa = argv[optind], *pb = argv[optind + 1];
-	const char *outs[] = {png, svg}, *ins[] = {pa, pb};
-	if ((rc = cli_check_outputs("gsc-match", outs, 2, ins, 2, NULL)))
+	/* "-": the cost or the JSON go to standard output already. */
+	const char *outs[] = {"-", png, svg}, *ins[] = {pa, pb};
+	if ((rc = cli_check_outputs("gsc-match", outs, 3, ins, 2, NULL)))
 		return rc;
 	rc = CLI_FAIL;
 	struct gsc_contour *ca = NULL, *cb = NULL;

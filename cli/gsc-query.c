@@ -118,8 +118,9 @@ main(int argc, char **argv)
 	}
 	qo.match = so.match;
 	const char *qname = name ? name : argv[optind];
-	const char *outs[] = {sheet}, *ins[] = {name ? NULL : qname};
-	if ((rc = cli_check_outputs("gsc-query", outs, 1, ins, 1, db)))
+	/* "-": the results go to standard output already. */
+	const char *outs[] = {"-", sheet}, *ins[] = {name ? NULL : qname};
+	if ((rc = cli_check_outputs("gsc-query", outs, 2, ins, 1, db)))
 		return rc;
 	rc = CLI_FAIL;
 	struct gsc_index *ix = NULL;

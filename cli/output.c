@@ -78,7 +78,8 @@ cli_check_outputs(const char *prog, const char *const *outs, size_t nout,
 			continue;
 		if (!strcmp(o, "-")) {
 			if (stdout_taken++) {
-				fprintf(stderr, "%s: two outputs to standard output\n", prog);
+				fprintf(stderr, "%s: two outputs to standard output (the results, "
+						"or another output, go there)\n", prog);
 				return CLI_USAGE;
 			}
 			continue;
@@ -119,19 +120,24 @@ cli_check_outputs(const char *prog, const char *const *outs, size_t nout,
 			}
 		}
 		/* The store and its sidecars, by file and by name: a -wal or a
-		 * prefilter that does not exist yet is still the store's. */
-		for (size_t k = 0; store && out_sidecars[k]; k++) {
+		 * prefilter that does not exist yet is still the store's, and
+		 * through a symbolic link they sit beside the file it names. */
+		char store_real[PATH_MAX];
+		const char *names[2] = {store, store && realpath(store, store_real) ? store_real : NULL};
+		for (size_t k = 0; store && out_sidecars[k / 2]; k++) {
 			char side[PATH_MAX + 32];
-			snprintf(side, sizeof side, "%s%s", store, out_sidecars[k]);
+			if (!names[k % 2])
+				continue;
+			snprintf(side, sizeof side, "%s%s", names[k % 2], out_sidecars[k / 2]);
 			int same = exists && stat(side, &si) == 0 &&
 				   si.st_dev == so.st_dev && si.st_ino == so.st_ino;
 			if (!same && !out_abs(side, b, sizeof b))
 				same = !strcmp(a, b);
 			if (same) {
-				if (*out_sidecars[k])
+				if (*out_sidecars[k / 2])
 					fprintf(stderr, "%s: %s: is the %s file of the store %s; "
 							"not overwritten\n",
-						prog, o, out_sidecars[k], store);
+						prog, o, out_sidecars[k / 2], store);
 				else
 					fprintf(stderr, "%s: %s: is the store; not overwritten\n",
 						prog, o);
@@ -161,11 +167,23 @@ cli_check_outputs(const char *prog, const char *const *outs, size_t nout,
 
 struct cli_out {
 	char *path;    /* the final name */
+	char *dir;     /* its folder */
 	char *tmp;     /* a named temporary, or NULL with O_TMPFILE */
 	FILE *f;
 	int to_stdout;
 	mode_t mode;   /* of the file replaced, kept; 0: a new file */
 };
+
+/* A fresh name for a temporary in dir (short: a target's own name may be
+ * as long as names go).  buf has cap bytes. */
+static void
+out_tmp_name(const char *dir, int tries, char *buf, size_t cap)
+{
+	struct timespec t;
+	clock_gettime(CLOCK_REALTIME, &t);
+	snprintf(buf, cap, "%s/.gsc-tmp-%ld-%lx", dir, (long)getpid(),
+		 (unsigned long)(t.tv_nsec ^ (long)tries * 7919));
+}
 
 /* A temporary beside path, with the permissions a new file would get. */
 static int
@@ -178,14 +196,11 @@ out_tmp_open(struct cli_out *o, const char *dir)
 	if (fd >= 0)
 		return fd;
 #endif
-	size_t cap = strlen(o->path) + 64;
+	size_t cap = strlen(dir) + 64;
 	if (!(o->tmp = malloc(cap)))
 		return -1;
 	for (int tries = 0; tries < 100; tries++) {
-		struct timespec t;
-		clock_gettime(CLOCK_REALTIME, &t);
-		snprintf(o->tmp, cap, "%s.tmp-%ld-%lx", o->path, (long)getpid(),
-			 (unsigned long)(t.tv_nsec ^ (long)tries * 7919));
+		out_tmp_name(dir, tries, o->tmp, cap);
 		fd = open(o->tmp, O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0666);
 		if (fd >= 0 || errno != EEXIST)
 			break;
@@ -238,9 +253,10 @@ cli_out_open(const char *path, struct cli_out **out, FILE **f,
 		strcpy(dir, "/");
 	else
 		snprintf(dir, sizeof dir, "%.*s", (int)(slash - o->path), o->path);
-	int fd = out_tmp_open(o, dir);
+	int fd = (o->dir = strdup(dir)) ? out_tmp_open(o, dir) : -1;
 	if (fd < 0) {
 		int e = errno;
+		free(o->dir);
 		free(o->path);
 		free(o);
 		return gsc_err_set(err, GSC_EIO, "%s: cannot create: %s", path, strerror(e));
@@ -260,6 +276,7 @@ cli_out_open(const char *path, struct cli_out **out, FILE **f,
 static void
 out_free(struct cli_out *o)
 {
+	free(o->dir);
 	free(o->path);
 	free(o->tmp);
 	free(o);
@@ -299,16 +316,13 @@ cli_out_commit(struct cli_out *o, struct gsc_err *err)
 		/* Give the unnamed temporary a name beside the target, then
 		 * move it over the target. */
 		char proc[64];
-		size_t cap = strlen(o->path) + 64;
+		size_t cap = strlen(o->dir) + 64;
 		snprintf(proc, sizeof proc, "/proc/self/fd/%d", fileno(o->f));
 		if (!(o->tmp = malloc(cap))) {
 			bad = 1, e = ENOMEM;
 		} else {
 			for (int tries = 0; tries < 100; tries++) {
-				struct timespec t;
-				clock_gettime(CLOCK_REALTIME, &t);
-				snprintf(o->tmp, cap, "%s.tmp-%ld-%lx", o->path, (long)getpid(),
-					 (unsigned long)(t.tv_nsec ^ (long)tries * 7919));
+				out_tmp_name(o->dir, tries, o->tmp, cap);
 				if (linkat(AT_FDCWD, proc, AT_FDCWD, o->tmp, AT_SYMLINK_FOLLOW) == 0)
 					break;
 				if (errno != EEXIST || tries == 99) {

@@ -161,31 +161,6 @@ gsc_load_opts_init(struct gsc_load_opts *o)
 	o->max_lines = GSC_TEXT_MAX_LINES_DEFAULT;
 }
 
-/* One line into buf (cap bytes), without its line break.  Returns its
- * length, -1 at the end of the file, -2 for a line longer than cap - 1
- * bytes, -3 for a NUL byte (binary data). */
-static long
-contour_getline(FILE *f, char *buf, size_t cap)
-{
-	size_t n = 0;
-	int ch;
-	while ((ch = getc(f)) != EOF) {
-		if (ch == '\n')
-			break;
-		if (ch == '\0')
-			return -3;
-		if (n + 1 >= cap)
-			return -2;
-		buf[n++] = (char)ch;
-	}
-	if (ch == EOF && n == 0)
-		return -1;
-	if (n && buf[n - 1] == '\r')
-		n--;
-	buf[n] = '\0';
-	return (long)n;
-}
-
 /* A coordinate: a finite number within +-GSC_COORD_MAX (underflow reads
  * as the tiny number it is).  Returns 0 or -1; *end after it. */
 static int
@@ -215,7 +190,7 @@ contour_parse_text(FILE *f, const char *path, const struct gsc_load_opts *o,
 		gsc_load_opts_init(&defaults);
 		o = &defaults;
 	}
-	while ((len = contour_getline(f, line, sizeof line)) != -1) {
+	while ((len = gsc_read_line(f, line, sizeof line)) != -1) {
 		lineno++;
 		if (len == -2 || len == -3) {
 			rc = gsc_err_set(err, GSC_EFORMAT,

@@ -322,17 +322,14 @@ gsc_desc_free(struct gsc_desc *d)
 	free(d);
 }
 
-/* Whether every float is finite: the exponent bits of a NaN or an
- * infinity are all ones.  Branch-free, so that it vectorises. */
+/* Whether every value is within +-GSC_DESC_MAX_VALUE (NaN is not).
+ * Branch-free, so that it vectorises. */
 static int
-desc_all_finite(const float *v, size_t n)
+desc_all_bounded(const float *v, size_t n)
 {
-	uint32_t bad = 0;
-	for (size_t k = 0; k < n; k++) {
-		uint32_t b;
-		memcpy(&b, &v[k], 4);
-		bad |= (uint32_t)((b & 0x7f800000u) == 0x7f800000u);
-	}
+	int bad = 0;
+	for (size_t k = 0; k < n; k++)
+		bad |= !(fabsf(v[k]) <= (float)GSC_DESC_MAX_VALUE);
 	return !bad;
 }
 
@@ -511,9 +508,9 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 out:
 	/* Whatever the contour, no non-finite value leaves: everything
 	 * downstream (matching, the store) may rely on finite descriptors. */
-	if (!rc && d && !desc_all_finite(d->v, d->n * d->dim))
+	if (!rc && d && !desc_all_bounded(d->v, d->n * d->dim))
 		rc = gsc_err_set(err, GSC_ERANGE,
-				 "contour is numerically degenerate (non-finite descriptor)");
+				 "contour is numerically degenerate (descriptor values out of range)");
 	if (rc) {
 		gsc_desc_free(d);
 		d = NULL;

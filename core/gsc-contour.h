@@ -57,7 +57,8 @@ GSC_API int gsc_contour_resample(const struct gsc_contour *c, size_t n,
  * "Reliability"): they bound the memory and time a hostile file can cost. */
 #define GSC_MAX_PIXELS_DEFAULT ((size_t)1 << 26) /* 8192 x 8192 */
 #define GSC_MAX_SIDE ((size_t)32768)  /* pixels per side, any limit */
-#define GSC_TEXT_MAX_LINES_DEFAULT ((size_t)1000000)
+#define GSC_TEXT_MAX_LINES_DEFAULT ((size_t)2000000) /* a gsc-gen contour of
+						    * its most vertices fits */
 #define GSC_TEXT_LINE_MAX 511         /* bytes per text-contour line */
 #define GSC_COORD_MAX 1e6             /* |x|, |y| of a text contour */
 

@@ -77,6 +77,10 @@ struct gsc_desc_opts {
 /* A contour's perimeter must be at least this (a vanishingly small one
  * underflows the curvature fit); its points lie within +-GSC_COORD_MAX. */
 #define GSC_DESC_MIN_PERIMETER 1e-6
+/* Every descriptor value is within +-this (a curvature value is a few
+ * units, a histogram entry at most 1): larger ones can only be damage, and
+ * their squares would overflow the distances. */
+#define GSC_DESC_MAX_VALUE 1e9
 
 /* Fills the default: the best setting measured on the shared data, one for
  * every dataset (see README, "Choices"). */
@@ -134,7 +138,7 @@ struct gsc_desc {
  * be finite and within +-GSC_COORD_MAX, its perimeter at least
  * GSC_DESC_MIN_PERIMETER, and with points = 0 it has at most
  * GSC_DESC_MAX_POINTS points (GSC_ERANGE, GSC_ESMALL); every value of the
- * result is finite (GSC_ERANGE otherwise). */
+ * result is within +-GSC_DESC_MAX_VALUE (GSC_ERANGE otherwise). */
 GSC_API int gsc_desc_compute(const struct gsc_contour *c,
 			     const struct gsc_desc_opts *o,
 			     struct gsc_desc **out, struct gsc_err *err);

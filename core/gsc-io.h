@@ -23,6 +23,11 @@ GSC_API int gsc_input_open(const char *path, FILE **out, struct gsc_err *err);
  * character device", ... ("a regular file" for one). */
 GSC_API const char *gsc_file_kind(unsigned mode);
 
+/* One line of a text file into buf (cap bytes), without its line break
+ * (LF or CRLF): its length; -1 at the end of the file, -2 for a line of cap
+ * bytes or more, -3 for a NUL byte (binary data, not text). */
+GSC_API long gsc_read_line(FILE *f, char *buf, size_t cap);
+
 #ifdef __cplusplus
 }
 #endif

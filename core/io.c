@@ -61,3 +61,25 @@ gsc_input_open(const char *path, FILE **out, struct gsc_err *err)
 	}
 	return 0;
 }
+
+long
+gsc_read_line(FILE *f, char *buf, size_t cap)
+{
+	size_t n = 0;
+	int ch;
+	while ((ch = getc(f)) != EOF) {
+		if (ch == '\n')
+			break;
+		if (ch == '\0')
+			return -3;
+		if (n + 1 >= cap)
+			return -2;
+		buf[n++] = (char)ch;
+	}
+	if (ch == EOF && n == 0)
+		return -1;
+	if (n && buf[n - 1] == '\r')
+		n--;
+	buf[n] = '\0';
+	return (long)n;
+}

@@ -28,9 +28,11 @@
  * Pooled BLOB (shape.pooled): pooled_dim floats, nothing else; pooled_dim
  * follows from the store's parameters.
  *
- * Decoders trust nothing: every length and field is checked, and every
- * float must be finite (s in [0, 1], the perimeter > 0), so that a flipped
- * byte in a page gives GSC_EFORMAT naming the BLOB, never a NaN in the
+ * Decoders trust nothing: every length and field is checked (kind, form,
+ * n and dim agree, gsc_desc_check), and every float must be in its range
+ * (points within +-GSC_COORD_MAX, s in [0, 1], the perimeter > 0, values
+ * within +-GSC_DESC_MAX_VALUE), so that a flipped byte in a page gives
+ * GSC_EFORMAT naming the BLOB, never a NaN or an overflow in the
  * matching. */
 #include <math.h>
 #include <stdlib.h>
@@ -176,7 +178,7 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 	for (size_t i = 0; i < n; i++, q += 8) {
 		d->p[i].x = blob_get_f32(q);
 		d->p[i].y = blob_get_f32(q + 4);
-		bad |= !isfinite(d->p[i].x) || !isfinite(d->p[i].y);
+		bad |= !(fabs(d->p[i].x) <= GSC_COORD_MAX && fabs(d->p[i].y) <= GSC_COORD_MAX);
 	}
 	for (size_t i = 0; i < n; i++, q += 4) {
 		d->s[i] = blob_get_f32(q);
@@ -184,12 +186,12 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 	}
 	for (size_t k = 0; k < (size_t)n * dim; k++, q += 4) {
 		d->v[k] = blob_get_f32(q);
-		bad |= !isfinite(d->v[k]);
+		bad |= !(fabsf(d->v[k]) <= (float)GSC_DESC_MAX_VALUE);
 	}
 	if (bad) {
 		gsc_desc_free(d);
 		return gsc_err_set(err, GSC_EFORMAT,
-				   "descriptor BLOB: a value is not finite or out of range");
+				   "descriptor BLOB: a value out of range (damaged)");
 	}
 	struct gsc_err e2;
 	if (gsc_desc_check(d, &e2)) {
@@ -238,10 +240,10 @@ blob_contour_decode(const void *b, size_t len, struct gsc_contour **out,
 	for (size_t i = 0; i < n; i++, q += 8) {
 		c->p[i].x = blob_get_f32(q);
 		c->p[i].y = blob_get_f32(q + 4);
-		if (!isfinite(c->p[i].x) || !isfinite(c->p[i].y)) {
+		if (!(fabs(c->p[i].x) <= GSC_COORD_MAX && fabs(c->p[i].y) <= GSC_COORD_MAX)) {
 			gsc_contour_free(c);
 			return gsc_err_set(err, GSC_EFORMAT,
-					   "contour BLOB: a coordinate is not finite");
+					   "contour BLOB: a coordinate out of range (damaged)");
 		}
 	}
 	*out = c;

@@ -176,7 +176,11 @@ ix_meta_set(struct gsc_index *ix, const char *key, const char *value)
 	return src == SQLITE_OK ? 0 : ix_sqlite(ix, src, "cannot write meta");
 }
 
-/* A meta value that must be a decimal integer >= 1. */
+/* The largest generation: far beyond any store's life, and far from
+ * int64_t's end, so that a bump can never wrap. */
+#define STORE_GEN_MAX ((int64_t)1 << 62)
+
+/* A meta value that must be a decimal integer in 1..STORE_GEN_MAX. */
 static int
 store_meta_int(struct gsc_index *ix, const char *key, int64_t *v)
 {
@@ -186,7 +190,7 @@ store_meta_int(struct gsc_index *ix, const char *key, int64_t *v)
 		return rc;
 	errno = 0;
 	long long x = strtoll(buf, &end, 10);
-	if (buf[0] < '0' || buf[0] > '9' || *end || errno || x < 1)
+	if (buf[0] < '0' || buf[0] > '9' || *end || errno || x < 1 || x > STORE_GEN_MAX)
 		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: meta %s is '%s'",
 			       ix->path, key, buf);
 	*v = x;
@@ -206,6 +210,9 @@ store_bump(struct gsc_index *ix)
 	int rc = ix_generation(ix, &g);
 	if (rc)
 		return rc;
+	if (g >= STORE_GEN_MAX)
+		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: generation %lld at its limit",
+			       ix->path, (long long)g);
 	char buf[32];
 	snprintf(buf, sizeof buf, "%lld", (long long)(g + 1));
 	return ix_meta_set(ix, "generation", buf);
@@ -437,6 +444,19 @@ store_check(struct gsc_index *ix)
 	if ((size_t)pd != ix->pooled_dim)
 		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: pooled_dim %lld, expected %zu",
 			       ix->path, (long long)pd, ix->pooled_dim);
+	/* Nothing but the schema above: a trigger or a view would act on
+	 * every write behind gsc's back. */
+	int64_t other;
+	if ((rc = store_int(ix,
+			    "SELECT count(*) FROM sqlite_schema WHERE NOT ((type = 'table' AND name IN"
+			    " ('meta', 'shape')) OR (type = 'index' AND name LIKE 'sqlite_autoindex_%'))",
+			    &other)))
+		return rc;
+	if (other)
+		return ix_fail(ix, GSC_ESCHEMA,
+			       "%s: damaged store: %lld schema objects gsc did not make (triggers, "
+			       "views, tables or indexes)",
+			       ix->path, (long long)other);
 	return 0;
 }
 
@@ -688,6 +708,22 @@ gsc_index_open(const char *path, unsigned flags,
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
 	ix->flags = flags;
+	/* Through a symbolic link: SQLite puts its -wal and -shm beside the
+	 * file the link names, so the prefilter, the temporaries and the
+	 * checks use that name too. */
+	if (lstat(path, &sb) == 0 && S_ISLNK(sb.st_mode)) {
+		char *real = realpath(path, NULL);
+		if (!real) {
+			rc = ix_fail(ix, GSC_EIO,
+				     "%s: a symbolic link to a missing file (%s); create the store "
+				     "where it points, or remove the link",
+				     path, strerror(errno));
+			goto out;
+		}
+		free(ix->path);
+		ix->path = real;
+	}
+	path = ix->path;
 	int exists = stat(path, &sb) == 0;
 	if (exists && !S_ISREG(sb.st_mode)) {
 		rc = ix_fail(ix, GSC_EIO, "%s: is %s, not a gsc store", path,

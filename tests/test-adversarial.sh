@@ -45,6 +45,17 @@ expect_error 1 "SQLite database" "$G" L -o "$S"
 expect_error 1 "SQLite database" "$G" L --contour "$S"
 expect_error 2 "named as two outputs" "$G" L -o "$T/x.png" --contour "$T/x.png"
 expect_error 2 "named as two outputs" "$I" matrix --db "$S" --out "$T/m.csv" --png "$T/../$(basename "$T")/m.csv"
+# Through a symbolic link to the store, its sidecars are those of the file
+# the link names (SQLite's): still refused.
+ln -s "$S" "$T/link.db"
+expect_error 1 "not overwritten" "$Q" --db "$T/link.db" --sheet "$S-shm" gen:L
+expect_error 1 "not overwritten" "$I" matrix --db "$T/link.db" --out "$S-wal"
+# Standard output holds the results already.
+expect_error 2 "two outputs to standard output" "$M" --png - gen:L gen:L
+expect_error 2 "two outputs to standard output" "$Q" --db "$S" --sheet - gen:L
+# A name as long as names go is still written (the temporary's is short).
+long=$(printf 'o%.0s' $(seq 1 250))
+expect_exit 0 "$G" L -o "$T/$long.png"
 unchanged "$S" "$T/s.orig" "outputs over the store"
 expect_exit 0 "$I" info --db "$S"
 # The output folder is checked before the work, not after.
@@ -56,7 +67,7 @@ expect_exit 1 "$M" --png "$T/keep.png" gen:L "$T/missing.png"
 if [ "$(cat "$T/keep.png")" = "old" ]; then ok; else bad "a failed command changed its output"; fi
 expect_exit 0 "$M" --png "$T/keep.png" gen:L gen:L
 if [ "$(head -c 4 "$T/keep.png" | od -An -c | tr -d ' ')" = "211PNG" ]; then ok; else bad "keep.png was not replaced"; fi
-if ls "$T" | grep -q 'tmp'; then bad "a temporary was left: $(ls "$T")"; else ok; fi
+if ls -A "$T" | grep -q 'tmp'; then bad "a temporary was left: $(ls -A "$T")"; else ok; fi
 
 # --- 2. two inputs of one name
 mkdir -p "$T/dup/a" "$T/dup/b"
@@ -128,6 +139,26 @@ done
 expect_exit 0 "$I" rebuild --db "$T/p.db"
 expect_exit 0 "$Q" --db "$T/p.db" --top 1 gen:L
 
+# A generation at its limit, a trigger: refused, unchanged.
+cp "$S" "$T/gen.db"
+"$SQL" "$T/gen.db" "UPDATE meta SET value = '9223372036854775807' WHERE key = 'generation';"
+cp "$T/gen.db" "$T/gen.orig"
+expect_error 1 "generation" "$I" add --db "$T/gen.db" "$T/new.png"
+unchanged "$T/gen.db" "$T/gen.orig" "add to a store at the generation's end"
+cp "$S" "$T/trig.db"
+"$SQL" "$T/trig.db" "CREATE TRIGGER t AFTER INSERT ON shape BEGIN DELETE FROM shape WHERE name = 'L-1.png'; END;"
+cp "$T/trig.db" "$T/trig.orig"
+expect_error 1 "schema objects gsc did not make" "$I" add --db "$T/trig.db" "$T/new.png"
+unchanged "$T/trig.db" "$T/trig.orig" "add to a store with a trigger"
+# A store created through a symbolic link is created where it points; a
+# link to nowhere is named as such.
+: >"$T/target.db"
+ln -s "$T/target.db" "$T/tl.db"
+expect_exit 0 "$I" build --db "$T/tl.db" "$T/dup/a"
+if [ -L "$T/tl.db" ] && [ -s "$T/target.db" ]; then ok; else bad "a build through a link replaced the link"; fi
+ln -s "$T/nowhere.db" "$T/dangling.db"
+expect_error 1 "a symbolic link to a missing file" "$I" build --db "$T/dangling.db" "$T/dup/a"
+
 # --- 5. queries during rebuilds
 cp "$S" "$T/r.db"
 (for k in 1 2 3 4 5 6 7 8 9 10; do
@@ -158,6 +189,11 @@ expect_error 1 "L-2.png'" "$I" eval --db "$T/n.db"
 never_crashed "eval of a damaged store"
 expect_exit 0 "$I" rebuild --db "$T/n.db"
 expect_exit 0 "$Q" --db "$T/n.db" --exact --top 1 gen:L
+# A huge finite value (its square overflows): the same, by name.
+"$SQL" "$T/n.db" "UPDATE shape SET desc = substr(desc, 1, 1224) || x'FFFF7F7F' ||
+	substr(desc, 1229) WHERE name = 'L-2.png';"
+expect_error 1 "L-2.png': descriptor BLOB: a value out of range" "$Q" --db "$T/n.db" --name star-1.png
+expect_error 1 "L-2.png'" "$I" matrix --db "$T/n.db" --out "$T/n.csv"
 
 # --- 7. options out of range, on every command, with the range
 for o in "--occlusion 1e308" "--sc-weight 1e38" "--symmetric --sc-weight 1e38" \

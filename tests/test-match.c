@@ -253,6 +253,20 @@ test_hostile(void)
 			if (rc)
 				check(strstr(err.msg, "not finite") != NULL);
 		}
+	/* Fields that disagree (a shape context of 8 floats a point, found
+	 * by fuzz-blob: the mirror read 60) are refused, not indexed. */
+	struct gsc_desc bad_sc = *db;
+	bad_sc.kind = GSC_DESC_SC;
+	bad_sc.metric = GSC_METRIC_CHI2;
+	bad_sc.dim = bad_sc.split = 8;
+	gsc_match_opts_init(&mo);
+	mo.mirror = 1;
+	assert_eq(gsc_match(ws, &bad_sc, &bad_sc, &mo, &c, NULL, NULL, &err), GSC_EFORMAT);
+	check(strstr(err.msg, "disagree") != NULL);
+	struct gsc_desc odd = *db;
+	odd.split = odd.dim - 60 - 1; /* an odd two-sided part */
+	assert_eq(gsc_desc_check(&odd, &err), GSC_EFORMAT);
+	assert_eq(gsc_desc_check(db, &err), 0);
 	gsc_match_ws_free(ws);
 	gsc_desc_free(da);
 	gsc_desc_free(db);
