@@ -36,24 +36,14 @@
 
 #include "desc-priv.h"
 
+static void desc_opts_v1(struct gsc_desc_opts *o);
+
 void
 gsc_desc_opts_init(struct gsc_desc_opts *o)
 {
-	memset(o, 0, sizeof *o);
-	o->kind = GSC_DESC_GSCSC;
-	o->n_points = 100;
-	o->w = 3;
-	o->n_signal = 100;
-	o->unit = 0.3;
-	o->clip = 20;
-	o->thresh = GSC_THRESH_HARD;
-	o->cprime = GSC_CPRIME_CONST;
-	o->cprime_value = 1;
-	o->tau_factor = 0.25;
-	o->clip_pos = 1;
-	o->bins = GSC_BINS_EXP;
-	o->n_bins = 8;
-	o->form = GSC_FORM_TWOSIDED;
+	/* Today's defaults are those of the first version; a change to a
+	 * default goes here, after this call, never into desc_opts_v1. */
+	desc_opts_v1(o);
 }
 
 void
