@@ -12,7 +12,6 @@
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -34,97 +33,25 @@ struct item {
 	struct gsc_desc *d;
 };
 
-struct job {
-	struct item *it;
-	size_t n, next;
-	const struct gsc_match_opts *mo;
-	double *D;   /* n x n costs, row = query */
-	double *acc; /* n x n x 3 within-tolerance shares, same object only */
-	pthread_mutex_t mu;
-	int rc;
-};
-
 static const double tol[3] = {0.02, 0.05, 0.10};
 
-static void *
-worker(void *arg)
+/* Share of a's points matched within each tolerance of their true match,
+ * over a onto b, added to acc[3]. */
+static int
+correspondence(struct gsc_match_ws *ws, const struct item *a, const struct item *b,
+	       const struct gsc_match_opts *mo, uint32_t *to, double *e, double *acc)
 {
-	struct job *j = arg;
-	struct gsc_match_ws *ws = gsc_match_ws_new();
 	struct gsc_err err;
-	size_t cap = 0;
-	uint32_t *to = NULL;
-	double *e = NULL;
-	if (!ws) {
-		j->rc = -1;
-		return NULL;
+	double c;
+	if (gsc_match(ws, a->d, b->d, mo, &c, to, NULL, &err) ||
+	    gsc_artic_match_errors(a->a, &a->go, a->d, b->a, &b->go, b->d, to, e)) {
+		fprintf(stderr, "articulated: correspondence failed\n");
+		return -1;
 	}
-	for (;;) {
-		pthread_mutex_lock(&j->mu);
-		size_t i = j->next++;
-		pthread_mutex_unlock(&j->mu);
-		if (i >= j->n)
-			break;
-		const struct item *a = &j->it[i];
-		if (a->d->n > cap) {
-			cap = a->d->n;
-			free(to);
-			free(e);
-			to = malloc(cap * sizeof *to);
-			e = malloc(cap * sizeof *e);
-			if (!to || !e) {
-				j->rc = -1;
-				break;
-			}
-		}
-		for (size_t k = 0; k < j->n; k++) {
-			const struct item *b = &j->it[k];
-			double c = 0;
-			int same = a->obj == b->obj;
-			if (k == i)
-				continue;
-			if (gsc_match(ws, a->d, b->d, j->mo, &c, same ? to : NULL,
-				      NULL, &err)) {
-				fprintf(stderr, "articulated: %s\n", err.msg);
-				j->rc = -1;
-			}
-			j->D[i * j->n + k] = c;
-			if (!same)
-				continue;
-			if (gsc_artic_match_errors(a->a, &a->go, a->d, b->a, &b->go,
-						   b->d, to, e)) {
-				j->rc = -1;
-				continue;
-			}
-			double *acc = j->acc + 3 * (i * j->n + k);
-			for (size_t p = 0; p < a->d->n; p++)
-				for (int t = 0; t < 3; t++)
-					acc[t] += (e[p] <= tol[t]) / (double)a->d->n;
-		}
-	}
-	free(to);
-	free(e);
-	gsc_match_ws_free(ws);
-	return NULL;
-}
-
-/* Indices of row's entries other than self, by increasing cost (insertion
- * sort: n is small, and ties keep index order). */
-static void
-sort_row(size_t *idx, size_t n, size_t self, const double *row, size_t *m)
-{
-	size_t k = 0;
-	for (size_t i = 0; i < n; i++) {
-		if (i == self)
-			continue;
-		size_t j = k++;
-		while (j > 0 && row[idx[j - 1]] > row[i]) {
-			idx[j] = idx[j - 1];
-			j--;
-		}
-		idx[j] = i;
-	}
-	*m = k;
+	for (size_t p = 0; p < a->d->n; p++)
+		for (int t = 0; t < 3; t++)
+			acc[t] += (e[p] <= tol[t]) / (double)a->d->n;
+	return 0;
 }
 
 /* Silhouettes, one sheet of poses per object, and the correspondence of
@@ -292,67 +219,71 @@ main(int argc, char **argv)
 		gsc_mask_free(m);
 	}
 
-	double *D = calloc(n * n, sizeof *D), *acc = calloc(3 * n * n, sizeof *acc);
-	size_t *idx = malloc(n * sizeof *idx);
-	if (!D || !acc || !idx)
+	double *D = calloc(n * n, sizeof *D);
+	struct gsc_desc **ds = malloc(n * sizeof *ds);
+	char **labels = malloc(n * sizeof *labels);
+	size_t *rows = malloc(npose * sizeof *rows), maxn = 0;
+	if (!D || !ds || !labels || !rows)
 		return CLI_FAIL;
-	struct job j = {.it = it, .n = n, .mo = &so.match, .D = D, .acc = acc};
-	pthread_mutex_init(&j.mu, NULL);
-	pthread_t th[64];
-	if (jobs > 64)
-		jobs = 64;
-	for (size_t k = 0; k < jobs; k++)
-		pthread_create(&th[k], NULL, worker, &j);
-	for (size_t k = 0; k < jobs; k++)
-		pthread_join(th[k], NULL);
-	if (j.rc) {
-		fprintf(stderr, "articulated: a match failed\n");
+	for (size_t i = 0; i < n; i++) {
+		ds[i] = it[i].d;
+		labels[i] = (char *)names[it[i].obj];
+		maxn = it[i].d->n > maxn ? it[i].d->n : maxn;
+	}
+	struct gsc_matrix_opts mo;
+	gsc_matrix_opts_init(&mo);
+	mo.match = so.match;
+	mo.jobs = jobs;
+	if (gsc_matrix(ds, n, &mo, D, &err)) {
+		fprintf(stderr, "articulated: %s\n", err.msg);
 		return CLI_FAIL;
 	}
 
 	/* The paper's ranks: as many as the other poses of an object, 4 for
-	 * Ling and Jacobs' 5 (at most MAXRANKS). */
+	 * Ling and Jacobs' 5 (at most MAXRANKS); the correspondence over every
+	 * ordered pair of poses of one object. */
 	size_t ranks = npose - 1 < MAXRANKS ? npose - 1 : MAXRANKS;
-	size_t cnt[MAXRANKS] = {0}, sum = 0;
-	double within[3] = {0}, pairs = 0;
+	struct gsc_eval ev, oe;
+	struct gsc_match_ws *ws = gsc_match_ws_new();
+	uint32_t *to = malloc(maxn * sizeof *to);
+	double *e = malloc(maxn * sizeof *e), within[3] = {0}, pairs = 0;
+	if (!ws || !to || !e || gsc_eval_matrix(D, n, labels, ranks, &ev))
+		return CLI_FAIL;
 	for (size_t o = 0; o < nobj; o++) {
-		size_t ocnt[MAXRANKS] = {0};
 		double ow[3] = {0}, op = 0;
 		for (size_t i = o * npose; i < (o + 1) * npose; i++) {
-			size_t m;
-			sort_row(idx, n, i, D + i * n, &m);
-			for (size_t r = 0; r < ranks && r < m; r++)
-				ocnt[r] += it[idx[r]].obj == it[i].obj;
-			for (size_t k = 0; k < n; k++) {
-				if (k == i || it[k].obj != it[i].obj)
+			rows[i - o * npose] = i;
+			for (size_t k = o * npose; k < (o + 1) * npose; k++) {
+				if (k == i)
 					continue;
-				for (int t = 0; t < 3; t++)
-					ow[t] += acc[3 * (i * n + k) + t];
+				if (correspondence(ws, &it[i], &it[k], &so.match, to, e, ow))
+					return CLI_FAIL;
 				op++;
 			}
 		}
-		for (size_t r = 0; r < ranks; r++)
-			cnt[r] += ocnt[r];
 		for (int t = 0; t < 3; t++)
 			within[t] += ow[t];
 		pairs += op;
 		if (per_object) {
+			if (gsc_eval_rows(D, n, labels, ranks, rows, npose, &oe))
+				return CLI_FAIL;
 			printf("  %-10s top-1..%zu", names[o], ranks);
 			for (size_t r = 0; r < ranks; r++)
-				printf(" %zu", ocnt[r]);
+				printf(" %zu", oe.counts[r]);
 			printf("; within 2%% %.3f, 5%% %.3f, 10%% %.3f\n",
 			       ow[0] / op, ow[1] / op, ow[2] / op);
 		}
 	}
-	for (size_t r = 0; r < ranks; r++)
-		sum += cnt[r];
 	printf("articulated: top-1..%zu", ranks);
 	for (size_t r = 0; r < ranks; r++)
-		printf(" %zu", cnt[r]);
+		printf(" %zu", ev.counts[r]);
 	printf(" (sum %zu of %zu); within 2%% %.3f, 5%% %.3f, 10%% %.3f; "
 	       "%zu objects x %zu poses, seed %llu\n",
-	       sum, ranks * n, within[0] / pairs, within[1] / pairs,
+	       ev.sum, ranks * n, within[0] / pairs, within[1] / pairs,
 	       within[2] / pairs, nobj, npose, (unsigned long long)seed);
+	gsc_match_ws_free(ws);
+	free(to);
+	free(e);
 
 	int rc = CLI_OK;
 	if (png_dir && write_pictures(png_dir, it, nobj, npose, &so.match))
@@ -364,7 +295,8 @@ main(int argc, char **argv)
 	}
 	free(it);
 	free(D);
-	free(acc);
-	free(idx);
+	free(ds);
+	free(labels);
+	free(rows);
 	return rc;
 }

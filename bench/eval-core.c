@@ -3,7 +3,6 @@
  * all-pairs correspondence cost, and the Kimia rank counts.  Used to choose
  * the defaults by measurement; gsc-index eval is the product's version. */
 #include <getopt.h>
-#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -14,63 +13,6 @@ struct item {
 	char file[512], cls[512];
 	struct gsc_desc *d;
 };
-
-struct job {
-	struct item *it;
-	size_t n, next;
-	const struct gsc_match_opts *mo;
-	double *D;
-	pthread_mutex_t mu;
-	int rc;
-};
-
-static void *
-worker(void *arg)
-{
-	struct job *j = arg;
-	struct gsc_match_ws *ws = gsc_match_ws_new();
-	struct gsc_err err;
-	if (!ws)
-		return NULL;
-	for (;;) {
-		pthread_mutex_lock(&j->mu);
-		size_t i = j->next++;
-		pthread_mutex_unlock(&j->mu);
-		if (i >= j->n)
-			break;
-		for (size_t k = 0; k < j->n; k++) {
-			double c = 0;
-			if (k != i && gsc_match(ws, j->it[i].d, j->it[k].d, j->mo,
-						&c, NULL, NULL, &err))
-				j->rc = -1;
-			j->D[i * j->n + k] = c;
-		}
-	}
-	gsc_match_ws_free(ws);
-	return NULL;
-}
-
-static int
-cmp_idx(const void *a, const void *b, void *ctx)
-{
-	const double *row = ctx;
-	size_t x = *(const size_t *)a, y = *(const size_t *)b;
-	return (row[x] > row[y]) - (row[x] < row[y]);
-}
-
-/* qsort_r is a GNU extension; a small insertion sort keeps this portable. */
-static void
-sort_idx(size_t *idx, size_t n, const double *row)
-{
-	for (size_t i = 1; i < n; i++) {
-		size_t v = idx[i], j = i;
-		while (j > 0 && cmp_idx(&idx[j - 1], &v, (void *)row) > 0) {
-			idx[j] = idx[j - 1];
-			j--;
-		}
-		idx[j] = v;
-	}
-}
 
 int
 main(int argc, char **argv)
@@ -161,21 +103,24 @@ main(int argc, char **argv)
 	}
 	double t1 = bench_now();
 	double *D = calloc(n * n, sizeof *D);
-	struct job j = {.it = it, .n = n, .mo = &so.match, .D = D};
-	pthread_mutex_init(&j.mu, NULL);
-	pthread_t th[64];
-	if (jobs > 64)
-		jobs = 64;
-	for (size_t k = 0; k < jobs; k++)
-		pthread_create(&th[k], NULL, worker, &j);
-	for (size_t k = 0; k < jobs; k++)
-		pthread_join(th[k], NULL);
-	double t2 = bench_now();
-	if (j.rc) {
-		fprintf(stderr, "eval-core: a match failed\n");
+	struct gsc_desc **ds = malloc(n * sizeof *ds);
+	char **labels = malloc(n * sizeof *labels);
+	if (!D || !ds || !labels)
+		return CLI_FAIL;
+	for (size_t i = 0; i < n; i++) {
+		ds[i] = it[i].d;
+		labels[i] = it[i].cls;
+	}
+	struct gsc_matrix_opts mo;
+	gsc_matrix_opts_init(&mo);
+	mo.match = so.match;
+	mo.jobs = jobs;
+	if (gsc_matrix(ds, n, &mo, D, &err)) {
+		fprintf(stderr, "eval-core: %s\n", err.msg);
 		return CLI_FAIL;
 	}
-	/* Class sizes, for the default rank count and the bull's eye. */
+	double t2 = bench_now();
+	/* The default rank count: one less than the largest class. */
 	size_t maxcls = 0;
 	for (size_t i = 0; i < n; i++) {
 		size_t cs = 0;
@@ -186,35 +131,18 @@ main(int argc, char **argv)
 	}
 	if (!ranks)
 		ranks = maxcls - 1;
-	size_t *cnt = calloc(ranks, sizeof *cnt), *idx = malloc(n * sizeof *idx);
-	size_t bull = 0, bullmax = 0, sum = 0;
-	for (size_t i = 0; i < n; i++) {
-		size_t m = 0, cs = 0;
-		for (size_t k = 0; k < n; k++) {
-			cs += !strcmp(it[i].cls, it[k].cls);
-			if (k != i)
-				idx[m++] = k;
-		}
-		sort_idx(idx, m, D + i * n);
-		for (size_t r = 0; r < ranks && r < m; r++)
-			cnt[r] += !strcmp(it[idx[r]].cls, it[i].cls);
-		/* Bull's eye: self included, among the 2 x class-size nearest. */
-		size_t hits = 1;
-		for (size_t r = 0; r + 1 < 2 * cs && r < m; r++)
-			hits += !strcmp(it[idx[r]].cls, it[i].cls);
-		bull += hits;
-		bullmax += cs;
-	}
-	if (!quiet)
+	struct gsc_eval ev;
+	if (gsc_eval_matrix(D, n, labels, ranks, &ev))
+		return CLI_FAIL;
+	size_t sum = ev.sum;
+	if (!quiet) {
 		printf("ranks:");
-	for (size_t r = 0; r < ranks; r++) {
-		if (!quiet)
-			printf(" %zu", cnt[r]);
-		sum += cnt[r];
+		for (size_t r = 0; r < ev.ranks; r++)
+			printf(" %zu", ev.counts[r]);
 	}
-	printf("%s sum %zu  top1 %.4f  bullseye %.4f  desc %.1f us/shape  match %.2f us/pair\n",
-	       quiet ? "" : "\n", sum, (double)cnt[0] / (double)n,
-	       (double)bull / (double)bullmax, 1e6 * (t1 - t0) / (double)n,
+	printf("%s sum %zu  top1 %.4f  bullseye %.4f  map %.4f  desc %.1f us/shape  match %.2f us/pair\n",
+	       quiet ? "" : "\n", sum, ev.top1, ev.bullseye, ev.map,
+	       1e6 * (t1 - t0) / (double)n,
 	       1e6 * (t2 - t1) * (double)jobs / ((double)n * (double)(n - 1)));
 	if (csv) {
 		FILE *o = fopen(csv, "w");
@@ -236,8 +164,8 @@ main(int argc, char **argv)
 		gsc_desc_free(it[i].d);
 	free(it);
 	free(D);
-	free(cnt);
-	free(idx);
+	free(ds);
+	free(labels);
 	if (sum < expect_min) {
 		fprintf(stderr, "eval-core: rank-count sum %zu is below the expected %zu\n",
 			sum, expect_min);

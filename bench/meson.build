@@ -1,5 +1,5 @@
 eval_core = executable('eval-core', 'eval-core.c',
-  dependencies: [cli_dep, thread_dep])
+  dependencies: [cli_dep])
 speed = executable('speed', 'speed.c', dependencies: [gsc_dep])
 benchmark('speed', speed, args: ['2000'], timeout: 600)
 corr = executable('corr', 'corr.c', dependencies: [cli_dep])
@@ -9,4 +9,4 @@ query_bench = executable('query-bench', 'query-bench.c',
 assign_speed = executable('assign-speed', 'assign-speed.c',
   dependencies: [gsc_static_dep])
 benchmark('assign-speed', assign_speed, timeout: 600)
-articulated = executable('articulated', 'articulated.c', dependencies: [cli_dep, thread_dep])
+articulated = executable('articulated', 'articulated.c', dependencies: [cli_dep])

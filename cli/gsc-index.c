@@ -885,6 +885,21 @@ write_csv(const char *path, const struct gsc_index_all *a, const double *D)
 	return 0;
 }
 
+/* The exact all-pairs matrix of the loaded store, with progress. */
+static int
+exact_matrix(const struct common *c, const struct gsc_index_all *a, double *D,
+	     struct progress *pr, struct gsc_err *e)
+{
+	struct gsc_matrix_opts mo;
+	gsc_matrix_opts_init(&mo);
+	mo.match = c->so.match;
+	mo.jobs = c->jobs;
+	mo.progress = progress_cb;
+	mo.ctx = pr;
+	mo.names = a->name;
+	return gsc_matrix(a->desc, a->n, &mo, D, e);
+}
+
 static int
 cmd_matrix(struct common *c)
 {
@@ -916,7 +931,7 @@ cmd_matrix(struct common *c)
 	struct progress pr;
 	progress_init(&pr, "gsc-index: matrix rows");
 	signal(SIGINT, on_signal);
-	int r = gsc_matrix_compute(a, &c->so.match, c->jobs, D, progress_cb, &pr, &e);
+	int r = exact_matrix(c, a, D, &pr, &e);
 	progress_end(&pr);
 	if (r) {
 		fprintf(stderr, "gsc-index: %s\n", e.msg);
@@ -1007,7 +1022,7 @@ cmd_eval(struct common *c)
 	signal(SIGINT, on_signal);
 	progress_init(&pr, "gsc-index: exact");
 	double t0 = now();
-	int r = gsc_matrix_compute(a, &c->so.match, c->jobs, D, progress_cb, &pr, &e);
+	int r = exact_matrix(c, a, D, &pr, &e);
 	progress_end(&pr);
 	if (r) {
 		fprintf(stderr, "gsc-index: %s\n", e.msg);

@@ -6,5 +6,6 @@
 #include "gsc-contour.h"
 #include "gsc-desc.h"
 #include "gsc-match.h"
+#include "gsc-retrieval.h"
 #include "gsc-shapegen.h"
 #endif

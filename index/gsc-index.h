@@ -99,9 +99,6 @@ GSC_API int gsc_index_set_label(struct gsc_index *ix, const char *name,
 /* Removes a shape. GSC_ENOTFOUND if there is none of that name. */
 GSC_API int gsc_index_remove(struct gsc_index *ix, const char *name);
 
-/* A progress report: done of total; a non-zero return cancels the work. */
-typedef int (*gsc_progress_fn)(size_t done, size_t total, void *ctx);
-
 /* Recomputes every descriptor from the stored contours with params, which
  * become the store's parameters; all in one transaction. */
 GSC_API int gsc_index_rebuild(struct gsc_index *ix,

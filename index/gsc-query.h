@@ -55,13 +55,6 @@ GSC_API int gsc_index_all_load(struct gsc_index *ix,
 			       struct gsc_index_all **out);
 GSC_API void gsc_index_all_free(struct gsc_index_all *a);
 
-/* D[i * n + j] = cost of matching shape i onto shape j (0 on the diagonal),
- * over jobs threads (0: all cores). */
-GSC_API int gsc_matrix_compute(const struct gsc_index_all *a,
-			       const struct gsc_match_opts *mo, size_t jobs,
-			       double *D, gsc_progress_fn progress, void *ctx,
-			       struct gsc_err *err);
-
 /* The prefiltered pipeline for every stored shape as the query: row i of
  * D holds the reranked costs of the K candidates of i and INFINITY for
  * the shapes the prefilter dropped. */
@@ -71,17 +64,8 @@ GSC_API int gsc_matrix_prefiltered(struct gsc_index *ix,
 				   double *D, gsc_progress_fn progress,
 				   void *ctx);
 
-/* Retrieval scores of a matrix with class labels (NULL labels count as a
- * class of their own): counts[r] = queries whose (r+1)-th nearest other
- * shape has their class (r < ranks), their sum, the bull's eye (same-class
- * shapes among the 2 x class-size nearest, self included, over the
- * possible) and top-1 accuracy. */
-struct gsc_eval {
-	size_t ranks, counts[64], sum, queries;
-	double bullseye, top1;
-};
-GSC_API int gsc_eval_matrix(const double *D, size_t n, char *const *label,
-			    size_t ranks, struct gsc_eval *out);
+/* The exact all-pairs matrix of a loaded store is gsc_matrix(a->desc,
+ * a->n, ...), and its scores gsc_eval_matrix (gsc-retrieval.h). */
 
 #ifdef __cplusplus
 }

@@ -3,7 +3,6 @@
  * the all-pairs matrix of section 4 (Fig. 5) over all cores; and the Kimia
  * rank counts, bull's eye and top-1 of a matrix. */
 #include <math.h>
-#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -58,9 +57,7 @@ query_check(struct gsc_index *ix, const struct gsc_desc *q)
 static int
 query_cascade(const struct gsc_query_opts *o)
 {
-	return o->refine && o->refine < o->candidates &&
-	       (o->match.matching == GSC_MATCHING_DP ||
-		o->match.matching == GSC_MATCHING_HUNGARIAN);
+	return gsc_match_cascades(&o->match, o->refine, o->candidates);
 }
 
 /* Reads and decodes the descriptor of shape id (*d = NULL if it is gone). */
@@ -320,158 +317,6 @@ gsc_index_all_load(struct gsc_index *ix, struct gsc_index_all **out)
 	return 0;
 }
 
-/* All-pairs work, shared by the threads: rows handed out one at a time. */
-struct mx_job {
-	const struct gsc_index_all *a;
-	const struct gsc_match_opts *mo;
-	double *D;
-	const int64_t *cand; /* NULL: all columns; else kc candidates per row */
-	size_t kc;
-	const struct gsc_match_opts *fast; /* first stage of a cascade, or NULL */
-	size_t refine;
-	size_t next, done;
-	pthread_mutex_t mu;
-	gsc_progress_fn progress;
-	void *ctx;
-	int rc, cancel;
-	char msg[512];
-};
-
-/* The refine-th smallest finite cost of row (self excluded), via a copy in
- * tmp; INFINITY if the row has fewer. */
-static int
-mx_cmp_double(const void *x, const void *y)
-{
-	double a = *(const double *)x, b = *(const double *)y;
-	return (a > b) - (a < b);
-}
-
-static double
-mx_kth(const double *row, size_t n, size_t self, size_t refine, double *tmp)
-{
-	size_t m = 0;
-	for (size_t k = 0; k < n; k++)
-		if (k != self && isfinite(row[k]))
-			tmp[m++] = row[k];
-	if (m <= refine)
-		return INFINITY;
-	qsort(tmp, m, sizeof *tmp, mx_cmp_double);
-	return tmp[refine - 1];
-}
-
-static void *
-mx_worker(void *arg)
-{
-	struct mx_job *j = arg;
-	struct gsc_match_ws *ws = gsc_match_ws_new();
-	struct gsc_err e;
-	size_t n = j->a->n;
-	double *tmp = j->fast ? malloc((n ? n : 1) * sizeof *tmp) : NULL;
-	if (!ws || (j->fast && !tmp)) {
-		gsc_match_ws_free(ws);
-		free(tmp);
-		pthread_mutex_lock(&j->mu);
-		j->rc = GSC_ENOMEM;
-		pthread_mutex_unlock(&j->mu);
-		return NULL;
-	}
-	for (;;) {
-		pthread_mutex_lock(&j->mu);
-		size_t i = j->next++;
-		int stop = j->rc || j->cancel;
-		pthread_mutex_unlock(&j->mu);
-		if (i >= n || stop)
-			break;
-		double *row = j->D + i * n;
-		int rc = 0;
-		if (!j->cand) {
-			for (size_t k = 0; k < n && !rc; k++)
-				row[k] = 0;
-			for (size_t k = 0; k < n && !rc; k++)
-				if (k != i)
-					rc = gsc_match(ws, j->a->desc[i], j->a->desc[k],
-						       j->mo, &row[k], NULL, NULL, &e);
-		} else {
-			for (size_t k = 0; k < n; k++)
-				row[k] = INFINITY;
-			row[i] = 0;
-			/* As gsc_query_run: the fast matcher first, then the
-			 * requested one on the best refine candidates. */
-			const struct gsc_match_opts *m1 = j->fast ? j->fast : j->mo;
-			for (size_t c = 0; c < j->kc && !rc; c++) {
-				int64_t k = j->cand[i * j->kc + c];
-				if (k >= 0 && (size_t)k != i)
-					rc = gsc_match(ws, j->a->desc[i], j->a->desc[k],
-						       m1, &row[k], NULL, NULL, &e);
-			}
-			if (j->fast && !rc) {
-				double cut = mx_kth(row, n, i, j->refine, tmp);
-				for (size_t k = 0; k < n && !rc; k++) {
-					if (k == i || !isfinite(row[k]))
-						continue;
-					if (row[k] <= cut)
-						rc = gsc_match(ws, j->a->desc[i], j->a->desc[k],
-							       j->mo, &row[k], NULL, NULL, &e);
-					else
-						row[k] = INFINITY;
-				}
-			}
-		}
-		pthread_mutex_lock(&j->mu);
-		if (rc && !j->rc) {
-			j->rc = rc;
-			snprintf(j->msg, sizeof j->msg, "%.200s: %.300s", j->a->name[i], e.msg);
-		}
-		j->done++;
-		/* Progress from under the lock: calls are serialised. */
-		if (j->progress && !j->cancel && j->progress(j->done, n, j->ctx))
-			j->cancel = 1;
-		pthread_mutex_unlock(&j->mu);
-	}
-	gsc_match_ws_free(ws);
-	free(tmp);
-	return NULL;
-}
-
-static int
-mx_run(struct mx_job *j, size_t jobs)
-{
-	pthread_t th[256];
-	size_t started = 0;
-	if (!jobs) {
-		long nc = sysconf(_SC_NPROCESSORS_ONLN);
-		jobs = nc > 0 ? (size_t)nc : 1;
-	}
-	if (jobs > 256)
-		jobs = 256;
-	pthread_mutex_init(&j->mu, NULL);
-	for (size_t t = 0; t < jobs; t++)
-		if (pthread_create(&th[t], NULL, mx_worker, j) == 0)
-			started++;
-	if (!started)
-		mx_worker(j);
-	for (size_t t = 0; t < started; t++)
-		pthread_join(th[t], NULL);
-	pthread_mutex_destroy(&j->mu);
-	if (!j->rc && j->cancel) {
-		j->rc = GSC_EINTR;
-		snprintf(j->msg, sizeof j->msg, "interrupted");
-	}
-	return j->rc;
-}
-
-int
-gsc_matrix_compute(const struct gsc_index_all *a,
-		   const struct gsc_match_opts *mo, size_t jobs, double *D,
-		   gsc_progress_fn progress, void *ctx, struct gsc_err *err)
-{
-	struct mx_job j = {.a = a, .mo = mo, .D = D, .progress = progress, .ctx = ctx};
-	int rc = mx_run(&j, jobs);
-	if (rc)
-		gsc_err_set(err, rc, "%s", j.msg);
-	return rc;
-}
-
 static int
 mx_cmp_id(const void *x, const void *y)
 {
@@ -525,83 +370,24 @@ gsc_matrix_prefiltered(struct gsc_index *ix, const struct gsc_index_all *a,
 				kept++;
 		}
 	}
-	struct gsc_match_opts fast = o->match;
-	fast.matching = GSC_MATCHING_ANCHOR;
-	struct mx_job j = {.a = a, .mo = &o->match, .D = D, .cand = cand, .kc = kc,
-			   .progress = progress, .ctx = ctx};
-	if (query_cascade(o)) {
-		j.fast = &fast;
-		j.refine = o->refine > o->top ? o->refine : o->top;
-	}
-	if ((rc = mx_run(&j, jobs)))
-		ix_fail(ix, rc, "%s", j.msg);
+	struct gsc_matrix_opts mo;
+	struct gsc_err e;
+	gsc_matrix_opts_init(&mo);
+	mo.match = o->match;
+	mo.jobs = jobs;
+	mo.cand = cand;
+	mo.kc = kc;
+	/* The cascade exactly when a query of these options has one. */
+	mo.refine = query_cascade(o) ? (o->refine > o->top ? o->refine : o->top) : 0;
+	mo.progress = progress;
+	mo.ctx = ctx;
+	mo.names = a->name;
+	if ((rc = gsc_matrix(a->desc, n, &mo, D, &e)))
+		ix_fail(ix, rc, "%s", e.msg);
 out:
 	free(cand);
 	free(map);
 	free(ids);
 	free(dist);
 	return rc;
-}
-
-struct eval_pair {
-	double d;
-	size_t k;
-};
-
-static int
-eval_cmp(const void *x, const void *y)
-{
-	const struct eval_pair *a = x, *b = y;
-	if (a->d != b->d)
-		return (a->d > b->d) - (a->d < b->d);
-	return (a->k > b->k) - (a->k < b->k);
-}
-
-static int
-eval_same(const char *a, const char *b)
-{
-	return a && b && !strcmp(a, b);
-}
-
-int
-gsc_eval_matrix(const double *D, size_t n, char *const *label, size_t ranks,
-		struct gsc_eval *out)
-{
-	memset(out, 0, sizeof *out);
-	if (ranks > 64)
-		ranks = 64;
-	out->ranks = ranks;
-	out->queries = n;
-	if (n < 2)
-		return 0;
-	struct eval_pair *p = malloc(n * sizeof *p);
-	if (!p)
-		return GSC_ENOMEM;
-	size_t bull = 0, bullmax = 0;
-	for (size_t i = 0; i < n; i++) {
-		size_t m = 0, cs = 1;
-		for (size_t k = 0; k < n; k++) {
-			if (k == i)
-				continue;
-			cs += eval_same(label[i], label[k]);
-			p[m].d = D[i * n + k];
-			p[m].k = k;
-			m++;
-		}
-		qsort(p, m, sizeof *p, eval_cmp);
-		for (size_t r = 0; r < ranks && r < m; r++)
-			if (isfinite(p[r].d) && eval_same(label[p[r].k], label[i]))
-				out->counts[r]++;
-		size_t hits = 1;
-		for (size_t r = 0; r + 1 < 2 * cs && r < m; r++)
-			hits += isfinite(p[r].d) && eval_same(label[p[r].k], label[i]);
-		bull += hits;
-		bullmax += cs;
-	}
-	for (size_t r = 0; r < ranks; r++)
-		out->sum += out->counts[r];
-	out->top1 = (double)out->counts[0] / (double)n;
-	out->bullseye = (double)bull / (double)bullmax;
-	free(p);
-	return 0;
 }

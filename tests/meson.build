@@ -8,6 +8,7 @@ unit_tests = [
   'match',
   'shapegen',
   'assign',
+  'retrieval',
 ]
 foreach t : unit_tests
   exe = executable('test-' + t, 'test-' + t + '.c',

@@ -1682,81 +1682,7 @@ test_crash(void)
 	gsc_index_close(ix);
 }
 
-/* ---- 8. retrieval scores --------------------------------------------------- */
-
-static void
-test_eval(void)
-{
-	/* Six shapes: a a a b b and one unlabelled.  Row i: distances from
-	 * query i; the diagonal is 0 and must not count as a hit. */
-	const double I = INFINITY;
-	static char la[] = "a", lb[] = "b";
-	char *label[6] = {la, la, la, lb, lb, NULL};
-	double D[36] = {
-		0, 1, 5, 2, 3, 4, /* 1(a) 3 4 5 2(a): hit at ranks 1 and 5 */
-		3, 0, I, 1, 2, I, /* 3 4 0(a) 2(a, inf) 5(inf): hit at rank 3 only */
-		I, I, 0, I, I, I, /* all infinite: nothing */
-		2, 2, 7, 0, 2, 0.5, /* 5 0 1 4(b) 2: ties by index, hit at rank 4 */
-		1, 2, 3, 0.1, 0, 4, /* 3(b) first */
-		1, 2, 3, 4, 5, 0, /* unlabelled: a class of its own */
-	};
-	struct gsc_eval ev;
-	assert_eq(gsc_eval_matrix(D, 6, label, 4, &ev), 0);
-	assert_eq(ev.ranks, 4);
-	assert_eq(ev.queries, 6);
-	assert_eq(ev.counts[0], 2); /* rows 0 and 4 */
-	assert_eq(ev.counts[1], 0);
-	assert_eq(ev.counts[2], 1); /* row 1 */
-	assert_eq(ev.counts[3], 1); /* row 3 */
-	assert_eq(ev.sum, 4);
-	assert_near(ev.top1, 2.0 / 6, 1e-12);
-	/* Bull's eye: window 2 x class size, self included.
-	 * row 0: class 3, window 6: self + ranks 1 and 5 = 3 of 3
-	 * row 1: 3, window 6: self + rank 3 (rank 4 is inf) = 2 of 3
-	 * row 2: 3, self only = 1 of 3
-	 * row 3: class 2, window 4: self + none in ranks 1..3 = 1 of 2
-	 * row 4: 2, window 4: self + rank 1 = 2 of 2
-	 * row 5: 1, window 2: self = 1 of 1 */
-	assert_near(ev.bullseye, 10.0 / 14, 1e-12);
-
-	assert_eq(gsc_eval_matrix(D, 6, label, 6, &ev), 0);
-	assert_eq(ev.counts[4], 1); /* row 0, rank 5 */
-	assert_eq(ev.counts[5], 0); /* only 5 others */
-	assert_eq(ev.sum, 5);
-	assert_eq(gsc_eval_matrix(D, 6, label, 1000, &ev), 0);
-	assert_eq(ev.ranks, 64);
-	assert_eq(ev.sum, 5);
-
-	/* Every entry infinite: no hit anywhere, bull's eye only the selves. */
-	double Z[36];
-	for (size_t i = 0; i < 36; i++)
-		Z[i] = i % 7 ? I : 0;
-	assert_eq(gsc_eval_matrix(Z, 6, label, 5, &ev), 0);
-	assert_eq(ev.sum, 0);
-	assert_eq(ev.top1, 0);
-	assert_near(ev.bullseye, 6.0 / 14, 1e-12);
-
-	assert_eq(gsc_eval_matrix(D, 1, label, 4, &ev), 0);
-	assert_eq(ev.queries, 1);
-	assert_eq(ev.sum, 0);
-}
-
-/* ---- 9. the all-pairs matrix ----------------------------------------------- */
-
-struct prog {
-	size_t calls, last, total, cancel_at;
-};
-
-static int
-prog_cb(size_t done, size_t total, void *ctx)
-{
-	struct prog *p = ctx;
-	p->calls++;
-	if (done > p->last)
-		p->last = done;
-	p->total = total;
-	return p->cancel_at && done >= p->cancel_at;
-}
+/* ---- 8. the all-pairs matrix of a store ----------------------------------------------- */
 
 static void
 test_matrix(void)
@@ -1794,31 +1720,19 @@ test_matrix(void)
 	gsc_match_opts_init(&mo);
 	double *D1 = malloc(n * n * sizeof *D1), *D2 = malloc(n * n * sizeof *D2);
 	require(D1 && D2);
-	for (size_t i = 0; i < n * n; i++)
-		D1[i] = D2[i] = -1;
-	struct prog pr = {0};
-	assert_eq(gsc_matrix_compute(a, &mo, 1, D1, prog_cb, &pr, &e), 0);
-	assert_eq(pr.calls, n);
-	assert_eq(pr.last, n);
-	assert_eq(pr.total, n);
-	assert_eq(gsc_matrix_compute(a, &mo, 2, D2, NULL, NULL, &e), 0);
-	check(!memcmp(D1, D2, n * n * sizeof *D1));
+	/* The exact matrix of the loaded store (the all-pairs loop itself is
+	 * tested in test-retrieval). */
+	struct gsc_matrix_opts xo;
+	gsc_matrix_opts_init(&xo);
+	xo.jobs = 2;
+	xo.names = a->name;
+	assert_eq(gsc_matrix(a->desc, n, &xo, D1, &e), 0);
 	size_t bad = 0;
-	for (size_t i = 0; i < n; i++) {
-		assert_eq(D1[i * n + i], 0);
-		for (size_t j = 0; j < n; j++) {
-			if (j == i)
-				continue;
-			double c = fixture_cost(a->desc[i], a->desc[j], &mo, NULL);
-			bad += D1[i * n + j] != c || !(c > 0);
-		}
-	}
+	for (size_t i = 0; i < n; i++)
+		for (size_t j = 0; j < n; j++)
+			if (j != i)
+				bad += D1[i * n + j] != fixture_cost(a->desc[i], a->desc[j], &mo, NULL);
 	assert_eq(bad, 0);
-
-	/* Cancelled: GSC_EINTR. */
-	struct prog pc = {.cancel_at = 3};
-	assert_eq(gsc_matrix_compute(a, &mo, 2, D2, prog_cb, &pc, &e), GSC_EINTR);
-	check(pc.calls >= 3 && pc.calls < n);
 
 	/* The prefiltered matrix: with every shape a candidate it is the full
 	 * one; with 3 candidates each row has 3 finite others, equal to the
@@ -1858,7 +1772,7 @@ test_matrix(void)
 	gsc_index_close(ix);
 }
 
-/* ---- 10. what the adversarial run found (issue 7) -------------------------- */
+/* ---- 9. what the adversarial run found (issue 7) -------------------------- */
 
 /* Compares a file's bytes with a copy taken before. */
 static int
@@ -2337,7 +2251,6 @@ main(int argc, char **argv)
 	test_query_flann();
 	test_concurrency();
 	test_crash();
-	test_eval();
 	test_matrix();
 	test_concurrent_create();
 	test_refusals();

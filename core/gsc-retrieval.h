@@ -1,0 +1,73 @@
+/* gsc-retrieval.h: retrieval over a collection of descriptors: the
+ * all-pairs cost matrix (section 4, Fig. 5) over a thread pool, the
+ * retrieval scores of a matrix with class labels, and the re-ranking of a
+ * matrix by the collection's own context (diffusion).  The one place these
+ * are computed: the store (index/), the commands and the benchmarks call
+ * them. */
+#ifndef GSC_RETRIEVAL_H
+#define GSC_RETRIEVAL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "gsc-match.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* A progress report: done of total; a non-zero return cancels the work. */
+typedef int (*gsc_progress_fn)(size_t done, size_t total, void *ctx);
+
+/* Whether a query with this matcher reranks in two stages: the anchor
+ * matching of section 3.2 ranks its candidates, m reranks the best refine
+ * of them (for the slow matchers, dp and hungarian, when refine is below
+ * the number of candidates). */
+GSC_API int gsc_match_cascades(const struct gsc_match_opts *m, size_t refine,
+			       size_t candidates);
+
+struct gsc_matrix_opts {
+	struct gsc_match_opts match; /* the cost of a pair */
+	size_t jobs;                 /* threads; 0 = all cores */
+	/* The prefiltered pipeline: if cand is not NULL, row i is computed
+	 * for its candidate columns cand[i * kc + c] only (-1 entries and i
+	 * itself skipped) and every other entry is INFINITY; with a cascade
+	 * (gsc_match_cascades(&match, refine, kc)) the anchor matching ranks
+	 * them first and match reranks the best refine, the rest INFINITY. */
+	const int64_t *cand;
+	size_t kc, refine;
+	gsc_progress_fn progress;    /* called once a row, serialised */
+	void *ctx;
+	char *const *names;          /* the rows' names for messages, or NULL */
+};
+GSC_API void gsc_matrix_opts_init(struct gsc_matrix_opts *o);
+
+/* D[i * n + j] = cost of matching d[i] onto d[j] (0 on the diagonal).
+ * GSC_EINTR if progress cancelled; a failing match gives its code and a
+ * message naming the row (o->names, or its index).  D has n * n entries. */
+GSC_API int gsc_matrix(struct gsc_desc *const *d, size_t n,
+		       const struct gsc_matrix_opts *o, double *D,
+		       struct gsc_err *err);
+
+/* Retrieval scores of a matrix (smaller = more similar; a non-finite
+ * entry never counts as a hit) with class labels (NULL labels count as a
+ * class of their own): counts[r] = queries whose (r+1)-th nearest other
+ * shape has their class (r < ranks, at most 64), their sum, the bull's eye
+ * (same-class shapes among the 2 x class-size nearest, self included, over
+ * the possible), top-1 accuracy and the mean average precision over the
+ * queries that have another shape of their class.  Ties rank by index. */
+struct gsc_eval {
+	size_t ranks, counts[64], sum, queries;
+	double bullseye, top1, map;
+};
+GSC_API int gsc_eval_matrix(const double *D, size_t n, char *const *label,
+			    size_t ranks, struct gsc_eval *out);
+/* The same over the queries rows[0..nrows) only (each against all n). */
+GSC_API int gsc_eval_rows(const double *D, size_t n, char *const *label,
+			  size_t ranks, const size_t *rows, size_t nrows,
+			  struct gsc_eval *out);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

@@ -1,0 +1,198 @@
+/* test-retrieval.c: the retrieval module of core: the all-pairs matrix
+ * (every pair equals its own gsc_match, any number of threads, progress
+ * and cancelling, the prefiltered form with its cascade) and the scores of
+ * a matrix (rank counts, bull's eye, top-1, mean average precision) on
+ * matrices worked out by hand. */
+#include "fixture.h"
+
+
+static void
+test_eval(void)
+{
+	/* Six shapes: a a a b b and one unlabelled.  Row i: distances from
+	 * query i; the diagonal is 0 and must not count as a hit. */
+	const double I = INFINITY;
+	static char la[] = "a", lb[] = "b";
+	char *label[6] = {la, la, la, lb, lb, NULL};
+	double D[36] = {
+		0, 1, 5, 2, 3, 4, /* 1(a) 3 4 5 2(a): hit at ranks 1 and 5 */
+		3, 0, I, 1, 2, I, /* 3 4 0(a) 2(a, inf) 5(inf): hit at rank 3 only */
+		I, I, 0, I, I, I, /* all infinite: nothing */
+		2, 2, 7, 0, 2, 0.5, /* 5 0 1 4(b) 2: ties by index, hit at rank 4 */
+		1, 2, 3, 0.1, 0, 4, /* 3(b) first */
+		1, 2, 3, 4, 5, 0, /* unlabelled: a class of its own */
+	};
+	struct gsc_eval ev;
+	assert_eq(gsc_eval_matrix(D, 6, label, 4, &ev), 0);
+	assert_eq(ev.ranks, 4);
+	assert_eq(ev.queries, 6);
+	assert_eq(ev.counts[0], 2); /* rows 0 and 4 */
+	assert_eq(ev.counts[1], 0);
+	assert_eq(ev.counts[2], 1); /* row 1 */
+	assert_eq(ev.counts[3], 1); /* row 3 */
+	assert_eq(ev.sum, 4);
+	assert_near(ev.top1, 2.0 / 6, 1e-12);
+	/* Bull's eye: window 2 x class size, self included.
+	 * row 0: class 3, window 6: self + ranks 1 and 5 = 3 of 3
+	 * row 1: 3, window 6: self + rank 3 (rank 4 is inf) = 2 of 3
+	 * row 2: 3, self only = 1 of 3
+	 * row 3: class 2, window 4: self + none in ranks 1..3 = 1 of 2
+	 * row 4: 2, window 4: self + rank 1 = 2 of 2
+	 * row 5: 1, window 2: self = 1 of 1 */
+	assert_near(ev.bullseye, 10.0 / 14, 1e-12);
+	/* Mean average precision over the five queries with a classmate:
+	 * row 0 hits at ranks 1 and 5: (1/1 + 2/5) / 2; row 1 at rank 3 only
+	 * (rank 4 is infinite): (1/3) / 2; row 2 none; row 3 at rank 4: 1/4;
+	 * row 4 at rank 1: 1. */
+	assert_near(ev.map, (0.7 + 1.0 / 6 + 0 + 0.25 + 1) / 5, 1e-12);
+
+	assert_eq(gsc_eval_matrix(D, 6, label, 6, &ev), 0);
+	assert_eq(ev.counts[4], 1); /* row 0, rank 5 */
+	assert_eq(ev.counts[5], 0); /* only 5 others */
+	assert_eq(ev.sum, 5);
+	assert_eq(gsc_eval_matrix(D, 6, label, 1000, &ev), 0);
+	assert_eq(ev.ranks, 64);
+	assert_eq(ev.sum, 5);
+
+	/* Every entry infinite: no hit anywhere, bull's eye only the selves. */
+	double Z[36];
+	for (size_t i = 0; i < 36; i++)
+		Z[i] = i % 7 ? I : 0;
+	assert_eq(gsc_eval_matrix(Z, 6, label, 5, &ev), 0);
+	assert_eq(ev.sum, 0);
+	assert_eq(ev.top1, 0);
+	assert_near(ev.bullseye, 6.0 / 14, 1e-12);
+
+	assert_eq(gsc_eval_matrix(D, 1, label, 4, &ev), 0);
+	assert_eq(ev.queries, 1);
+	assert_eq(ev.sum, 0);
+}
+
+
+struct prog {
+	size_t calls, last, total, cancel_at;
+};
+
+static int
+prog_cb(size_t done, size_t total, void *ctx)
+{
+	struct prog *p = ctx;
+	p->calls++;
+	if (done > p->last)
+		p->last = done;
+	p->total = total;
+	return p->cancel_at && done >= p->cancel_at;
+}
+
+static void
+test_matrix(void)
+{
+	static const char *const names[] = {"L", "L-bent", "star", "hand", "hand-bent",
+					    "fish", "cross", "heart", "mushroom"};
+	enum { N = sizeof names / sizeof names[0] };
+	struct gsc_desc *d[N];
+	struct gsc_desc_opts o;
+	struct gsc_err e;
+	gsc_desc_opts_init(&o);
+	for (size_t i = 0; i < N; i++) {
+		struct gsc_contour *c = fixture_shape(names[i], 30.0 * (double)i, 1, 256, 256, 0, NULL);
+		d[i] = fixture_desc(c, &o);
+		gsc_contour_free(c);
+	}
+	struct gsc_matrix_opts mo;
+	gsc_matrix_opts_init(&mo);
+	double D1[N * N], D2[N * N], D3[N * N];
+	struct prog pr = {0};
+	mo.jobs = 1;
+	mo.progress = prog_cb;
+	mo.ctx = &pr;
+	assert_eq(gsc_matrix(d, N, &mo, D1, &e), 0);
+	assert_eq(pr.calls, N);
+	assert_eq(pr.last, N);
+	assert_eq(pr.total, N);
+	mo.jobs = 3;
+	mo.progress = NULL;
+	assert_eq(gsc_matrix(d, N, &mo, D2, &e), 0);
+	check(!memcmp(D1, D2, sizeof D1));
+	size_t bad = 0;
+	for (size_t i = 0; i < N; i++) {
+		bad += D1[i * N + i] != 0;
+		for (size_t j = 0; j < N; j++)
+			if (j != i) {
+				double c = fixture_cost(d[i], d[j], &mo.match, NULL);
+				bad += D1[i * N + j] != c || !(c > 0);
+			}
+	}
+	assert_eq(bad, 0);
+	/* Cancelled: GSC_EINTR, a message. */
+	struct prog pc = {.cancel_at = 3};
+	mo.jobs = 1;
+	mo.progress = prog_cb;
+	mo.ctx = &pc;
+	assert_eq(gsc_matrix(d, N, &mo, D2, &e), GSC_EINTR);
+	check(pc.calls >= 3 && pc.calls < N);
+	mo.progress = NULL;
+	/* A bad option: refused, with the range. */
+	mo.match.occlusion = -1;
+	assert_eq(gsc_matrix(d, N, &mo, D2, &e), GSC_ERANGE);
+	gsc_match_opts_init(&mo.match);
+
+	/* Candidates: every column is the full matrix; two per row are
+	 * those two entries and INFINITY elsewhere. */
+	int64_t all[N * N], two[N * 2];
+	for (size_t i = 0; i < N; i++) {
+		for (size_t j = 0; j < N; j++)
+			all[i * N + j] = (int64_t)j;
+		two[2 * i] = (int64_t)((i + 1) % N);
+		two[2 * i + 1] = -1;
+		if (i % 2)
+			two[2 * i + 1] = (int64_t)((i + 2) % N);
+	}
+	mo.cand = all;
+	mo.kc = N;
+	assert_eq(gsc_matrix(d, N, &mo, D2, &e), 0);
+	check(!memcmp(D1, D2, sizeof D1));
+	mo.cand = two;
+	mo.kc = 2;
+	assert_eq(gsc_matrix(d, N, &mo, D3, &e), 0);
+	for (size_t i = 0; i < N; i++)
+		for (size_t j = 0; j < N; j++) {
+			int want = j == i || (int64_t)j == two[2 * i] || (int64_t)j == two[2 * i + 1];
+			if (j == i)
+				assert_eq(D3[i * N + j], 0);
+			else if (want)
+				check(D3[i * N + j] == D1[i * N + j]);
+			else
+				check(isinf(D3[i * N + j]));
+		}
+	/* A cascade keeps the refine best of the anchor ranking, with the
+	 * dp cost; the rest INFINITY. */
+	mo.cand = all;
+	mo.kc = N;
+	mo.refine = 3;
+	check(gsc_match_cascades(&mo.match, 3, N));
+	assert_eq(gsc_matrix(d, N, &mo, D3, &e), 0);
+	for (size_t i = 0; i < N; i++) {
+		size_t finite = 0, same = 0;
+		for (size_t j = 0; j < N; j++) {
+			if (j == i || !isfinite(D3[i * N + j]))
+				continue;
+			finite++;
+			same += D3[i * N + j] == D1[i * N + j];
+		}
+		assert_eq(finite, 3);
+		assert_eq(same, 3);
+	}
+	mo.match.matching = GSC_MATCHING_ANCHOR;
+	check(!gsc_match_cascades(&mo.match, 3, N));
+	for (size_t i = 0; i < N; i++)
+		gsc_desc_free(d[i]);
+}
+
+int
+main(void)
+{
+	test_eval();
+	test_matrix();
+	return test_exit();
+}
