@@ -8,7 +8,7 @@
  * one object.  Every instance gets a random rotation and a scale of 0.8 to
  * 1.3, drawn from the seed.
  * Usage: articulated [shape options] [--objects N] [--poses K] [--seed N]
- *        [--noise PX] [--jobs N] [--png-dir DIR] [--per-object] */
+ *        [--noise PX] [--jobs N] [--png-dir DIR] [--per-object] [--csv FILE] */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -131,10 +131,10 @@ main(int argc, char **argv)
 	size_t nobj = 8, npose = 5, jobs = 4, z;
 	uint64_t seed = 1;
 	double noise = 0;
-	const char *png_dir = NULL;
+	const char *png_dir = NULL, *csv = NULL;
 	int per_object = 0;
 	enum { OPT_OBJECTS = 1, OPT_POSES, OPT_SEED, OPT_NOISE, OPT_JOBS, OPT_PNG,
-	       OPT_PER };
+	       OPT_PER, OPT_CSV };
 	const struct option own[] = {
 		{"objects", required_argument, NULL, OPT_OBJECTS},
 		{"poses", required_argument, NULL, OPT_POSES},
@@ -143,6 +143,7 @@ main(int argc, char **argv)
 		{"jobs", required_argument, NULL, OPT_JOBS},
 		{"png-dir", required_argument, NULL, OPT_PNG},
 		{"per-object", no_argument, NULL, OPT_PER},
+		{"csv", required_argument, NULL, OPT_CSV},
 		{NULL, 0, NULL, 0},
 	};
 	struct option opts[64];
@@ -175,6 +176,8 @@ main(int argc, char **argv)
 			png_dir = optarg;
 		} else if (c == OPT_PER) {
 			per_object = 1;
+		} else if (c == OPT_CSV) {
+			csv = optarg;
 		} else if (c == '?' || c < CLI_OPT_BASE ||
 			   cli_shape_opt("articulated", c, optarg, &so)) {
 			return CLI_USAGE;
@@ -183,7 +186,7 @@ main(int argc, char **argv)
 	if (optind != argc) {
 		fprintf(stderr, "usage: articulated [shape options] [--objects N] "
 				"[--poses K] [--seed N] [--noise PX] [--jobs N] "
-				"[--png-dir DIR] [--per-object]\n");
+				"[--png-dir DIR] [--per-object] [--csv FILE]\n");
 		return CLI_USAGE;
 	}
 
@@ -284,6 +287,18 @@ main(int argc, char **argv)
 	gsc_match_ws_free(ws);
 	free(to);
 	free(e);
+	if (csv) {
+		/* Names OBJECT-POSE: the class is the name up to its last '-'. */
+		char **nm = malloc(n * sizeof *nm), *buf = malloc(n * 64);
+		for (size_t i = 0; nm && buf && i < n; i++) {
+			nm[i] = buf + 64 * i;
+			snprintf(nm[i], 64, "%s-%zu", names[it[i].obj], it[i].pose);
+		}
+		if (!nm || !buf || bench_write_csv(csv, nm, D, n))
+			fprintf(stderr, "articulated: %s: cannot write\n", csv);
+		free(nm);
+		free(buf);
+	}
 
 	int rc = CLI_OK;
 	if (png_dir && write_pictures(png_dir, it, nobj, npose, &so.match))

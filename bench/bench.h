@@ -4,6 +4,7 @@
 #define GSC_BENCH_H
 
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
 
@@ -44,6 +45,27 @@ static inline double
 bench_unif(uint64_t *s)
 {
 	return (double)(bench_rand(s) >> 11) / 9007199254740992.0;
+}
+
+/* A cost matrix as the CSV of gsc-index matrix (the names are plain file
+ * names here: no quoting needed); 0 or -1. */
+static inline int
+bench_write_csv(const char *path, char *const *names, const double *D, size_t n)
+{
+	FILE *o = fopen(path, "w");
+	if (!o)
+		return -1;
+	fprintf(o, "name");
+	for (size_t k = 0; k < n; k++)
+		fprintf(o, ",%s", names[k]);
+	fprintf(o, "\r\n");
+	for (size_t i = 0; i < n; i++) {
+		fprintf(o, "%s", names[i]);
+		for (size_t k = 0; k < n; k++)
+			fprintf(o, ",%.9g", D[i * n + k]);
+		fprintf(o, "\r\n");
+	}
+	return fclose(o) ? -1 : 0;
 }
 
 #endif

@@ -145,20 +145,12 @@ main(int argc, char **argv)
 	       1e6 * (t1 - t0) / (double)n,
 	       1e6 * (t2 - t1) * (double)jobs / ((double)n * (double)(n - 1)));
 	if (csv) {
-		FILE *o = fopen(csv, "w");
-		if (o) {
-			fprintf(o, "name");
-			for (size_t k = 0; k < n; k++)
-				fprintf(o, ",%s", it[k].file);
-			fprintf(o, "\n");
-			for (size_t i = 0; i < n; i++) {
-				fprintf(o, "%s", it[i].file);
-				for (size_t k = 0; k < n; k++)
-					fprintf(o, ",%.9g", D[i * n + k]);
-				fprintf(o, "\n");
-			}
-			fclose(o);
-		}
+		char **fn = malloc(n * sizeof *fn);
+		for (size_t i = 0; fn && i < n; i++)
+			fn[i] = it[i].file;
+		if (!fn || bench_write_csv(csv, fn, D, n))
+			fprintf(stderr, "eval-core: %s: cannot write\n", csv);
+		free(fn);
 	}
 	for (size_t i = 0; i < n; i++)
 		gsc_desc_free(it[i].d);

@@ -10,3 +10,4 @@ assign_speed = executable('assign-speed', 'assign-speed.c',
   dependencies: [gsc_static_dep])
 benchmark('assign-speed', assign_speed, timeout: 600)
 articulated = executable('articulated', 'articulated.c', dependencies: [cli_dep])
+rerank = executable('rerank', 'rerank.c', dependencies: [gsc_dep])

@@ -49,6 +49,15 @@ GSC_API int gsc_matrix(struct gsc_desc *const *d, size_t n,
 		       const struct gsc_matrix_opts *o, double *D,
 		       struct gsc_err *err);
 
+/* The k nearest shapes of each of rows[0..nrows) by cost (itself
+ * excluded), as gsc_matrix would rank row rows[r] (with o->cand, row r's
+ * candidates are o->cand[r * kc ..]): nbr[r * k + m] their indices and
+ * cost[r * k + m] their costs, ascending, -1 and INFINITY past the last.
+ * Memory: one row of n doubles a thread. */
+GSC_API int gsc_knn(struct gsc_desc *const *d, size_t n, const size_t *rows,
+		    size_t nrows, const struct gsc_matrix_opts *o, size_t k,
+		    int64_t *nbr, double *cost, struct gsc_err *err);
+
 /* Retrieval scores of a matrix (smaller = more similar; a non-finite
  * entry never counts as a hit) with class labels (NULL labels count as a
  * class of their own): counts[r] = queries whose (r+1)-th nearest other
@@ -66,6 +75,28 @@ GSC_API int gsc_eval_matrix(const double *D, size_t n, char *const *label,
 GSC_API int gsc_eval_rows(const double *D, size_t n, char *const *label,
 			  size_t ranks, const size_t *rows, size_t nrows,
 			  struct gsc_eval *out);
+
+/* Re-ranking by diffusion (diffusion.c): a self-tuning Gaussian kernel,
+ * the k-nearest-neighbour random walk P_K, then Q <- P_K Q P_K^T (+ I). */
+#define GSC_DIFFUSION_MAX_K 1000
+struct gsc_diffusion_opts {
+	size_t k;          /* neighbours a shape keeps in the graph, itself
+			    * included */
+	size_t k_scale;    /* neighbours whose mean cost is its kernel width */
+	size_t iterations; /* diffusion steps */
+	int identity;      /* tensor product graph diffusion (Q from I, + I
+			    * each step); 0: Q from P_K, no + I */
+};
+GSC_API void gsc_diffusion_opts_init(struct gsc_diffusion_opts *o);
+GSC_API int gsc_diffusion_opts_check(const struct gsc_diffusion_opts *o,
+				     struct gsc_err *err);
+
+/* The re-ranked dissimilarity R (n x n, symmetric, 0 on the diagonal,
+ * smaller = more similar) of the cost matrix D (non-finite entries: no
+ * edge).  R may not be D.  O(n^2 k) a step, 3 n^2 doubles of scratch. */
+GSC_API int gsc_diffuse(const double *D, size_t n,
+			const struct gsc_diffusion_opts *o, double *R,
+			struct gsc_err *err);
 
 #ifdef __cplusplus
 }

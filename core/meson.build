@@ -10,6 +10,7 @@ core_src = files(
   'match.c',
   'assign.c',
   'retrieval.c',
+  'diffusion.c',
   'shapegen.c',
 )
 core_headers = files('gsc.h', 'gsc-error.h', 'gsc-io.h', 'gsc-contour.h', 'gsc-desc.h',

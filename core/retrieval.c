@@ -31,7 +31,8 @@ gsc_matrix_opts_init(struct gsc_matrix_opts *o)
 	gsc_match_opts_init(&o->match);
 }
 
-/* The work shared by the threads. */
+/* The work shared by the threads: a dense matrix D, or (rows not NULL)
+ * the k nearest columns of the listed rows. */
 struct mx_job {
 	struct gsc_desc *const *d;
 	size_t n;
@@ -39,6 +40,10 @@ struct mx_job {
 	struct gsc_match_opts fast; /* first stage of a cascade */
 	int cascade;
 	double *D;
+	const size_t *rows;
+	size_t nrows, k;
+	int64_t *nbr;
+	double *cost;
 	size_t next, done;
 	pthread_mutex_t mu;
 	int rc, cancel;
@@ -67,16 +72,16 @@ mx_kth(const double *row, size_t n, size_t self, size_t refine, double *tmp)
 	return tmp[refine - 1];
 }
 
-/* Row i of the matrix; 0 or the failing match's code (message in e). */
+/* Row i of the matrix into row, its candidates cand (kc of them) if not
+ * NULL; 0 or the failing match's code (message in e). */
 static int
-mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, double *tmp,
-       struct gsc_err *e)
+mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, const int64_t *cand,
+       double *row, double *tmp, struct gsc_err *e)
 {
 	const struct gsc_matrix_opts *o = j->o;
 	size_t n = j->n;
-	double *row = j->D + i * n;
 	int rc = 0;
-	if (!o->cand) {
+	if (!cand) {
 		row[i] = 0;
 		for (size_t k = 0; k < n && !rc; k++)
 			if (k != i)
@@ -89,7 +94,7 @@ mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, double *tmp,
 	row[i] = 0;
 	const struct gsc_match_opts *m1 = j->cascade ? &j->fast : &o->match;
 	for (size_t c = 0; c < o->kc && !rc; c++) {
-		int64_t k = o->cand[i * o->kc + c];
+		int64_t k = cand[c];
 		if (k >= 0 && (size_t)k < n && (size_t)k != i)
 			rc = gsc_match(ws, j->d[i], j->d[k], m1, &row[k], NULL, NULL, e);
 	}
@@ -107,6 +112,36 @@ mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, double *tmp,
 	return rc;
 }
 
+/* The k smallest finite entries of row (self excluded), ascending (ties
+ * by index), into nbr and cost; -1 and INFINITY past the last. */
+static void
+mx_nearest(const double *row, size_t n, size_t self, size_t k, int64_t *nbr, double *cost)
+{
+	size_t got = 0;
+	for (size_t j = 0; j < n; j++) {
+		if (j == self || !isfinite(row[j]))
+			continue;
+		size_t at;
+		if (got < k)
+			at = got++;
+		else if (row[j] < cost[k - 1])
+			at = k - 1;
+		else
+			continue;
+		while (at > 0 && cost[at - 1] > row[j]) {
+			cost[at] = cost[at - 1];
+			nbr[at] = nbr[at - 1];
+			at--;
+		}
+		cost[at] = row[j];
+		nbr[at] = (int64_t)j;
+	}
+	for (; got < k; got++) {
+		nbr[got] = -1;
+		cost[got] = INFINITY;
+	}
+}
+
 static void *
 mx_worker(void *arg)
 {
@@ -114,9 +149,11 @@ mx_worker(void *arg)
 	struct gsc_match_ws *ws = gsc_match_ws_new();
 	struct gsc_err e;
 	double *tmp = j->cascade ? malloc((j->n ? j->n : 1) * sizeof *tmp) : NULL;
-	if (!ws || (j->cascade && !tmp)) {
+	double *own = j->rows ? malloc((j->n ? j->n : 1) * sizeof *own) : NULL;
+	if (!ws || (j->cascade && !tmp) || (j->rows && !own)) {
 		gsc_match_ws_free(ws);
 		free(tmp);
+		free(own);
 		pthread_mutex_lock(&j->mu);
 		if (!j->rc) {
 			j->rc = GSC_ENOMEM;
@@ -125,14 +162,20 @@ mx_worker(void *arg)
 		pthread_mutex_unlock(&j->mu);
 		return NULL;
 	}
+	size_t total = j->rows ? j->nrows : j->n;
 	for (;;) {
 		pthread_mutex_lock(&j->mu);
-		size_t i = j->next++;
+		size_t r = j->next++;
 		int stop = j->rc || j->cancel;
 		pthread_mutex_unlock(&j->mu);
-		if (i >= j->n || stop)
+		if (r >= total || stop)
 			break;
-		int rc = mx_row(j, ws, i, tmp, &e);
+		size_t i = j->rows ? j->rows[r] : r;
+		const int64_t *cand = j->o->cand ? j->o->cand + r * j->o->kc : NULL;
+		double *row = j->rows ? own : j->D + i * j->n;
+		int rc = i < j->n ? mx_row(j, ws, i, cand, row, tmp, &e) : GSC_EINVAL;
+		if (!rc && j->rows)
+			mx_nearest(row, j->n, i, j->k, j->nbr + r * j->k, j->cost + r * j->k);
 		pthread_mutex_lock(&j->mu);
 		if (rc && !j->rc) {
 			j->rc = rc;
@@ -143,20 +186,22 @@ mx_worker(void *arg)
 		}
 		j->done++;
 		/* Progress from under the lock: calls are serialised. */
-		if (j->o->progress && !j->cancel && j->o->progress(j->done, j->n, j->o->ctx))
+		if (j->o->progress && !j->cancel && j->o->progress(j->done, total, j->o->ctx))
 			j->cancel = 1;
 		pthread_mutex_unlock(&j->mu);
 	}
 	gsc_match_ws_free(ws);
 	free(tmp);
+	free(own);
 	return NULL;
 }
 
-int
-gsc_matrix(struct gsc_desc *const *d, size_t n, const struct gsc_matrix_opts *o,
-	   double *D, struct gsc_err *err)
+static int
+mx_run(struct mx_job *j0, struct gsc_err *err)
 {
-	struct mx_job j = {.d = d, .n = n, .o = o, .D = D};
+	struct mx_job j = *j0;
+	const struct gsc_matrix_opts *o = j.o;
+	size_t n = j.rows ? j.nrows : j.n;
 	pthread_t th[256];
 	size_t started = 0, jobs = o->jobs;
 	int rc = gsc_match_opts_check(&o->match, err);
@@ -189,6 +234,26 @@ gsc_matrix(struct gsc_desc *const *d, size_t n, const struct gsc_matrix_opts *o,
 	if (j.rc)
 		gsc_err_set(err, j.rc, "%s", j.msg);
 	return j.rc;
+}
+
+int
+gsc_matrix(struct gsc_desc *const *d, size_t n, const struct gsc_matrix_opts *o,
+	   double *D, struct gsc_err *err)
+{
+	struct mx_job j = {.d = d, .n = n, .o = o, .D = D};
+	return mx_run(&j, err);
+}
+
+int
+gsc_knn(struct gsc_desc *const *d, size_t n, const size_t *rows, size_t nrows,
+	const struct gsc_matrix_opts *o, size_t k, int64_t *nbr, double *cost,
+	struct gsc_err *err)
+{
+	if (!k)
+		return gsc_err_set(err, GSC_ERANGE, "k = 0 neighbours");
+	struct mx_job j = {.d = d, .n = n, .o = o, .rows = rows, .nrows = nrows, .k = k,
+			   .nbr = nbr, .cost = cost};
+	return nrows ? mx_run(&j, err) : 0;
 }
 
 /* ---- scores */

@@ -185,6 +185,32 @@ test_matrix(void)
 	}
 	mo.match.matching = GSC_MATCHING_ANCHOR;
 	check(!gsc_match_cascades(&mo.match, 3, N));
+
+	/* kNN rows: the k smallest of the full rows, ascending; past the
+	 * others, -1 and INFINITY. */
+	gsc_match_opts_init(&mo.match);
+	mo.cand = NULL;
+	mo.kc = mo.refine = 0;
+	size_t rows[3] = {4, 0, 8};
+	int64_t nbr[3 * (N + 1)];
+	double cost[3 * (N + 1)];
+	assert_eq(gsc_knn(d, N, rows, 3, &mo, 3, nbr, cost, &e), 0);
+	for (size_t r = 0; r < 3; r++) {
+		size_t i = rows[r];
+		for (size_t m = 0; m < 3; m++) {
+			int64_t j = nbr[r * 3 + m];
+			require(j >= 0 && (size_t)j < N && (size_t)j != i);
+			check(cost[r * 3 + m] == D1[i * N + (size_t)j]);
+			if (m)
+				check(cost[r * 3 + m] >= cost[r * 3 + m - 1]);
+			size_t smaller = 0;
+			for (size_t q = 0; q < N; q++)
+				smaller += q != i && D1[i * N + q] < cost[r * 3 + m];
+			check(smaller <= m);
+		}
+	}
+	assert_eq(gsc_knn(d, N, rows, 3, &mo, N + 1, nbr, cost, &e), 0);
+	check(nbr[N - 2] >= 0 && nbr[N - 1] == -1 && nbr[N] == -1 && isinf(cost[N - 1]));
 	for (size_t i = 0; i < N; i++)
 		gsc_desc_free(d[i]);
 }
