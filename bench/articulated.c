@@ -147,7 +147,7 @@ main(int argc, char **argv)
 		{NULL, 0, NULL, 0},
 	};
 	struct option opts[64];
-	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
+	cli_opts_merge_rerank(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&so, argc, argv);
 	size_t known = 0;
 	for (const char *const *nm = gsc_artic_names(); *nm; nm++)
@@ -287,6 +287,21 @@ main(int argc, char **argv)
 	gsc_match_ws_free(ws);
 	free(to);
 	free(e);
+	/* Re-ranked by diffusion over the 40 (unless --rerank none): the
+	 * retrieval counts only, the correspondence is the matching's. */
+	if (so.rerank != CLI_RERANK_NONE) {
+		double *R = malloc(n * n * sizeof *R);
+		struct gsc_eval er;
+		if (!R || gsc_diffuse(D, n, &so.diffusion, R, &err) ||
+		    gsc_eval_matrix(R, n, labels, ranks, &er))
+			return CLI_FAIL;
+		printf("reranked: top-1..%zu", ranks);
+		for (size_t r = 0; r < ranks; r++)
+			printf(" %zu", er.counts[r]);
+		printf(" (sum %zu of %zu); diffusion k %zu scale %zu iter %zu\n", er.sum, ranks * n,
+		       so.diffusion.k, so.diffusion.k_scale, so.diffusion.iterations);
+		free(R);
+	}
 	if (csv) {
 		/* Names OBJECT-POSE: the class is the name up to its last '-'. */
 		char **nm = malloc(n * sizeof *nm), *buf = malloc(n * 64);

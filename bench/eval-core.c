@@ -18,20 +18,21 @@ int
 main(int argc, char **argv)
 {
 	struct cli_shape_opts so;
-	size_t ranks = 0, jobs = 2, expect_min = 0;
+	size_t ranks = 0, jobs = 2, expect_min = 0, expect_rerank = 0;
 	const char *csv = NULL;
 	int quiet = 0;
-	enum { OPT_RANKS = 1, OPT_JOBS, OPT_CSV, OPT_QUIET, OPT_EXPECT };
+	enum { OPT_RANKS = 1, OPT_JOBS, OPT_CSV, OPT_QUIET, OPT_EXPECT, OPT_EXPECT_RR };
 	const struct option own[] = {
 		{"ranks", required_argument, NULL, OPT_RANKS},
 		{"jobs", required_argument, NULL, OPT_JOBS},
 		{"csv", required_argument, NULL, OPT_CSV},
 		{"quiet", no_argument, NULL, OPT_QUIET},
 		{"expect-min", required_argument, NULL, OPT_EXPECT},
+		{"expect-min-rerank", required_argument, NULL, OPT_EXPECT_RR},
 		{NULL, 0, NULL, 0},
 	};
 	struct option opts[64];
-	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
+	cli_opts_merge_rerank(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&so, argc, argv);
 	int c;
 	while ((c = getopt_long(argc, argv, "", opts, NULL)) != -1) {
@@ -47,6 +48,9 @@ main(int argc, char **argv)
 			quiet = 1;
 		} else if (c == OPT_EXPECT) {
 			if (cli_parse_size(optarg, &expect_min))
+				return CLI_USAGE;
+		} else if (c == OPT_EXPECT_RR) {
+			if (cli_parse_size(optarg, &expect_rerank))
 				return CLI_USAGE;
 		} else if (c == '?' || cli_shape_opt("eval-core", c, optarg, &so)) {
 			return CLI_USAGE;
@@ -144,6 +148,27 @@ main(int argc, char **argv)
 	       quiet ? "" : "\n", sum, ev.top1, ev.bullseye, ev.map,
 	       1e6 * (t1 - t0) / (double)n,
 	       1e6 * (t2 - t1) * (double)jobs / ((double)n * (double)(n - 1)));
+	/* Re-ranked by diffusion (unless --rerank none), on its own line. */
+	size_t rsum = 0;
+	if (so.rerank != CLI_RERANK_NONE) {
+		double *R = malloc(n * n * sizeof *R), t3 = bench_now();
+		struct gsc_eval er;
+		if (!R || gsc_diffuse(D, n, &so.diffusion, R, &err) ||
+		    gsc_eval_matrix(R, n, labels, ranks, &er)) {
+			fprintf(stderr, "eval-core: re-ranking: %s\n", R ? err.msg : "out of memory");
+			return CLI_FAIL;
+		}
+		if (!quiet) {
+			printf("reranked:");
+			for (size_t r = 0; r < er.ranks; r++)
+				printf(" %zu", er.counts[r]);
+		}
+		printf("%s sum %zu  top1 %.4f  bullseye %.4f  map %.4f  diffusion k %zu scale %zu iter %zu, %.1f ms\n",
+		       quiet ? "" : "\n", er.sum, er.top1, er.bullseye, er.map, so.diffusion.k,
+		       so.diffusion.k_scale, so.diffusion.iterations, 1e3 * (bench_now() - t3));
+		rsum = er.sum;
+		free(R);
+	}
 	if (csv) {
 		char **fn = malloc(n * sizeof *fn);
 		for (size_t i = 0; fn && i < n; i++)
@@ -161,6 +186,11 @@ main(int argc, char **argv)
 	if (sum < expect_min) {
 		fprintf(stderr, "eval-core: rank-count sum %zu is below the expected %zu\n",
 			sum, expect_min);
+		return 1;
+	}
+	if (rsum < expect_rerank) {
+		fprintf(stderr, "eval-core: re-ranked rank-count sum %zu is below the expected %zu\n",
+			rsum, expect_rerank);
 		return 1;
 	}
 	return 0;

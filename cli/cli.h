@@ -24,11 +24,17 @@ enum { CLI_OK = 0, CLI_FAIL = 1, CLI_USAGE = 2 };
 int cli_load_contour(const char *spec, const struct gsc_load_opts *lo,
 		     struct gsc_contour **out, struct gsc_err *err);
 
-/* Descriptor, matching and input options given on the command line. */
+/* Re-ranking: the default is diffusion where a collection allows it. */
+enum { CLI_RERANK_DEFAULT = -1, CLI_RERANK_NONE = 0, CLI_RERANK_DIFFUSION = 1 };
+
+/* Descriptor, matching, input and re-ranking options given on the command
+ * line. */
 struct cli_shape_opts {
 	struct gsc_desc_opts desc;
 	struct gsc_match_opts match;
 	struct gsc_load_opts load;
+	struct gsc_diffusion_opts diffusion;
+	int rerank;     /* CLI_RERANK_* */
 	int desc_given; /* a descriptor option or a preset was given */
 };
 
@@ -42,6 +48,12 @@ extern const struct option cli_shape_longopts[];
 /* Copies own (ended by a zero entry), then cli_shape_longopts, into out
  * (cap entries, the zero entry included) for getopt_long. */
 void cli_opts_merge(struct option *out, size_t cap, const struct option *own);
+/* The same with the re-ranking options too (cli_rerank_longopts), for the
+ * commands over a collection. */
+extern const struct option cli_rerank_longopts[];
+void cli_opts_merge_rerank(struct option *out, size_t cap, const struct option *own);
+/* Prints the help lines of the re-ranking options, with the defaults. */
+void cli_rerank_help(FILE *f);
 /* Applies one option (opt from getopt_long, arg its argument).  Returns 0,
  * or CLI_USAGE after printing a one-line message naming prog. */
 int cli_shape_opt(const char *prog, int opt, const char *arg,

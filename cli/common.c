@@ -212,6 +212,10 @@ enum {
 	OPT_SC_WEIGHT,
 	OPT_OCCLUSION,
 	OPT_MAX_PIXELS,
+	OPT_RERANK,
+	OPT_RERANK_K,
+	OPT_RERANK_SCALE,
+	OPT_RERANK_ITER,
 };
 
 const struct option cli_shape_longopts[] = {
@@ -246,16 +250,39 @@ const struct option cli_shape_longopts[] = {
 	{NULL, 0, NULL, 0},
 };
 
+const struct option cli_rerank_longopts[] = {
+	{"rerank", required_argument, NULL, OPT_RERANK},
+	{"rerank-k", required_argument, NULL, OPT_RERANK_K},
+	{"rerank-scale", required_argument, NULL, OPT_RERANK_SCALE},
+	{"rerank-iter", required_argument, NULL, OPT_RERANK_ITER},
+	{NULL, 0, NULL, 0},
+};
+
+/* Appends the table t to out (n entries so far); the new count. */
+static size_t
+cli_opts_append(struct option *out, size_t n, size_t cap, const struct option *t)
+{
+	for (; t->name && n + 1 < cap; t++)
+		out[n++] = *t;
+	/* Every table is sized with room to spare; running out is a bug. */
+	assert(!t->name && n + 1 < cap);
+	return n;
+}
+
 void
 cli_opts_merge(struct option *out, size_t cap, const struct option *own)
 {
-	size_t n = 0;
-	for (; own->name && n + 1 < cap; own++)
-		out[n++] = *own;
-	for (const struct option *o = cli_shape_longopts; o->name && n + 1 < cap; o++)
-		out[n++] = *o;
-	/* Every table is sized with room to spare; running out is a bug. */
-	assert(!own->name && n + 1 < cap);
+	size_t n = cli_opts_append(out, 0, cap, own);
+	n = cli_opts_append(out, n, cap, cli_shape_longopts);
+	out[n] = (struct option){NULL, 0, NULL, 0};
+}
+
+void
+cli_opts_merge_rerank(struct option *out, size_t cap, const struct option *own)
+{
+	size_t n = cli_opts_append(out, 0, cap, own);
+	n = cli_opts_append(out, n, cap, cli_shape_longopts);
+	n = cli_opts_append(out, n, cap, cli_rerank_longopts);
 	out[n] = (struct option){NULL, 0, NULL, 0};
 }
 
@@ -272,6 +299,8 @@ cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv)
 			paper = 1;
 	}
 	o->desc_given = 0;
+	o->rerank = CLI_RERANK_DEFAULT;
+	gsc_diffusion_opts_init(&o->diffusion);
 	gsc_load_opts_init(&o->load);
 	if (paper) {
 		gsc_desc_opts_paper(&o->desc);
@@ -445,6 +474,22 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	case OPT_MAX_PIXELS:
 		return cli_opt_count(prog, "max-pixels", arg, 1, GSC_MAX_SIDE * GSC_MAX_SIDE,
 				     &o->load.max_pixels);
+	case OPT_RERANK:
+		if (!strcmp(arg, "none"))
+			o->rerank = CLI_RERANK_NONE;
+		else if (!strcmp(arg, "diffusion"))
+			o->rerank = CLI_RERANK_DIFFUSION;
+		else
+			return cli_bad(prog, "rerank", arg, "none or diffusion");
+		return 0;
+	case OPT_RERANK_K:
+		return cli_opt_count(prog, "rerank-k", arg, 2, GSC_DIFFUSION_MAX_K,
+				     &o->diffusion.k);
+	case OPT_RERANK_SCALE:
+		return cli_opt_count(prog, "rerank-scale", arg, 1, GSC_DIFFUSION_MAX_K,
+				     &o->diffusion.k_scale);
+	case OPT_RERANK_ITER:
+		return cli_opt_count(prog, "rerank-iter", arg, 1, 100, &o->diffusion.iterations);
 	case OPT_COST:
 		if (!strcmp(arg, "dissim"))
 			m->cost = GSC_COST_DISSIM;
@@ -455,6 +500,21 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 		return 0;
 	}
 	return CLI_USAGE;
+}
+
+void
+cli_rerank_help(FILE *f)
+{
+	struct gsc_diffusion_opts d;
+	gsc_diffusion_opts_init(&d);
+	fprintf(f,
+		"Re-ranking options (the collection's own context, diffusion over the\n"
+		"graph of each shape's nearest neighbours):\n"
+		"  --rerank none|diffusion   re-rank the costs (default: diffusion)\n"
+		"  --rerank-k N              neighbours a shape keeps, itself included (%zu)\n"
+		"  --rerank-scale N          neighbours whose mean cost is its kernel width (%zu)\n"
+		"  --rerank-iter N           diffusion steps (%zu)\n",
+		d.k, d.k_scale, d.iterations);
 }
 
 static const char *

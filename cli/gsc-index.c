@@ -937,6 +937,18 @@ cmd_matrix(struct common *c)
 		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		goto out;
 	}
+	/* Re-ranked by diffusion unless --rerank none: the matrix then holds
+	 * the re-ranked dissimilarity. */
+	if (c->so.rerank != CLI_RERANK_NONE) {
+		double *R = malloc((a->n ? a->n * a->n : 1) * sizeof *R);
+		if (!R || gsc_diffuse(D, a->n, &c->so.diffusion, R, &e)) {
+			fprintf(stderr, "gsc-index: re-ranking: %s\n", R ? e.msg : "out of memory");
+			free(R);
+			goto out;
+		}
+		free(D);
+		D = R;
+	}
 	if (c->out && write_csv(c->out, a, D))
 		goto out;
 	if (c->png) {
@@ -964,7 +976,8 @@ print_eval(const char *what, const struct gsc_eval *ev, double secs)
 	printf("%-12s", what);
 	for (size_t r = 0; r < ev->ranks; r++)
 		printf(" %4zu", ev->counts[r]);
-	printf("  %6zu  %7.4f  %6.4f  %8.2f\n", ev->sum, ev->bullseye, ev->top1, secs);
+	printf("  %6zu  %7.4f  %6.4f  %6.4f  %8.2f\n", ev->sum, ev->bullseye, ev->top1, ev->map,
+	       secs);
 }
 
 static int
@@ -1030,6 +1043,17 @@ cmd_eval(struct common *c)
 	}
 	gsc_eval_matrix(D, a->n, a->label, ranks, &ex);
 	double t1 = now();
+	/* Each pipeline also re-ranked by diffusion over its matrix. */
+	int rr = c->so.rerank != CLI_RERANK_NONE;
+	struct gsc_eval exr, pfr;
+	double *R = rr ? malloc(a->n * a->n * sizeof *R) : NULL;
+	if (rr && (!R || gsc_diffuse(D, a->n, &c->so.diffusion, R, &e) ||
+		   gsc_eval_matrix(R, a->n, a->label, ranks, &exr))) {
+		fprintf(stderr, "gsc-index: re-ranking: %s\n", R ? e.msg : "out of memory");
+		free(R);
+		goto out;
+	}
+	double t1r = now();
 	c->qo.match = c->so.match;
 	progress_init(&pr, "gsc-index: prefiltered");
 	r = gsc_matrix_prefiltered(ix, a, &c->qo, c->jobs, D, progress_cb, &pr);
@@ -1040,16 +1064,28 @@ cmd_eval(struct common *c)
 	}
 	gsc_eval_matrix(D, a->n, a->label, ranks, &pf);
 	double t2 = now();
+	if (rr && (gsc_diffuse(D, a->n, &c->so.diffusion, R, &e) ||
+		   gsc_eval_matrix(R, a->n, a->label, ranks, &pfr))) {
+		fprintf(stderr, "gsc-index: re-ranking: %s\n", e.msg);
+		free(R);
+		goto out;
+	}
+	double t2r = now();
+	free(R);
 	printf("%zu queries, %zu labelled; rank r: queries whose r-th nearest other shape is of their class\n",
 	       a->n, labelled);
 	printf("%-12s", "pipeline");
 	for (size_t k = 1; k <= ranks; k++)
 		printf(" %4zu", k);
-	printf("  %6s  %7s  %6s  %8s\n", "sum", "bullseye", "top1", "seconds");
+	printf("  %6s  %7s  %6s  %6s  %8s\n", "sum", "bullseye", "top1", "mAP", "seconds");
 	print_eval("exact", &ex, t1 - t0);
+	if (rr)
+		print_eval("  +diffusion", &exr, t1r - t1);
 	char what[64];
 	snprintf(what, sizeof what, "K=%zu", c->qo.candidates);
-	print_eval(what, &pf, t2 - t1);
+	print_eval(what, &pf, t2 - t1r);
+	if (rr)
+		print_eval("  +diffusion", &pfr, t2r - t2);
 	printf("prefilter loss: %zd of %zu (%.2f%%)\n", (ssize_t)ex.sum - (ssize_t)pf.sum,
 	       ex.sum, ex.sum ? 100.0 * ((double)ex.sum - (double)pf.sum) / (double)ex.sum : 0);
 	rc = CLI_OK;
@@ -1095,9 +1131,12 @@ usage(FILE *f, size_t candidates)
 		"  -h, --help        this help\n\n",
 		candidates);
 	cli_shape_help(f);
+	cli_rerank_help(f);
 	fprintf(f, "\nDescriptor options apply to build (a new store) and rebuild; an\n"
 		   "existing store refuses options that differ from its own.\n"
-		   "Matching options apply to matrix and eval.\n\n"
+		   "Matching options apply to matrix and eval; re-ranking too: matrix\n"
+		   "writes the re-ranked dissimilarity unless --rerank none, eval prints\n"
+		   "each pipeline plain and re-ranked.\n\n"
 		   "Exit status: 0 success, 1 failure, 2 usage error, 3 built but some\n"
 		   "files were skipped (reported above), 130 interrupted (resumable).\n");
 }
@@ -1122,7 +1161,7 @@ main(int argc, char **argv)
 		{NULL, 0, NULL, 0},
 	};
 	struct option opts[64];
-	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
+	cli_opts_merge_rerank(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&c.so, argc, argv);
 	gsc_query_opts_init(&c.qo);
 	opterr = 0;

@@ -37,7 +37,7 @@ gsc_diffusion_opts_init(struct gsc_diffusion_opts *o)
 {
 	memset(o, 0, sizeof *o);
 	o->k = 10;
-	o->k_scale = 10;
+	o->k_scale = 5;
 	o->iterations = 4;
 	o->identity = 1;
 }

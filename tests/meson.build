@@ -24,10 +24,10 @@ test('cli', find_program('test-cli.sh'),
 # Retrieval on the shared Kimia data, a regression floor for the defaults
 # (the measured figures are in README "Results"); skipped without the data.
 data_dir = meson.project_source_root() / '..' / 'shared' / 'data'
-test('kimia99', eval_core, args: ['--expect-min', '965', data_dir / 'kimia99'],
-  suite: 'data', timeout: 300)
-test('kimia216', eval_core, args: ['--expect-min', '2250', data_dir / 'kimia216'],
-  suite: 'data', timeout: 300)
+test('kimia99', eval_core, args: ['--expect-min', '965', '--expect-min-rerank', '988',
+  data_dir / 'kimia99'], suite: 'data', timeout: 300)
+test('kimia216', eval_core, args: ['--expect-min', '2250', '--expect-min-rerank', '2370',
+  data_dir / 'kimia216'], suite: 'data', timeout: 300)
 
 # In a sanitizer build (tests/sanitize.sh makes one): every report fatal.
 add_test_setup('asan',
