@@ -73,10 +73,12 @@ int
 main(int argc, char **argv)
 {
 	const char *lab = NULL;
-	int prefix = 0, identity = 1;
+	int prefix = 0, identity = 1, query = 0;
+	double alphas[16] = {0.9};
+	size_t na = 1, steps = 20;
 	size_t per_class[2] = {0, 0}, ks[32] = {10}, ss[32] = {10}, its[32] = {4}, nk = 1, ns = 1,
 	       ni = 1;
-	enum { O_LAB = 1, O_PREFIX, O_PER, O_K, O_S, O_I, O_NOID };
+	enum { O_LAB = 1, O_PREFIX, O_PER, O_K, O_S, O_I, O_NOID, O_QUERY, O_ALPHA, O_STEPS };
 	const struct option opts[] = {
 		{"labels", required_argument, NULL, O_LAB},
 		{"label-prefix", no_argument, NULL, O_PREFIX},
@@ -85,6 +87,9 @@ main(int argc, char **argv)
 		{"scale", required_argument, NULL, O_S},
 		{"iter", required_argument, NULL, O_I},
 		{"no-identity", no_argument, NULL, O_NOID},
+		{"query", no_argument, NULL, O_QUERY},
+		{"alpha", required_argument, NULL, O_ALPHA},
+		{"steps", required_argument, NULL, O_STEPS},
 		{NULL, 0, NULL, 0},
 	};
 	int c;
@@ -100,6 +105,19 @@ main(int argc, char **argv)
 		case O_S: ns = list(optarg, ss, 32); break;
 		case O_I: ni = list(optarg, its, 32); break;
 		case O_NOID: identity = 0; break;
+		case O_QUERY: query = 1; break;
+		case O_ALPHA: {
+			char *p = optarg, *end;
+			na = 0;
+			while (*p && na < 16) {
+				alphas[na++] = strtod(p, &end);
+				p = *end == ',' ? end + 1 : end;
+				if (end == p && !*end)
+					break;
+			}
+			break;
+		}
+		case O_STEPS: steps = strtoull(optarg, NULL, 10); break;
 		default: return 2;
 		}
 	}
@@ -215,21 +233,30 @@ main(int argc, char **argv)
 	struct gsc_err err;
 	gsc_diffusion_opts_init(&o);
 	o.identity = identity;
+	o.query_steps = steps;
 	for (size_t a = 0; a < nk; a++)
 		for (size_t b = 0; b < ns; b++)
-			for (size_t t = 0; t < ni; t++) {
+			for (size_t t = 0; t < (query ? na : ni); t++) {
 				char what[64];
 				o.k = ks[a];
 				o.k_scale = ss[b] ? ss[b] : ks[a];
-				o.iterations = its[t];
+				if (query)
+					o.alpha = alphas[t];
+				else
+					o.iterations = its[t];
 				double t0 = bench_now();
-				if (gsc_diffuse(D, n, &o, R, &err)) {
+				if (query ? gsc_diffuse_rows(D, n, &o, R, &err)
+					  : gsc_diffuse(D, n, &o, R, &err)) {
 					fprintf(stderr, "rerank: %s\n", err.msg);
 					return 1;
 				}
 				double t1 = bench_now();
-				snprintf(what, sizeof what, "k %zu, scale %zu, iter %zu", o.k,
-					 o.k_scale, o.iterations);
+				if (query)
+					snprintf(what, sizeof what, "k %zu, scale %zu, a %.2f", o.k,
+						 o.k_scale, o.alpha);
+				else
+					snprintf(what, sizeof what, "k %zu, scale %zu, iter %zu", o.k,
+						 o.k_scale, o.iterations);
 				struct gsc_eval ev;
 				gsc_eval_matrix(R, n, labels, ranks, &ev);
 				printf("%-28s %6zu  %7.4f  %6.4f  %6.4f  %.1f\n", what, ev.sum,

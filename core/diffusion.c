@@ -40,6 +40,8 @@ gsc_diffusion_opts_init(struct gsc_diffusion_opts *o)
 	o->k_scale = 5;
 	o->iterations = 4;
 	o->identity = 1;
+	o->alpha = 0.8;
+	o->query_steps = 20;
 }
 
 int
@@ -54,6 +56,11 @@ gsc_diffusion_opts_check(const struct gsc_diffusion_opts *o, struct gsc_err *err
 	if (o->iterations < 1 || o->iterations > 100)
 		return gsc_err_set(err, GSC_ERANGE, "iterations = %zu out of range (1..100)",
 				   o->iterations);
+	if (!(o->alpha >= 0 && o->alpha < 1))
+		return gsc_err_set(err, GSC_ERANGE, "alpha = %g out of range [0, 1)", o->alpha);
+	if (o->query_steps > 1000)
+		return gsc_err_set(err, GSC_ERANGE, "query steps = %zu out of range (0..1000)",
+				   o->query_steps);
 	return 0;
 }
 
@@ -259,5 +266,150 @@ out:
 	free(S);
 	free(Q);
 	free(T);
+	return rc;
+}
+
+/* ---- query-time diffusion */
+
+/* Kernel width of a row of ascending costs: the mean of its first m
+ * finite ones (1 if none). */
+static double
+dif_width(const double *c, size_t k, size_t m)
+{
+	double s = 0;
+	size_t got = 0;
+	for (size_t r = 0; r < k && got < m; r++)
+		if (isfinite(c[r])) {
+			s += c[r];
+			got++;
+		}
+	return got && s > 0 ? s / (double)got : 1;
+}
+
+int
+gsc_diffuse_query(const struct gsc_graph *g, const int64_t *hit, const double *hcost,
+		  size_t nh, int64_t exclude, const struct gsc_diffusion_opts *o, double *score,
+		  struct gsc_err *err)
+{
+	int rc = gsc_diffusion_opts_check(o, err);
+	if (rc)
+		return rc;
+	size_t n = g->n, k = g->k, ke = o->k > 1 ? o->k - 1 : 1;
+	if (ke > k)
+		ke = k;
+	double *width = malloc((n ? n : 1) * sizeof *width), *deg = calloc(n ? n : 1, sizeof *deg);
+	double *w = malloc((n * ke > 0 ? n * ke : 1) * sizeof *w), *y = calloc(n ? n : 1, sizeof *y);
+	double *f = malloc((n ? n : 1) * sizeof *f), *t = malloc((n ? n : 1) * sizeof *t);
+	if (!width || !deg || !w || !y || !f || !t) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory for a query diffusion over %zu shapes", n);
+		goto out;
+	}
+	for (size_t j = 0; j < n; j++)
+		width[j] = dif_width(g->cost + j * k, k, o->k_scale);
+	/* Edge weights, symmetrised: each directed edge gives half of its
+	 * weight to both ends' degrees. */
+	for (size_t j = 0; j < n; j++)
+		for (size_t r = 0; r < ke; r++) {
+			int64_t m = g->nbr[j * k + r];
+			double c = g->cost[j * k + r];
+			double *e = &w[j * ke + r];
+			*e = 0;
+			if (m < 0 || (size_t)m >= n || (size_t)m == j || !isfinite(c) ||
+			    (int64_t)j == exclude || m == exclude)
+				continue;
+			*e = 0.5 * exp(-c * c / (width[j] * width[m]));
+			deg[j] += *e;
+			deg[m] += *e;
+		}
+	for (size_t j = 0; j < n; j++)
+		deg[j] = deg[j] > 0 ? 1 / sqrt(deg[j]) : 0;
+	/* The query's affinities to its nearest hits. */
+	size_t got = 0;
+	double hc[GSC_DIFFUSION_MAX_K];
+	for (size_t r = 0; r < nh && got < ke; r++)
+		if (hit[r] >= 0 && (size_t)hit[r] < n && hit[r] != exclude && isfinite(hcost[r]))
+			hc[got++] = hcost[r];
+	double sq = dif_width(hc, got, o->k_scale), ysum = 0;
+	got = 0;
+	for (size_t r = 0; r < nh && got < ke; r++) {
+		int64_t j = hit[r];
+		if (j < 0 || (size_t)j >= n || j == exclude || !isfinite(hcost[r]))
+			continue;
+		y[j] += exp(-hcost[r] * hcost[r] / (sq * width[j]));
+		ysum += y[j];
+		got++;
+	}
+	for (size_t j = 0; j < n; j++) {
+		y[j] = ysum > 0 ? y[j] / ysum : 0;
+		f[j] = y[j];
+	}
+	/* f <- alpha S f + (1 - alpha) y, S = D^-1/2 W D^-1/2. */
+	for (size_t step = 0; step < o->query_steps; step++) {
+		for (size_t j = 0; j < n; j++)
+			t[j] = 0;
+		for (size_t j = 0; j < n; j++)
+			for (size_t r = 0; r < ke; r++) {
+				double e = w[j * ke + r];
+				if (e == 0)
+					continue;
+				size_t m = (size_t)g->nbr[j * k + r];
+				double v = e * deg[j] * deg[m];
+				t[j] += v * f[m];
+				t[m] += v * f[j];
+			}
+		for (size_t j = 0; j < n; j++)
+			f[j] = o->alpha * t[j] + (1 - o->alpha) * y[j];
+	}
+	memcpy(score, f, n * sizeof *f);
+	if (exclude >= 0 && (size_t)exclude < n)
+		score[exclude] = 0;
+out:
+	free(width);
+	free(deg);
+	free(w);
+	free(y);
+	free(f);
+	free(t);
+	return rc;
+}
+
+int
+gsc_diffuse_rows(const double *D, size_t n, const struct gsc_diffusion_opts *o, double *R,
+		 struct gsc_err *err)
+{
+	size_t k = o->k > 1 ? o->k - 1 : 1;
+	int64_t *nbr = malloc((n * k > 0 ? n * k : 1) * sizeof *nbr);
+	double *cost = malloc((n * k > 0 ? n * k : 1) * sizeof *cost);
+	double *score = malloc((n ? n : 1) * sizeof *score);
+	size_t *idx = malloc(k * sizeof *idx);
+	int rc = 0;
+	if (!nbr || !cost || !score || !idx) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory for a %zu x %zu diffusion", n, n);
+		goto out;
+	}
+	/* The graph: each row's k nearest others, as the store keeps it. */
+	for (size_t i = 0; i < n; i++) {
+		size_t got = dif_nearest(D + i * n, n, i, k, idx);
+		for (size_t r = 0; r < k; r++) {
+			nbr[i * k + r] = r < got ? (int64_t)idx[r] : -1;
+			cost[i * k + r] = r < got ? D[i * n + idx[r]] : INFINITY;
+		}
+	}
+	struct gsc_graph g = {.n = n, .k = k, .nbr = nbr, .cost = cost};
+	/* Each shape a query the graph does not hold: its own row's nearest
+	 * hits seed the walk over the others. */
+	for (size_t i = 0; i < n && !rc; i++) {
+		rc = gsc_diffuse_query(&g, nbr + i * k, cost + i * k, k, (int64_t)i, o, score, err);
+		double hi = 0;
+		for (size_t j = 0; j < n; j++)
+			hi = score[j] > hi ? score[j] : hi;
+		for (size_t j = 0; j < n; j++)
+			R[i * n + j] = j == i ? 0 : hi - score[j];
+	}
+out:
+	free(nbr);
+	free(cost);
+	free(score);
+	free(idx);
 	return rc;
 }

@@ -86,6 +86,8 @@ struct gsc_diffusion_opts {
 	size_t iterations; /* diffusion steps */
 	int identity;      /* tensor product graph diffusion (Q from I, + I
 			    * each step); 0: Q from P_K, no + I */
+	double alpha;      /* query-time diffusion: the walk's continuation */
+	size_t query_steps; /* query-time diffusion steps */
 };
 GSC_API void gsc_diffusion_opts_init(struct gsc_diffusion_opts *o);
 GSC_API int gsc_diffusion_opts_check(const struct gsc_diffusion_opts *o,
@@ -97,6 +99,38 @@ GSC_API int gsc_diffusion_opts_check(const struct gsc_diffusion_opts *o,
 GSC_API int gsc_diffuse(const double *D, size_t n,
 			const struct gsc_diffusion_opts *o, double *R,
 			struct gsc_err *err);
+
+/* A neighbour graph: for each of n shapes its k nearest others by cost
+ * (nbr[i * k + m] an index in 0..n-1 or -1 past the last, cost ascending),
+ * as gsc_knn gives it.  Borrowed by the calls below. */
+struct gsc_graph {
+	size_t n, k;
+	const int64_t *nbr;
+	const double *cost;
+};
+
+/* Query-time diffusion (Iscen et al., CVPR 2017; Zhou et al., NIPS 2003):
+ * a query that is not in the graph, with its own nearest hits hit[0..nh)
+ * (indices into the graph) at costs hcost, is diffused over the graph,
+ * symmetrised and normalised (S = D^-1/2 W D^-1/2 of the kernel of
+ * gsc_diffuse, the same k and width), by f <- alpha S f + (1 - alpha) y
+ * from the query's kernel affinities y, o->query_steps times.  score[j]
+ * (n entries) is the diffused affinity of shape j, larger = more similar,
+ * 0 where the walk never reaches.  exclude (or -1): a node taken out of
+ * the graph, for scoring a stored shape as if it were a new query. */
+GSC_API int gsc_diffuse_query(const struct gsc_graph *g, const int64_t *hit,
+			      const double *hcost, size_t nh, int64_t exclude,
+			      const struct gsc_diffusion_opts *o, double *score,
+			      struct gsc_err *err);
+
+/* Every shape of a cost matrix as a query-time diffusion would rank it,
+ * were it a new query (gsc_diffuse_query over the graph of the others'
+ * k - 1 nearest, seeded by its own row): R[i * n + j] = a dissimilarity
+ * (smaller = more similar; 0 on the diagonal; not symmetric).  How a
+ * query's re-ranking is scored. */
+GSC_API int gsc_diffuse_rows(const double *D, size_t n,
+			     const struct gsc_diffusion_opts *o, double *R,
+			     struct gsc_err *err);
 
 #ifdef __cplusplus
 }
