@@ -464,10 +464,48 @@ cores(void)
 struct common {
 	const char *db, *labels, *out, *png;
 	size_t jobs, ranks, top;
-	int json, create, exact;
+	int json, create, exact, no_graph, full;
 	struct cli_shape_opts so;
 	struct gsc_query_opts qo;
 };
+
+/* Brings the store's neighbour graph up to date (every row if full), with
+ * progress and a line of figures; 0, CLI_FAIL or 130. */
+static int
+update_graph(struct common *c, struct gsc_index *ix, int full)
+{
+	struct progress pr;
+	struct gsc_graph_stats st;
+	c->qo.match = c->so.match;
+	c->qo.diffusion = c->so.diffusion;
+	progress_init(&pr, "gsc-index: neighbour graph");
+	int rc;
+	/* Another writer committing meanwhile makes the update stale: try
+	 * again (the rows of the shapes it added are then computed too). */
+	for (int tries = 0; tries < 4; tries++) {
+		rc = gsc_index_graph_update(ix, &c->qo, c->jobs, full, progress_cb, &pr, &st);
+		if (rc != GSC_ESTALE)
+			break;
+	}
+	progress_end(&pr);
+	if (rc == GSC_ESTALE) {
+		fprintf(stderr, "gsc-index: %s (the shapes are stored; queries are not re-ranked "
+				"until then)\n", gsc_index_errmsg(ix));
+		return 0;
+	}
+	if (rc) {
+		fprintf(stderr, "gsc-index: %s\n", rc == GSC_EINTR ? "interrupted: the graph is "
+					"unchanged; run gsc-index graph to finish it" : gsc_index_errmsg(ix));
+		return rc == GSC_EINTR ? 130 : CLI_FAIL;
+	}
+	double dt = now() - pr.t0;
+	fprintf(stderr,
+		"gsc-index: %s: neighbour graph of %zu shapes: %zu rows computed, %zu lists "
+		"offered a new shape, %zu rows dropped (%.2f s, %.1f ms a computed row)\n",
+		c->db, st.rows, st.computed, st.offered, st.removed, dt,
+		st.computed ? 1e3 * dt / (double)st.computed : 0);
+	return 0;
+}
 
 static int
 open_store(const struct common *c, unsigned flags, struct gsc_index **ix)
@@ -711,6 +749,8 @@ out_threads:
 		"gsc-index: %s: %zu new, %zu changed, %zu unchanged, %zu skipped (%.1f shapes/s)\n",
 		c->db, added, changed, same, failed + (size_t)errors,
 		(added + changed) / fmax(dt, 1e-9));
+	if (!c->no_graph && (rc = update_graph(c, ix, 0)))
+		goto out;
 	/* Exit 3: the store is complete but for the files reported above. */
 	rc = failed || errors ? 3 : CLI_OK;
 	goto out;
@@ -740,11 +780,15 @@ cmd_remove(struct common *c, int argc, char **argv)
 			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
 			rc = CLI_FAIL;
 		}
-	/* The prefilter saved for the store as it is now, as build does. */
+	/* The prefilter saved and the graph updated for the store as it is
+	 * now, as build does. */
 	if (gsc_index_prefilter_sync(ix, NULL)) {
 		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
 		rc = CLI_FAIL;
 	}
+	int g;
+	if (!c->no_graph && (g = update_graph(c, ix, 0)))
+		rc = g;
 	gsc_index_close(ix);
 	return rc;
 }
@@ -836,10 +880,28 @@ cmd_rebuild(struct common *c)
 	progress_end(&pr);
 	if (!rc)
 		rc = gsc_index_prefilter_sync(ix, NULL);
-	if (rc)
+	if (rc) {
 		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		gsc_index_close(ix);
+		return CLI_FAIL;
+	}
+	/* The rebuild dropped the graph (its costs were of the old
+	 * descriptors). */
+	rc = c->no_graph ? 0 : update_graph(c, ix, 1);
 	gsc_index_close(ix);
-	return rc ? CLI_FAIL : CLI_OK;
+	return rc;
+}
+
+static int
+cmd_graph(struct common *c)
+{
+	struct gsc_index *ix;
+	if (open_store(c, 0, &ix))
+		return CLI_FAIL;
+	signal(SIGINT, on_signal);
+	int rc = update_graph(c, ix, c->full);
+	gsc_index_close(ix);
+	return rc;
 }
 
 /* Rows in label order (then name order), for the picture. */
@@ -1045,7 +1107,7 @@ cmd_eval(struct common *c)
 	double t1 = now();
 	/* Each pipeline also re-ranked by diffusion over its matrix. */
 	int rr = c->so.rerank != CLI_RERANK_NONE;
-	struct gsc_eval exr, pfr;
+	struct gsc_eval exr, pfr, pfq;
 	double *R = rr ? malloc(a->n * a->n * sizeof *R) : NULL;
 	if (rr && (!R || gsc_diffuse(D, a->n, &c->so.diffusion, R, &e) ||
 		   gsc_eval_matrix(R, a->n, a->label, ranks, &exr))) {
@@ -1071,6 +1133,15 @@ cmd_eval(struct common *c)
 		goto out;
 	}
 	double t2r = now();
+	/* As gsc-query re-ranks: each shape a new query, diffused over the
+	 * graph of the others' nearest. */
+	if (rr && (gsc_diffuse_rows(D, a->n, &c->so.diffusion, R, &e) ||
+		   gsc_eval_matrix(R, a->n, a->label, ranks, &pfq))) {
+		fprintf(stderr, "gsc-index: re-ranking: %s\n", e.msg);
+		free(R);
+		goto out;
+	}
+	double t2q = now();
 	free(R);
 	printf("%zu queries, %zu labelled; rank r: queries whose r-th nearest other shape is of their class\n",
 	       a->n, labelled);
@@ -1084,8 +1155,10 @@ cmd_eval(struct common *c)
 	char what[64];
 	snprintf(what, sizeof what, "K=%zu", c->qo.candidates);
 	print_eval(what, &pf, t2 - t1r);
-	if (rr)
+	if (rr) {
 		print_eval("  +diffusion", &pfr, t2r - t2);
+		print_eval("  +query", &pfq, t2q - t2r);
+	}
 	printf("prefilter loss: %zd of %zu (%.2f%%)\n", (ssize_t)ex.sum - (ssize_t)pf.sum,
 	       ex.sum, ex.sum ? 100.0 * ((double)ex.sum - (double)pf.sum) / (double)ex.sum : 0);
 	rc = CLI_OK;
@@ -1114,6 +1187,8 @@ usage(FILE *f, size_t candidates)
 		"  info            counts, parameters, sizes on disk\n"
 		"  rebuild         recompute every descriptor from the stored contours\n"
 		"                  with the descriptor options given (default: defaults)\n"
+		"  graph           bring the neighbour graph up to date (--full: every\n"
+		"                  row); build, add, remove and rebuild do it themselves\n"
 		"  matrix          all-pairs dissimilarity: --out m.csv and/or --png m.png\n"
 		"  eval            retrieval scores (Kimia rank counts, bull's eye, top-1)\n"
 		"                  of the exact rerank and the prefiltered pipeline\n\n"
@@ -1128,6 +1203,9 @@ usage(FILE *f, size_t candidates)
 		"  --refine R        eval: dp/hungarian rerank the best R of the K\n"
 		"                    ranked by the anchor matching (as gsc-query)\n"
 		"  --json            list as JSON\n"
+		"  --no-graph        build, add, remove, rebuild: leave the neighbour\n"
+		"                    graph as it is (queries are then not re-ranked)\n"
+		"  --full            graph: compute every row again\n"
 		"  -h, --help        this help\n\n",
 		candidates);
 	cli_shape_help(f);
@@ -1146,7 +1224,7 @@ main(int argc, char **argv)
 {
 	struct common c = {0};
 	enum { OPT_DB = 1, OPT_LABELS, OPT_JOBS, OPT_OUT, OPT_PNG, OPT_RANKS,
-	       OPT_CAND, OPT_JSON, OPT_REFINE };
+	       OPT_CAND, OPT_JSON, OPT_REFINE, OPT_NO_GRAPH, OPT_FULL };
 	const struct option own[] = {
 		{"db", required_argument, NULL, OPT_DB},
 		{"labels", required_argument, NULL, OPT_LABELS},
@@ -1157,6 +1235,8 @@ main(int argc, char **argv)
 		{"candidates", required_argument, NULL, OPT_CAND},
 		{"json", no_argument, NULL, OPT_JSON},
 		{"refine", required_argument, NULL, OPT_REFINE},
+		{"no-graph", no_argument, NULL, OPT_NO_GRAPH},
+		{"full", no_argument, NULL, OPT_FULL},
 		{"help", no_argument, NULL, 'h'},
 		{NULL, 0, NULL, 0},
 	};
@@ -1173,6 +1253,8 @@ main(int argc, char **argv)
 		case OPT_OUT: c.out = optarg; break;
 		case OPT_PNG: c.png = optarg; break;
 		case OPT_JSON: c.json = 1; break;
+		case OPT_NO_GRAPH: c.no_graph = 1; break;
+		case OPT_FULL: c.full = 1; break;
 		case OPT_JOBS:
 			if (cli_opt_count("gsc-index", "jobs", optarg, 1, 256, &c.jobs))
 				return CLI_USAGE;
@@ -1233,6 +1315,8 @@ main(int argc, char **argv)
 		return cmd_info(&c);
 	if (!strcmp(cmd, "rebuild"))
 		return cmd_rebuild(&c);
+	if (!strcmp(cmd, "graph"))
+		return cmd_graph(&c);
 	if (!strcmp(cmd, "matrix"))
 		return cmd_matrix(&c);
 	if (!strcmp(cmd, "eval"))

@@ -1,6 +1,7 @@
 /* gsc-query: the shapes of a store most similar to a query shape: the
  * prefilter's candidates reranked by the full correspondence cost. */
 #include <getopt.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -24,8 +25,8 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"                    (default %zu; 0 = the matcher on all K)\n"
 		"  --exact           rerank every stored shape (no prefilter)\n"
 		"  --name NAME       query by a stored shape (itself left out)\n"
-		"  --json            print {\"query\", \"results\": [{\"rank\", \"name\",\n"
-		"                    \"label\", \"cost\"}, ...]}\n"
+		"  --json            print {\"query\", \"rerank\", \"results\": [{\"rank\",\n"
+		"                    \"name\", \"label\", \"cost\", \"score\" (re-ranked)}, ...]}\n"
 		"  --sheet FILE      draw the query and its hits as a PNG (Fig. 4)\n"
 		"  --invert          swap shape and background in the query image\n"
 		"  -h, --help        this help\n\n"
@@ -34,6 +35,10 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"  --penalty X, --occlusion X, --sc-weight X, --symmetric/--one-way,\n"
 		"  --mirror/--no-mirror, --cost dissim|desc\n"
 		"  (defaults as in gsc-match --help)\n\n"
+		"Re-ranking: with a neighbour graph in the store (gsc-index build\n"
+		"computes it) the hits are re-ranked by diffusion over it by default;\n"
+		"--rerank none gives the plain order, --rerank diffusion insists.\n"
+		"  --rerank-k N, --rerank-scale N (as gsc-index; the graph must match)\n\n"
 		"Exit status: 0 success, 1 failure, 2 usage error.\n",
 		q->top, q->candidates, q->refine);
 }
@@ -61,7 +66,7 @@ main(int argc, char **argv)
 		{NULL, 0, NULL, 0},
 	};
 	struct option opts[64];
-	cli_opts_merge(opts, sizeof opts / sizeof opts[0], own);
+	cli_opts_merge_rerank(opts, sizeof opts / sizeof opts[0], own);
 	cli_shape_opts_init(&so, argc, argv);
 	gsc_query_opts_init(&qo);
 	opterr = 0;
@@ -117,6 +122,10 @@ main(int argc, char **argv)
 		return CLI_USAGE;
 	}
 	qo.match = so.match;
+	qo.diffusion = so.diffusion;
+	qo.rerank = so.rerank == CLI_RERANK_NONE ? GSC_RERANK_NONE
+		    : so.rerank == CLI_RERANK_DIFFUSION ? GSC_RERANK_DIFFUSION
+							: GSC_RERANK_AUTO;
 	const char *qname = name ? name : argv[optind];
 	/* "-": the results go to standard output already. */
 	const char *outs[] = {"-", sheet}, *ins[] = {name ? NULL : qname};
@@ -176,10 +185,11 @@ main(int argc, char **argv)
 			fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(ix));
 			goto out;
 		}
+	int reranked = nh && !isnan(hits[0].score);
 	if (json) {
 		printf("{\"query\": ");
 		cli_json_string(stdout, qname);
-		printf(", \"results\": [");
+		printf(", \"rerank\": \"%s\", \"results\": [", reranked ? "diffusion" : "none");
 		for (size_t i = 0; i < nh; i++) {
 			printf("%s{\"rank\": %zu, \"name\": ", i ? ", " : "", i + 1);
 			cli_json_string(stdout, hs[i]->name);
@@ -188,7 +198,10 @@ main(int argc, char **argv)
 				cli_json_string(stdout, hs[i]->label);
 			else
 				printf("null");
-			printf(", \"cost\": %.9g}", hits[i].cost);
+			printf(", \"cost\": %.9g", hits[i].cost);
+			if (reranked)
+				printf(", \"score\": %.9g", hits[i].score);
+			printf("}");
 		}
 		printf("]}\n");
 	} else {
@@ -197,7 +210,10 @@ main(int argc, char **argv)
 			cli_tsv_field(stdout, hs[i]->name);
 			putchar('\t');
 			cli_tsv_field(stdout, hs[i]->label ? hs[i]->label : "-");
-			printf("\t%.6g\n", hits[i].cost);
+			printf("\t%.6g", hits[i].cost);
+			if (reranked)
+				printf("\t%.6g", hits[i].score);
+			putchar('\n');
 		}
 	}
 	gsc_index_read_end(ix);

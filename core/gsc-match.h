@@ -56,6 +56,10 @@ struct gsc_match_opts {
 
 /* Fills the default (the best measured setting; see README "Choices"). */
 GSC_API void gsc_match_opts_init(struct gsc_match_opts *o);
+/* Canonical text of o ("matching=dp anchors=2 ..."), exact for every
+ * value, into buf (cap bytes, always terminated).  Returns the length. */
+GSC_API size_t gsc_match_opts_format(const struct gsc_match_opts *o, char *buf,
+				     size_t cap);
 /* GSC_ERANGE with a message naming the option and its range if o is out
  * of range; gsc_match checks it too. */
 GSC_API int gsc_match_opts_check(const struct gsc_match_opts *o,

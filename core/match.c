@@ -24,6 +24,7 @@
  * workspace has grown. */
 #include <float.h>
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -70,6 +71,20 @@ gsc_match_opts_paper(struct gsc_match_opts *o)
 	o->symmetric = 0;
 	o->mirror = 0;
 	o->cost = GSC_COST_DISSIM;
+}
+
+size_t
+gsc_match_opts_format(const struct gsc_match_opts *o, char *buf, size_t cap)
+{
+	static const char *const m[] = {"best", "anchor", "hungarian", "dp"};
+	int len = snprintf(buf, cap,
+			   "matching=%s anchors=%u c1=%.17g c2=%.17g penalty=%.17g symmetric=%d "
+			   "mirror=%d cost=%s occlusion=%.17g sc_weight=%.17g",
+			   o->matching <= GSC_MATCHING_DP ? m[o->matching] : "?", o->anchors,
+			   o->c1, o->c2, o->penalty, o->symmetric ? 1 : 0, o->mirror ? 1 : 0,
+			   o->cost == GSC_COST_DESC ? "desc" : "dissim", o->occlusion,
+			   o->sc_weight);
+	return len < 0 ? 0 : (size_t)len;
 }
 
 int

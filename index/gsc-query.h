@@ -20,13 +20,22 @@ struct gsc_query_opts {
 	int exact;         /* rerank every stored shape (no prefilter) */
 	int64_t exclude;   /* id left out of the results (0: none) */
 	struct gsc_match_opts match;
+	/* Re-ranking by query-time diffusion over the stored neighbour graph
+	 * (gsc_diffuse_query): GSC_RERANK_AUTO (the default) when the graph
+	 * is fresh and was computed with these options, _DIFFUSION always
+	 * (GSC_ESTALE without such a graph), _NONE never. */
+	int rerank;
+	struct gsc_diffusion_opts diffusion;
 };
+enum { GSC_RERANK_NONE = 0, GSC_RERANK_DIFFUSION = 1, GSC_RERANK_AUTO = 2 };
 GSC_API void gsc_query_opts_init(struct gsc_query_opts *o);
 
 struct gsc_query_hit {
 	int64_t id;
 	double cost;    /* full correspondence cost, query to hit */
 	float prefilter; /* pooled-descriptor distance (0 with exact) */
+	double score;   /* the re-ranked score (larger = more similar), NAN
+			 * when the results were not re-ranked */
 };
 
 /* The o->top best shapes for the query descriptor q (computed with the
@@ -36,6 +45,31 @@ struct gsc_query_hit {
 GSC_API int gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 			  const struct gsc_query_opts *o,
 			  struct gsc_query_hit *hits, size_t *n_hits);
+
+/* The neighbour graph (graph.c): for every stored shape its k nearest
+ * stored shapes by the full cost, through the pipeline of a query with o
+ * (prefilter, cascade), k = o->diffusion.k - 1; kept in the store (table
+ * graph, store.c) with the options it was computed with.  An update
+ * computes the rows of new and changed shapes and of every shape whose
+ * list held a removed or changed one, and offers each new shape to the
+ * lists of its own nearest (the insertion is exact for them, the rest of
+ * the graph is as it was: full recomputes every row).  Options that differ
+ * from the stored graph's, or a rebuild, make it compute every row. */
+struct gsc_graph_stats {
+	size_t rows;      /* rows in the graph afterwards */
+	size_t computed;  /* rows computed (a query each) */
+	size_t offered;   /* lists a new shape was offered to */
+	size_t removed;   /* rows of removed shapes dropped */
+};
+GSC_API int gsc_index_graph_update(struct gsc_index *ix,
+				   const struct gsc_query_opts *o, size_t jobs,
+				   int full, gsc_progress_fn progress, void *ctx,
+				   struct gsc_graph_stats *st);
+/* Whether the store has a graph, fresh (made at the store's current
+ * generation) and of options o (then *usable = 1); *rows its rows. */
+GSC_API int gsc_index_graph_state(struct gsc_index *ix,
+				  const struct gsc_query_opts *o, int *present,
+				  int *usable, size_t *rows);
 
 /* Brings the FLANN prefilter beside the store up to date (rebuilding a
  * missing, stale or damaged one); *rebuilt says whether it had to. */
@@ -50,6 +84,7 @@ struct gsc_index_all {
 	struct gsc_desc **desc;
 	float *pooled;          /* n x pooled_dim */
 	size_t pooled_dim;
+	uint8_t *hash;          /* n x 16: each shape's content hash */
 };
 GSC_API int gsc_index_all_load(struct gsc_index *ix,
 			       struct gsc_index_all **out);

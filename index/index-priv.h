@@ -9,6 +9,16 @@
 
 struct ix_prefilter;
 
+/* The neighbour graph as a query uses it (graph.c): rows in id order, the
+ * neighbours as positions among them. */
+struct ix_graph {
+	int64_t gen;
+	size_t n, k;
+	int64_t *id;    /* n, ascending */
+	int64_t *nbr;   /* n x k positions, -1 past the last */
+	double *cost;   /* n x k */
+};
+
 struct gsc_index {
 	sqlite3 *db;
 	char *path;
@@ -23,6 +33,7 @@ struct gsc_index {
 	/* The prefilter, loaded on the first query: ids and pooled vectors of
 	 * every shape at generation pf_gen. */
 	struct ix_prefilter *pf;
+	struct ix_graph *graph; /* loaded by the first re-ranked query */
 };
 
 /* What a message about a damaged row tells the user to do. */
@@ -63,6 +74,11 @@ int blob_contour_decode(const void *b, size_t len, struct gsc_contour **out,
 			struct gsc_err *err);
 void blob_floats_encode(const float *v, size_t n, unsigned char *out);
 int blob_floats_decode(const void *b, size_t len, float *v, size_t n);
+
+/* The graph for a query with o: *g is NULL when the store has none that
+ * is fresh and of these options (graph.c); owned by ix. */
+int ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_graph **g);
+void ix_graph_free(struct ix_graph *g);
 
 /* The prefilter (prefilter.c). */
 void ix_prefilter_free(struct ix_prefilter *pf);

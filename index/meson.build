@@ -2,7 +2,7 @@ sqlite_dep = dependency('sqlite3')
 xxhash_dep = dependency('libxxhash')
 flann_dep = cc.find_library('flann', has_headers: ['flann/flann.h'])
 
-index_src = files('store.c', 'blob.c', 'prefilter.c', 'query.c')
+index_src = files('store.c', 'blob.c', 'prefilter.c', 'query.c', 'graph.c')
 libgsc_index = library('gsc-index', index_src,
   c_args: ['-DGSC_BUILDING'],
   include_directories: include_directories('.'),

@@ -18,6 +18,8 @@ gsc_query_opts_init(struct gsc_query_opts *o)
 	o->candidates = 320;
 	o->refine = 40;
 	gsc_match_opts_init(&o->match);
+	o->rerank = GSC_RERANK_AUTO;
+	gsc_diffusion_opts_init(&o->diffusion);
 }
 
 /* Keeps hits[0..*n) sorted by cost, at most cap of them. */
@@ -107,23 +109,138 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 	return rc ? rc : rc2;
 }
 
+/* Position of id among the graph's rows, or -1. */
+static int64_t
+query_graph_pos(const struct ix_graph *g, int64_t id)
+{
+	size_t lo = 0, hi = g->n;
+	while (lo < hi) {
+		size_t mid = (lo + hi) / 2;
+		if (g->id[mid] < id)
+			lo = mid + 1;
+		else
+			hi = mid;
+	}
+	return lo < g->n && g->id[lo] == id ? (int64_t)lo : -1;
+}
+
+/* Re-ranks by query-time diffusion over the stored graph g, seeded by the
+ * query's best hits best[0..nbest) (ascending cost): the o->top shapes of
+ * the highest diffused affinity into hits, each with its full cost (from
+ * best, or matched now through st). */
+static int
+query_diffuse(struct gsc_index *ix, const struct gsc_desc *q, const struct gsc_query_opts *o,
+	      const struct ix_graph *g, const struct gsc_query_hit *best, size_t nbest,
+	      sqlite3_stmt *st, struct gsc_match_ws *ws, struct gsc_query_hit *hits,
+	      size_t *n_hits)
+{
+	struct gsc_err e;
+	int64_t *seed = malloc((nbest ? nbest : 1) * sizeof *seed);
+	double *sc = malloc((nbest ? nbest : 1) * sizeof *sc);
+	double *score = malloc((g->n ? g->n : 1) * sizeof *score);
+	int rc = 0;
+	*n_hits = 0;
+	if (!seed || !sc || !score) {
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	for (size_t r = 0; r < nbest; r++) {
+		seed[r] = query_graph_pos(g, best[r].id);
+		sc[r] = best[r].cost;
+	}
+	struct gsc_graph gr = {.n = g->n, .k = g->k, .nbr = g->nbr, .cost = g->cost};
+	int64_t ex = o->exclude ? query_graph_pos(g, o->exclude) : -1;
+	if ((rc = gsc_diffuse_query(&gr, seed, sc, nbest, ex, &o->diffusion, score, &e))) {
+		ix_fail(ix, rc, "%s", e.msg);
+		goto out;
+	}
+	/* The top o->top by score (ties by id), nothing the walk missed. */
+	for (size_t j = 0; j < g->n; j++) {
+		if (!(score[j] > 0) || (int64_t)j == ex)
+			continue;
+		struct gsc_query_hit h = {.id = g->id[j], .score = score[j]};
+		size_t m;
+		if (*n_hits < o->top) {
+			m = (*n_hits)++;
+		} else if (h.score > hits[o->top - 1].score) {
+			m = o->top - 1;
+		} else {
+			continue;
+		}
+		while (m > 0 && hits[m - 1].score < h.score) {
+			hits[m] = hits[m - 1];
+			m--;
+		}
+		hits[m] = h;
+	}
+	/* Their full costs beside: known for the seeds, matched for the shapes
+	 * the walk found beyond them. */
+	for (size_t r = 0; r < *n_hits; r++) {
+		hits[r].cost = NAN;
+		for (size_t b = 0; b < nbest; b++)
+			if (best[b].id == hits[r].id) {
+				hits[r].cost = best[b].cost;
+				hits[r].prefilter = best[b].prefilter;
+			}
+		if (!isnan(hits[r].cost))
+			continue;
+		struct gsc_desc *d;
+		if ((rc = query_load(ix, st, hits[r].id, &d)))
+			goto out;
+		if (!d) {
+			hits[r].cost = INFINITY; /* removed meanwhile */
+			continue;
+		}
+		rc = gsc_match(ws, q, d, &o->match, &hits[r].cost, NULL, NULL, &e);
+		gsc_desc_free(d);
+		if (rc) {
+			ix_fail(ix, rc, "%s", e.msg);
+			goto out;
+		}
+	}
+out:
+	free(seed);
+	free(sc);
+	free(score);
+	return rc;
+}
+
 static int
 query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 		   const struct gsc_query_opts *o, struct gsc_query_hit *hits,
 		   size_t *n_hits)
 {
 	struct gsc_err e;
-	sqlite3_stmt *st = NULL;
+	sqlite3_stmt *st = NULL, *byid = NULL;
 	struct gsc_match_ws *ws = NULL;
-	struct gsc_query_hit *stage = NULL;
+	struct gsc_query_hit *stage = NULL, *best = NULL;
 	int64_t *cand = NULL;
 	float *cdist = NULL, *pool = NULL;
+	struct ix_graph *g = NULL;
 	int rc, src;
 	*n_hits = 0;
 	if ((rc = query_check(ix, q)))
 		return rc;
-	if (!(ws = gsc_match_ws_new()))
-		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	/* The graph first: a re-ranked query keeps more hits, to seed it. */
+	if (o->rerank != GSC_RERANK_NONE && (rc = ix_graph_get(ix, o, &g)))
+		return rc;
+	if (!g && o->rerank == GSC_RERANK_DIFFUSION)
+		return ix_fail(ix, GSC_ESTALE,
+			       "%s: no neighbour graph of these options at the store's current "
+			       "state; gsc-index graph computes it (or --rerank none)",
+			       ix->path);
+	size_t nbest = o->top;
+	if (g && g->k > nbest)
+		nbest = g->k;
+	if (!(ws = gsc_match_ws_new()) || !(best = calloc(nbest, sizeof *best)))
+		return (gsc_match_ws_free(ws), ix_fail(ix, GSC_ENOMEM, "out of memory"));
+	size_t nb = 0;
+	src = sqlite3_prepare_v2(ix->db, "SELECT desc, name FROM shape WHERE id = ?", -1, &byid,
+				 NULL);
+	if (src != SQLITE_OK) {
+		rc = ix_sqlite(ix, src, "cannot read");
+		goto out;
+	}
 	if (o->exact) {
 		src = sqlite3_prepare_v2(ix->db, "SELECT id, desc, name FROM shape", -1, &st, NULL);
 		if (src != SQLITE_OK) {
@@ -147,13 +264,15 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 				ix_fail(ix, rc, "%s", e.msg);
 				goto out;
 			}
-			query_keep(hits, n_hits, o->top, h);
+			query_keep(best, &nb, nbest, h);
 		}
-		if (src != SQLITE_DONE)
+		if (src != SQLITE_DONE) {
 			rc = ix_sqlite(ix, src, "cannot read");
-		goto out;
+			goto out;
+		}
+		goto ranked;
 	}
-	size_t k = (o->candidates > o->top ? o->candidates : o->top) + 1, nk;
+	size_t k = (o->candidates > nbest ? o->candidates : nbest) + 1, nk;
 	cand = malloc(k * sizeof *cand);
 	cdist = malloc(k * sizeof *cdist);
 	pool = malloc(ix->pooled_dim * sizeof *pool);
@@ -167,21 +286,15 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 	}
 	if ((rc = ix_prefilter_query(ix, pool, k, cand, cdist, &nk)))
 		goto out;
-	src = sqlite3_prepare_v2(ix->db, "SELECT desc, name FROM shape WHERE id = ?", -1, &st,
-				 NULL);
-	if (src != SQLITE_OK) {
-		rc = ix_sqlite(ix, src, "cannot read");
-		goto out;
-	}
 	/* Two stages when the matcher is slow: the fast anchor matching of
 	 * section 3.2 ranks the K candidates, the requested matcher reranks
 	 * the best o->refine of them. */
 	struct gsc_match_opts fast = o->match;
-	size_t keep = o->top;
+	size_t keep = nbest;
 	int cascade = query_cascade(o);
 	if (cascade) {
 		fast.matching = GSC_MATCHING_ANCHOR;
-		keep = o->refine > o->top ? o->refine : o->top;
+		keep = o->refine > nbest ? o->refine : nbest;
 		if (!(stage = calloc(keep, sizeof *stage))) {
 			rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 			goto out;
@@ -194,7 +307,7 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 		if (h.id == o->exclude)
 			continue;
 		used++;
-		if ((rc = query_load(ix, st, h.id, &d)))
+		if ((rc = query_load(ix, byid, h.id, &d)))
 			goto out;
 		if (!d)
 			continue; /* removed since the prefilter was read */
@@ -207,12 +320,12 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 		if (cascade)
 			query_keep(stage, &nstage, keep, h);
 		else
-			query_keep(hits, n_hits, o->top, h);
+			query_keep(best, &nb, nbest, h);
 	}
 	for (size_t c = 0; c < nstage; c++) {
 		struct gsc_query_hit h = stage[c];
 		struct gsc_desc *d;
-		if ((rc = query_load(ix, st, h.id, &d)))
+		if ((rc = query_load(ix, byid, h.id, &d)))
 			goto out;
 		if (!d)
 			continue;
@@ -222,12 +335,24 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 			ix_fail(ix, rc, "%s", e.msg);
 			goto out;
 		}
-		query_keep(hits, n_hits, o->top, h);
+		query_keep(best, &nb, nbest, h);
+	}
+ranked:
+	if (g) {
+		rc = query_diffuse(ix, q, o, g, best, nb, byid, ws, hits, n_hits);
+	} else {
+		for (size_t r = 0; r < nb && r < o->top; r++) {
+			hits[r] = best[r];
+			hits[r].score = NAN;
+		}
+		*n_hits = nb < o->top ? nb : o->top;
 	}
 out:
 	sqlite3_finalize(st);
+	sqlite3_finalize(byid);
 	gsc_match_ws_free(ws);
 	free(stage);
+	free(best);
 	free(cand);
 	free(cdist);
 	free(pool);
@@ -249,6 +374,7 @@ gsc_index_all_free(struct gsc_index_all *a)
 	free(a->label);
 	free(a->desc);
 	free(a->pooled);
+	free(a->hash);
 	free(a);
 }
 
@@ -281,12 +407,16 @@ all_add(const struct gsc_index_shape *s, void *vctx)
 		float *pl = realloc(a->pooled, nc * a->pooled_dim * sizeof *pl);
 		if (pl)
 			a->pooled = pl;
-		if (!id || !nm || !lb || !ds || !pl)
+		uint8_t *hs = realloc(a->hash, nc * 16);
+		if (hs)
+			a->hash = hs;
+		if (!id || !nm || !lb || !ds || !pl || !hs)
 			return ix_fail(c->ix, GSC_ENOMEM, "out of memory");
 		c->cap = nc;
 	}
 	size_t i = a->n;
 	a->id[i] = s->id;
+	memcpy(a->hash + 16 * i, s->hash, 16);
 	a->name[i] = strdup(s->name);
 	a->label[i] = s->label ? strdup(s->label) : NULL;
 	/* Take the descriptor over: the walk frees the shape after us. */

@@ -13,6 +13,9 @@
  *                             "prefilter": the stamp of STORE.flann
  *                             (prefilter.c), written with it by writers;
  *                             absent until the first one
+ *                             "graph", "graph_generation": the options
+ *                             the neighbour graph was computed with and
+ *                             the generation it is complete for
  *   shape  id        INTEGER  row id (stable while the shape is stored)
  *          name      TEXT     unique name: the file's path relative to the
  *                             folder it was found in (its base name for a
@@ -24,6 +27,10 @@
  *          desc      BLOB     per-point descriptors (blob.c, "GSD1")
  *          pooled    BLOB     pooled descriptor, pooled_dim float32 LE
  *          added     INTEGER  unix time of the last write
+ *   graph  id        INTEGER  a shape's id (made by the first graph update)
+ *          hash      BLOB     the shape's hash when its row was computed
+ *          nbrs      BLOB     its k nearest shapes: (id i64 LE, cost f64
+ *                             LE) pairs, nearest first (graph.c)
  *
  * Meta values missing from a store take the defaults of the first version
  * (gsc_desc_opts_parse); a key this version does not know, or a newer
@@ -449,7 +456,7 @@ store_check(struct gsc_index *ix)
 	int64_t other;
 	if ((rc = store_int(ix,
 			    "SELECT count(*) FROM sqlite_schema WHERE NOT ((type = 'table' AND name IN"
-			    " ('meta', 'shape')) OR (type = 'index' AND name LIKE 'sqlite_autoindex_%'))",
+			    " ('meta', 'shape', 'graph')) OR (type = 'index' AND name LIKE 'sqlite_autoindex_%'))",
 			    &other)))
 		return rc;
 	if (other)
@@ -786,6 +793,7 @@ gsc_index_close(struct gsc_index *ix)
 	if (ix->in_tx || ix->in_read)
 		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
 	ix_prefilter_free(ix->pf);
+	ix_graph_free(ix->graph);
 	sqlite3_finalize(ix->put_stmt);
 	sqlite3_close(ix->db);
 	free(ix->path);
@@ -1301,6 +1309,10 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	snprintf(pd, sizeof pd, "%zu", ix->pooled_dim);
 	if ((rc = ix_meta_set(ix, "params", buf)) ||
 	    (rc = ix_meta_set(ix, "pooled_dim", pd)))
+		goto out;
+	/* The graph's costs were of the old descriptors. */
+	if ((rc = store_exec(ix, "DELETE FROM meta WHERE key IN ('graph', 'graph_generation');"
+				 "DROP TABLE IF EXISTS graph;")))
 		goto out;
 	store_changed(ix);
 	sqlite3_finalize(st);

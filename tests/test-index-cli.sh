@@ -21,6 +21,7 @@ expect_exit 0 "$I" --help
 has "rebuild" "$T/out"
 expect_exit 0 "$I" build --db "$DB" --labels "$T/set/labels.tsv" "$T/set"
 has "40 new, 0 changed, 0 unchanged, 0 skipped" "$T/err"
+has "neighbour graph of 40 shapes: 40 rows computed" "$T/err"
 expect_exit 0 "$I" build --db "$DB" --labels "$T/set/labels.tsv" "$T/set"
 has "0 new, 0 changed, 40 unchanged" "$T/err"
 cp "$T/set/star-1.png" "$T/keep.png"
@@ -58,8 +59,11 @@ n=$(wc -l <"$T/out")
 if [ "$n" -eq 3 ]; then ok; else bad "query printed $n lines, expected 3"; fi
 if head -n 1 "$T/out" | grep -q "$(printf '^1\thand-')"; then ok; else bad "rank 1 is not a hand: $(head -n 1 "$T/out")"; fi
 expect_exit 0 "$Q" --db "$DB" --json gen:L
-has '{"query": "gen:L", "results": [{"rank": 1, "name": "L-' "$T/out"
+has '{"query": "gen:L", "rerank": "diffusion", "results": [{"rank": 1, "name": "L-' "$T/out"
 has '"label": "L", "cost": ' "$T/out"
+has '"score": ' "$T/out"
+expect_exit 0 "$Q" --db "$DB" --json --rerank none gen:L
+has '{"query": "gen:L", "rerank": "none", "results": [{"rank": 1, "name": "L-' "$T/out"
 "$Q" --db "$DB" --top 5 gen:fish,rot=10 >"$T/pf" 2>&1
 "$Q" --db "$DB" --top 5 --exact gen:fish,rot=10 >"$T/ex" 2>&1
 if cmp -s "$T/pf" "$T/ex"; then ok; else bad "prefiltered and exact top 5 differ"; fi
@@ -71,6 +75,25 @@ has "no shape named 'nosuch.png'" "$T/err"
 expect_exit 2 "$Q" --db "$DB" --points 50 gen:L
 expect_exit 2 "$Q" --db "$DB"
 
+# --- the neighbour graph: made by build, kept by add and remove, used by
+# queries (a score column), dropped by writes until updated
+expect_exit 0 "$I" graph --db "$DB"
+has "neighbour graph of 40 shapes: 0 rows computed" "$T/err"
+expect_exit 0 "$I" graph --db "$DB" --full
+has "40 rows computed" "$T/err"
+expect_exit 0 "$Q" --db "$DB" --top 3 gen:hand
+if awk -F'\t' 'NF != 5 { exit 1 }' "$T/out"; then ok; else bad "re-ranked results lack the score column: $(cat "$T/out")"; fi
+expect_exit 0 "$Q" --db "$DB" --top 3 --rerank none gen:hand
+if awk -F'\t' 'NF != 4 { exit 1 }' "$T/out"; then ok; else bad "plain results: $(cat "$T/out")"; fi
+cp "$DB" "$T/ng.db"
+"$G" star --rotate 5 -o "$T/star5.png"
+expect_exit 0 "$I" add --no-graph --db "$T/ng.db" "$T/star5.png"
+expect_error 1 "gsc-index graph computes it" "$Q" --db "$T/ng.db" --rerank diffusion gen:L
+expect_exit 0 "$Q" --db "$T/ng.db" --top 2 gen:L
+if awk -F'\t' 'NF != 4 { exit 1 }' "$T/out"; then ok; else bad "a stale graph re-ranked: $(cat "$T/out")"; fi
+expect_exit 0 "$I" add --db "$T/ng.db" "$T/star5.png" "$T/set"
+has "neighbour graph of 41 shapes: 1 rows computed" "$T/err"
+
 # --- matrix and eval
 expect_exit 0 "$I" matrix --db "$DB" --out "$T/m.csv" --png "$T/m.png"
 head -n 1 "$T/m.csv" | grep -q '^name,L-1.png,L-2.png,' && ok || bad "matrix header: $(head -c 80 "$T/m.csv")"
@@ -81,7 +104,14 @@ if sed -n 2p "$T/m.csv" | grep -q '^L-1.png,0,'; then ok; else bad "diagonal not
 expect_exit 0 "$I" eval --db "$DB"
 has "exact" "$T/out"
 has "K=" "$T/out"
+has "  +diffusion" "$T/out"
+has "  +query" "$T/out"
 has "prefilter loss" "$T/out"
+expect_exit 0 "$I" eval --db "$DB" --rerank none
+if grep -q diffusion "$T/out"; then bad "eval --rerank none re-ranked"; else ok; fi
+expect_exit 0 "$I" matrix --db "$DB" --rerank none --out "$T/plain.csv"
+if cmp -s "$T/plain.csv" "$T/m.csv"; then bad "the default matrix is not re-ranked"; else ok; fi
+expect_error 2 "--rerank-k '1'" "$I" eval --db "$DB" --rerank-k 1
 
 # --- remove
 expect_exit 0 "$I" remove --db "$DB" L-1.png

@@ -1772,6 +1772,155 @@ test_matrix(void)
 	gsc_index_close(ix);
 }
 
+/* ---- 10. the neighbour graph and re-ranked queries -------------------- */
+
+/* The ids and costs of row id of the stored graph, read with SQLite. */
+static size_t
+graph_row(const char *path, int64_t id, int64_t *nbr, double *cost, size_t cap)
+{
+	sqlite3 *db = NULL;
+	sqlite3_stmt *st = NULL;
+	size_t m = 0;
+	require(sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK);
+	require(sqlite3_prepare_v2(db, "SELECT nbrs FROM graph WHERE id = ?", -1, &st, NULL) ==
+		SQLITE_OK);
+	sqlite3_bind_int64(st, 1, id);
+	if (sqlite3_step(st) == SQLITE_ROW) {
+		const unsigned char *b = sqlite3_column_blob(st, 0);
+		m = (size_t)sqlite3_column_bytes(st, 0) / 16;
+		for (size_t r = 0; r < m && r < cap; r++) {
+			uint64_t v = 0, c = 0;
+			for (int k = 7; k >= 0; k--) {
+				v = v << 8 | b[16 * r + (size_t)k];
+				c = c << 8 | b[16 * r + 8 + (size_t)k];
+			}
+			nbr[r] = (int64_t)v;
+			memcpy(&cost[r], &c, 8);
+		}
+	}
+	sqlite3_finalize(st);
+	sqlite3_close(db);
+	return m;
+}
+
+static void
+test_graph(void)
+{
+	char p[4096];
+	tpath(p, "graph.gsc");
+	const size_t n0 = 24;
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	assert_eq(gsc_index_begin(ix), 0);
+	for (size_t i = 0; i < n0; i++)
+		assert_eq(put_shape(ix, &shapes[i], shapes[i].label), 0);
+	assert_eq(gsc_index_commit(ix), 0);
+	struct gsc_query_opts qo;
+	gsc_query_opts_init(&qo);
+	int present, usable;
+	size_t rows;
+	assert_eq(gsc_index_graph_state(ix, &qo, &present, &usable, &rows), 0);
+	check(!present && !usable);
+
+	/* Every row: what a query of the shape (itself left out) ranks
+	 * first, with the same costs. */
+	struct gsc_graph_stats st;
+	assert_eq(gsc_index_graph_update(ix, &qo, 2, 0, NULL, NULL, &st), 0);
+	assert_eq(st.rows, n0);
+	assert_eq(st.computed, n0);
+	assert_eq(gsc_index_graph_state(ix, &qo, &present, &usable, &rows), 0);
+	check(present && usable && rows == n0);
+	size_t k = qo.diffusion.k - 1, agree = 0;
+	for (size_t i = 0; i < n0; i++) {
+		struct gsc_query_opts q1 = qo;
+		struct gsc_query_hit h[16];
+		int64_t nbr[16];
+		double cost[16];
+		size_t nh;
+		q1.top = k;
+		q1.rerank = GSC_RERANK_NONE;
+		q1.exclude = id_of(ix, shapes[i].name);
+		assert_eq(gsc_query_run(ix, shapes[i].d, &q1, h, &nh), 0);
+		size_t m = graph_row(p, q1.exclude, nbr, cost, 16);
+		int same = m == k && nh == k;
+		for (size_t r = 0; same && r < k; r++)
+			same = nbr[r] == h[r].id && cost[r] == h[r].cost;
+		agree += same;
+	}
+	assert_eq(agree, n0);
+
+	/* Re-ranked queries: a score beside the full cost, best first. */
+	struct gsc_query_hit h[5];
+	size_t nh;
+	qo.top = 5;
+	assert_eq(gsc_query_run(ix, shapes[3].d, &qo, h, &nh), 0);
+	assert_eq(nh, 5);
+	check(!isnan(h[0].score) && h[0].id == id_of(ix, shapes[3].name));
+	for (size_t r = 1; r < nh; r++)
+		check(h[r].score <= h[r - 1].score && isfinite(h[r].cost));
+
+	/* A write makes the graph stale: queries are plain (or refused when
+	 * re-ranking is insisted on) until the update. */
+	struct shp copy = shapes[3];
+	snprintf(copy.name, sizeof copy.name, "copy-of-3");
+	set_hash(copy.hash, 999, 1);
+	assert_eq(put_shape(ix, &copy, copy.label), 0);
+	assert_eq(gsc_index_graph_state(ix, &qo, &present, &usable, &rows), 0);
+	check(present && !usable);
+	assert_eq(gsc_query_run(ix, shapes[3].d, &qo, h, &nh), 0);
+	check(isnan(h[0].score));
+	qo.rerank = GSC_RERANK_DIFFUSION;
+	assert_eq(gsc_query_run(ix, shapes[3].d, &qo, h, &nh), GSC_ESTALE);
+	check(strstr(gsc_index_errmsg(ix), "gsc-index graph") != NULL);
+	qo.rerank = GSC_RERANK_AUTO;
+	/* The update computes the new row and offers the copy to its
+	 * nearest: shape 3's list has it first (cost 0). */
+	assert_eq(gsc_index_graph_update(ix, &qo, 2, 0, NULL, NULL, &st), 0);
+	assert_eq(st.rows, n0 + 1);
+	check(st.computed >= 1 && st.computed < n0 && st.offered >= 1);
+	int64_t nbr[16], cid = id_of(ix, copy.name), id3 = id_of(ix, shapes[3].name);
+	double cost[16];
+	size_t m = graph_row(p, id3, nbr, cost, 16);
+	check(m == k && (nbr[0] == cid || cost[0] == 0));
+	int listed = 0;
+	for (size_t r = 0; r < m; r++)
+		listed |= nbr[r] == cid;
+	check(listed);
+	assert_eq(gsc_index_graph_state(ix, &qo, &present, &usable, &rows), 0);
+	check(usable);
+
+	/* A removal: every list that held it is computed again. */
+	int64_t gone = id_of(ix, shapes[4].name);
+	assert_eq(gsc_index_remove(ix, shapes[4].name), 0);
+	assert_eq(gsc_index_graph_update(ix, &qo, 2, 0, NULL, NULL, &st), 0);
+	assert_eq(st.rows, n0);
+	check(st.removed == 1 && st.computed >= 1);
+	size_t holders = 0;
+	struct gsc_index_all *a = NULL;
+	assert_eq(gsc_index_all_load(ix, &a), 0);
+	for (size_t i = 0; i < a->n; i++) {
+		m = graph_row(p, a->id[i], nbr, cost, 16);
+		check(m == k);
+		for (size_t r = 0; r < m; r++)
+			holders += nbr[r] == gone;
+	}
+	assert_eq(holders, 0);
+	gsc_index_all_free(a);
+	/* Full: every row; other options: every row too. */
+	assert_eq(gsc_index_graph_update(ix, &qo, 2, 1, NULL, NULL, &st), 0);
+	assert_eq(st.computed, n0);
+	assert_eq(gsc_index_graph_update(ix, &qo, 2, 0, NULL, NULL, &st), 0);
+	assert_eq(st.computed, 0);
+	struct gsc_query_opts q2 = qo;
+	q2.diffusion.k = 6;
+	assert_eq(gsc_index_graph_state(ix, &q2, &present, &usable, &rows), 0);
+	check(present && !usable);
+	/* A rebuild drops it (its costs were of the old descriptors). */
+	assert_eq(gsc_index_rebuild(ix, &defaults, NULL, NULL), 0);
+	assert_eq(gsc_index_graph_state(ix, &qo, &present, &usable, &rows), 0);
+	check(!present);
+	gsc_index_close(ix);
+}
+
 /* ---- 9. what the adversarial run found (issue 7) -------------------------- */
 
 /* Compares a file's bytes with a copy taken before. */
@@ -2252,6 +2401,7 @@ main(int argc, char **argv)
 	test_concurrency();
 	test_crash();
 	test_matrix();
+	test_graph();
 	test_concurrent_create();
 	test_refusals();
 	test_damaged_rows();

@@ -215,10 +215,82 @@ test_matrix(void)
 		gsc_desc_free(d[i]);
 }
 
+/* Diffusion (diffusion.c) on a collection worked out by hand: three
+ * classes of six shapes on a line each (costs grow with the distance
+ * along it), and one pair across two classes made the cheapest of all, the
+ * kind of error a plain cost makes.  Re-ranked, every shape's nearest
+ * other is of its class again; the result is symmetric, 0 on the
+ * diagonal; the query-time form ranks the same. */
+static void
+test_diffusion(void)
+{
+	enum { C = 3, P = 6, N = C * P };
+	static char la[] = "a", lb[] = "b", lc[] = "c";
+	char *label[N];
+	double D[N * N], R[N * N];
+	for (size_t i = 0; i < N; i++) {
+		label[i] = i / P == 0 ? la : i / P == 1 ? lb : lc;
+		for (size_t j = 0; j < N; j++) {
+			double d = fabs((double)(i % P) - (double)(j % P));
+			D[i * N + j] = i == j ? 0 : i / P == j / P ? 1 + 0.2 * d : 8 + d;
+		}
+	}
+	/* The confusion: shape 2 (class a) and shape 9 (class b). */
+	D[2 * N + 9] = D[9 * N + 2] = 1.0;
+	struct gsc_eval plain, rr;
+	struct gsc_diffusion_opts o;
+	struct gsc_err e;
+	assert_eq(gsc_eval_matrix(D, N, label, 1, &plain), 0);
+	check(plain.counts[0] == N - 2);
+	gsc_diffusion_opts_init(&o);
+	o.k = 6;
+	o.k_scale = 3;
+	assert_eq(gsc_diffuse(D, N, &o, R, &e), 0);
+	assert_eq(gsc_eval_matrix(R, N, label, 1, &rr), 0);
+	printf("diffusion: top-1 %zu of %d plain, %zu re-ranked\n", plain.counts[0], N,
+	       rr.counts[0]);
+	assert_eq(rr.counts[0], N);
+	size_t bad = 0;
+	for (size_t i = 0; i < N; i++)
+		for (size_t j = 0; j < N; j++)
+			bad += !isfinite(R[i * N + j]) || R[i * N + j] != R[j * N + i] ||
+			       (i == j && R[i * N + j] != 0) || R[i * N + j] < 0;
+	assert_eq(bad, 0);
+	/* Each shape as a new query over the others. */
+	assert_eq(gsc_diffuse_rows(D, N, &o, R, &e), 0);
+	assert_eq(gsc_eval_matrix(R, N, label, 1, &rr), 0);
+	assert_eq(rr.counts[0], N);
+	/* The query form directly: a graph of the others' nearest, a query
+	 * seeded next to shape 0; an excluded node scores 0, a class the
+	 * walk never reaches scores 0. */
+	int64_t nbr[N * 3];
+	double cost[N * 3];
+	for (size_t i = 0; i < N; i++)
+		for (size_t m = 0; m < 3; m++) {
+			size_t j = i / P * P + (i % P + m + 1) % P;
+			nbr[i * 3 + m] = (int64_t)j;
+			cost[i * 3 + m] = D[i * N + j];
+		}
+	struct gsc_graph g = {.n = N, .k = 3, .nbr = nbr, .cost = cost};
+	int64_t hit[2] = {0, 1};
+	double hc[2] = {0.5, 1.0}, score[N];
+	assert_eq(gsc_diffuse_query(&g, hit, hc, 2, 1, &o, score, &e), 0);
+	check(score[0] > 0 && score[1] == 0);
+	for (size_t j = P; j < N; j++)
+		check(score[j] == 0);
+	/* Options out of range. */
+	o.k = 0;
+	assert_eq(gsc_diffuse(D, N, &o, R, &e), GSC_ERANGE);
+	gsc_diffusion_opts_init(&o);
+	o.alpha = 1;
+	assert_eq(gsc_diffusion_opts_check(&o, &e), GSC_ERANGE);
+}
+
 int
 main(void)
 {
 	test_eval();
 	test_matrix();
+	test_diffusion();
 	return test_exit();
 }

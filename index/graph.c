@@ -1,0 +1,526 @@
+/* graph.c: the neighbour graph of a store (issue 8): each stored shape's
+ * k nearest stored shapes by the full correspondence cost, found as a
+ * query would find them (the prefilter's candidates, the cascade), kept in
+ * the store so that a query can diffuse over it (gsc_diffuse_query) without
+ * anything being rebuilt.
+ *
+ * Table graph (store.c):
+ *   id     INTEGER PK  a shape's id
+ *   hash   BLOB        the shape's content hash when its row was computed
+ *                      (a changed file keeps its id; this tells)
+ *   nbrs   BLOB        m <= k pairs (id i64 LE, cost f64 LE), nearest first
+ * Meta "graph": "gsc-graph 1 k=K candidates=C refine=R match=<options>",
+ * meta "graph_generation": the store's generation the graph is complete
+ * for.  A query uses the graph only when both match (a write bumps the
+ * generation, an update brings the graph to it); gsc_index_rebuild drops
+ * it (the costs change with the descriptors).
+ *
+ * An update reads every shape into memory (gsc_index_all_load): its cost
+ * is one query a computed row, over all cores. */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "index-priv.h"
+
+#define GRAPH_ENTRY 16 /* bytes of one (id, cost) pair */
+
+/* The parameters text of a graph computed with o. */
+static void
+graph_params(const struct gsc_query_opts *o, char *buf, size_t cap)
+{
+	char m[512];
+	gsc_match_opts_format(&o->match, m, sizeof m);
+	snprintf(buf, cap, "gsc-graph 1 k=%zu candidates=%zu refine=%zu match=%s",
+		 o->diffusion.k > 1 ? o->diffusion.k - 1 : 1, o->candidates, o->refine, m);
+}
+
+static void
+graph_put_u64(unsigned char *p, uint64_t v)
+{
+	for (int i = 0; i < 8; i++)
+		p[i] = (unsigned char)(v >> (8 * i));
+}
+
+static uint64_t
+graph_get_u64(const unsigned char *p)
+{
+	uint64_t v = 0;
+	for (int i = 7; i >= 0; i--)
+		v = v << 8 | p[i];
+	return v;
+}
+
+/* Decodes a row of up to k pairs into ids and costs (padded with -1,
+ * INFINITY); -1 if the BLOB is damaged. */
+static int
+graph_decode(const unsigned char *b, size_t len, size_t k, int64_t *id, double *cost)
+{
+	size_t m = len / GRAPH_ENTRY;
+	if (len % GRAPH_ENTRY || m > k)
+		return -1;
+	for (size_t r = 0; r < k; r++) {
+		id[r] = -1;
+		cost[r] = INFINITY;
+	}
+	for (size_t r = 0; r < m; r++) {
+		uint64_t c = graph_get_u64(b + GRAPH_ENTRY * r + 8);
+		id[r] = (int64_t)graph_get_u64(b + GRAPH_ENTRY * r);
+		memcpy(&cost[r], &c, 8);
+		if (!(cost[r] >= 0 && cost[r] < INFINITY) || (r && cost[r] < cost[r - 1]))
+			return -1;
+	}
+	return 0;
+}
+
+int
+gsc_index_graph_state(struct gsc_index *ix, const struct gsc_query_opts *o, int *present,
+		      int *usable, size_t *rows)
+{
+	char have[1024], want[1024], gg[64];
+	int64_t gen, n = 0;
+	*present = *usable = 0;
+	*rows = 0;
+	int rc = ix_meta_get(ix, "graph", have, sizeof have);
+	if (rc == GSC_ENOTFOUND)
+		return 0;
+	if (rc || (rc = ix_generation(ix, &gen)))
+		return rc;
+	*present = 1;
+	sqlite3_stmt *st = NULL;
+	if (sqlite3_prepare_v2(ix->db, "SELECT count(*) FROM graph", -1, &st, NULL) == SQLITE_OK &&
+	    sqlite3_step(st) == SQLITE_ROW)
+		n = sqlite3_column_int64(st, 0);
+	sqlite3_finalize(st);
+	*rows = (size_t)n;
+	graph_params(o, want, sizeof want);
+	rc = ix_meta_get(ix, "graph_generation", gg, sizeof gg);
+	if (rc && rc != GSC_ENOTFOUND)
+		return rc;
+	*usable = !rc && !strcmp(have, want) && strtoll(gg, NULL, 10) == gen;
+	return 0;
+}
+
+/* Position of id in the sorted (id, position) pairs map[0..n). */
+static int64_t
+graph_pos(const int64_t *map, size_t n, int64_t id)
+{
+	size_t lo = 0, hi = n;
+	while (lo < hi) {
+		size_t mid = (lo + hi) / 2;
+		if (map[2 * mid] < id)
+			lo = mid + 1;
+		else
+			hi = mid;
+	}
+	return lo < n && map[2 * lo] == id ? map[2 * lo + 1] : -1;
+}
+
+static int
+graph_cmp_id(const void *x, const void *y)
+{
+	const int64_t *a = x, *b = y;
+	return (a[0] > b[0]) - (a[0] < b[0]);
+}
+
+/* (id, position) pairs of a, sorted by id; free with free. */
+static int64_t *
+graph_map(const struct gsc_index_all *a)
+{
+	int64_t *map = malloc((a->n ? 2 * a->n : 2) * sizeof *map);
+	if (!map)
+		return NULL;
+	for (size_t i = 0; i < a->n; i++) {
+		map[2 * i] = a->id[i];
+		map[2 * i + 1] = (int64_t)i;
+	}
+	qsort(map, a->n, 2 * sizeof *map, graph_cmp_id);
+	return map;
+}
+
+/* The graph's rows as positions of a: nbr/cost n x k; have[i] = 1 if shape
+ * i has a row of its current content.  Rows of removed shapes are counted
+ * in *removed. */
+static int
+graph_read(struct gsc_index *ix, const struct gsc_index_all *a, const int64_t *map, size_t k,
+	   int64_t *nbr, double *cost, unsigned char *have, size_t *removed)
+{
+	sqlite3_stmt *st = NULL;
+	int src = sqlite3_prepare_v2(ix->db, "SELECT id, hash, nbrs FROM graph", -1, &st, NULL);
+	int64_t *ids = malloc(k * sizeof *ids);
+	int rc = 0;
+	*removed = 0;
+	if (!ids) {
+		sqlite3_finalize(st);
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	}
+	if (src != SQLITE_OK) {
+		free(ids);
+		return ix_sqlite(ix, src, "cannot read the graph");
+	}
+	while ((src = sqlite3_step(st)) == SQLITE_ROW) {
+		int64_t i = graph_pos(map, a->n, sqlite3_column_int64(st, 0));
+		if (i < 0) {
+			(*removed)++;
+			continue;
+		}
+		const void *h = sqlite3_column_blob(st, 1);
+		if (sqlite3_column_bytes(st, 1) != 16 || memcmp(h, a->hash + 16 * i, 16))
+			continue; /* changed since: computed again */
+		double *c = cost + (size_t)i * k;
+		if (graph_decode(sqlite3_column_blob(st, 2), (size_t)sqlite3_column_bytes(st, 2), k,
+				 ids, c))
+			continue; /* damaged: computed again */
+		for (size_t r = 0; r < k; r++)
+			nbr[(size_t)i * k + r] = ids[r] < 0 ? -1 : graph_pos(map, a->n, ids[r]);
+		have[i] = 1;
+	}
+	if (src != SQLITE_DONE)
+		rc = ix_sqlite(ix, src, "cannot read the graph");
+	sqlite3_finalize(st);
+	free(ids);
+	return rc;
+}
+
+/* Inserts (j, c) into row i's ascending list of k, if it belongs there. */
+static int
+graph_offer(int64_t *nbr, double *cost, size_t k, int64_t j, double c)
+{
+	for (size_t r = 0; r < k; r++)
+		if (nbr[r] == j)
+			return 0;
+	if (!(c < cost[k - 1]))
+		return 0;
+	size_t at = k - 1;
+	while (at > 0 && cost[at - 1] > c) {
+		cost[at] = cost[at - 1];
+		nbr[at] = nbr[at - 1];
+		at--;
+	}
+	cost[at] = c;
+	nbr[at] = j;
+	return 1;
+}
+
+/* Writes the graph (every row in rows[], or all), its params and its
+ * generation, dropping rows of shapes no longer stored, in one
+ * transaction; fails with GSC_ESTALE if the store changed since gen. */
+static int
+graph_write(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const int64_t *nbr,
+	    const double *cost, const unsigned char *dirty, int64_t gen, const char *params)
+{
+	int rc, src;
+	int64_t now;
+	sqlite3_stmt *st = NULL;
+	unsigned char *blob = malloc(k * GRAPH_ENTRY);
+	if (!blob)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	if ((rc = gsc_index_begin(ix))) {
+		free(blob);
+		return rc;
+	}
+	if ((rc = ix_generation(ix, &now)))
+		goto out;
+	if (now != gen) {
+		rc = ix_fail(ix, GSC_ESTALE, "%s: the store changed while its graph was computed; "
+					     "run gsc-index graph again", ix->path);
+		goto out;
+	}
+	src = sqlite3_exec(ix->db,
+			   "CREATE TABLE IF NOT EXISTS graph(id INTEGER PRIMARY KEY,"
+			   " hash BLOB NOT NULL, nbrs BLOB NOT NULL);"
+			   "DELETE FROM graph WHERE id NOT IN (SELECT id FROM shape);",
+			   NULL, NULL, NULL);
+	if (src != SQLITE_OK) {
+		rc = ix_sqlite(ix, src, "cannot write the graph");
+		goto out;
+	}
+	src = sqlite3_prepare_v2(ix->db, "INSERT OR REPLACE INTO graph(id, hash, nbrs) VALUES (?, ?, ?)",
+				 -1, &st, NULL);
+	for (size_t i = 0; i < a->n && src == SQLITE_OK; i++) {
+		if (!dirty[i])
+			continue;
+		size_t m = 0;
+		for (size_t r = 0; r < k; r++) {
+			int64_t j = nbr[i * k + r];
+			if (j < 0)
+				break;
+			uint64_t c;
+			memcpy(&c, &cost[i * k + r], 8);
+			graph_put_u64(blob + GRAPH_ENTRY * m, (uint64_t)a->id[j]);
+			graph_put_u64(blob + GRAPH_ENTRY * m + 8, c);
+			m++;
+		}
+		sqlite3_reset(st);
+		sqlite3_bind_int64(st, 1, a->id[i]);
+		sqlite3_bind_blob(st, 2, a->hash + 16 * i, 16, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 3, blob, (int)(m * GRAPH_ENTRY), SQLITE_STATIC);
+		src = sqlite3_step(st);
+		src = src == SQLITE_DONE ? SQLITE_OK : src;
+	}
+	sqlite3_finalize(st);
+	if (src != SQLITE_OK) {
+		rc = ix_sqlite(ix, src, "cannot write the graph");
+		goto out;
+	}
+	char g[32];
+	snprintf(g, sizeof g, "%lld", (long long)gen);
+	if ((rc = ix_meta_set(ix, "graph", params)) || (rc = ix_meta_set(ix, "graph_generation", g)))
+		goto out;
+	free(blob);
+	return gsc_index_commit(ix);
+out:
+	free(blob);
+	{
+		char keep[sizeof ix->msg];
+		memcpy(keep, ix->msg, sizeof keep);
+		gsc_index_rollback(ix);
+		memcpy(ix->msg, keep, sizeof keep);
+	}
+	return rc;
+}
+
+int
+gsc_index_graph_update(struct gsc_index *ix, const struct gsc_query_opts *o, size_t jobs,
+		       int full, gsc_progress_fn progress, void *ctx, struct gsc_graph_stats *st)
+{
+	struct gsc_graph_stats dummy;
+	struct gsc_index_all *a = NULL;
+	struct gsc_match_ws *ws = NULL;
+	char params[1024], have[1024];
+	int64_t *map = NULL, *nbr = NULL, *cand = NULL, *ids = NULL, gen;
+	double *cost = NULL;
+	float *dist = NULL;
+	unsigned char *fresh = NULL, *dirty = NULL;
+	size_t *rows = NULL, nrows = 0, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	size_t kc = (o->candidates > k ? o->candidates : k) + 1;
+	int rc;
+	struct gsc_err e;
+	if (!st)
+		st = &dummy;
+	memset(st, 0, sizeof *st);
+	if ((rc = gsc_diffusion_opts_check(&o->diffusion, &e)) ||
+	    (rc = gsc_match_opts_check(&o->match, &e)))
+		return ix_fail(ix, rc, "%s", e.msg);
+	graph_params(o, params, sizeof params);
+	/* One snapshot for the shapes, the old graph and the generation. */
+	if ((rc = gsc_index_read_begin(ix)))
+		return rc;
+	if ((rc = ix_generation(ix, &gen)) || (rc = gsc_index_all_load(ix, &a)))
+		goto read_done;
+	size_t n = a->n;
+	map = graph_map(a);
+	nbr = malloc((n * k > 0 ? n * k : 1) * sizeof *nbr);
+	cost = malloc((n * k > 0 ? n * k : 1) * sizeof *cost);
+	fresh = calloc(n ? n : 1, 1);
+	dirty = calloc(n ? n : 1, 1);
+	rows = malloc((n ? n : 1) * sizeof *rows);
+	if (!map || !nbr || !cost || !fresh || !dirty || !rows) {
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory for the graph of %zu shapes", n);
+		goto read_done;
+	}
+	int same = ix_meta_get(ix, "graph", have, sizeof have) == 0 && !strcmp(have, params);
+	if (same && !full &&
+	    (rc = graph_read(ix, a, map, k, nbr, cost, fresh, &st->removed)))
+		goto read_done;
+read_done:
+	gsc_index_read_end(ix);
+	if (rc)
+		goto out;
+	/* The rows to compute: shapes without a fresh row, and shapes whose
+	 * list names one that is gone or changed. */
+	for (size_t i = 0; i < n; i++) {
+		int redo = !fresh[i];
+		for (size_t r = 0; r < k && !redo; r++) {
+			int64_t j = nbr[i * k + r];
+			redo = j >= 0 ? !fresh[j] : r < k && isfinite(cost[i * k + r]);
+		}
+		/* A list shorter than k in a store that has grown past it. */
+		if (!redo && n > k && nbr[i * k + k - 1] < 0)
+			redo = 1;
+		if (redo) {
+			rows[nrows++] = i;
+			dirty[i] = 1;
+		}
+	}
+	/* Candidates as a query's: the prefilter's K, itself left out. */
+	cand = malloc((nrows * kc > 0 ? nrows * kc : 1) * sizeof *cand);
+	ids = malloc(kc * sizeof *ids);
+	dist = malloc(kc * sizeof *dist);
+	if (!cand || !ids || !dist) {
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	if (!o->exact)
+		for (size_t r = 0; r < nrows; r++) {
+			size_t i = rows[r], nk;
+			if ((rc = ix_prefilter_query(ix, a->pooled + i * a->pooled_dim, kc, ids, dist,
+						     &nk)))
+				goto out;
+			for (size_t c = 0; c < kc; c++) {
+				int64_t p = c < nk ? graph_pos(map, n, ids[c]) : -1;
+				cand[r * kc + c] = p == (int64_t)i ? -1 : p;
+			}
+		}
+	struct gsc_matrix_opts mo;
+	gsc_matrix_opts_init(&mo);
+	mo.match = o->match;
+	mo.jobs = jobs;
+	mo.cand = o->exact ? NULL : cand;
+	mo.kc = kc;
+	mo.refine = !o->exact && gsc_match_cascades(&o->match, o->refine, o->candidates)
+			    ? (o->refine > o->top ? o->refine : o->top)
+			    : 0;
+	mo.progress = progress;
+	mo.ctx = ctx;
+	mo.names = a->name;
+	int64_t *rn = malloc((nrows * k > 0 ? nrows * k : 1) * sizeof *rn);
+	double *rcst = malloc((nrows * k > 0 ? nrows * k : 1) * sizeof *rcst);
+	if (!rn || !rcst) {
+		free(rn);
+		free(rcst);
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	rc = gsc_knn(a->desc, n, rows, nrows, &mo, k, rn, rcst, &e);
+	for (size_t r = 0; !rc && r < nrows; r++) {
+		memcpy(nbr + rows[r] * k, rn + r * k, k * sizeof *nbr);
+		memcpy(cost + rows[r] * k, rcst + r * k, k * sizeof *cost);
+	}
+	free(rn);
+	free(rcst);
+	if (rc) {
+		ix_fail(ix, rc, "%s", e.msg);
+		goto out;
+	}
+	st->computed = nrows;
+	/* A new shape may belong in the lists of the rows kept: offered to
+	 * those of its own nearest, with their cost onto it. */
+	if (!(ws = gsc_match_ws_new())) {
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	for (size_t r = 0; r < nrows; r++) {
+		size_t x = rows[r];
+		if (fresh[x])
+			continue; /* recomputed, not new */
+		for (size_t m = 0; m < k; m++) {
+			int64_t y = nbr[x * k + m];
+			double c;
+			if (y < 0 || dirty[y])
+				continue;
+			if ((rc = gsc_match(ws, a->desc[y], a->desc[x], &o->match, &c, NULL, NULL,
+					    &e))) {
+				ix_fail(ix, rc, "%s: %s", a->name[y], e.msg);
+				goto out;
+			}
+			st->offered++;
+			if (graph_offer(nbr + (size_t)y * k, cost + (size_t)y * k, k, (int64_t)x, c))
+				dirty[y] = 1;
+		}
+	}
+	if ((rc = graph_write(ix, a, k, nbr, cost, dirty, gen, params)))
+		goto out;
+	st->rows = n;
+out:
+	gsc_match_ws_free(ws);
+	gsc_index_all_free(a);
+	free(map);
+	free(nbr);
+	free(cost);
+	free(fresh);
+	free(dirty);
+	free(rows);
+	free(cand);
+	free(ids);
+	free(dist);
+	return rc;
+}
+
+/* ---- the graph for queries */
+
+void
+ix_graph_free(struct ix_graph *g)
+{
+	if (!g)
+		return;
+	free(g->id);
+	free(g->nbr);
+	free(g->cost);
+	free(g);
+}
+
+int
+ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_graph **out)
+{
+	int present, usable, rc;
+	size_t rows;
+	int64_t gen;
+	*out = NULL;
+	if ((rc = gsc_index_graph_state(ix, o, &present, &usable, &rows)) ||
+	    (rc = ix_generation(ix, &gen)))
+		return rc;
+	if (!usable)
+		return 0;
+	size_t k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	if (ix->graph && ix->graph->gen == gen && ix->graph->k == k) {
+		*out = ix->graph;
+		return 0;
+	}
+	ix_graph_free(ix->graph);
+	ix->graph = NULL;
+	struct ix_graph *g = calloc(1, sizeof *g);
+	sqlite3_stmt *st = NULL;
+	int64_t *raw = NULL;
+	if (!g || !(g->id = malloc((rows ? rows : 1) * sizeof *g->id)) ||
+	    !(g->nbr = malloc((rows * k > 0 ? rows * k : 1) * sizeof *g->nbr)) ||
+	    !(g->cost = malloc((rows * k > 0 ? rows * k : 1) * sizeof *g->cost)) ||
+	    !(raw = malloc((rows * k > 0 ? rows * k : 1) * sizeof *raw))) {
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory for the graph");
+		goto out;
+	}
+	g->gen = gen;
+	g->k = k;
+	int src = sqlite3_prepare_v2(ix->db, "SELECT id, nbrs FROM graph ORDER BY id", -1, &st, NULL);
+	if (src != SQLITE_OK) {
+		rc = ix_sqlite(ix, src, "cannot read the graph");
+		goto out;
+	}
+	while (g->n < rows && (src = sqlite3_step(st)) == SQLITE_ROW) {
+		if (graph_decode(sqlite3_column_blob(st, 1), (size_t)sqlite3_column_bytes(st, 1), k,
+				 raw + g->n * k, g->cost + g->n * k)) {
+			rc = ix_fail(ix, GSC_EFORMAT, "%s: damaged graph row of shape id %lld; "
+						      "gsc-index graph --full recomputes it",
+				     ix->path, (long long)sqlite3_column_int64(st, 0));
+			goto out;
+		}
+		g->id[g->n++] = sqlite3_column_int64(st, 0);
+	}
+	if (src != SQLITE_DONE && src != SQLITE_ROW) {
+		rc = ix_sqlite(ix, src, "cannot read the graph");
+		goto out;
+	}
+	/* Ids to positions (rows are in id order: a binary search). */
+	for (size_t r = 0; r < g->n * k; r++) {
+		int64_t id = raw[r], lo = 0, hi = (int64_t)g->n;
+		g->nbr[r] = -1;
+		while (id >= 0 && lo < hi) {
+			int64_t mid = (lo + hi) / 2;
+			if (g->id[mid] < id)
+				lo = mid + 1;
+			else
+				hi = mid;
+		}
+		if (id >= 0 && lo < (int64_t)g->n && g->id[lo] == id)
+			g->nbr[r] = lo;
+	}
+	ix->graph = g;
+	*out = g;
+	g = NULL;
+out:
+	sqlite3_finalize(st);
+	free(raw);
+	ix_graph_free(g);
+	return rc;
+}
