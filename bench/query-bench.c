@@ -2,8 +2,9 @@
  * against the exact rerank, on an existing store.  For Q stored shapes as
  * queries (themselves excluded), the exact top 5 is computed once, then for
  * every K of the curve the prefiltered top 5, its recall@5 and its latency.
- * Prints medians, the recall-versus-K curve, the peak memory, and a
- * checksum of the exact costs.
+ * Prints medians, the recall-versus-K curve, the latency of the default
+ * query plain and re-ranked over the stored graph (when there is one),
+ * the peak memory, and a checksum of the exact costs.
  * Usage: query-bench STORE [QUERIES] [K,K,...] */
 #include <stdio.h>
 #include <stdlib.h>
@@ -67,6 +68,7 @@ main(int argc, char **argv)
 	gsc_query_opts_init(&o);
 	gsc_query_opts_init(&o0);
 	o.top = TOP;
+	o.rerank = GSC_RERANK_NONE;
 	struct gsc_query_hit (*ex)[TOP] = calloc(nq, sizeof *ex), hits[TOP];
 	size_t *nex = calloc(nq, sizeof *nex);
 	double *lat = calloc(nq, sizeof *lat), checksum = 0;
@@ -110,6 +112,33 @@ main(int argc, char **argv)
 		printf("%8zu %10.4f %12.3f%s\n", ks[k], rec / (double)nq,
 		       1e3 * bench_median(lat, nq),
 		       ks[k] == o0.candidates ? "   <- default" : "");
+	}
+	/* The default query, plain and re-ranked, on the same queries. */
+	int present, usable;
+	size_t grows;
+	gsc_index_graph_state(ix, &o0, &present, &usable, &grows);
+	if (usable) {
+		double med[2];
+		for (int pass = 0; pass < 2; pass++) {
+			struct gsc_query_opts od = o0;
+			od.top = TOP;
+			od.rerank = pass ? GSC_RERANK_DIFFUSION : GSC_RERANK_NONE;
+			for (size_t q = 0; q < nq; q++) {
+				size_t nh;
+				od.exclude = qid[q];
+				double a = bench_now();
+				if (gsc_query_run(ix, qd[q], &od, hits, &nh)) {
+					fprintf(stderr, "query-bench: %s\n", gsc_index_errmsg(ix));
+					return 1;
+				}
+				lat[q] = bench_now() - a;
+			}
+			med[pass] = 1e3 * bench_median(lat, nq);
+		}
+		printf("default query (K = %zu): plain %.3f ms, re-ranked over the graph %.3f ms "
+		       "(+%.3f ms), median\n", o0.candidates, med[0], med[1], med[1] - med[0]);
+	} else {
+		printf("no fresh neighbour graph: re-ranked latency not measured\n");
 	}
 	struct rusage ru;
 	getrusage(RUSAGE_SELF, &ru);
