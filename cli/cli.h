@@ -36,6 +36,8 @@ struct cli_shape_opts {
 	struct gsc_diffusion_opts diffusion;
 	int rerank;     /* CLI_RERANK_* */
 	int desc_given; /* a descriptor option or a preset was given */
+	int sc_dist_given; /* --sc-distance was given (else --descriptor sc
+			    * means the classic, Euclidean shape context) */
 };
 
 /* Fills the defaults (or the paper preset if argv holds "--preset paper"). */

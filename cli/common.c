@@ -199,6 +199,7 @@ enum {
 	OPT_BINS,
 	OPT_NBINS,
 	OPT_FORM,
+	OPT_SC_DIST,
 	OPT_MATCHING,
 	OPT_ANCHORS,
 	OPT_C1,
@@ -234,6 +235,7 @@ const struct option cli_shape_longopts[] = {
 	{"bins", required_argument, NULL, OPT_BINS},
 	{"nbins", required_argument, NULL, OPT_NBINS},
 	{"form", required_argument, NULL, OPT_FORM},
+	{"sc-distance", required_argument, NULL, OPT_SC_DIST},
 	{"matching", required_argument, NULL, OPT_MATCHING},
 	{"anchors", required_argument, NULL, OPT_ANCHORS},
 	{"c1", required_argument, NULL, OPT_C1},
@@ -299,6 +301,7 @@ cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv)
 			paper = 1;
 	}
 	o->desc_given = 0;
+	o->sc_dist_given = 0;
 	o->rerank = CLI_RERANK_DEFAULT;
 	gsc_diffusion_opts_init(&o->diffusion);
 	gsc_load_opts_init(&o->load);
@@ -343,6 +346,9 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 			d->kind = GSC_DESC_GSCSC;
 		else
 			return cli_bad(prog, "descriptor", arg, "gsc, sc, cmap or gsc+sc");
+		/* The shape context baseline is Belongie's unless asked. */
+		if (!o->sc_dist_given)
+			d->sc_dist = d->kind == GSC_DESC_SC ? GSC_SC_EUCLID : GSC_SC_BOTH;
 		return 0;
 	case OPT_PRESET:
 		if (strcmp(arg, "paper") && strcmp(arg, "default"))
@@ -428,6 +434,17 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 			d->form = GSC_FORM_TWOSIDED;
 		else
 			return cli_bad(prog, "form", arg, "ring or two-sided");
+		return 0;
+	case OPT_SC_DIST:
+		if (!strcmp(arg, "euclid"))
+			d->sc_dist = GSC_SC_EUCLID;
+		else if (!strcmp(arg, "inner"))
+			d->sc_dist = GSC_SC_INNER;
+		else if (!strcmp(arg, "both"))
+			d->sc_dist = GSC_SC_BOTH;
+		else
+			return cli_bad(prog, "sc-distance", arg, "euclid, inner or both");
+		o->sc_dist_given = 1;
 		return 0;
 	case OPT_MATCHING:
 		if (!strcmp(arg, "best"))
@@ -555,6 +572,9 @@ cli_shape_help(FILE *f)
 		"  --bins exp|repeat         bin widths 1,2,4.. or 1,1,2,2,.. (%s)\n"
 		"  --nbins N                 bins per side (%zu)\n"
 		"  --form ring|two-sided     pool both sides or keep them apart (%s)\n"
+		"  --sc-distance euclid|inner|both  shape context over Euclidean\n"
+		"                            or inner distances and angles, or both\n"
+		"                            side by side (%s; euclid with --descriptor sc)\n"
 		"Matching options:\n"
 		"  --matching M              best, anchor (section 3.2), hungarian\n"
 		"                            (one-to-one) or dp (order-preserving) (%s)\n"
@@ -576,6 +596,7 @@ cli_shape_help(FILE *f)
 		d.clip_pos ? "on" : "off",
 		d.bins == GSC_BINS_EXP ? "exp" : "repeat", d.n_bins,
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
+		d.sc_dist == GSC_SC_INNER ? "inner" : d.sc_dist == GSC_SC_BOTH ? "both" : "euclid",
 		m.matching == GSC_MATCHING_BEST ? "best"
 		: m.matching == GSC_MATCHING_ANCHOR ? "anchor"
 		: m.matching == GSC_MATCHING_HUNGARIAN ? "hungarian" : "dp", m.anchors,

@@ -44,6 +44,10 @@ gsc_desc_opts_init(struct gsc_desc_opts *o)
 	/* Today's defaults are those of the first version; a change to a
 	 * default goes here, after this call, never into desc_opts_v1. */
 	desc_opts_v1(o);
+	/* gsc+sc with the inner-distance shape context beside the Euclidean
+	 * one (README, "Choices": Kimia-216 2263 -> 2274, the articulated set
+	 * 154 -> 159 of 160). */
+	o->sc_dist = GSC_SC_BOTH;
 }
 
 void
@@ -112,18 +116,40 @@ gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
 				   o->tau_factor, GSC_DESC_MAX_TAU);
 	if (o->bins > GSC_BINS_EXP || o->form > GSC_FORM_TWOSIDED)
 		return gsc_err_set(err, GSC_ERANGE, "unknown bin layout or form");
+	if (o->sc_dist > GSC_SC_BOTH)
+		return gsc_err_set(err, GSC_ERANGE, "unknown shape-context distance %d",
+				   (int)o->sc_dist);
 	if (o->n_bins < 1 || o->n_bins > 32)
 		return gsc_err_set(err, GSC_ERANGE,
 				   "bins = %zu out of range (1..32)", o->n_bins);
 	return 0;
 }
 
+/* Where the shape contexts start in a point's row (dim if none do after a
+ * geodesic part). */
+static size_t
+desc_opts_split(const struct gsc_desc_opts *o)
+{
+	size_t dim = gsc_desc_opts_dim(o);
+	return o->kind == GSC_DESC_GSCSC ? dim - (o->sc_dist == GSC_SC_BOTH ? 2 : 1) * SC_DIM
+					 : dim;
+}
+
+size_t
+gsc_desc_opts_pool_dim(const struct gsc_desc_opts *o)
+{
+	struct gsc_desc d = {.kind = o->kind, .form = o->form};
+	d.dim = gsc_desc_opts_dim(o);
+	d.split = desc_opts_split(o);
+	return gsc_desc_pool_dim(&d);
+}
+
 size_t
 gsc_desc_opts_dim(const struct gsc_desc_opts *o)
 {
 	size_t g = o->form == GSC_FORM_TWOSIDED ? 2 * o->n_bins : o->n_bins;
-	return o->kind == GSC_DESC_SC ? SC_DIM
-	       : o->kind == GSC_DESC_GSCSC ? g + SC_DIM : g;
+	size_t sc = o->sc_dist == GSC_SC_BOTH ? 2 * SC_DIM : SC_DIM;
+	return o->kind == GSC_DESC_SC ? sc : o->kind == GSC_DESC_GSCSC ? g + sc : g;
 }
 
 size_t
@@ -259,12 +285,8 @@ desc_mirror_sc(const float *src, float *dst)
 void
 gsc_desc_mirror_row(const struct gsc_desc *d, const float *src, float *dst)
 {
-	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
-	if (d->kind == GSC_DESC_SC) {
-		desc_mirror_sc(src, dst);
-		return;
-	}
-	if (d->form == GSC_FORM_TWOSIDED) {
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->kind == GSC_DESC_SC ? 0 : d->dim;
+	if (d->form == GSC_FORM_TWOSIDED && g) {
 		/* Reversed traversal: forward and backward bins swap. */
 		size_t h = g / 2;
 		memcpy(dst, src + h, h * sizeof *src);
@@ -272,8 +294,10 @@ gsc_desc_mirror_row(const struct gsc_desc *d, const float *src, float *dst)
 	} else {
 		memcpy(dst, src, g * sizeof *src);
 	}
-	if (d->kind == GSC_DESC_GSCSC)
-		desc_mirror_sc(src + g, dst + g);
+	/* Every shape context after it (one, or the Euclidean and the inner). */
+	if (d->kind == GSC_DESC_SC || d->kind == GSC_DESC_GSCSC)
+		for (size_t k = g; k + SC_DIM <= d->dim; k += SC_DIM)
+			desc_mirror_sc(src + k, dst + k);
 }
 
 /* Running integral of a signal of m samples over one period, in sample
@@ -328,13 +352,16 @@ gsc_desc_check(const struct gsc_desc *d, struct gsc_err *err)
 {
 	enum gsc_metric want = d->kind == GSC_DESC_SC ? GSC_METRIC_CHI2
 			       : d->kind == GSC_DESC_GSCSC ? GSC_METRIC_MIXED : GSC_METRIC_L2;
-	size_t g = d->kind == GSC_DESC_GSCSC ? d->dim - SC_DIM : d->dim;
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
 	int ok = d->kind <= GSC_DESC_GSCSC && d->form <= GSC_FORM_TWOSIDED &&
 		 d->metric == want && d->n > 0 && d->dim > 0 && d->v && d->s && d->p;
+	/* One shape context, or the Euclidean and the inner one. */
+	size_t sc = d->kind == GSC_DESC_SC ? d->dim : d->split < d->dim ? d->dim - d->split : 0;
 	if (ok && d->kind == GSC_DESC_SC)
-		ok = d->dim == SC_DIM && d->split == SC_DIM;
+		ok = (sc == SC_DIM || sc == 2 * SC_DIM) && d->split == d->dim;
 	else if (ok)
-		ok = (d->kind != GSC_DESC_GSCSC || (d->dim > SC_DIM && d->split == g)) &&
+		ok = (d->kind != GSC_DESC_GSCSC ||
+		      (d->split > 0 && (sc == SC_DIM || sc == 2 * SC_DIM))) &&
 		     (d->kind == GSC_DESC_GSCSC || d->split == d->dim) &&
 		     (d->form != GSC_FORM_TWOSIDED || g % 2 == 0);
 	return ok ? 0
@@ -409,7 +436,7 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 	d->form = o->form;
 	d->n = n;
 	d->dim = gsc_desc_opts_dim(o);
-	d->split = o->kind == GSC_DESC_GSCSC ? d->dim - SC_DIM : d->dim;
+	d->split = desc_opts_split(o);
 	d->perimeter = L;
 	d->v = malloc(n * d->dim * sizeof *d->v);
 	d->s = malloc(n * sizeof *d->s);
@@ -429,13 +456,22 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 				      : (float)(acc / L);
 		acc += hypot(b->x - a->x, b->y - a->y);
 	}
-	if (o->kind == GSC_DESC_SC) {
-		rc = sc_compute(d->p, n, d->v, d->dim, 0, err);
-		goto out;
+	if (o->kind == GSC_DESC_SC || o->kind == GSC_DESC_GSCSC) {
+		/* The shape contexts: after the geodesic part in gsc+sc (square-
+		 * rooted there), the Euclidean one first when both. */
+		size_t off = o->kind == GSC_DESC_GSCSC ? d->split : 0;
+		int hell = o->kind == GSC_DESC_GSCSC;
+		if (o->sc_dist != GSC_SC_INNER &&
+		    (rc = sc_compute(d->p, n, d->v + off, d->dim, hell, 0, err)))
+			goto out;
+		if (o->sc_dist != GSC_SC_EUCLID &&
+		    (rc = sc_compute(d->p, n,
+				     d->v + off + (o->sc_dist == GSC_SC_BOTH ? SC_DIM : 0),
+				     d->dim, hell, 1, err)))
+			goto out;
+		if (o->kind == GSC_DESC_SC)
+			goto out;
 	}
-	if (o->kind == GSC_DESC_GSCSC &&
-	    (rc = sc_compute(d->p, n, d->v + d->split, d->dim, 1, err)))
-		goto out;
 	sig = malloc(m * sizeof *sig);
 	P = malloc((m + 1) * sizeof *P);
 	if (!sig || !P) {
@@ -558,6 +594,9 @@ desc_sort(float *v, size_t n)
 	}
 }
 
+/* The pooled vector covers the geodesic part and the first shape context
+ * only (the Euclidean one when both are kept): the prefilter's recall was
+ * measured so, and the inner one would double its length. */
 size_t
 gsc_desc_pool_dim(const struct gsc_desc *d)
 {
@@ -630,6 +669,7 @@ static const char *const desc_thresh_names[] = {"off", "hard", "hyst"};
 static const char *const desc_cprime_names[] = {"max", "pctl", "const"};
 static const char *const desc_bins_names[] = {"repeat", "exp"};
 static const char *const desc_form_names[] = {"ring", "two-sided"};
+static const char *const desc_scdist_names[] = {"euclid", "inner", "both"};
 
 size_t
 gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf, size_t cap)
@@ -644,6 +684,13 @@ gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf, size_t cap)
 			   o->tau_factor, o->clip_pos ? 1 : 0,
 			   desc_bins_names[o->bins], o->n_bins,
 			   desc_form_names[o->form]);
+	/* Keys added after the first version are written only when they
+	 * differ from their first value: a store of the first version's
+	 * parameters keeps its text (and older gsc can read it). */
+	if (len >= 0 && (size_t)len < cap && o->sc_dist != GSC_SC_EUCLID &&
+	    (o->kind == GSC_DESC_SC || o->kind == GSC_DESC_GSCSC))
+		len += snprintf(buf + len, cap - (size_t)len, " scdist=%s",
+				desc_scdist_names[o->sc_dist]);
 	return len < 0 ? 0 : (size_t)len;
 }
 
@@ -724,7 +771,7 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 	for (char *kv = strtok_r(buf, " ", &save); kv; kv = strtok_r(NULL, " ", &save)) {
 		static const char *const keys[] = {
 			"kind", "points", "w", "signal", "unit", "clip", "threshold",
-			"cprime", "tau", "clip_pos", "bins", "nbins", "form",
+			"cprime", "tau", "clip_pos", "bins", "nbins", "form", "scdist",
 		};
 		char *v = strchr(kv, '=');
 		if (!v)
@@ -790,6 +837,10 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 		case 12:
 			bad = (e = desc_enum(v, desc_form_names, 2)) < 0;
 			o->form = (enum gsc_form)e;
+			break;
+		case 13:
+			bad = (e = desc_enum(v, desc_scdist_names, 3)) < 0;
+			o->sc_dist = (enum gsc_sc_dist)e;
 			break;
 		}
 		if (bad)

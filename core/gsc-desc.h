@@ -44,6 +44,13 @@ enum gsc_form {
 	GSC_FORM_TWOSIDED = 1, /* forward bins, then backward bins */
 };
 
+/* The distance and angle of the shape context (of sc, and of gsc+sc). */
+enum gsc_sc_dist {
+	GSC_SC_EUCLID = 0, /* Euclidean distance, direction to the point */
+	GSC_SC_INNER = 1,  /* inner distance and angle (Ling and Jacobs) */
+	GSC_SC_BOTH = 2,   /* both histograms, one after the other (default) */
+};
+
 struct gsc_desc_opts {
 	enum gsc_desc_kind kind;
 	size_t n_points;   /* resample to this many points; 0 keeps every
@@ -64,6 +71,7 @@ struct gsc_desc_opts {
 	enum gsc_bins bins;
 	size_t n_bins;        /* bins per side, 1..32 */
 	enum gsc_form form;
+	enum gsc_sc_dist sc_dist;
 };
 
 /* The ranges gsc_desc_opts_check enforces.  The matching is quadratic in
@@ -94,6 +102,8 @@ GSC_API int gsc_desc_opts_check(const struct gsc_desc_opts *o,
 
 /* Floats per point of the descriptors computed with o. */
 GSC_API size_t gsc_desc_opts_dim(const struct gsc_desc_opts *o);
+/* The length of the pooled vector (gsc_desc_pool) of such descriptors. */
+GSC_API size_t gsc_desc_opts_pool_dim(const struct gsc_desc_opts *o);
 
 /* Canonical text of o ("kind=gsc points=100 w=3 ..."), exact for every
  * value, into buf (cap bytes, always terminated).  Returns the length. */

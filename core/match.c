@@ -33,7 +33,8 @@
 
 struct gsc_match_ws {
 	float *A;       /* na x nb */
-	float *A2;      /* na x nb, the second distance of a mixed metric */
+	float *A2;      /* na x nb + na + nb, the second distance of a mixed
+			 * metric and the norms of its rows */
 	float *bt;      /* dim x nb, B transposed (mirrored when asked) */
 	float *row;     /* scratch, one row */
 	float *colmin;  /* nb */
@@ -166,7 +167,7 @@ match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim,
 {
 	size_t n = na > nb ? na : nb;
 	if (match_grow(&ws->A, &ws->capA, na * nb, sizeof(float)) ||
-	    (mixed && match_grow(&ws->A2, &ws->capA2, na * nb, sizeof(float))) ||
+	    (mixed && match_grow(&ws->A2, &ws->capA2, na * nb + na + nb, sizeof(float))) ||
 	    match_grow(&ws->bt, &ws->capbt, dim * nb, sizeof(float)) ||
 	    match_grow(&ws->row, &ws->caprow, n > dim ? n : dim, sizeof(float)) ||
 	    match_grow(&ws->colmin, &ws->capcol, nb, sizeof(float)) ||
@@ -182,6 +183,13 @@ match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim,
 #define MATCH_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define MATCH_CLONES
+#endif
+/* The dot-product kernel gains most from fused multiply-adds, which the
+ * avx2 target alone does not enable. */
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define DOT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#else
+#define DOT_CLONES
 #endif
 
 /* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, k1); rows of a are
@@ -213,6 +221,96 @@ match_l2(const float *restrict a, size_t na, size_t stride, size_t k0,
 			for (size_t j = 0; j < nb; j++) {
 				float d = av - bk[j];
 				r[j] += d * d;
+			}
+		}
+	}
+}
+
+/* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, dim) as
+ * |a_i|^2 + |b_j|^2 - 2 a_i . b_j, clamped at 0: one multiply-add an entry
+ * where match_l2 takes a subtraction too, which halves the time of the
+ * shape-context part (the bulk of the gsc+sc dimensions).  For histograms
+ * (square-rooted, entries in [0, 1], norms 1) the rounding error is about
+ * 1e-7 against distances of order 0.1; a row against itself gives exactly
+ * 0, as the norms and the dot products are summed by the same expression
+ * in the same order.  The dot products are register-tiled: DOT_I rows by
+ * 16 columns summed over every k in accumulators (eight 8-float registers
+ * with AVX2), bound by the two 8-float multiply-adds a cycle: 1.2 M of them
+ * for 100 x 100 points of 120 floats, about 75,000 cycles; the whole gsc+sc
+ * fill measures 64 us here against 90 us with match_l2 (bench/speed). */
+#define DOT_I 4
+#define DOT_J 16
+typedef float match_v8 __attribute__((vector_size(32)));
+
+DOT_CLONES static void
+match_l2_dot(const float *restrict a, size_t na, size_t stride, size_t k0,
+	     size_t dim, const float *restrict bt, size_t nb, float *restrict A,
+	     float *restrict norm_a, float *restrict norm_b)
+{
+	if (na < 8 || nb < DOT_J) {
+		for (size_t i = 0; i < na; i++)
+			for (size_t j = 0; j < nb; j++) {
+				float s = 0;
+				for (size_t k = k0; k < dim; k++) {
+					float d = a[i * stride + k] - bt[k * nb + j];
+					s += d * d;
+				}
+				A[i * nb + j] = s;
+			}
+		return;
+	}
+	/* The norms in 8-float lanes by the very expression of the tiles
+	 * below (acc += x * y, fused or not alike), so that a row against
+	 * itself cancels exactly. */
+	for (size_t i1 = 0; i1 < na; i1 += 8) {
+		size_t i0 = i1 + 8 <= na ? i1 : na - 8;
+		match_v8 acc;
+		memset(&acc, 0, sizeof acc);
+		for (size_t k = k0; k < dim; k++) {
+			match_v8 x;
+			for (size_t l = 0; l < 8; l++)
+				x[l] = a[(i0 + l) * stride + k];
+			acc += x * x;
+		}
+		memcpy(norm_a + i0, &acc, sizeof acc);
+	}
+	for (size_t j1 = 0; j1 < nb; j1 += 8) {
+		size_t j0 = j1 + 8 <= nb ? j1 : nb - 8;
+		match_v8 acc;
+		memset(&acc, 0, sizeof acc);
+		for (size_t k = k0; k < dim; k++) {
+			match_v8 y;
+			memcpy(&y, bt + k * nb + j0, sizeof y);
+			acc += y * y;
+		}
+		memcpy(norm_b + j0, &acc, sizeof acc);
+	}
+	/* The last tiles of a row or column overlap the one before; the
+	 * entries both compute come out the same. */
+	for (size_t i0 = 0; i0 < na; i0 += DOT_I) {
+		size_t i = i0 + DOT_I <= na ? i0 : na - DOT_I;
+		const float *ai = a + i * stride;
+		for (size_t j1 = 0; j1 < nb; j1 += DOT_J) {
+			size_t j0 = j1 + DOT_J <= nb ? j1 : nb - DOT_J;
+			match_v8 acc[DOT_I][2];
+			memset(acc, 0, sizeof acc);
+			for (size_t k = k0; k < dim; k++) {
+				match_v8 b0, b1;
+				memcpy(&b0, bt + k * nb + j0, sizeof b0);
+				memcpy(&b1, bt + k * nb + j0 + 8, sizeof b1);
+				for (size_t r = 0; r < DOT_I; r++) {
+					float v = ai[r * stride + k];
+					acc[r][0] += v * b0;
+					acc[r][1] += v * b1;
+				}
+			}
+			for (size_t r = 0; r < DOT_I; r++) {
+				float dot[DOT_J], *out = A + (i + r) * nb + j0;
+				memcpy(dot, acc[r], sizeof dot);
+				for (size_t j = 0; j < DOT_J; j++) {
+					float d = norm_a[i + r] + norm_b[j0 + j] - 2 * dot[j];
+					out[j] = d > 0 ? d : 0;
+				}
 			}
 		}
 	}
@@ -290,7 +388,7 @@ match_sum(const float *restrict A, size_t n)
  * the inverse of their means over the pair, so that neither dominates by
  * its units: A = A_gsc / mean(A_gsc) + w A_sc / mean(A_sc), A_sc the
  * (squared) Hellinger distance of the shape contexts (stored square-rooted,
- * sc.c).  A2 is scratch of the size of A. */
+ * sc.c).  A2 is scratch of na x nb + na + nb floats. */
 static void
 match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
 	   float *A, float *A2, float w)
@@ -302,7 +400,7 @@ match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
 		match_l2(a->v, na, a->dim, 0, a->dim, bt, nb, A);
 	} else {
 		match_l2(a->v, na, a->dim, 0, a->split, bt, nb, A);
-		match_l2(a->v, na, a->dim, a->split, a->dim, bt, nb, A2);
+		match_l2_dot(a->v, na, a->dim, a->split, a->dim, bt, nb, A2, A2 + nn, A2 + nn + na);
 		double m1 = match_sum(A, nn) / (double)nn, m2 = match_sum(A2, nn) / (double)nn;
 		float f1 = m1 > 0 ? (float)(1 / m1) : 1, f2 = m2 > 0 ? (float)(w / m2) : w;
 		for (size_t k = 0; k < nn; k++)
@@ -320,7 +418,7 @@ gsc_match_dissim(const struct gsc_desc *a, const struct gsc_desc *b,
 	struct gsc_match_opts o;
 	gsc_match_opts_init(&o);
 	float *bt = malloc(b->n * b->dim * sizeof *bt);
-	float *A2 = a->metric == GSC_METRIC_MIXED ? malloc(a->n * b->n * sizeof *A2) : NULL;
+	float *A2 = a->metric == GSC_METRIC_MIXED ? malloc((a->n * b->n + a->n + b->n) * sizeof *A2) : NULL;
 	if (!bt || (a->metric == GSC_METRIC_MIXED && !A2)) {
 		free(bt);
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");

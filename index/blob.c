@@ -18,6 +18,17 @@
  *   24+8n   4 n         s: arc position / perimeter per point
  *   24+12n  4 n dim     descriptors, point-major
  *
+ * Descriptor BLOB, version 2: for gsc+sc rows whose shape-context part is
+ * not the last 60 floats (both the Euclidean and the inner one, 120), which
+ * version 1 cannot say; every other descriptor is written as version 1, so
+ * that its bytes do not change.  As version 1 with the version = 2 and,
+ * before the points:
+ *   24      4           split: the floats of a row before its shape
+ *                       contexts (u32; dim - 60 or dim - 120)
+ *   28      4           reserved = 0
+ * and the points, s and the descriptors 8 bytes later (32, 32+8n,
+ * 32+12n).
+ *
  * Contour BLOB (shape.contour), version 1: the traced boundary.
  *   0       4           magic "GSC1"
  *   4       2           layout version = 1 (u16)
@@ -100,17 +111,25 @@ blob_get_f64(const unsigned char *p)
 	return d;
 }
 
+/* Whether d needs the version 2 layout (its split is not dim - 60). */
+static int
+blob_desc_v2(const struct gsc_desc *d)
+{
+	return d->kind == GSC_DESC_GSCSC && d->split + 60 != d->dim;
+}
+
 size_t
 blob_desc_size(const struct gsc_desc *d)
 {
-	return 24 + 12 * d->n + 4 * d->n * d->dim;
+	return (blob_desc_v2(d) ? 32 : 24) + 12 * d->n + 4 * d->n * d->dim;
 }
 
 void
 blob_desc_encode(const struct gsc_desc *d, unsigned char *out)
 {
+	int v2 = blob_desc_v2(d);
 	memcpy(out, "GSD1", 4);
-	blob_u16(out + 4, 1);
+	blob_u16(out + 4, v2 ? 2 : 1);
 	out[6] = (unsigned char)d->kind;
 	out[7] = (unsigned char)d->form;
 	blob_u32(out + 8, (uint32_t)d->n);
@@ -119,6 +138,11 @@ blob_desc_encode(const struct gsc_desc *d, unsigned char *out)
 	memcpy(&pb, &d->perimeter, 8);
 	blob_u64(out + 16, pb);
 	unsigned char *p = out + 24;
+	if (v2) {
+		blob_u32(p, (uint32_t)d->split);
+		blob_u32(p + 4, 0);
+		p += 8;
+	}
 	for (size_t i = 0; i < d->n; i++, p += 8) {
 		blob_f32(p, (float)d->p[i].x);
 		blob_f32(p + 4, (float)d->p[i].y);
@@ -137,20 +161,26 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 	*out = NULL;
 	if (len < 24 || memcmp(p, "GSD1", 4))
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad header");
-	if (blob_get_u16(p + 4) != 1)
+	unsigned version = blob_get_u16(p + 4);
+	if (version != 1 && version != 2)
 		return gsc_err_set(err, GSC_EFORMAT,
-				   "descriptor BLOB: layout version %u unknown",
-				   blob_get_u16(p + 4));
+				   "descriptor BLOB: layout version %u unknown", version);
+	size_t head = version == 2 ? 32 : 24;
+	if (len < head)
+		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad header");
 	unsigned kind = p[6], form = p[7];
 	uint32_t n = blob_get_u32(p + 8), dim = blob_get_u32(p + 12);
+	uint32_t split = version == 2 ? blob_get_u32(p + 24) : kind == GSC_DESC_GSCSC ? dim - 60 : dim;
 	if (kind > GSC_DESC_GSCSC || form > GSC_FORM_TWOSIDED || n == 0 ||
 	    dim == 0 || dim > 4096 || n > (1u << 24) ||
-	    (kind == GSC_DESC_GSCSC && dim <= 60))
+	    (kind == GSC_DESC_GSCSC && dim <= 60) ||
+	    (version == 2 && (kind != GSC_DESC_GSCSC || split >= dim || split + 60 == dim ||
+			      blob_get_u32(p + 28) != 0)))
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad fields");
-	if (len != 24 + 12 * (size_t)n + 4 * (size_t)n * dim)
+	if (len != head + 12 * (size_t)n + 4 * (size_t)n * dim)
 		return gsc_err_set(err, GSC_EFORMAT,
 				   "descriptor BLOB: %zu bytes, expected %zu", len,
-				   24 + 12 * (size_t)n + 4 * (size_t)n * dim);
+				   head + 12 * (size_t)n + 4 * (size_t)n * dim);
 	struct gsc_desc *d = calloc(1, sizeof *d);
 	if (!d)
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
@@ -158,7 +188,7 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 	d->form = (enum gsc_form)form;
 	d->metric = kind == GSC_DESC_SC ? GSC_METRIC_CHI2
 		    : kind == GSC_DESC_GSCSC ? GSC_METRIC_MIXED : GSC_METRIC_L2;
-	d->split = kind == GSC_DESC_GSCSC ? dim - 60 : dim;
+	d->split = split;
 	d->n = n;
 	d->dim = dim;
 	d->perimeter = blob_get_f64(p + 16);
@@ -173,7 +203,7 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 		gsc_desc_free(d);
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
-	const unsigned char *q = p + 24;
+	const unsigned char *q = p + head;
 	int bad = 0;
 	for (size_t i = 0; i < n; i++, q += 8) {
 		d->p[i].x = blob_get_f32(q);

@@ -264,16 +264,6 @@ store_tx_end(struct gsc_index *ix, int own, int rc)
 	return gsc_index_commit(ix);
 }
 
-/* A dummy descriptor of the store's parameters, for the pooled length. */
-static size_t
-store_pooled_dim(const struct gsc_desc_opts *o)
-{
-	struct gsc_desc d = {.kind = o->kind, .form = o->form};
-	d.dim = gsc_desc_opts_dim(o);
-	d.split = o->kind == GSC_DESC_GSCSC ? d.dim - 60 : d.dim;
-	return gsc_desc_pool_dim(&d);
-}
-
 /* The schema and meta of a new store, on the connection ix->db. */
 static int
 store_schema(struct gsc_index *ix, const struct gsc_desc_opts *params)
@@ -281,7 +271,7 @@ store_schema(struct gsc_index *ix, const struct gsc_desc_opts *params)
 	char buf[1024], pd[32];
 	int rc;
 	gsc_desc_opts_format(params, buf, sizeof buf);
-	snprintf(pd, sizeof pd, "%zu", store_pooled_dim(params));
+	snprintf(pd, sizeof pd, "%zu", gsc_desc_opts_pool_dim(params));
 	if ((rc = store_exec(ix, "BEGIN IMMEDIATE")))
 		return rc;
 	if ((rc = store_exec(ix,
@@ -444,7 +434,7 @@ store_check(struct gsc_index *ix)
 	if (rc)
 		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store parameters: %s",
 			       ix->path, e.msg);
-	ix->pooled_dim = store_pooled_dim(&ix->params);
+	ix->pooled_dim = gsc_desc_opts_pool_dim(&ix->params);
 	if ((rc = store_meta_int(ix, "pooled_dim", &pd)) ||
 	    (rc = store_meta_int(ix, "generation", &gen)))
 		return rc;
@@ -830,7 +820,7 @@ store_reload_params(struct gsc_index *ix, int *changed)
 	 * text without a newer key). */
 	*changed = gsc_desc_opts_diff(&ix->params, &p, NULL, 0) != 0;
 	ix->params = p;
-	ix->pooled_dim = store_pooled_dim(&p);
+	ix->pooled_dim = gsc_desc_opts_pool_dim(&p);
 	return 0;
 }
 
@@ -1269,7 +1259,7 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	struct gsc_desc_opts old = ix->params;
 	size_t old_pd = ix->pooled_dim;
 	ix->params = *params;
-	ix->pooled_dim = store_pooled_dim(params);
+	ix->pooled_dim = gsc_desc_opts_pool_dim(params);
 	src = sqlite3_prepare_v2(ix->db,
 				 "SELECT id, name, path, label, hash, contour, desc FROM shape ORDER BY id",
 				 -1, &st, NULL);

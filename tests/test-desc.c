@@ -242,8 +242,25 @@ test_params_text(void)
 	gsc_desc_opts_format(&d, buf, sizeof buf);
 	assert_eq(gsc_desc_opts_parse(buf, &o, &err), 0);
 	assert_eq(gsc_desc_opts_diff(&o, &d, NULL, 0), 0);
+	/* The shape-context distance: written when it is not the first
+	 * version's (euclid) and the kind has a shape context. */
+	check(strstr(buf, " scdist=both") != NULL);
+	assert_eq(o.sc_dist, GSC_SC_BOTH);
+	d.sc_dist = GSC_SC_INNER;
+	gsc_desc_opts_format(&d, buf, sizeof buf);
+	check(strstr(buf, " scdist=inner") != NULL);
+	assert_eq(gsc_desc_opts_parse(buf, &o, &err), 0);
+	assert_eq(o.sc_dist, GSC_SC_INNER);
+	d.sc_dist = GSC_SC_EUCLID;
+	gsc_desc_opts_format(&d, buf, sizeof buf);
+	check(strstr(buf, "scdist") == NULL);
+	d.sc_dist = GSC_SC_BOTH;
+	d.kind = GSC_DESC_GSC;
+	gsc_desc_opts_format(&d, buf, sizeof buf);
+	check(strstr(buf, "scdist") == NULL);
 	/* Missing keys: the first version's values. */
 	assert_eq(gsc_desc_opts_parse("nbins=6", &o, &err), 0);
+	assert_eq(o.sc_dist, GSC_SC_EUCLID);
 	assert_eq(o.n_bins, 6);
 	assert_eq(o.kind, GSC_DESC_GSCSC);
 	assert_eq(o.n_points, 100);
@@ -259,6 +276,7 @@ test_params_text(void)
 		"points=5000", "w=9", "nbins=0", "nbins=33", "clip_pos=2", "unit=nan",
 		"unit=inf", "unit=0", "clip=1e309", "cprime=const:x", "cprime=pctl:101",
 		"kind=gsc kind=sc", "form=round", "tau=-1", "points", "signal=0x10",
+		"scdist=manhattan", "scdist=", "scdist=both scdist=inner",
 	};
 	for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
 		int rc = gsc_desc_opts_parse(bad[k], &o, &err);
@@ -341,16 +359,126 @@ test_limits(void)
 	gsc_contour_free(c);
 }
 
+/* The inner-distance shape context (sc.c).  On a convex polygon every
+ * point sees every other, so the inner distances and angles are the
+ * Euclidean ones and the two histograms agree; on a bent shape they do
+ * not.  With both, the row holds the Euclidean one, then the inner one,
+ * and the mirror turns each. */
+static void
+test_inner(void)
+{
+	struct gsc_desc_opts o;
+	struct gsc_contour *poly;
+	struct gsc_contour *c = fixture_shape("ellipse", 20, 1.5, 256, 256, 0, &poly);
+	gsc_desc_opts_init(&o);
+	assert_eq(o.sc_dist, GSC_SC_BOTH);
+	o.kind = GSC_DESC_SC;
+	o.sc_dist = GSC_SC_EUCLID;
+	struct gsc_desc *e = fixture_desc(poly, &o);
+	o.sc_dist = GSC_SC_INNER;
+	struct gsc_desc *in = fixture_desc(poly, &o);
+	o.sc_dist = GSC_SC_BOTH;
+	struct gsc_desc *b = fixture_desc(poly, &o);
+	assert_eq(e->dim, 60);
+	assert_eq(in->dim, 60);
+	assert_eq(b->dim, 120);
+	assert_eq(b->split, 120);
+	double diff = 0;
+	for (size_t i = 0; i < e->n; i++)
+		for (size_t k = 0; k < 60; k++) {
+			diff = fmax(diff, fabs(e->v[i * 60 + k] - in->v[i * 60 + k]));
+			assert_near(b->v[i * 120 + k], e->v[i * 60 + k], 0);
+			assert_near(b->v[i * 120 + 60 + k], in->v[i * 60 + k], 0);
+		}
+	printf("convex polygon: inner vs Euclidean shape context, max difference %.2e\n", diff);
+	assert_near(diff, 0, 1e-6);
+	/* The mirror of a row of both mirrors each histogram. */
+	float m[120], m1[60];
+	gsc_desc_mirror_row(b, b->v, m);
+	gsc_desc_mirror_row(e, e->v, m1);
+	for (size_t k = 0; k < 60; k++)
+		assert_near(m[k], m1[k], 0);
+	gsc_desc_mirror_row(in, in->v, m1);
+	for (size_t k = 0; k < 60; k++)
+		assert_near(m[60 + k], m1[k], 0);
+	gsc_desc_free(e);
+	gsc_desc_free(in);
+	gsc_desc_free(b);
+
+	/* gsc+sc with both: the geodesic part, then 120 floats. */
+	gsc_desc_opts_init(&o);
+	struct gsc_desc *d = fixture_desc(c, &o);
+	assert_eq(d->dim, 16 + 120);
+	assert_eq(d->split, 16);
+	struct gsc_err err;
+	assert_eq(gsc_desc_check(d, &err), 0);
+	d->split = 17;
+	assert_eq(gsc_desc_check(d, &err), GSC_EFORMAT);
+	d->split = 16;
+	gsc_desc_free(d);
+	o.sc_dist = GSC_SC_EUCLID;
+	d = fixture_desc(c, &o);
+	assert_eq(d->dim, 16 + 60);
+	assert_eq(gsc_desc_opts_pool_dim(&o), gsc_desc_pool_dim(d));
+	gsc_desc_free(d);
+	o.sc_dist = GSC_SC_BOTH;
+	assert_eq(gsc_desc_opts_dim(&o), 136);
+	o.sc_dist = (enum gsc_sc_dist)3;
+	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
+
+	/* A bent part: the inner histograms differ from the Euclidean ones. */
+	struct gsc_contour *l = fixture_shape("L-bent", 0, 1.5, 256, 256, 0, NULL);
+	gsc_desc_opts_init(&o);
+	o.kind = GSC_DESC_SC;
+	o.sc_dist = GSC_SC_BOTH;
+	d = fixture_desc(l, &o);
+	diff = 0;
+	for (size_t i = 0; i < d->n; i++)
+		for (size_t k = 0; k < 60; k++)
+			diff += fabs(d->v[i * 120 + k] - d->v[i * 120 + 60 + k]);
+	printf("bent L: mean inner vs Euclidean histogram L1 difference %.3f\n", diff / (double)d->n);
+	check(diff / (double)d->n > 0.1);
+	gsc_desc_free(d);
+
+	/* Every boundary pixel (n over the 256 nodes of the inner graph):
+	 * on the traced ellipse the histograms stay close to the Euclidean
+	 * ones, and the cost is that of the graph, not n^3. */
+	o.n_points = 0;
+	o.sc_dist = GSC_SC_BOTH;
+	struct gsc_contour *big = fixture_shape("ellipse", 0, 4, 256, 256, 0, NULL);
+	d = fixture_desc(big, &o);
+	require(d->n > 256);
+	diff = 0;
+	for (size_t i = 0; i < d->n; i++)
+		for (size_t k = 0; k < 60; k++)
+			diff += fabs(d->v[i * 120 + k] - d->v[i * 120 + 60 + k]);
+	printf("traced ellipse, %zu points: mean inner vs Euclidean L1 difference %.3f\n", d->n,
+	       diff / (double)d->n);
+	check(diff / (double)d->n < 0.1);
+	gsc_desc_free(d);
+	gsc_contour_free(big);
+	gsc_contour_free(l);
+	gsc_contour_free(c);
+	gsc_contour_free(poly);
+}
+
 int
 main(void)
 {
 	gsc_desc_opts_init(&dopt);
 	gsc_match_opts_init(&mopt);
 	/* The default (gsc+sc, order-preserving matching) first: its shape
-	 * context half carries the pixel noise of the tangent, so a copy
-	 * is held to a third of the nearest other shape. */
-	test_invariances("L", 0.35);
-	test_invariances("hand", 0.35);
+	 * contexts carry the pixel noise of the tangent, and the inner one
+	 * also that of the visibility at a rendered corner (the L at -71
+	 * degrees: 0.36 with both shape contexts, 0.26 with the Euclidean
+	 * one alone), so a copy is held to 0.4 of the nearest other shape. */
+	test_invariances("L", 0.4);
+	test_invariances("hand", 0.4);
+	dopt.sc_dist = GSC_SC_EUCLID;
+	test_invariances("L", 0.3);
+	dopt.sc_dist = GSC_SC_INNER;
+	test_invariances("hand", 0.4);
+	gsc_desc_opts_init(&dopt);
 	/* gsc alone: a transformed copy costs a small fraction of the nearest
 	 * different shape. */
 	dopt.kind = GSC_DESC_GSC;
@@ -366,6 +494,7 @@ main(void)
 	gsc_desc_opts_init(&dopt);
 	test_exact_transforms();
 	test_layout();
+	test_inner();
 	test_options();
 	test_params_text();
 	test_limits();

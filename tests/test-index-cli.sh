@@ -51,7 +51,7 @@ cp "$DB" "$T/r.db"
 expect_exit 0 "$I" rebuild --db "$T/r.db" --nbins 6
 expect_exit 0 "$I" info --db "$T/r.db"
 has "nbins=6" "$T/out"
-has "72 floats" "$T/out"
+has "132 floats" "$T/out"
 
 # --- queries
 expect_exit 0 "$Q" --db "$DB" --top 3 gen:hand-bent,rot=33

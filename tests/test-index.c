@@ -288,6 +288,83 @@ put_u32(unsigned char *p, uint32_t v)
 		p[i] = (unsigned char)(v >> (8 * i));
 }
 
+/* Descriptor BLOB version 2 (blob.c): gsc+sc rows with both shape
+ * contexts (120 floats) say their split; every other layout stays
+ * version 1, byte for byte. */
+static void
+test_blob_v2(void)
+{
+	enum { N = 2, DIM = 122 };
+	struct gsc_point pts[N] = {{1, 2}, {3.5, -1}};
+	float s[N] = {0, 0.5f}, v[N * DIM];
+	for (size_t k = 0; k < N * DIM; k++)
+		v[k] = (float)(k % 7) / 8;
+	struct gsc_desc d = {.kind = GSC_DESC_GSCSC, .metric = GSC_METRIC_MIXED,
+			     .form = GSC_FORM_TWOSIDED, .n = N, .dim = DIM, .split = 2,
+			     .v = v, .s = s, .p = pts, .perimeter = 10.5};
+	size_t len = blob_desc_size(&d);
+	assert_eq(len, 32 + 12 * N + 4 * N * DIM);
+	unsigned char *b = malloc(len + 1), *c = malloc(len + 1);
+	require(b && c);
+	blob_desc_encode(&d, b);
+	char hex[2 * 32 + 1];
+	hex_of(b, 32, hex);
+	/* magic, version 2, kind 3, form 1, n 2, dim 122, 10.5, split 2,
+	 * reserved 0. */
+	static const char want[] = "47534431" "0200" "03" "01" "02000000" "7a000000"
+				   "0000000000002540" "02000000" "00000000";
+	check(!strcmp(hex, want));
+	if (strcmp(hex, want))
+		fprintf(stderr, "  v2 header %s\n  expected  %s\n", hex, want);
+	struct gsc_desc *got = NULL;
+	assert_eq(dec_desc(b, len, &got), 0);
+	require(got);
+	check(desc_same(got, &d));
+	assert_eq(got->split, 2);
+	gsc_desc_free(got);
+	/* Damaged version 2 fields. */
+	struct {
+		const char *what;
+		size_t off;
+		uint32_t u32;
+		int byte;
+	} dmg[] = {
+		{"split = dim", 24, DIM, -1},
+		{"split past dim", 24, DIM + 5, -1},
+		{"split of version 1 (dim - 60)", 24, DIM - 60, -1},
+		{"reserved not 0", 28, 1, -1},
+		{"kind gsc", 6, 0, 0},
+		{"version 1 with the v2 length", 4, 0, 1},
+	};
+	for (size_t i = 0; i < sizeof dmg / sizeof dmg[0]; i++) {
+		memcpy(c, b, len);
+		if (dmg[i].byte >= 0)
+			c[dmg[i].off] = (unsigned char)dmg[i].byte;
+		else
+			put_u32(c + dmg[i].off, dmg[i].u32);
+		got = NULL;
+		int rc = dec_desc(c, len, &got);
+		if (rc != GSC_EFORMAT)
+			fprintf(stderr, "  v2 damage '%s' not refused\n", dmg[i].what);
+		assert_eq(rc, GSC_EFORMAT);
+		check(got == NULL);
+	}
+	/* Truncated anywhere. */
+	for (size_t l = 0; l < len; l += 37) {
+		got = NULL;
+		assert_eq(dec_desc(b, l, &got), GSC_EFORMAT);
+	}
+	/* One shape context: version 1. */
+	d.dim = 62;
+	d.split = 2;
+	unsigned char b1[24 + 12 * N + 4 * N * 62];
+	assert_eq(blob_desc_size(&d), sizeof b1);
+	blob_desc_encode(&d, b1);
+	assert_eq(b1[4], 1);
+	free(b);
+	free(c);
+}
+
 static void
 test_blobs(void)
 {
@@ -2390,6 +2467,7 @@ main(int argc, char **argv)
 
 	gsc_desc_opts_init(&defaults);
 	test_blobs();
+	test_blob_v2();
 	shapes_make();
 	require(n_shapes >= 30);
 	test_hash_file();

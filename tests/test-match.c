@@ -32,8 +32,8 @@ accuracy(const struct gsc_desc *a, const double *ua, const struct gsc_desc *b,
 }
 
 static double
-bend_accuracy(enum gsc_desc_kind kind, const char *sa, const char *sb,
-	      double rot)
+bend_accuracy(enum gsc_desc_kind kind, enum gsc_sc_dist sd, const char *sa,
+	      const char *sb, double rot)
 {
 	struct gsc_contour *pa, *pb;
 	struct gsc_contour *ca = fixture_shape(sa, 0, 1.5, 256, 256, 0, &pa);
@@ -43,6 +43,7 @@ bend_accuracy(enum gsc_desc_kind kind, const char *sa, const char *sb,
 	gsc_desc_opts_init(&o);
 	gsc_match_opts_init(&mo);
 	o.kind = kind;
+	o.sc_dist = sd;
 	struct gsc_desc *da = fixture_desc(ca, &o), *db = fixture_desc(cb, &o);
 	double ua[1000], ub[1000];
 	uint32_t to[1000];
@@ -176,18 +177,28 @@ test_bending(void)
 				  {"hand", "hand-bent"}};
 	const double rots[] = {0, 30, 90, 150, 225, 300};
 	const size_t nr = sizeof rots / sizeof rots[0];
+	double si = 0, se = 0;
 	for (size_t p = 0; p < 3; p++) {
-		double g = 0, s = 0, m = 0;
+		double g = 0, s = 0, m = 0, i = 0, d = 0;
 		for (size_t r = 0; r < nr; r++) {
-			g += bend_accuracy(GSC_DESC_GSC, pairs[p][0], pairs[p][1], rots[r]) / nr;
-			s += bend_accuracy(GSC_DESC_SC, pairs[p][0], pairs[p][1], rots[r]) / nr;
-			m += bend_accuracy(GSC_DESC_CMAP, pairs[p][0], pairs[p][1], rots[r]) / nr;
+			const char *a = pairs[p][0], *b = pairs[p][1];
+			double x = rots[r];
+			g += bend_accuracy(GSC_DESC_GSC, GSC_SC_EUCLID, a, b, x) / nr;
+			s += bend_accuracy(GSC_DESC_SC, GSC_SC_EUCLID, a, b, x) / nr;
+			i += bend_accuracy(GSC_DESC_SC, GSC_SC_INNER, a, b, x) / nr;
+			m += bend_accuracy(GSC_DESC_CMAP, GSC_SC_EUCLID, a, b, x) / nr;
+			d += bend_accuracy(GSC_DESC_GSCSC, GSC_SC_BOTH, a, b, x) / nr;
 		}
-		printf("%s vs %s: within 5%% of the perimeter: gsc %.3f, sc %.3f, cmap %.3f\n",
-		       pairs[p][0], pairs[p][1], g, s, m);
+		printf("%s vs %s: within 5%% of the perimeter: gsc %.3f, sc %.3f, "
+		       "inner sc %.3f, cmap %.3f, default %.3f\n",
+		       pairs[p][0], pairs[p][1], g, s, i, m, d);
 		if (p == 0)
 			check(g > s);
+		si += i;
+		se += s;
 	}
+	/* Inner distances barely change when a part turns about its joint. */
+	check(si > se);
 }
 
 /* Issue 7, items 6 to 8: out-of-range options are refused with their
