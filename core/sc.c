@@ -16,18 +16,23 @@
  * and runs in the same vectorised loop as the curvature part.
  *
  * With the inner distance (Ling and Jacobs, "Shape classification using
- * the inner-distance", PAMI 2007) a point's neighbours are binned by the
- * length of the shortest path between them inside the silhouette, and by
- * the inner angle: the direction of that path's first step, from the
- * tangent.  Parts that bend about a joint keep their inner distances, so
- * the histogram is closer to articulation-invariant.  The path runs over
- * the contour's own points: two see each other when the segment between
- * them stays inside the polygon (its midpoint inside, no edge crossed);
- * shortest paths by Floyd-Warshall, O(n^3), a few ms at n = 100, paid once
- * a shape (descriptors are stored). */
+ * the inner-distance", PAMI 2007, section 3) a point's neighbours are
+ * binned by the length of the shortest path between them inside the
+ * silhouette, and by the inner angle: the direction of that path's first
+ * step, from the tangent.  Parts that bend about a joint keep their inner
+ * distances, so the histogram is closer to articulation-invariant.  The
+ * path runs over the contour's own points: two see each other when the
+ * segment between them leaves both into the interior and crosses no edge;
+ * shortest paths by Floyd-Warshall.  The radii are normalised by the mean
+ * inner distance, as Ling and Jacobs do.  About 1 ms a shape at n = 100
+ * (visibility O(n^3) in the worst case, the relaxation n^3 / 4 vector
+ * steps), paid once a shape: descriptors are stored.  With both (the
+ * default of gsc+sc) the Euclidean histogram comes first, then the inner
+ * one; measured in README, "Choices". */
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "desc-priv.h"
 
@@ -65,19 +70,6 @@ sc_sector(double x, double y)
 	return 3 * q + k;
 }
 
-/* Whether q lies inside the closed polygon p (even-odd rule). */
-static int
-sc_inside(const struct gsc_point *p, size_t n, double qx, double qy)
-{
-	int in = 0;
-	for (size_t a = 0, b = n - 1; a < n; b = a++) {
-		if ((p[a].y > qy) != (p[b].y > qy) &&
-		    qx < (p[b].x - p[a].x) * (qy - p[a].y) / (p[b].y - p[a].y) + p[a].x)
-			in = !in;
-	}
-	return in;
-}
-
 /* Whether segments ab and cd cross at a point inside both (not at an
  * end). */
 static int
@@ -86,51 +78,100 @@ sc_cross(const struct gsc_point *a, const struct gsc_point *b, const struct gsc_
 {
 	double d1 = (b->x - a->x) * (c->y - a->y) - (b->y - a->y) * (c->x - a->x);
 	double d2 = (b->x - a->x) * (d->y - a->y) - (b->y - a->y) * (d->x - a->x);
+	if (!((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)))
+		return 0;
 	double d3 = (d->x - c->x) * (a->y - c->y) - (d->y - c->y) * (a->x - c->x);
 	double d4 = (d->x - c->x) * (b->y - c->y) - (d->y - c->y) * (b->x - c->x);
-	return ((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)) &&
-	       ((d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0));
+	return (d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0);
 }
 
-/* Inner distances among the n points of the closed polygon p: dist[i*n+j]
- * the shortest path inside, via[i*n+j] the point after i on it. */
-static void
-sc_inner(const struct gsc_point *p, size_t n, double *dist, uint32_t *via)
+static inline double
+sc_det(double ux, double uy, double vx, double vy)
 {
+	return ux * vy - uy * vx;
+}
+
+/* Whether the direction d = (dx, dy) leaves vertex i of the closed polygon
+ * p into its interior: inside the cone from the edge to the next vertex,
+ * turning towards the interior (side o: +1 if the polygon turns
+ * counter-clockwise in these coordinates, -1 otherwise), to the edge to the
+ * previous one.  At a convex vertex both turns must hold, at a reflex one
+ * either. */
+static int
+sc_into(const struct gsc_point *p, size_t n, size_t i, double dx, double dy, double o)
+{
+	const struct gsc_point *c = &p[i], *nx = &p[(i + 1) % n], *pv = &p[(i + n - 1) % n];
+	double ex = nx->x - c->x, ey = nx->y - c->y, fx = pv->x - c->x, fy = pv->y - c->y;
+	double a = o * sc_det(ex, ey, dx, dy), b = o * sc_det(dx, dy, fx, fy);
+	return o * sc_det(ex, ey, fx, fy) > 0 ? a >= 0 && b >= 0 : a >= 0 || b >= 0;
+}
+
+/* Four lanes: the width every x86-64 (SSE2) and ARM64 (NEON) machine has
+ * in registers. */
+typedef float sc_f4 __attribute__((vector_size(16)));
+typedef int32_t sc_i4 __attribute__((vector_size(16)));
+
+/* Inner distances among the n points of the closed polygon p: dist[i*ns+j]
+ * the shortest path inside, via[i*ns+j] the point after i on it (rows ns,
+ * a multiple of 4, apart; the columns past n infinitely far).  Two points
+ * see each other when the segment between them leaves each into the
+ * interior and crosses no edge.  Floyd-Warshall in float, which the
+ * histogram's bins need no more than, 4 lanes at a time. */
+static void
+sc_inner(const struct gsc_point *p, size_t n, size_t ns, float *dist, int32_t *via)
+{
+	double area = 0;
+	for (size_t a = 0, b = n - 1; a < n; b = a++)
+		area += p[b].x * p[a].y - p[a].x * p[b].y;
+	double o = area >= 0 ? 1 : -1;
 	for (size_t i = 0; i < n; i++) {
-		dist[i * n + i] = 0;
-		via[i * n + i] = (uint32_t)i;
+		dist[i * ns + i] = 0;
+		via[i * ns + i] = (int32_t)i;
+		for (size_t j = n; j < ns; j++) {
+			dist[i * ns + j] = INFINITY;
+			via[i * ns + j] = 0;
+		}
 		for (size_t j = i + 1; j < n; j++) {
+			double dx = p[j].x - p[i].x, dy = p[j].y - p[i].y;
 			int vis = j == i + 1 || (i == 0 && j == n - 1);
 			if (!vis) {
-				vis = sc_inside(p, n, 0.5 * (p[i].x + p[j].x), 0.5 * (p[i].y + p[j].y));
+				vis = sc_into(p, n, i, dx, dy, o) && sc_into(p, n, j, -dx, -dy, o);
 				for (size_t k = 0; vis && k < n; k++) {
-					size_t k1 = (k + 1) % n;
+					size_t k1 = k + 1 == n ? 0 : k + 1;
 					if (k == i || k == j || k1 == i || k1 == j)
 						continue;
 					vis = !sc_cross(&p[i], &p[j], &p[k], &p[k1]);
 				}
 			}
-			double dx = p[j].x - p[i].x, dy = p[j].y - p[i].y;
-			double d = vis ? sqrt(dx * dx + dy * dy) : INFINITY;
-			dist[i * n + j] = dist[j * n + i] = d;
-			via[i * n + j] = (uint32_t)j;
-			via[j * n + i] = (uint32_t)i;
+			float d = vis ? (float)sqrt(dx * dx + dy * dy) : INFINITY;
+			dist[i * ns + j] = dist[j * ns + i] = d;
+			via[i * ns + j] = (int32_t)j;
+			via[j * ns + i] = (int32_t)i;
 		}
 	}
 	for (size_t k = 0; k < n; k++)
 		for (size_t i = 0; i < n; i++) {
-			double dik = dist[i * n + k];
-			if (!isfinite(dik))
+			float dik = dist[i * ns + k];
+			if (i == k || !isfinite(dik))
 				continue;
-			double *di = dist + i * n;
-			const double *dk = dist + k * n;
-			uint32_t *vi = via + i * n, vk = vi[k];
-			for (size_t j = 0; j < n; j++)
-				if (dik + dk[j] < di[j]) {
-					di[j] = dik + dk[j];
-					vi[j] = vk;
-				}
+			float *di = dist + i * ns;
+			const float *dk = dist + k * ns;
+			int32_t *vi = via + i * ns, vk = vi[k];
+			for (size_t j = 0; j < ns; j += 4) {
+				sc_f4 a, b;
+				sc_i4 v, ai, ni;
+				memcpy(&a, di + j, sizeof a);
+				memcpy(&b, dk + j, sizeof b);
+				memcpy(&v, vi + j, sizeof v);
+				b += dik;
+				sc_i4 m = b < a;
+				memcpy(&ai, &a, sizeof ai);
+				memcpy(&ni, &b, sizeof ni);
+				ai = (ni & m) | (ai & ~m);
+				v = (vk & m) | (v & ~m);
+				memcpy(di + j, &ai, sizeof ai);
+				memcpy(vi + j, &v, sizeof v);
+			}
 		}
 }
 
@@ -145,13 +186,14 @@ int
 sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 	   int hellinger, int inner, struct gsc_err *err)
 {
-	double *dist = NULL;
-	uint32_t *via = NULL, *node = NULL;
+	float *dist = NULL;
+	int32_t *via = NULL;
+	uint32_t *node = NULL;
 	struct gsc_point *q = NULL;
-	size_t m = n < SC_INNER_NODES ? n : SC_INNER_NODES;
+	size_t m = n < SC_INNER_NODES ? n : SC_INNER_NODES, ms = (m + 3) / 4 * 4;
 	if (inner) {
-		dist = malloc(m * m * sizeof *dist);
-		via = malloc(m * m * sizeof *via);
+		dist = malloc(m * ms * sizeof *dist);
+		via = malloc(m * ms * sizeof *via);
 		node = malloc(n * sizeof *node);
 		q = malloc(m * sizeof *q);
 		if (!dist || !via || !node || !q) {
@@ -165,7 +207,7 @@ sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 			q[k] = p[k * n / m];
 		for (size_t i = 0; i < n; i++)
 			node[i] = (uint32_t)(((i * m + n / 2) / n) % m);
-		sc_inner(q, m, dist, via);
+		sc_inner(q, m, ms, dist, via);
 	}
 	/* The distance of i and j, and the point their path heads for. */
 #define SC_PAIR(i, j, r, to)                                                   \
@@ -174,8 +216,9 @@ sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 		(r) = sqrt(dx_ * dx_ + dy_ * dy_);                             \
 		(to) = &p[j];                                                  \
 		if (inner && node[i] != node[j]) {                             \
-			size_t a_ = node[i], b_ = node[j], s_ = via[a_ * m + b_]; \
-			(r) = dist[a_ * m + b_];                               \
+			size_t a_ = node[i], b_ = node[j];                     \
+			size_t s_ = (size_t)via[a_ * ms + b_];                 \
+			(r) = dist[a_ * ms + b_];                              \
 			if (s_ != b_)                                          \
 				(to) = &q[s_];                                 \
 		}                                                              \

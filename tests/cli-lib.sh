@@ -31,6 +31,9 @@ expect_error() {
 # has NEEDLE FILE: FILE contains NEEDLE.
 has() { if grep -qF -- "$1" "$2"; then ok; else bad "$2 lacks '$1'"; cat "$2" >&2; fi; }
 
+# lacks NEEDLE FILE: FILE does not contain NEEDLE.
+lacks() { if grep -qF -- "$1" "$2"; then bad "$2 has '$1'"; cat "$2" >&2; else ok; fi; }
+
 # The closing line CI reads, and the exit status.
 finish() {
 	echo "$pass passed, $fail failed"

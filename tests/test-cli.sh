@@ -15,7 +15,7 @@ trap 'rm -rf "$T"' EXIT
 expect_exit 0 "$M" --help
 for o in --json --png --svg --invert --descriptor --preset --points --w \
 	--threshold --cprime --tau --bins --nbins --form --matching --anchors \
-	--c1 --c2 --penalty --symmetric --mirror; do
+	--c1 --c2 --penalty --symmetric --mirror --sc-distance; do
 	if grep -q -- "$o" "$T/out"; then ok; else bad "--help does not list $o"; fi
 done
 expect_error 2 "expected two shapes" "$M" gen:L
@@ -24,6 +24,7 @@ expect_error 2 "points" "$M" --points 5 gen:L gen:L
 expect_error 2 "--w '9': expected an integer in 3..5" "$M" --w 9 gen:L gen:L
 expect_error 2 "--points 'abc'" "$M" --points abc gen:L gen:L
 expect_error 2 "--descriptor 'foo'" "$M" --descriptor foo gen:L gen:L
+expect_error 2 "--sc-distance 'geodesic': expected euclid, inner or both" "$M" --sc-distance geodesic gen:L gen:L
 expect_exit 0 "$G" --help
 
 # --- generated shapes, images and the outputs
@@ -53,6 +54,18 @@ for d in sc cmap; do
 	if grep -qF "\"descriptor\": \"$d\"" "$T/out"; then ok; else bad "json descriptor $d"; fi
 done
 expect_exit 0 "$M" --preset paper "$T/L.png" "$T/Lb.png"
+# The shape-context distance: the default is both; --descriptor sc is
+# Belongie's (Euclidean) unless --sc-distance says otherwise, in either
+# order.
+cost() { "$M" "$@" "$T/L.png" "$T/Lb.png" 2>/dev/null; }
+same() { if [ "$1" = "$2" ]; then ok; else bad "$3: $1 vs $2"; fi; }
+differ() { if [ "$1" != "$2" ]; then ok; else bad "$3: both $1"; fi; }
+same "$(cost)" "$(cost --sc-distance both)" "default vs both"
+differ "$(cost)" "$(cost --sc-distance euclid)" "default vs euclid"
+same "$(cost --descriptor sc)" "$(cost --descriptor sc --sc-distance euclid)" "sc vs sc euclid"
+same "$(cost --sc-distance inner --descriptor sc)" "$(cost --descriptor sc --sc-distance inner)" "option order"
+differ "$(cost --descriptor sc)" "$(cost --descriptor sc --sc-distance inner)" "sc vs inner sc"
+same "$(cost --descriptor gsc)" "$(cost --descriptor gsc --sc-distance inner)" "gsc has no shape context"
 expect_exit 0 "$M" --points 0 "$T/L.png" "$T/Lb.png"
 # Pairs are in each image's own pixel coordinates: a shape drawn at the
 # right of a wide canvas has large x.

@@ -52,6 +52,19 @@ expect_exit 0 "$I" rebuild --db "$T/r.db" --nbins 6
 expect_exit 0 "$I" info --db "$T/r.db"
 has "nbins=6" "$T/out"
 has "132 floats" "$T/out"
+has " scdist=both" "$T/out"
+# A store of the Euclidean shape context only (the first version's
+# parameters, whose text has no scdist): opened, added to and queried with
+# its own parameters whatever today's defaults are.
+cp "$DB" "$T/e.db"
+expect_exit 0 "$I" rebuild --db "$T/e.db" --sc-distance euclid
+expect_exit 0 "$I" info --db "$T/e.db"
+has "76 floats" "$T/out"
+lacks "scdist" "$T/out"
+expect_exit 0 "$I" add --db "$T/e.db" "$T/set"
+expect_exit 0 "$Q" --db "$T/e.db" --top 3 gen:hand-bent,rot=33
+n=$(wc -l <"$T/out")
+if [ "$n" -eq 3 ]; then ok; else bad "query of the euclid store printed $n lines"; fi
 
 # --- queries
 expect_exit 0 "$Q" --db "$DB" --top 3 gen:hand-bent,rot=33
@@ -141,20 +154,20 @@ has "no such store" "$T/err"
 # --- a killed build resumes.  The kill lands wherever the build is; with
 # 1000 shapes on one thread it is usually part-way.
 "$G" --dataset "$T/big" --count 100 >/dev/null 2>&1
-"$I" build --jobs 1 --db "$T/k.db" "$T/big" >/dev/null 2>&1 &
+"$I" build --no-graph --jobs 1 --db "$T/k.db" "$T/big" >/dev/null 2>&1 &
 pid=$!
 sleep 0.3
 kill -KILL "$pid" 2>/dev/null
 wait "$pid" 2>/dev/null
 expect_exit 0 "$I" info --db "$T/k.db"
 stored=$(sed -n 's/^shapes *\([0-9]*\).*/\1/p' "$T/out")
-expect_exit 0 "$I" build --db "$T/k.db" "$T/big"
+expect_exit 0 "$I" build --no-graph --db "$T/k.db" "$T/big"
 has "$((1000 - ${stored:-0})) new, 0 changed, ${stored:-0} unchanged" "$T/err"
 expect_exit 0 "$I" info --db "$T/k.db"
 has "shapes      1000 " "$T/out"
 echo "killed build had stored ${stored:-?} of 1000; the rerun added the rest"
 # SIGINT stops after the chunk in flight, says so, and exits 130.
-"$I" build --jobs 1 --db "$T/i.db" "$T/big" >/dev/null 2>"$T/ierr" &
+"$I" build --no-graph --jobs 1 --db "$T/i.db" "$T/big" >/dev/null 2>"$T/ierr" &
 pid=$!
 sleep 0.3
 kill -INT "$pid" 2>/dev/null
@@ -163,11 +176,11 @@ st=$?
 if [ "$st" -eq 130 ] && grep -q "interrupted" "$T/ierr"; then ok;
 elif [ "$st" -eq 0 ]; then ok; echo "(the interrupted build had finished)";
 else bad "interrupted build exited $st: $(cat "$T/ierr")"; fi
-expect_exit 0 "$I" build --db "$T/i.db" "$T/big"
+expect_exit 0 "$I" build --no-graph --db "$T/i.db" "$T/big"
 expect_exit 0 "$I" info --db "$T/i.db"
 has "shapes      1000 " "$T/out"
 # A query runs while a build is writing (WAL, busy timeout).
-"$I" build --jobs 1 --db "$T/c.db" "$T/big" >/dev/null 2>&1 &
+"$I" build --no-graph --jobs 1 --db "$T/c.db" "$T/big" >/dev/null 2>&1 &
 pid=$!
 # Wait for the store to exist (a slow machine may take a while to start).
 for _ in 1 2 3 4 5 6 7 8 9 10 11 12 13 14 15 16 17 18 19 20; do
