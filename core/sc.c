@@ -70,19 +70,41 @@ sc_sector(double x, double y)
 	return 3 * q + k;
 }
 
-/* Whether segments ab and cd cross at a point inside both (not at an
- * end). */
-static int
-sc_cross(const struct gsc_point *a, const struct gsc_point *b, const struct gsc_point *c,
-	 const struct gsc_point *d)
+/* Lane-parallel kernels: an AVX2 clone beside the portable one, chosen at
+ * load time.  No FMA in either (AVX2 alone does not enable it), so both
+ * round alike and a descriptor does not depend on the machine. */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define SC_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define SC_CLONES
+#endif
+
+/* Whether the segment ab crosses, at a point inside both, one of the n
+ * edges from (cx[k], cy[k]) to (dx[k], dy[k]) other than the four of
+ * index ex[0..3] (those that end at a or b).  Branch-free over blocks of
+ * 16 edges, so that the compiler runs each block over vector lanes, and
+ * an early exit between blocks: most segments between points that do not
+ * see each other cross an edge near one of their ends. */
+SC_CLONES static int
+sc_crosses(const double *cx, const double *cy, const double *dx, const double *dy,
+	   size_t n, double ax, double ay, double bx, double by, const size_t ex[4])
 {
-	double d1 = (b->x - a->x) * (c->y - a->y) - (b->y - a->y) * (c->x - a->x);
-	double d2 = (b->x - a->x) * (d->y - a->y) - (b->y - a->y) * (d->x - a->x);
-	if (!((d1 > 0 && d2 < 0) || (d1 < 0 && d2 > 0)))
-		return 0;
-	double d3 = (d->x - c->x) * (a->y - c->y) - (d->y - c->y) * (a->x - c->x);
-	double d4 = (d->x - c->x) * (b->y - c->y) - (d->y - c->y) * (b->x - c->x);
-	return (d3 > 0 && d4 < 0) || (d3 < 0 && d4 > 0);
+	for (size_t k0 = 0; k0 < n; k0 += 16) {
+		size_t k1 = k0 + 16 < n ? k0 + 16 : n;
+		long hit = 0;
+		for (size_t k = k0; k < k1; k++) {
+			double d1 = (bx - ax) * (cy[k] - ay) - (by - ay) * (cx[k] - ax);
+			double d2 = (bx - ax) * (dy[k] - ay) - (by - ay) * (dx[k] - ax);
+			double d3 = (dx[k] - cx[k]) * (ay - cy[k]) - (dy[k] - cy[k]) * (ax - cx[k]);
+			double d4 = (dx[k] - cx[k]) * (by - cy[k]) - (dy[k] - cy[k]) * (bx - cx[k]);
+			long c = ((d1 > 0) & (d2 < 0)) | ((d1 < 0) & (d2 > 0));
+			c &= ((d3 > 0) & (d4 < 0)) | ((d3 < 0) & (d4 > 0));
+			hit |= c & (k != ex[0]) & (k != ex[1]) & (k != ex[2]) & (k != ex[3]);
+		}
+		if (hit)
+			return 1;
+	}
+	return 0;
 }
 
 static inline double
@@ -100,30 +122,71 @@ sc_det(double ux, double uy, double vx, double vy)
 static int
 sc_into(const struct gsc_point *p, size_t n, size_t i, double dx, double dy, double o)
 {
-	const struct gsc_point *c = &p[i], *nx = &p[(i + 1) % n], *pv = &p[(i + n - 1) % n];
+	const struct gsc_point *c = &p[i], *nx = &p[i + 1 < n ? i + 1 : 0], *pv = &p[i ? i - 1 : n - 1];
 	double ex = nx->x - c->x, ey = nx->y - c->y, fx = pv->x - c->x, fy = pv->y - c->y;
 	double a = o * sc_det(ex, ey, dx, dy), b = o * sc_det(dx, dy, fx, fy);
 	return o * sc_det(ex, ey, fx, fy) > 0 ? a >= 0 && b >= 0 : a >= 0 || b >= 0;
 }
 
-/* Four lanes: the width every x86-64 (SSE2) and ARM64 (NEON) machine has
- * in registers. */
-typedef float sc_f4 __attribute__((vector_size(16)));
-typedef int32_t sc_i4 __attribute__((vector_size(16)));
+/* Eight lanes: one AVX2 register, two SSE2 or NEON ones. */
+#define SC_LANES 8
+typedef float sc_f8 __attribute__((vector_size(4 * SC_LANES)));
+typedef int32_t sc_i8 __attribute__((vector_size(4 * SC_LANES)));
+
+/* Floyd-Warshall over the n x n table (rows ns apart, a multiple of
+ * SC_LANES, the columns past n infinite): dist[i][j] the shortest path,
+ * via[i][j] its first step.  In float, which the histogram's bins need no
+ * more than; n^3 / SC_LANES vector steps. */
+SC_CLONES static void
+sc_floyd(size_t n, size_t ns, float *dist, int32_t *via)
+{
+	for (size_t k = 0; k < n; k++)
+		for (size_t i = 0; i < n; i++) {
+			float dik = dist[i * ns + k];
+			if (i == k || !isfinite(dik))
+				continue;
+			float *di = dist + i * ns;
+			const float *dk = dist + k * ns;
+			int32_t *vi = via + i * ns, vk = vi[k];
+			for (size_t j = 0; j < ns; j += SC_LANES) {
+				sc_f8 a, b;
+				sc_i8 v, ai, ni;
+				memcpy(&a, di + j, sizeof a);
+				memcpy(&b, dk + j, sizeof b);
+				memcpy(&v, vi + j, sizeof v);
+				b += dik;
+				sc_i8 m = b < a;
+				memcpy(&ai, &a, sizeof ai);
+				memcpy(&ni, &b, sizeof ni);
+				ai = (ni & m) | (ai & ~m);
+				v = (vk & m) | (v & ~m);
+				memcpy(di + j, &ai, sizeof ai);
+				memcpy(vi + j, &v, sizeof v);
+			}
+		}
+}
 
 /* Inner distances among the n points of the closed polygon p: dist[i*ns+j]
  * the shortest path inside, via[i*ns+j] the point after i on it (rows ns,
- * a multiple of 4, apart; the columns past n infinitely far).  Two points
- * see each other when the segment between them leaves each into the
- * interior and crosses no edge.  Floyd-Warshall in float, which the
- * histogram's bins need no more than, 4 lanes at a time. */
+ * a multiple of SC_LANES, apart).  Two points see each other when the
+ * segment between them leaves each into the interior and crosses no edge.
+ * soa: scratch of 4 n doubles, the edges' ends by coordinate. */
 static void
-sc_inner(const struct gsc_point *p, size_t n, size_t ns, float *dist, int32_t *via)
+sc_inner(const struct gsc_point *p, size_t n, size_t ns, float *dist, int32_t *via,
+	 double *soa)
 {
 	double area = 0;
 	for (size_t a = 0, b = n - 1; a < n; b = a++)
 		area += p[b].x * p[a].y - p[a].x * p[b].y;
 	double o = area >= 0 ? 1 : -1;
+	double *cx = soa, *cy = soa + n, *ex_dx = soa + 2 * n, *ex_dy = soa + 3 * n;
+	for (size_t k = 0; k < n; k++) {
+		size_t k1 = k + 1 == n ? 0 : k + 1;
+		cx[k] = p[k].x;
+		cy[k] = p[k].y;
+		ex_dx[k] = p[k1].x;
+		ex_dy[k] = p[k1].y;
+	}
 	for (size_t i = 0; i < n; i++) {
 		dist[i * ns + i] = 0;
 		via[i * ns + i] = (int32_t)i;
@@ -135,13 +198,10 @@ sc_inner(const struct gsc_point *p, size_t n, size_t ns, float *dist, int32_t *v
 			double dx = p[j].x - p[i].x, dy = p[j].y - p[i].y;
 			int vis = j == i + 1 || (i == 0 && j == n - 1);
 			if (!vis) {
-				vis = sc_into(p, n, i, dx, dy, o) && sc_into(p, n, j, -dx, -dy, o);
-				for (size_t k = 0; vis && k < n; k++) {
-					size_t k1 = k + 1 == n ? 0 : k + 1;
-					if (k == i || k == j || k1 == i || k1 == j)
-						continue;
-					vis = !sc_cross(&p[i], &p[j], &p[k], &p[k1]);
-				}
+				size_t ex[4] = {i, j, i ? i - 1 : n - 1, j - 1};
+				vis = sc_into(p, n, i, dx, dy, o) && sc_into(p, n, j, -dx, -dy, o) &&
+				      !sc_crosses(cx, cy, ex_dx, ex_dy, n, p[i].x, p[i].y, p[j].x,
+						  p[j].y, ex);
 			}
 			float d = vis ? (float)sqrt(dx * dx + dy * dy) : INFINITY;
 			dist[i * ns + j] = dist[j * ns + i] = d;
@@ -149,30 +209,7 @@ sc_inner(const struct gsc_point *p, size_t n, size_t ns, float *dist, int32_t *v
 			via[j * ns + i] = (int32_t)i;
 		}
 	}
-	for (size_t k = 0; k < n; k++)
-		for (size_t i = 0; i < n; i++) {
-			float dik = dist[i * ns + k];
-			if (i == k || !isfinite(dik))
-				continue;
-			float *di = dist + i * ns;
-			const float *dk = dist + k * ns;
-			int32_t *vi = via + i * ns, vk = vi[k];
-			for (size_t j = 0; j < ns; j += 4) {
-				sc_f4 a, b;
-				sc_i4 v, ai, ni;
-				memcpy(&a, di + j, sizeof a);
-				memcpy(&b, dk + j, sizeof b);
-				memcpy(&v, vi + j, sizeof v);
-				b += dik;
-				sc_i4 m = b < a;
-				memcpy(&ai, &a, sizeof ai);
-				memcpy(&ni, &b, sizeof ni);
-				ai = (ni & m) | (ai & ~m);
-				v = (vk & m) | (v & ~m);
-				memcpy(di + j, &ai, sizeof ai);
-				memcpy(vi + j, &v, sizeof v);
-			}
-		}
+	sc_floyd(n, ns, dist, via);
 }
 
 /* The inner distances are computed among at most SC_INNER_NODES points:
@@ -190,30 +227,33 @@ sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 	int32_t *via = NULL;
 	uint32_t *node = NULL;
 	struct gsc_point *q = NULL;
-	size_t m = n < SC_INNER_NODES ? n : SC_INNER_NODES, ms = (m + 3) / 4 * 4;
+	double *soa = NULL;
+	size_t m = n < SC_INNER_NODES ? n : SC_INNER_NODES;
+	size_t ms = (m + SC_LANES - 1) / SC_LANES * SC_LANES;
 	if (inner) {
 		dist = malloc(m * ms * sizeof *dist);
 		via = malloc(m * ms * sizeof *via);
 		node = malloc(n * sizeof *node);
 		q = malloc(m * sizeof *q);
-		if (!dist || !via || !node || !q) {
+		soa = malloc(4 * m * sizeof *soa);
+		if (!dist || !via || !node || !q || !soa) {
 			free(dist);
 			free(via);
 			free(node);
 			free(q);
+			free(soa);
 			return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 		}
 		for (size_t k = 0; k < m; k++)
 			q[k] = p[k * n / m];
 		for (size_t i = 0; i < n; i++)
 			node[i] = (uint32_t)(((i * m + n / 2) / n) % m);
-		sc_inner(q, m, ms, dist, via);
+		sc_inner(q, m, ms, dist, via, soa);
+		free(soa);
 	}
 	/* The distance of i and j, and the point their path heads for. */
 #define SC_PAIR(i, j, r, to)                                                   \
 	do {                                                                   \
-		double dx_ = p[j].x - p[i].x, dy_ = p[j].y - p[i].y;           \
-		(r) = sqrt(dx_ * dx_ + dy_ * dy_);                             \
 		(to) = &p[j];                                                  \
 		if (inner && node[i] != node[j]) {                             \
 			size_t a_ = node[i], b_ = node[j];                     \
@@ -221,6 +261,9 @@ sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 			(r) = dist[a_ * ms + b_];                              \
 			if (s_ != b_)                                          \
 				(to) = &q[s_];                                 \
+		} else {                                                       \
+			double dx_ = p[j].x - p[i].x, dy_ = p[j].y - p[i].y;   \
+			(r) = sqrt(dx_ * dx_ + dy_ * dy_);                     \
 		}                                                              \
 	} while (0)
 	double mean = 0;
