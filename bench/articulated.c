@@ -8,7 +8,11 @@
  * one object.  Every instance gets a random rotation and a scale of 0.8 to
  * 1.3, drawn from the seed.
  * Usage: articulated [shape options] [--objects N] [--poses K] [--seed N]
- *        [--noise PX] [--jobs N] [--png-dir DIR] [--per-object] [--csv FILE] */
+ *        [--noise PX] [--jobs N] [--png-dir DIR] [--per-object] [--csv FILE]
+ *        [--shapes-dir DIR]
+ * --shapes-dir writes every pose as an image (DIR/OBJECT-POSE.pgm) with
+ * DIR/labels.tsv, so that the same set runs through a store (gsc-index
+ * build, eval --ranks 4). */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
@@ -124,6 +128,38 @@ out:
 	return rc;
 }
 
+/* Writes mask m as DIR/NAME-POSE.pgm (shape black on white) and its line
+ * of DIR/labels.tsv (created, with its header, when first is set). */
+static int
+write_shape(const char *dir, const char *name, size_t pose, const struct gsc_mask *m, int first)
+{
+	char path[4096];
+	if (first)
+		mkdir(dir, 0777);
+	snprintf(path, sizeof path, "%s/%s-%zu.pgm", dir, name, pose);
+	FILE *f = fopen(path, "wb");
+	if (!f) {
+		fprintf(stderr, "articulated: %s: cannot write\n", path);
+		return -1;
+	}
+	fprintf(f, "P5\n%zu %zu\n255\n", m->w, m->h);
+	for (size_t k = 0; k < m->w * m->h; k++)
+		fputc(m->px[k] ? 0 : 255, f);
+	int bad = fclose(f) != 0;
+	snprintf(path, sizeof path, "%s/labels.tsv", dir);
+	FILE *l = fopen(path, first ? "w" : "a");
+	if (!l || bad) {
+		fprintf(stderr, "articulated: %s: cannot write\n", path);
+		if (l)
+			fclose(l);
+		return -1;
+	}
+	if (first)
+		fprintf(l, "file\tclass\n");
+	fprintf(l, "%s-%zu.pgm\t%s\n", name, pose, name);
+	return fclose(l) ? -1 : 0;
+}
+
 int
 main(int argc, char **argv)
 {
@@ -131,10 +167,10 @@ main(int argc, char **argv)
 	size_t nobj = 8, npose = 5, jobs = 4, z;
 	uint64_t seed = 1;
 	double noise = 0;
-	const char *png_dir = NULL, *csv = NULL;
+	const char *png_dir = NULL, *csv = NULL, *shapes_dir = NULL;
 	int per_object = 0;
 	enum { OPT_OBJECTS = 1, OPT_POSES, OPT_SEED, OPT_NOISE, OPT_JOBS, OPT_PNG,
-	       OPT_PER, OPT_CSV };
+	       OPT_PER, OPT_CSV, OPT_SHAPES };
 	const struct option own[] = {
 		{"objects", required_argument, NULL, OPT_OBJECTS},
 		{"poses", required_argument, NULL, OPT_POSES},
@@ -144,6 +180,7 @@ main(int argc, char **argv)
 		{"png-dir", required_argument, NULL, OPT_PNG},
 		{"per-object", no_argument, NULL, OPT_PER},
 		{"csv", required_argument, NULL, OPT_CSV},
+		{"shapes-dir", required_argument, NULL, OPT_SHAPES},
 		{NULL, 0, NULL, 0},
 	};
 	struct option opts[64];
@@ -178,6 +215,8 @@ main(int argc, char **argv)
 			per_object = 1;
 		} else if (c == OPT_CSV) {
 			csv = optarg;
+		} else if (c == OPT_SHAPES) {
+			shapes_dir = optarg;
 		} else if (c == '?' || c < CLI_OPT_BASE ||
 			   cli_shape_opt("articulated", c, optarg, &so)) {
 			return CLI_USAGE;
@@ -186,7 +225,7 @@ main(int argc, char **argv)
 	if (optind != argc) {
 		fprintf(stderr, "usage: articulated [shape options] [--objects N] "
 				"[--poses K] [--seed N] [--noise PX] [--jobs N] "
-				"[--png-dir DIR] [--per-object] [--csv FILE]\n");
+				"[--png-dir DIR] [--per-object] [--csv FILE] [--shapes-dir DIR]\n");
 		return CLI_USAGE;
 	}
 
@@ -219,6 +258,8 @@ main(int argc, char **argv)
 				x->pose, err.msg);
 			return CLI_FAIL;
 		}
+		if (shapes_dir && write_shape(shapes_dir, names[x->obj], x->pose, m, i == 0))
+			return CLI_FAIL;
 		gsc_mask_free(m);
 	}
 

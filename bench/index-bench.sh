@@ -19,15 +19,27 @@ if [ ! -f "$set/labels.tsv" ]; then
 	"$B/bench/make-dataset" --out "$set" --count "$N" --seed 7 "$SRC" 2>/dev/null
 fi
 echo "== $N shapes from $SRC"
-for jobs in 1 2; do
-	db="$W/s-$N-j$jobs.db"
-	rm -f "$db" "$db-wal" "$db-shm" "$db.flann" "$db.flann.stamp"
-	t0=$(date +%s.%N)
-	"$B/cli/gsc-index" build --no-graph --jobs "$jobs" --db "$db" --labels "$set/labels.tsv" "$set" 2>/dev/null
-	t1=$(date +%s.%N)
-	awk -v n="$N" -v a="$t0" -v b="$t1" -v j="$jobs" \
-		'BEGIN { printf "build, %d job(s): %.0f shapes/s (wall, hashing and prefilter included)\n", j, n / (b - a) }'
-done
+# Builds with 1 and 2 jobs, interleaved REPS times (the machines are
+# shared and noisy): the median rate of each, and their ratio.  The rate is
+# of the ingest (hashing, contours, descriptors, encoding, writing and the
+# prefilter), as gsc-index reports it; the neighbour graph is timed apart.
+REPS=${REPS:-3}
+for r in $(seq "$REPS"); do
+	for jobs in 1 2; do
+		db="$W/s-$N-j$jobs.db"
+		rm -f "$db" "$db-wal" "$db-shm" "$db.flann" "$db.flann.stamp"
+		"$B/cli/gsc-index" build --no-graph --jobs "$jobs" --db "$db" --labels "$set/labels.tsv" "$set" 2>&1 |
+			sed -n "s/.*(\([0-9.]*\) shapes\/s.*/$jobs \1/p"
+	done
+done | sort -n -k1,1 -k2,2 | awk '
+	{ v[$1, ++n[$1]] = $2 }
+	END {
+		for (j = 1; j <= 2; j++) m[j] = v[j, int((n[j] + 1) / 2)]
+		printf "build, 1 job: %.0f shapes/s; 2 jobs: %.0f shapes/s; ratio %.2f (medians of %d)\n", m[1], m[2], m[2] / m[1], n[1]
+	}'
+db="$W/s-$N-j2.db"
+bytes=$(($(stat -c %s "$db") + $(stat -c %s "$db.flann" 2>/dev/null || echo 0)))
+awk -v b="$bytes" -v n="$N" 'BEGIN { printf "store: %.0f bytes a shape (database and prefilter)\n", b / n }'
 db="$W/s-$N-j2.db"
 "$B/cli/gsc-index" graph --db "$db" 2>&1 | sed 's/^gsc-index: //'
 "$B/cli/gsc-index" info --db "$db" | sed -n 's/^on disk *//p'

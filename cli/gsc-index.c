@@ -1,10 +1,8 @@
 /* gsc-index: builds and maintains a gsc shape store (SQLite plus a FLANN
  * prefilter), exports its dissimilarity matrix and scores its retrieval. */
-#include <dirent.h>
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
-#include <pthread.h>
 #include <signal.h>
 #include <stdlib.h>
 #include <string.h>
@@ -69,396 +67,6 @@ progress_end(struct progress *p)
 		fprintf(stderr, "\r\033[K");
 }
 
-/* ---- labels.tsv */
-
-struct labels {
-	size_t n;
-	char **file, **cls;
-};
-
-static void
-labels_free(struct labels *l)
-{
-	for (size_t i = 0; i < l->n; i++) {
-		free(l->file[i]);
-		free(l->cls[i]);
-	}
-	free(l->file);
-	free(l->cls);
-	memset(l, 0, sizeof *l);
-}
-
-/* file<TAB>class per line, a header line first; a regular file (no FIFO
- * or device), lines of at most 4095 bytes. */
-static int
-labels_load(const char *path, struct labels *l)
-{
-	char line[4096];
-	size_t cap = 0, lineno = 0;
-	struct gsc_err e;
-	FILE *f;
-	if (gsc_input_open(path, &f, &e)) {
-		fprintf(stderr, "gsc-index: %s\n", e.msg);
-		return -1;
-	}
-	long len;
-	while ((len = gsc_read_line(f, line, sizeof line)) != -1) {
-		lineno++;
-		if (len < 0) {
-			fprintf(stderr, len == -2 ? "gsc-index: %s:%zu: line longer than 4095 bytes\n"
-						  : "gsc-index: %s:%zu: a NUL byte: not a text file\n",
-				path, lineno);
-			fclose(f);
-			return -1;
-		}
-		if (lineno == 1)
-			continue;
-		if (!*line)
-			continue;
-		char *tab = strchr(line, '\t');
-		if (!tab) {
-			fprintf(stderr, "gsc-index: %s:%zu: expected file<TAB>class\n", path,
-				lineno);
-			fclose(f);
-			return -1;
-		}
-		if (l->n >= 10000000) {
-			fprintf(stderr, "gsc-index: %s: more than 10000000 labels\n", path);
-			fclose(f);
-			return -1;
-		}
-		*tab = 0;
-		if (l->n == cap) {
-			cap = cap ? 2 * cap : 256;
-			char **nf = realloc(l->file, cap * sizeof *nf);
-			if (nf)
-				l->file = nf;
-			char **nc = realloc(l->cls, cap * sizeof *nc);
-			if (nc)
-				l->cls = nc;
-			if (!nf || !nc) {
-				fclose(f);
-				return -1;
-			}
-		}
-		l->file[l->n] = strdup(line);
-		l->cls[l->n] = strdup(tab + 1);
-		if (!l->file[l->n] || !l->cls[l->n]) {
-			free(l->file[l->n]);
-			free(l->cls[l->n]);
-			fclose(f);
-			fprintf(stderr, "gsc-index: out of memory\n");
-			return -1;
-		}
-		l->n++;
-	}
-	int bad = ferror(f);
-	fclose(f);
-	if (bad) {
-		fprintf(stderr, "gsc-index: %s: read error\n", path);
-		return -1;
-	}
-	return 0;
-}
-
-/* The class of a shape name: an exact entry, or its base name. */
-static const char *
-labels_find(const struct labels *l, const char *name)
-{
-	const char *base = strrchr(name, '/');
-	base = base ? base + 1 : name;
-	for (size_t i = 0; i < l->n; i++)
-		if (!strcmp(l->file[i], name))
-			return l->cls[i];
-	for (size_t i = 0; i < l->n; i++)
-		if (!strcmp(l->file[i], base))
-			return l->cls[i];
-	return NULL;
-}
-
-/* ---- the files to index */
-
-struct file {
-	char *path, *name;
-	dev_t dev;
-	ino_t ino;
-	const char *label;
-	uint8_t hash[16];
-	enum gsc_index_state state;
-	/* Filled by the workers. */
-	struct gsc_contour *contour;
-	struct gsc_desc *desc;
-	int rc;
-	char msg[600];
-};
-
-struct files {
-	struct file *f;
-	size_t n, cap;
-};
-
-static int
-files_add(struct files *fs, const char *path, const char *name,
-	  const struct stat *sb)
-{
-	if (fs->n == fs->cap) {
-		size_t nc = fs->cap ? 2 * fs->cap : 256;
-		struct file *nf = realloc(fs->f, nc * sizeof *nf);
-		if (!nf)
-			return -1;
-		fs->f = nf;
-		fs->cap = nc;
-	}
-	struct file *f = &fs->f[fs->n];
-	memset(f, 0, sizeof *f);
-	f->path = strdup(path);
-	f->name = strdup(name);
-	f->dev = sb->st_dev;
-	f->ino = sb->st_ino;
-	if (!f->path || !f->name) {
-		free(f->path);
-		free(f->name);
-		return -1;
-	}
-	fs->n++;
-	return 0;
-}
-
-static int
-image_ext(const char *name)
-{
-	static const char *const ext[] = {".png", ".gif", ".pgm", ".pbm", ".ppm",
-					  ".pnm", NULL};
-	size_t len = strlen(name);
-	for (size_t i = 0; ext[i]; i++) {
-		size_t el = strlen(ext[i]);
-		if (len > el && !strcasecmp(name + len - el, ext[i]))
-			return 1;
-	}
-	return 0;
-}
-
-/* The folders on the way down from the folder given, to recognise a
- * symbolic link back up (a loop) by device and inode. */
-struct walk_up {
-	dev_t dev;
-	ino_t ino;
-	const struct walk_up *up;
-};
-
-/* Reports an entry the walk skips, by name, and counts it. */
-static void
-walk_skip(const char *path, const char *why, int *errors)
-{
-	fprintf(stderr, "gsc-index: %s: %s (skipped)\n", path, why);
-	(*errors)++;
-}
-
-/* Walks dir recursively (symbolic links followed); names are relative to
- * root.  Image files are taken; special files (FIFOs, devices, sockets),
- * dangling links and links that loop back up are reported and skipped;
- * other files are ignored. */
-static int
-files_walk(struct files *fs, const char *dir, const char *rel,
-	   const struct walk_up *up, int *errors)
-{
-	DIR *d = opendir(dir);
-	if (!d) {
-		fprintf(stderr, "gsc-index: %s: cannot open: %s\n", dir, strerror(errno));
-		(*errors)++;
-		return 0;
-	}
-	struct dirent *e;
-	while ((e = readdir(d))) {
-		if (e->d_name[0] == '.')
-			continue;
-		char path[4096], name[4096];
-		struct stat sb;
-		int lp = snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
-		int ln = snprintf(name, sizeof name, "%s%s%s", rel, *rel ? "/" : "", e->d_name);
-		if (lp < 0 || ln < 0 || (size_t)lp >= sizeof path || (size_t)ln >= sizeof name) {
-			walk_skip(dir, "a path under it is too long", errors);
-			continue;
-		}
-		if (stat(path, &sb)) {
-			char why[128];
-			snprintf(why, sizeof why, "%s", errno == ELOOP ? "a symbolic link loop"
-							   : errno == ENOENT ? "a dangling symbolic link"
-									     : strerror(errno));
-			walk_skip(path, why, errors);
-			continue;
-		}
-		if (S_ISDIR(sb.st_mode)) {
-			int loop = 0;
-			for (const struct walk_up *u = up; u && !loop; u = u->up)
-				loop = u->dev == sb.st_dev && u->ino == sb.st_ino;
-			if (loop) {
-				walk_skip(path, "a symbolic link back to a folder above it", errors);
-				continue;
-			}
-			struct walk_up here = {sb.st_dev, sb.st_ino, up};
-			if (files_walk(fs, path, name, &here, errors)) {
-				closedir(d);
-				return -1;
-			}
-		} else if (S_ISREG(sb.st_mode)) {
-			if (image_ext(e->d_name) && files_add(fs, path, name, &sb)) {
-				closedir(d);
-				return -1;
-			}
-		} else {
-			char why[64];
-			snprintf(why, sizeof why, "is %s", gsc_file_kind((unsigned)sb.st_mode));
-			walk_skip(path, why, errors);
-		}
-	}
-	closedir(d);
-	return 0;
-}
-
-static int
-files_cmp(const void *a, const void *b)
-{
-	return strcmp(((const struct file *)a)->name, ((const struct file *)b)->name);
-}
-
-static void
-files_free(struct files *fs)
-{
-	for (size_t i = 0; i < fs->n; i++) {
-		free(fs->f[i].path);
-		free(fs->f[i].name);
-		gsc_contour_free(fs->f[i].contour);
-		gsc_desc_free(fs->f[i].desc);
-	}
-	free(fs->f);
-}
-
-/* ---- workers: contour and descriptors, ahead of the writer
- *
- * The workers take files in order, at most WORK_AHEAD ahead of the one
- * being written, so that computing and writing overlap while memory stays
- * bounded; the main thread writes them in order, in batched transactions. */
-
-#define WORK_AHEAD 256
-
-struct work {
-	struct file **f;
-	unsigned char *ready;
-	size_t n, next, written;
-	int stop;
-	const struct gsc_desc_opts *opts;
-	const struct gsc_load_opts *load;
-	pthread_mutex_t mu;
-	pthread_cond_t more, done;
-};
-
-static void *
-work_run(void *arg)
-{
-	struct work *w = arg;
-	for (;;) {
-		pthread_mutex_lock(&w->mu);
-		while (!w->stop && w->next < w->n && w->next >= w->written + WORK_AHEAD)
-			pthread_cond_wait(&w->more, &w->mu);
-		size_t i = w->next;
-		int quit = w->stop || i >= w->n;
-		if (!quit)
-			w->next++;
-		pthread_mutex_unlock(&w->mu);
-		if (quit)
-			break;
-		struct file *f = w->f[i];
-		struct gsc_err e;
-		f->rc = gsc_contour_load(f->path, w->load, &f->contour, &e);
-		if (!f->rc) {
-			f->rc = gsc_desc_compute(f->contour, w->opts, &f->desc, &e);
-			if (f->rc) {
-				char tmp[sizeof e.msg];
-				snprintf(tmp, sizeof tmp, "%s", e.msg);
-				snprintf(e.msg, sizeof e.msg, "%.200s: %.300s", f->path, tmp);
-			}
-		}
-		if (f->rc)
-			snprintf(f->msg, sizeof f->msg, "%s", e.msg);
-		pthread_mutex_lock(&w->mu);
-		w->ready[i] = 1;
-		pthread_cond_broadcast(&w->done);
-		pthread_mutex_unlock(&w->mu);
-	}
-	return NULL;
-}
-
-/* Waits until file i is computed (the caller writes it next). */
-static void
-work_wait(struct work *w, size_t i)
-{
-	pthread_mutex_lock(&w->mu);
-	while (!w->ready[i])
-		pthread_cond_wait(&w->done, &w->mu);
-	pthread_mutex_unlock(&w->mu);
-}
-
-static void
-work_written(struct work *w, size_t i)
-{
-	pthread_mutex_lock(&w->mu);
-	w->written = i + 1;
-	pthread_cond_broadcast(&w->more);
-	pthread_mutex_unlock(&w->mu);
-}
-
-/* Hashes files [0, n) over the threads, so that a rerun on an unchanged
- * folder costs a parallel read and n lookups. */
-struct hash_job {
-	struct files *fs;
-	size_t next;
-	pthread_mutex_t mu;
-};
-
-static void *
-hash_run(void *arg)
-{
-	struct hash_job *h = arg;
-	for (;;) {
-		pthread_mutex_lock(&h->mu);
-		size_t i = h->next++;
-		pthread_mutex_unlock(&h->mu);
-		if (i >= h->fs->n)
-			break;
-		struct file *f = &h->fs->f[i];
-		struct gsc_err e;
-		f->rc = gsc_index_hash_file(f->path, f->hash, &e);
-		if (f->rc)
-			snprintf(f->msg, sizeof f->msg, "%s", e.msg);
-	}
-	return NULL;
-}
-
-static void
-hash_all(struct files *fs, size_t jobs)
-{
-	struct hash_job h = {.fs = fs};
-	pthread_t th[256];
-	size_t started = 0;
-	pthread_mutex_init(&h.mu, NULL);
-	for (size_t t = 0; t < jobs && t < 256; t++)
-		if (pthread_create(&th[t], NULL, hash_run, &h) == 0)
-			started++;
-	if (!started)
-		hash_run(&h);
-	for (size_t t = 0; t < started; t++)
-		pthread_join(th[t], NULL);
-	pthread_mutex_destroy(&h.mu);
-}
-
-static size_t
-cores(void)
-{
-	long n = sysconf(_SC_NPROCESSORS_ONLN);
-	return n > 0 ? (size_t)n : 1;
-}
-
 /* ---- commands */
 
 struct common {
@@ -519,247 +127,68 @@ open_store(const struct common *c, unsigned flags, struct gsc_index **ix)
 	return 0;
 }
 
+/* Reports a skipped input, clearing the progress line first. */
+static void
+build_warn(const char *msg, void *ctx)
+{
+	const struct progress *p = ctx;
+	if (p->tty)
+		fprintf(stderr, "\r\033[K");
+	fprintf(stderr, "gsc-index: %s\n", msg);
+}
+
 static int
 cmd_build(struct common *c, int argc, char **argv, int create)
 {
 	struct gsc_index *ix = NULL;
-	struct labels lab = {0};
-	struct files fs = {0};
-	struct file **todo = NULL;
-	int errors = 0, rc = CLI_FAIL, wfail = 0;
-	size_t added = 0, changed = 0, same = 0, failed = 0;
+	struct gsc_ingest *in = NULL;
+	struct gsc_ingest_stats st;
+	struct gsc_err e;
+	struct progress pr;
+	int rc = CLI_FAIL;
 	if (argc == 0) {
 		fprintf(stderr, "gsc-index: %s: no folders or files given (see --help)\n",
 			create ? "build" : "add");
 		return CLI_USAGE;
 	}
-	if (c->labels && labels_load(c->labels, &lab))
+	progress_init(&pr, "gsc-index: indexing");
+	struct gsc_ingest_opts io = {
+		.labels = c->labels, .load = c->so.load, .jobs = c->jobs,
+		.warn = build_warn, .progress = progress_cb, .ctx = &pr,
+	};
+	/* The plan before the store: a refusal writes nothing, not even a
+	 * new empty store. */
+	int prc = gsc_ingest_plan(argv, (size_t)argc, &io, &in, &e);
+	if (prc) {
+		fprintf(stderr, "gsc-index: %s%s\n", e.msg,
+			prc == GSC_EINVAL ? "; nothing written" : "");
 		goto out;
-	for (int i = 0; i < argc; i++) {
-		struct stat sb;
-		if (stat(argv[i], &sb)) {
-			fprintf(stderr, "gsc-index: %s: %s (skipped)\n", argv[i], strerror(errno));
-			errors++;
-			continue;
-		}
-		if (S_ISDIR(sb.st_mode)) {
-			struct walk_up top = {sb.st_dev, sb.st_ino, NULL};
-			if (files_walk(&fs, argv[i], "", &top, &errors))
-				goto oom;
-		} else if (!S_ISREG(sb.st_mode)) {
-			char why[64];
-			snprintf(why, sizeof why, "is %s", gsc_file_kind((unsigned)sb.st_mode));
-			walk_skip(argv[i], why, &errors);
-		} else {
-			const char *base = strrchr(argv[i], '/');
-			if (files_add(&fs, argv[i], base ? base + 1 : argv[i], &sb))
-				goto oom;
-		}
 	}
-	qsort(fs.f, fs.n, sizeof *fs.f, files_cmp);
-	/* Two inputs of one name would be one row: the same file given twice
-	 * is kept once, two different files are refused before anything is
-	 * written. */
-	size_t kept = 0;
-	for (size_t i = 0; i < fs.n; i++) {
-		struct file *f = &fs.f[i];
-		if (kept && !strcmp(fs.f[kept - 1].name, f->name)) {
-			struct file *g = &fs.f[kept - 1];
-			if (g->dev == f->dev && g->ino == f->ino) {
-				free(f->path);
-				free(f->name);
-				continue;
-			}
-			fprintf(stderr,
-				"gsc-index: two inputs are both named '%s': %s and %s (a shape is "
-				"named by its path relative to the folder given, or by its base name "
-				"for a file given alone); nothing written\n",
-				f->name, g->path, f->path);
-			for (size_t k = i; k < fs.n; k++) {
-				free(fs.f[k].path);
-				free(fs.f[k].name);
-			}
-			fs.n = kept;
-			goto out;
-		}
-		fs.f[kept++] = *f;
-	}
-	fs.n = kept;
 	if (open_store(c, create ? GSC_INDEX_CREATE : 0, &ix))
 		goto out;
-	/* Every stored vector must be readable before anything is added: a
-	 * store that the prefilter could not read afterwards is refused now,
-	 * with nothing written. */
-	if (gsc_index_check(ix)) {
-		fprintf(stderr, "gsc-index: %s; nothing written\n", gsc_index_errmsg(ix));
-		goto out;
-	}
-	struct gsc_desc_opts params;
-	gsc_index_params(ix, &params);
-	if (!(todo = malloc((fs.n ? fs.n : 1) * sizeof *todo)))
-		goto oom;
-	size_t ntodo = 0, jobs = c->jobs ? c->jobs : cores();
-	/* Hash every file; the unchanged ones are done already (but for
-	 * their labels, set in one transaction). */
-	hash_all(&fs, jobs);
-	int label_tx = 0;
-	for (size_t i = 0; i < fs.n; i++) {
-		struct file *f = &fs.f[i];
-		f->label = c->labels ? labels_find(&lab, f->name) : NULL;
-		if (f->rc) {
-			fprintf(stderr, "gsc-index: %s (skipped)\n", f->msg);
-			failed++;
-			continue;
-		}
-		if (gsc_index_lookup(ix, f->name, f->hash, &f->state)) {
-			fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
-			goto out;
-		}
-		if (f->state == GSC_INDEX_SAME) {
-			same++;
-			if (f->label && ((!label_tx && (label_tx = !gsc_index_begin(ix)) == 0) ||
-					 gsc_index_set_label(ix, f->name, f->label))) {
-				fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
-				if (label_tx)
-					gsc_index_rollback(ix);
-				goto out;
-			}
-			continue;
-		}
-		todo[ntodo++] = f;
-	}
-	if (label_tx && gsc_index_commit(ix)) {
-		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
-		gsc_index_rollback(ix);
-		goto out;
-	}
 	signal(SIGINT, on_signal);
 	signal(SIGTERM, on_signal);
-	struct progress pr;
-	progress_init(&pr, "gsc-index: indexing");
-	struct work w = {.f = todo, .n = ntodo, .opts = &params, .load = &c->so.load};
-	pthread_t th[256];
-	size_t started = 0;
-	if (!(w.ready = calloc(ntodo ? ntodo : 1, 1)))
-		goto oom;
-	pthread_mutex_init(&w.mu, NULL);
-	pthread_cond_init(&w.more, NULL);
-	pthread_cond_init(&w.done, NULL);
-	for (size_t t = 0; t < jobs && t < 256; t++)
-		if (pthread_create(&th[t], NULL, work_run, &w) == 0)
-			started++;
-	if (!started && ntodo) {
-		fprintf(stderr, "gsc-index: cannot start a thread\n");
-		goto out_threads;
-	}
-	/* Transactions of BATCH shapes: a kill loses at most the batch in
-	 * flight. */
-	const size_t batch = 64;
-	int in_tx = 0;
-	size_t at;
-	for (at = 0; at < ntodo && !interrupted; at++) {
-		struct file *f = todo[at];
-		work_wait(&w, at);
-		if (!in_tx) {
-			if (gsc_index_begin(ix)) {
-				wfail = 1;
-				break;
-			}
-			in_tx = 1;
-		}
-		/* Looked up again inside the write transaction: another
-		 * build may have stored the file meanwhile, and the counts are
-		 * of the rows this one writes. */
-		enum gsc_index_state now = GSC_INDEX_ABSENT;
-		if (f->rc) {
-			if (pr.tty)
-				fprintf(stderr, "\r\033[K");
-			fprintf(stderr, "gsc-index: %s (skipped)\n", f->msg);
-			failed++;
-		} else if (gsc_index_lookup(ix, f->name, f->hash, &now)) {
-			wfail = 1;
-			break;
-		} else if (now == GSC_INDEX_SAME) {
-			if (f->label && gsc_index_set_label(ix, f->name, f->label)) {
-				wfail = 1;
-				break;
-			}
-			same++;
-		} else if (gsc_index_put(ix, f->name, f->path, f->label, f->hash,
-					 f->contour, f->desc)) {
-			wfail = 1;
-			break;
-		} else if (now == GSC_INDEX_CHANGED) {
-			changed++;
-		} else {
-			added++;
-		}
-		gsc_contour_free(f->contour);
-		gsc_desc_free(f->desc);
-		f->contour = NULL;
-		f->desc = NULL;
-		work_written(&w, at);
-		if ((at + 1) % batch == 0 || at + 1 == ntodo) {
-			if (gsc_index_commit(ix)) {
-				wfail = 1;
-				break;
-			}
-			in_tx = 0;
-			progress_cb(at + 1, ntodo, &pr);
-		}
-	}
-	if (!wfail && in_tx && gsc_index_commit(ix))
-		wfail = 1;
-	else if (!wfail)
-		in_tx = 0;
-	if (wfail) {
-		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
-		if (in_tx)
-			gsc_index_rollback(ix);
-	}
-out_threads:
-	pthread_mutex_lock(&w.mu);
-	w.stop = 1;
-	pthread_cond_broadcast(&w.more);
-	pthread_mutex_unlock(&w.mu);
-	for (size_t t = 0; t < started; t++)
-		pthread_join(th[t], NULL);
-	pthread_mutex_destroy(&w.mu);
-	pthread_cond_destroy(&w.more);
-	pthread_cond_destroy(&w.done);
-	free(w.ready);
-	if (wfail || (!started && ntodo))
-		goto out;
+	pr.t0 = pr.last = now();
+	int irc = gsc_index_ingest(ix, in, &st);
 	progress_end(&pr);
-	if (interrupted) {
-		fprintf(stderr,
-			"gsc-index: interrupted: %zu shapes stored; run the same command again to resume\n",
-			added + changed);
-		(void)at;
-		rc = 130;
-		goto out;
-	}
-	int rebuilt;
-	if (gsc_index_prefilter_sync(ix, &rebuilt)) {
+	if (irc) {
 		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		rc = irc == GSC_EINTR ? 130 : CLI_FAIL;
 		goto out;
 	}
-	double dt = now() - pr.t0;
 	fprintf(stderr,
-		"gsc-index: %s: %zu new, %zu changed, %zu unchanged, %zu skipped (%.1f shapes/s)\n",
-		c->db, added, changed, same, failed + (size_t)errors,
-		(added + changed) / fmax(dt, 1e-9));
+		"gsc-index: %s: %zu new, %zu changed, %zu unchanged, %zu skipped (%.1f shapes/s; "
+		"%.2f s: hashing %.2f, shapes %.2f, prefilter %.2f)\n",
+		c->db, st.added, st.changed, st.same, st.failed + st.skipped,
+		(double)(st.added + st.changed) / (st.seconds > 1e-9 ? st.seconds : 1e-9),
+		st.seconds, st.hash_seconds,
+		st.seconds - st.hash_seconds - st.prefilter_seconds, st.prefilter_seconds);
 	if (!c->no_graph && (rc = update_graph(c, ix, 0)))
 		goto out;
 	/* Exit 3: the store is complete but for the files reported above. */
-	rc = failed || errors ? 3 : CLI_OK;
-	goto out;
-oom:
-	fprintf(stderr, "gsc-index: out of memory\n");
+	rc = st.failed || st.skipped ? 3 : CLI_OK;
 out:
-	free(todo);
-	files_free(&fs);
-	labels_free(&lab);
+	gsc_ingest_free(in);
 	gsc_index_close(ix);
 	return rc;
 }
@@ -1047,14 +476,16 @@ cmd_eval(struct common *c)
 {
 	struct gsc_index *ix;
 	struct gsc_index_all *a = NULL;
-	struct labels lab = {0};
+	struct gsc_labels *lab = NULL;
 	struct gsc_err e;
 	double *D = NULL;
 	int rc = CLI_FAIL;
-	if (c->labels && labels_load(c->labels, &lab))
+	if (c->labels && gsc_labels_load(c->labels, &lab, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return CLI_FAIL;
+	}
 	if (open_store(c, GSC_INDEX_READONLY, &ix)) {
-		labels_free(&lab);
+		gsc_labels_free(lab);
 		return CLI_FAIL;
 	}
 	/* The exact and the prefiltered pass see one snapshot. */
@@ -1065,7 +496,7 @@ cmd_eval(struct common *c)
 	size_t labelled = 0;
 	for (size_t i = 0; i < a->n; i++) {
 		if (c->labels) {
-			const char *l = labels_find(&lab, a->name[i]);
+			const char *l = gsc_labels_find(lab, a->name[i]);
 			free(a->label[i]);
 			a->label[i] = l ? strdup(l) : NULL;
 		}
@@ -1164,7 +595,7 @@ cmd_eval(struct common *c)
 	rc = CLI_OK;
 out:
 	free(D);
-	labels_free(&lab);
+	gsc_labels_free(lab);
 	gsc_index_all_free(a);
 	gsc_index_close(ix);
 	return rc;

@@ -19,6 +19,19 @@ extern "C" {
 /* A progress report: done of total; a non-zero return cancels the work. */
 typedef int (*gsc_progress_fn)(size_t done, size_t total, void *ctx);
 
+/* Class labels: a text file of file<TAB>class lines after one header
+ * line (the Kimia sets' labels.tsv); a regular file, lines of at most
+ * 4095 bytes, at most 10,000,000 of them.  GSC_EFORMAT names the line. */
+struct gsc_labels;
+GSC_API int gsc_labels_load(const char *path, struct gsc_labels **out,
+			    struct gsc_err *err);
+GSC_API size_t gsc_labels_count(const struct gsc_labels *ls);
+/* The class of a shape name: its own line, else its base name's (after
+ * the last '/'); of two lines for one file the first.  NULL if none (and
+ * for ls NULL). */
+GSC_API const char *gsc_labels_find(const struct gsc_labels *ls, const char *name);
+GSC_API void gsc_labels_free(struct gsc_labels *ls);
+
 /* Whether a query with this matcher reranks in two stages: the anchor
  * matching of section 3.2 ranks its candidates, m reranks the best refine
  * of them (for the slow matchers, dp and hungarian, when refine is below

@@ -10,6 +10,7 @@ core_src = files(
   'match.c',
   'assign.c',
   'retrieval.c',
+  'labels.c',
   'diffusion.c',
   'shapegen.c',
 )

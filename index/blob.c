@@ -29,12 +29,59 @@
  * and the points, s and the descriptors 8 bytes later (32, 32+8n,
  * 32+12n).
  *
+ * Descriptor BLOB, version 3 (compact; what a store writes whenever it
+ * can say the descriptor exactly but for the rounding of its first part):
+ * the shape-context histograms as the counts they are made of, the part
+ * before them in 16 bits, both through deflate.
+ *   0       4           magic "GSD1"
+ *   4       2           layout version = 3 (u16)
+ *   6       1           kind (1 sc or 3 gsc+sc)
+ *   7       1           form
+ *   8       4           n (u32)
+ *   12      4           dim (u32)
+ *   16      8           perimeter (f64)
+ *   24      4           split (u32): floats of a row before its shape
+ *                       contexts (0 for sc)
+ *   28      4           flags (u32): bit 0, the histograms are square-rooted
+ *                       (gsc+sc); the other bits 0
+ *   32      4           step (f32) of the first part: a power of two, the
+ *                       smallest within which 32767 steps hold its largest
+ *                       magnitude (1 if split = 0)
+ *   36      4           packed length (u32), the deflate stream's
+ *   40      8 n         points, as version 1
+ *   40+8n   4 n         s
+ *   40+12n  packed      zlib stream (RFC 1950) of
+ *                         split x n i16, entry-major (entry 0 of every
+ *                         point, then entry 1, ...): value = i16 x
+ *                         step, i16 in +-32767;
+ *                         then per point, per histogram of 60 bins
+ *                         ((dim - split) / 60 of them): u8 count c (the
+ *                         points binned, < n), then 60 x u8 bin counts k
+ *                         summing to c; a bin is k / c (0 when c = 0),
+ *                         square-rooted if flag 0, in float as the shape
+ *                         context computes it.
+ * The encoder writes version 3 only when decoding gives every histogram
+ * bit for bit (the first part is rounded to half a step); else version 1
+ * or 2.  A descriptor decoded from version 3 and stored again gives the
+ * same bytes.
+ *
  * Contour BLOB (shape.contour), version 1: the traced boundary.
  *   0       4           magic "GSC1"
  *   4       2           layout version = 1 (u16)
  *   6       2           reserved = 0
  *   8       4           n (u32)
  *   12      8 n         x, y per point
+ *
+ * Contour BLOB, version 2 (compact; a traced boundary whose every step is
+ * a move to one of the 8 neighbouring pixels):
+ *   0       4           magic "GSC1"
+ *   4       2           layout version = 2 (u16)
+ *   6       2           reserved = 0
+ *   8       4           n (u32)
+ *   12      4           x of the first point (f32)
+ *   16      4           y (f32)
+ *   20      4           packed length (u32)
+ *   24      packed      zlib stream of n - 1 step bytes, 3 (dx + 1) + (dy + 1)
  *
  * Pooled BLOB (shape.pooled): pooled_dim floats, nothing else; pooled_dim
  * follows from the store's parameters.
@@ -45,9 +92,12 @@
  * within +-GSC_DESC_MAX_VALUE), so that a flipped byte in a page gives
  * GSC_EFORMAT naming the BLOB, never a NaN or an overflow in the
  * matching. */
+#include <float.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <zlib.h>
 
 #include "index-priv.h"
 
@@ -153,6 +203,9 @@ blob_desc_encode(const struct gsc_desc *d, unsigned char *out)
 		blob_f32(p, d->v[k]);
 }
 
+static int blob_desc_unpack3(const unsigned char *p, size_t len, struct gsc_desc *d,
+			     struct gsc_err *err);
+
 int
 blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 		 struct gsc_err *err)
@@ -162,22 +215,26 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 	if (len < 24 || memcmp(p, "GSD1", 4))
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad header");
 	unsigned version = blob_get_u16(p + 4);
-	if (version != 1 && version != 2)
+	if (version != 1 && version != 2 && version != 3)
 		return gsc_err_set(err, GSC_EFORMAT,
 				   "descriptor BLOB: layout version %u unknown", version);
-	size_t head = version == 2 ? 32 : 24;
+	size_t head = version == 3 ? 40 : version == 2 ? 32 : 24;
 	if (len < head)
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad header");
 	unsigned kind = p[6], form = p[7];
 	uint32_t n = blob_get_u32(p + 8), dim = blob_get_u32(p + 12);
-	uint32_t split = version == 2 ? blob_get_u32(p + 24) : kind == GSC_DESC_GSCSC ? dim - 60 : dim;
+	uint32_t split = version >= 2 ? blob_get_u32(p + 24) : kind == GSC_DESC_GSCSC ? dim - 60 : dim;
+	if (version == 3 && kind == GSC_DESC_SC && split == 0)
+		split = dim;
 	if (kind > GSC_DESC_GSCSC || form > GSC_FORM_TWOSIDED || n == 0 ||
 	    dim == 0 || dim > 4096 || n > (1u << 24) ||
 	    (kind == GSC_DESC_GSCSC && dim <= 60) ||
 	    (version == 2 && (kind != GSC_DESC_GSCSC || split >= dim || split + 60 == dim ||
 			      blob_get_u32(p + 28) != 0)))
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad fields");
-	if (len != head + 12 * (size_t)n + 4 * (size_t)n * dim)
+	if (version == 3 && (n > 256 || len < head + 12 * (size_t)n))
+		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad fields");
+	if (version != 3 && len != head + 12 * (size_t)n + 4 * (size_t)n * dim)
 		return gsc_err_set(err, GSC_EFORMAT,
 				   "descriptor BLOB: %zu bytes, expected %zu", len,
 				   head + 12 * (size_t)n + 4 * (size_t)n * dim);
@@ -214,7 +271,14 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 		d->s[i] = blob_get_f32(q);
 		bad |= !(d->s[i] >= 0 && d->s[i] <= 1);
 	}
-	for (size_t k = 0; k < (size_t)n * dim; k++, q += 4) {
+	if (version == 3) {
+		int rc = blob_desc_unpack3(p, len, d, err);
+		if (rc) {
+			gsc_desc_free(d);
+			return rc;
+		}
+	}
+	for (size_t k = 0; version != 3 && k < (size_t)n * dim; k++, q += 4) {
 		d->v[k] = blob_get_f32(q);
 		bad |= !(fabsf(d->v[k]) <= (float)GSC_DESC_MAX_VALUE);
 	}
@@ -252,12 +316,56 @@ blob_contour_encode(const struct gsc_contour *c, unsigned char *out)
 	}
 }
 
+static int
+blob_contour_unpack2(const unsigned char *p, size_t len, struct gsc_contour **out,
+		     struct gsc_err *err)
+{
+	uint32_t n = blob_get_u32(p + 8), packed = blob_get_u32(p + 20);
+	double x = blob_get_f32(p + 12), y = blob_get_f32(p + 16);
+	if (blob_get_u16(p + 6) != 0 || n < 3 || n > (1u << 26) || len != 24 + (size_t)packed ||
+	    !(fabs(x) <= GSC_COORD_MAX && fabs(y) <= GSC_COORD_MAX))
+		return gsc_err_set(err, GSC_EFORMAT, "contour BLOB: bad fields");
+	unsigned char *steps = malloc(n - 1);
+	struct gsc_contour *c = gsc_contour_new(n);
+	uLongf got = n - 1;
+	if (!steps || !c) {
+		free(steps);
+		gsc_contour_free(c);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	int rc = 0;
+	if (uncompress(steps, &got, p + 24, packed) != Z_OK || got != n - 1)
+		rc = gsc_err_set(err, GSC_EFORMAT, "contour BLOB: damaged steps");
+	c->p[0].x = x;
+	c->p[0].y = y;
+	for (size_t i = 0; !rc && i + 1 < n; i++) {
+		if (steps[i] > 8) {
+			rc = gsc_err_set(err, GSC_EFORMAT, "contour BLOB: bad step (damaged)");
+			break;
+		}
+		c->p[i + 1].x = c->p[i].x + (steps[i] / 3 - 1);
+		c->p[i + 1].y = c->p[i].y + (steps[i] % 3 - 1);
+		if (!(fabs(c->p[i + 1].x) <= GSC_COORD_MAX && fabs(c->p[i + 1].y) <= GSC_COORD_MAX))
+			rc = gsc_err_set(err, GSC_EFORMAT,
+					 "contour BLOB: a coordinate out of range (damaged)");
+	}
+	free(steps);
+	if (rc) {
+		gsc_contour_free(c);
+		return rc;
+	}
+	*out = c;
+	return 0;
+}
+
 int
 blob_contour_decode(const void *b, size_t len, struct gsc_contour **out,
 		    struct gsc_err *err)
 {
 	const unsigned char *p = b;
 	*out = NULL;
+	if (len >= 24 && !memcmp(p, "GSC1", 4) && blob_get_u16(p + 4) == 2)
+		return blob_contour_unpack2(p, len, out, err);
 	if (len < 12 || memcmp(p, "GSC1", 4) || blob_get_u16(p + 4) != 1)
 		return gsc_err_set(err, GSC_EFORMAT, "contour BLOB: bad header");
 	uint32_t n = blob_get_u32(p + 8);
@@ -297,5 +405,344 @@ blob_floats_decode(const void *b, size_t len, float *v, size_t n)
 		if (!isfinite(v[i]))
 			return GSC_EFORMAT;
 	}
+	return 0;
+}
+
+/* ---- compact layouts */
+
+#define SC_BINS 60
+
+static void
+blob_i16(unsigned char *p, int v)
+{
+	blob_u16(p, (unsigned)(v & 0xffff));
+}
+
+static int
+blob_get_i16(const unsigned char *p)
+{
+	unsigned v = blob_get_u16(p);
+	return v >= 0x8000 ? (int)v - 0x10000 : (int)v;
+}
+
+/* The first float of d's rows that belongs to a shape context, and
+ * whether the histograms are square-rooted; -1 if d has no version 3. */
+static long
+blob_sc_start(const struct gsc_desc *d, int *sqrt_mode)
+{
+	size_t sc0 = d->kind == GSC_DESC_GSCSC ? d->split : d->kind == GSC_DESC_SC ? 0 : d->dim;
+	*sqrt_mode = d->kind == GSC_DESC_GSCSC;
+	if (sc0 >= d->dim || (d->dim - sc0) % SC_BINS || d->n > 255 + 1)
+		return -1;
+	return (long)sc0;
+}
+
+/* A histogram bin as the shape context makes it: k / c in float,
+ * square-rooted in sqrt mode.  Tabled once a process for every c < 256 and
+ * k <= c (row c at c (c + 1) / 2), the same floats computed once. */
+#define BIN_ROWS 256
+static float *bin_tab[2];
+static pthread_once_t bin_once = PTHREAD_ONCE_INIT;
+
+static void
+bin_init(void)
+{
+	size_t cells = BIN_ROWS * (BIN_ROWS + 1) / 2;
+	float *t0 = malloc(cells * sizeof *t0), *t1 = malloc(cells * sizeof *t1);
+	if (!t0 || !t1) {
+		free(t0);
+		free(t1);
+		return;
+	}
+	for (unsigned c = 0; c < BIN_ROWS; c++)
+		for (unsigned k = 0; k <= c; k++) {
+			float h = 0;
+			if (c) {
+				h = (float)k;
+				h /= (float)c;
+			}
+			t0[c * (c + 1) / 2 + k] = h;
+			t1[c * (c + 1) / 2 + k] = sqrtf(h);
+		}
+	bin_tab[0] = t0;
+	bin_tab[1] = t1;
+}
+
+/* The table of sqrt_mode, or NULL (out of memory). */
+static const float *
+bin_table(int sqrt_mode)
+{
+	pthread_once(&bin_once, bin_init);
+	return bin_tab[sqrt_mode != 0];
+}
+
+/* Bin k of c points, k <= c < BIN_ROWS. */
+static inline float
+blob_bin(const float *tab, unsigned k, unsigned c)
+{
+	return tab[c * (c + 1) / 2 + k];
+}
+
+/* The counts of histogram h (60 bins): *c and k[], such that blob_bin
+ * gives h back bit for bit; -1 if there are none. */
+static int
+blob_counts(const float *h, int sqrt_mode, const float *tab, unsigned *c, unsigned char *k)
+{
+	double m = INFINITY;
+	int any = 0;
+	for (int b = 0; b < SC_BINS; b++) {
+		double v = sqrt_mode ? (double)h[b] * h[b] : h[b];
+		if (h[b] != 0) {
+			any = 1;
+			if (v < m)
+				m = v;
+		}
+	}
+	if (!any) {
+		*c = 0;
+		memset(k, 0, SC_BINS);
+		return 0;
+	}
+	/* The emptiest bin holds t of the c points: c = t / m for some t. */
+	for (int t = 1; t <= 255; t++) {
+		double cd = rint(t / m);
+		if (cd > 255)
+			break;
+		if (!(cd >= 1))
+			continue;
+		unsigned cc = (unsigned)cd, sum = 0;
+		int ok = 1;
+		for (int b = 0; b < SC_BINS && ok; b++) {
+			double v = sqrt_mode ? (double)h[b] * h[b] : h[b];
+			double kd = rint(v * cc);
+			ok = kd >= 0 && kd <= cc;
+			if (ok) {
+				k[b] = (unsigned char)kd;
+				sum += k[b];
+				ok = blob_bin(tab, k[b], cc) == h[b];
+			}
+		}
+		if (ok && sum == cc) {
+			*c = cc;
+			return 0;
+		}
+	}
+	return -1;
+}
+
+/* The step of the 16-bit part: the smallest power of two that puts top
+ * within 32767 steps.  A power of two keeps the values i16 x step exact in
+ * float, so that a stored descriptor stored again is the same. */
+static float
+blob_step(float top)
+{
+	if (!(top > 0))
+		return 1;
+	float step = ldexpf(1, ilogbf(top) - 14);
+	while (top / step > 32767)
+		step *= 2;
+	while (step > FLT_MIN && top / (step / 2) <= 32767)
+		step /= 2;
+	return step;
+}
+
+/* The version 3 bytes of d into a new buffer, or 1 if d cannot be said
+ * so (GSC_ENOMEM on failure). */
+static int
+blob_desc_pack3(const struct gsc_desc *d, unsigned char **out, size_t *len)
+{
+	int sq;
+	long sc0l = blob_sc_start(d, &sq);
+	if (sc0l < 0)
+		return 1;
+	size_t sc0 = (size_t)sc0l, nh = (d->dim - sc0) / SC_BINS;
+	size_t row = 2 * sc0 + nh * (1 + SC_BINS), raw_len = d->n * row;
+	const float *tab = bin_table(sq);
+	if (!tab)
+		return GSC_ENOMEM;
+	float top = 0;
+	for (size_t i = 0; i < d->n; i++)
+		for (size_t j = 0; j < sc0; j++)
+			top = fmaxf(top, fabsf(d->v[i * d->dim + j]));
+	float step = blob_step(top);
+	unsigned char *raw = malloc(raw_len ? raw_len : 1);
+	if (!raw)
+		return GSC_ENOMEM;
+	unsigned char *q = raw;
+	for (size_t j = 0; j < sc0; j++)
+		for (size_t i = 0; i < d->n; i++, q += 2) {
+			long t = lrintf(d->v[i * d->dim + j] / step);
+			t = t > 32767 ? 32767 : t < -32767 ? -32767 : t;
+			blob_i16(q, (int)t);
+		}
+	for (size_t i = 0; i < d->n; i++) {
+		const float *v = d->v + i * d->dim;
+		for (size_t h = 0; h < nh; h++, q += 1 + SC_BINS) {
+			unsigned c;
+			if (blob_counts(v + sc0 + h * SC_BINS, sq, tab, &c, q + 1)) {
+				free(raw);
+				return 1;
+			}
+			q[0] = (unsigned char)c;
+		}
+	}
+	uLongf packed = compressBound((uLong)raw_len);
+	size_t head = 40 + 12 * d->n;
+	unsigned char *b = malloc(head + packed);
+	if (!b) {
+		free(raw);
+		return GSC_ENOMEM;
+	}
+	if (compress2(b + head, &packed, raw, (uLong)raw_len, 1) != Z_OK) {
+		free(raw);
+		free(b);
+		return 1;
+	}
+	free(raw);
+	memcpy(b, "GSD1", 4);
+	blob_u16(b + 4, 3);
+	b[6] = (unsigned char)d->kind;
+	b[7] = (unsigned char)d->form;
+	blob_u32(b + 8, (uint32_t)d->n);
+	blob_u32(b + 12, (uint32_t)d->dim);
+	uint64_t pb;
+	memcpy(&pb, &d->perimeter, 8);
+	blob_u64(b + 16, pb);
+	blob_u32(b + 24, (uint32_t)(d->kind == GSC_DESC_GSCSC ? d->split : 0));
+	blob_u32(b + 28, sq ? 1 : 0);
+	blob_f32(b + 32, step);
+	blob_u32(b + 36, (uint32_t)packed);
+	unsigned char *p = b + 40;
+	for (size_t i = 0; i < d->n; i++, p += 8) {
+		blob_f32(p, (float)d->p[i].x);
+		blob_f32(p + 4, (float)d->p[i].y);
+	}
+	for (size_t i = 0; i < d->n; i++, p += 4)
+		blob_f32(p, d->s[i]);
+	*out = b;
+	*len = head + packed;
+	return 0;
+}
+
+int
+blob_desc_pack(const struct gsc_desc *d, unsigned char **out, size_t *len)
+{
+	int rc = blob_desc_pack3(d, out, len);
+	if (rc <= 0)
+		return rc;
+	*len = blob_desc_size(d);
+	if (!(*out = malloc(*len)))
+		return GSC_ENOMEM;
+	blob_desc_encode(d, *out);
+	return 0;
+}
+
+/* Decodes a version 3 BLOB (header fields read by the caller) into d,
+ * whose n, dim, kind and split are set; d->p, s, v allocated. */
+static int
+blob_desc_unpack3(const unsigned char *p, size_t len, struct gsc_desc *d, struct gsc_err *err)
+{
+	size_t n = d->n, dim = d->dim;
+	uint32_t flags = blob_get_u32(p + 28), packed = blob_get_u32(p + 36);
+	float step = blob_get_f32(p + 32);
+	int e2;
+	size_t sc0 = d->kind == GSC_DESC_GSCSC ? d->split : 0;
+	int sq = (int)(flags & 1);
+	if ((d->kind != GSC_DESC_GSCSC && d->kind != GSC_DESC_SC) || sc0 >= dim ||
+	    (dim - sc0) % SC_BINS || (flags & ~1u) || sq != (d->kind == GSC_DESC_GSCSC) ||
+	    !(step > 0 && step <= (float)GSC_DESC_MAX_VALUE) || frexpf(step, &e2) != 0.5f ||
+	    n > 256)
+		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad fields");
+	if (len != 40 + 12 * n + (size_t)packed)
+		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: %zu bytes, expected %zu",
+				   len, 40 + 12 * n + (size_t)packed);
+	size_t nh = (dim - sc0) / SC_BINS, row = 2 * sc0 + nh * (1 + SC_BINS);
+	uLongf raw_len = (uLongf)(n * row);
+	unsigned char *raw = malloc(raw_len ? raw_len : 1);
+	if (!raw)
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	uLongf got = raw_len;
+	if (uncompress(raw, &got, p + 40 + 12 * n, packed) != Z_OK || got != raw_len) {
+		free(raw);
+		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: damaged packed rows");
+	}
+	const float *tab = bin_table(sq);
+	if (!tab) {
+		free(raw);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	const unsigned char *q = raw;
+	for (size_t j = 0; j < sc0; j++)
+		for (size_t i = 0; i < n; i++, q += 2) {
+			int t = blob_get_i16(q);
+			if (t < -32767) {
+				free(raw);
+				return gsc_err_set(err, GSC_EFORMAT,
+						   "descriptor BLOB: a value out of range (damaged)");
+			}
+			d->v[i * dim + j] = (float)t * step;
+		}
+	for (size_t i = 0; i < n; i++) {
+		float *v = d->v + i * dim;
+		for (size_t h = 0; h < nh; h++, q += 1 + SC_BINS) {
+			unsigned c = q[0], sum = 0;
+			for (int b = 0; b < SC_BINS; b++)
+				sum += q[1 + b];
+			if (sum != c || c >= n) {
+				free(raw);
+				return gsc_err_set(err, GSC_EFORMAT,
+						   "descriptor BLOB: a histogram's counts disagree (damaged)");
+			}
+			for (int b = 0; b < SC_BINS; b++)
+				v[sc0 + h * SC_BINS + b] = blob_bin(tab, q[1 + b], c);
+		}
+	}
+	free(raw);
+	return 0;
+}
+
+int
+blob_contour_pack(const struct gsc_contour *c, unsigned char **out, size_t *len)
+{
+	int ok = c->n >= 3 && (double)(float)c->p[0].x == c->p[0].x &&
+		 (double)(float)c->p[0].y == c->p[0].y;
+	unsigned char *steps = ok ? malloc(c->n - 1) : NULL;
+	if (ok && !steps)
+		return GSC_ENOMEM;
+	for (size_t i = 0; ok && i + 1 < c->n; i++) {
+		double dx = c->p[i + 1].x - c->p[i].x, dy = c->p[i + 1].y - c->p[i].y;
+		ok = (dx == -1 || dx == 0 || dx == 1) && (dy == -1 || dy == 0 || dy == 1);
+		/* The decoder's running sum must land on the same doubles. */
+		ok = ok && c->p[i].x + dx == c->p[i + 1].x && c->p[i].y + dy == c->p[i + 1].y;
+		if (ok)
+			steps[i] = (unsigned char)(3 * (int)(dx + 1) + (int)(dy + 1));
+	}
+	if (ok) {
+		uLongf packed = compressBound((uLong)(c->n - 1));
+		unsigned char *b = malloc(24 + packed);
+		if (!b) {
+			free(steps);
+			return GSC_ENOMEM;
+		}
+		if (compress2(b + 24, &packed, steps, (uLong)(c->n - 1), 6) == Z_OK) {
+			memcpy(b, "GSC1", 4);
+			blob_u16(b + 4, 2);
+			blob_u16(b + 6, 0);
+			blob_u32(b + 8, (uint32_t)c->n);
+			blob_f32(b + 12, (float)c->p[0].x);
+			blob_f32(b + 16, (float)c->p[0].y);
+			blob_u32(b + 20, (uint32_t)packed);
+			free(steps);
+			*out = b;
+			*len = 24 + packed;
+			return 0;
+		}
+		free(b);
+	}
+	free(steps);
+	*len = blob_contour_size(c);
+	if (!(*out = malloc(*len)))
+		return GSC_ENOMEM;
+	blob_contour_encode(c, *out);
 	return 0;
 }

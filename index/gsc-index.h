@@ -93,6 +93,59 @@ GSC_API int gsc_index_put(struct gsc_index *ix, const char *name,
 			  const uint8_t hash[16], const struct gsc_contour *c,
 			  const struct gsc_desc *d);
 
+/* Ingest: image files and folders into the store, as gsc-index build and
+ * add do.  A plan walks the inputs (folders recursively, symbolic links
+ * followed; image files by extension: .png .gif .pgm .pbm .ppm .pnm),
+ * names each file by its path under the folder given (a file given alone
+ * by its base name), sorts the names and reads the labels; it touches no
+ * store, so a refusal writes nothing. */
+struct gsc_ingest;
+
+struct gsc_ingest_opts {
+	const char *labels;         /* file<TAB>class a line, a header first; or NULL */
+	struct gsc_load_opts load;  /* how an image becomes a mask */
+	size_t jobs;                /* worker threads; 0: one a core */
+	/* Each input skipped (unreadable, a special file, a loop, an image
+	 * that cannot be traced), a line without a newline; may be NULL.
+	 * Called from the calling thread. */
+	void (*warn)(const char *msg, void *ctx);
+	/* After every committed batch; a non-zero return stops there
+	 * (GSC_EINTR, what is committed stays).  May be NULL. */
+	gsc_progress_fn progress;
+	void *ctx;
+};
+
+struct gsc_ingest_stats {
+	size_t added, changed, same; /* rows written new, rewritten, left */
+	size_t failed;               /* image files that could not be used */
+	size_t skipped;              /* inputs the walk skipped */
+	double seconds;              /* wall time of gsc_index_ingest, of which */
+	double hash_seconds;         /* reading and hashing every file */
+	double prefilter_seconds;    /* bringing the prefilter up to date */
+};
+
+/* Makes the plan.  Inputs that cannot be walked are reported through
+ * o->warn and counted (gsc_ingest_skipped); two different files of one
+ * name give GSC_EINVAL with both paths; a bad labels file GSC_EFORMAT or
+ * GSC_EIO.  Free with gsc_ingest_free. */
+GSC_API int gsc_ingest_plan(char *const *paths, size_t n,
+			    const struct gsc_ingest_opts *o,
+			    struct gsc_ingest **out, struct gsc_err *err);
+GSC_API size_t gsc_ingest_count(const struct gsc_ingest *in);
+GSC_API size_t gsc_ingest_skipped(const struct gsc_ingest *in);
+GSC_API void gsc_ingest_free(struct gsc_ingest *in);
+
+/* Runs the plan on ix: checks the store (gsc_index_check, nothing written
+ * on failure), hashes every file, sets the labels of the unchanged ones,
+ * and for the new and changed ones traces, describes (the store's
+ * parameters), pools and encodes on o->jobs threads while one writer
+ * inserts them in transactions of 64, then brings the prefilter up to
+ * date.  A failure leaves every committed batch stored; rerunning the plan
+ * resumes.  The neighbour graph is the caller's (gsc_index_graph_update).
+ * st (may be NULL) is filled on success and failure alike. */
+GSC_API int gsc_index_ingest(struct gsc_index *ix, struct gsc_ingest *in,
+			     struct gsc_ingest_stats *st);
+
 /* Sets the label of a stored shape (NULL clears it). GSC_ENOTFOUND. */
 GSC_API int gsc_index_set_label(struct gsc_index *ix, const char *name,
 				const char *label);

@@ -72,8 +72,26 @@ size_t blob_contour_size(const struct gsc_contour *c);
 void blob_contour_encode(const struct gsc_contour *c, unsigned char *out);
 int blob_contour_decode(const void *b, size_t len, struct gsc_contour **out,
 			struct gsc_err *err);
+/* The layouts a store writes: the compact ones (descriptor version 3,
+ * contour version 2) where they say the shape exactly, else the float
+ * ones above.  *out malloc'ed, *len its bytes; GSC_ENOMEM. */
+int blob_desc_pack(const struct gsc_desc *d, unsigned char **out, size_t *len);
+int blob_contour_pack(const struct gsc_contour *c, unsigned char **out, size_t *len);
 void blob_floats_encode(const float *v, size_t n, unsigned char *out);
 int blob_floats_decode(const void *b, size_t len, float *v, size_t n);
+
+/* One shape row, encoded: what a worker thread prepares (ix_row_encode
+ * touches no handle, so runs on any thread) and the writer inserts
+ * (ix_row_put, in the caller's transaction or one of its own). */
+struct ix_row {
+	unsigned char *contour, *desc, *pooled;
+	size_t nc, nd, np;
+};
+int ix_row_encode(const struct gsc_desc_opts *params, const struct gsc_contour *c,
+		  const struct gsc_desc *d, struct ix_row *r, struct gsc_err *err);
+void ix_row_free(struct ix_row *r);
+int ix_row_put(struct gsc_index *ix, const char *name, const char *path,
+	       const char *label, const uint8_t hash[16], const struct ix_row *r);
 
 /* The graph for a query with o: *g is NULL when the store has none that
  * is fresh and of these options (graph.c); owned by ix. */

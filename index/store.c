@@ -945,32 +945,59 @@ gsc_index_lookup(struct gsc_index *ix, const char *name, const uint8_t hash[16],
 	return src == SQLITE_DONE ? 0 : ix_sqlite(ix, src, "cannot read");
 }
 
-/* Writes one shape row (insert or replace by name); blobs encoded here. */
-static int
-store_write(struct gsc_index *ix, const char *name, const char *path,
-	    const char *label, const uint8_t hash[16],
-	    const struct gsc_contour *c, const struct gsc_desc *d)
+int
+ix_row_encode(const struct gsc_desc_opts *params, const struct gsc_contour *c,
+	      const struct gsc_desc *d, struct ix_row *r, struct gsc_err *err)
 {
-	struct gsc_err e;
-	int rc = 0, src;
-	size_t nc = blob_contour_size(c), nd = blob_desc_size(d);
+	memset(r, 0, sizeof *r);
+	/* dim and form too: a ring descriptor can pool to the length of a
+	 * two-sided one, and would then pass the pooled-length check. */
+	if (d->kind != params->kind || d->form != params->form ||
+	    d->dim != gsc_desc_opts_dim(params) ||
+	    (params->n_points && d->n != params->n_points) ||
+	    gsc_desc_pool_dim(d) != gsc_desc_opts_pool_dim(params))
+		return gsc_err_set(err, GSC_EPARAM,
+				   "descriptor does not match the store's parameters");
 	size_t pd = gsc_desc_pool_dim(d);
-	if (pd != ix->pooled_dim)
-		return ix_fail(ix, GSC_EPARAM, "%s: descriptor of another kind", name);
-	unsigned char *bc = malloc(nc), *bd = malloc(nd), *bp = malloc(4 * pd);
+	r->np = 4 * pd;
+	r->pooled = malloc(r->np);
 	float *pool = malloc(pd * sizeof *pool);
-	sqlite3_stmt *st = NULL;
-	if (!bc || !bd || !bp || !pool) {
-		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
-		goto out;
+	int rc = 0;
+	if (!r->pooled || !pool || blob_contour_pack(c, &r->contour, &r->nc) ||
+	    blob_desc_pack(d, &r->desc, &r->nd))
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	else {
+		/* Pooled from the descriptor as stored (the compact layout
+		 * rounds its first part), so that the prefilter and the rerank
+		 * see one descriptor. */
+		struct gsc_desc *back = NULL;
+		if (!(rc = blob_desc_decode(r->desc, r->nd, &back, err)) &&
+		    !(rc = gsc_desc_pool(back, pool, err)))
+			blob_floats_encode(pool, pd, r->pooled);
+		gsc_desc_free(back);
 	}
-	if ((rc = gsc_desc_pool(d, pool, &e))) {
-		ix_fail(ix, rc, "%s: %s", name, e.msg);
-		goto out;
-	}
-	blob_contour_encode(c, bc);
-	blob_desc_encode(d, bd);
-	blob_floats_encode(pool, pd, bp);
+	free(pool);
+	if (rc)
+		ix_row_free(r);
+	return rc;
+}
+
+void
+ix_row_free(struct ix_row *r)
+{
+	free(r->contour);
+	free(r->desc);
+	free(r->pooled);
+	memset(r, 0, sizeof *r);
+}
+
+int
+ix_row_put(struct gsc_index *ix, const char *name, const char *path,
+	   const char *label, const uint8_t hash[16], const struct ix_row *r)
+{
+	int src, rc = 0;
+	if (r->np != 4 * ix->pooled_dim)
+		return ix_fail(ix, GSC_EPARAM, "%s: descriptor of another kind", name);
 	if (!ix->put_stmt)
 		src = sqlite3_prepare_v2(ix->db,
 				 "INSERT INTO shape(name, path, label, hash, contour, desc, pooled, added)"
@@ -980,31 +1007,42 @@ store_write(struct gsc_index *ix, const char *name, const char *path,
 				 -1, &ix->put_stmt, NULL);
 	else
 		src = SQLITE_OK;
-	st = ix->put_stmt;
+	sqlite3_stmt *st = ix->put_stmt;
 	if (src == SQLITE_OK) {
 		sqlite3_bind_text(st, 1, name, -1, SQLITE_STATIC);
 		sqlite3_bind_text(st, 2, path ? path : name, -1, SQLITE_STATIC);
 		if (label)
 			sqlite3_bind_text(st, 3, label, -1, SQLITE_STATIC);
 		sqlite3_bind_blob(st, 4, hash, 16, SQLITE_STATIC);
-		sqlite3_bind_blob(st, 5, bc, (int)nc, SQLITE_STATIC);
-		sqlite3_bind_blob(st, 6, bd, (int)nd, SQLITE_STATIC);
-		sqlite3_bind_blob(st, 7, bp, (int)(4 * pd), SQLITE_STATIC);
+		sqlite3_bind_blob(st, 5, r->contour, (int)r->nc, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 6, r->desc, (int)r->nd, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 7, r->pooled, (int)r->np, SQLITE_STATIC);
 		sqlite3_bind_int64(st, 8, (sqlite3_int64)time(NULL));
 		src = sqlite3_step(st);
 		src = src == SQLITE_DONE ? SQLITE_OK : src;
-	}
-	if (src != SQLITE_OK)
-		rc = ix_sqlite(ix, src, "cannot store a shape");
-out:
-	if (st) {
 		sqlite3_reset(st);
 		sqlite3_clear_bindings(st);
 	}
-	free(bc);
-	free(bd);
-	free(bp);
-	free(pool);
+	if (src != SQLITE_OK)
+		rc = ix_sqlite(ix, src, "cannot store a shape");
+	else
+		store_changed(ix);
+	return rc;
+}
+
+/* Writes one shape row (insert or replace by name). */
+static int
+store_write(struct gsc_index *ix, const char *name, const char *path,
+	    const char *label, const uint8_t hash[16],
+	    const struct gsc_contour *c, const struct gsc_desc *d)
+{
+	struct gsc_err e;
+	struct ix_row r;
+	int rc = ix_row_encode(&ix->params, c, d, &r, &e);
+	if (rc)
+		return ix_fail(ix, rc, "%s: %s", name, e.msg);
+	rc = ix_row_put(ix, name, path, label, hash, &r);
+	ix_row_free(&r);
 	return rc;
 }
 
@@ -1013,21 +1051,10 @@ gsc_index_put(struct gsc_index *ix, const char *name, const char *path,
 	      const char *label, const uint8_t hash[16],
 	      const struct gsc_contour *c, const struct gsc_desc *d)
 {
-	/* dim and form too: a ring descriptor can pool to the length of a
-	 * two-sided one, and would then pass the pooled-length check. */
-	size_t dim = gsc_desc_opts_dim(&ix->params);
-	if (d->kind != ix->params.kind || d->form != ix->params.form ||
-	    d->dim != dim ||
-	    (ix->params.n_points && d->n != ix->params.n_points))
-		return ix_fail(ix, GSC_EPARAM,
-			       "%s: descriptor does not match the store's parameters",
-			       name);
 	int own, rc = store_tx_begin(ix, &own);
 	if (rc)
 		return rc;
 	rc = store_write(ix, name, path, label, hash, c, d);
-	if (!rc)
-		store_changed(ix);
 	return store_tx_end(ix, own, rc);
 }
 

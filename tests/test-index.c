@@ -16,6 +16,7 @@
 #include <time.h>
 #include <unistd.h>
 #include <xxhash.h>
+#include <zlib.h>
 
 #include "fixture.h"
 #include "gsc-query.h"
@@ -184,6 +185,33 @@ desc_same(const struct gsc_desc *got, const struct gsc_desc *want)
 	return 1;
 }
 
+/* d as a store gives it back (the compact layout rounds the part before
+ * the shape contexts to 16 bits); d is freed. */
+static struct gsc_desc *
+desc_stored(struct gsc_desc *d)
+{
+	unsigned char *b = NULL;
+	size_t len = 0;
+	struct gsc_desc *back = NULL;
+	struct gsc_err e;
+	require(blob_desc_pack(d, &b, &len) == 0);
+	require(blob_desc_decode(b, len, &back, &e) == 0);
+	free(b);
+	gsc_desc_free(d);
+	return back;
+}
+
+/* The bytes a store writes for d. */
+static size_t
+desc_stored_bytes(const struct gsc_desc *d)
+{
+	unsigned char *b = NULL;
+	size_t len = 0;
+	require(blob_desc_pack(d, &b, &len) == 0);
+	free(b);
+	return len;
+}
+
 /* The generated collection: every shape of the generator in three
  * placements, rendered, traced and described with the defaults. */
 struct shp {
@@ -217,7 +245,7 @@ shapes_make(void)
 			snprintf(s->label, sizeof s->label, "%s", names[k]);
 			set_hash(s->hash, n_shapes, 0);
 			s->c = fixture_shape(names[k], rot[v], scale[v], 255.5, 255.5, 0, NULL);
-			s->d = fixture_desc(s->c, &defaults);
+			s->d = desc_stored(fixture_desc(s->c, &defaults));
 			n_shapes++;
 		}
 }
@@ -247,6 +275,187 @@ shape_count(struct gsc_index *ix)
 	struct gsc_index_info in;
 	require(gsc_index_info(ix, &in) == 0);
 	return in.shapes;
+}
+
+/* ---- ingest: folders into the store (gsc_ingest_plan, gsc_index_ingest) - */
+
+/* A P5 image of the polygon of shape name, rotated by rot degrees. */
+static void
+pgm_write(const char *path, const char *name, double rot)
+{
+	struct gsc_shapegen_opts so;
+	struct gsc_contour *pg = NULL;
+	struct gsc_mask *m = NULL;
+	struct gsc_err e;
+	gsc_shapegen_opts_init(&so);
+	so.rotation = rot;
+	require(gsc_shapegen_polygon(name, &so, &pg, &e) == 0);
+	require(gsc_shapegen_render(pg, 256, 256, &m, &e) == 0);
+	FILE *f = fopen(path, "wb");
+	require(f);
+	fprintf(f, "P5\n%zu %zu\n255\n", m->w, m->h);
+	for (size_t i = 0; i < m->w * m->h; i++)
+		fputc(m->px[i] ? 0 : 255, f);
+	require(fclose(f) == 0);
+	gsc_mask_free(m);
+	gsc_contour_free(pg);
+}
+
+struct ingest_seen {
+	size_t warnings, calls;
+	char last[1024];
+	size_t stop_at; /* progress returns 1 once done >= stop_at (0: never) */
+};
+
+static void
+ingest_warned(const char *msg, void *ctx)
+{
+	struct ingest_seen *s = ctx;
+	s->warnings++;
+	snprintf(s->last, sizeof s->last, "%s", msg);
+}
+
+static int
+ingest_progress(size_t done, size_t total, void *ctx)
+{
+	struct ingest_seen *s = ctx;
+	s->calls++;
+	require(done <= total);
+	return s->stop_at && done >= s->stop_at;
+}
+
+static void
+test_ingest(void)
+{
+	char dir[4096], sub[4096], buf[4096], db[4096], lab[4096];
+	snprintf(dir, sizeof dir, "%.1800s/ingest", tmp_dir);
+	snprintf(sub, sizeof sub, "%.1800s/sub", dir);
+	require(mkdir(dir, 0700) == 0 && mkdir(sub, 0700) == 0);
+	const char *const *names = gsc_shapegen_names();
+	size_t nfiles = 0;
+	/* 70 images: more than one batch of 64, so that a stop lands between
+	 * batches; some under sub/, named sub/NAME. */
+	for (size_t k = 0; names[k] && nfiles < 70; k++)
+		for (int v = 0; v < 5 && nfiles < 70; v++, nfiles++) {
+			snprintf(buf, sizeof buf, "%.1800s/%.60s-%d.pgm", v < 3 ? dir : sub, names[k], v);
+			pgm_write(buf, names[k], 0.4 * v);
+		}
+	snprintf(buf, sizeof buf, "%.1800s/notes.txt", dir);
+	file_write(buf, "not an image\n", 13);
+	snprintf(buf, sizeof buf, "%.1800s/broken.png", dir);
+	file_write(buf, "\x89PNG\r\n\x1a\n", 8);
+	snprintf(buf, sizeof buf, "%.1800s/loop", sub);
+	require(symlink(dir, buf) == 0);
+	snprintf(lab, sizeof lab, "%.1800s/labels.tsv", tmp_dir);
+	/* Labels: a base name, a path under the folder, and a file named
+	 * twice (the first line wins). */
+	char lt[512];
+	snprintf(lt, sizeof lt, "file\tclass\n%s-0.pgm\tfirst\n%s-0.pgm\tsecond\nsub/%.60s-3.pgm\tdeep\n",
+		 names[0], names[0], names[0]);
+	file_write(lab, lt, strlen(lt));
+
+	struct ingest_seen seen = {0};
+	struct gsc_ingest_opts io = {.labels = lab, .jobs = 2, .warn = ingest_warned,
+				     .progress = ingest_progress, .ctx = &seen};
+	gsc_load_opts_init(&io.load);
+	struct gsc_ingest *in = NULL;
+	struct gsc_err e;
+	char *paths[1] = {dir};
+	require(gsc_ingest_plan(paths, 1, &io, &in, &e) == 0);
+	/* 70 images and broken.png; notes.txt ignored; the loop skipped. */
+	assert_eq(gsc_ingest_count(in), nfiles + 1);
+	assert_eq(gsc_ingest_skipped(in), 1);
+	assert_eq(seen.warnings, 1);
+	check(strstr(seen.last, "loop: a symbolic link back to a folder above it (skipped)") != NULL);
+
+	/* A stop after the first batch keeps it; the rerun resumes. */
+	tpath(db, "ingest.db");
+	struct gsc_index *ix = open_ok(db, GSC_INDEX_CREATE, NULL);
+	struct gsc_ingest_stats st;
+	seen.stop_at = 1;
+	assert_eq(gsc_index_ingest(ix, in, &st), GSC_EINTR);
+	/* broken.png sorts among the first batch: 63 stored, 1 failed. */
+	size_t first = st.added;
+	assert_eq(st.added + st.failed, 64);
+	assert_eq(st.failed, 1);
+	char want[64];
+	snprintf(want, sizeof want, "interrupted: %zu shapes stored", first);
+	check(strstr(gsc_index_errmsg(ix), want) != NULL);
+	assert_eq(shape_count(ix), first);
+	seen.stop_at = 0;
+	seen.warnings = 0;
+	require(gsc_index_ingest(ix, in, &st) == 0);
+	assert_eq(st.same, first);
+	assert_eq(st.added, nfiles - first);
+	assert_eq(st.failed, 1); /* broken.png again */
+	assert_eq(seen.warnings, 1);
+	check(strstr(seen.last, "broken.png") != NULL);
+	assert_eq(shape_count(ix), nfiles);
+	/* Names, paths and labels. */
+	struct gsc_index_shape *sh = NULL;
+	snprintf(buf, sizeof buf, "%.60s-0.pgm", names[0]);
+	require(gsc_index_get(ix, buf, GSC_GET_DESC, &sh) == 0);
+	check(sh->label && !strcmp(sh->label, "first"));
+	check(sh->desc && sh->desc->n > 0);
+	gsc_index_shape_free(sh);
+	snprintf(buf, sizeof buf, "sub/%.60s-3.pgm", names[0]);
+	require(gsc_index_get(ix, buf, 0, &sh) == 0);
+	check(sh->label && !strcmp(sh->label, "deep"));
+	gsc_index_shape_free(sh);
+	/* The rows equal what gsc_index_put stores for the same file: the
+	 * workers' encoding is the store's. */
+	snprintf(buf, sizeof buf, "%.1800s/%.60s-1.pgm", dir, names[1]);
+	struct gsc_contour *c = NULL;
+	struct gsc_desc *d = NULL, *back = NULL;
+	struct gsc_desc_opts p;
+	gsc_index_params(ix, &p);
+	require(gsc_contour_load(buf, NULL, &c, &e) == 0);
+	require(gsc_desc_compute(c, &p, &d, &e) == 0);
+	d = desc_stored(d);
+	snprintf(buf, sizeof buf, "%.60s-1.pgm", names[1]);
+	require(gsc_index_get(ix, buf, GSC_GET_DESC, &sh) == 0);
+	back = sh->desc;
+	check(back->n == d->n && back->dim == d->dim &&
+	       !memcmp(back->v, d->v, d->n * d->dim * sizeof *d->v));
+	gsc_index_shape_free(sh);
+	gsc_contour_free(c);
+	gsc_desc_free(d);
+	gsc_ingest_free(in);
+
+	/* An unchanged folder: nothing computed; a changed file: rewritten. */
+	snprintf(buf, sizeof buf, "%.1800s/%.60s-2.pgm", dir, names[2]);
+	pgm_write(buf, names[2], 1.3);
+	require(gsc_ingest_plan(paths, 1, &io, &in, &e) == 0);
+	require(gsc_index_ingest(ix, in, &st) == 0);
+	assert_eq(st.changed, 1);
+	assert_eq(st.added, 0);
+	assert_eq(st.same, nfiles - 1);
+	gsc_ingest_free(in);
+	gsc_index_close(ix);
+
+	/* Two different files of one name are refused before any store is
+	 * touched; the same file given twice is one. */
+	char top[4096], other[4096];
+	snprintf(top, sizeof top, "%.1800s/%.60s-0.pgm", dir, names[1]);
+	snprintf(other, sizeof other, "%.1800s/%.60s-0.pgm", tmp_dir, names[1]);
+	pgm_write(other, names[1], 5);
+	char *dup[2] = {top, other};
+	assert_eq(gsc_ingest_plan(dup, 2, &io, &in, &e), GSC_EINVAL);
+	check(strstr(e.msg, "two inputs are both named") && strstr(e.msg, other));
+	check(in == NULL);
+	dup[1] = top;
+	require(gsc_ingest_plan(dup, 2, &io, &in, &e) == 0);
+	assert_eq(gsc_ingest_count(in), 1);
+	gsc_ingest_free(in);
+	unlink(other);
+	/* A bad labels file names its line. */
+	file_write(lab, "file\tclass\nno tab here\n", 23);
+	assert_eq(gsc_ingest_plan(paths, 1, &io, &in, &e), GSC_EFORMAT);
+	check(strstr(e.msg, "labels.tsv:2: expected file<TAB>class") != NULL);
+	char cmd[4200];
+	snprintf(cmd, sizeof cmd, "rm -rf '%s'", dir);
+	require(system(cmd) == 0);
+	unlink(lab);
 }
 
 /* ---- 1. BLOB layouts ---------------------------------------------------- */
@@ -363,6 +572,207 @@ test_blob_v2(void)
 	assert_eq(b1[4], 1);
 	free(b);
 	free(c);
+}
+
+/* ---- compact layouts: descriptor version 3, contour version 2 ----------- */
+
+static void
+put_f32(unsigned char *p, float f)
+{
+	uint32_t v;
+	memcpy(&v, &f, 4);
+	put_u32(p, v);
+}
+
+static void
+test_blob_compact(void)
+{
+	/* The default descriptor of a traced shape: version 3; its histograms
+	 * bit for bit, the first part within half a step; stored again, the
+	 * same bytes. */
+	struct gsc_contour *c = fixture_shape("heart", 20, 1.0, 255.5, 255.5, 0.5, NULL);
+	struct gsc_desc *d = fixture_desc(c, &defaults);
+	unsigned char *b = NULL, *b2 = NULL;
+	size_t len = 0, len2 = 0;
+	require(blob_desc_pack(d, &b, &len) == 0);
+	assert_eq(b[4] | b[5] << 8, 3);
+	check(len < blob_desc_size(d) / 4);
+	struct gsc_desc *back = NULL;
+	require(dec_desc(b, len, &back) == 0);
+	float step;
+	memcpy(&step, b + 32, 4);
+	int ex;
+	check(frexpf(step, &ex) == 0.5f);
+	size_t sc0 = d->split, worst_sc = 0;
+	float worst = 0;
+	for (size_t i = 0; i < d->n; i++)
+		for (size_t j = 0; j < d->dim; j++) {
+			float a = d->v[i * d->dim + j], g = back->v[i * d->dim + j];
+			if (j < sc0)
+				worst = fmaxf(worst, fabsf(a - g));
+			else
+				worst_sc += a != g;
+		}
+	assert_eq(worst_sc, 0);
+	check(worst <= step / 2);
+	check(desc_same(back, back)); /* fields consistent */
+	assert_eq(back->n, d->n);
+	check(!memcmp(back->s, d->s, d->n * sizeof *d->s));
+	require(blob_desc_pack(back, &b2, &len2) == 0);
+	check(len2 == len && !memcmp(b, b2, len));
+	free(b2);
+
+	/* Damage inside the packed rows, a truncation and a step that is no
+	 * power of two are refused. */
+	struct gsc_desc *got = NULL;
+	unsigned char *bad = malloc(len);
+	require(bad);
+	memcpy(bad, b, len);
+	bad[len - 5] ^= 0x5a;
+	assert_eq(dec_desc(bad, len, &got), GSC_EFORMAT);
+	check(got == NULL);
+	assert_eq(dec_desc(b, len - 1, &got), GSC_EFORMAT);
+	memcpy(bad, b, len);
+	put_f32(bad + 32, 0.3f);
+	assert_eq(dec_desc(bad, len, &got), GSC_EFORMAT);
+	memcpy(bad, b, len);
+	put_u32(bad + 28, 3); /* an unknown flag */
+	assert_eq(dec_desc(bad, len, &got), GSC_EFORMAT);
+	free(bad);
+	free(b);
+	gsc_desc_free(back);
+
+	/* A histogram that is not a count over points: the float layout. */
+	d->v[d->split + 7] = 0.123f;
+	require(blob_desc_pack(d, &b, &len) == 0);
+	assert_eq(b[4] | b[5] << 8, 2);
+	assert_eq(len, blob_desc_size(d));
+	free(b);
+	gsc_desc_free(d);
+
+	/* gsc alone has no histograms: version 1, as before. */
+	struct gsc_desc_opts og = defaults;
+	og.kind = GSC_DESC_GSC;
+	d = fixture_desc(c, &og);
+	require(blob_desc_pack(d, &b, &len) == 0);
+	assert_eq(b[4] | b[5] << 8, 1);
+	assert_eq(len, blob_desc_size(d));
+	free(b);
+	gsc_desc_free(d);
+
+	/* sc alone (chi-squared, plain histograms): version 3, exact. */
+	struct gsc_desc_opts os = defaults;
+	os.kind = GSC_DESC_SC;
+	d = fixture_desc(c, &os);
+	require(blob_desc_pack(d, &b, &len) == 0);
+	assert_eq(b[4] | b[5] << 8, 3);
+	require(dec_desc(b, len, &back) == 0);
+	check(!memcmp(back->v, d->v, d->n * d->dim * sizeof *d->v));
+	free(b);
+	gsc_desc_free(back);
+	gsc_desc_free(d);
+
+	/* The layout by hand: sc, n = 16, dim = 60, every point's histogram
+	 * 3 points in bin 0 and 1 in bin 59. */
+	{
+		enum { N = 16 };
+		unsigned char raw[N * 61];
+		memset(raw, 0, sizeof raw);
+		for (int i = 0; i < N; i++) {
+			raw[61 * i] = 4;
+			raw[61 * i + 1] = 3;
+			raw[61 * i + 60] = 1;
+		}
+		uLongf pk = compressBound(sizeof raw);
+		unsigned char hb[40 + 12 * N + 1024];
+		require(pk <= 1024);
+		require(compress2(hb + 40 + 12 * N, &pk, raw, sizeof raw, 6) == Z_OK);
+		memcpy(hb, "GSD1", 4);
+		hb[4] = 3;
+		hb[5] = 0;
+		hb[6] = GSC_DESC_SC;
+		hb[7] = 0;
+		put_u32(hb + 8, N);
+		put_u32(hb + 12, 60);
+		double per = 64;
+		memcpy(hb + 16, &per, 8);
+		put_u32(hb + 24, 0);
+		put_u32(hb + 28, 0);
+		put_f32(hb + 32, 1);
+		put_u32(hb + 36, (uint32_t)pk);
+		for (int i = 0; i < N; i++) {
+			double a = 2 * M_PI * i / N;
+			put_f32(hb + 40 + 8 * i, (float)(10 * cos(a)));
+			put_f32(hb + 44 + 8 * i, (float)(10 * sin(a)));
+			put_f32(hb + 40 + 8 * N + 4 * i, (float)i / N);
+		}
+		size_t hl = 40 + 12 * N + pk;
+		struct gsc_desc *h = NULL;
+		assert_eq(dec_desc(hb, hl, &h), 0);
+		if (h) {
+			assert_eq(h->kind, GSC_DESC_SC);
+			assert_eq(h->n, N);
+			check(h->v[0] == 0.75f && h->v[59] == 0.25f && h->v[1] == 0);
+			check(h->v[60 * 7] == 0.75f);
+			gsc_desc_free(h);
+		}
+		/* Counts that disagree with their sum are damage. */
+		raw[61 * 5] = 5;
+		pk = compressBound(sizeof raw);
+		require(compress2(hb + 40 + 12 * N, &pk, raw, sizeof raw, 6) == Z_OK);
+		put_u32(hb + 36, (uint32_t)pk);
+		assert_eq(dec_desc(hb, 40 + 12 * N + pk, &h), GSC_EFORMAT);
+	}
+
+	/* Contour version 2: a traced boundary (unit steps) exactly; one with
+	 * a longer step stays version 1. */
+	unsigned char *cb = NULL;
+	size_t cl = 0;
+	require(blob_contour_pack(c, &cb, &cl) == 0);
+	assert_eq(cb[4] | cb[5] << 8, 2);
+	check(cl < blob_contour_size(c) / 4);
+	struct gsc_contour *gc = NULL;
+	require(dec_contour(cb, cl, &gc) == 0);
+	assert_eq(gc->n, c->n);
+	size_t diff = 0;
+	for (size_t i = 0; i < c->n; i++)
+		diff += gc->p[i].x != c->p[i].x || gc->p[i].y != c->p[i].y;
+	assert_eq(diff, 0);
+	gsc_contour_free(gc);
+	/* A step byte out of range (9) is damage. */
+	{
+		unsigned char st[3] = {4, 9, 1};
+		uLongf pk = compressBound(3);
+		unsigned char hb[24 + 64];
+		require(compress2(hb + 24, &pk, st, 3, 6) == Z_OK);
+		memcpy(hb, "GSC1", 4);
+		hb[4] = 2;
+		hb[5] = hb[6] = hb[7] = 0;
+		put_u32(hb + 8, 4);
+		put_f32(hb + 12, 5);
+		put_f32(hb + 16, 5);
+		put_u32(hb + 20, (uint32_t)pk);
+		assert_eq(dec_contour(hb, 24 + pk, &gc), GSC_EFORMAT);
+		st[1] = 8;
+		pk = compressBound(3);
+		require(compress2(hb + 24, &pk, st, 3, 6) == Z_OK);
+		put_u32(hb + 20, (uint32_t)pk);
+		assert_eq(dec_contour(hb, 24 + pk, &gc), 0);
+		if (gc) {
+			/* Step 3 (dx + 1) + (dy + 1): 4 stays, 8 is (+1, +1),
+			 * 1 is (-1, 0). */
+			check(gc->p[1].x == 5 && gc->p[1].y == 5);
+			check(gc->p[2].x == 6 && gc->p[2].y == 6);
+			check(gc->p[3].x == 5 && gc->p[3].y == 6);
+			gsc_contour_free(gc);
+		}
+	}
+	free(cb);
+	c->p[3].x += 2;
+	require(blob_contour_pack(c, &cb, &cl) == 0);
+	assert_eq(cb[4] | cb[5] << 8, 1);
+	free(cb);
+	gsc_contour_free(c);
 }
 
 static void
@@ -616,7 +1026,7 @@ test_store(void)
 	so.n = 500;
 	so.rotation = 0.3;
 	require(gsc_shapegen_polygon("heart", &so, &poly.c, &e) == 0);
-	poly.d = fixture_desc(poly.c, &defaults);
+	poly.d = desc_stored(fixture_desc(poly.c, &defaults));
 	set_hash(poly.hash, 99, 5);
 	assert_eq(put_shape(ix, &poly, poly.label), 0);
 	require(gsc_index_info(ix, &in) == 0);
@@ -675,8 +1085,8 @@ test_store(void)
 	assert_eq(in.pooled_dim, gsc_desc_pool_dim(shapes[0].d));
 	int64_t dbytes = 0;
 	for (size_t i = 0; i < 8; i++)
-		dbytes += (int64_t)blob_desc_size(shapes[i].d);
-	dbytes += (int64_t)blob_desc_size(poly.d);
+		dbytes += (int64_t)desc_stored_bytes(shapes[i].d);
+	dbytes += (int64_t)desc_stored_bytes(poly.d);
 	assert_eq(in.desc_bytes, dbytes);
 	check(in.db_bytes > dbytes);
 	assert_eq(in.prefilter_bytes, 0);
@@ -1044,7 +1454,7 @@ test_rebuild(void)
 		check(!memcmp(g->hash, s->hash, 16));
 		/* The traced contours have integer coordinates, so the stored
 		 * copy is exact and the rebuilt descriptor is reproducible. */
-		struct gsc_desc *want = fixture_desc(s->c, &o6);
+		struct gsc_desc *want = desc_stored(fixture_desc(s->c, &o6));
 		check(desc_same(g->desc, want));
 		gsc_desc_free(want);
 		gsc_index_shape_free(g);
@@ -2468,6 +2878,7 @@ main(int argc, char **argv)
 	gsc_desc_opts_init(&defaults);
 	test_blobs();
 	test_blob_v2();
+	test_blob_compact();
 	shapes_make();
 	require(n_shapes >= 30);
 	test_hash_file();
@@ -2485,6 +2896,7 @@ main(int argc, char **argv)
 	test_damaged_rows();
 	test_snapshot();
 	test_readonly();
+	test_ingest();
 
 	for (size_t i = 0; i < n_shapes; i++) {
 		gsc_contour_free(shapes[i].c);
