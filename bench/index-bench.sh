@@ -7,6 +7,7 @@
 # one and peak memory (query-bench).  The neighbour graph is timed apart
 # (gsc-index graph after a build without it).
 # Usage: index-bench.sh BUILD_DIR SRC_DIR N [WORK_DIR] [QUERIES]
+# Environment: REPS (interleaved build runs, 3), GRAPH=0 (no graph).
 set -eu
 B=${1:?build dir}
 SRC=${2:?source folder with labels.tsv}
@@ -40,8 +41,10 @@ done | sort -n -k1,1 -k2,2 | awk '
 db="$W/s-$N-j2.db"
 bytes=$(($(stat -c %s "$db") + $(stat -c %s "$db.flann" 2>/dev/null || echo 0)))
 awk -v b="$bytes" -v n="$N" 'BEGIN { printf "store: %.0f bytes a shape (database and prefilter)\n", b / n }'
-db="$W/s-$N-j2.db"
-"$B/cli/gsc-index" graph --db "$db" 2>&1 | sed 's/^gsc-index: //'
+# GRAPH=0 skips the neighbour graph (a query a shape: hours at 100,000).
+if [ "${GRAPH:-1}" != 0 ]; then
+	"$B/cli/gsc-index" graph --db "$db" 2>&1 | sed 's/^gsc-index: //'
+fi
 "$B/cli/gsc-index" info --db "$db" | sed -n 's/^on disk *//p'
 "$B/bench/query-bench" "$db" "$NQ" 20,40,80,160,200,320,640
 rm -f "$W/s-$N-j1.db"*
