@@ -200,6 +200,7 @@ enum {
 	OPT_NBINS,
 	OPT_FORM,
 	OPT_SC_DIST,
+	OPT_SC_NODES,
 	OPT_MATCHING,
 	OPT_ANCHORS,
 	OPT_C1,
@@ -236,6 +237,7 @@ const struct option cli_shape_longopts[] = {
 	{"nbins", required_argument, NULL, OPT_NBINS},
 	{"form", required_argument, NULL, OPT_FORM},
 	{"sc-distance", required_argument, NULL, OPT_SC_DIST},
+	{"sc-nodes", required_argument, NULL, OPT_SC_NODES},
 	{"matching", required_argument, NULL, OPT_MATCHING},
 	{"anchors", required_argument, NULL, OPT_ANCHORS},
 	{"c1", required_argument, NULL, OPT_C1},
@@ -446,6 +448,8 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 			return cli_bad(prog, "sc-distance", arg, "euclid, inner or both");
 		o->sc_dist_given = 1;
 		return 0;
+	case OPT_SC_NODES:
+		return cli_opt_count(prog, "sc-nodes", arg, 8, 256, &d->inner_nodes);
 	case OPT_MATCHING:
 		if (!strcmp(arg, "best"))
 			m->matching = GSC_MATCHING_BEST;
@@ -575,6 +579,8 @@ cli_shape_help(FILE *f)
 		"  --sc-distance euclid|inner|both  shape context over Euclidean\n"
 		"                            or inner distances and angles, or both\n"
 		"                            side by side (%s; euclid with --descriptor sc)\n"
+		"  --sc-nodes N              inner distances among at most N of the\n"
+		"                            points, 8..256 (%zu)\n"
 		"Matching options:\n"
 		"  --matching M              best, anchor (section 3.2), hungarian\n"
 		"                            (one-to-one) or dp (order-preserving) (%s)\n"
@@ -597,6 +603,7 @@ cli_shape_help(FILE *f)
 		d.bins == GSC_BINS_EXP ? "exp" : "repeat", d.n_bins,
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
 		d.sc_dist == GSC_SC_INNER ? "inner" : d.sc_dist == GSC_SC_BOTH ? "both" : "euclid",
+		d.inner_nodes,
 		m.matching == GSC_MATCHING_BEST ? "best"
 		: m.matching == GSC_MATCHING_ANCHOR ? "anchor"
 		: m.matching == GSC_MATCHING_HUNGARIAN ? "hungarian" : "dp", m.anchors,

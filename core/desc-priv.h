@@ -21,9 +21,10 @@ void desc_bin_edges(const struct gsc_desc_opts *o, double *edge);
 
 /* Shape context of the n points p (a closed polygon): 60 floats per point
  * into v, rows stride floats apart; square-rooted if hellinger; with inner
- * distances and angles if inner (see sc.c). */
+ * distances and angles if inner, among at most nodes of the points (see
+ * sc.c). */
 int sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
-	       int hellinger, int inner, struct gsc_err *err);
+	       int hellinger, int inner, size_t nodes, struct gsc_err *err);
 #define SC_NR 5
 #define SC_NT 12
 #define SC_DIM (SC_NR * SC_NT)

@@ -48,6 +48,12 @@ gsc_desc_opts_init(struct gsc_desc_opts *o)
 	 * one (README, "Choices": Kimia-216 2263 -> 2274, the articulated set
 	 * 154 -> 159 of 160). */
 	o->sc_dist = GSC_SC_BOTH;
+	/* Inner distances among 64 of the 100 points instead of all of them:
+	 * a quarter of the work (visibility and Floyd-Warshall are cubic),
+	 * Kimia-99 971 -> 972, Kimia-216 2273 -> 2270, articulated 159 -> 159
+	 * of 160 at 0.966 within 5% either way; 50 nodes lose the human's
+	 * limbs (0.98 -> 0.88 within 5%).  README, "Choices". */
+	o->inner_nodes = 64;
 }
 
 void
@@ -119,6 +125,10 @@ gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
 	if (o->sc_dist > GSC_SC_BOTH)
 		return gsc_err_set(err, GSC_ERANGE, "unknown shape-context distance %d",
 				   (int)o->sc_dist);
+	if (o->inner_nodes < 8 || o->inner_nodes > 256)
+		return gsc_err_set(err, GSC_ERANGE,
+				   "inner-distance nodes = %zu out of range (8..256)",
+				   o->inner_nodes);
 	if (o->n_bins < 1 || o->n_bins > 32)
 		return gsc_err_set(err, GSC_ERANGE,
 				   "bins = %zu out of range (1..32)", o->n_bins);
@@ -462,12 +472,12 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		size_t off = o->kind == GSC_DESC_GSCSC ? d->split : 0;
 		int hell = o->kind == GSC_DESC_GSCSC;
 		if (o->sc_dist != GSC_SC_INNER &&
-		    (rc = sc_compute(d->p, n, d->v + off, d->dim, hell, 0, err)))
+		    (rc = sc_compute(d->p, n, d->v + off, d->dim, hell, 0, 0, err)))
 			goto out;
 		if (o->sc_dist != GSC_SC_EUCLID &&
 		    (rc = sc_compute(d->p, n,
 				     d->v + off + (o->sc_dist == GSC_SC_BOTH ? SC_DIM : 0),
-				     d->dim, hell, 1, err)))
+				     d->dim, hell, 1, o->inner_nodes, err)))
 			goto out;
 		if (o->kind == GSC_DESC_SC)
 			goto out;
@@ -691,6 +701,9 @@ gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf, size_t cap)
 	    (o->kind == GSC_DESC_SC || o->kind == GSC_DESC_GSCSC))
 		len += snprintf(buf + len, cap - (size_t)len, " scdist=%s",
 				desc_scdist_names[o->sc_dist]);
+	if (len >= 0 && (size_t)len < cap && o->inner_nodes != 256 && o->sc_dist != GSC_SC_EUCLID &&
+	    (o->kind == GSC_DESC_SC || o->kind == GSC_DESC_GSCSC))
+		len += snprintf(buf + len, cap - (size_t)len, " scnodes=%zu", o->inner_nodes);
 	return len < 0 ? 0 : (size_t)len;
 }
 
@@ -755,6 +768,7 @@ desc_opts_v1(struct gsc_desc_opts *o)
 	o->bins = GSC_BINS_EXP;
 	o->n_bins = 8;
 	o->form = GSC_FORM_TWOSIDED;
+	o->inner_nodes = 256;
 }
 
 int
@@ -772,6 +786,7 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 		static const char *const keys[] = {
 			"kind", "points", "w", "signal", "unit", "clip", "threshold",
 			"cprime", "tau", "clip_pos", "bins", "nbins", "form", "scdist",
+			"scnodes",
 		};
 		char *v = strchr(kv, '=');
 		if (!v)
@@ -841,6 +856,10 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 		case 13:
 			bad = (e = desc_enum(v, desc_scdist_names, 3)) < 0;
 			o->sc_dist = (enum gsc_sc_dist)e;
+			break;
+		case 14:
+			bad = desc_uint(v, 256, &u);
+			o->inner_nodes = (size_t)u;
 			break;
 		}
 		if (bad)

@@ -72,6 +72,10 @@ struct gsc_desc_opts {
 	size_t n_bins;        /* bins per side, 1..32 */
 	enum gsc_form form;
 	enum gsc_sc_dist sc_dist;
+	size_t inner_nodes; /* the inner distances run among at most this
+			     * many contour points, every (n / nodes)-th,
+			     * each point standing for its nearest node
+			     * (8..256; sc.c) */
 };
 
 /* The ranges gsc_desc_opts_check enforces.  The matching is quadratic in

@@ -212,23 +212,24 @@ sc_inner(const struct gsc_point *p, size_t n, size_t ns, float *dist, int32_t *v
 	sc_floyd(n, ns, dist, via);
 }
 
-/* The inner distances are computed among at most SC_INNER_NODES points:
- * with more (--points 0 keeps every boundary pixel), among every
- * (n / SC_INNER_NODES)-th point, each point standing for its nearest node
- * along the contour, so that the cost stays O(nodes^3 + n^2) (about 30 ms
- * at 256 nodes) instead of O(n^3). */
-#define SC_INNER_NODES 256
-
+/* The inner distances are computed among at most nodes points (the
+ * descriptor option inner_nodes, 50 by default, 256 in the first version):
+ * with more points, among every (n / nodes)-th, each point standing for its
+ * nearest node along the contour, so that the cost is O(nodes^3 + n^2)
+ * instead of O(n^3): at 100 points, 50 nodes cost an eighth of 100.  Two
+ * points whose nodes see each other are taken to see each other too (their
+ * Euclidean distance and direction, so that a convex shape's inner shape
+ * context is its Euclidean one); otherwise the path between their nodes. */
 int
 sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
-	   int hellinger, int inner, struct gsc_err *err)
+	   int hellinger, int inner, size_t nodes, struct gsc_err *err)
 {
 	float *dist = NULL;
 	int32_t *via = NULL;
 	uint32_t *node = NULL;
 	struct gsc_point *q = NULL;
 	double *soa = NULL;
-	size_t m = n < SC_INNER_NODES ? n : SC_INNER_NODES;
+	size_t m = n < nodes ? n : nodes;
 	size_t ms = (m + SC_LANES - 1) / SC_LANES * SC_LANES;
 	if (inner) {
 		dist = malloc(m * ms * sizeof *dist);
@@ -255,9 +256,9 @@ sc_compute(const struct gsc_point *p, size_t n, float *v, size_t stride,
 #define SC_PAIR(i, j, r, to)                                                   \
 	do {                                                                   \
 		(to) = &p[j];                                                  \
-		if (inner && node[i] != node[j]) {                             \
-			size_t a_ = node[i], b_ = node[j];                     \
-			size_t s_ = (size_t)via[a_ * ms + b_];                 \
+		size_t a_ = inner ? node[i] : 0, b_ = inner ? node[j] : 0;     \
+		size_t s_ = inner ? (size_t)via[a_ * ms + b_] : 0;             \
+		if (inner && a_ != b_ && (m == n || s_ != b_)) {               \
 			(r) = dist[a_ * ms + b_];                              \
 			if (s_ != b_)                                          \
 				(to) = &q[s_];                                 \

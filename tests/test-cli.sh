@@ -15,7 +15,7 @@ trap 'rm -rf "$T"' EXIT
 expect_exit 0 "$M" --help
 for o in --json --png --svg --invert --descriptor --preset --points --w \
 	--threshold --cprime --tau --bins --nbins --form --matching --anchors \
-	--c1 --c2 --penalty --symmetric --mirror --sc-distance; do
+	--c1 --c2 --penalty --symmetric --mirror --sc-distance --sc-nodes; do
 	if grep -q -- "$o" "$T/out"; then ok; else bad "--help does not list $o"; fi
 done
 expect_error 2 "expected two shapes" "$M" gen:L
@@ -25,6 +25,7 @@ expect_error 2 "--w '9': expected an integer in 3..5" "$M" --w 9 gen:L gen:L
 expect_error 2 "--points 'abc'" "$M" --points abc gen:L gen:L
 expect_error 2 "--descriptor 'foo'" "$M" --descriptor foo gen:L gen:L
 expect_error 2 "--sc-distance 'geodesic': expected euclid, inner or both" "$M" --sc-distance geodesic gen:L gen:L
+expect_error 2 "--sc-nodes '300': expected an integer in 8..256" "$M" --sc-nodes 300 gen:L gen:L
 expect_exit 0 "$G" --help
 
 # --- generated shapes, images and the outputs
@@ -66,6 +67,9 @@ same "$(cost --descriptor sc)" "$(cost --descriptor sc --sc-distance euclid)" "s
 same "$(cost --sc-distance inner --descriptor sc)" "$(cost --descriptor sc --sc-distance inner)" "option order"
 differ "$(cost --descriptor sc)" "$(cost --descriptor sc --sc-distance inner)" "sc vs inner sc"
 same "$(cost --descriptor gsc)" "$(cost --descriptor gsc --sc-distance inner)" "gsc has no shape context"
+same "$(cost)" "$(cost --sc-nodes 64)" "default nodes"
+differ "$(cost)" "$(cost --sc-nodes 256)" "nodes change the inner distances"
+same "$(cost --sc-distance euclid)" "$(cost --sc-distance euclid --sc-nodes 8)" "no nodes without inner distances"
 expect_exit 0 "$M" --points 0 "$T/L.png" "$T/Lb.png"
 # Pairs are in each image's own pixel coordinates: a shape drawn at the
 # right of a wide canvas has large x.

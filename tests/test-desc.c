@@ -246,6 +246,9 @@ test_params_text(void)
 	 * version's (euclid) and the kind has a shape context. */
 	check(strstr(buf, " scdist=both") != NULL);
 	assert_eq(o.sc_dist, GSC_SC_BOTH);
+	/* The inner-distance nodes likewise (the first version used 256). */
+	check(strstr(buf, " scnodes=64") != NULL);
+	assert_eq(o.inner_nodes, 64);
 	d.sc_dist = GSC_SC_INNER;
 	gsc_desc_opts_format(&d, buf, sizeof buf);
 	check(strstr(buf, " scdist=inner") != NULL);
@@ -261,6 +264,7 @@ test_params_text(void)
 	/* Missing keys: the first version's values. */
 	assert_eq(gsc_desc_opts_parse("nbins=6", &o, &err), 0);
 	assert_eq(o.sc_dist, GSC_SC_EUCLID);
+	assert_eq(o.inner_nodes, 256);
 	assert_eq(o.n_bins, 6);
 	assert_eq(o.kind, GSC_DESC_GSCSC);
 	assert_eq(o.n_points, 100);
@@ -277,6 +281,7 @@ test_params_text(void)
 		"unit=inf", "unit=0", "clip=1e309", "cprime=const:x", "cprime=pctl:101",
 		"kind=gsc kind=sc", "form=round", "tau=-1", "points", "signal=0x10",
 		"scdist=manhattan", "scdist=", "scdist=both scdist=inner",
+		"scnodes=7", "scnodes=257", "scnodes=x", "scnodes=50 scnodes=50",
 	};
 	for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
 		int rc = gsc_desc_opts_parse(bad[k], &o, &err);

@@ -53,6 +53,7 @@ expect_exit 0 "$I" info --db "$T/r.db"
 has "nbins=6" "$T/out"
 has "132 floats" "$T/out"
 has " scdist=both" "$T/out"
+has " scnodes=64" "$T/out"
 # A store of the Euclidean shape context only (the first version's
 # parameters, whose text has no scdist): opened, added to and queried with
 # its own parameters whatever today's defaults are.
@@ -61,6 +62,7 @@ expect_exit 0 "$I" rebuild --db "$T/e.db" --sc-distance euclid
 expect_exit 0 "$I" info --db "$T/e.db"
 has "76 floats" "$T/out"
 lacks "scdist" "$T/out"
+lacks "scnodes" "$T/out"
 expect_exit 0 "$I" add --db "$T/e.db" "$T/set"
 expect_exit 0 "$Q" --db "$T/e.db" --top 3 gen:hand-bent,rot=33
 n=$(wc -l <"$T/out")

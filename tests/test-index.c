@@ -628,7 +628,15 @@ test_blob_compact(void)
 	unsigned char *bad = malloc(len);
 	require(bad);
 	memcpy(bad, b, len);
-	bad[len - 5] ^= 0x5a;
+	/* A byte in the middle of the deflate stream (the last ones may be
+	 * padding bits that nothing reads) and one of its checksum. */
+	uint32_t packed = (uint32_t)b[36] | (uint32_t)b[37] << 8 | (uint32_t)b[38] << 16 |
+			  (uint32_t)b[39] << 24;
+	bad[len - packed / 2] ^= 0x5a;
+	assert_eq(dec_desc(bad, len, &got), GSC_EFORMAT);
+	check(got == NULL);
+	memcpy(bad, b, len);
+	bad[len - 2] ^= 0x01;
 	assert_eq(dec_desc(bad, len, &got), GSC_EFORMAT);
 	check(got == NULL);
 	assert_eq(dec_desc(b, len - 1, &got), GSC_EFORMAT);
