@@ -17,7 +17,7 @@ NQ=${5:-50}
 mkdir -p "$W"
 set="$W/set-$N"
 if [ ! -f "$set/labels.tsv" ]; then
-	"$B/bench/make-dataset" --out "$set" --count "$N" --seed 7 "$SRC" 2>/dev/null
+	"$B/bench/make-dataset" --out "$set" --count "$N" --seed 7 --size 256 "$SRC" 2>/dev/null
 fi
 echo "== $N shapes from $SRC"
 # Builds with 1 and 2 jobs, interleaved REPS times (the machines are
