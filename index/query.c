@@ -460,6 +460,10 @@ gsc_matrix_prefiltered(struct gsc_index *ix, const struct gsc_index_all *a,
 		       gsc_progress_fn progress, void *ctx)
 {
 	size_t n = a->n, kc = (o->candidates > o->top ? o->candidates : o->top) + 1;
+	/* No more columns than shapes: --candidates 1000000 over a small store
+	 * asked for n x 10^6 entries (790 MB at 99 shapes). */
+	if (kc > n)
+		kc = n ? n : 1;
 	int64_t *cand = malloc(n * kc * sizeof *cand), *map = malloc(2 * n * sizeof *map);
 	int64_t *ids = malloc(kc * sizeof *ids);
 	float *dist = malloc(kc * sizeof *dist);

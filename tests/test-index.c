@@ -2239,6 +2239,13 @@ test_matrix(void)
 		D2[i] = -1;
 	assert_eq(gsc_matrix_prefiltered(ix, a, &qo, 2, D2, NULL, NULL), 0);
 	check(!memcmp(D1, D2, n * n * sizeof *D1));
+	/* Far more candidates than shapes: the same matrix (the candidate
+	 * table is as wide as the store, not as the number asked for). */
+	qo.candidates = 1000000;
+	for (size_t i = 0; i < n * n; i++)
+		D2[i] = -1;
+	assert_eq(gsc_matrix_prefiltered(ix, a, &qo, 2, D2, NULL, NULL), 0);
+	check(!memcmp(D1, D2, n * n * sizeof *D1));
 	qo.candidates = 3;
 	qo.top = 3;
 	assert_eq(gsc_matrix_prefiltered(ix, a, &qo, 2, D2, NULL, NULL), 0);
