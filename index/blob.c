@@ -174,12 +174,12 @@ blob_desc_size(const struct gsc_desc *d)
 	return (blob_desc_v2(d) ? 32 : 24) + 12 * d->n + 4 * d->n * d->dim;
 }
 
-void
-blob_desc_encode(const struct gsc_desc *d, unsigned char *out)
+/* The first 24 bytes of every descriptor layout. */
+static void
+blob_desc_head(const struct gsc_desc *d, unsigned version, unsigned char *out)
 {
-	int v2 = blob_desc_v2(d);
 	memcpy(out, "GSD1", 4);
-	blob_u16(out + 4, v2 ? 2 : 1);
+	blob_u16(out + 4, version);
 	out[6] = (unsigned char)d->kind;
 	out[7] = (unsigned char)d->form;
 	blob_u32(out + 8, (uint32_t)d->n);
@@ -187,18 +187,33 @@ blob_desc_encode(const struct gsc_desc *d, unsigned char *out)
 	uint64_t pb;
 	memcpy(&pb, &d->perimeter, 8);
 	blob_u64(out + 16, pb);
-	unsigned char *p = out + 24;
-	if (v2) {
-		blob_u32(p, (uint32_t)d->split);
-		blob_u32(p + 4, 0);
-		p += 8;
-	}
+}
+
+/* The points and s of every layout (12 n bytes from p); the byte after. */
+static unsigned char *
+blob_desc_points(const struct gsc_desc *d, unsigned char *p)
+{
 	for (size_t i = 0; i < d->n; i++, p += 8) {
 		blob_f32(p, (float)d->p[i].x);
 		blob_f32(p + 4, (float)d->p[i].y);
 	}
 	for (size_t i = 0; i < d->n; i++, p += 4)
 		blob_f32(p, d->s[i]);
+	return p;
+}
+
+void
+blob_desc_encode(const struct gsc_desc *d, unsigned char *out)
+{
+	int v2 = blob_desc_v2(d);
+	blob_desc_head(d, v2 ? 2 : 1, out);
+	unsigned char *p = out + 24;
+	if (v2) {
+		blob_u32(p, (uint32_t)d->split);
+		blob_u32(p + 4, 0);
+		p += 8;
+	}
+	p = blob_desc_points(d, p);
 	for (size_t k = 0; k < d->n * d->dim; k++, p += 4)
 		blob_f32(p, d->v[k]);
 }
@@ -599,26 +614,12 @@ blob_desc_pack3(const struct gsc_desc *d, unsigned char **out, size_t *len)
 		return 1;
 	}
 	free(raw);
-	memcpy(b, "GSD1", 4);
-	blob_u16(b + 4, 3);
-	b[6] = (unsigned char)d->kind;
-	b[7] = (unsigned char)d->form;
-	blob_u32(b + 8, (uint32_t)d->n);
-	blob_u32(b + 12, (uint32_t)d->dim);
-	uint64_t pb;
-	memcpy(&pb, &d->perimeter, 8);
-	blob_u64(b + 16, pb);
+	blob_desc_head(d, 3, b);
 	blob_u32(b + 24, (uint32_t)(d->kind == GSC_DESC_GSCSC ? d->split : 0));
 	blob_u32(b + 28, sq ? 1 : 0);
 	blob_f32(b + 32, step);
 	blob_u32(b + 36, (uint32_t)packed);
-	unsigned char *p = b + 40;
-	for (size_t i = 0; i < d->n; i++, p += 8) {
-		blob_f32(p, (float)d->p[i].x);
-		blob_f32(p + 4, (float)d->p[i].y);
-	}
-	for (size_t i = 0; i < d->n; i++, p += 4)
-		blob_f32(p, d->s[i]);
+	blob_desc_points(d, b + 40);
 	*out = b;
 	*len = head + packed;
 	return 0;

@@ -272,12 +272,7 @@ graph_write(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const
 	return gsc_index_commit(ix);
 out:
 	free(blob);
-	{
-		char keep[sizeof ix->msg];
-		memcpy(keep, ix->msg, sizeof keep);
-		gsc_index_rollback(ix);
-		memcpy(ix->msg, keep, sizeof keep);
-	}
+	ix_rollback(ix);
 	return rc;
 }
 

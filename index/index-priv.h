@@ -50,6 +50,10 @@ int ix_fail(struct gsc_index *ix, int rc, const char *fmt, ...)
  * code with a message "PATH: what: sqlite's message". */
 int ix_sqlite(struct gsc_index *ix, int src, const char *what);
 
+/* Rolls back the open transaction, keeping ix->msg: the message of the
+ * failure that made the caller roll back. */
+void ix_rollback(struct gsc_index *ix);
+
 /* Removes the temporaries (store, prefilter, stamp) that killed processes
  * left beside the store; best effort. */
 void ix_remove_orphans(struct gsc_index *ix);

@@ -437,12 +437,8 @@ ingest_labels(struct gsc_index *ix, struct gsc_ingest *in, const unsigned char *
 	}
 	if (tx && !rc)
 		rc = gsc_index_commit(ix);
-	if (tx && rc) {
-		char keep[sizeof ix->msg];
-		memcpy(keep, ix->msg, sizeof keep);
-		gsc_index_rollback(ix);
-		memcpy(ix->msg, keep, sizeof keep);
-	}
+	if (tx && rc)
+		ix_rollback(ix);
 	return rc;
 }
 
@@ -556,12 +552,8 @@ gsc_index_ingest(struct gsc_index *ix, struct gsc_ingest *in, struct gsc_ingest_
 			}
 		}
 	}
-	if (rc && in_tx) {
-		char keep[sizeof ix->msg];
-		memcpy(keep, ix->msg, sizeof keep);
-		gsc_index_rollback(ix);
-		memcpy(ix->msg, keep, sizeof keep);
-	}
+	if (rc && in_tx)
+		ix_rollback(ix);
 out_threads:
 	pthread_mutex_lock(&w.mu);
 	w.stop = 1;

@@ -249,16 +249,22 @@ store_tx_begin(struct gsc_index *ix, int *own)
 	return rc;
 }
 
+void
+ix_rollback(struct gsc_index *ix)
+{
+	char keep[sizeof ix->msg];
+	memcpy(keep, ix->msg, sizeof keep);
+	gsc_index_rollback(ix);
+	memcpy(ix->msg, keep, sizeof keep);
+}
+
 static int
 store_tx_end(struct gsc_index *ix, int own, int rc)
 {
 	if (!own)
 		return rc;
 	if (rc) {
-		char keep[sizeof ix->msg];
-		memcpy(keep, ix->msg, sizeof keep);
-		gsc_index_rollback(ix);
-		memcpy(ix->msg, keep, sizeof keep);
+		ix_rollback(ix);
 		return rc;
 	}
 	return gsc_index_commit(ix);
