@@ -1,6 +1,6 @@
 eval_core = executable('eval-core', 'eval-core.c',
   dependencies: [cli_dep])
-speed = executable('speed', 'speed.c', dependencies: [gsc_dep])
+speed = executable('speed', 'speed.c', dependencies: [gsc_static_dep])
 benchmark('speed', speed, args: ['2000'], timeout: 600)
 corr = executable('corr', 'corr.c', dependencies: [cli_dep])
 make_dataset = executable('make-dataset', 'make-dataset.c', dependencies: [cli_dep])

@@ -4,11 +4,16 @@
  * settings that matter (gsc with the anchors of section 3.2, the issue's
  * 20 us target; the default gsc+sc with the order-preserving DP).  Medians
  * over repeated batches; the checksums catch a faster but wrong run.
+ * Then the kernels of the default pair apart, each against its hardware
+ * bound: the A_S fill (gsc_match_dissim) in operations per cycle and the
+ * order-preserving DP in cycles per cell, the cycle measured here by a
+ * chain of dependent integer additions (cycle_ns).
  * Usage: speed [PAIRS] (default 2000 pairs per batch). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
+#include "assign-priv.h"
 #include "bench.h"
 #include "gsc.h"
 
@@ -23,6 +28,106 @@ struct setting {
 	enum gsc_desc_kind kind;
 	enum gsc_matching matching;
 };
+
+/* Nanoseconds a cycle: a chain of n dependent integer additions, one
+ * cycle each on every x86-64 core (float additions are not: 4 cycles on
+ * Skylake, 3 on Zen, 2 on Golden Cove); the empty asm keeps the compiler
+ * from folding the chain. */
+static double
+cycle_ns(void)
+{
+	double best = 1e9;
+	for (int b = 0; b < BATCHES; b++) {
+		uint64_t x = (uint64_t)b;
+		size_t n = 20000000;
+		double t0 = bench_now();
+		for (size_t i = 0; i < n; i++) {
+			x += i;
+#if defined(__GNUC__) && defined(__x86_64__)
+			__asm__ volatile("" : "+r"(x));
+#endif
+		}
+		double t = bench_now() - t0;
+		if (x == 42)
+			printf(" ");
+		if (t / (double)n < best)
+			best = t / (double)n;
+	}
+	return best * 1e9;
+}
+
+/* The default pair's two kernels on the pairs of the table above: median
+ * time of the fill and of the DP, the work each does, and its rate
+ * against the bound. */
+static int
+kernels(struct gsc_contour *const *c, size_t reps)
+{
+	struct gsc_desc_opts dopt;
+	struct gsc_match_opts mopt;
+	struct gsc_err err;
+	struct gsc_desc *d[NS];
+	gsc_desc_opts_init(&dopt);
+	gsc_match_opts_init(&mopt);
+	for (size_t i = 0; i < NS; i++)
+		if (gsc_desc_compute(c[i], &dopt, &d[i], &err)) {
+			fprintf(stderr, "speed: %s\n", err.msg);
+			return 1;
+		}
+	size_t n = d[0]->n, dim = d[0]->dim, split = d[0]->split;
+	float *A = malloc(n * n * sizeof *A);
+	uint32_t *to = malloc(n * sizeof *to);
+	struct assign_ws *as = assign_ws_new();
+	if (!A || !to || !as)
+		return 1;
+	size_t np = reps / 10 + 1;
+	double tf[BATCHES], tdp[BATCHES], cells = 0;
+	for (int b = 0; b < BATCHES; b++) {
+		double fill = 0, dp = 0;
+		for (size_t r = 0; r < np; r++) {
+			const struct gsc_desc *x = d[r % NS], *y = d[(r / NS + r + 1) % NS];
+			double t0 = bench_now(), cost, mean = 0;
+			if (gsc_match_dissim(x, y, A, &err))
+				return 1;
+			double t1 = bench_now();
+			for (size_t k = 0; k < n * n; k++)
+				mean += A[k];
+			mean /= (double)(n * n);
+			double t2 = bench_now();
+			if (assign_dp_cyclic(as, A, n, n, (float)(mopt.occlusion * mean), 0, to,
+					     &cost))
+				return 1;
+			double t3 = bench_now();
+			fill += t1 - t0;
+			dp += t3 - t2;
+			if (b == 0) {
+				size_t ce, pr;
+				assign_ws_dp_stats(as, &ce, &pr);
+				cells += (double)ce;
+			}
+		}
+		tf[b] = fill / (double)np;
+		tdp[b] = dp / (double)np;
+	}
+	cells /= (double)np;
+	double ns = cycle_ns(), f = bench_median(tf, BATCHES), p = bench_median(tdp, BATCHES);
+	/* The fill: per entry and dimension a subtraction and a multiply-add
+	 * on the gsc part, a multiply-add on the shape contexts (dot
+	 * products), 16 floats an operation with AVX-512, two a cycle. */
+	double ops = (double)(n * n) * (2.0 * (double)split + (double)(dim - split));
+	double fc = f * 1e9 / ns, pc = p * 1e9 / ns;
+	printf("kernels of the default pair (n = %zu, %zu + %zu floats a point), cycle %.3f ns\n",
+	       n, split, dim - split, ns);
+	printf("  A_S fill:  %7.1f us, %.2f M float ops, %5.1f a cycle (bound 32: %.0f%%)\n",
+	       1e6 * f, ops / 1e6, ops / fc, 100 * ops / fc / 32);
+	printf("  cyclic DP: %7.1f us, %.0f cells (%.2f n^2), %.2f cycles a cell\n", 1e6 * p,
+	       cells, cells / (double)(n * n), pc / cells);
+	free(A);
+	free(to);
+	assign_ws_free(as);
+	for (size_t i = 0; i < NS; i++)
+		gsc_desc_free(d[i]);
+	return 0;
+}
 
 int
 main(int argc, char **argv)
@@ -112,7 +217,9 @@ main(int argc, char **argv)
 		for (size_t i = 0; i < NS; i++)
 			gsc_desc_free(d[i]);
 	}
-	printf("  targets (issue 2, gsc with anchors): descriptor <= 50 us, pair <= 20 us\n");
+	printf("  targets (issue 9): default pair <= 40 us, gsc anchors pair <= 15 us\n");
+	if (kernels(c, reps))
+		return 1;
 	gsc_match_ws_free(ws);
 	for (size_t i = 0; i < NS; i++) {
 		gsc_contour_free(c[i]);

@@ -23,7 +23,8 @@ void assign_ws_free(struct assign_ws *ws);
  * pairing point i of A with point j of B; entries must be finite.  C is
  * borrowed for the call.  to has na entries; *cost receives the cost of the
  * returned matching, summed in double.  na and nb may be 0 and must be
- * below UINT32_MAX.  Returns 0 or GSC_ENOMEM (ws is left usable). */
+ * below UINT32_MAX.  Returns 0 or GSC_ENOMEM (ws is left usable); the DP
+ * also GSC_ERANGE if its float sums overflow (costs near FLT_MAX). */
 
 /* Minimum-cost one-to-one assignment (shortest augmenting paths with dual
  * potentials, O(min^2 max)).  The smaller side is matched completely:
@@ -41,6 +42,23 @@ int assign_hungarian(struct assign_ws *ws, const float *C, size_t na, size_t nb,
  * Exact, O(na nb log nb) (Maes' divide and conquer on the start of B). */
 int assign_dp_cyclic(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		     float occlusion, int reverse, uint32_t *to, double *cost);
+
+/* The same, for a caller that only wants the matching if it costs less
+ * than bound (a query's k-th best, the other orientation's cost): starts of
+ * B whose lower bound reaches the least cost found so far, or bound, are
+ * skipped (Maes' walls give every range of starts a strip, and the strip a
+ * bound: assign.c).  If the optimum is below bound it is returned exactly
+ * as by assign_dp_cyclic; otherwise *cost is the cost of some matching, at
+ * least bound up to float rounding, and to is that matching.  bound =
+ * HUGE_VAL prunes against the running best alone, which is exact too. */
+int assign_dp_cyclic_bounded(struct assign_ws *ws, const float *C, size_t na,
+			     size_t nb, float occlusion, int reverse,
+			     double bound, uint32_t *to, double *cost);
+
+/* The DP cells the last assign_dp_cyclic call of ws visited, and the
+ * starts of B its bound skipped (benchmarks). */
+void assign_ws_dp_stats(const struct assign_ws *ws, size_t *cells,
+			size_t *pruned);
 
 /* The same problem by one full DP per starting point of B, O(na nb^2): the
  * reference for tests and benchmarks.  Same result as assign_dp_cyclic up

@@ -55,24 +55,31 @@
  * walls, each level of the bisection sweeps the strip once plus the shared
  * walls, O(na nb + na + nb), and there are ceil(log2 nb) levels.  Any
  * optimal paths will do as walls; ties need no rule.  The argument is exact
- * in exact arithmetic; in double a restricted minimum may differ from the
- * full one by rounding (the tests agree with the full DP to 1e-9).
+ * in exact arithmetic; the DP runs in float, where a restricted minimum may
+ * differ from the full one by rounding, and where rounding or a tie may let
+ * two walls cross: a row's strip then runs from the smaller wall to the
+ * larger, and a start whose strip leaves a row unreachable is run without
+ * walls (assign_dp_band).  The cost returned is always the matching's own,
+ * summed in double from C.
+ *
+ * Skipping starts.  Moving the start of B by one changes the cost by at
+ * most 2 occ, so once the starts s1 < s2 are known every start between
+ * them costs at least (pc[s1] + pc[s2]) / 2 - occ (s2 - s1); where that
+ * reaches the least cost found so far (or the caller's bound: a query's
+ * k-th best, assign_dp_cyclic_bounded) the whole range is skipped, walls
+ * and all.  On Kimia-99 pairs this leaves 4.8 na nb cells of the 7.8 the
+ * bisection visits, and 2.5 na nb against the cost of the other
+ * orientation.
  *
  * A path is kept as the range of columns [lo[i], hi[i]] it visits in each
  * row, which is all the walls need and decodes the matching: row i is
  * entered at lo[i] from (i-1, hi[i-1]), diagonally (A[i-1] paired with
  * position hi[i-1]) if lo[i] = hi[i-1] + 1, else vertically (A[i-1] left
- * unmatched).  The DP keeps two rows of double and one byte of direction per
- * strip cell for the traceback.
+ * unmatched).  The DP keeps two rows of float and one byte of direction per
+ * strip cell for the traceback; a row of at least ASSIGN_WIDE cells is
+ * computed eight at a time (assign_dp_row), a narrower one cell by cell.
  *
- * Measured (bench/assign-speed, one thread on a shared two-core AMD EPYC,
- * median us per call, na = nb = n, random costs / the A_S of a real pair):
- *   n                        50        100          200
- *   assignment            17 / 20   258 / 151   1191 / 2554
- *   cyclic DP, bisection  39 / 39   188 / 179    908 / 1033
- *   cyclic DP, per start 201 / 201 1719 / 1729 15051 / 15974
- * The bisection visits 8.5 na nb DP cells at n = 100 (85 000, against
- * 1 000 000 for one DP per start) at about 2 ns a cell. */
+ * Measured: see README, "The pair cost", and bench/assign-speed. */
 #include <assert.h>
 #include <math.h>
 #include <stdlib.h>
@@ -103,6 +110,7 @@ struct assign_ws {
 	struct assign_buf rows;    /* double, 2 x (w + 1): DP rows */
 	struct assign_buf lo, hi;  /* uint32, (nb + 1) x (na + 1): paths */
 	struct assign_buf pc;      /* double, nb + 1: cost of each start */
+	size_t dp_cells, dp_pruned; /* of the last DP (assign_ws_dp_stats) */
 };
 
 struct assign_ws *
@@ -283,27 +291,40 @@ assign_hungarian(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 
 /* ---- Order-preserving cyclic matching ---------------------------------- */
 
+/* The DP rows in 8-float vectors: AVX2 where the machine has it. */
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define DP_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define DP_CLONES
+#endif
+
 /* Traceback codes: bit 1 = horizontal, else bit 0 = vertical. */
 enum { ASSIGN_DIAG = 0, ASSIGN_UP = 1, ASSIGN_LEFT = 2 };
 
 /* The state of one call of the cyclic DP. */
 struct assign_dp {
 	size_t na, nb, w; /* w = 2nb + 1 columns */
-	double occ;
+	float offs[8];    /* occ, 2 occ, ..., 8 occ (assign_dp_row) */
 	const float *cd;  /* cd[i * w + k]: cost of the diagonal into (i+1, k) */
 	unsigned char *dir;
-	double *pv, *cv;  /* rows, indexed k + 1 so that k = -1 exists */
+	float *pv, *cv;   /* rows, indexed k + 1 so that k = -1 exists */
 	uint32_t *lo, *hi; /* path of start s at s * (na + 1) */
 	double *pc;
+	double best;      /* least cost of a start so far, or the bound */
+	size_t cells;     /* DP cells visited */
+	size_t pruned;    /* starts skipped by their lower bound */
 };
+
+/* Cells that assign_dp_row may touch past the end of a row. */
+#define ASSIGN_SLACK 8
 
 static int
 assign_dp_reserve(struct assign_ws *ws, size_t na, size_t nb)
 {
 	size_t w = 2 * nb + 1;
-	if (assign_grow(&ws->cd, na, w, sizeof(float)) ||
-	    assign_grow(&ws->dir, na + 1, w, 1) ||
-	    assign_grow(&ws->rows, 2, w + 1, sizeof(double)) ||
+	if (assign_grow(&ws->cd, na * w + ASSIGN_SLACK, 1, sizeof(float)) ||
+	    assign_grow(&ws->dir, (na + 1) * w + ASSIGN_SLACK, 1, 1) ||
+	    assign_grow(&ws->rows, 2, w + 1 + ASSIGN_SLACK, sizeof(float)) ||
 	    assign_grow(&ws->lo, nb + 1, na + 1, sizeof(uint32_t)) ||
 	    assign_grow(&ws->hi, nb + 1, na + 1, sizeof(uint32_t)) ||
 	    assign_grow(&ws->pc, nb + 1, 1, sizeof(double)))
@@ -312,22 +333,89 @@ assign_dp_reserve(struct assign_ws *ws, size_t na, size_t nb)
 }
 
 /* Row i of the DP over columns [L, R] from row i-1 (pv; both indexed
- * k + 1), c the diagonal costs into row i, dr its traceback codes. */
-static void
-assign_dp_row(const double *restrict pv, double *restrict cv,
+ * k + 1), c the diagonal costs into row i, dr its traceback codes.
+ *
+ * In float, eight cells at a time.  A cell is the minimum of three moves:
+ * diagonal pv[k] + c[k] and vertical pv[k + 1] + occ, which do not depend
+ * on the row (t[k], plain lanes), and horizontal cv[k - 1] + occ, which
+ * chains the row: cv[k] = min_{j <= k} t[j] + (k - j) occ, a prefix
+ * minimum.  Within a block of eight it is three shift-and-min steps (by 1,
+ * 2 and 4 lanes, with occ, 2 occ, 4 occ added); across blocks only the
+ * scalar carry, min(x[7], left + 8 occ), is serial: one add and one min
+ * (8 cycles of latency) per eight cells where the scalar loop took one add,
+ * one compare and one select per cell.  The sums differ from the serial
+ * ones by float rounding only; ties go as in the scalar form (diagonal
+ * before vertical before horizontal, strict comparisons).  Reads and
+ * writes up to 7 cells past R: the rows, the costs and the codes have that
+ * much slack, and what lands there is never read as a result (the caller
+ * marks the cells outside a row's range unreachable before the next row). */
+typedef float dp_v8 __attribute__((vector_size(32)));
+typedef int dp_i8 __attribute__((vector_size(32)));
+typedef unsigned char dp_b32 __attribute__((vector_size(32)));
+typedef unsigned char dp_b8 __attribute__((vector_size(8)));
+
+/* m ? a : b lane by lane (C has no vector conditional), and y < x ? y : x,
+ * the minimum with x on ties (vminps); macros, as a vector argument of a
+ * function outside the AVX2 clone has another ABI. */
+#define DP_SEL(m, a, b) ((dp_v8)(((dp_i8)(a) & (m)) | ((dp_i8)(b) & ~(m))))
+#define DP_MIN(y, x) DP_SEL((y) < (x), y, x)
+
+DP_CLONES static void
+assign_dp_row(const float *restrict pv, float *restrict cv,
 	      const float *restrict c, unsigned char *restrict dr, size_t L,
-	      size_t R, double occ)
+	      size_t R, const float *restrict offs)
 {
-	/* Without branches (the choices on random costs are unpredictable):
-	 * the running minimum along the row, left + occ against the best
-	 * from row i-1, is the only dependency from cell to cell. */
-	double left = HUGE_VAL;
+	const float occ = offs[0];
+	const dp_v8 inf = {HUGE_VALF, HUGE_VALF, HUGE_VALF, HUGE_VALF,
+			   HUGE_VALF, HUGE_VALF, HUGE_VALF, HUGE_VALF};
+	dp_v8 ov;
+	memcpy(&ov, offs, sizeof ov);
+	float left = HUGE_VALF;
+	for (size_t k = L; k <= R; k += 8) {
+		dp_v8 p0, p1, cc;
+		memcpy(&p0, pv + k, sizeof p0);
+		memcpy(&p1, pv + k + 1, sizeof p1);
+		memcpy(&cc, c + k, sizeof cc);
+		dp_v8 dg = p0 + cc, up = p1 + occ;
+		dp_i8 hu = up < dg;
+		dp_v8 t = DP_SEL(hu, up, dg), x = t, y;
+		y = __builtin_shufflevector(x, inf, 8, 0, 1, 2, 3, 4, 5, 6) + offs[0];
+		x = DP_MIN(y, x);
+		y = __builtin_shufflevector(x, inf, 8, 9, 0, 1, 2, 3, 4, 5) + offs[1];
+		x = DP_MIN(y, x);
+		y = __builtin_shufflevector(x, inf, 8, 9, 10, 11, 0, 1, 2, 3) + offs[3];
+		x = DP_MIN(y, x);
+		y = left + ov;
+		float nl = x[7] < y[7] ? x[7] : y[7];
+		x = DP_MIN(y, x);
+		left = nl;
+		memcpy(cv + k + 1, &x, sizeof x);
+		dp_i8 hl = x < t;
+		dp_i8 code = (hu & 1) | (hl & 2);
+		/* The low byte of each lane, packed into the first eight. */
+		dp_b8 b = __builtin_shufflevector((dp_b32)code, (dp_b32)code, 0, 4, 8, 12,
+						  16, 20, 24, 28);
+		memcpy(dr + k, &b, sizeof b);
+	}
+}
+
+/* The same row one cell at a time, for narrow strips: there the block's
+ * chain of shuffles (about 40 cycles) would hold up the next row, which
+ * the scalar loop lets the processor start while this one is still going
+ * (the next row's cell k needs only this row's k - 1 and k). */
+#define ASSIGN_WIDE 16
+static void
+assign_dp_row1(const float *restrict pv, float *restrict cv,
+	       const float *restrict c, unsigned char *restrict dr, size_t L,
+	       size_t R, float occ)
+{
+	float left = HUGE_VALF;
 	for (size_t k = L; k <= R; k++) {
-		double dg = pv[k] + (double)c[k];
-		double up = pv[k + 1] + occ;
+		float dg = pv[k] + c[k];
+		float up = pv[k + 1] + occ;
 		int hu = up < dg;
-		double t = hu ? up : dg;
-		double lf = left + occ;
+		float t = hu ? up : dg;
+		float lf = left + occ;
 		int hl = lf < t;
 		left = hl ? lf : t;
 		cv[k + 1] = left;
@@ -335,22 +423,36 @@ assign_dp_row(const double *restrict pv, double *restrict cv,
 	}
 }
 
-/* Shortest path from (0, s) to (na, s + nb), row i restricted to columns
- * [max(wl[i], s), min(wh[i], s + nb)] (no walls if wl and wh are NULL);
- * writes the path into slot s of lo/hi and its length into pc[s]. */
-static void
+/* Shortest path from (0, s) to (na, s + nb), row i restricted to the
+ * columns between the walls wl[i] and wh[i] and within [s, s + nb] (no
+ * walls if wl and wh are NULL); writes the path into slot s of lo/hi and
+ * its length into pc[s].  The strip of a row runs from the smaller wall to
+ * the larger one: in exact arithmetic the left wall never passes the right
+ * one, and where float rounding or a tie lets two optimal walls cross the
+ * strip still holds both and stays monotone (the smaller and the larger of
+ * two monotone paths are monotone).  -1 if the strip leaves a row
+ * unreachable from the one before, or the end unreached: the caller
+ * repeats the start without walls. */
+static int
 assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	       const uint32_t *wh)
 {
 	const size_t na = d->na, w = d->w, e = s + d->nb;
-	const double occ = d->occ;
-	double *pv = d->pv, *cv = d->cv;
+	const float occ = d->offs[0];
+	float *pv = d->pv, *cv = d->cv;
 	unsigned char *dr = d->dir;
-	size_t L = s, R = wh && wh[0] < e ? wh[0] : e;
+	size_t L = s, R = e;
+	if (wl) {
+		size_t a = wl[0] < wh[0] ? wl[0] : wh[0], b = wl[0] < wh[0] ? wh[0] : wl[0];
+		L = a > s ? a : s;
+		R = b < e ? b : e;
+		if (L != s)
+			return -1;
+	}
 
 	/* Row 0: only B's points before k skipped. */
-	double x = 0;
-	pv[L] = HUGE_VAL;
+	float x = 0;
+	pv[L] = HUGE_VALF;
 	for (size_t k = L; k <= R; k++) {
 		pv[k + 1] = x;
 		dr[k] = ASSIGN_LEFT;
@@ -360,21 +462,32 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	for (size_t i = 1; i <= na; i++) {
 		const size_t pl = L, pr = R;
 		if (wl) {
-			L = wl[i] > s ? wl[i] : s;
-			R = wh[i] < e ? wh[i] : e;
+			size_t a = wl[i] < wh[i] ? wl[i] : wh[i];
+			size_t b = wl[i] < wh[i] ? wh[i] : wl[i];
+			L = a > s ? a : s;
+			R = b < e ? b : e;
+			/* A row that starts past the one before ends plus
+			 * one diagonal step cannot be entered. */
+			if (L < pl || R < pr || L > R || L > pr + 1)
+				return -1;
 		}
-		/* Walls are monotone paths: the strip only moves right. */
-		assert(L >= pl && R >= pr && L <= R);
+		d->cells += R - L + 1;
 		/* Outside row i-1's range the previous row is unreachable. */
-		pv[pl] = HUGE_VAL;
+		pv[pl] = HUGE_VALF;
 		for (size_t k = pr + 1; k <= R; k++)
-			pv[k + 1] = HUGE_VAL;
-		assign_dp_row(pv, cv, d->cd + (i - 1) * w, d->dir + i * w, L, R,
-			      occ);
-		double *t = pv;
+			pv[k + 1] = HUGE_VALF;
+		if (R - L < ASSIGN_WIDE)
+			assign_dp_row1(pv, cv, d->cd + (i - 1) * w, d->dir + i * w,
+				       L, R, occ);
+		else
+			assign_dp_row(pv, cv, d->cd + (i - 1) * w, d->dir + i * w,
+				      L, R, d->offs);
+		float *t = pv;
 		pv = cv;
 		cv = t;
 	}
+	if (R != e || !(pv[e + 1] < HUGE_VALF))
+		return -1;
 	d->pc[s] = pv[e + 1];
 
 	uint32_t *lo = d->lo + s * (na + 1), *hi = d->hi + s * (na + 1);
@@ -391,24 +504,56 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 			k--;
 	}
 	assert(k == s);
+	return 0;
+}
+
+/* The start s, within walls if they hold it, else over the whole band;
+ * -1 only if even that overflows float (costs near FLT_MAX). */
+static int
+assign_dp_start(struct assign_dp *d, size_t s, const uint32_t *wl,
+		const uint32_t *wh)
+{
+	if (wl && assign_dp_band(d, s, wl, wh) == 0)
+		return 0;
+	return assign_dp_band(d, s, NULL, NULL);
 }
 
 /* Every start strictly between s1 and s2, whose paths are known. */
-static void
+static int
 assign_dp_split(struct assign_dp *d, size_t s1, size_t s2)
 {
 	if (s2 - s1 < 2)
-		return;
+		return 0;
 	size_t s = s1 + (s2 - s1) / 2, stride = d->na + 1;
-	assign_dp_band(d, s, d->lo + s1 * stride, d->hi + s2 * stride);
-	assign_dp_split(d, s1, s);
-	assign_dp_split(d, s, s2);
+	/* Moving the start by one costs at most 2 occ: B's point at the old
+	 * start leaves, unmatched, and comes back unmatched at the far end,
+	 * and its partner in A, if it had one, is left unmatched too.  So a
+	 * start between s1 and s2 costs at least the bottom of the V that
+	 * pc[s1] and pc[s2] span, (pc[s1] + pc[s2]) / 2 - occ (s2 - s1): free
+	 * to test, and on real pairs it skips two thirds of the starts
+	 * (README, "The pair cost").  Summing each row's cheapest entry over
+	 * the strip gave a bound no tighter at the price of a sweep. */
+	double v = 0.5 * (d->pc[s1] + d->pc[s2]) - (double)d->offs[0] * (double)(s2 - s1);
+	if (v >= d->best) {
+		d->pruned += s2 - s1 - 1;
+		return 0;
+	}
+	const uint32_t *wl = d->lo + s1 * stride, *wh = d->hi + s2 * stride;
+	if (assign_dp_start(d, s, wl, wh))
+		return -1;
+	if (d->pc[s] < d->best)
+		d->best = d->pc[s];
+	/* The side with the cheaper end first: it is where a better best,
+	 * which prunes the other side, is likelier. */
+	if (d->pc[s1] <= d->pc[s2])
+		return assign_dp_split(d, s1, s) || assign_dp_split(d, s, s2) ? -1 : 0;
+	return assign_dp_split(d, s, s2) || assign_dp_split(d, s1, s) ? -1 : 0;
 }
 
 static int
 assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
-	      float occlusion, int reverse, int naive, uint32_t *to,
-	      double *cost)
+	      float occlusion, int reverse, int naive, double bound,
+	      uint32_t *to, double *cost)
 {
 	assert(na < UINT32_MAX && nb < UINT32_MAX / 2);
 	assert(isfinite(occlusion));
@@ -433,24 +578,37 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 			r[1 + nb + j] = v;
 		}
 	}
-	double *rows = ws->rows.p;
+	float *rows = ws->rows.p;
+	ws->dp_cells = ws->dp_pruned = 0;
 	struct assign_dp d = {
-		.na = na, .nb = nb, .w = w, .occ = occ, .cd = cd,
-		.dir = ws->dir.p, .pv = rows, .cv = rows + w + 1,
+		.na = na, .nb = nb, .w = w, .cd = cd,
+		.dir = ws->dir.p, .pv = rows, .cv = rows + w + 1 + ASSIGN_SLACK,
 		.lo = ws->lo.p, .hi = ws->hi.p, .pc = ws->pc.p,
 	};
+	/* Multiples by repeated addition, as the row sums them. */
+	d.offs[0] = occlusion;
+	for (int l = 1; l < 8; l++)
+		d.offs[l] = d.offs[l - 1] + occlusion;
 	if (naive) {
 		for (size_t s = 0; s < nb; s++)
-			assign_dp_band(&d, s, NULL, NULL);
+			if (assign_dp_start(&d, s, NULL, NULL))
+				return GSC_ERANGE;
 	} else {
-		assign_dp_band(&d, 0, NULL, NULL);
+		if (assign_dp_start(&d, 0, NULL, NULL))
+			return GSC_ERANGE;
+		for (size_t s = 1; s < nb; s++)
+			d.pc[s] = HUGE_VAL;
+		d.best = d.pc[0] < bound ? d.pc[0] : bound;
 		for (size_t i = 0; i <= na; i++) {
 			d.lo[nb * stride + i] = d.lo[i] + (uint32_t)nb;
 			d.hi[nb * stride + i] = d.hi[i] + (uint32_t)nb;
 		}
 		d.pc[nb] = d.pc[0];
-		assign_dp_split(&d, 0, nb);
+		if (assign_dp_split(&d, 0, nb))
+			return GSC_ERANGE;
 	}
+	ws->dp_cells = d.cells;
+	ws->dp_pruned = d.pruned;
 	size_t best = 0;
 	for (size_t s = 1; s < nb; s++)
 		if (d.pc[s] < d.pc[best])
@@ -479,7 +637,24 @@ int
 assign_dp_cyclic(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		 float occlusion, int reverse, uint32_t *to, double *cost)
 {
-	return assign_dp_run(ws, C, na, nb, occlusion, reverse, 0, to, cost);
+	return assign_dp_run(ws, C, na, nb, occlusion, reverse, 0, HUGE_VAL, to,
+			     cost);
+}
+
+int
+assign_dp_cyclic_bounded(struct assign_ws *ws, const float *C, size_t na,
+			 size_t nb, float occlusion, int reverse, double bound,
+			 uint32_t *to, double *cost)
+{
+	return assign_dp_run(ws, C, na, nb, occlusion, reverse, 0, bound, to,
+			     cost);
+}
+
+void
+assign_ws_dp_stats(const struct assign_ws *ws, size_t *cells, size_t *pruned)
+{
+	*cells = ws->dp_cells;
+	*pruned = ws->dp_pruned;
 }
 
 int
@@ -487,5 +662,6 @@ assign_dp_cyclic_naive(struct assign_ws *ws, const float *C, size_t na,
 		       size_t nb, float occlusion, int reverse, uint32_t *to,
 		       double *cost)
 {
-	return assign_dp_run(ws, C, na, nb, occlusion, reverse, 1, to, cost);
+	return assign_dp_run(ws, C, na, nb, occlusion, reverse, 1, HUGE_VAL, to,
+			     cost);
 }

@@ -100,6 +100,20 @@ GSC_API int gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		      double *cost, uint32_t *to, struct gsc_match_info *info,
 		      struct gsc_err *err);
 
+/* gsc_match for a caller that keeps only costs below bound (a query's or a
+ * neighbour search's k-th best so far): when the cost is below bound it is
+ * exactly gsc_match's, with the same to and info; otherwise *cost is some
+ * value at least bound (up to float rounding) and to and info describe a
+ * matching that costs it.  The order-preserving DP skips the starts a
+ * lower bound proves useless (as the UCR suite abandons a DTW), and the
+ * mirror pass is bounded by the first pass's cost, so even bound =
+ * HUGE_VAL (gsc_match) gains.  The other matchers ignore bound. */
+GSC_API int gsc_match_bounded(struct gsc_match_ws *ws, const struct gsc_desc *a,
+			      const struct gsc_desc *b,
+			      const struct gsc_match_opts *o, double bound,
+			      double *cost, uint32_t *to,
+			      struct gsc_match_info *info, struct gsc_err *err);
+
 /* The matrix A_S: out[i * b->n + j] = distance of descriptor i of a and j of
  * b (squared Euclidean or chi-squared, after the descriptors' metric). */
 GSC_API int gsc_match_dissim(const struct gsc_desc *a, const struct gsc_desc *b,

@@ -187,44 +187,11 @@ match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim,
 /* The dot-product kernel gains most from fused multiply-adds, which the
  * avx2 target alone does not enable. */
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
-#define DOT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+#define DOT_CLONES                                                             \
+	__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
 #else
 #define DOT_CLONES
 #endif
-
-/* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, k1); rows of a are
- * stride floats apart. */
-MATCH_CLONES static void
-match_l2(const float *restrict a, size_t na, size_t stride, size_t k0,
-	 size_t dim, const float *restrict bt, size_t nb, float *restrict A)
-{
-	for (size_t i = 0; i < na; i++) {
-		float *restrict r = A + i * nb;
-		const float *ai = a + i * stride;
-		size_t k = k0;
-		for (size_t j = 0; j < nb; j++)
-			r[j] = 0;
-		/* Four dimensions per sweep: a quarter of the row traffic. */
-		for (; k + 4 <= dim; k += 4) {
-			const float a0 = ai[k], a1 = ai[k + 1], a2 = ai[k + 2],
-				    a3 = ai[k + 3];
-			const float *restrict b0 = bt + k * nb, *restrict b1 = b0 + nb,
-				    *restrict b2 = b1 + nb, *restrict b3 = b2 + nb;
-			for (size_t j = 0; j < nb; j++) {
-				float d0 = a0 - b0[j], d1 = a1 - b1[j];
-				float d2 = a2 - b2[j], d3 = a3 - b3[j];
-				r[j] += (d0 * d0 + d1 * d1) + (d2 * d2 + d3 * d3);
-			}
-		}
-		for (; k < dim; k++) {
-			const float av = ai[k], *restrict bk = bt + k * nb;
-			for (size_t j = 0; j < nb; j++) {
-				float d = av - bk[j];
-				r[j] += d * d;
-			}
-		}
-	}
-}
 
 /* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, dim) as
  * |a_i|^2 + |b_j|^2 - 2 a_i . b_j, clamped at 0: one multiply-add an entry
@@ -238,9 +205,65 @@ match_l2(const float *restrict a, size_t na, size_t stride, size_t k0,
  * with AVX2), bound by the two 8-float multiply-adds a cycle: 1.2 M of them
  * for 100 x 100 points of 120 floats, about 75,000 cycles; the whole gsc+sc
  * fill measures 64 us here against 90 us with match_l2 (bench/speed). */
-#define DOT_I 4
+#define DOT_I 8
 #define DOT_J 16
 typedef float match_v8 __attribute__((vector_size(32)));
+/* The 16 columns of a tile in one vector: a register with AVX-512, two with
+ * AVX2; each lane sums the same products in the same order either way, so
+ * the clones agree bit for bit. */
+typedef float match_v16 __attribute__((vector_size(64)));
+
+/* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, dim); rows of a are
+ * stride floats apart.  Register-tiled as match_l2_dot below: L2_I rows by
+ * 16 columns summed over every k in accumulators (eight 16-float vectors,
+ * one AVX-512 register each, or two AVX2 ones), so that a tile reads one
+ * vector of bt and L2_I broadcasts of a per k and stores its result once,
+ * where the row-at-a-time loop loaded and stored its row for every four k.
+ * Per entry and dimension it is a subtraction and a multiply-add: 16 x 16
+ * = 256 of them for the gsc part (16 floats) of a 100 x 100 pair, 6 000
+ * cycles at the two 16-float operations a cycle of AVX-512 (bench/speed
+ * states what it measures against that).  The last tiles of a row or
+ * column overlap the ones before; entries both compute come out the
+ * same. */
+#define L2_I 8
+
+DOT_CLONES static void
+match_l2(const float *restrict a, size_t na, size_t stride, size_t k0,
+	 size_t dim, const float *restrict bt, size_t nb, float *restrict A)
+{
+	if (na < L2_I || nb < DOT_J) {
+		for (size_t i = 0; i < na; i++)
+			for (size_t j = 0; j < nb; j++) {
+				float s = 0;
+				for (size_t k = k0; k < dim; k++) {
+					float d = a[i * stride + k] - bt[k * nb + j];
+					s += d * d;
+				}
+				A[i * nb + j] = s;
+			}
+		return;
+	}
+	for (size_t i0 = 0; i0 < na; i0 += L2_I) {
+		size_t i = i0 + L2_I <= na ? i0 : na - L2_I;
+		const float *ai = a + i * stride;
+		for (size_t j1 = 0; j1 < nb; j1 += DOT_J) {
+			size_t j0 = j1 + DOT_J <= nb ? j1 : nb - DOT_J;
+			match_v16 acc[L2_I];
+			for (size_t r = 0; r < L2_I; r++)
+				acc[r] = (match_v16){0};
+			for (size_t k = k0; k < dim; k++) {
+				match_v16 b0;
+				memcpy(&b0, bt + k * nb + j0, sizeof b0);
+				for (size_t r = 0; r < L2_I; r++) {
+					match_v16 d = ai[r * stride + k] - b0;
+					acc[r] += d * d;
+				}
+			}
+			for (size_t r = 0; r < L2_I; r++)
+				memcpy(A + (i + r) * nb + j0, &acc[r], sizeof acc[r]);
+		}
+	}
+}
 
 DOT_CLONES static void
 match_l2_dot(const float *restrict a, size_t na, size_t stride, size_t k0,
@@ -292,21 +315,18 @@ match_l2_dot(const float *restrict a, size_t na, size_t stride, size_t k0,
 		const float *ai = a + i * stride;
 		for (size_t j1 = 0; j1 < nb; j1 += DOT_J) {
 			size_t j0 = j1 + DOT_J <= nb ? j1 : nb - DOT_J;
-			match_v8 acc[DOT_I][2];
-			memset(acc, 0, sizeof acc);
+			match_v16 acc[DOT_I];
+			for (size_t r = 0; r < DOT_I; r++)
+				acc[r] = (match_v16){0};
 			for (size_t k = k0; k < dim; k++) {
-				match_v8 b0, b1;
+				match_v16 b0;
 				memcpy(&b0, bt + k * nb + j0, sizeof b0);
-				memcpy(&b1, bt + k * nb + j0 + 8, sizeof b1);
-				for (size_t r = 0; r < DOT_I; r++) {
-					float v = ai[r * stride + k];
-					acc[r][0] += v * b0;
-					acc[r][1] += v * b1;
-				}
+				for (size_t r = 0; r < DOT_I; r++)
+					acc[r] += ai[r * stride + k] * b0;
 			}
 			for (size_t r = 0; r < DOT_I; r++) {
 				float dot[DOT_J], *out = A + (i + r) * nb + j0;
-				memcpy(dot, acc[r], sizeof dot);
+				memcpy(dot, &acc[r], sizeof dot);
 				for (size_t j = 0; j < DOT_J; j++) {
 					float d = norm_a[i + r] + norm_b[j0 + j] - 2 * dot[j];
 					out[j] = d > 0 ? d : 0;
@@ -442,30 +462,123 @@ match_geodesic(const float *s, size_t n, float s0, float *d)
 }
 
 /* Mean and position of the minimum of the n entries of A: two vectorised
- * reductions, then a scan for the first entry equal to the minimum. */
+ * reductions a row, then a scan for the first entry equal to the minimum
+ * in the first row that holds it. */
 MATCH_CLONES static void
 match_stats(const float *restrict A, size_t n, size_t nb, float *mean,
 	    size_t *at)
 {
 	double tot = 0;
 	float best = FLT_MAX;
+	size_t row = 0;
 	/* Row-wise float sums keep the reduction vectorised; their double
 	 * total keeps the mean exact enough for any n. */
 	for (size_t i = 0; i < n; i += nb) {
-		float rs = 0;
+		float rs = 0, rm = FLT_MAX;
 		size_t e = i + nb < n ? i + nb : n;
-#pragma omp simd reduction(+ : rs) reduction(min : best)
+#pragma omp simd reduction(+ : rs) reduction(min : rm)
 		for (size_t k = i; k < e; k++) {
 			rs += A[k];
-			best = A[k] < best ? A[k] : best;
+			rm = A[k] < rm ? A[k] : rm;
 		}
 		tot += rs;
+		if (rm < best) {
+			best = rm;
+			row = i;
+		}
 	}
-	size_t k = 0;
+	size_t k = row;
 	while (k < n && A[k] != best)
 		k++;
 	*mean = (float)(tot / (double)n);
 	*at = k < n ? k : 0;
+}
+
+/* The least of the n >= 1 entries of r and the first place it is at: by
+ * lanes, each keeping its least entry and where (the first, on ties), over
+ * 8-float blocks (the last one overlapping the one before), then the
+ * lanes' least value at its smallest place. */
+typedef int match_i8 __attribute__((vector_size(32)));
+#define MATCH_SEL(m, a, b) (((a) & (m)) | ((b) & ~(m)))
+
+/* The value of entry j of a DisSim row: r[j] plus the anchor terms of
+ * section 3.2 against the distances x1, x2 of A's point to its anchors
+ * (match_terms; the same expression as match_add_terms), over 8 lanes. */
+#define MATCH_DISSIM(v, r, j, db, nb, x1, x2, c1, c2, nanch)                 \
+	do {                                                                   \
+		memcpy(&(v), (r) + (j), sizeof(v));                            \
+		if ((nanch) >= 1) {                                            \
+			match_v8 e1_, e2_;                                     \
+			memcpy(&e1_, (db) + (j), sizeof e1_);                  \
+			e1_ = (x1) - e1_;                                      \
+			if ((nanch) >= 2) {                                    \
+				memcpy(&e2_, (db) + (nb) + (j), sizeof e2_);   \
+				e2_ = (x2) - e2_;                              \
+				(v) += (c1) * e1_ * e1_ + (c2) * e2_ * e2_;    \
+			} else {                                               \
+				(v) += (c1) * e1_ * e1_;                       \
+			}                                                      \
+		}                                                              \
+	} while (0)
+
+/* The least DisSim of row r (n >= 1 entries, anchor terms as
+ * MATCH_DISSIM; nanch = 0 for r alone) and the first place it is at,
+ * without storing the row. */
+MATCH_CLONES static size_t
+match_argmin(const float *restrict r, size_t n, const float *restrict db, float x1,
+	     float x2, float c1, float c2, unsigned nanch, float *out)
+{
+	if (n < 8) {
+		size_t jm = 0;
+		float m = FLT_MAX;
+		for (size_t j = 0; j < n; j++) {
+			float v = r[j];
+			if (nanch >= 2)
+				v += c1 * (x1 - db[j]) * (x1 - db[j]) +
+				     c2 * (x2 - db[n + j]) * (x2 - db[n + j]);
+			else if (nanch == 1)
+				v += c1 * (x1 - db[j]) * (x1 - db[j]);
+			if (v < m) {
+				m = v;
+				jm = j;
+			}
+		}
+		*out = m;
+		return jm;
+	}
+	match_v8 mv, v;
+	match_i8 jv = {0, 1, 2, 3, 4, 5, 6, 7}, iv = jv;
+	MATCH_DISSIM(mv, r, 0, db, n, x1, x2, c1, c2, nanch);
+	for (size_t j = 8; j < n; j += 8) {
+		size_t j0 = j + 8 <= n ? j : n - 8;
+		MATCH_DISSIM(v, r, j0, db, n, x1, x2, c1, c2, nanch);
+		match_i8 at = jv + (int)j0, lt = v < mv;
+		mv = (match_v8)MATCH_SEL(lt, (match_i8)v, (match_i8)mv);
+		iv = MATCH_SEL(lt, at, iv);
+	}
+	/* Without branches (the lane that wins is unpredictable): the least
+	 * value into every lane by a tree of shuffles, then likewise the least
+	 * place among the lanes that hold it. */
+	match_v8 t = mv, u;
+	u = __builtin_shufflevector(t, t, 4, 5, 6, 7, 0, 1, 2, 3);
+	t = (match_v8)MATCH_SEL(u < t, (match_i8)u, (match_i8)t);
+	u = __builtin_shufflevector(t, t, 2, 3, 0, 1, 6, 7, 4, 5);
+	t = (match_v8)MATCH_SEL(u < t, (match_i8)u, (match_i8)t);
+	u = __builtin_shufflevector(t, t, 1, 0, 3, 2, 5, 4, 7, 6);
+	t = (match_v8)MATCH_SEL(u < t, (match_i8)u, (match_i8)t);
+	match_i8 big = {INT32_MAX, INT32_MAX, INT32_MAX, INT32_MAX,
+			INT32_MAX, INT32_MAX, INT32_MAX, INT32_MAX};
+	match_i8 c = MATCH_SEL(mv == t, iv, big), w;
+	w = __builtin_shufflevector(c, c, 4, 5, 6, 7, 0, 1, 2, 3);
+	c = MATCH_SEL(w < c, w, c);
+	w = __builtin_shufflevector(c, c, 2, 3, 0, 1, 6, 7, 4, 5);
+	c = MATCH_SEL(w < c, w, c);
+	w = __builtin_shufflevector(c, c, 1, 0, 3, 2, 5, 4, 7, 6);
+	c = MATCH_SEL(w < c, w, c);
+	float m = t[0];
+	size_t jm = (size_t)c[0];
+	*out = m;
+	return jm;
 }
 
 /* Second-anchor search: argmin of A - pen (da + db) / 2. */
@@ -530,6 +643,21 @@ match_final(float *restrict A, size_t na, size_t nb, const float *restrict da,
 	if (colmin)
 		for (size_t j = 0; j < nb; j++)
 			colmin[j] = FLT_MAX;
+	if (!colmin) {
+		/* Rows are not needed after: each row's minimum straight from
+		 * A and the terms, nothing stored. */
+		for (size_t i = 0; i < na; i++) {
+			float m;
+			size_t jm = match_argmin(A + i * nb, nb, db, da[i], da[na + i], c1, c2,
+						 nanch, &m);
+			if (to)
+				to[i] = (uint32_t)jm;
+			if (desc_only)
+				m -= match_terms(da, db, na, nb, i, jm, c1, c2, nanch);
+			sum += m;
+		}
+		return sum;
+	}
 	for (size_t i = 0; i < na; i++) {
 		float *restrict r = A + i * nb;
 		if (nanch >= 1) {
@@ -546,10 +674,16 @@ match_final(float *restrict A, size_t na, size_t nb, const float *restrict da,
 					r[j] += c1 * e1 * e1;
 				}
 		}
-		float m = FLT_MAX;
+		float m;
+		size_t jm = 0;
+		if (to || desc_only) {
+			jm = match_argmin(r, nb, db, 0, 0, 0, 0, 0, &m);
+		} else {
+			m = FLT_MAX;
 #pragma omp simd reduction(min : m)
-		for (size_t j = 0; j < nb; j++)
-			m = r[j] < m ? r[j] : m;
+			for (size_t j = 0; j < nb; j++)
+				m = r[j] < m ? r[j] : m;
+		}
 		if (colmin) {
 			if (colarg) {
 				for (size_t j = 0; j < nb; j++)
@@ -562,15 +696,10 @@ match_final(float *restrict A, size_t na, size_t nb, const float *restrict da,
 					colmin[j] = r[j] < colmin[j] ? r[j] : colmin[j];
 			}
 		}
-		if (to || desc_only) {
-			size_t j = 0;
-			while (j + 1 < nb && r[j] != m)
-				j++;
-			if (to)
-				to[i] = (uint32_t)j;
-			if (desc_only)
-				m -= match_terms(da, db, na, nb, i, j, c1, c2, nanch);
-		}
+		if (to)
+			to[i] = (uint32_t)jm;
+		if (desc_only)
+			m -= match_terms(da, db, na, nb, i, jm, c1, c2, nanch);
 		sum += m;
 	}
 	if (colsum && colmin) {
@@ -650,8 +779,8 @@ match_fill_gaps(uint32_t *to, size_t na, size_t nb, int mirrored)
 static int
 match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	   const struct gsc_desc *b, const struct gsc_match_opts *o,
-	   int mirrored, uint32_t *to, struct gsc_match_info *info,
-	   double *out)
+	   int mirrored, double bound, uint32_t *to,
+	   struct gsc_match_info *info, double *out)
 {
 	size_t na = a->n, nb = b->n;
 	float *A = ws->A;
@@ -702,7 +831,8 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		if (o->matching == GSC_MATCHING_HUNGARIAN)
 			rc = assign_hungarian(ws->as, A, na, nb, t, &sc);
 		else
-			rc = assign_dp_cyclic(ws->as, A, na, nb, occ, mirrored, t, &sc);
+			rc = assign_dp_cyclic_bounded(ws->as, A, na, nb, occ,
+						      mirrored, bound, t, &sc);
 		if (rc)
 			return rc;
 		cost = sc;
@@ -752,10 +882,10 @@ match_fail(struct gsc_err *err, int rc)
 }
 
 int
-gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
-	  const struct gsc_desc *b, const struct gsc_match_opts *o,
-	  double *cost, uint32_t *to, struct gsc_match_info *info,
-	  struct gsc_err *err)
+gsc_match_bounded(struct gsc_match_ws *ws, const struct gsc_desc *a,
+		  const struct gsc_desc *b, const struct gsc_match_opts *o,
+		  double bound, double *cost, uint32_t *to,
+		  struct gsc_match_info *info, struct gsc_err *err)
 {
 	int rc = match_check(a, b, err);
 	if (rc || (rc = gsc_match_opts_check(o, err)))
@@ -765,7 +895,7 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	struct gsc_match_info i0, i1;
 	double c, cm;
 	match_transpose(b, 0, ws->bt, ws->row);
-	if ((rc = match_pass(ws, a, b, o, 0, to, &i0, &c)))
+	if ((rc = match_pass(ws, a, b, o, 0, bound, to, &i0, &c)))
 		return match_fail(err, rc);
 	i0.mirrored = 0;
 	/* A ring curvature descriptor is its own mirror image. */
@@ -774,15 +904,18 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	if (mirror) {
 		/* The mirrored pass overwrites to only if it wins: run it
 		 * into scratch first when correspondences are wanted. */
+		/* Only a mirror image cheaper than the first pass counts:
+		 * the DP may skip every start that cannot be. */
 		match_transpose(b, 1, ws->bt, ws->row);
-		if ((rc = match_pass(ws, a, b, o, 1, NULL, &i1, &cm)))
+		double bm = c < bound ? c : bound;
+		if ((rc = match_pass(ws, a, b, o, 1, bm, NULL, &i1, &cm)))
 			return match_fail(err, rc);
 		if (cm < c) {
 			c = cm;
 			i1.mirrored = 1;
 			i0 = i1;
 			if (to) {
-				if ((rc = match_pass(ws, a, b, o, 1, to, &i0, &cm)))
+				if ((rc = match_pass(ws, a, b, o, 1, bm, to, &i0, &cm)))
 					return match_fail(err, rc);
 				i0.mirrored = 1;
 			}
@@ -792,4 +925,13 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		*info = i0;
 	*cost = c;
 	return 0;
+}
+
+int
+gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
+	  const struct gsc_desc *b, const struct gsc_match_opts *o,
+	  double *cost, uint32_t *to, struct gsc_match_info *info,
+	  struct gsc_err *err)
+{
+	return gsc_match_bounded(ws, a, b, o, HUGE_VAL, cost, to, info, err);
 }

@@ -72,21 +72,59 @@ mx_kth(const double *row, size_t n, size_t self, size_t refine, double *tmp)
 	return tmp[refine - 1];
 }
 
+/* The keep smallest costs seen so far, ascending in top (*m of them): the
+ * bound a row of a neighbour search matches against, HUGE_VAL until keep
+ * are in. */
+static double
+mx_bound(const double *top, size_t m, size_t keep)
+{
+	return keep && m == keep ? top[keep - 1] : HUGE_VAL;
+}
+
+static void
+mx_offer(double *top, size_t *m, size_t keep, double c)
+{
+	if (!keep || (*m == keep && c >= top[keep - 1]))
+		return;
+	size_t at = *m < keep ? (*m)++ : keep - 1;
+	while (at > 0 && top[at - 1] > c) {
+		top[at] = top[at - 1];
+		at--;
+	}
+	top[at] = c;
+}
+
+/* The match of row i against column k; with keep (a neighbour search,
+ * which needs only the row's keep nearest) bounded by the keep-th best so
+ * far: a cost at or above it may then be any value at or above it, which
+ * mx_nearest never picks over the ones below. */
+static int
+mx_match(struct mx_job *j, struct gsc_match_ws *ws, const struct gsc_match_opts *m,
+	 size_t i, size_t k, double *top, size_t *ntop, size_t keep, double *out,
+	 struct gsc_err *e)
+{
+	int rc = gsc_match_bounded(ws, j->d[i], j->d[k], m, mx_bound(top, *ntop, keep), out,
+				   NULL, NULL, e);
+	if (!rc)
+		mx_offer(top, ntop, keep, *out);
+	return rc;
+}
+
 /* Row i of the matrix into row, its candidates cand (kc of them) if not
- * NULL; 0 or the failing match's code (message in e). */
+ * NULL; 0 or the failing match's code (message in e).  top has room for
+ * j->k costs. */
 static int
 mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, const int64_t *cand,
-       double *row, double *tmp, struct gsc_err *e)
+       double *row, double *tmp, double *top, struct gsc_err *e)
 {
 	const struct gsc_matrix_opts *o = j->o;
-	size_t n = j->n;
+	size_t n = j->n, keep = j->rows ? j->k : 0, ntop = 0;
 	int rc = 0;
 	if (!cand) {
 		row[i] = 0;
 		for (size_t k = 0; k < n && !rc; k++)
 			if (k != i)
-				rc = gsc_match(ws, j->d[i], j->d[k], &o->match, &row[k], NULL,
-					       NULL, e);
+				rc = mx_match(j, ws, &o->match, i, k, top, &ntop, keep, &row[k], e);
 		return rc;
 	}
 	for (size_t k = 0; k < n; k++)
@@ -96,7 +134,8 @@ mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, const int64_t *cand,
 	for (size_t c = 0; c < o->kc && !rc; c++) {
 		int64_t k = cand[c];
 		if (k >= 0 && (size_t)k < n && (size_t)k != i)
-			rc = gsc_match(ws, j->d[i], j->d[k], m1, &row[k], NULL, NULL, e);
+			rc = mx_match(j, ws, m1, i, (size_t)k, top, &ntop,
+				      j->cascade ? 0 : keep, &row[k], e);
 	}
 	if (!j->cascade || rc)
 		return rc;
@@ -105,7 +144,7 @@ mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, const int64_t *cand,
 		if (k == i || !isfinite(row[k]))
 			continue;
 		if (row[k] <= cut)
-			rc = gsc_match(ws, j->d[i], j->d[k], &o->match, &row[k], NULL, NULL, e);
+			rc = mx_match(j, ws, &o->match, i, k, top, &ntop, keep, &row[k], e);
 		else
 			row[k] = INFINITY;
 	}
@@ -150,10 +189,12 @@ mx_worker(void *arg)
 	struct gsc_err e;
 	double *tmp = j->cascade ? malloc((j->n ? j->n : 1) * sizeof *tmp) : NULL;
 	double *own = j->rows ? malloc((j->n ? j->n : 1) * sizeof *own) : NULL;
-	if (!ws || (j->cascade && !tmp) || (j->rows && !own)) {
+	double *top = j->rows ? malloc(j->k * sizeof *top) : NULL;
+	if (!ws || (j->cascade && !tmp) || (j->rows && (!own || !top))) {
 		gsc_match_ws_free(ws);
 		free(tmp);
 		free(own);
+		free(top);
 		pthread_mutex_lock(&j->mu);
 		if (!j->rc) {
 			j->rc = GSC_ENOMEM;
@@ -173,7 +214,7 @@ mx_worker(void *arg)
 		size_t i = j->rows ? j->rows[r] : r;
 		const int64_t *cand = j->o->cand ? j->o->cand + r * j->o->kc : NULL;
 		double *row = j->rows ? own : j->D + i * j->n;
-		int rc = i < j->n ? mx_row(j, ws, i, cand, row, tmp, &e) : GSC_EINVAL;
+		int rc = i < j->n ? mx_row(j, ws, i, cand, row, tmp, top, &e) : GSC_EINVAL;
 		if (!rc && j->rows)
 			mx_nearest(row, j->n, i, j->k, j->nbr + r * j->k, j->cost + r * j->k);
 		pthread_mutex_lock(&j->mu);
@@ -193,6 +234,7 @@ mx_worker(void *arg)
 	gsc_match_ws_free(ws);
 	free(tmp);
 	free(own);
+	free(top);
 	return NULL;
 }
 

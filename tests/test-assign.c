@@ -536,6 +536,61 @@ test_occlusion(struct assign_ws *ws)
 	assert_near(cost, 2.0, 1e-12);
 }
 
+/* The bounded DP: with no bound, or a bound above the optimum, exactly
+ * the unbounded result; with a bound below it, a real matching that costs
+ * at least the bound.  Smooth costs (a cheap diagonal under noise) are the
+ * case the bound prunes: they are where it must not lose the optimum. */
+static void
+test_dp_bounded(struct assign_ws *ws)
+{
+	static float C[110 * 110];
+	static uint32_t to[110];
+	size_t bad = 0, pruned_any = 0;
+	for (int trial = 0; trial < 200; trial++) {
+		size_t na = 2 + rndn(108), nb = 2 + rndn(108);
+		int reverse = trial % 2, smooth = trial / 2 % 2;
+		fill_random(C, na * nb, trial / 4 % 2);
+		if (smooth) {
+			size_t s = rndn(nb);
+			for (size_t i = 0; i < na; i++)
+				for (size_t j = 0; j < nb; j++) {
+					size_t p = (i * nb / na + s) % nb;
+					size_t q = reverse ? nb - 1 - j : j;
+					size_t dd = (q + nb - p) % nb;
+					if (dd > nb / 2)
+						dd = nb - dd;
+					C[i * nb + j] += 4.0f * (float)dd / (float)nb;
+				}
+		}
+		float occ = (float)(0.2 + 0.6 * rnd());
+		double ref, c;
+		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to, &ref) == 0);
+		require(assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse,
+						 HUGE_VAL, to, &c) == 0);
+		check_dp_result(C, na, nb, occ, reverse, to, c);
+		size_t cells, pruned;
+		assign_ws_dp_stats(ws, &cells, &pruned);
+		pruned_any += pruned > 0;
+		bad += fabs(c - ref) > 1e-5 * (1 + ref);
+		require(assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse,
+						 ref * 1.001 + 1e-3, to, &c) == 0);
+		check_dp_result(C, na, nb, occ, reverse, to, c);
+		bad += fabs(c - ref) > 1e-5 * (1 + ref);
+		double low = ref * 0.7;
+		require(assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse, low,
+						 to, &c) == 0);
+		check_dp_result(C, na, nb, occ, reverse, to, c);
+		bad += c < ref - 1e-5 * (1 + ref);
+		if (bad && bad < 3)
+			fprintf(stderr, "bounded dp %zux%zu occ %g rev %d smooth %d: "
+					"%.9g, unbounded %.9g\n",
+				na, nb, (double)occ, reverse, smooth, c, ref);
+	}
+	assert_eq(bad, 0);
+	/* The smooth half must let the running best prune something. */
+	check(pruned_any > 0);
+}
+
 int
 main(int argc, char **argv)
 {
@@ -549,6 +604,7 @@ main(int argc, char **argv)
 	test_dp_brute(ws);
 	test_dp_fast_vs_naive(ws);
 	test_dp_starts(ws);
+	test_dp_bounded(ws);
 	test_diagonal(ws);
 	test_occlusion(ws);
 	assign_ws_free(ws);

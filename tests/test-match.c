@@ -284,10 +284,71 @@ test_hostile(void)
 	gsc_contour_free(ca);
 }
 
+/* gsc_match_bounded with the default matcher: no bound, or one above the
+ * cost, gives gsc_match's cost and correspondence bit for bit; a bound
+ * below it gives a cost at or above the bound (the matching found so far).
+ * Mirrored pairs too, where the mirror pass is the one that wins. */
+static void
+test_bounded(void)
+{
+	static const char *const shapes[] = {"L", "L-bent", "mushroom", "hand", "fish", "star"};
+	enum { NS = sizeof shapes / sizeof shapes[0] };
+	struct gsc_desc_opts o;
+	struct gsc_match_opts mo;
+	gsc_desc_opts_init(&o);
+	gsc_match_opts_init(&mo);
+	struct gsc_desc *d[NS];
+	for (size_t i = 0; i < NS; i++) {
+		struct gsc_contour *c = fixture_shape(shapes[i], 20 * (double)i, 1 + 0.1 * (double)i,
+						      256, 256, 0, NULL);
+		if (i % 2) {
+			/* The mirror image, still counter-clockwise. */
+			for (size_t k = 0; k < c->n; k++)
+				c->p[k].x = 512 - c->p[k].x;
+			for (size_t k = 0; k < c->n / 2; k++) {
+				struct gsc_point t = c->p[k];
+				c->p[k] = c->p[c->n - 1 - k];
+				c->p[c->n - 1 - k] = t;
+			}
+		}
+		d[i] = fixture_desc(c, &o);
+		gsc_contour_free(c);
+	}
+	struct gsc_match_ws *ws = gsc_match_ws_new();
+	struct gsc_err e;
+	require(ws);
+	size_t mirrored = 0;
+	mo.mirror = 1;
+	for (size_t i = 0; i < NS; i++)
+		for (size_t j = 0; j < NS; j++) {
+			double c0, c1, c2, c3;
+			uint32_t t0[100], t1[100];
+			struct gsc_match_info i0, i1;
+			require(gsc_match(ws, d[i], d[j], &mo, &c0, t0, &i0, &e) == 0);
+			mirrored += i0.mirrored;
+			require(gsc_match_bounded(ws, d[i], d[j], &mo, HUGE_VAL, &c1, t1, &i1, &e) == 0);
+			check(c1 == c0 && i1.mirrored == i0.mirrored);
+			check(!memcmp(t0, t1, d[i]->n * sizeof *t0));
+			require(gsc_match_bounded(ws, d[i], d[j], &mo, c0 * 1.01 + 1e-9, &c2, t1, NULL,
+						  &e) == 0);
+			check(c2 == c0);
+			check(!memcmp(t0, t1, d[i]->n * sizeof *t0));
+			double low = 0.5 * c0;
+			require(gsc_match_bounded(ws, d[i], d[j], &mo, low, &c3, NULL, NULL, &e) == 0);
+			check(c3 >= low * (1 - 1e-6));
+		}
+	printf("bounded: %d pairs, %zu mirrored\n", NS * NS, mirrored);
+	check(mirrored > 0);
+	for (size_t i = 0; i < NS; i++)
+		gsc_desc_free(d[i]);
+	gsc_match_ws_free(ws);
+}
+
 int
 main(void)
 {
 	test_hostile();
+	test_bounded();
 	test_self();
 	test_options();
 	test_bending();
