@@ -161,6 +161,40 @@ match_grow(void *pp, size_t *cap, size_t need, size_t elem)
 	return 0;
 }
 
+/* The row stride of B transposed: whole 64-byte lines, so that the
+ * kernels' 16-float loads of a row never straddle two (they did at nb =
+ * 100, a row starting 400 bytes after the one before). */
+#define MATCH_BS(nb) (((nb) + 15) & ~(size_t)15)
+
+/* dim rows of MATCH_BS(nb) floats on a 64-byte boundary; NULL on overflow
+ * or failure.  Free with free(). */
+static float *
+match_alloc_bt(size_t nb, size_t dim)
+{
+	size_t bs = MATCH_BS(nb);
+	void *p = NULL;
+	if (bs < nb || (dim && bs > SIZE_MAX / sizeof(float) / dim) ||
+	    posix_memalign(&p, 64, (dim && bs ? dim * bs : 1) * sizeof(float)))
+		return NULL;
+	return p;
+}
+
+/* ws->bt for nb x dim (contents not kept). */
+static int
+match_grow_bt(struct gsc_match_ws *ws, size_t nb, size_t dim)
+{
+	size_t need = dim * MATCH_BS(nb);
+	if (need <= ws->capbt)
+		return 0;
+	float *p = match_alloc_bt(nb, dim);
+	if (!p)
+		return -1;
+	free(ws->bt);
+	ws->bt = p;
+	ws->capbt = need;
+	return 0;
+}
+
 static int
 match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim,
 	      int mixed)
@@ -168,7 +202,7 @@ match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim,
 	size_t n = na > nb ? na : nb;
 	if (match_grow(&ws->A, &ws->capA, na * nb, sizeof(float)) ||
 	    (mixed && match_grow(&ws->A2, &ws->capA2, na * nb + na + nb, sizeof(float))) ||
-	    match_grow(&ws->bt, &ws->capbt, dim * nb, sizeof(float)) ||
+	    match_grow_bt(ws, nb, dim) ||
 	    match_grow(&ws->row, &ws->caprow, n > dim ? n : dim, sizeof(float)) ||
 	    match_grow(&ws->colmin, &ws->capcol, nb, sizeof(float)) ||
 	    match_grow(&ws->colarg, &ws->capcarg, nb, sizeof(uint32_t)) ||
@@ -187,160 +221,82 @@ match_reserve(struct gsc_match_ws *ws, size_t na, size_t nb, size_t dim,
 /* The dot-product kernel gains most from fused multiply-adds, which the
  * avx2 target alone does not enable. */
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
-#define DOT_CLONES                                                             \
-	__attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#define DOT_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
 #else
 #define DOT_CLONES
 #endif
 
-/* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, dim) as
- * |a_i|^2 + |b_j|^2 - 2 a_i . b_j, clamped at 0: one multiply-add an entry
- * where match_l2 takes a subtraction too, which halves the time of the
- * shape-context part (the bulk of the gsc+sc dimensions).  For histograms
- * (square-rooted, entries in [0, 1], norms 1) the rounding error is about
- * 1e-7 against distances of order 0.1; a row against itself gives exactly
- * 0, as the norms and the dot products are summed by the same expression
- * in the same order.  The dot products are register-tiled: DOT_I rows by
- * 16 columns summed over every k in accumulators (eight 8-float registers
- * with AVX2), bound by the two 8-float multiply-adds a cycle: 1.2 M of them
- * for 100 x 100 points of 120 floats, about 75,000 cycles; the whole gsc+sc
- * fill measures 64 us here against 90 us with match_l2 (bench/speed). */
-#define DOT_I 8
 #define DOT_J 16
 typedef float match_v8 __attribute__((vector_size(32)));
-/* The 16 columns of a tile in one vector: a register with AVX-512, two with
- * AVX2; each lane sums the same products in the same order either way, so
- * the clones agree bit for bit. */
 typedef float match_v16 __attribute__((vector_size(64)));
 
-/* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, dim); rows of a are
- * stride floats apart.  Register-tiled as match_l2_dot below: L2_I rows by
- * 16 columns summed over every k in accumulators (eight 16-float vectors,
- * one AVX-512 register each, or two AVX2 ones), so that a tile reads one
- * vector of bt and L2_I broadcasts of a per k and stores its result once,
- * where the row-at-a-time loop loaded and stored its row for every four k.
- * Per entry and dimension it is a subtraction and a multiply-add: 16 x 16
- * = 256 of them for the gsc part (16 floats) of a 100 x 100 pair, 6 000
- * cycles at the two 16-float operations a cycle of AVX-512 (bench/speed
- * states what it measures against that).  The last tiles of a row or
- * column overlap the ones before; entries both compute come out the
- * same. */
-#define L2_I 8
+/* The tiled kernels, an AVX-512 copy and one for AVX2 and the rest
+ * (match-tiles.h), picked at run time. */
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define MT_ROWS 8
+#define MT_COLS 16
+#define MT_VEC match_v16
+#define MT_ATTR __attribute__((target("arch=x86-64-v4")))
+#define MT_FN(f) f##_v4
+#include "match-tiles.h"
+#define MATCH_HAVE_V4 1
+#endif
+#define MT_ROWS 8
+#define MT_COLS 8
+#define MT_VEC match_v8
+#define MT_ATTR DOT_CLONES
+#define MT_FN(f) f##_v3
+#include "match-tiles.h"
 
-DOT_CLONES static void
-match_l2(const float *restrict a, size_t na, size_t stride, size_t k0,
-	 size_t dim, const float *restrict bt, size_t nb, float *restrict A)
+static int
+match_v4(void)
 {
-	if (na < L2_I || nb < DOT_J) {
-		for (size_t i = 0; i < na; i++)
-			for (size_t j = 0; j < nb; j++) {
-				float s = 0;
-				for (size_t k = k0; k < dim; k++) {
-					float d = a[i * stride + k] - bt[k * nb + j];
-					s += d * d;
-				}
-				A[i * nb + j] = s;
-			}
-		return;
+#ifdef MATCH_HAVE_V4
+	static int have = -1;
+	if (have < 0) {
+		__builtin_cpu_init();
+		have = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+		       __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
+		       __builtin_cpu_supports("avx512cd");
 	}
-	for (size_t i0 = 0; i0 < na; i0 += L2_I) {
-		size_t i = i0 + L2_I <= na ? i0 : na - L2_I;
-		const float *ai = a + i * stride;
-		for (size_t j1 = 0; j1 < nb; j1 += DOT_J) {
-			size_t j0 = j1 + DOT_J <= nb ? j1 : nb - DOT_J;
-			match_v16 acc[L2_I];
-			for (size_t r = 0; r < L2_I; r++)
-				acc[r] = (match_v16){0};
-			for (size_t k = k0; k < dim; k++) {
-				match_v16 b0;
-				memcpy(&b0, bt + k * nb + j0, sizeof b0);
-				for (size_t r = 0; r < L2_I; r++) {
-					match_v16 d = ai[r * stride + k] - b0;
-					acc[r] += d * d;
-				}
-			}
-			for (size_t r = 0; r < L2_I; r++)
-				memcpy(A + (i + r) * nb + j0, &acc[r], sizeof acc[r]);
-		}
-	}
+	return have;
+#else
+	return 0;
+#endif
 }
 
-DOT_CLONES static void
-match_l2_dot(const float *restrict a, size_t na, size_t stride, size_t k0,
-	     size_t dim, const float *restrict bt, size_t nb, float *restrict A,
-	     float *restrict norm_a, float *restrict norm_b)
+static void
+match_l2(const float *restrict a, size_t na, size_t stride, size_t k0, size_t dim,
+	 const float *restrict bt, size_t nb, size_t bs, float *restrict A)
 {
-	if (na < 8 || nb < DOT_J) {
-		for (size_t i = 0; i < na; i++)
-			for (size_t j = 0; j < nb; j++) {
-				float s = 0;
-				for (size_t k = k0; k < dim; k++) {
-					float d = a[i * stride + k] - bt[k * nb + j];
-					s += d * d;
-				}
-				A[i * nb + j] = s;
-			}
+#ifdef MATCH_HAVE_V4
+	if (match_v4()) {
+		match_l2_v4(a, na, stride, k0, dim, bt, nb, bs, A);
 		return;
 	}
-	/* The norms in 8-float lanes by the very expression of the tiles
-	 * below (acc += x * y, fused or not alike), so that a row against
-	 * itself cancels exactly. */
-	for (size_t i1 = 0; i1 < na; i1 += 8) {
-		size_t i0 = i1 + 8 <= na ? i1 : na - 8;
-		match_v8 acc;
-		memset(&acc, 0, sizeof acc);
-		for (size_t k = k0; k < dim; k++) {
-			match_v8 x;
-			for (size_t l = 0; l < 8; l++)
-				x[l] = a[(i0 + l) * stride + k];
-			acc += x * x;
-		}
-		memcpy(norm_a + i0, &acc, sizeof acc);
+#endif
+	match_l2_v3(a, na, stride, k0, dim, bt, nb, bs, A);
+}
+
+static void
+match_l2_dot(const float *restrict a, size_t na, size_t stride, size_t k0, size_t dim,
+	     const float *restrict bt, size_t nb, size_t bs, float *restrict A,
+	     float *restrict norm_a, float *restrict norm_b)
+{
+#ifdef MATCH_HAVE_V4
+	if (match_v4()) {
+		match_l2_dot_v4(a, na, stride, k0, dim, bt, nb, bs, A, norm_a, norm_b);
+		return;
 	}
-	for (size_t j1 = 0; j1 < nb; j1 += 8) {
-		size_t j0 = j1 + 8 <= nb ? j1 : nb - 8;
-		match_v8 acc;
-		memset(&acc, 0, sizeof acc);
-		for (size_t k = k0; k < dim; k++) {
-			match_v8 y;
-			memcpy(&y, bt + k * nb + j0, sizeof y);
-			acc += y * y;
-		}
-		memcpy(norm_b + j0, &acc, sizeof acc);
-	}
-	/* The last tiles of a row or column overlap the one before; the
-	 * entries both compute come out the same. */
-	for (size_t i0 = 0; i0 < na; i0 += DOT_I) {
-		size_t i = i0 + DOT_I <= na ? i0 : na - DOT_I;
-		const float *ai = a + i * stride;
-		for (size_t j1 = 0; j1 < nb; j1 += DOT_J) {
-			size_t j0 = j1 + DOT_J <= nb ? j1 : nb - DOT_J;
-			match_v16 acc[DOT_I];
-			for (size_t r = 0; r < DOT_I; r++)
-				acc[r] = (match_v16){0};
-			for (size_t k = k0; k < dim; k++) {
-				match_v16 b0;
-				memcpy(&b0, bt + k * nb + j0, sizeof b0);
-				for (size_t r = 0; r < DOT_I; r++)
-					acc[r] += ai[r * stride + k] * b0;
-			}
-			for (size_t r = 0; r < DOT_I; r++) {
-				float dot[DOT_J], *out = A + (i + r) * nb + j0;
-				memcpy(dot, &acc[r], sizeof dot);
-				for (size_t j = 0; j < DOT_J; j++) {
-					float d = norm_a[i + r] + norm_b[j0 + j] - 2 * dot[j];
-					out[j] = d > 0 ? d : 0;
-				}
-			}
-		}
-	}
+#endif
+	match_l2_dot_v3(a, na, stride, k0, dim, bt, nb, bs, A, norm_a, norm_b);
 }
 
 /* A[i][j] = 1/2 sum_k (g - h)^2 / (g + h) over k in [k0, dim), histograms
  * summing to 1. */
 MATCH_CLONES static void
 match_chi2(const float *restrict a, size_t na, size_t stride, size_t k0,
-	   size_t dim, const float *restrict bt, size_t nb, float *restrict A)
+	   size_t dim, const float *restrict bt, size_t nb, size_t bs, float *restrict A)
 {
 	for (size_t i = 0; i < na; i++) {
 		float *restrict r = A + i * nb;
@@ -348,7 +304,7 @@ match_chi2(const float *restrict a, size_t na, size_t stride, size_t k0,
 		for (size_t j = 0; j < nb; j++)
 			r[j] = 0;
 		for (size_t k = k0; k < dim; k++) {
-			const float av = ai[k], *restrict bk = bt + k * nb;
+			const float av = ai[k], *restrict bk = bt + k * bs;
 			for (size_t j = 0; j < nb; j++) {
 				float d = av - bk[j], s = av + bk[j];
 				/* Empty bins on both sides add nothing. */
@@ -361,7 +317,7 @@ match_chi2(const float *restrict a, size_t na, size_t stride, size_t k0,
 static void
 match_transpose(const struct gsc_desc *b, int mirror, float *bt, float *tmp)
 {
-	size_t nb = b->n, dim = b->dim;
+	size_t nb = b->n, dim = b->dim, bs = MATCH_BS(nb);
 	for (size_t j = 0; j < nb; j++) {
 		const float *src = b->v + j * dim;
 		if (mirror) {
@@ -369,7 +325,7 @@ match_transpose(const struct gsc_desc *b, int mirror, float *bt, float *tmp)
 			src = tmp;
 		}
 		for (size_t k = 0; k < dim; k++)
-			bt[k * nb + j] = src[k];
+			bt[k * bs + j] = src[k];
 	}
 }
 
@@ -413,14 +369,15 @@ static void
 match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
 	   float *A, float *A2, float w)
 {
-	size_t na = a->n, nb = b->n, nn = na * nb;
+	size_t na = a->n, nb = b->n, nn = na * nb, bs = MATCH_BS(nb);
 	if (a->metric == GSC_METRIC_CHI2) {
-		match_chi2(a->v, na, a->dim, 0, a->dim, bt, nb, A);
+		match_chi2(a->v, na, a->dim, 0, a->dim, bt, nb, bs, A);
 	} else if (a->metric == GSC_METRIC_L2) {
-		match_l2(a->v, na, a->dim, 0, a->dim, bt, nb, A);
+		match_l2(a->v, na, a->dim, 0, a->dim, bt, nb, bs, A);
 	} else {
-		match_l2(a->v, na, a->dim, 0, a->split, bt, nb, A);
-		match_l2_dot(a->v, na, a->dim, a->split, a->dim, bt, nb, A2, A2 + nn, A2 + nn + na);
+		match_l2(a->v, na, a->dim, 0, a->split, bt, nb, bs, A);
+		match_l2_dot(a->v, na, a->dim, a->split, a->dim, bt, nb, bs, A2, A2 + nn,
+			     A2 + nn + na);
 		double m1 = match_sum(A, nn) / (double)nn, m2 = match_sum(A2, nn) / (double)nn;
 		float f1 = m1 > 0 ? (float)(1 / m1) : 1, f2 = m2 > 0 ? (float)(w / m2) : w;
 		for (size_t k = 0; k < nn; k++)
@@ -437,7 +394,7 @@ gsc_match_dissim(const struct gsc_desc *a, const struct gsc_desc *b,
 		return rc;
 	struct gsc_match_opts o;
 	gsc_match_opts_init(&o);
-	float *bt = malloc(b->n * b->dim * sizeof *bt);
+	float *bt = match_alloc_bt(b->n, b->dim);
 	float *A2 = a->metric == GSC_METRIC_MIXED ? malloc((a->n * b->n + a->n + b->n) * sizeof *A2) : NULL;
 	if (!bt || (a->metric == GSC_METRIC_MIXED && !A2)) {
 		free(bt);

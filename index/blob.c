@@ -97,9 +97,28 @@
 #include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
+#include <libdeflate.h>
 #include <zlib.h>
 
 #include "index-priv.h"
+
+/* Inflates the zlib stream in (in_len bytes) into exactly out_len bytes:
+ * 0, -1 if the stream is damaged or of another length, -2 out of memory.
+ * libdeflate reads what zlib's compress2 wrote (the same format: the
+ * bytes written stay zlib's, which the golden tests pin) two to three
+ * times as fast as zlib's uncompress, which a query pays for every
+ * candidate it decodes (about a quarter of a query's time with zlib). */
+static int
+blob_inflate(const unsigned char *in, size_t in_len, unsigned char *out, size_t out_len)
+{
+	struct libdeflate_decompressor *z = libdeflate_alloc_decompressor();
+	if (!z)
+		return -2;
+	size_t got = 0;
+	enum libdeflate_result r = libdeflate_zlib_decompress(z, in, in_len, out, out_len, &got);
+	libdeflate_free_decompressor(z);
+	return r == LIBDEFLATE_SUCCESS && got == out_len ? 0 : -1;
+}
 
 static void
 blob_u16(unsigned char *p, unsigned v)
@@ -342,14 +361,14 @@ blob_contour_unpack2(const unsigned char *p, size_t len, struct gsc_contour **ou
 		return gsc_err_set(err, GSC_EFORMAT, "contour BLOB: bad fields");
 	unsigned char *steps = malloc(n - 1);
 	struct gsc_contour *c = gsc_contour_new(n);
-	uLongf got = n - 1;
-	if (!steps || !c) {
+	int z = steps ? blob_inflate(p + 24, packed, steps, n - 1) : -2;
+	if (!steps || !c || z == -2) {
 		free(steps);
 		gsc_contour_free(c);
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
 	int rc = 0;
-	if (uncompress(steps, &got, p + 24, packed) != Z_OK || got != n - 1)
+	if (z)
 		rc = gsc_err_set(err, GSC_EFORMAT, "contour BLOB: damaged steps");
 	c->p[0].x = x;
 	c->p[0].y = y;
@@ -658,14 +677,13 @@ blob_desc_unpack3(const unsigned char *p, size_t len, struct gsc_desc *d, struct
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: %zu bytes, expected %zu",
 				   len, 40 + 12 * n + (size_t)packed);
 	size_t nh = (dim - sc0) / SC_BINS, row = 2 * sc0 + nh * (1 + SC_BINS);
-	uLongf raw_len = (uLongf)(n * row);
+	size_t raw_len = n * row;
 	unsigned char *raw = malloc(raw_len ? raw_len : 1);
-	if (!raw)
-		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
-	uLongf got = raw_len;
-	if (uncompress(raw, &got, p + 40 + 12 * n, packed) != Z_OK || got != raw_len) {
+	int z = raw ? blob_inflate(p + 40 + 12 * n, packed, raw, raw_len) : -2;
+	if (z) {
 		free(raw);
-		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: damaged packed rows");
+		return z == -2 ? gsc_err_set(err, GSC_ENOMEM, "out of memory")
+			       : gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: damaged packed rows");
 	}
 	const float *tab = bin_table(sq);
 	if (!tab) {

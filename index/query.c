@@ -42,6 +42,15 @@ query_keep(struct gsc_query_hit *hits, size_t *n, size_t cap,
 	hits[m] = h;
 }
 
+/* What a match must beat to enter hits (cap of them, *n kept): the worst
+ * kept cost once hits is full, so that gsc_match_bounded may abandon the
+ * matches that cannot. */
+static double
+query_bound(const struct gsc_query_hit *hits, size_t n, size_t cap)
+{
+	return cap && n == cap ? hits[cap - 1].cost : HUGE_VAL;
+}
+
 static int
 query_check(struct gsc_index *ix, const struct gsc_desc *q)
 {
@@ -258,7 +267,8 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 					(const char *)sqlite3_column_text(st, 2), e.msg);
 				goto out;
 			}
-			rc = gsc_match(ws, q, d, &o->match, &h.cost, NULL, NULL, &e);
+			rc = gsc_match_bounded(ws, q, d, &o->match, query_bound(best, nb, nbest),
+					       &h.cost, NULL, NULL, &e);
 			gsc_desc_free(d);
 			if (rc) {
 				ix_fail(ix, rc, "%s", e.msg);
@@ -311,7 +321,9 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 			goto out;
 		if (!d)
 			continue; /* removed since the prefilter was read */
-		rc = gsc_match(ws, q, d, cascade ? &fast : &o->match, &h.cost, NULL, NULL, &e);
+		rc = gsc_match_bounded(ws, q, d, cascade ? &fast : &o->match,
+				       cascade ? HUGE_VAL : query_bound(best, nb, nbest), &h.cost,
+				       NULL, NULL, &e);
 		gsc_desc_free(d);
 		if (rc) {
 			ix_fail(ix, rc, "%s", e.msg);
@@ -329,7 +341,8 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 			goto out;
 		if (!d)
 			continue;
-		rc = gsc_match(ws, q, d, &o->match, &h.cost, NULL, NULL, &e);
+		rc = gsc_match_bounded(ws, q, d, &o->match, query_bound(best, nb, nbest), &h.cost,
+				       NULL, NULL, &e);
 		gsc_desc_free(d);
 		if (rc) {
 			ix_fail(ix, rc, "%s", e.msg);
