@@ -56,8 +56,12 @@ struct gsc_matrix_opts {
 GSC_API void gsc_matrix_opts_init(struct gsc_matrix_opts *o);
 
 /* D[i * n + j] = cost of matching d[i] onto d[j] (0 on the diagonal).
- * GSC_EINTR if progress cancelled; a failing match gives its code and a
- * message naming the row (o->names, or its index).  D has n * n entries. */
+ * With a symmetric matcher (dp, hungarian) and no candidates, each pair is
+ * matched once, i < j, and D is symmetric: D[j][i] is then the cost of
+ * d[i] onto d[j], which differs from that of d[j] onto d[i] by float
+ * rounding only.  GSC_EINTR if progress cancelled; a failing match gives
+ * its code and a message naming the row (o->names, or its index).  D has
+ * n * n entries. */
 GSC_API int gsc_matrix(struct gsc_desc *const *d, size_t n,
 		       const struct gsc_matrix_opts *o, double *D,
 		       struct gsc_err *err);

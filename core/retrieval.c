@@ -39,6 +39,7 @@ struct mx_job {
 	const struct gsc_matrix_opts *o;
 	struct gsc_match_opts fast; /* first stage of a cascade */
 	int cascade;
+	int sym;          /* a dense D of a symmetric cost: the upper triangle */
 	double *D;
 	const size_t *rows;
 	size_t nrows, k;
@@ -122,7 +123,7 @@ mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, const int64_t *cand,
 	int rc = 0;
 	if (!cand) {
 		row[i] = 0;
-		for (size_t k = 0; k < n && !rc; k++)
+		for (size_t k = j->sym ? i + 1 : 0; k < n && !rc; k++)
 			if (k != i)
 				rc = mx_match(j, ws, &o->match, i, k, top, &ntop, keep, &row[k], e);
 		return rc;
@@ -278,12 +279,31 @@ mx_run(struct mx_job *j0, struct gsc_err *err)
 	return j.rc;
 }
 
+/* Whether the cost of a onto b is that of b onto a, up to float
+ * rounding: the one-to-one matchers' are (a matching read backwards is a
+ * matching, at the same cost; the DP's cyclic order-preserving ones too),
+ * the best match's (every point of A to its nearest in B) is not. */
+static int
+mx_symmetric(const struct gsc_match_opts *m)
+{
+	return m->matching == GSC_MATCHING_DP || m->matching == GSC_MATCHING_HUNGARIAN;
+}
+
 int
 gsc_matrix(struct gsc_desc *const *d, size_t n, const struct gsc_matrix_opts *o,
 	   double *D, struct gsc_err *err)
 {
-	struct mx_job j = {.d = d, .n = n, .o = o, .D = D};
-	return mx_run(&j, err);
+	/* A symmetric cost is matched once a pair, the upper triangle, and
+	 * mirrored: half the matches (the 1,400-shape matrix of README, "The
+	 * pair cost"), the lower triangle differing from matching it by
+	 * float rounding. */
+	struct mx_job j = {.d = d, .n = n, .o = o, .D = D,
+			   .sym = !o->cand && mx_symmetric(&o->match)};
+	int rc = mx_run(&j, err);
+	for (size_t i = 0; !rc && j.sym && i < n; i++)
+		for (size_t k = i + 1; k < n; k++)
+			D[k * n + i] = D[i * n + k];
+	return rc;
 }
 
 int

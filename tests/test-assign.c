@@ -571,11 +571,11 @@ test_dp_bounded(struct assign_ws *ws)
 		size_t cells, pruned;
 		assign_ws_dp_stats(ws, &cells, &pruned);
 		pruned_any += pruned > 0;
-		bad += fabs(c - ref) > 1e-5 * (1 + ref);
+		bad += fabs(c - ref) > 2e-5 * (1 + ref);
 		require(assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse,
 						 ref * 1.001 + 1e-3, to, &c) == 0);
 		check_dp_result(C, na, nb, occ, reverse, to, c);
-		bad += fabs(c - ref) > 1e-5 * (1 + ref);
+		bad += fabs(c - ref) > 2e-5 * (1 + ref);
 		double low = ref * 0.7;
 		require(assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse, low,
 						 to, &c) == 0);

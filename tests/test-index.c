@@ -2222,12 +2222,24 @@ test_matrix(void)
 	xo.jobs = 2;
 	xo.names = a->name;
 	assert_eq(gsc_matrix(a->desc, n, &xo, D1, &e), 0);
-	size_t bad = 0;
+	/* The dp cost is symmetric: D1 matched each pair once (i < j) and
+	 * mirrored; Dd is every pair matched, the two within float rounding
+	 * (of the DP's float sums over up to 2n cells: 2.5e-6 at most here
+	 * with clang, 2.9e-7 with GCC).
+	 * The prefiltered matrices below match every candidate pair: Dd. */
+	double *Dd = malloc(n * n * sizeof *Dd);
+	require(Dd);
+	size_t bad = 0, near = 0;
 	for (size_t i = 0; i < n; i++)
-		for (size_t j = 0; j < n; j++)
-			if (j != i)
-				bad += D1[i * n + j] != fixture_cost(a->desc[i], a->desc[j], &mo, NULL);
+		for (size_t j = 0; j < n; j++) {
+			Dd[i * n + j] = j == i ? 0 : fixture_cost(a->desc[i], a->desc[j], &mo, NULL);
+			if (j > i)
+				bad += D1[i * n + j] != Dd[i * n + j] || D1[j * n + i] != D1[i * n + j];
+			else if (j < i)
+				near += fabs(D1[i * n + j] - Dd[i * n + j]) > 2e-5 * (1 + Dd[i * n + j]);
+		}
 	assert_eq(bad, 0);
+	assert_eq(near, 0);
 
 	/* The prefiltered matrix: with every shape a candidate it is the full
 	 * one; with 3 candidates each row has 3 finite others, equal to the
@@ -2238,14 +2250,14 @@ test_matrix(void)
 	for (size_t i = 0; i < n * n; i++)
 		D2[i] = -1;
 	assert_eq(gsc_matrix_prefiltered(ix, a, &qo, 2, D2, NULL, NULL), 0);
-	check(!memcmp(D1, D2, n * n * sizeof *D1));
+	check(!memcmp(Dd, D2, n * n * sizeof *Dd));
 	/* Far more candidates than shapes: the same matrix (the candidate
 	 * table is as wide as the store, not as the number asked for). */
 	qo.candidates = 1000000;
 	for (size_t i = 0; i < n * n; i++)
 		D2[i] = -1;
 	assert_eq(gsc_matrix_prefiltered(ix, a, &qo, 2, D2, NULL, NULL), 0);
-	check(!memcmp(D1, D2, n * n * sizeof *D1));
+	check(!memcmp(Dd, D2, n * n * sizeof *Dd));
 	qo.candidates = 3;
 	qo.top = 3;
 	assert_eq(gsc_matrix_prefiltered(ix, a, &qo, 2, D2, NULL, NULL), 0);
@@ -2256,7 +2268,7 @@ test_matrix(void)
 			if (j == i || !isfinite(D2[i * n + j]))
 				continue;
 			finite++;
-			same += D2[i * n + j] == D1[i * n + j];
+			same += D2[i * n + j] == Dd[i * n + j];
 		}
 		rows_ok += D2[i * n + i] == 0 && finite == 3 && same == 3;
 	}
@@ -2268,6 +2280,7 @@ test_matrix(void)
 	check(ev.top1 > 0.5);
 
 	free(D1);
+	free(Dd);
 	free(D2);
 	gsc_index_all_free(a);
 	gsc_index_all_free(NULL);

@@ -114,16 +114,27 @@ test_matrix(void)
 	mo.progress = NULL;
 	assert_eq(gsc_matrix(d, N, &mo, D2, &e), 0);
 	check(!memcmp(D1, D2, sizeof D1));
-	size_t bad = 0;
+	/* The dp cost is symmetric: each pair matched once (i < j), the
+	 * lower triangle mirrored, within float rounding of matching it (the
+	 * DP's float sums: test-index). */
+	size_t bad = 0, near = 0;
+	double Dd[N * N];
 	for (size_t i = 0; i < N; i++) {
 		bad += D1[i * N + i] != 0;
+		Dd[i * N + i] = 0;
 		for (size_t j = 0; j < N; j++)
 			if (j != i) {
 				double c = fixture_cost(d[i], d[j], &mo.match, NULL);
-				bad += D1[i * N + j] != c || !(c > 0);
+				Dd[i * N + j] = c;
+				bad += !(c > 0) || D1[i * N + j] != D1[j * N + i];
+				if (j > i)
+					bad += D1[i * N + j] != c;
+				else
+					near += fabs(D1[i * N + j] - c) > 2e-5 * (1 + c);
 			}
 	}
 	assert_eq(bad, 0);
+	assert_eq(near, 0);
 	/* Cancelled: GSC_EINTR, a message. */
 	struct prog pc = {.cancel_at = 3};
 	mo.jobs = 1;
@@ -151,7 +162,7 @@ test_matrix(void)
 	mo.cand = all;
 	mo.kc = N;
 	assert_eq(gsc_matrix(d, N, &mo, D2, &e), 0);
-	check(!memcmp(D1, D2, sizeof D1));
+	check(!memcmp(Dd, D2, sizeof Dd));
 	mo.cand = two;
 	mo.kc = 2;
 	assert_eq(gsc_matrix(d, N, &mo, D3, &e), 0);
@@ -161,7 +172,7 @@ test_matrix(void)
 			if (j == i)
 				assert_eq(D3[i * N + j], 0);
 			else if (want)
-				check(D3[i * N + j] == D1[i * N + j]);
+				check(D3[i * N + j] == Dd[i * N + j]);
 			else
 				check(isinf(D3[i * N + j]));
 		}
@@ -178,7 +189,7 @@ test_matrix(void)
 			if (j == i || !isfinite(D3[i * N + j]))
 				continue;
 			finite++;
-			same += D3[i * N + j] == D1[i * N + j];
+			same += D3[i * N + j] == Dd[i * N + j];
 		}
 		assert_eq(finite, 3);
 		assert_eq(same, 3);
@@ -200,12 +211,12 @@ test_matrix(void)
 		for (size_t m = 0; m < 3; m++) {
 			int64_t j = nbr[r * 3 + m];
 			require(j >= 0 && (size_t)j < N && (size_t)j != i);
-			check(cost[r * 3 + m] == D1[i * N + (size_t)j]);
+			check(cost[r * 3 + m] == Dd[i * N + (size_t)j]);
 			if (m)
 				check(cost[r * 3 + m] >= cost[r * 3 + m - 1]);
 			size_t smaller = 0;
 			for (size_t q = 0; q < N; q++)
-				smaller += q != i && D1[i * N + q] < cost[r * 3 + m];
+				smaller += q != i && Dd[i * N + q] < cost[r * 3 + m];
 			check(smaller <= m);
 		}
 	}
