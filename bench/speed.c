@@ -132,7 +132,24 @@ kernels(struct gsc_contour *const *c, size_t reps)
 int
 main(int argc, char **argv)
 {
-	size_t reps = argc > 1 ? strtoul(argv[1], NULL, 10) : 2000;
+	size_t reps = 2000;
+	if (argc > 1) {
+		char *end;
+		unsigned long v = strtoul(argv[1], &end, 10);
+		if (!strcmp(argv[1], "-h") || !strcmp(argv[1], "--help")) {
+			printf("Usage: speed [PAIRS]\nSingle-thread timings of the core at n = 100 "
+			       "points and the default pair's kernels against their bounds;\n"
+			       "PAIRS pairs a batch for the anchor matchers (default 2000), a tenth "
+			       "for the others.\n");
+			return 0;
+		}
+		if (end == argv[1] || *end || v == 0 || argc > 2) {
+			fprintf(stderr, "speed: expected a positive number of pairs, not '%s' "
+					"(see --help)\n", argv[1]);
+			return 2;
+		}
+		reps = v;
+	}
 	const struct setting set[] = {
 		{"gsc, anchors (section 3.2)", GSC_DESC_GSC, GSC_MATCHING_ANCHOR},
 		{"gsc, dp", GSC_DESC_GSC, GSC_MATCHING_DP},
