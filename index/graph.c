@@ -284,9 +284,8 @@ gsc_index_graph_update(struct gsc_index *ix, const struct gsc_query_opts *o, siz
 	struct gsc_index_all *a = NULL;
 	struct gsc_match_ws *ws = NULL;
 	char params[1024], have[1024];
-	int64_t *map = NULL, *nbr = NULL, *cand = NULL, *ids = NULL, gen;
+	int64_t *map = NULL, *nbr = NULL, *cand = NULL, gen;
 	double *cost = NULL;
-	float *dist = NULL;
 	unsigned char *fresh = NULL, *dirty = NULL;
 	size_t *rows = NULL, nrows = 0, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
 	size_t kc = (o->candidates > k ? o->candidates : k) + 1;
@@ -341,23 +340,22 @@ read_done:
 	}
 	/* Candidates as a query's: the prefilter's K, itself left out. */
 	cand = malloc((nrows * kc > 0 ? nrows * kc : 1) * sizeof *cand);
-	ids = malloc(kc * sizeof *ids);
-	dist = malloc(kc * sizeof *dist);
-	if (!cand || !ids || !dist) {
+	if (!cand) {
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
-	if (!o->exact)
-		for (size_t r = 0; r < nrows; r++) {
-			size_t i = rows[r], nk;
-			if ((rc = ix_prefilter_query(ix, a->pooled + i * a->pooled_dim, kc, ids, dist,
-						     &nk)))
-				goto out;
+	if (!o->exact) {
+		/* Every row's candidates in one search on every job. */
+		if ((rc = ix_prefilter_query_many(ix, a->pooled, a->pooled_dim, rows, nrows, kc,
+						  jobs, cand)))
+			goto out;
+		for (size_t r = 0; r < nrows; r++)
 			for (size_t c = 0; c < kc; c++) {
-				int64_t p = c < nk ? graph_pos(map, n, ids[c]) : -1;
-				cand[r * kc + c] = p == (int64_t)i ? -1 : p;
+				int64_t id = cand[r * kc + c];
+				int64_t p = id >= 0 ? graph_pos(map, n, id) : -1;
+				cand[r * kc + c] = p == (int64_t)rows[r] ? -1 : p;
 			}
-		}
+	}
 	struct gsc_matrix_opts mo;
 	gsc_matrix_opts_init(&mo);
 	mo.match = o->match;
@@ -428,8 +426,6 @@ out:
 	free(dirty);
 	free(rows);
 	free(cand);
-	free(ids);
-	free(dist);
 	return rc;
 }
 

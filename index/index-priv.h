@@ -108,5 +108,12 @@ void ix_prefilter_free(struct ix_prefilter *pf);
  * distances, nearest first; *nk = min(k, shapes). */
 int ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k,
 		       int64_t *ids, float *dist, size_t *nk);
+/* The same for nq pooled vectors, q[r] at q + rows[r] * stride (rows NULL:
+ * r itself), searched on jobs threads (0: every core): the k ids of query
+ * r at ids + r * k, nearest first, -1 past the last.  For the batch jobs
+ * (the neighbour graph, the prefiltered matrix), whose candidate search
+ * would otherwise run on one thread before their rows run on all. */
+int ix_prefilter_query_many(struct gsc_index *ix, const float *q, size_t stride,
+			    const size_t *rows, size_t nq, size_t k, size_t jobs, int64_t *ids);
 
 #endif

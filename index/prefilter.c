@@ -436,3 +436,63 @@ ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 	free(idx);
 	return 0;
 }
+
+int
+ix_prefilter_query_many(struct gsc_index *ix, const float *q, size_t stride,
+			const size_t *rows, size_t nq, size_t k, size_t jobs, int64_t *ids)
+{
+	int rebuilt, rc = pf_refresh(ix, &rebuilt, 0);
+	struct ix_prefilter *pf = ix->pf;
+	if (rc)
+		return rc;
+	for (size_t i = 0; i < nq * k; i++)
+		ids[i] = -1;
+	size_t kk = k < pf->n ? k : pf->n;
+	if (!kk || !nq)
+		return 0;
+	/* In chunks, so that FLANN's index and distance arrays stay small
+	 * beside the caller's (4,096 queries of K = 320: 10 MB). */
+	const size_t chunk = 4096;
+	size_t m = nq < chunk ? nq : chunk;
+	float *qs = malloc(m * pf->dim * sizeof *qs), *dist = malloc(m * kk * sizeof *dist);
+	int *idx = malloc(m * kk * sizeof *idx);
+	if (!qs || !dist || !idx) {
+		free(qs);
+		free(dist);
+		free(idx);
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	}
+	struct FLANNParameters fp = pf->fp;
+	fp.checks = (int)(8 * kk > PF_CHECKS ? 8 * kk : PF_CHECKS);
+	/* FLANN searches the queries of a call on this many OpenMP threads
+	 * (0 would be every core). */
+	fp.cores = jobs ? (int)jobs : 0;
+	for (size_t r0 = 0; r0 < nq; r0 += m) {
+		size_t c = nq - r0 < m ? nq - r0 : m;
+		for (size_t r = 0; r < c; r++)
+			memcpy(qs + r * pf->dim, q + (rows ? rows[r0 + r] : r0 + r) * stride,
+			       pf->dim * sizeof *qs);
+		if (pf->fi && flann_find_nearest_neighbors_index_float(pf->fi, qs, (int)c, idx, dist,
+								       (int)kk, &fp) == 0) {
+			for (size_t r = 0; r < c; r++)
+				for (size_t j = 0; j < kk; j++) {
+					int x = idx[r * kk + j];
+					ids[(r0 + r) * k + j] =
+					    x >= 0 && (size_t)x < pf->n ? pf->ids[x] : -1;
+				}
+			continue;
+		}
+		/* No index (a small store), or a failing one: the exact scan,
+		 * one query at a time. */
+		for (size_t r = 0; r < c; r++) {
+			size_t nk = 0;
+			pf_scan(pf, qs + r * pf->dim, kk, ids + (r0 + r) * k, dist, &nk);
+			for (size_t j = nk; j < k; j++)
+				ids[(r0 + r) * k + j] = -1;
+		}
+	}
+	free(qs);
+	free(dist);
+	free(idx);
+	return 0;
+}

@@ -478,10 +478,8 @@ gsc_matrix_prefiltered(struct gsc_index *ix, const struct gsc_index_all *a,
 	if (kc > n)
 		kc = n ? n : 1;
 	int64_t *cand = malloc(n * kc * sizeof *cand), *map = malloc(2 * n * sizeof *map);
-	int64_t *ids = malloc(kc * sizeof *ids);
-	float *dist = malloc(kc * sizeof *dist);
 	int rc = 0;
-	if (!cand || !map || !ids || !dist) {
+	if (!cand || !map) {
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
@@ -491,17 +489,13 @@ gsc_matrix_prefiltered(struct gsc_index *ix, const struct gsc_index_all *a,
 		map[2 * i + 1] = (int64_t)i;
 	}
 	qsort(map, n, 2 * sizeof *map, mx_cmp_id);
-	for (size_t i = 0; i < n && !rc; i++) {
-		size_t nk;
-		if ((rc = ix_prefilter_query(ix, a->pooled + i * a->pooled_dim, kc, ids,
-					     dist, &nk)))
-			break;
-		for (size_t c = 0; c < kc; c++) {
-			int64_t key[2] = {c < nk ? ids[c] : -1, 0}, *hit = NULL;
-			if (c < nk)
-				hit = bsearch(key, map, n, 2 * sizeof *map, mx_cmp_id);
-			cand[i * kc + c] = hit ? hit[1] : -1;
-		}
+	/* Every row's candidates in one search on every job. */
+	rc = ix_prefilter_query_many(ix, a->pooled, a->pooled_dim, NULL, n, kc, jobs, cand);
+	for (size_t i = 0; i < n * kc && !rc; i++) {
+		int64_t key[2] = {cand[i], 0}, *hit = NULL;
+		if (cand[i] >= 0)
+			hit = bsearch(key, map, n, 2 * sizeof *map, mx_cmp_id);
+		cand[i] = hit ? hit[1] : -1;
 	}
 	if (rc)
 		goto out;
@@ -534,7 +528,5 @@ gsc_matrix_prefiltered(struct gsc_index *ix, const struct gsc_index_all *a,
 out:
 	free(cand);
 	free(map);
-	free(ids);
-	free(dist);
 	return rc;
 }
