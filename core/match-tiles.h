@@ -8,6 +8,10 @@
  * sums the same products in the same order whatever the tile, so the
  * copies agree bit for bit where both fuse their multiply-adds. */
 
+#if MT_ROWS != 8
+#error "match_l2_dot hands shapes under 8 points to match_l2's untiled path"
+#endif
+
 /* A[i][j] = sum_k (a[i][k] - bt[k][j])^2 over k in [k0, dim); rows of a are
  * stride floats apart, rows of bt bs.  A tile reads one vector of bt and
  * MT_ROWS broadcasts of a per k and stores its result once.  Per entry
@@ -65,16 +69,10 @@ MT_FN(match_l2_dot)(const float *restrict a, size_t na, size_t stride, size_t k0
 	     size_t dim, const float *restrict bt, size_t nb, size_t bs, float *restrict A,
 	     float *restrict norm_a, float *restrict norm_b)
 {
+	/* Too small for a tile (and for the norms' 8 lanes): the plain sums
+	 * of match_l2, which takes its own untiled path here. */
 	if (na < 8 || nb < MT_COLS) {
-		for (size_t i = 0; i < na; i++)
-			for (size_t j = 0; j < nb; j++) {
-				float s = 0;
-				for (size_t k = k0; k < dim; k++) {
-					float d = a[i * stride + k] - bt[k * bs + j];
-					s += d * d;
-				}
-				A[i * nb + j] = s;
-			}
+		MT_FN(match_l2)(a, na, stride, k0, dim, bt, nb, bs, A);
 		return;
 	}
 	/* The norms in 8-float lanes by the very expression of the tiles
