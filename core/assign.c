@@ -79,7 +79,7 @@
  * strip cell for the traceback; a row of at least ASSIGN_WIDE cells is
  * computed eight at a time (assign_dp_row), a narrower one cell by cell.
  *
- * Measured: see README, "The pair cost", and bench/assign-speed. */
+ * Measured: see README, "Speed", and bench/assign-speed. */
 #include <assert.h>
 #include <math.h>
 #include <stdlib.h>
@@ -531,7 +531,7 @@ assign_dp_split(struct assign_dp *d, size_t s1, size_t s2)
 	 * start between s1 and s2 costs at least the bottom of the V that
 	 * pc[s1] and pc[s2] span, (pc[s1] + pc[s2]) / 2 - occ (s2 - s1): free
 	 * to test, and on real pairs it skips two thirds of the starts
-	 * (README, "The pair cost").  Summing each row's cheapest entry over
+	 * (README, "Speed").  Summing each row's cheapest entry over
 	 * the strip gave a bound no tighter at the price of a sweep. */
 	double v = 0.5 * (d->pc[s1] + d->pc[s2]) - (double)d->offs[0] * (double)(s2 - s1);
 	if (v >= d->best) {

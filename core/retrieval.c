@@ -294,9 +294,9 @@ gsc_matrix(struct gsc_desc *const *d, size_t n, const struct gsc_matrix_opts *o,
 	   double *D, struct gsc_err *err)
 {
 	/* A symmetric cost is matched once a pair, the upper triangle, and
-	 * mirrored: half the matches (the 1,400-shape matrix of README, "The
-	 * pair cost"), the lower triangle differing from matching it by
-	 * float rounding. */
+	 * mirrored: half the matches (the 1,400-shape matrix of README,
+	 * "Speed": 151 -> 75 s), the lower triangle differing from matching it
+	 * by float rounding. */
 	struct mx_job j = {.d = d, .n = n, .o = o, .D = D,
 			   .sym = !o->cand && mx_symmetric(&o->match)};
 	int rc = mx_run(&j, err);
