@@ -20,7 +20,10 @@ struct assign_ws *assign_ws_new(void);
 void assign_ws_free(struct assign_ws *ws);
 
 /* In all three solvers C is na x nb, row-major, C[i * nb + j] the cost of
- * pairing point i of A with point j of B; entries must be finite.  C is
+ * pairing point i of A with point j of B; entries must be finite, and for
+ * the cyclic DP not negative, with occlusion not negative (its pruning
+ * rests on a start costing at most 2 occlusion more than its
+ * neighbour's; assign.c).  C is
  * borrowed for the call.  to has na entries; *cost receives the cost of the
  * returned matching, summed in double.  na and nb may be 0 and must be
  * below UINT32_MAX.  Returns 0 or GSC_ENOMEM (ws is left usable); the DP
@@ -44,13 +47,14 @@ int assign_dp_cyclic(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		     float occlusion, int reverse, uint32_t *to, double *cost);
 
 /* The same, for a caller that only wants the matching if it costs less
- * than bound (a query's k-th best, the other orientation's cost): starts of
- * B whose lower bound reaches the least cost found so far, or bound, are
- * skipped (Maes' walls give every range of starts a strip, and the strip a
- * bound: assign.c).  If the optimum is below bound it is returned exactly
- * as by assign_dp_cyclic; otherwise *cost is the cost of some matching, at
- * least bound up to float rounding, and to is that matching.  bound =
- * HUGE_VAL prunes against the running best alone, which is exact too. */
+ * than bound (a query's k-th best, the other orientation's cost): ranges
+ * of starts of B whose lower bound (from the costs of the starts at their
+ * ends: assign.c) reaches the least cost found so far, or bound, are
+ * skipped.  If the optimum is below bound it is returned as by
+ * assign_dp_cyclic, up to float rounding and ties (which starts are
+ * skipped depends on the bound); otherwise *cost is the cost of some
+ * matching, at least bound up to float rounding, and to is that matching.
+ * bound = HUGE_VAL prunes against the running best alone. */
 int assign_dp_cyclic_bounded(struct assign_ws *ws, const float *C, size_t na,
 			     size_t nb, float occlusion, int reverse,
 			     double bound, uint32_t *to, double *cost);

@@ -107,7 +107,7 @@ struct assign_ws {
 	/* Order-preserving DP over the doubled B, w = 2nb + 1 columns. */
 	struct assign_buf cd;      /* float, na x w: costs along doubled B */
 	struct assign_buf dir;     /* bytes, (na + 1) x w: traceback */
-	struct assign_buf rows;    /* double, 2 x (w + 1): DP rows */
+	struct assign_buf rows;    /* float, 2 x (w + 1 + slack): DP rows */
 	struct assign_buf lo, hi;  /* uint32, (nb + 1) x (na + 1): paths */
 	struct assign_buf pc;      /* double, nb + 1: cost of each start */
 	size_t dp_cells, dp_pruned; /* of the last DP (assign_ws_dp_stats) */
@@ -311,6 +311,7 @@ struct assign_dp {
 	uint32_t *lo, *hi; /* path of start s at s * (na + 1) */
 	double *pc;
 	double best;      /* least cost of a start so far, or the bound */
+	int prune;        /* C >= 0 and occ >= 0: the bound holds */
 	size_t cells;     /* DP cells visited */
 	size_t pruned;    /* starts skipped by their lower bound */
 };
@@ -534,7 +535,7 @@ assign_dp_split(struct assign_dp *d, size_t s1, size_t s2)
 	 * (README, "Speed").  Summing each row's cheapest entry over
 	 * the strip gave a bound no tighter at the price of a sweep. */
 	double v = 0.5 * (d->pc[s1] + d->pc[s2]) - (double)d->offs[0] * (double)(s2 - s1);
-	if (v >= d->best) {
+	if (d->prune && v >= d->best) {
 		d->pruned += s2 - s1 - 1;
 		return 0;
 	}
@@ -567,7 +568,7 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 	if (assign_dp_reserve(ws, na, nb))
 		return GSC_ENOMEM;
 	const size_t w = 2 * nb + 1, stride = na + 1;
-	float *cd = ws->cd.p;
+	float *cd = ws->cd.p, cmin = 0;
 	for (size_t i = 0; i < na; i++) {
 		const float *ci = C + i * nb;
 		float *r = cd + i * w;
@@ -576,6 +577,7 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 			float v = ci[reverse ? nb - 1 - j : j];
 			r[1 + j] = v;
 			r[1 + nb + j] = v;
+			cmin = v < cmin ? v : cmin;
 		}
 	}
 	float *rows = ws->rows.p;
@@ -585,6 +587,8 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		.dir = ws->dir.p, .pv = rows, .cv = rows + w + 1 + ASSIGN_SLACK,
 		.lo = ws->lo.p, .hi = ws->hi.p, .pc = ws->pc.p,
 	};
+	/* A negative cost or occlusion voids the bound: no start is skipped. */
+	d.prune = cmin >= 0 && occlusion >= 0;
 	/* Multiples by repeated addition, as the row sums them. */
 	d.offs[0] = occlusion;
 	for (int l = 1; l < 8; l++)

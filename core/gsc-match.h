@@ -102,7 +102,9 @@ GSC_API int gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 
 /* gsc_match for a caller that keeps only costs below bound (a query's or a
  * neighbour search's k-th best so far): when the cost is below bound it is
- * exactly gsc_match's, with the same to and info; otherwise *cost is some
+ * gsc_match's up to float rounding and ties (the DP's skipped starts
+ * depend on the bound), to and info those of the matching returned;
+ * otherwise *cost is some
  * value at least bound (up to float rounding) and to and info describe a
  * matching that costs it.  The order-preserving DP skips the starts a
  * lower bound proves useless (as the UCR suite abandons a DTW), and the

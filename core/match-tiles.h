@@ -6,7 +6,9 @@
  * AVX-512, 8 x 8 with AVX2 (a 16-float vector there is two registers, and
  * GCC 12 handles such vectors through memory: 8 times slower).  Each entry
  * sums the same products in the same order whatever the tile, so the
- * copies agree bit for bit where both fuse their multiply-adds. */
+ * copies agree bit for bit where both fuse their multiply-adds, and both
+ * tile (B of at least 16 points: from 8 to 15 the AVX-512 copy takes the
+ * untiled difference form, the AVX2 one the dot form). */
 
 #if MT_ROWS != 8
 #error "match_l2_dot hands shapes under 8 points to match_l2's untiled path"

@@ -35,7 +35,8 @@ struct gsc_match_ws {
 	float *A;       /* na x nb */
 	float *A2;      /* na x nb + na + nb, the second distance of a mixed
 			 * metric and the norms of its rows */
-	float *bt;      /* dim x nb, B transposed (mirrored when asked) */
+	float *bt;      /* dim rows of MATCH_BS(nb): B transposed (mirrored when
+			 * asked) */
 	float *row;     /* scratch, one row */
 	float *colmin;  /* nb */
 	uint32_t *colarg; /* nb */
@@ -252,14 +253,12 @@ static int
 match_v4(void)
 {
 #ifdef MATCH_HAVE_V4
-	static int have = -1;
-	if (have < 0) {
-		__builtin_cpu_init();
-		have = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-		       __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
-		       __builtin_cpu_supports("avx512cd");
-	}
-	return have;
+	/* Asked every time, not cached: a static written by the first of
+	 * several matching threads would be a data race, and the builtins
+	 * only read the features libgcc found at start-up. */
+	return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+	       __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
+	       __builtin_cpu_supports("avx512cd");
 #else
 	return 0;
 #endif
@@ -534,6 +533,10 @@ match_argmin(const float *restrict r, size_t n, const float *restrict db, float 
 	c = MATCH_SEL(w < c, w, c);
 	float m = t[0];
 	size_t jm = (size_t)c[0];
+	/* NaN entries (damaged descriptors; the caller fails on them) can
+	 * leave no lane at the minimum: still a place inside the row. */
+	if (jm >= n)
+		jm = 0;
 	*out = m;
 	return jm;
 }

@@ -134,7 +134,9 @@ mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, const int64_t *cand,
 	const struct gsc_match_opts *m1 = j->cascade ? &j->fast : &o->match;
 	for (size_t c = 0; c < o->kc && !rc; c++) {
 		int64_t k = cand[c];
-		if (k >= 0 && (size_t)k < n && (size_t)k != i)
+		/* A column listed twice is matched once (twice would also
+		 * offer its cost twice to the bound). */
+		if (k >= 0 && (size_t)k < n && (size_t)k != i && !isfinite(row[k]))
 			rc = mx_match(j, ws, m1, i, (size_t)k, top, &ntop,
 				      j->cascade ? 0 : keep, &row[k], e);
 	}

@@ -466,7 +466,7 @@ ix_prefilter_query_many(struct gsc_index *ix, const float *q, size_t stride,
 	fp.checks = (int)(8 * kk > PF_CHECKS ? 8 * kk : PF_CHECKS);
 	/* FLANN searches the queries of a call on this many OpenMP threads
 	 * (0 would be every core). */
-	fp.cores = jobs ? (int)jobs : 0;
+	fp.cores = jobs && jobs <= 256 ? (int)jobs : 0;
 	for (size_t r0 = 0; r0 < nq; r0 += m) {
 		size_t c = nq - r0 < m ? nq - r0 : m;
 		for (size_t r = 0; r < c; r++)

@@ -563,24 +563,30 @@ test_dp_bounded(struct assign_ws *ws)
 				}
 		}
 		float occ = (float)(0.2 + 0.6 * rnd());
+		/* Negative costs void the bound (a start may then cost more
+		 * than 2 occ over its neighbour's): nothing may be skipped. */
+		if (trial % 8 == 7)
+			for (size_t q = 0; q < na * nb; q++)
+				C[q] -= 0.5f;
+		/* The reference: one full DP per start, which prunes nothing. */
 		double ref, c;
-		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to, &ref) == 0);
+		require(assign_dp_cyclic_naive(ws, C, na, nb, occ, reverse, to, &ref) == 0);
 		require(assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse,
 						 HUGE_VAL, to, &c) == 0);
 		check_dp_result(C, na, nb, occ, reverse, to, c);
 		size_t cells, pruned;
 		assign_ws_dp_stats(ws, &cells, &pruned);
 		pruned_any += pruned > 0;
-		bad += fabs(c - ref) > 2e-5 * (1 + ref);
+		bad += fabs(c - ref) > 2e-5 * (1 + fabs(ref));
 		require(assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse,
-						 ref * 1.001 + 1e-3, to, &c) == 0);
+						 ref + 1e-3 * (1 + fabs(ref)), to, &c) == 0);
 		check_dp_result(C, na, nb, occ, reverse, to, c);
-		bad += fabs(c - ref) > 2e-5 * (1 + ref);
-		double low = ref * 0.7;
+		bad += fabs(c - ref) > 2e-5 * (1 + fabs(ref));
+		double low = ref - 0.3 * (1 + fabs(ref));
 		require(assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse, low,
 						 to, &c) == 0);
 		check_dp_result(C, na, nb, occ, reverse, to, c);
-		bad += c < ref - 1e-5 * (1 + ref);
+		bad += c < ref - 1e-5 * (1 + fabs(ref)); /* a real matching: never below the optimum */
 		if (bad && bad < 3)
 			fprintf(stderr, "bounded dp %zux%zu occ %g rev %d smooth %d: "
 					"%.9g, unbounded %.9g\n",

@@ -322,7 +322,7 @@ test_bounded(void)
 	for (size_t i = 0; i < NS; i++)
 		for (size_t j = 0; j < NS; j++) {
 			double c0, c1, c2, c3;
-			uint32_t t0[100], t1[100];
+			static uint32_t t0[GSC_DESC_MAX_POINTS], t1[GSC_DESC_MAX_POINTS];
 			struct gsc_match_info i0, i1;
 			require(gsc_match(ws, d[i], d[j], &mo, &c0, t0, &i0, &e) == 0);
 			mirrored += i0.mirrored;
