@@ -407,13 +407,53 @@ out:
 	return rc;
 }
 
+/* The parameters' text and pooled_dim in one statement, so from one
+ * snapshot: read apart, a rebuild by another process committing between
+ * them (another descriptor length) made a sound store look damaged to a
+ * query opening it (1 of 102 queries of the adversarial test's "queries
+ * during rebuilds"). */
+static int
+store_params_pooled(struct gsc_index *ix, char *buf, size_t cap, int64_t *pd)
+{
+	sqlite3_stmt *st = NULL;
+	int src = sqlite3_prepare_v2(ix->db,
+				     "SELECT (SELECT value FROM meta WHERE key = 'params'),"
+				     " (SELECT value FROM meta WHERE key = 'pooled_dim')",
+				     -1, &st, NULL);
+	if (src != SQLITE_OK)
+		return ix_sqlite(ix, src, "cannot read meta");
+	src = sqlite3_step(st);
+	if (src != SQLITE_ROW) {
+		sqlite3_finalize(st);
+		return ix_sqlite(ix, src, "cannot read meta");
+	}
+	const char *params = (const char *)sqlite3_column_text(st, 0);
+	const char *pdim = (const char *)sqlite3_column_text(st, 1);
+	int rc = 0;
+	if (!params || !pdim) {
+		rc = ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: no '%s' in meta", ix->path,
+			     params ? "pooled_dim" : "params");
+	} else {
+		char *end;
+		errno = 0;
+		long long x = strtoll(pdim, &end, 10);
+		if (pdim[0] < '0' || pdim[0] > '9' || *end || errno || x < 1 || x > STORE_GEN_MAX)
+			rc = ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: meta pooled_dim is '%s'",
+				     ix->path, pdim);
+		snprintf(buf, cap, "%s", params); /* as ix_meta_get: a longer one fails to parse */
+		*pd = x;
+	}
+	sqlite3_finalize(st);
+	return rc;
+}
+
 /* Reads and checks what makes the connection's database a gsc store,
  * writing nothing: application id, version, parameters, pooled_dim and
  * generation.  Fills ix->params and ix->pooled_dim. */
 static int
 store_check(struct gsc_index *ix)
 {
-	int64_t app, ver, pd, gen;
+	int64_t app, ver, pd = 0, gen;
 	int rc;
 	if ((rc = store_int(ix, "PRAGMA application_id", &app)) ||
 	    (rc = store_int(ix, "PRAGMA user_version", &ver)))
@@ -431,7 +471,7 @@ store_check(struct gsc_index *ix)
 			       ix->path, (long long)ver);
 	char buf[1024];
 	struct gsc_err e;
-	if ((rc = store_meta_get(ix, "params", buf, sizeof buf)))
+	if ((rc = store_params_pooled(ix, buf, sizeof buf, &pd)))
 		return rc;
 	rc = gsc_desc_opts_parse(buf, &ix->params, &e);
 	if (rc == GSC_ESCHEMA)
@@ -441,8 +481,7 @@ store_check(struct gsc_index *ix)
 		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store parameters: %s",
 			       ix->path, e.msg);
 	ix->pooled_dim = gsc_desc_opts_pool_dim(&ix->params);
-	if ((rc = store_meta_int(ix, "pooled_dim", &pd)) ||
-	    (rc = store_meta_int(ix, "generation", &gen)))
+	if ((rc = store_meta_int(ix, "generation", &gen)))
 		return rc;
 	if ((size_t)pd != ix->pooled_dim)
 		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store: pooled_dim %lld, expected %zu",
