@@ -450,6 +450,23 @@ match_stats(const float *restrict A, size_t n, size_t nb, float *mean,
 	*at = k < n ? k : 0;
 }
 
+/* Anchor terms c1 (da1 - db1)^2 + c2 (da2 - db2)^2 of pair (i, j). */
+static inline float
+match_terms(const float *da, const float *db, size_t na, size_t nb, size_t i,
+	    size_t j, float c1, float c2, unsigned nanch)
+{
+	float t = 0;
+	if (nanch >= 1) {
+		float e1 = da[i] - db[j];
+		t += c1 * e1 * e1;
+	}
+	if (nanch >= 2) {
+		float e2 = da[na + i] - db[nb + j];
+		t += c2 * e2 * e2;
+	}
+	return t;
+}
+
 /* The least of the n >= 1 entries of r and the first place it is at: by
  * lanes, each keeping its least entry and where (the first, on ties), over
  * 8-float blocks (the last one overlapping the one before), then the
@@ -477,23 +494,19 @@ typedef int match_i8 __attribute__((vector_size(32)));
 		}                                                              \
 	} while (0)
 
-/* The least DisSim of row r (n >= 1 entries, anchor terms as
- * MATCH_DISSIM; nanch = 0 for r alone) and the first place it is at,
- * without storing the row. */
+/* The least DisSim of row i of A (r, n >= 1 entries, with the anchor
+ * terms of A's point i: match_terms, nanch = 0 for r alone) and the first
+ * place it is at, without storing the row. */
 MATCH_CLONES static size_t
-match_argmin(const float *restrict r, size_t n, const float *restrict db, float x1,
-	     float x2, float c1, float c2, unsigned nanch, float *out)
+match_argmin(const float *restrict r, size_t n, const float *restrict da, size_t na,
+	     size_t i, const float *restrict db, float c1, float c2, unsigned nanch,
+	     float *out)
 {
 	if (n < 8) {
 		size_t jm = 0;
 		float m = FLT_MAX;
 		for (size_t j = 0; j < n; j++) {
-			float v = r[j];
-			if (nanch >= 2)
-				v += c1 * (x1 - db[j]) * (x1 - db[j]) +
-				     c2 * (x2 - db[n + j]) * (x2 - db[n + j]);
-			else if (nanch == 1)
-				v += c1 * (x1 - db[j]) * (x1 - db[j]);
+			float v = r[j] + match_terms(da, db, na, n, i, j, c1, c2, nanch);
 			if (v < m) {
 				m = v;
 				jm = j;
@@ -502,6 +515,7 @@ match_argmin(const float *restrict r, size_t n, const float *restrict db, float 
 		*out = m;
 		return jm;
 	}
+	const float x1 = nanch >= 1 ? da[i] : 0, x2 = nanch >= 2 ? da[na + i] : 0;
 	match_v8 mv, v;
 	match_i8 jv = {0, 1, 2, 3, 4, 5, 6, 7}, iv = jv;
 	MATCH_DISSIM(mv, r, 0, db, n, x1, x2, c1, c2, nanch);
@@ -571,22 +585,6 @@ match_anchor2(const float *restrict A, size_t na, size_t nb,
 	*bj = bjj;
 }
 
-/* Anchor terms c1 (da1 - db1)^2 + c2 (da2 - db2)^2 of pair (i, j). */
-static inline float
-match_terms(const float *da, const float *db, size_t na, size_t nb, size_t i,
-	    size_t j, float c1, float c2, unsigned nanch)
-{
-	float t = 0;
-	if (nanch >= 1) {
-		float e1 = da[i] - db[j];
-		t += c1 * e1 * e1;
-	}
-	if (nanch >= 2) {
-		float e2 = da[na + i] - db[nb + j];
-		t += c2 * e2 * e2;
-	}
-	return t;
-}
 
 /* DisSim = A + c1 (da1 - db1)^2 + c2 (da2 - db2)^2, in place; every point
  * of A takes its row minimum.  Returns the sum of the matched DisSim, or of
@@ -608,8 +606,7 @@ match_final(float *restrict A, size_t na, size_t nb, const float *restrict da,
 		 * A and the terms, nothing stored. */
 		for (size_t i = 0; i < na; i++) {
 			float m;
-			size_t jm = match_argmin(A + i * nb, nb, db, da[i], da[na + i], c1, c2,
-						 nanch, &m);
+			size_t jm = match_argmin(A + i * nb, nb, da, na, i, db, c1, c2, nanch, &m);
 			if (to)
 				to[i] = (uint32_t)jm;
 			if (desc_only)
@@ -637,7 +634,7 @@ match_final(float *restrict A, size_t na, size_t nb, const float *restrict da,
 		float m;
 		size_t jm = 0;
 		if (to || desc_only) {
-			jm = match_argmin(r, nb, db, 0, 0, 0, 0, 0, &m);
+			jm = match_argmin(r, nb, NULL, na, i, NULL, 0, 0, 0, &m);
 		} else {
 			m = FLT_MAX;
 #pragma omp simd reduction(min : m)
