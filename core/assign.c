@@ -67,7 +67,7 @@
  * them costs at least (pc[s1] + pc[s2]) / 2 - occ (s2 - s1); where that
  * reaches the least cost found so far (or the caller's bound: a query's
  * k-th best, assign_dp_cyclic_bounded) the whole range is skipped, walls
- * and all.  On Kimia-99 pairs this leaves 4.8 na nb cells of the 7.8 the
+ * and all.  On Kimia-99 pairs this leaves 4.7 na nb cells of the 7.8 the
  * bisection visits, and 2.5 na nb against the cost of the other
  * orientation.
  *
@@ -323,8 +323,10 @@ static int
 assign_dp_reserve(struct assign_ws *ws, size_t na, size_t nb)
 {
 	size_t w = 2 * nb + 1;
-	if (assign_grow(&ws->cd, na * w + ASSIGN_SLACK, 1, sizeof(float)) ||
-	    assign_grow(&ws->dir, (na + 1) * w + ASSIGN_SLACK, 1, 1) ||
+	/* A row's slack past the last row too, through assign_grow's
+	 * overflow checks (na >= 1 here). */
+	if (assign_grow(&ws->cd, na, w + ASSIGN_SLACK, sizeof(float)) ||
+	    assign_grow(&ws->dir, na + 1, w + ASSIGN_SLACK, 1) ||
 	    assign_grow(&ws->rows, 2, w + 1 + ASSIGN_SLACK, sizeof(float)) ||
 	    assign_grow(&ws->lo, nb + 1, na + 1, sizeof(uint32_t)) ||
 	    assign_grow(&ws->hi, nb + 1, na + 1, sizeof(uint32_t)) ||
@@ -434,6 +436,17 @@ assign_dp_row1(const float *restrict pv, float *restrict cv,
  * two monotone paths are monotone).  -1 if the strip leaves a row
  * unreachable from the one before, or the end unreached: the caller
  * repeats the start without walls. */
+/* Row i's strip [*L, *R] of start s (ending at e): from the smaller wall
+ * to the larger, within [s, e]. */
+static void
+assign_dp_strip(const uint32_t *wl, const uint32_t *wh, size_t i, size_t s, size_t e,
+		size_t *L, size_t *R)
+{
+	size_t a = wl[i] < wh[i] ? wl[i] : wh[i], b = wl[i] < wh[i] ? wh[i] : wl[i];
+	*L = a > s ? a : s;
+	*R = b < e ? b : e;
+}
+
 static int
 assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	       const uint32_t *wh)
@@ -444,9 +457,7 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	unsigned char *dr = d->dir;
 	size_t L = s, R = e;
 	if (wl) {
-		size_t a = wl[0] < wh[0] ? wl[0] : wh[0], b = wl[0] < wh[0] ? wh[0] : wl[0];
-		L = a > s ? a : s;
-		R = b < e ? b : e;
+		assign_dp_strip(wl, wh, 0, s, e, &L, &R);
 		if (L != s)
 			return -1;
 	}
@@ -463,10 +474,7 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	for (size_t i = 1; i <= na; i++) {
 		const size_t pl = L, pr = R;
 		if (wl) {
-			size_t a = wl[i] < wh[i] ? wl[i] : wh[i];
-			size_t b = wl[i] < wh[i] ? wh[i] : wl[i];
-			L = a > s ? a : s;
-			R = b < e ? b : e;
+			assign_dp_strip(wl, wh, i, s, e, &L, &R);
 			/* A row that starts past the one before ends plus
 			 * one diagonal step cannot be entered. */
 			if (L < pl || R < pr || L > R || L > pr + 1)
