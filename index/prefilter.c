@@ -393,6 +393,16 @@ pf_scan(const struct ix_prefilter *pf, const float *q, size_t k, int64_t *ids,
 	}
 }
 
+/* The search parameters for k neighbours: the forest must look at many
+ * more leaves than it returns, or the last of the k are guesses. */
+static struct FLANNParameters
+pf_search_params(const struct ix_prefilter *pf, size_t k)
+{
+	struct FLANNParameters fp = pf->fp;
+	fp.checks = (int)(8 * k > PF_CHECKS ? 8 * k : PF_CHECKS);
+	return fp;
+}
+
 int
 ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 		   float *dist, size_t *nk)
@@ -413,10 +423,7 @@ ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 	int *idx = malloc(k * sizeof *idx);
 	if (!idx)
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
-	/* The forest must look at many more leaves than it returns, or the
-	 * last of the k are guesses. */
-	struct FLANNParameters fp = pf->fp;
-	fp.checks = (int)(8 * k > PF_CHECKS ? 8 * k : PF_CHECKS);
+	struct FLANNParameters fp = pf_search_params(pf, k);
 	if (flann_find_nearest_neighbors_index_float(pf->fi, (float *)q, 1, idx, dist,
 						     (int)k, &fp) != 0) {
 		/* A failing index is a missing one: this handle scans from
@@ -462,8 +469,7 @@ ix_prefilter_query_many(struct gsc_index *ix, const float *q, size_t stride,
 		free(idx);
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
 	}
-	struct FLANNParameters fp = pf->fp;
-	fp.checks = (int)(8 * kk > PF_CHECKS ? 8 * kk : PF_CHECKS);
+	struct FLANNParameters fp = pf_search_params(pf, kk);
 	/* FLANN searches the queries of a call on this many OpenMP threads
 	 * (0 would be every core). */
 	fp.cores = jobs && jobs <= 256 ? (int)jobs : 0;
@@ -482,8 +488,13 @@ ix_prefilter_query_many(struct gsc_index *ix, const float *q, size_t stride,
 				}
 			continue;
 		}
-		/* No index (a small store), or a failing one: the exact scan,
-		 * one query at a time. */
+		/* No index (a small store), or a failing one, which is then a
+		 * missing one as in ix_prefilter_query: the exact scan, one
+		 * query at a time. */
+		if (pf->fi) {
+			flann_free_index_float(pf->fi, &pf->fp);
+			pf->fi = NULL;
+		}
 		for (size_t r = 0; r < c; r++) {
 			size_t nk = 0;
 			pf_scan(pf, qs + r * pf->dim, kk, ids + (r0 + r) * k, dist, &nk);
