@@ -24,6 +24,7 @@ gif_dep = cc.find_library('gif', has_headers: ['gif_lib.h'])
 netpbm_dep = cc.find_library('netpbm', has_headers: ['netpbm/pgm.h'])
 
 subdir('core')
+subdir('gen')
 subdir('index')
 subdir('cli')
 subdir('bench')

@@ -22,6 +22,7 @@
 
 #include "bench.h"
 #include "cli.h"
+#include "gsc-shapegen.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846

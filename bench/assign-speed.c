@@ -15,6 +15,7 @@
 #include "assign-priv.h"
 #include "bench.h"
 #include "gsc.h"
+#include "gsc-shapegen.h"
 
 #define BATCHES 15
 #define POOL 4

@@ -9,6 +9,7 @@
 
 #include "bench.h"
 #include "cli.h"
+#include "gsc-shapegen.h"
 
 /* Renders, traces and describes a generated shape; u of every descriptor
  * point from the generator (nearest polygon point). */

@@ -16,6 +16,7 @@
 #include "assign-priv.h"
 #include "bench.h"
 #include "gsc.h"
+#include "gsc-shapegen.h"
 
 #define BATCHES 15
 #define NS 8

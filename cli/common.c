@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "cli.h"
+#include "gsc-shapegen.h"
 
 int
 cli_parse_double(const char *s, double *v)

@@ -11,6 +11,7 @@
 #include <sys/stat.h>
 
 #include "cli.h"
+#include "gsc-shapegen.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846

@@ -5,6 +5,7 @@
 
 #include "gsc.h"
 #include "test.h"
+#include "gsc-shapegen.h"
 
 /* Renders `name` placed by rot (degrees), scale and centre, traces it and
  * labels the traced points with the generator's u.  The polygon goes to

@@ -13,7 +13,7 @@ unit_tests = [
 foreach t : unit_tests
   exe = executable('test-' + t, 'test-' + t + '.c',
     c_args: test_args,
-    dependencies: [gsc_static_dep])
+    dependencies: [gsc_static_dep, gen_dep])
   test(t, exe, suite: 'unit', timeout: 120)
 endforeach
 
@@ -57,7 +57,7 @@ test('adversarial', find_program('test-adversarial.sh'),
 # private BLOB codecs of index-priv.h.
 exe = executable('test-index', 'test-index.c',
   c_args: test_args,
-  dependencies: [gsc_index_static_dep])
+  dependencies: [gsc_index_static_dep, gen_dep])
 test('index', exe, suite: 'unit', timeout: 300)
 
 # The unit suite under ASan and UBSan, and the fuzzers for a bounded time,

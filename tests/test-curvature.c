@@ -3,6 +3,7 @@
  * sequences. */
 #include "gsc.h"
 #include "test.h"
+#include "gsc-shapegen.h"
 
 /* x = a cos t, y = -b sin t: counter-clockwise on screen (y down). */
 static struct gsc_contour *

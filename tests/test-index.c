@@ -21,6 +21,7 @@
 #include "fixture.h"
 #include "gsc-query.h"
 #include "index-priv.h"
+#include "gsc-shapegen.h"
 
 /* ---- helpers ------------------------------------------------------------ */
 

@@ -3,6 +3,7 @@
  * Fig. 1: on the L shape and its bent twin gsc recovers more true matches
  * than shape context. */
 #include "fixture.h"
+#include "gsc-shapegen.h"
 
 /* Labels each descriptor point with the generator's u (nearest polygon
  * point), into u. */

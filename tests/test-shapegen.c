@@ -8,6 +8,7 @@
 
 #include "gsc.h"
 #include "test.h"
+#include "gsc-shapegen.h"
 
 #ifndef M_PI
 #define M_PI 3.14159265358979323846
