@@ -17,12 +17,16 @@ enum { CLI_OK = 0, CLI_FAIL = 1, CLI_USAGE = 2 };
 #define CLI_MAX_CANDIDATES ((size_t)1000000)
 
 /* Loads the contour named by spec: an image (PNG, GIF, PGM, PBM), a text
- * contour (.txt, .xy) or "gen:NAME[,rot=DEG][,scale=S][,noise=PX]
+ * contour (.txt, .xy), "-" for standard input (an image or a text contour,
+ * told apart by its first bytes) or "gen:NAME[,rot=DEG][,scale=S][,noise=PX]
  * [,seed=N][,size=WxH]", a generated shape rendered and traced like an
  * image (its canvas within lo's pixel limit).  lo: NULL for the defaults.
  * *out is freed with gsc_contour_free; the message names spec. */
 int cli_load_contour(const char *spec, const struct gsc_load_opts *lo,
 		     struct gsc_contour **out, struct gsc_err *err);
+
+/* Standard input ("-") is read whole, up to this many bytes. */
+#define CLI_STDIN_MAX ((size_t)1 << 30)
 
 /* Re-ranking: the default is diffusion where a collection allows it. */
 enum { CLI_RERANK_DEFAULT = -1, CLI_RERANK_NONE = 0, CLI_RERANK_DIFFUSION = 1 };
@@ -38,6 +42,7 @@ struct cli_shape_opts {
 	int desc_given; /* a descriptor option or a preset was given */
 	int sc_dist_given; /* --sc-distance was given (else --descriptor sc
 			    * means the classic, Euclidean shape context) */
+	int quiet;      /* --quiet: no progress, no warnings */
 };
 
 /* Fills the defaults (or the paper preset if argv holds "--preset paper"). */
@@ -62,6 +67,24 @@ int cli_shape_opt(const char *prog, int opt, const char *arg,
 		  struct cli_shape_opts *o);
 /* Prints the help lines of these options, with the defaults. */
 void cli_shape_help(FILE *f);
+
+/* --version: prints "PROG (gsc) VERSION"; CLI_OK, or CLI_FAIL if standard
+ * output cannot be written. */
+int cli_version(const char *prog);
+/* The help lines of --quiet, --version and --help. */
+void cli_general_help(FILE *f);
+/* A descriptor kind's name on the command line ("gsc+sc"). */
+const char *cli_desc_name(enum gsc_desc_kind k);
+
+/* The store a command uses: --db (given), else $GSC_DB, else gsc.db in the
+ * current folder.  *explicit: it was given with --db. */
+#define CLI_STORE_DEFAULT "gsc.db"
+const char *cli_store(const char *given, int *explicit);
+/* For a command that needs an existing store: 0 if db exists (or cannot
+ * be told not to: open reports that), else CLI_FAIL after a one-line
+ * message naming where the name came from and the command that builds
+ * one. */
+int cli_store_missing(const char *prog, const char *db, int explicit);
 
 /* Strict number parsing: the whole string must be the number: finite (a
  * number too small for a double reads as that tiny number), or a decimal
@@ -131,6 +154,18 @@ int cli_write_mask_png(const char *path, const struct gsc_mask *m,
  * as the escape \udcXX (XX its value), the rule of Python's
  * surrogateescape, so that os.fsencode(name) restores the original bytes. */
 void cli_json_string(FILE *f, const char *s);
+/* A matrix export for NumPy: n x n float64 (little-endian) in .npy format
+ * 1.0, rows and columns in the order ord (ord[k] = the k-th row written),
+ * written atomically (cli_out_open).  np.load reads it. */
+int cli_write_npy(const char *path, const double *D, size_t n, const size_t *ord,
+		  struct gsc_err *err);
+/* names[ord[k]] one a line (cli_tsv_field escapes), atomically. */
+int cli_write_names(const char *path, char *const *names, size_t n, const size_t *ord,
+		    struct gsc_err *err);
+/* The names file beside an .npy: "m.npy" -> "m.names.txt" (any other name
+ * gets ".names.txt" appended).  -1 for "-" or a name too long for buf. */
+int cli_npy_names_path(const char *npy, char *buf, size_t cap);
+
 /* Writes s as one CSV field (RFC 4180: quoted, with quotes doubled, when it
  * holds a comma, a quote, CR or LF). */
 void cli_csv_field(FILE *f, const char *s);

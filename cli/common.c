@@ -5,6 +5,7 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #include "cli.h"
 #include "gsc-shapegen.h"
@@ -174,6 +175,48 @@ cli_load_gen(const char *spec, const struct gsc_load_opts *lo,
 	return rc;
 }
 
+/* "-": standard input, read whole (it may be a pipe) up to CLI_STDIN_MAX
+ * bytes, then decoded from memory like a file. */
+static int
+cli_load_stdin(const struct gsc_load_opts *lo, struct gsc_contour **out,
+	       struct gsc_err *err)
+{
+	size_t n = 0, cap = 1 << 16;
+	unsigned char *buf = malloc(cap);
+	int rc;
+	if (!buf)
+		return gsc_err_set(err, GSC_ENOMEM, "standard input: out of memory");
+	for (;;) {
+		if (n == cap) {
+			unsigned char *nb;
+			if (cap >= CLI_STDIN_MAX) {
+				free(buf);
+				return gsc_err_set(err, GSC_ERANGE,
+						   "standard input: more than %zu bytes",
+						   (size_t)CLI_STDIN_MAX);
+			}
+			cap = cap * 2 > CLI_STDIN_MAX ? CLI_STDIN_MAX : cap * 2;
+			if (!(nb = realloc(buf, cap))) {
+				free(buf);
+				return gsc_err_set(err, GSC_ENOMEM,
+						   "standard input: out of memory");
+			}
+			buf = nb;
+		}
+		size_t got = fread(buf + n, 1, cap - n, stdin);
+		n += got;
+		if (got == 0)
+			break;
+	}
+	if (ferror(stdin)) {
+		free(buf);
+		return gsc_err_set(err, GSC_EIO, "standard input: read error");
+	}
+	rc = gsc_contour_load_memory(buf, n, "standard input", lo, out, err);
+	free(buf);
+	return rc;
+}
+
 int
 cli_load_contour(const char *spec, const struct gsc_load_opts *lo,
 		 struct gsc_contour **out, struct gsc_err *err)
@@ -181,6 +224,8 @@ cli_load_contour(const char *spec, const struct gsc_load_opts *lo,
 	*out = NULL;
 	if (!strncmp(spec, "gen:", 4))
 		return cli_load_gen(spec, lo, out, err);
+	if (!strcmp(spec, "-"))
+		return cli_load_stdin(lo, out, err);
 	return gsc_contour_load(spec, lo, out, err);
 }
 
@@ -219,6 +264,8 @@ enum {
 	OPT_RERANK_K,
 	OPT_RERANK_SCALE,
 	OPT_RERANK_ITER,
+	OPT_VERSION,
+	OPT_QUIET,
 };
 
 const struct option cli_shape_longopts[] = {
@@ -252,6 +299,8 @@ const struct option cli_shape_longopts[] = {
 	{"sc-weight", required_argument, NULL, OPT_SC_WEIGHT},
 	{"occlusion", required_argument, NULL, OPT_OCCLUSION},
 	{"max-pixels", required_argument, NULL, OPT_MAX_PIXELS},
+	{"version", no_argument, NULL, OPT_VERSION},
+	{"quiet", no_argument, NULL, OPT_QUIET},
 	{NULL, 0, NULL, 0},
 };
 
@@ -512,6 +561,11 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 				     &o->diffusion.k_scale);
 	case OPT_RERANK_ITER:
 		return cli_opt_count(prog, "rerank-iter", arg, 1, 100, &o->diffusion.iterations);
+	case OPT_VERSION:
+		exit(cli_version(prog));
+	case OPT_QUIET:
+		o->quiet = 1;
+		return 0;
 	case OPT_COST:
 		if (!strcmp(arg, "dissim"))
 			m->cost = GSC_COST_DISSIM;
@@ -539,6 +593,61 @@ cli_rerank_help(FILE *f)
 		d.k, d.k_scale, d.iterations);
 }
 
+int
+cli_version(const char *prog)
+{
+	printf("%s (gsc) %s\n", prog, gsc_version());
+	if (fflush(stdout)) {
+		fprintf(stderr, "%s: cannot write the output\n", prog);
+		return CLI_FAIL;
+	}
+	return CLI_OK;
+}
+
+void
+cli_general_help(FILE *f)
+{
+	fprintf(f, "  --quiet           no progress and no warnings, only errors\n"
+		   "  --version         print the version and exit\n"
+		   "  -h, --help        this help\n");
+}
+
+const char *
+cli_desc_name(enum gsc_desc_kind k)
+{
+	return k == GSC_DESC_SC ? "sc" : k == GSC_DESC_CMAP ? "cmap" : k == GSC_DESC_GSCSC ? "gsc+sc" : "gsc";
+}
+
+const char *
+cli_store(const char *given, int *explicit)
+{
+	const char *env = getenv("GSC_DB");
+	*explicit = given != NULL;
+	if (given)
+		return given;
+	return env && *env ? env : CLI_STORE_DEFAULT;
+}
+
+int
+cli_store_missing(const char *prog, const char *db, int explicit)
+{
+	struct stat st;
+	if (stat(db, &st) == 0 || errno != ENOENT)
+		return 0;
+	const char *env = getenv("GSC_DB");
+	if (explicit)
+		fprintf(stderr, "%s: %s: no such store; build one with 'gsc-index build --db %s FOLDER'\n",
+			prog, db, db);
+	else if (env && *env)
+		fprintf(stderr, "%s: %s (from $GSC_DB): no such store; build one with "
+			"'gsc-index build FOLDER', or give --db STORE\n", prog, db);
+	else
+		fprintf(stderr, "%s: no store: $GSC_DB is not set and there is no %s in the "
+			"current folder; build one with 'gsc-index build FOLDER', or give --db STORE\n",
+			prog, db);
+	return CLI_FAIL;
+}
+
 static const char *
 cli_name_thresh(enum gsc_thresh t)
 {
@@ -562,7 +671,7 @@ cli_shape_help(FILE *f)
 	fprintf(f,
 		"Descriptor options:\n"
 		"  --descriptor gsc|sc|cmap|gsc+sc  geodesic shape context, shape context,\n"
-		"                            curvature map, or gsc and sc together (default gsc)\n"
+		"                            curvature map, or gsc and sc together (%s)\n"
 		"  --preset default|paper    paper: the method exactly as printed\n"
 		"                            (Eq. 2, C' = max, ring, repeated bins)\n"
 		"  --points N                points per shape, 0 = every boundary pixel (%zu)\n"
@@ -598,7 +707,7 @@ cli_shape_help(FILE *f)
 		"Input options:\n"
 		"  --max-pixels N            refuse larger images and gen: canvases\n"
 		"                            (%zu; about 2 bytes a pixel to load)\n",
-		d.n_points, d.w, d.n_signal, d.unit, d.clip,
+		cli_desc_name(d.kind), d.n_points, d.w, d.n_signal, d.unit, d.clip,
 		cli_name_thresh(d.thresh), cp, d.tau_factor,
 		d.clip_pos ? "on" : "off",
 		d.bins == GSC_BINS_EXP ? "exp" : "repeat", d.n_bins,

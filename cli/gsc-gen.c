@@ -61,6 +61,9 @@ gen_usage(FILE *f)
 	      "                      (its bent twin for odd k where there is one),\n"
 	      "                      rotated, scaled and noisy, plus DIR/labels.tsv\n"
 	      "  --count K           shapes per class for --dataset (default 6)\n"
+	      "  --quiet             accepted for uniformity: gsc-gen prints\n"
+	      "                      nothing but errors\n"
+	      "  --version           print the version and exit\n"
 	      "  -h, --help          print this help and exit\n"
 	      "\n"
 	      "Exit status: 0 ok, 1 runtime error, 2 usage error.\n",
@@ -203,6 +206,10 @@ main(int argc, char **argv)
 			gen_usage(stdout);
 			return GEN_EXIT_OK;
 		}
+		if (strcmp(arg, "--version") == 0)
+			return cli_version("gsc-gen");
+		if (strcmp(arg, "--quiet") == 0)
+			continue;
 		if (strcmp(arg, "--list") == 0) {
 			for (const char *const *n = gsc_shapegen_names(); *n;
 			     n++)

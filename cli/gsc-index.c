@@ -14,6 +14,8 @@
 #include "gsc-query.h"
 
 static volatile sig_atomic_t interrupted;
+/* --quiet: no progress, no summaries, no warnings; errors only. */
+static int quiet;
 
 static void
 on_signal(int sig)
@@ -42,7 +44,7 @@ progress_init(struct progress *p, const char *what)
 {
 	p->what = what;
 	p->t0 = p->last = now();
-	p->tty = isatty(2);
+	p->tty = isatty(2) && !quiet;
 }
 
 static int
@@ -70,7 +72,7 @@ progress_end(struct progress *p)
 /* ---- commands */
 
 struct common {
-	const char *db, *labels, *out, *png;
+	const char *db, *labels, *out, *png, *npy;
 	size_t jobs, ranks, top;
 	int json, create, exact, no_graph, full;
 	struct cli_shape_opts so;
@@ -97,7 +99,8 @@ update_graph(struct common *c, struct gsc_index *ix, int full)
 	}
 	progress_end(&pr);
 	if (rc == GSC_ESTALE) {
-		fprintf(stderr, "gsc-index: %s (the shapes are stored; queries are not re-ranked "
+		if (!quiet)
+			fprintf(stderr, "gsc-index: %s (the shapes are stored; queries are not re-ranked "
 				"until then)\n", gsc_index_errmsg(ix));
 		return 0;
 	}
@@ -107,7 +110,8 @@ update_graph(struct common *c, struct gsc_index *ix, int full)
 		return rc == GSC_EINTR ? 130 : CLI_FAIL;
 	}
 	double dt = now() - pr.t0;
-	fprintf(stderr,
+	if (!quiet)
+		fprintf(stderr,
 		"gsc-index: %s: neighbour graph of %zu shapes: %zu rows computed, %zu lists "
 		"offered a new shape, %zu rows dropped (%.2f s, %.1f ms a computed row)\n",
 		c->db, st.rows, st.computed, st.offered, st.removed, dt,
@@ -132,6 +136,8 @@ static void
 build_warn(const char *msg, void *ctx)
 {
 	const struct progress *p = ctx;
+	if (quiet)
+		return;
 	if (p->tty)
 		fprintf(stderr, "\r\033[K");
 	fprintf(stderr, "gsc-index: %s\n", msg);
@@ -176,7 +182,8 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 		rc = irc == GSC_EINTR ? 130 : CLI_FAIL;
 		goto out;
 	}
-	fprintf(stderr,
+	if (!quiet)
+		fprintf(stderr,
 		"gsc-index: %s: %zu new, %zu changed, %zu unchanged, %zu skipped (%.1f shapes/s; "
 		"%.2f s: hashing %.2f, shapes %.2f, prefilter %.2f)\n",
 		c->db, st.added, st.changed, st.same, st.failed + st.skipped,
@@ -345,10 +352,19 @@ perm_cmp(const void *x, const void *y)
 	return r ? r : strcmp(sort_all->name[a], sort_all->name[b]);
 }
 
-/* The matrix as CSV (RFC 4180: names quoted where they need it, CRLF
- * line breaks), written atomically. */
+/* Rows in name order, the order of list. */
 static int
-write_csv(const char *path, const struct gsc_index_all *a, const double *D)
+name_cmp(const void *x, const void *y)
+{
+	size_t a = *(const size_t *)x, b = *(const size_t *)y;
+	return strcmp(sort_all->name[a], sort_all->name[b]);
+}
+
+/* The matrix as CSV (RFC 4180: names quoted where they need it, CRLF
+ * line breaks), rows and columns in the order ord, written atomically. */
+static int
+write_csv(const char *path, const struct gsc_index_all *a, const double *D,
+	  const size_t *ord)
 {
 	struct cli_out *o;
 	struct gsc_err e;
@@ -360,13 +376,13 @@ write_csv(const char *path, const struct gsc_index_all *a, const double *D)
 	fputs("name", f);
 	for (size_t j = 0; j < a->n; j++) {
 		fputc(',', f);
-		cli_csv_field(f, a->name[j]);
+		cli_csv_field(f, a->name[ord[j]]);
 	}
 	fputs("\r\n", f);
 	for (size_t i = 0; i < a->n; i++) {
-		cli_csv_field(f, a->name[i]);
+		cli_csv_field(f, a->name[ord[i]]);
 		for (size_t j = 0; j < a->n; j++)
-			fprintf(f, ",%.9g", D[i * a->n + j]);
+			fprintf(f, ",%.9g", D[ord[i] * a->n + ord[j]]);
 		fputs("\r\n", f);
 	}
 	if (cli_out_commit(o, &e)) {
@@ -400,12 +416,19 @@ cmd_matrix(struct common *c)
 	double *D = NULL;
 	size_t *perm = NULL;
 	int rc = CLI_FAIL;
-	if (!c->out && !c->png) {
-		fprintf(stderr, "gsc-index: matrix: give --out FILE.csv and/or --png FILE.png\n");
+	char names[4096];
+	if (!c->out && !c->png && !c->npy) {
+		fprintf(stderr, "gsc-index: matrix: give --out FILE.csv, --npy FILE.npy and/or "
+				"--png FILE.png\n");
 		return CLI_USAGE;
 	}
-	const char *outs[] = {c->out, c->png};
-	if ((rc = cli_check_outputs("gsc-index", outs, 2, NULL, 0, c->db)))
+	if (c->npy && cli_npy_names_path(c->npy, names, sizeof names)) {
+		fprintf(stderr, "gsc-index: matrix: --npy needs a file name (its names file "
+				"goes beside it)\n");
+		return CLI_USAGE;
+	}
+	const char *outs[] = {c->out, c->png, c->npy, c->npy ? names : NULL};
+	if ((rc = cli_check_outputs("gsc-index", outs, 4, NULL, 0, c->db)))
 		return rc;
 	rc = CLI_FAIL;
 	if (open_store(c, GSC_INDEX_READONLY, &ix))
@@ -440,8 +463,18 @@ cmd_matrix(struct common *c)
 		free(D);
 		D = R;
 	}
-	if (c->out && write_csv(c->out, a, D))
+	/* The exports in the order of list: by name. */
+	for (size_t i = 0; i < a->n; i++)
+		perm[i] = i;
+	sort_all = a;
+	qsort(perm, a->n, sizeof *perm, name_cmp);
+	if (c->out && write_csv(c->out, a, D, perm))
 		goto out;
+	if (c->npy && (cli_write_npy(c->npy, D, a->n, perm, &e) ||
+		       cli_write_names(names, a->name, a->n, perm, &e))) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		goto out;
+	}
 	if (c->png) {
 		for (size_t i = 0; i < a->n; i++)
 			perm[i] = i;
@@ -605,7 +638,7 @@ static void
 usage(FILE *f, size_t candidates)
 {
 	fprintf(f,
-		"Usage: gsc-index COMMAND --db STORE [options] [ARGS]\n"
+		"Usage: gsc-index COMMAND [--db STORE] [options] [ARGS]\n"
 		"Keeps every shape's contour and descriptors in an SQLite store, with a\n"
 		"FLANN prefilter beside it (STORE.flann) for gsc-query.\n\n"
 		"Commands:\n"
@@ -624,10 +657,14 @@ usage(FILE *f, size_t candidates)
 		"  eval            retrieval scores (Kimia rank counts, bull's eye, top-1)\n"
 		"                  of the exact rerank and the prefiltered pipeline\n\n"
 		"Options:\n"
-		"  --db STORE        the store (required)\n"
+		"  --db STORE        the store (default: $GSC_DB if set, else %s in the\n"
+		"                    current folder)\n"
 		"  --labels TSV      file<TAB>class lines (header first) for build, add, eval\n"
 		"  --jobs N          threads (default: all cores)\n"
 		"  --out FILE        matrix CSV (- for standard output)\n"
+		"  --npy FILE        matrix as a NumPy .npy (float64, n x n), and the\n"
+		"                    names, one a line, in FILE without .npy + .names.txt\n"
+		"                    (CSV and .npy rows and columns: the order of list)\n"
 		"  --png FILE        matrix picture, ordered by label\n"
 		"  --ranks R         eval ranks (default: largest class size - 1)\n"
 		"  --candidates K    eval: prefilter candidates (default %zu)\n"
@@ -637,8 +674,10 @@ usage(FILE *f, size_t candidates)
 		"  --no-graph        build, add, remove, rebuild: leave the neighbour\n"
 		"                    graph as it is (queries are then not re-ranked)\n"
 		"  --full            graph: compute every row again\n"
+		"  --quiet           no progress, summaries or warnings; errors only\n"
+		"  --version         print the version and exit\n"
 		"  -h, --help        this help\n\n",
-		candidates);
+		CLI_STORE_DEFAULT, candidates);
 	cli_shape_help(f);
 	cli_rerank_help(f);
 	fprintf(f, "\nDescriptor options apply to build (a new store) and rebuild; an\n"
@@ -655,13 +694,14 @@ main(int argc, char **argv)
 {
 	struct common c = {0};
 	enum { OPT_DB = 1, OPT_LABELS, OPT_JOBS, OPT_OUT, OPT_PNG, OPT_RANKS,
-	       OPT_CAND, OPT_JSON, OPT_REFINE, OPT_NO_GRAPH, OPT_FULL };
+	       OPT_CAND, OPT_JSON, OPT_REFINE, OPT_NO_GRAPH, OPT_FULL, OPT_NPY };
 	const struct option own[] = {
 		{"db", required_argument, NULL, OPT_DB},
 		{"labels", required_argument, NULL, OPT_LABELS},
 		{"jobs", required_argument, NULL, OPT_JOBS},
 		{"out", required_argument, NULL, OPT_OUT},
 		{"png", required_argument, NULL, OPT_PNG},
+		{"npy", required_argument, NULL, OPT_NPY},
 		{"ranks", required_argument, NULL, OPT_RANKS},
 		{"candidates", required_argument, NULL, OPT_CAND},
 		{"json", no_argument, NULL, OPT_JSON},
@@ -683,6 +723,7 @@ main(int argc, char **argv)
 		case OPT_LABELS: c.labels = optarg; break;
 		case OPT_OUT: c.out = optarg; break;
 		case OPT_PNG: c.png = optarg; break;
+		case OPT_NPY: c.npy = optarg; break;
 		case OPT_JSON: c.json = 1; break;
 		case OPT_NO_GRAPH: c.no_graph = 1; break;
 		case OPT_FULL: c.full = 1; break;
@@ -719,10 +760,12 @@ main(int argc, char **argv)
 		return CLI_USAGE;
 	}
 	const char *cmd = argv[optind++];
-	if (!c.db) {
-		fprintf(stderr, "gsc-index: %s: --db STORE is required\n", cmd);
-		return CLI_USAGE;
-	}
+	quiet = c.so.quiet;
+	int explicit;
+	c.db = cli_store(c.db, &explicit);
+	/* Every command but build needs the store to exist. */
+	if (strcmp(cmd, "build") && cli_store_missing("gsc-index", c.db, explicit))
+		return CLI_FAIL;
 	struct gsc_err e;
 	if (gsc_desc_opts_check(&c.so.desc, &e) || gsc_match_opts_check(&c.so.match, &e)) {
 		fprintf(stderr, "gsc-index: %s\n", e.msg);

@@ -15,7 +15,8 @@ usage(FILE *f)
 		"the shape dissimilarity (the sum of the matched DisSim, section 4).\n"
 		"A and B: a PNG, GIF, PGM or PBM silhouette, a contour as text (.txt or\n"
 		".xy, one \"x y\" per line), or a generated shape gen:NAME[,rot=DEG]\n"
-		"[,scale=S][,noise=PX][,seed=N][,size=WxH] (see gsc-gen --list).\n\n"
+		"[,scale=S][,noise=PX][,seed=N][,size=WxH] (see gsc-gen --list); - is\n"
+		"standard input (an image or a text contour).\n\n"
 		"Output options:\n"
 		"  --json            print {\"a\", \"b\", \"descriptor\", \"cost\", \"pairs\",\n"
 		"                    \"unmatched\"}: pairs [xa, ya, xb, yb] in image pixel\n"
@@ -24,8 +25,10 @@ usage(FILE *f)
 		"                    paired by interpolation between their neighbours\n"
 		"  --png FILE        draw the correspondence as a PNG\n"
 		"  --svg FILE        draw the correspondence as an SVG\n"
-		"  --invert          swap shape and background in images\n"
-		"  -h, --help        this help\n\n");
+		"                    (FILE - : standard output, instead of the cost)\n"
+		"  --invert          swap shape and background in images\n");
+	cli_general_help(f);
+	fputc('\n', f);
 	cli_shape_help(f);
 	fprintf(f, "\nExit status: 0 success, 1 bad input or failure, 2 usage error.\n");
 }
@@ -84,8 +87,14 @@ main(int argc, char **argv)
 		return CLI_USAGE;
 	}
 	const char *pa = argv[optind], *pb = argv[optind + 1];
-	/* "-": the cost or the JSON go to standard output already. */
-	const char *outs[] = {"-", png, svg}, *ins[] = {pa, pb};
+	if (!strcmp(pa, "-") && !strcmp(pb, "-")) {
+		fprintf(stderr, "gsc-match: standard input can be only one of the shapes\n");
+		return CLI_USAGE;
+	}
+	/* "-": the cost or the JSON go to standard output, unless a picture
+	 * does. */
+	int text = !(png && !strcmp(png, "-")) && !(svg && !strcmp(svg, "-"));
+	const char *outs[] = {text ? "-" : NULL, png, svg}, *ins[] = {pa, pb};
 	if ((rc = cli_check_outputs("gsc-match", outs, 3, ins, 2, NULL)))
 		return rc;
 	rc = CLI_FAIL;
@@ -118,7 +127,9 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}
-	if (json) {
+	if (!text) {
+		/* The picture is the output. */
+	} else if (json) {
 		printf("{\"a\": ");
 		cli_json_string(stdout, pa);
 		printf(", \"b\": ");

@@ -1,5 +1,6 @@
-/* gsc-query: the shapes of a store most similar to a query shape: the
- * prefilter's candidates reranked by the full correspondence cost. */
+/* gsc-query: the shapes of a store most similar to each query shape: the
+ * prefilter's candidates reranked by the full correspondence cost.  The
+ * store and its prefilter are opened once for every query given. */
 #include <getopt.h>
 #include <math.h>
 #include <stdlib.h>
@@ -8,185 +9,186 @@
 #include "cli.h"
 #include "gsc-query.h"
 
+/* One query: a shape to load (file, gen: spec, "-") or a stored name. */
+struct query {
+	const char *spec;
+	int stored;
+};
+
 static void
 usage(FILE *f, const struct gsc_query_opts *q)
 {
 	fprintf(f,
-		"Usage: gsc-query [options] --db STORE SHAPE\n"
-		"       gsc-query [options] --db STORE --name NAME\n"
-		"Prints the stored shapes most similar to SHAPE (an image, a text contour\n"
-		"or gen:NAME,...) or to the stored shape NAME: rank, name, label, cost.\n\n"
+		"Usage: gsc-query [options] SHAPE...\n"
+		"       gsc-query [options] --name NAME... | --list FILE\n"
+		"Prints the stored shapes most similar to each SHAPE (an image, a text\n"
+		"contour, gen:NAME,... or - for standard input) or to the stored shape\n"
+		"NAME: rank, name, label, cost (and the re-ranked score), tab-separated.\n"
+		"With several queries each line starts with the query.\n\n"
 		"Options:\n"
-		"  --db STORE        the store built by gsc-index (required)\n"
+		"  --db STORE        the store built by gsc-index (default: $GSC_DB if\n"
+		"                    set, else %s in the current folder)\n"
+		"  --list FILE       also the queries listed in FILE, one a line (- for\n"
+		"                    standard input; lines starting with # skipped)\n"
 		"  --top N           results (default %zu)\n"
 		"  --candidates K    prefilter candidates reranked (default %zu)\n"
 		"  --refine R        with dp or hungarian: the anchor matching ranks the\n"
 		"                    K candidates, the matcher reranks the best R\n"
 		"                    (default %zu; 0 = the matcher on all K)\n"
 		"  --exact           rerank every stored shape (no prefilter)\n"
-		"  --name NAME       query by a stored shape (itself left out)\n"
+		"  --name NAME       query by a stored shape (itself left out); may be\n"
+		"                    repeated\n"
 		"  --json            print {\"query\", \"rerank\", \"results\": [{\"rank\",\n"
 		"                    \"name\", \"label\", \"cost\", \"score\" (re-ranked)}, ...]}\n"
-		"  --sheet FILE      draw the query and its hits as a PNG (Fig. 4)\n"
+		"                    a line per query (JSON Lines); a query that fails\n"
+		"                    gives {\"query\", \"error\"}\n"
+		"  --sheet FILE      draw the query and its hits as a PNG (Fig. 4), one\n"
+		"                    query only (- for standard output)\n"
 		"  --invert          swap shape and background in the query image\n"
+		"  --quiet           no warnings, only errors\n"
+		"  --version         print the version and exit\n"
 		"  -h, --help        this help\n\n"
 		"Matching options (descriptor options come from the store):\n"
 		"  --matching best|anchor|hungarian|dp, --anchors N, --c1 X, --c2 X,\n"
 		"  --penalty X, --occlusion X, --sc-weight X, --symmetric/--one-way,\n"
 		"  --mirror/--no-mirror, --cost dissim|desc\n"
-		"  (defaults as in gsc-match --help)\n\n"
+		"  (defaults as in gsc-match --help)\n"
+		"Input options: --max-pixels N (as gsc-match)\n\n"
 		"Re-ranking: with a neighbour graph in the store (gsc-index build\n"
 		"computes it) the hits are re-ranked by diffusion over it by default;\n"
 		"--rerank none gives the plain order, --rerank diffusion insists.\n"
 		"  --rerank-k N, --rerank-scale N (as gsc-index; the graph must match)\n\n"
-		"Exit status: 0 success, 1 failure, 2 usage error.\n",
-		q->top, q->candidates, q->refine);
+		"Exit status: 0 success, 1 failure (of any query: the others are\n"
+		"still answered), 2 usage error.\n",
+		CLI_STORE_DEFAULT, q->top, q->candidates, q->refine);
 }
 
-int
-main(int argc, char **argv)
-{
-	struct cli_shape_opts so;
+/* What one query prints (and draws); the store is open in a read
+ * snapshot. */
+struct run {
+	struct gsc_index *ix;
+	struct gsc_desc_opts params;
 	struct gsc_query_opts qo;
-	const char *db = NULL, *name = NULL, *sheet = NULL;
-	int json = 0, rc = CLI_FAIL;
-	enum { OPT_DB = 1, OPT_TOP, OPT_CAND, OPT_EXACT, OPT_NAME, OPT_JSON,
-	       OPT_SHEET, OPT_INVERT, OPT_REFINE };
-	const struct option own[] = {
-		{"db", required_argument, NULL, OPT_DB},
-		{"top", required_argument, NULL, OPT_TOP},
-		{"candidates", required_argument, NULL, OPT_CAND},
-		{"exact", no_argument, NULL, OPT_EXACT},
-		{"refine", required_argument, NULL, OPT_REFINE},
-		{"name", required_argument, NULL, OPT_NAME},
-		{"json", no_argument, NULL, OPT_JSON},
-		{"sheet", required_argument, NULL, OPT_SHEET},
-		{"invert", no_argument, NULL, OPT_INVERT},
-		{"help", no_argument, NULL, 'h'},
-		{NULL, 0, NULL, 0},
-	};
-	struct option opts[64];
-	cli_opts_merge_rerank(opts, sizeof opts / sizeof opts[0], own);
-	cli_shape_opts_init(&so, argc, argv);
-	gsc_query_opts_init(&qo);
-	opterr = 0;
-	int c;
-	while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
-		switch (c) {
-		case OPT_DB: db = optarg; break;
-		case OPT_NAME: name = optarg; break;
-		case OPT_SHEET: sheet = optarg; break;
-		case OPT_JSON: json = 1; break;
-		case OPT_EXACT: qo.exact = 1; break;
-		case OPT_INVERT: so.load.invert = 1; break;
-		case OPT_TOP:
-			if (cli_opt_count("gsc-query", "top", optarg, 1, CLI_MAX_TOP, &qo.top))
-				return CLI_USAGE;
-			break;
-		case OPT_CAND:
-			if (cli_opt_count("gsc-query", "candidates", optarg, 1,
-					  CLI_MAX_CANDIDATES, &qo.candidates))
-				return CLI_USAGE;
-			break;
-		case OPT_REFINE:
-			if (cli_opt_count("gsc-query", "refine", optarg, 0, CLI_MAX_CANDIDATES,
-					  &qo.refine))
-				return CLI_USAGE;
-			break;
-		case 'h': usage(stdout, &qo); return CLI_OK;
-		case '?':
-			fprintf(stderr, "gsc-query: unknown or incomplete option '%s' (see --help)\n",
-				argv[optind - 1]);
-			return CLI_USAGE;
-		default:
-			if (cli_shape_opt("gsc-query", c, optarg, &so))
-				return CLI_USAGE;
-		}
+	struct cli_shape_opts *so;
+	const char *sheet;
+	int json, many;
+};
+
+/* The first column of a line when several queries are answered. */
+static void
+query_prefix(const struct run *r, const char *q)
+{
+	if (!r->many)
+		return;
+	cli_tsv_field(stdout, q);
+	putchar('\t');
+}
+
+/* A failed query: its message on standard error, and in JSON a line of
+ * its own so that the output keeps one line a query. */
+static int
+query_failed(const struct run *r, const char *q, const char *msg)
+{
+	fprintf(stderr, "gsc-query: %s\n", msg);
+	if (r->json) {
+		printf("{\"query\": ");
+		cli_json_string(stdout, q);
+		printf(", \"error\": ");
+		cli_json_string(stdout, msg);
+		printf("}\n");
 	}
-	if (so.desc_given) {
-		fprintf(stderr, "gsc-query: descriptor options come from the store; "
-				"use gsc-index rebuild to change them\n");
-		return CLI_USAGE;
-	}
-	if (!db) {
-		fprintf(stderr, "gsc-query: --db STORE is required (see --help)\n");
-		return CLI_USAGE;
-	}
-	if ((name != NULL) == (argc - optind == 1) || argc - optind > 1) {
-		fprintf(stderr, "gsc-query: give one query shape, or --name NAME (see --help)\n");
-		return CLI_USAGE;
-	}
+	return CLI_FAIL;
+}
+
+static int
+draw_sheet(const char *path, const char *qname, struct gsc_contour *qc,
+	   struct gsc_index_shape **hs, const struct gsc_query_hit *hits, size_t nh)
+{
 	struct gsc_err err;
-	if (gsc_match_opts_check(&so.match, &err)) {
-		fprintf(stderr, "gsc-query: %s\n", err.msg);
-		return CLI_USAGE;
+	struct gsc_contour **cs = calloc(nh + 1, sizeof *cs);
+	char **top = calloc(nh + 1, sizeof *top), **bot = calloc(nh + 1, sizeof *bot);
+	int bad = !cs || !top || !bot;
+	if (!bad) {
+		cs[0] = qc;
+		const char *base = strrchr(qname, '/');
+		top[0] = strdup(base ? base + 1 : qname);
+		bot[0] = strdup("query");
+		for (size_t i = 0; i < nh; i++) {
+			char buf[128];
+			cs[i + 1] = hs[i]->contour;
+			top[i + 1] = strdup(hs[i]->name);
+			snprintf(buf, sizeof buf, "%zu. %s  %.4g", i + 1,
+				 hs[i]->label ? hs[i]->label : "", hits[i].cost);
+			bot[i + 1] = strdup(buf);
+		}
+		bad = cli_draw_sheet(path, cs, nh + 1, top, bot, &err);
+		if (bad)
+			fprintf(stderr, "gsc-query: %s\n", err.msg);
+	} else {
+		fprintf(stderr, "gsc-query: out of memory\n");
 	}
-	qo.match = so.match;
-	qo.diffusion = so.diffusion;
-	qo.rerank = so.rerank == CLI_RERANK_NONE ? GSC_RERANK_NONE
-		    : so.rerank == CLI_RERANK_DIFFUSION ? GSC_RERANK_DIFFUSION
-							: GSC_RERANK_AUTO;
-	const char *qname = name ? name : argv[optind];
-	/* "-": the results go to standard output already. */
-	const char *outs[] = {"-", sheet}, *ins[] = {name ? NULL : qname};
-	if ((rc = cli_check_outputs("gsc-query", outs, 2, ins, 1, db)))
-		return rc;
-	rc = CLI_FAIL;
-	struct gsc_index *ix = NULL;
+	for (size_t i = 0; top && bot && i <= nh; i++) {
+		free(top[i]);
+		free(bot[i]);
+	}
+	free(cs);
+	free(top);
+	free(bot);
+	return bad ? CLI_FAIL : CLI_OK;
+}
+
+/* Answers one query: CLI_OK or CLI_FAIL (reported). */
+static int
+query_one(struct run *r, const struct query *q)
+{
+	struct gsc_err err;
 	struct gsc_index_shape *self = NULL;
 	struct gsc_contour *qc = NULL;
 	struct gsc_desc *qd = NULL;
 	struct gsc_query_hit *hits = NULL;
 	struct gsc_index_shape **hs = NULL;
 	size_t nh = 0;
-	if (gsc_index_open(db, GSC_INDEX_READONLY, NULL, &ix, &err)) {
-		fprintf(stderr, "gsc-query: %s\n", err.msg);
-		return CLI_FAIL;
-	}
-	/* One snapshot for the parameters, the query's descriptor, the
-	 * search and the hits' names: a rebuild committing meanwhile is not
-	 * seen half-way. */
-	if (gsc_index_read_begin(ix)) {
-		fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(ix));
-		goto out;
-	}
-	struct gsc_desc_opts params;
-	gsc_index_params(ix, &params);
-	if (name) {
-		if (gsc_index_get(ix, name, GSC_GET_CONTOUR | GSC_GET_DESC, &self)) {
-			fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(ix));
+	int rc = CLI_FAIL;
+	const char *qname = q->stored || strcmp(q->spec, "-") ? q->spec : "standard input";
+	r->qo.exclude = 0;
+	if (q->stored) {
+		if (gsc_index_get(r->ix, q->spec, GSC_GET_CONTOUR | GSC_GET_DESC, &self)) {
+			rc = query_failed(r, qname, gsc_index_errmsg(r->ix));
 			goto out;
 		}
-		qo.exclude = self->id;
+		r->qo.exclude = self->id;
 		qd = self->desc;
 		qc = self->contour;
 	} else {
-		if (cli_load_contour(qname, &so.load, &qc, &err)) {
-			fprintf(stderr, "gsc-query: %s\n", err.msg);
+		if (cli_load_contour(q->spec, &r->so->load, &qc, &err)) {
+			rc = query_failed(r, qname, err.msg);
 			goto out;
 		}
-		if (gsc_desc_compute(qc, &params, &qd, &err)) {
-			fprintf(stderr, "gsc-query: %s: %s\n", qname, err.msg);
+		if (gsc_desc_compute(qc, &r->params, &qd, &err)) {
+			char msg[sizeof err.msg + 512];
+			snprintf(msg, sizeof msg, "%s: %s", qname, err.msg);
+			rc = query_failed(r, qname, msg);
 			goto out;
 		}
 	}
-	hits = calloc(qo.top, sizeof *hits);
-	hs = calloc(qo.top, sizeof *hs);
+	hits = calloc(r->qo.top, sizeof *hits);
+	hs = calloc(r->qo.top, sizeof *hs);
 	if (!hits || !hs) {
-		fprintf(stderr, "gsc-query: out of memory\n");
+		rc = query_failed(r, qname, "out of memory");
 		goto out;
 	}
-	if (gsc_query_run(ix, qd, &qo, hits, &nh)) {
-		fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(ix));
+	if (gsc_query_run(r->ix, qd, &r->qo, hits, &nh)) {
+		rc = query_failed(r, qname, gsc_index_errmsg(r->ix));
+		nh = 0;
 		goto out;
 	}
 	for (size_t i = 0; i < nh; i++)
-		if (gsc_index_get_id(ix, hits[i].id, sheet ? GSC_GET_CONTOUR : 0, &hs[i])) {
-			fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(ix));
+		if (gsc_index_get_id(r->ix, hits[i].id, r->sheet ? GSC_GET_CONTOUR : 0, &hs[i])) {
+			rc = query_failed(r, qname, gsc_index_errmsg(r->ix));
 			goto out;
 		}
 	int reranked = nh && !isnan(hits[0].score);
-	if (json) {
+	if (r->json) {
 		printf("{\"query\": ");
 		cli_json_string(stdout, qname);
 		printf(", \"rerank\": \"%s\", \"results\": [", reranked ? "diffusion" : "none");
@@ -204,8 +206,9 @@ main(int argc, char **argv)
 			printf("}");
 		}
 		printf("]}\n");
-	} else {
+	} else if (!(r->sheet && !strcmp(r->sheet, "-"))) {
 		for (size_t i = 0; i < nh; i++) {
+			query_prefix(r, qname);
 			printf("%zu\t", i + 1);
 			cli_tsv_field(stdout, hs[i]->name);
 			putchar('\t');
@@ -216,44 +219,8 @@ main(int argc, char **argv)
 			putchar('\n');
 		}
 	}
-	gsc_index_read_end(ix);
-	if (sheet) {
-		struct gsc_contour **cs = calloc(nh + 1, sizeof *cs);
-		char **top = calloc(nh + 1, sizeof *top), **bot = calloc(nh + 1, sizeof *bot);
-		int bad = !cs || !top || !bot;
-		if (!bad) {
-			cs[0] = qc;
-			const char *base = strrchr(qname, '/');
-			top[0] = strdup(base ? base + 1 : qname);
-			bot[0] = strdup("query");
-			for (size_t i = 0; i < nh; i++) {
-				char buf[128];
-				cs[i + 1] = hs[i]->contour;
-				top[i + 1] = strdup(hs[i]->name);
-				snprintf(buf, sizeof buf, "%zu. %s  %.4g", i + 1,
-					 hs[i]->label ? hs[i]->label : "", hits[i].cost);
-				bot[i + 1] = strdup(buf);
-			}
-			bad = cli_draw_sheet(sheet, cs, nh + 1, top, bot, &err);
-			if (bad)
-				fprintf(stderr, "gsc-query: %s\n", err.msg);
-		} else {
-			fprintf(stderr, "gsc-query: out of memory\n");
-		}
-		for (size_t i = 0; top && bot && i <= nh; i++) {
-			free(top[i]);
-			free(bot[i]);
-		}
-		free(cs);
-		free(top);
-		free(bot);
-		if (bad)
-			goto out;
-	}
-	if (fflush(stdout)) {
-		fprintf(stderr, "gsc-query: cannot write the output\n");
+	if (r->sheet && draw_sheet(r->sheet, qname, qc, hs, hits, nh))
 		goto out;
-	}
 	rc = CLI_OK;
 out:
 	for (size_t i = 0; hs && i < nh; i++)
@@ -266,6 +233,242 @@ out:
 		gsc_desc_free(qd);
 		gsc_contour_free(qc);
 	}
-	gsc_index_close(ix);
 	return rc;
+}
+
+/* The queries of --list FILE appended to *qs (*n of them, room for *cap):
+ * lines of at most 4095 bytes, blank lines and lines starting with '#'
+ * skipped.  Each entry owns its spec (freed by the caller: owned). */
+static int
+read_list(const char *path, struct query **qs, size_t *n, size_t *cap, char ***owned,
+	  size_t *n_owned)
+{
+	struct gsc_err err;
+	FILE *f = stdin;
+	char line[4096];
+	long len;
+	size_t lineno = 0;
+	int rc = CLI_OK;
+	if (strcmp(path, "-") && gsc_input_open(path, &f, &err)) {
+		fprintf(stderr, "gsc-query: %s\n", err.msg);
+		return CLI_FAIL;
+	}
+	const char *shown = strcmp(path, "-") ? path : "standard input";
+	while ((len = gsc_read_line(f, line, sizeof line)) != -1) {
+		lineno++;
+		if (len < 0) {
+			fprintf(stderr, "gsc-query: %s: line %zu: %s\n", shown, lineno,
+				len == -2 ? "longer than 4095 bytes" : "holds a NUL byte (not text)");
+			rc = CLI_FAIL;
+			break;
+		}
+		if (!len || line[0] == '#')
+			continue;
+		if (*n == *cap) {
+			size_t nc = 2 * *cap + 64;
+			struct query *nq = realloc(*qs, nc * sizeof *nq);
+			if (!nq) {
+				fprintf(stderr, "gsc-query: out of memory\n");
+				rc = CLI_FAIL;
+				break;
+			}
+			*qs = nq;
+			*cap = nc;
+		}
+		/* Room doubles at each power of two (16 at first). */
+		size_t k = *n_owned;
+		if (!(k & (k - 1))) {
+			char **no = realloc(*owned, (k < 8 ? 16 : 2 * k) * sizeof *no);
+			if (!no) {
+				fprintf(stderr, "gsc-query: out of memory\n");
+				rc = CLI_FAIL;
+				break;
+			}
+			*owned = no;
+		}
+		char *spec = strdup(line);
+		if (!spec) {
+			fprintf(stderr, "gsc-query: out of memory\n");
+			rc = CLI_FAIL;
+			break;
+		}
+		(*owned)[(*n_owned)++] = spec;
+		(*qs)[(*n)++] = (struct query){spec, 0};
+	}
+	if (rc == CLI_OK && ferror(f)) {
+		fprintf(stderr, "gsc-query: %s: read error\n", shown);
+		rc = CLI_FAIL;
+	}
+	if (f != stdin)
+		fclose(f);
+	return rc;
+}
+
+int
+main(int argc, char **argv)
+{
+	struct cli_shape_opts so;
+	struct run r = {0};
+	const char *db = NULL, *list = NULL;
+	struct query *qs = NULL;
+	char **owned = NULL;
+	size_t nq = 0, cap = 0, n_owned = 0;
+	int rc = CLI_FAIL;
+	enum { OPT_DB = 2, OPT_TOP, OPT_CAND, OPT_EXACT, OPT_NAME, OPT_JSON,
+	       OPT_SHEET, OPT_INVERT, OPT_REFINE, OPT_LIST };
+	const struct option own[] = {
+		{"db", required_argument, NULL, OPT_DB},
+		{"top", required_argument, NULL, OPT_TOP},
+		{"candidates", required_argument, NULL, OPT_CAND},
+		{"exact", no_argument, NULL, OPT_EXACT},
+		{"refine", required_argument, NULL, OPT_REFINE},
+		{"name", required_argument, NULL, OPT_NAME},
+		{"list", required_argument, NULL, OPT_LIST},
+		{"json", no_argument, NULL, OPT_JSON},
+		{"sheet", required_argument, NULL, OPT_SHEET},
+		{"invert", no_argument, NULL, OPT_INVERT},
+		{"help", no_argument, NULL, 'h'},
+		{NULL, 0, NULL, 0},
+	};
+	struct option opts[64];
+	cli_opts_merge_rerank(opts, sizeof opts / sizeof opts[0], own);
+	cli_shape_opts_init(&so, argc, argv);
+	gsc_query_opts_init(&r.qo);
+	r.so = &so;
+	/* The queries in the order given, --name entries among the shapes. */
+	if (!(qs = malloc((size_t)argc * sizeof *qs))) {
+		fprintf(stderr, "gsc-query: out of memory\n");
+		return CLI_FAIL;
+	}
+	cap = (size_t)argc;
+	opterr = 0;
+	int c;
+	size_t stdin_uses = 0;
+	/* "-" first: the shapes come as option 1, in their place. */
+	while ((c = getopt_long(argc, argv, "-h", opts, NULL)) != -1) {
+		switch (c) {
+		case 1:
+			qs[nq++] = (struct query){optarg, 0};
+			stdin_uses += !strcmp(optarg, "-");
+			break;
+		case OPT_DB: db = optarg; break;
+		case OPT_NAME: qs[nq++] = (struct query){optarg, 1}; break;
+		case OPT_LIST:
+			if (list) {
+				fprintf(stderr, "gsc-query: --list given twice\n");
+				goto usage;
+			}
+			list = optarg;
+			break;
+		case OPT_SHEET: r.sheet = optarg; break;
+		case OPT_JSON: r.json = 1; break;
+		case OPT_EXACT: r.qo.exact = 1; break;
+		case OPT_INVERT: so.load.invert = 1; break;
+		case OPT_TOP:
+			if (cli_opt_count("gsc-query", "top", optarg, 1, CLI_MAX_TOP, &r.qo.top))
+				goto usage;
+			break;
+		case OPT_CAND:
+			if (cli_opt_count("gsc-query", "candidates", optarg, 1,
+					  CLI_MAX_CANDIDATES, &r.qo.candidates))
+				goto usage;
+			break;
+		case OPT_REFINE:
+			if (cli_opt_count("gsc-query", "refine", optarg, 0, CLI_MAX_CANDIDATES,
+					  &r.qo.refine))
+				goto usage;
+			break;
+		case 'h':
+			usage(stdout, &r.qo);
+			free(qs);
+			return CLI_OK;
+		case '?':
+			fprintf(stderr, "gsc-query: unknown or incomplete option '%s' (see --help)\n",
+				argv[optind - 1]);
+			goto usage;
+		default:
+			if (cli_shape_opt("gsc-query", c, optarg, &so))
+				goto usage;
+		}
+	}
+	if (so.desc_given) {
+		fprintf(stderr, "gsc-query: descriptor options come from the store; "
+				"use gsc-index rebuild to change them\n");
+		goto usage;
+	}
+	int explicit;
+	db = cli_store(db, &explicit);
+	/* After "--": shapes whose names start with '-'. */
+	for (int i = optind; i < argc; i++) {
+		qs[nq++] = (struct query){argv[i], 0};
+		stdin_uses += !strcmp(argv[i], "-");
+	}
+	stdin_uses += list && !strcmp(list, "-");
+	if (stdin_uses > 1) {
+		fprintf(stderr, "gsc-query: standard input can be read once (one - among the "
+				"shapes and --list)\n");
+		goto usage;
+	}
+	if (list && read_list(list, &qs, &nq, &cap, &owned, &n_owned))
+		goto out;
+	if (!nq) {
+		fprintf(stderr, "gsc-query: no query: give a shape, --name NAME or --list FILE "
+				"(see --help)\n");
+		goto usage;
+	}
+	if (r.sheet && nq > 1) {
+		fprintf(stderr, "gsc-query: --sheet draws one query; %zu given\n", nq);
+		goto usage;
+	}
+	r.many = nq > 1;
+	struct gsc_err err;
+	if (gsc_match_opts_check(&so.match, &err)) {
+		fprintf(stderr, "gsc-query: %s\n", err.msg);
+		goto usage;
+	}
+	r.qo.match = so.match;
+	r.qo.diffusion = so.diffusion;
+	r.qo.rerank = so.rerank == CLI_RERANK_NONE ? GSC_RERANK_NONE
+		      : so.rerank == CLI_RERANK_DIFFUSION ? GSC_RERANK_DIFFUSION
+							  : GSC_RERANK_AUTO;
+	/* "-": the results go to standard output, unless the sheet does. */
+	int sheet_out = r.sheet && !strcmp(r.sheet, "-");
+	const char *outs[] = {sheet_out ? NULL : "-", r.sheet};
+	const char *ins[1] = {nq == 1 && !qs[0].stored ? qs[0].spec : NULL};
+	if ((rc = cli_check_outputs("gsc-query", outs, 2, ins, 1, db)))
+		goto out;
+	if ((rc = cli_store_missing("gsc-query", db, explicit)))
+		goto out;
+	rc = CLI_FAIL;
+	if (gsc_index_open(db, GSC_INDEX_READONLY, NULL, &r.ix, &err)) {
+		fprintf(stderr, "gsc-query: %s\n", err.msg);
+		goto out;
+	}
+	/* One snapshot for the parameters, the queries' descriptors, the
+	 * searches and the hits' names: a rebuild committing meanwhile is not
+	 * seen half-way. */
+	if (gsc_index_read_begin(r.ix)) {
+		fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(r.ix));
+		goto out;
+	}
+	gsc_index_params(r.ix, &r.params);
+	rc = CLI_OK;
+	for (size_t i = 0; i < nq; i++)
+		if (query_one(&r, &qs[i]))
+			rc = CLI_FAIL;
+	gsc_index_read_end(r.ix);
+	if (fflush(stdout) || ferror(stdout)) {
+		fprintf(stderr, "gsc-query: cannot write the output\n");
+		rc = CLI_FAIL;
+	}
+out:
+	gsc_index_close(r.ix);
+	for (size_t i = 0; i < n_owned; i++)
+		free(owned[i]);
+	free(owned);
+	free(qs);
+	return rc;
+usage:
+	rc = CLI_USAGE;
+	goto out;
 }

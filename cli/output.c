@@ -439,3 +439,73 @@ cli_tsv_field(FILE *f, const char *s)
 		}
 	}
 }
+
+int
+cli_npy_names_path(const char *npy, char *buf, size_t cap)
+{
+	size_t n = strlen(npy);
+	if (!strcmp(npy, "-") || !n)
+		return -1;
+	if (n >= 4 && !strcmp(npy + n - 4, ".npy"))
+		n -= 4;
+	if (n + sizeof ".names.txt" > cap)
+		return -1;
+	memcpy(buf, npy, n);
+	memcpy(buf + n, ".names.txt", sizeof ".names.txt");
+	return 0;
+}
+
+int
+cli_write_npy(const char *path, const double *D, size_t n, const size_t *ord,
+	      struct gsc_err *err)
+{
+	struct cli_out *o;
+	FILE *f;
+	int rc;
+	/* Format 1.0: magic, version, a little-endian u16 header length,
+	 * then a Python dict literal padded with spaces to a multiple of 64
+	 * bytes and ended by a newline; then the data, C order. */
+	char hdr[256];
+	int len = snprintf(hdr, sizeof hdr,
+			   "{'descr': '<f8', 'fortran_order': False, 'shape': (%zu, %zu), }",
+			   n, n);
+	size_t total = 10 + (size_t)len + 1;
+	size_t pad = (64 - total % 64) % 64;
+	memset(hdr + len, ' ', pad);
+	hdr[len + pad] = '\n';
+	size_t hlen = (size_t)len + pad + 1;
+	if ((rc = cli_out_open(path, &o, &f, err)))
+		return rc;
+	unsigned char pre[10] = {0x93, 'N', 'U', 'M', 'P', 'Y', 1, 0,
+				 (unsigned char)(hlen & 0xff), (unsigned char)(hlen >> 8)};
+	fwrite(pre, 1, sizeof pre, f);
+	fwrite(hdr, 1, hlen, f);
+	for (size_t i = 0; i < n; i++)
+		for (size_t j = 0; j < n; j++) {
+			/* Little-endian whatever the host. */
+			double v = D[ord[i] * n + ord[j]];
+			uint64_t u;
+			unsigned char b[8];
+			memcpy(&u, &v, sizeof u);
+			for (int k = 0; k < 8; k++)
+				b[k] = (unsigned char)(u >> (8 * k));
+			fwrite(b, 1, sizeof b, f);
+		}
+	return cli_out_commit(o, err);
+}
+
+int
+cli_write_names(const char *path, char *const *names, size_t n, const size_t *ord,
+		struct gsc_err *err)
+{
+	struct cli_out *o;
+	FILE *f;
+	int rc;
+	if ((rc = cli_out_open(path, &o, &f, err)))
+		return rc;
+	for (size_t i = 0; i < n; i++) {
+		cli_tsv_field(f, names[ord[i]]);
+		fputc('\n', f);
+	}
+	return cli_out_commit(o, err);
+}

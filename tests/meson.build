@@ -46,6 +46,12 @@ test('index-cli', find_program('test-index-cli.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
   depends: [sqlrun, gsc_index_exe, gsc_query, gsc_gen],
   suite: 'cli', timeout: 300)
+# Issue 10's command-line habits: default store, --version, -, --quiet,
+# batches of queries, the matrix for NumPy.
+test('habits', find_program('test-habits.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [gsc_index_exe, gsc_query, gsc_gen, gsc_match],
+  suite: 'cli', timeout: 300)
 # The reproductions of the adversarial run of issue 7, one block a finding.
 test('adversarial', find_program('test-adversarial.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],

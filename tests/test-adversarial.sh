@@ -50,9 +50,15 @@ expect_error 2 "named as two outputs" "$I" matrix --db "$S" --out "$T/m.csv" --p
 ln -s "$S" "$T/link.db"
 expect_error 1 "not overwritten" "$Q" --db "$T/link.db" --sheet "$S-shm" gen:L
 expect_error 1 "not overwritten" "$I" matrix --db "$T/link.db" --out "$S-wal"
-# Standard output holds the results already.
-expect_error 2 "two outputs to standard output" "$M" --png - gen:L gen:L
-expect_error 2 "two outputs to standard output" "$Q" --db "$S" --sheet - gen:L
+# A picture on standard output takes the place of the results; two
+# pictures cannot share it.
+expect_error 2 "two outputs to standard output" "$M" --png - --svg - gen:L gen:L
+expect_exit 0 "$M" --png - gen:L gen:L
+if [ "$(head -c 4 "$T/out" | od -An -c | tr -d ' ')" = "211PNG" ]; then ok; else
+	bad "gsc-match --png - does not write a PNG alone"; fi
+expect_exit 0 "$Q" --db "$S" --sheet - gen:L
+if [ "$(head -c 4 "$T/out" | od -An -c | tr -d ' ')" = "211PNG" ]; then ok; else
+	bad "gsc-query --sheet - does not write a PNG alone"; fi
 # A name as long as names go is still written (the temporary's is short).
 long=$(printf 'o%.0s' $(seq 1 250))
 expect_exit 0 "$G" L -o "$T/$long.png"
