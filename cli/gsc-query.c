@@ -20,7 +20,7 @@ usage(FILE *f, const struct gsc_query_opts *q)
 {
 	fprintf(f,
 		"Usage: gsc-query [options] SHAPE...\n"
-		"       gsc-query [options] --name NAME... | --list FILE\n"
+		"   or: gsc-query [options] --name NAME... | --list FILE\n"
 		"Prints the stored shapes most similar to each SHAPE (an image, a text\n"
 		"contour, gen:NAME,... or - for standard input) or to the stored shape\n"
 		"NAME: rank, name, label, cost (and the re-ranked score), tab-separated.\n"

@@ -52,6 +52,11 @@ test('habits', find_program('test-habits.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
   depends: [gsc_index_exe, gsc_query, gsc_gen, gsc_match],
   suite: 'cli', timeout: 300)
+# Bash completion and the man pages.
+test('completion', find_program('test-completion.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [gsc_index_exe, gsc_query, gsc_gen, gsc_match] + man_pages,
+  suite: 'cli', timeout: 120)
 # The reproductions of the adversarial run of issue 7, one block a finding.
 test('adversarial', find_program('test-adversarial.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
