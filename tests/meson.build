@@ -57,6 +57,9 @@ test('completion', find_program('test-completion.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
   depends: [gsc_index_exe, gsc_query, gsc_gen, gsc_match] + man_pages,
   suite: 'cli', timeout: 120)
+test('packaging', find_program('test-packaging.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [libgsc, libgsc_index, gsc_match], suite: 'cli', timeout: 120)
 # The reproductions of the adversarial run of issue 7, one block a finding.
 test('adversarial', find_program('test-adversarial.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
