@@ -25,14 +25,22 @@
  * stopping on "start pixel with the initial backtrack" would loop forever).
  * The chain runs clockwise on screen; it is reversed, keeping its start
  * point, to give the counter-clockwise orientation gsc-contour.h promises
- * (negative shoelace area in y-down coordinates).  Holes are never visited. */
+ * (negative shoelace area in y-down coordinates).  Holes are never visited.
+ *
+ * Loading.  gsc_contour_load picks text or image by the file's suffix;
+ * gsc_contour_load_memory (standard input, a request body, a Python bytes
+ * object) has no name to go by, so it tells them apart by the first byte:
+ * every image signature gsc reads starts with a byte that cannot begin a
+ * text contour (a digit, a sign, '.', '#' or white space). */
 #include <assert.h>
+#include <stdio.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "gsc-contour.h"
+#include "image-priv.h"
 
 /* Values in the padded copy. */
 #define TRACE_BG 0
@@ -376,6 +384,52 @@ gsc_contour_load(const char *path, const struct gsc_load_opts *o,
 	if (rc)
 		gsc_err_set(err, rc, "%s: %s", path, terr.msg);
 out:
+	gsc_mask_free(m);
+	return rc;
+}
+
+/* The bytes of a text contour start with a number, a sign, a comment or
+ * white space; no image signature gsc reads does. */
+static int
+trace_looks_text(const unsigned char *b, size_t n)
+{
+	if (n == 0)
+		return 1;
+	return (b[0] >= '0' && b[0] <= '9') || b[0] == '-' || b[0] == '+' ||
+	       b[0] == '.' || b[0] == '#' || b[0] == ' ' || b[0] == '\t' ||
+	       b[0] == '\r' || b[0] == '\n';
+}
+
+int
+gsc_contour_load_memory(const void *buf, size_t len, const char *name,
+			const struct gsc_load_opts *o, struct gsc_contour **out,
+			struct gsc_err *err)
+{
+	struct gsc_mask *m = NULL;
+	struct gsc_err terr;
+	FILE *f;
+	int rc;
+
+	assert(name && out && (buf || !len));
+	*out = NULL;
+	if (len == 0)
+		return gsc_err_set(err, GSC_EEMPTY, "%s: no data", name);
+	/* fmemopen gives a seekable stream, which the decoders need. */
+	if (!(f = fmemopen((void *)buf, len, "rb")))
+		return gsc_err_set(err, GSC_ENOMEM, "%s: cannot open a stream on memory", name);
+	if (trace_looks_text(buf, len)) {
+		rc = contour_parse_text(f, name, o, out, err);
+		fclose(f);
+		return rc;
+	}
+	rc = image_load_stream(f, name, o, &m, err);
+	fclose(f);
+	if (rc)
+		return rc;
+	terr.msg[0] = '\0';
+	rc = gsc_contour_trace(m, out, &terr);
+	if (rc)
+		gsc_err_set(err, rc, "%s: %s", name, terr.msg);
 	gsc_mask_free(m);
 	return rc;
 }
