@@ -189,6 +189,58 @@ test_text_hostile(void)
 	rmdir(dir);
 }
 
+/* gsc_contour_load_memory: the same contour as from the file, for a text
+ * contour and for an image (a PBM written here), and named errors. */
+static void
+test_memory(void)
+{
+	char dir[] = "/tmp/gsc-test-XXXXXX", path[256];
+	require(mkdtemp(dir));
+	struct gsc_contour *a = NULL, *b = NULL;
+	struct gsc_err err;
+	static const char text[] = "# a square\n0 0\n0 10\n10 10\n10 0\n";
+	snprintf(path, sizeof path, "%s/s.txt", dir);
+	put_file(path, text, sizeof text - 1);
+	assert_eq(gsc_contour_load(path, NULL, &a, &err), 0);
+	assert_eq(gsc_contour_load_memory(text, sizeof text - 1, "mem", NULL, &b, &err), 0);
+	require(a && b);
+	assert_eq(b->n, a->n);
+	for (size_t i = 0; i < a->n && i < b->n; i++)
+		check(a->p[i].x == b->p[i].x && a->p[i].y == b->p[i].y);
+	gsc_contour_free(a);
+	gsc_contour_free(b);
+	unlink(path);
+	/* A plain PBM: a 4 x 3 block in an 8 x 7 image. */
+	char pbm[512];
+	int len = snprintf(pbm, sizeof pbm, "P1\n8 7\n");
+	for (int y = 0; y < 7; y++)
+		for (int x = 0; x < 8; x++)
+			len += snprintf(pbm + len, sizeof pbm - (size_t)len, "%c%s",
+					x >= 2 && x < 6 && y >= 2 && y < 5 ? '1' : '0',
+					x == 7 ? "\n" : " ");
+	snprintf(path, sizeof path, "%s/s.pbm", dir);
+	put_file(path, pbm, (size_t)len);
+	a = b = NULL;
+	assert_eq(gsc_contour_load(path, NULL, &a, &err), 0);
+	assert_eq(gsc_contour_load_memory(pbm, (size_t)len, "mem", NULL, &b, &err), 0);
+	require(a && b);
+	assert_eq(b->n, a->n);
+	for (size_t i = 0; i < a->n && i < b->n; i++)
+		check(a->p[i].x == b->p[i].x && a->p[i].y == b->p[i].y);
+	gsc_contour_free(a);
+	gsc_contour_free(b);
+	unlink(path);
+	rmdir(dir);
+	/* Errors name the source. */
+	assert_eq(gsc_contour_load_memory("", 0, "upload", NULL, &b, &err), GSC_EEMPTY);
+	check(strstr(err.msg, "upload") != NULL);
+	assert_eq(gsc_contour_load_memory("GIF89a", 6, "upload", NULL, &b, &err), GSC_EFORMAT);
+	check(strstr(err.msg, "upload") != NULL && b == NULL);
+	assert_eq(gsc_contour_load_memory("0 0\n1 x\n", 8, "upload", NULL, &b, &err),
+		  GSC_EFORMAT);
+	check(strstr(err.msg, "upload:2") != NULL);
+}
+
 int
 main(void)
 {
@@ -196,5 +248,6 @@ main(void)
 	test_resample();
 	test_text();
 	test_text_hostile();
+	test_memory();
 	return test_exit();
 }
