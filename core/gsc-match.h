@@ -100,6 +100,17 @@ GSC_API int gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 		      double *cost, uint32_t *to, struct gsc_match_info *info,
 		      struct gsc_err *err);
 
+/* gsc_match, and which points of a the matcher left without a partner:
+ * occluded[i] = 1 for a point the order-preserving DP found occluded (its
+ * to[i] is then the partner interpolated between its neighbours', as
+ * gsc_match gives), 0 for a matched point and with the matchers that pair
+ * every point.  to and occluded: a->n entries each, not NULL. */
+GSC_API int gsc_match_occluded(struct gsc_match_ws *ws, const struct gsc_desc *a,
+			       const struct gsc_desc *b,
+			       const struct gsc_match_opts *o, double *cost,
+			       uint32_t *to, uint8_t *occluded,
+			       struct gsc_match_info *info, struct gsc_err *err);
+
 /* gsc_match for a caller that keeps only costs below bound (a query's or a
  * neighbour search's k-th best so far): when the cost is below bound it is
  * gsc_match's up to float rounding and ties (the DP's skipped starts

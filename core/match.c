@@ -22,6 +22,7 @@
  * over B's points, contiguous float32, and vectorise without horizontal
  * sums; a pair at n = 100 touches 40 kB and allocates nothing once the
  * workspace has grown. */
+#include <assert.h>
 #include <float.h>
 #include <math.h>
 #include <stdio.h>
@@ -43,6 +44,7 @@ struct gsc_match_ws {
 	uint32_t *to;   /* na, the solvers' matching when the caller wants none */
 	struct assign_ws *as;
 	float *da, *db; /* 2 x na, 2 x nb: distances to the anchors */
+	uint8_t *occ;   /* borrowed for one gsc_match_occluded call, or NULL */
 	size_t capto, capA, capA2, capbt, caprow, capcol, capcarg, capda, capdb;
 };
 
@@ -799,6 +801,10 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 					cost -= match_terms(ws->da, ws->db, na, nb, i, t[i],
 							    c1, c2, nanch);
 		if (to) {
+			/* Before the gaps are filled: which points the solver
+			 * left without a partner (gsc_match_occluded). */
+			for (size_t i = 0; ws->occ && i < na; i++)
+				ws->occ[i] = to[i] == GSC_MATCH_NONE;
 			size_t f = match_fill_gaps(to, na, nb, mirrored);
 			if (info)
 				info->unmatched = f;
@@ -891,4 +897,19 @@ gsc_match(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	  struct gsc_err *err)
 {
 	return gsc_match_bounded(ws, a, b, o, HUGE_VAL, cost, to, info, err);
+}
+
+int
+gsc_match_occluded(struct gsc_match_ws *ws, const struct gsc_desc *a,
+		   const struct gsc_desc *b, const struct gsc_match_opts *o,
+		   double *cost, uint32_t *to, uint8_t *occluded,
+		   struct gsc_match_info *info, struct gsc_err *err)
+{
+	assert(a && to && occluded);
+	/* The pass that writes to (the last one run) writes the flags. */
+	memset(occluded, 0, a->n);
+	ws->occ = occluded;
+	int rc = gsc_match(ws, a, b, o, cost, to, info, err);
+	ws->occ = NULL;
+	return rc;
 }

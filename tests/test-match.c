@@ -317,7 +317,7 @@ test_bounded(void)
 	struct gsc_match_ws *ws = gsc_match_ws_new();
 	struct gsc_err e;
 	require(ws);
-	size_t mirrored = 0;
+	size_t mirrored = 0, occluded = 0;
 	mo.mirror = 1;
 	for (size_t i = 0; i < NS; i++)
 		for (size_t j = 0; j < NS; j++) {
@@ -333,12 +333,36 @@ test_bounded(void)
 						  &e) == 0);
 			check(c2 == c0);
 			check(!memcmp(t0, t1, d[i]->n * sizeof *t0));
+			/* The occluded flags: as many as the DP reported, on the
+			 * same correspondence and cost. */
+			static uint8_t occ[GSC_DESC_MAX_POINTS];
+			double c4;
+			require(gsc_match_occluded(ws, d[i], d[j], &mo, &c4, t1, occ, &i1, &e) == 0);
+			check(c4 == c0 && !memcmp(t0, t1, d[i]->n * sizeof *t0));
+			size_t nocc = 0;
+			for (size_t k = 0; k < d[i]->n; k++)
+				nocc += occ[k];
+			check(nocc == i1.unmatched && i1.unmatched == i0.unmatched);
+			occluded += nocc;
 			double low = 0.5 * c0;
 			require(gsc_match_bounded(ws, d[i], d[j], &mo, low, &c3, NULL, NULL, &e) == 0);
 			check(c3 >= low * (1 - 1e-6));
 		}
-	printf("bounded: %d pairs, %zu mirrored\n", NS * NS, mirrored);
-	check(mirrored > 0);
+	printf("bounded: %d pairs, %zu mirrored, %zu occluded points\n", NS * NS, mirrored,
+	       occluded);
+	check(mirrored > 0 && occluded > 0);
+	/* The matchers that pair every point flag none. */
+	struct gsc_match_opts ma = mo;
+	ma.matching = GSC_MATCHING_ANCHOR;
+	static uint32_t ta[GSC_DESC_MAX_POINTS];
+	static uint8_t oa[GSC_DESC_MAX_POINTS];
+	double ca;
+	memset(oa, 1, sizeof oa);
+	require(gsc_match_occluded(ws, d[0], d[2], &ma, &ca, ta, oa, NULL, &e) == 0);
+	size_t na = 0;
+	for (size_t k = 0; k < d[0]->n; k++)
+		na += oa[k];
+	check(na == 0);
 	for (size_t i = 0; i < NS; i++)
 		gsc_desc_free(d[i]);
 	gsc_match_ws_free(ws);
