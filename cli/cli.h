@@ -108,18 +108,49 @@ int cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 		   const struct gsc_desc *db, const uint32_t *to,
 		   const char *title, struct gsc_err *err);
 
+/* What the correspondence picture says beside the shapes: fill with
+ * cli_match_picture_init (nothing known), then set what is.  Borrowed for
+ * the call. */
+struct cli_match_picture {
+	const char *title;           /* NULL: "NAME_A  vs  NAME_B" */
+	const char *name_a, *name_b; /* under each panel; NULL: "A", "B" */
+	const char *method;          /* e.g. "gsc+sc descriptor, dp matching" */
+	double cost;                 /* shown to 3 significant digits; NAN: not */
+	const uint8_t *occluded;     /* NULL, or da->n flags (gsc_match_occluded):
+				      * drawn apart, dashed to their partner */
+};
+void cli_match_picture_init(struct cli_match_picture *p);
+/* cli_draw_match with the title, names, cost, method and occluded points
+ * of p, and a legend.  The SVG has <text> elements and one <line> per
+ * pair drawn (class "pair matched" or "pair occluded", data-a and data-b
+ * the indices in da and db), every point whose to[i] is not
+ * GSC_MATCH_NONE. */
+int cli_draw_match_picture(const char *path, int svg, const struct gsc_contour *ca,
+			   const struct gsc_contour *cb, const struct gsc_desc *da,
+			   const struct gsc_desc *db, const uint32_t *to,
+			   const struct cli_match_picture *p, struct gsc_err *err);
+
 /* A row of silhouettes with captions: the query, then its hits (Fig. 4 of
- * the paper).  n shapes c[0..n), caption lines top[i] and bottom[i]
- * (either may be NULL). */
+ * the paper).  n shapes c[0..n), captions top[i] and bottom[i] (either may
+ * be NULL), set smaller or wrapped to fit their cell, never cut. */
 int cli_draw_sheet(const char *path, struct gsc_contour *const *c, size_t n,
 		   char *const *top, char *const *bottom, struct gsc_err *err);
 
 /* The dissimilarity matrix as an image (Fig. 5): n x n costs D in the
  * order given by perm (perm[k] = row shown k-th), dark = similar, with
- * lines between classes (label changes along perm) and the class names. */
+ * lines between classes (label changes along perm), the class names and a
+ * colour bar. */
 int cli_draw_matrix(const char *path, const double *D, size_t n,
 		    const size_t *perm, char *const *label,
 		    struct gsc_err *err);
+/* The same with a title (e.g. the store and the descriptor; NULL: none)
+ * before the number of shapes, and what the colour bar measures (NULL:
+ * "dissimilarity").  Colours are viridis, dark = similar; labels all NULL:
+ * no class lines. */
+int cli_draw_matrix_titled(const char *path, const double *D, size_t n,
+			   const size_t *perm, char *const *label,
+			   const char *title, const char *what,
+			   struct gsc_err *err);
 
 /* Writes a mask as an 8-bit grayscale PNG, shape 255 on background 0
  * (cairo writes an A8 surface as the grayscale of its alpha). */

@@ -93,6 +93,7 @@ main(int argc, char **argv)
 	struct gsc_desc *da = NULL, *db = NULL;
 	struct gsc_match_ws *ws = NULL;
 	uint32_t *to = NULL;
+	uint8_t *occ = NULL;
 	double cost;
 	if (cli_load_contour(pa, &so.load, &ca, &err) ||
 	    cli_load_contour(pb, &so.load, &cb, &err)) {
@@ -109,12 +110,13 @@ main(int argc, char **argv)
 	}
 	ws = gsc_match_ws_new();
 	to = malloc(da->n * sizeof *to);
-	if (!ws || !to) {
+	occ = malloc(da->n);
+	if (!ws || !to || !occ) {
 		fprintf(stderr, "gsc-match: out of memory\n");
 		goto out;
 	}
 	struct gsc_match_info info;
-	if (gsc_match(ws, da, db, &so.match, &cost, to, &info, &err)) {
+	if (gsc_match_occluded(ws, da, db, &so.match, &cost, to, occ, &info, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}
@@ -136,14 +138,22 @@ main(int argc, char **argv)
 	} else {
 		printf("%.9g\n", cost);
 	}
-	char title[256];
-	snprintf(title, sizeof title, "%s  vs  %s   (%s, cost %.4g)", pa, pb,
-		 kind_name(so.desc.kind), cost);
-	if (png && cli_draw_match(png, 0, ca, cb, da, db, to, title, &err)) {
+	static const char *const mname[] = {"best", "anchor", "hungarian", "dp"};
+	char method[96];
+	snprintf(method, sizeof method, "%s descriptor, %s matching%s", kind_name(so.desc.kind),
+		 mname[so.match.matching], info.mirrored ? ", B mirrored" : "");
+	struct cli_match_picture pic;
+	cli_match_picture_init(&pic);
+	pic.name_a = pa;
+	pic.name_b = pb;
+	pic.method = method;
+	pic.cost = cost;
+	pic.occluded = occ;
+	if (png && cli_draw_match_picture(png, 0, ca, cb, da, db, to, &pic, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}
-	if (svg && cli_draw_match(svg, 1, ca, cb, da, db, to, title, &err)) {
+	if (svg && cli_draw_match_picture(svg, 1, ca, cb, da, db, to, &pic, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}
@@ -154,6 +164,7 @@ main(int argc, char **argv)
 	rc = CLI_OK;
 out:
 	free(to);
+	free(occ);
 	gsc_match_ws_free(ws);
 	gsc_desc_free(da);
 	gsc_desc_free(db);

@@ -50,6 +50,29 @@ n=$(grep -o '\], \[' "$T/out" | wc -l)
 if [ "$n" -eq 99 ] && grep -qF '"unmatched": 0}' "$T/out"; then ok; else bad "anchor json has $((n + 1)) pairs, expected 100"; fi
 if [ "$(head -c 8 "$T/m.png" | od -An -tx1 | tr -d ' \n')" = "89504e470d0a1a0a" ]; then ok; else bad "m.png is not a PNG"; fi
 if grep -q '<svg' "$T/m.svg"; then ok; else bad "m.svg is not an SVG"; fi
+# The pictures against the JSON (tests/check-picture.py): the SVG parses,
+# one <line> per pair, the cost to 3 digits and both names as <text>, the
+# PNG the same size and side by side; also for names that XML must escape
+# or that are not UTF-8, and for the anchor matching (no occluded point).
+if command -v python3 >/dev/null; then
+	pic() {
+		expect_exit 0 "$M" --json --png "$T/p.png" --svg "$T/p.svg" "$@"
+		if python3 "$S/tests/check-picture.py" "$T/out" "$T/p.svg" "$T/p.png" >"$T/pic"; then ok; else
+			bad "picture of $*:"; cat "$T/pic" >&2; fi
+	}
+	pic "$T/L.png" gen:L-bent,rot=30
+	u=$(sed 's/.*"unmatched": \([0-9]*\)}/\1/' "$T/out")
+	n=$(grep -c 'class="pair occluded"' "$T/p.svg")
+	if [ "$u" -gt 0 ] && [ "$n" -eq "$u" ]; then ok; else bad "$n occluded lines for $u unmatched (expected some)"; fi
+	has 'stroke-dasharray' "$T/p.svg"
+	pic --matching anchor "$T/L.png" "$T/Lb.png"
+	odd="$T/a&b <\"c\"> $(printf '\377').png"
+	cp "$T/L.png" "$odd"
+	pic "$odd" "$T/Lb.png"
+	has '&amp;b &lt;&quot;c&quot;&gt;' "$T/p.svg"
+else
+	echo "SKIP: no python3, the picture checks did not run" >&2
+fi
 for d in sc cmap; do
 	expect_exit 0 "$M" --descriptor $d --json "$T/L.png" "$T/Lb.png"
 	if grep -qF "\"descriptor\": \"$d\"" "$T/out"; then ok; else bad "json descriptor $d"; fi
