@@ -141,6 +141,21 @@ draw_lines_push(struct draw_lines *l, const char *s, size_t len)
 	return 0;
 }
 
+/* The largest font size from size down to minsize (in steps of 0.5) at
+ * which s (clean UTF-8) fits width maxw on one line, or minsize. */
+static double
+draw_fit_size(cairo_t *cr, const char *s, double maxw, double size, double minsize,
+	      int bold)
+{
+	size_t len = strlen(s);
+	for (double z = size; z >= minsize - 1e-9; z -= 0.5) {
+		draw_font_set(cr, z, bold);
+		if (len < 1024 && draw_width(cr, s, len) <= maxw)
+			return z;
+	}
+	return minsize;
+}
+
 /* Sets text s (clean UTF-8) into width maxw: at the largest size from size
  * down to minsize at which it fits on one line, else wrapped at minsize,
  * preferably after a space, '/', '_', '-', '.' or ','.  Nothing is cut.
@@ -152,12 +167,11 @@ draw_wrap(cairo_t *cr, const char *s, double maxw, double size, double minsize,
 	size_t len = strlen(s);
 	out->line = NULL;
 	out->n = 0;
-	for (double z = size; z >= minsize - 1e-9; z -= 0.5) {
-		draw_font_set(cr, z, bold);
-		if (len < 1024 && draw_width(cr, s, len) <= maxw) {
-			out->size = z;
-			return draw_lines_push(out, s, len);
-		}
+	double z = draw_fit_size(cr, s, maxw, size, minsize, bold);
+	draw_font_set(cr, z, bold);
+	if (len < 1024 && draw_width(cr, s, len) <= maxw) {
+		out->size = z;
+		return draw_lines_push(out, s, len);
 	}
 	out->size = minsize;
 	draw_font_set(cr, minsize, bold);
@@ -175,13 +189,19 @@ draw_wrap(cairo_t *cr, const char *s, double maxw, double size, double minsize,
 		}
 		if (fit == p)
 			fit = e;
+		/* A space first, then the other breaks; never after a
+		 * minus sign. */
 		size_t brk = fit;
-		if (fit < len)
-			for (size_t q = fit; q > p + (fit - p) / 3; q--)
-				if (strchr(" /_-.,", s[q - 1])) {
+		for (int pass = 0; fit < len && brk == fit && pass < 2; pass++)
+			for (size_t q = fit; q > p + (fit - p) / 3; q--) {
+				char c = s[q - 1];
+				int minus = c == '-' && (q < 2 || s[q - 2] == ' ') &&
+					    s[q] >= '0' && s[q] <= '9';
+				if (pass ? strchr("/_-.,", c) && !minus : c == ' ') {
 					brk = q;
 					break;
 				}
+			}
 		if (draw_lines_push(out, s + p, brk - p))
 			return -1;
 		p = brk;
@@ -1052,6 +1072,16 @@ draw_lines_height(const struct draw_lines *l)
 	return l->n ? l->size * (0.3 + 1.25 * (double)l->n) : 0;
 }
 
+/* The size sheet caption s asks of its band: the largest from 12 to 10
+ * px at which it fits width w, or 12 if it must be wrapped anyway. */
+static double
+draw_band_size(cairo_t *cr, const char *s, double w)
+{
+	double z = draw_fit_size(cr, s, w, 12, 10, 0);
+	draw_font_set(cr, z, 0);
+	return strlen(s) < 1024 && draw_width(cr, s, strlen(s)) <= w ? z : 12;
+}
+
 int
 cli_draw_sheet(const char *path, struct gsc_contour *const *c, size_t n,
 	       char *const *top, char *const *bottom, struct gsc_err *err)
@@ -1061,21 +1091,34 @@ cli_draw_sheet(const char *path, struct gsc_contour *const *c, size_t n,
 	struct draw_lines *lt = calloc(cells, sizeof *lt), *lb = calloc(cells, sizeof *lb);
 	cairo_t *m = draw_measurer();
 	int rc = 0, oom = !lt || !lb;
-	/* Each caption at the size that fits its cell, else wrapped: the
-	 * bands are as tall as their tallest caption. */
-	double ht = 0, hb = 0;
+	/* One size a band: the largest at which every caption of the band
+	 * that fits its cell at 10 px or more fits; the others are wrapped
+	 * at that size.  The bands are as tall as their tallest caption. */
+	double ht = 0, hb = 0, zt = 12, zb = 12;
+	char **ct = calloc(cells, sizeof *ct), **cbt = calloc(cells, sizeof *cbt);
+	oom |= !ct || !cbt;
 	for (size_t i = 0; i < n && !oom; i++) {
-		char *t = draw_clean(top && top[i] ? top[i] : "");
-		char *b = draw_clean(bottom && bottom[i] ? bottom[i] : "");
-		oom = !t || !b || (top && top[i] && draw_wrap(m, t, tw, 12, 9, 0, &lt[i])) ||
-		      (bottom && bottom[i] && draw_wrap(m, b, tw, 12, 9, 0, &lb[i]));
-		free(t);
-		free(b);
+		oom = (top && top[i] && !(ct[i] = draw_clean(top[i]))) ||
+		      (bottom && bottom[i] && !(cbt[i] = draw_clean(bottom[i])));
+		if (ct[i])
+			zt = fmin(zt, draw_band_size(m, ct[i], tw));
+		if (cbt[i])
+			zb = fmin(zb, draw_band_size(m, cbt[i], tw));
+	}
+	for (size_t i = 0; i < n && !oom; i++) {
+		oom = (ct[i] && draw_wrap(m, ct[i], tw, zt, zt, 0, &lt[i])) ||
+		      (cbt[i] && draw_wrap(m, cbt[i], tw, zb, zb, 0, &lb[i]));
 		ht = fmax(ht, draw_lines_height(&lt[i]));
 		hb = fmax(hb, draw_lines_height(&lb[i]));
 	}
+	for (size_t i = 0; i < n && ct && cbt; i++) {
+		free(ct[i]);
+		free(cbt[i]);
+	}
+	free(ct);
+	free(cbt);
 	cairo_destroy(m);
-	double top_h = ht ? ht + 2 * pad : pad, bot_h = hb ? hb + 2 * pad : pad;
+	double top_h = ht ? ht + 2 * pad : 2 * pad, bot_h = hb ? hb + 2 * pad : 2 * pad;
 	double W = cell * (double)cells + sep * (n > 1), H = top_h + cell + bot_h;
 	cairo_surface_t *sf = NULL;
 	cairo_t *cr = NULL;

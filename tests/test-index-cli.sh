@@ -85,6 +85,13 @@ if cmp -s "$T/pf" "$T/ex"; then ok; else bad "prefiltered and exact top 5 differ
 expect_exit 0 "$Q" --db "$DB" --name cross-2.png --sheet "$T/sheet.png"
 if grep -q "cross-2.png" "$T/out"; then bad "--name lists the query itself"; else ok; fi
 if [ "$(head -c 8 "$T/sheet.png" | od -An -tx1 | tr -d ' \n')" = "89504e470d0a1a0a" ]; then ok; else bad "sheet is not a PNG"; fi
+# A caption too long for its cell is wrapped, never cut: the band grows
+# (the PNG's height, bytes 20..23 of its header, grows; its width does not).
+png_wh() { od -An -tu1 -j16 -N8 "$1" | awk '{ print $1*16777216+$2*65536+$3*256+$4, $5*16777216+$6*65536+$7*256+$8 }'; }
+expect_exit 0 "$Q" --db "$DB" --top 3 --sheet "$T/s1.png" gen:hand
+expect_exit 0 "$Q" --db "$DB" --top 3 --sheet "$T/s2.png" gen:hand,rot=0,scale=1,noise=0,seed=1,size=512x512
+set -- $(png_wh "$T/s1.png") $(png_wh "$T/s2.png")
+if [ "$1" -eq "$3" ] && [ "$4" -gt "$2" ]; then ok; else bad "sheets $1x$2 and $3x$4: the long caption did not wrap"; fi
 expect_exit 1 "$Q" --db "$DB" --name nosuch.png
 has "no shape named 'nosuch.png'" "$T/err"
 expect_exit 2 "$Q" --db "$DB" --points 50 gen:L
