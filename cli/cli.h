@@ -112,12 +112,14 @@ int cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
  * cli_match_picture_init (nothing known), then set what is.  Borrowed for
  * the call. */
 struct cli_match_picture {
-	const char *title;           /* NULL: "NAME_A  vs  NAME_B" */
+	const char *title;           /* NULL: "NAME_A vs NAME_B" */
 	const char *name_a, *name_b; /* under each panel; NULL: "A", "B" */
 	const char *method;          /* e.g. "gsc+sc descriptor, dp matching" */
 	double cost;                 /* shown to 3 significant digits; NAN: not */
 	const uint8_t *occluded;     /* NULL, or da->n flags (gsc_match_occluded):
 				      * drawn apart, dashed to their partner */
+	int mirrored;                /* B's mirror image matched (gsc_match_info):
+				      * B is drawn mirrored */
 };
 void cli_match_picture_init(struct cli_match_picture *p);
 /* cli_draw_match with the title, names, cost, method and occluded points

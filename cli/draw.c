@@ -614,27 +614,27 @@ draw_xy(const struct draw_frame *f, struct gsc_point p, double *x, double *y)
  * shapes in the same pose whatever their rotation in the images.  Points
  * without a partner or occluded (occ, may be NULL) do not count. */
 static double
-draw_align(const struct gsc_desc *da, const struct gsc_desc *db, const uint32_t *to,
-	   const uint8_t *occ, struct gsc_point *cb)
+draw_align(const struct gsc_point *pa, size_t n, const struct gsc_point *pb,
+	   const uint32_t *to, const uint8_t *occ, struct gsc_point *cb)
 {
 	double ax = 0, ay = 0, bx = 0, by = 0, re = 0, im = 0;
-	size_t n = da->n, m = 0;
+	size_t m = 0;
 #define DRAW_USED(i) (to[i] != GSC_MATCH_NONE && !(occ && occ[i]))
 	for (size_t i = 0; i < n; i++)
 		m += DRAW_USED(i);
 	for (size_t i = 0; i < n; i++) {
 		if (!DRAW_USED(i))
 			continue;
-		ax += da->p[i].x / (double)m;
-		ay += da->p[i].y / (double)m;
-		bx += db->p[to[i]].x / (double)m;
-		by += db->p[to[i]].y / (double)m;
+		ax += pa[i].x / (double)m;
+		ay += pa[i].y / (double)m;
+		bx += pb[to[i]].x / (double)m;
+		by += pb[to[i]].y / (double)m;
 	}
 	for (size_t i = 0; i < n; i++) {
 		if (!DRAW_USED(i))
 			continue;
-		double px = da->p[i].x - ax, py = da->p[i].y - ay;
-		double qx = db->p[to[i]].x - bx, qy = db->p[to[i]].y - by;
+		double px = pa[i].x - ax, py = pa[i].y - ay;
+		double qx = pb[to[i]].x - bx, qy = pb[to[i]].y - by;
 		/* sum of conj(q) p */
 		re += qx * px + qy * py;
 		im += qx * py - qy * px;
@@ -825,7 +825,7 @@ draw_match_layout(struct draw_list *L, cairo_t *m, const struct gsc_contour *ca,
 	} else {
 		size_t len = strlen(na) + strlen(nb) + 8;
 		if ((title = malloc(len)))
-			snprintf(title, len, "%s  vs  %s", na, nb);
+			snprintf(title, len, "%s vs %s", na, nb);
 	}
 	if (!title) {
 		L->failed = 1;
@@ -840,10 +840,10 @@ draw_match_layout(struct draw_list *L, cairo_t *m, const struct gsc_contour *ca,
 	if (isfinite(p->cost))
 		k += (size_t)snprintf(sub + k, sizeof sub - k, "cost %.3g", p->cost);
 	if (p->method && k < sizeof sub)
-		k += (size_t)snprintf(sub + k, sizeof sub - k, "%s%s", k ? "   \xc2\xb7   " : "",
+		k += (size_t)snprintf(sub + k, sizeof sub - k, "%s%s", k ? "\xe2\x80\x83\xc2\xb7\xe2\x80\x83" : "",
 				      p->method);
 	if (k < sizeof sub)
-		k += (size_t)snprintf(sub + k, sizeof sub - k, "%s%zu points of A", k ? "   \xc2\xb7   " : "",
+		k += (size_t)snprintf(sub + k, sizeof sub - k, "%s%zu points of A", k ? "\xe2\x80\x83\xc2\xb7\xe2\x80\x83" : "",
 				      da->n);
 	if (nocc && k < sizeof sub)
 		k += (size_t)snprintf(sub + k, sizeof sub - k, ", %zu occluded", nocc);
@@ -857,19 +857,28 @@ draw_match_layout(struct draw_list *L, cairo_t *m, const struct gsc_contour *ca,
 	const struct draw_rgb panel = {0.965, 0.965, 0.972};
 	draw_add_rect(L, xa, py, box, box, panel, NULL, "panel");
 	draw_add_rect(L, xb, py, box, box, panel, NULL, "panel");
-	struct gsc_point cen;
-	double rot = draw_align(da, db, to, occ, &cen);
+	/* B as matched: its mirror image (x flipped) if that matched, then
+	 * turned; pb its sampled points so, rb its contour. */
+	struct gsc_point cen, *pb = malloc((db->n ? db->n : 1) * sizeof *pb);
 	struct gsc_contour *rb = gsc_contour_copy(cb);
-	if (!rb) {
+	if (!pb || !rb) {
+		free(pb);
+		gsc_contour_free(rb);
 		L->failed = 1;
 		return;
 	}
-	for (size_t i = 0; i < rb->n; i++)
-		rb->p[i] = draw_rot(cb->p[i], cen, rot);
+	for (size_t j = 0; j < db->n; j++)
+		pb[j] = (struct gsc_point){p->mirrored ? -db->p[j].x : db->p[j].x, db->p[j].y};
+	for (size_t j = 0; j < rb->n; j++)
+		rb->p[j].x = p->mirrored ? -cb->p[j].x : cb->p[j].x;
+	double rot = draw_align(da->p, da->n, pb, to, occ, &cen);
+	for (size_t j = 0; j < db->n; j++)
+		pb[j] = draw_rot(pb[j], cen, rot);
+	for (size_t j = 0; j < rb->n; j++)
+		rb->p[j] = draw_rot(rb->p[j], cen, rot);
 	struct draw_frame fa, fb;
 	draw_fit(ca, box - 2 * pad, xa + pad, py + pad, &fa);
 	draw_fit(rb, box - 2 * pad, xb + pad, py + pad, &fb);
-	gsc_contour_free(rb);
 
 	/* The pairs: matched ones in the colour of their place along A, the
 	 * occluded ones dashed to their interpolated partner, under the
@@ -880,7 +889,7 @@ draw_match_layout(struct draw_list *L, cairo_t *m, const struct gsc_contour *ca,
 				continue;
 			double x1, y1, x2, y2;
 			draw_xy(&fa, da->p[i], &x1, &y1);
-			draw_xy(&fb, draw_rot(db->p[to[i]], cen, rot), &x2, &y2);
+			draw_xy(&fb, pb[to[i]], &x2, &y2);
 			if (pass == 0)
 				draw_add_line(L, x1, y1, x2, y2, draw_grey, 0.7, 0.9, 1,
 					      "pair occluded");
@@ -894,7 +903,8 @@ draw_match_layout(struct draw_list *L, cairo_t *m, const struct gsc_contour *ca,
 			}
 		}
 	draw_add_shape(L, ca, &fa, NULL, 0, draw_a_fill, draw_a, "shape-a");
-	draw_add_shape(L, cb, &fb, &cen, rot, draw_b_fill, draw_b, "shape-b");
+	draw_add_shape(L, rb, &fb, NULL, 0, draw_b_fill, draw_b, "shape-b");
+	gsc_contour_free(rb);
 	for (size_t i = 0; i < da->n; i++) {
 		double x1, y1, x2, y2;
 		draw_xy(&fa, da->p[i], &x1, &y1);
@@ -902,7 +912,7 @@ draw_match_layout(struct draw_list *L, cairo_t *m, const struct gsc_contour *ca,
 			draw_add_dot(L, x1, y1, 3.2, draw_ink, 1, "unpaired");
 			continue;
 		}
-		draw_xy(&fb, draw_rot(db->p[to[i]], cen, rot), &x2, &y2);
+		draw_xy(&fb, pb[to[i]], &x2, &y2);
 		if (occ && occ[i]) {
 			draw_add_dot(L, x2, y2, 2.6, draw_grey, 1, "occluded-partner");
 		} else {
@@ -918,6 +928,7 @@ draw_match_layout(struct draw_list *L, cairo_t *m, const struct gsc_contour *ca,
 		draw_xy(&fa, da->p[i], &x1, &y1);
 		draw_add_cross(L, x1, y1, 3.6, draw_ink, "occluded");
 	}
+	free(pb);
 
 	/* Captions: which colour is which shape. */
 	y = py + box + 10;
@@ -927,9 +938,11 @@ draw_match_layout(struct draw_list *L, cairo_t *m, const struct gsc_contour *ca,
 		struct draw_rgb fill = s ? draw_b_fill : draw_a_fill, edge = s ? draw_b : draw_a;
 		char cap[1200];
 		if (s ? p->name_b : p->name_a)
-			snprintf(cap, sizeof cap, "%s: %s", s ? "B" : "A", s ? nb : na);
+			snprintf(cap, sizeof cap, "%s: %s%s", s ? "B" : "A", s ? nb : na,
+				 s && p->mirrored ? " (mirrored, as matched)" : "");
 		else
-			snprintf(cap, sizeof cap, "shape %s", s ? "B" : "A");
+			snprintf(cap, sizeof cap, "shape %s%s", s ? "B" : "A",
+				 s && p->mirrored ? " (mirrored, as matched)" : "");
 		draw_add_rect(L, x, y + 2, 14, 14, fill, &edge, s ? "key-b" : "key-a");
 		double e = draw_add_para(L, m, x + 22, y, box - 22, cap, 13, 9, 0, draw_ink,
 					 DRAW_START, s ? "name-b" : "name-a");
@@ -990,11 +1003,12 @@ cli_draw_match_picture(const char *path, int svg, const struct gsc_contour *ca,
 	cairo_t *m = draw_measurer();
 	int rc = 0;
 	draw_match_layout(&L, m, ca, cb, da, db, to, p, &title);
-	if (cairo_status(m) != CAIRO_STATUS_SUCCESS)
-		L.failed = 1;
+	cairo_status_t st = cairo_status(m);
 	cairo_destroy(m);
-	if (L.failed) {
-		rc = gsc_err_set(err, GSC_ENOMEM, "%s: out of memory for the picture", path);
+	if (L.failed || st != CAIRO_STATUS_SUCCESS) {
+		rc = L.failed ? gsc_err_set(err, GSC_ENOMEM, "%s: out of memory for the picture", path)
+			      : gsc_err_set(err, GSC_ENOMEM, "%s: cannot draw: %s", path,
+					    cairo_status_to_string(st));
 		goto out;
 	}
 	if (svg) {
@@ -1236,7 +1250,7 @@ cli_draw_matrix_titled(const char *path, const double *D, size_t n, const size_t
 	char stamp[600], note[200];
 	snprintf(stamp, sizeof stamp, "%s%s%zu shapes", title ? title : "", title ? ": " : "", n);
 	snprintf(note, sizeof note,
-		 "%s   \xc2\xb7   dark = similar   \xc2\xb7   colours clipped to the 2nd..98th "
+		 "%s\xe2\x80\x83\xc2\xb7\xe2\x80\x83" "dark = similar\xe2\x80\x83\xc2\xb7\xe2\x80\x83" "colours clipped to the 2nd..98th "
 		 "percentile",
 		 labelled ? "ordered by class" : "in stored order");
 	char *ttl = draw_clean(stamp);
@@ -1259,14 +1273,16 @@ cli_draw_matrix_titled(const char *path, const double *D, size_t n, const size_t
 	double W = bar_x0 + fmax(bar_w + 6 + tick_w, cap_w) + margin;
 	struct draw_lines tl = {0}, nl = {0};
 	int oom = !ttl || draw_wrap(me, ttl, W - 2 * margin, 15, 10, 1, &tl) ||
-		  draw_wrap(me, note, W - 2 * margin, 12, 9, 0, &nl) ||
-		  cairo_status(me) != CAIRO_STATUS_SUCCESS;
+		  draw_wrap(me, note, W - 2 * margin, 12, 9, 0, &nl);
+	cairo_status_t st = cairo_status(me);
 	cairo_destroy(me);
 	free(ttl);
-	if (oom) {
+	if (oom || st != CAIRO_STATUS_SUCCESS) {
 		draw_lines_free(&tl);
 		draw_lines_free(&nl);
-		return gsc_err_set(err, GSC_ENOMEM, "%s: out of memory for the picture", path);
+		return oom ? gsc_err_set(err, GSC_ENOMEM, "%s: out of memory for the picture", path)
+			   : gsc_err_set(err, GSC_ENOMEM, "%s: cannot draw: %s", path,
+					 cairo_status_to_string(st));
 	}
 	double top = margin + draw_lines_height(&tl) + draw_lines_height(&nl) + 14 +
 		     (labelled ? lw + 8 : 0);

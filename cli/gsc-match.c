@@ -140,8 +140,8 @@ main(int argc, char **argv)
 	}
 	static const char *const mname[] = {"best", "anchor", "hungarian", "dp"};
 	char method[96];
-	snprintf(method, sizeof method, "%s descriptor, %s matching%s", kind_name(so.desc.kind),
-		 mname[so.match.matching], info.mirrored ? ", B mirrored" : "");
+	snprintf(method, sizeof method, "%s descriptor, %s matching", kind_name(so.desc.kind),
+		 mname[so.match.matching]);
 	struct cli_match_picture pic;
 	cli_match_picture_init(&pic);
 	pic.name_a = pa;
@@ -149,6 +149,7 @@ main(int argc, char **argv)
 	pic.method = method;
 	pic.cost = cost;
 	pic.occluded = occ;
+	pic.mirrored = info.mirrored;
 	if (png && cli_draw_match_picture(png, 0, ca, cb, da, db, to, &pic, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;

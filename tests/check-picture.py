@@ -25,8 +25,12 @@ def png_size(path):
 def main(argv):
     js, svg, png = argv[1:4]
     fails = []
-    with open(js, encoding="utf-8", errors="surrogateescape") as f:
-        d = json.load(f)
+    try:
+        with open(js, encoding="utf-8", errors="surrogateescape") as f:
+            d = json.load(f)
+    except ValueError as e:
+        print("%s: not the JSON of gsc-match: %s" % (js, e))
+        return 1
     try:
         root = ET.parse(svg).getroot()
     except ET.ParseError as e:

@@ -70,6 +70,11 @@ if command -v python3 >/dev/null; then
 	cp "$T/L.png" "$odd"
 	pic "$odd" "$T/Lb.png"
 	has '&amp;b &lt;&quot;c&quot;&gt;' "$T/p.svg"
+	# B's mirror image matched: B is drawn as matched, and says so.
+	"$G" hand-bent --rotate 20 -o "$T/hb.png" --contour "$T/hb.txt" >/dev/null
+	grep -v '^#' "$T/hb.txt" | awk '{ print 600 - $1, $2 }' >"$T/hbm.txt"
+	pic --mirror gen:hand "$T/hbm.txt"
+	has 'hbm.txt (mirrored, as matched)' "$T/p.svg"
 else
 	echo "SKIP: no python3, the picture checks did not run" >&2
 fi
