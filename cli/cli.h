@@ -73,8 +73,10 @@ void cli_shape_help(FILE *f);
 int cli_version(const char *prog);
 /* The help lines of --quiet, --version and --help. */
 void cli_general_help(FILE *f);
-/* A descriptor kind's name on the command line ("gsc+sc"). */
+/* A descriptor kind's and a matcher's names on the command line
+ * ("gsc+sc", "dp"). */
 const char *cli_desc_name(enum gsc_desc_kind k);
+const char *cli_matching_name(enum gsc_matching m);
 
 /* The store a command uses: --db (given), else $GSC_DB, else gsc.db in the
  * current folder.  *explicit: it was given with --db. */
@@ -181,6 +183,11 @@ int cli_draw_matrix_titled(const char *path, const double *D, size_t n,
  * (cairo writes an A8 surface as the grayscale of its alpha). */
 int cli_write_mask_png(const char *path, const struct gsc_mask *m,
 		       struct gsc_err *err);
+
+/* Length of the well-formed UTF-8 sequence at s (1..4), or 0 when the byte
+ * at s does not start one (RFC 3629: no overlongs, no surrogates, nothing
+ * past U+10FFFF).  s must be readable up to its NUL. */
+size_t cli_utf8_len(const unsigned char *s);
 
 /* Writes s as a JSON string literal (quotes included), always valid
  * UTF-8: a byte that is not part of a well-formed UTF-8 sequence is written

@@ -619,6 +619,13 @@ cli_desc_name(enum gsc_desc_kind k)
 }
 
 const char *
+cli_matching_name(enum gsc_matching m)
+{
+	return m == GSC_MATCHING_BEST ? "best" : m == GSC_MATCHING_ANCHOR ? "anchor"
+	       : m == GSC_MATCHING_HUNGARIAN ? "hungarian" : "dp";
+}
+
+const char *
 cli_store(const char *given, int *explicit)
 {
 	const char *env = getenv("GSC_DB");
@@ -714,9 +721,7 @@ cli_shape_help(FILE *f)
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
 		d.sc_dist == GSC_SC_INNER ? "inner" : d.sc_dist == GSC_SC_BOTH ? "both" : "euclid",
 		d.inner_nodes,
-		m.matching == GSC_MATCHING_BEST ? "best"
-		: m.matching == GSC_MATCHING_ANCHOR ? "anchor"
-		: m.matching == GSC_MATCHING_HUNGARIAN ? "hungarian" : "dp", m.anchors,
+		cli_matching_name(m.matching), m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
 		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight, m.occlusion,
 		(size_t)GSC_MAX_PIXELS_DEFAULT);

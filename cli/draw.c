@@ -36,30 +36,6 @@ static const char draw_font[] = "sans-serif";
 
 /* ---- text */
 
-/* Length of the well-formed UTF-8 sequence at s (1..4), or 0 when the byte
- * at s does not start one (RFC 3629, as output.c's JSON writer). */
-static size_t
-draw_utf8_len(const unsigned char *s)
-{
-	unsigned c = s[0];
-	if (c < 0x80)
-		return 1;
-	if (c >= 0xc2 && c <= 0xdf)
-		return (s[1] & 0xc0) == 0x80 ? 2 : 0;
-	if (c >= 0xe0 && c <= 0xef) {
-		unsigned lo = c == 0xe0 ? 0xa0 : 0x80, hi = c == 0xed ? 0x9f : 0xbf;
-		return s[1] >= lo && s[1] <= hi && (s[2] & 0xc0) == 0x80 ? 3 : 0;
-	}
-	if (c >= 0xf0 && c <= 0xf4) {
-		unsigned lo = c == 0xf0 ? 0x90 : 0x80, hi = c == 0xf4 ? 0x8f : 0xbf;
-		return s[1] >= lo && s[1] <= hi && (s[2] & 0xc0) == 0x80 &&
-			       (s[3] & 0xc0) == 0x80
-			       ? 4
-			       : 0;
-	}
-	return 0;
-}
-
 /* s as text that cairo shows and XML takes: valid UTF-8 without control
  * characters; a byte that is not UTF-8 and a control character become
  * U+FFFD.  malloc'd (free), or NULL when out of memory. */
@@ -72,7 +48,7 @@ draw_clean(const char *str)
 	if (!out)
 		return NULL;
 	while (*s) {
-		size_t n = draw_utf8_len(s);
+		size_t n = cli_utf8_len(s);
 		if (n == 0 || (n == 1 && (*s < 0x20 || *s == 0x7f))) {
 			memcpy(o, "\xef\xbf\xbd", 3);
 			o += 3;
@@ -181,7 +157,7 @@ draw_wrap(cairo_t *cr, const char *s, double maxw, double size, double minsize,
 		 * least one), then back to the last break inside it. */
 		size_t e = p, fit = p;
 		while (e < len) {
-			size_t k = draw_utf8_len((const unsigned char *)s + e);
+			size_t k = cli_utf8_len((const unsigned char *)s + e);
 			e += k ? k : 1;
 			if (e - p >= 1023 || draw_width(cr, s + p, e - p) > maxw)
 				break;

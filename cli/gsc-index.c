@@ -480,11 +480,10 @@ cmd_matrix(struct common *c)
 			perm[i] = i;
 		sort_all = a;
 		qsort(perm, a->n, sizeof *perm, perm_cmp);
-		static const char *const kn[] = {"gsc", "sc", "cmap", "gsc+sc"};
 		const char *base = strrchr(c->db, '/');
 		char title[512];
 		snprintf(title, sizeof title, "%s, %s descriptor, %s", base ? base + 1 : c->db,
-			 a->n && (unsigned)a->desc[0]->kind < 4 ? kn[a->desc[0]->kind] : "no",
+			 a->n ? cli_desc_name(a->desc[0]->kind) : "no",
 			 c->so.rerank != CLI_RERANK_NONE ? "re-ranked by diffusion" : "plain cost");
 		if (cli_draw_matrix_titled(c->png, D, a->n, perm, a->label, title,
 					   c->so.rerank != CLI_RERANK_NONE ? "re-ranked dissimilarity"

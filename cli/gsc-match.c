@@ -33,12 +33,6 @@ usage(FILE *f)
 	fprintf(f, "\nExit status: 0 success, 1 bad input or failure, 2 usage error.\n");
 }
 
-static const char *
-kind_name(enum gsc_desc_kind k)
-{
-	return k == GSC_DESC_SC ? "sc" : k == GSC_DESC_CMAP ? "cmap" : k == GSC_DESC_GSCSC ? "gsc+sc" : "gsc";
-}
-
 int
 main(int argc, char **argv)
 {
@@ -137,7 +131,7 @@ main(int argc, char **argv)
 		printf(", \"b\": ");
 		cli_json_string(stdout, pb);
 		printf(", \"descriptor\": \"%s\", \"cost\": %.9g, \"pairs\": [",
-		       kind_name(so.desc.kind), cost);
+		       cli_desc_name(so.desc.kind), cost);
 		/* Points the order-preserving matcher left unmatched have
 		 * no pair. */
 		for (size_t i = 0, k = 0; i < da->n; i++)
@@ -149,10 +143,9 @@ main(int argc, char **argv)
 	} else {
 		printf("%.9g\n", cost);
 	}
-	static const char *const mname[] = {"best", "anchor", "hungarian", "dp"};
 	char method[96];
-	snprintf(method, sizeof method, "%s descriptor, %s matching", kind_name(so.desc.kind),
-		 mname[so.match.matching]);
+	snprintf(method, sizeof method, "%s descriptor, %s matching", cli_desc_name(so.desc.kind),
+		 cli_matching_name(so.match.matching));
 	struct cli_match_picture pic;
 	cli_match_picture_init(&pic);
 	pic.name_a = pa;

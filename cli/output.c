@@ -351,11 +351,8 @@ cli_out_commit(struct cli_out *o, struct gsc_err *err)
 
 /* ---- text escapes */
 
-/* Length of the well-formed UTF-8 sequence at s (1..4), or 0 when the byte
- * at s does not start one (RFC 3629: no overlongs, no surrogates, nothing
- * past U+10FFFF). */
-static size_t
-out_utf8_len(const unsigned char *s)
+size_t
+cli_utf8_len(const unsigned char *s)
 {
 	unsigned c = s[0];
 	if (c < 0x80)
@@ -382,7 +379,7 @@ cli_json_string(FILE *f, const char *str)
 	const unsigned char *s = (const unsigned char *)str;
 	fputc('"', f);
 	while (*s) {
-		size_t n = out_utf8_len(s);
+		size_t n = cli_utf8_len(s);
 		if (n == 0) {
 			/* A byte that is not UTF-8: the lone surrogate U+DC00 +
 			 * byte, as Python's surrogateescape (PEP 383), so that
