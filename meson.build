@@ -22,6 +22,13 @@ png_dep = dependency('libpng')
 cairo_dep = dependency('cairo')
 gif_dep = cc.find_library('gif', has_headers: ['gif_lib.h'])
 netpbm_dep = cc.find_library('netpbm', has_headers: ['netpbm/pgm.h'])
+jpeg_dep = dependency('libjpeg')
+# 4.5 for the per-file error handlers (TIFFOpenOptionsSetErrorHandlerExtR).
+tiff_dep = dependency('libtiff-4', version: '>=4.5')
+webp_dep = dependency('libwebp')
+# stb_image, for BMP only (core/image.c says why).
+stb_dep = dependency('stb')
+image_deps = [png_dep, gif_dep, netpbm_dep, jpeg_dep, tiff_dep, webp_dep, stb_dep]
 
 subdir('core')
 subdir('index')

@@ -214,6 +214,7 @@ enum {
 	OPT_SC_WEIGHT,
 	OPT_OCCLUSION,
 	OPT_MAX_PIXELS,
+	OPT_BINARISE,
 	OPT_RERANK,
 	OPT_RERANK_K,
 	OPT_RERANK_SCALE,
@@ -251,6 +252,7 @@ const struct option cli_shape_longopts[] = {
 	{"sc-weight", required_argument, NULL, OPT_SC_WEIGHT},
 	{"occlusion", required_argument, NULL, OPT_OCCLUSION},
 	{"max-pixels", required_argument, NULL, OPT_MAX_PIXELS},
+	{"binarise", required_argument, NULL, OPT_BINARISE},
 	{NULL, 0, NULL, 0},
 };
 
@@ -495,6 +497,14 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	case OPT_MAX_PIXELS:
 		return cli_opt_count(prog, "max-pixels", arg, 1, GSC_MAX_SIDE * GSC_MAX_SIDE,
 				     &o->load.max_pixels);
+	case OPT_BINARISE:
+		if (!strcmp(arg, "border"))
+			o->load.binarise = GSC_BINARISE_BORDER;
+		else if (!strcmp(arg, "otsu"))
+			o->load.binarise = GSC_BINARISE_OTSU;
+		else
+			return cli_bad(prog, "binarise", arg, "border or otsu");
+		return 0;
 	case OPT_RERANK:
 		if (!strcmp(arg, "none"))
 			o->rerank = CLI_RERANK_NONE;
@@ -596,7 +606,10 @@ cli_shape_help(FILE *f)
 		"                            A_S entries (%g)\n"
 		"Input options:\n"
 		"  --max-pixels N            refuse larger images and gen: canvases\n"
-		"                            (%zu; about 2 bytes a pixel to load)\n",
+		"                            (%zu; about 2 bytes a pixel to load)\n"
+		"  --binarise border|otsu    bright = gray >= 128, or above Otsu's\n"
+		"                            threshold (gray scans); the border's\n"
+		"                            majority is the background (border)\n",
 		d.n_points, d.w, d.n_signal, d.unit, d.clip,
 		cli_name_thresh(d.thresh), cp, d.tau_factor,
 		d.clip_pos ? "on" : "off",

@@ -159,6 +159,7 @@ gsc_load_opts_init(struct gsc_load_opts *o)
 	memset(o, 0, sizeof *o);
 	o->max_pixels = GSC_MAX_PIXELS_DEFAULT;
 	o->max_lines = GSC_TEXT_MAX_LINES_DEFAULT;
+	o->binarise = GSC_BINARISE_BORDER;
 }
 
 /* A coordinate: a finite number within +-GSC_COORD_MAX (underflow reads

@@ -62,10 +62,21 @@ GSC_API int gsc_contour_resample(const struct gsc_contour *c, size_t n,
 #define GSC_TEXT_LINE_MAX 511         /* bytes per text-contour line */
 #define GSC_COORD_MAX 1e6             /* |x|, |y| of a text contour */
 
+/* How an image's gray levels split into bright and dark (gsc_mask_load):
+ * either way the background is the majority of the border pixels. */
+enum gsc_binarise {
+	GSC_BINARISE_BORDER = 0, /* bright = gray >= 128 (the default) */
+	GSC_BINARISE_OTSU,       /* bright = above Otsu's threshold, the gray
+				  * level that best separates the image's
+				  * histogram into two classes (for gray
+				  * scans, where 128 may cut through both) */
+};
+
 /* How inputs are read.  Fill with gsc_load_opts_init, then change fields;
  * every loader takes NULL for the defaults. */
 struct gsc_load_opts {
 	int invert;         /* swap shape and background (images) */
+	enum gsc_binarise binarise; /* default GSC_BINARISE_BORDER */
 	size_t max_pixels;  /* an image of more pixels (width x height, or a
 			     * GIF's logical screen) is refused before its
 			     * pixels are decoded; default GSC_MAX_PIXELS_DEFAULT,
@@ -90,10 +101,13 @@ GSC_API int gsc_contour_load_text(const char *path,
 GSC_API struct gsc_mask *gsc_mask_new(size_t w, size_t h);
 GSC_API void gsc_mask_free(struct gsc_mask *m);
 
-/* Loads a PNG, GIF, PGM or PBM (the format is taken from the file's magic
- * bytes) and binarises it: gray >= 128 is "bright"; the background is
- * whichever of bright/dark is the majority on the image border, and the
- * shape is the rest.  o->invert swaps the two; o NULL: the defaults.
+/* Loads a PNG, GIF, JPEG, TIFF (its first page), BMP, WebP (a still
+ * image), PBM, PGM or PPM (the format is taken from the file's magic bytes,
+ * never its name) and binarises it: gray >= 128 is "bright" (or above
+ * Otsu's threshold, o->binarise); transparent pixels are dark; the
+ * background is whichever of bright/dark is the majority on the image
+ * border, and the shape is the rest.  o->invert swaps the two; o NULL: the
+ * defaults.
  * Regular files only (gsc_input_open).  *out is freed with gsc_mask_free.
  * Errors name the file: GSC_EIO, GSC_EFORMAT, GSC_EEMPTY, GSC_ERANGE (more
  * pixels than o->max_pixels). */

@@ -31,16 +31,25 @@
  * bytes a pixel). */
 #include <assert.h>
 #include <errno.h>
+#include <limits.h>
 #include <pthread.h>
 #include <setjmp.h>
+#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/types.h>
 
 #include <gif_lib.h>
+#include <jpeglib.h>
+/* After jpeglib.h: its jconfig.h says whether arithmetic coding is in. */
+#include <jerror.h>
 #include <netpbm/pnm.h>
 #include <png.h>
+#include <stb_image.h>
+#include <tiffio.h>
+#include <webp/decode.h>
 
 #include "gsc-io.h"
 #include "image-priv.h"
@@ -591,32 +600,702 @@ image_load_pnm(FILE *f, const char *path, const char *fmt, size_t max_pixels,
 	return rc;
 }
 
+/* ---- JPEG (libjpeg-turbo) ---------------------------------------------- */
+
+/* A progressive JPEG may hold any number of scans, each a pass over the
+ * whole image; libjpeg-turbo's own tools stop at this many (djpeg
+ * -maxscans, TurboJPEG's TJPARAM_SCANLIMIT). */
+#define IMAGE_JPEG_MAX_SCANS 500
+
+/* As for PNG: the state the error handler longjmps out of. */
+struct image_jpeg {
+	struct jpeg_decompress_struct cinfo;
+	struct jpeg_error_mgr jerr;
+	struct jpeg_progress_mgr progress;
+	int created;
+	jmp_buf jb;
+	JSAMPLE *row;    /* one CMYK row */
+	char msg[JMSG_LENGTH_MAX];
+};
+
+static void
+image_jpeg_error(j_common_ptr cinfo)
+{
+	struct image_jpeg *st = (struct image_jpeg *)cinfo->client_data;
+
+	(*cinfo->err->format_message)(cinfo, st->msg);
+	longjmp(st->jb, 1);
+}
+
+static void
+image_jpeg_message(j_common_ptr cinfo, int level)
+{
+	struct image_jpeg *st = (struct image_jpeg *)cinfo->client_data;
+	int code = cinfo->err->msg_code;
+
+	/* Level -1 is a warning.  libjpeg carries on past a truncated or
+	 * corrupt stream, inventing the missing pixels (gray, or zero
+	 * coefficients); those warnings are errors here, since a silhouette
+	 * with a made-up half is a wrong answer.  The benign ones (stray
+	 * bytes between markers, an unknown JFIF revision) stay quiet, as do
+	 * the trace messages (levels >= 0). */
+	if (level < 0 &&
+	    (code == JWRN_JPEG_EOF || code == JWRN_HIT_MARKER ||
+	     code == JWRN_HUFF_BAD_CODE ||
+#if defined(D_ARITH_CODING_SUPPORTED) || JPEG_LIB_VERSION >= 70
+	     code == JWRN_ARITH_BAD_CODE ||
+#endif
+	     code == JWRN_MUST_RESYNC || code == JWRN_NOT_SEQUENTIAL ||
+	     code == JWRN_BOGUS_PROGRESSION)) {
+		(*cinfo->err->format_message)(cinfo, st->msg);
+		longjmp(st->jb, 1);
+	}
+}
+
+static void
+image_jpeg_progress(j_common_ptr cinfo)
+{
+	j_decompress_ptr d = (j_decompress_ptr)cinfo;
+
+	if (d->input_scan_number > IMAGE_JPEG_MAX_SCANS) {
+		struct image_jpeg *st = (struct image_jpeg *)cinfo->client_data;
+
+		snprintf(st->msg, sizeof st->msg,
+			 "more than %d progressive scans", IMAGE_JPEG_MAX_SCANS);
+		longjmp(st->jb, 1);
+	}
+}
+
+/* Returns 0, a GSC_E* code (message in err), or 1 after a libjpeg error (the
+ * message in st->msg). */
+static int
+image_jpeg_decode(struct image_jpeg *st, FILE *f, const char *path,
+		  size_t max_pixels, struct image_gray *out,
+		  struct gsc_err *err)
+{
+	struct jpeg_decompress_struct *ci = &st->cinfo;
+	size_t w, h, x, y;
+	int rc, cmyk;
+
+	if (setjmp(st->jb))
+		return 1;
+	jpeg_create_decompress(ci);
+	st->created = 1;
+	ci->client_data = st;
+	ci->progress = &st->progress;
+	jpeg_stdio_src(ci, f);
+	jpeg_read_header(ci, TRUE);
+	w = ci->image_width;
+	h = ci->image_height;
+	rc = image_check_size(path, "JPEG", w, h, max_pixels, err);
+	if (rc)
+		return rc;
+	/* libjpeg's working memory (the whole coefficient buffer of a
+	 * progressive file, 2 bytes a sample) within a bound of the pixels;
+	 * past it libjpeg fails rather than allocating. */
+	ci->mem->max_memory_to_use =
+		8 * w * h < (size_t)LONG_MAX - (1L << 24)
+			? (long)(8 * w * h + (1L << 24))
+			: LONG_MAX;
+
+	/* libjpeg reduces gray, YCbCr and RGB files to gray itself (Y is the
+	 * Rec. 601 luma); CMYK and YCCK it only gives as CMYK. */
+	cmyk = ci->jpeg_color_space == JCS_CMYK ||
+	       ci->jpeg_color_space == JCS_YCCK;
+	ci->out_color_space = cmyk ? JCS_CMYK : JCS_GRAYSCALE;
+	jpeg_start_decompress(ci);
+	if ((size_t)ci->output_width != w || (size_t)ci->output_height != h ||
+	    ci->output_components != (cmyk ? 4 : 1))
+		return gsc_err_set(err, GSC_EFORMAT,
+				   "%s: damaged JPEG: unexpected pixel layout "
+				   "(%d components)", path,
+				   ci->output_components);
+	rc = image_alloc_gray(out, w, h, path, err);
+	if (rc)
+		return rc;
+	if (cmyk && !(st->row = malloc(4 * w)))
+		return gsc_err_set(err, GSC_ENOMEM, "%s: out of memory", path);
+	for (y = 0; y < h; y++) {
+		JSAMPROW dst = cmyk ? st->row : out->px + y * w;
+
+		if (jpeg_read_scanlines(ci, &dst, 1) != 1)
+			return gsc_err_set(err, GSC_EFORMAT,
+					   "%s: damaged JPEG: row %zu missing",
+					   path, y);
+		if (!cmyk)
+			continue;
+		for (x = 0; x < w; x++) {
+			const JSAMPLE *p = st->row + 4 * x;
+			unsigned long c = p[0], m = p[1], yy = p[2], k = p[3];
+
+			/* Adobe's files (the APP14 marker) store the inks
+			 * inverted, 255 = no ink; others store them plain. */
+			if (!ci->saw_Adobe_marker) {
+				c = 255 - c;
+				m = 255 - m;
+				yy = 255 - yy;
+				k = 255 - k;
+			}
+			out->px[y * w + x] = image_luma(c * k, m * k, yy * k,
+							255 * 255);
+		}
+	}
+	jpeg_finish_decompress(ci);
+	return 0;
+}
+
+static int
+image_load_jpeg(FILE *f, const char *path, size_t max_pixels,
+		struct image_gray *out, struct gsc_err *err)
+{
+	struct image_jpeg *st;
+	int rc;
+
+	/* On the heap: the decompressor and the jmp_buf are large. */
+	if (!(st = calloc(1, sizeof *st)))
+		return gsc_err_set(err, GSC_ENOMEM, "%s: out of memory", path);
+	st->cinfo.err = jpeg_std_error(&st->jerr);
+	st->jerr.error_exit = image_jpeg_error;
+	st->jerr.emit_message = image_jpeg_message;
+	st->progress.progress_monitor = image_jpeg_progress;
+	/* client_data before create, for errors raised during creation. */
+	st->cinfo.client_data = st;
+	rc = image_jpeg_decode(st, f, path, max_pixels, out, err);
+	if (rc == 1)
+		rc = gsc_err_set(err, GSC_EFORMAT, "%s: damaged JPEG: %s", path,
+				 st->msg);
+	if (st->created)
+		jpeg_destroy_decompress(&st->cinfo);
+	free(st->row);
+	free(st);
+	return rc;
+}
+
+/* ---- TIFF (libtiff) ---------------------------------------------------- */
+
+/* libtiff reads through these procedures on the caller's stream (which
+ * may be a memory stream without a file descriptor); errors and warnings
+ * go to per-file handlers (libtiff >= 4.5), never to stderr. */
+struct image_tiff {
+	FILE *f;
+	int errors;
+	char msg[200];
+};
+
+static tmsize_t
+image_tiff_read(thandle_t h, void *buf, tmsize_t n)
+{
+	struct image_tiff *st = h;
+
+	return n < 0 ? -1 : (tmsize_t)fread(buf, 1, (size_t)n, st->f);
+}
+
+static tmsize_t
+image_tiff_write(thandle_t h, void *buf, tmsize_t n)
+{
+	(void)h;
+	(void)buf;
+	(void)n;
+	return -1;
+}
+
+static toff_t
+image_tiff_seek(thandle_t h, toff_t off, int whence)
+{
+	struct image_tiff *st = h;
+
+	if (off > (toff_t)INT64_MAX ||
+	    fseeko(st->f, (off_t)off, whence) != 0)
+		return (toff_t)-1;
+	return (toff_t)ftello(st->f);
+}
+
+static int
+image_tiff_close(thandle_t h)
+{
+	(void)h;
+	return 0;
+}
+
+static toff_t
+image_tiff_size(thandle_t h)
+{
+	struct image_tiff *st = h;
+	off_t here = ftello(st->f), end;
+
+	if (here < 0 || fseeko(st->f, 0, SEEK_END) != 0)
+		return 0;
+	end = ftello(st->f);
+	if (fseeko(st->f, here, SEEK_SET) != 0 || end < 0)
+		return 0;
+	return (toff_t)end;
+}
+
+static int
+image_tiff_map(thandle_t h, void **base, toff_t *size)
+{
+	(void)h;
+	(void)base;
+	(void)size;
+	return 0;
+}
+
+static void
+image_tiff_unmap(thandle_t h, void *base, toff_t size)
+{
+	(void)h;
+	(void)base;
+	(void)size;
+}
+
+static int
+image_tiff_error(TIFF *tif, void *user, const char *module, const char *fmt,
+		 va_list ap)
+{
+	struct image_tiff *st = user;
+
+	(void)tif;
+	(void)module;
+	/* The first message is the specific one. */
+	if (!st->errors++)
+		vsnprintf(st->msg, sizeof st->msg, fmt, ap);
+	return 1; /* handled: libtiff's global handlers stay silent */
+}
+
+static int
+image_tiff_warning(TIFF *tif, void *user, const char *module, const char *fmt,
+		   va_list ap)
+{
+	/* Unknown tags and the like do not affect a silhouette. */
+	(void)tif;
+	(void)user;
+	(void)module;
+	(void)fmt;
+	(void)ap;
+	return 1;
+}
+
+static int
+image_load_tiff(FILE *f, const char *path, size_t max_pixels,
+		struct image_gray *out, struct gsc_err *err)
+{
+	struct image_tiff st;
+	TIFFOpenOptions *opts;
+	TIFF *tif = NULL;
+	TIFFRGBAImage img;
+	int have_img = 0, rc = 0;
+	uint32_t tw = 0, th = 0;
+	uint32_t *raster = NULL;
+	char emsg[1024] = "";
+	size_t w, h, i, n;
+
+	memset(&st, 0, sizeof st);
+	st.f = f;
+	if (!(opts = TIFFOpenOptionsAlloc()))
+		return gsc_err_set(err, GSC_ENOMEM, "%s: out of memory", path);
+	TIFFOpenOptionsSetErrorHandlerExtR(opts, image_tiff_error, &st);
+	TIFFOpenOptionsSetWarningHandlerExtR(opts, image_tiff_warning, &st);
+	/* No single allocation of libtiff's (a strip, a tile, a table) beyond
+	 * what the largest image within the limit could need: 16 bytes a
+	 * pixel (four 32-bit samples), so that a header claiming thousands of
+	 * samples a pixel fails instead of allocating. */
+	TIFFOpenOptionsSetMaxSingleMemAlloc(
+		opts, (tmsize_t)(16 * max_pixels + (1 << 20)));
+	/* "m": read through image_tiff_read, never a memory map. */
+	tif = TIFFClientOpenExt(path, "rm", &st, image_tiff_read,
+				image_tiff_write, image_tiff_seek,
+				image_tiff_close, image_tiff_size,
+				image_tiff_map, image_tiff_unmap, opts);
+	TIFFOpenOptionsFree(opts);
+	if (!tif)
+		goto damaged;
+
+	/* The first directory (page) only; the others are not read. */
+	if (!TIFFGetField(tif, TIFFTAG_IMAGEWIDTH, &tw) ||
+	    !TIFFGetField(tif, TIFFTAG_IMAGELENGTH, &th)) {
+		rc = gsc_err_set(err, GSC_EFORMAT,
+				 "%s: damaged TIFF: no image size", path);
+		goto out;
+	}
+	w = tw;
+	h = th;
+	rc = image_check_size(path, "TIFF", w, h, max_pixels, err);
+	if (rc)
+		goto out;
+	/* libtiff's RGBA interface turns every photometric it knows (gray,
+	 * palette, RGB, CMYK, YCbCr, CIE L*a*b*, 1 to 16 bits a sample, with
+	 * or without alpha) into 8-bit RGBA. */
+	if (!TIFFRGBAImageOK(tif, emsg) ||
+	    !TIFFRGBAImageBegin(&img, tif, 1, emsg)) {
+		rc = gsc_err_set(err, GSC_EFORMAT, "%s: unsupported TIFF: %s",
+				 path, st.errors ? st.msg : emsg);
+		goto out;
+	}
+	have_img = 1;
+	img.req_orientation = ORIENTATION_TOPLEFT;
+	if ((size_t)img.width != w || (size_t)img.height != h) {
+		rc = gsc_err_set(err, GSC_EFORMAT,
+				 "%s: damaged TIFF: inconsistent size", path);
+		goto out;
+	}
+	n = w * h;
+	if (n > SIZE_MAX / 4 || !(raster = malloc(n * 4))) {
+		rc = gsc_err_set(err, GSC_ENOMEM,
+				 "%s: out of memory for a %zux%zu image", path,
+				 w, h);
+		goto out;
+	}
+	/* stop_on_error = 1: a strip that cannot be read fails the image. */
+	if (!TIFFRGBAImageGet(&img, raster, tw, th) || st.errors)
+		goto damaged;
+
+	/* RGBA to gray in place, byte i from word i >= i; then the buffer is
+	 * the gray image. */
+	for (i = 0; i < n; i++) {
+		uint32_t p = raster[i];
+
+		((unsigned char *)raster)[i] =
+			TIFFGetA(p) < 128 ? 0
+					  : image_luma(TIFFGetR(p), TIFFGetG(p),
+						       TIFFGetB(p), 255);
+	}
+	out->px = (unsigned char *)raster;
+	out->w = w;
+	out->h = h;
+	raster = NULL;
+	/* Give back the three quarters no longer used (a failure to shrink
+	 * leaves the larger buffer, still valid). */
+	{
+		unsigned char *px = realloc(out->px, n);
+
+		if (px)
+			out->px = px;
+	}
+	goto out;
+
+damaged:
+	rc = gsc_err_set(err, GSC_EFORMAT, "%s: damaged TIFF: %s", path,
+			 st.errors ? st.msg : "cannot decode the image");
+out:
+	if (have_img)
+		TIFFRGBAImageEnd(&img);
+	if (tif)
+		TIFFClose(tif);
+	free(raster);
+	return rc;
+}
+
+/* ---- WebP (libwebp) ---------------------------------------------------- */
+
+/* The header is parsed from this much of the start of the file (a VP8X,
+ * VP8 or VP8L header is within its first 30 bytes). */
+#define IMAGE_WEBP_HEAD 4096
+
+static const char *
+image_webp_status(VP8StatusCode s)
+{
+	switch (s) {
+	case VP8_STATUS_OUT_OF_MEMORY: return "out of memory";
+	case VP8_STATUS_INVALID_PARAM: return "invalid parameter";
+	case VP8_STATUS_BITSTREAM_ERROR: return "bitstream error";
+	case VP8_STATUS_UNSUPPORTED_FEATURE: return "unsupported feature";
+	case VP8_STATUS_SUSPENDED: return "suspended";
+	case VP8_STATUS_USER_ABORT: return "aborted";
+	case VP8_STATUS_NOT_ENOUGH_DATA: return "truncated file";
+	default: return "decoding failed";
+	}
+}
+
+static int
+image_load_webp(FILE *f, const char *path, size_t max_pixels,
+		struct image_gray *out, struct gsc_err *err)
+{
+	WebPDecoderConfig config;
+	VP8StatusCode s;
+	unsigned char *data = NULL, *rgba = NULL;
+	size_t n, len, cap, w, h, i;
+	uint32_t riff;
+	int rc = 0;
+
+	if (!WebPInitDecoderConfig(&config))
+		return gsc_err_set(err, GSC_EFORMAT,
+				   "%s: WebP: libwebp version mismatch", path);
+	/* The header first, so that the size is checked before the file (or
+	 * any pixel) is held in memory. */
+	if (!(data = malloc(IMAGE_WEBP_HEAD)))
+		return gsc_err_set(err, GSC_ENOMEM, "%s: out of memory", path);
+	len = fread(data, 1, IMAGE_WEBP_HEAD, f);
+	s = WebPGetFeatures(data, len, &config.input);
+	if (s != VP8_STATUS_OK) {
+		rc = gsc_err_set(err, GSC_EFORMAT, "%s: damaged WebP: %s", path,
+				 image_webp_status(s));
+		goto out;
+	}
+	w = (size_t)config.input.width;
+	h = (size_t)config.input.height;
+	rc = image_check_size(path, "WebP", w, h, max_pixels, err);
+	if (rc)
+		goto out;
+	if (config.input.has_animation) {
+		rc = gsc_err_set(err, GSC_EFORMAT,
+				 "%s: animated WebP is not supported (save "
+				 "one frame as a still image)", path);
+		goto out;
+	}
+
+	/* The whole RIFF chunk: its size is in the header (bytes 4..7, little
+	 * endian), and no more than the pixels could take compressed (8
+	 * bytes a pixel, plus 16 MiB of metadata); trailing bytes are not
+	 * read. */
+	riff = (uint32_t)data[4] | (uint32_t)data[5] << 8 |
+	       (uint32_t)data[6] << 16 | (uint32_t)data[7] << 24;
+	cap = (size_t)riff + 8;
+	if (cap > 8 * w * h + ((size_t)1 << 24)) {
+		rc = gsc_err_set(err, GSC_EFORMAT,
+				 "%s: damaged WebP: a %zu-byte file for %zux%zu "
+				 "pixels", path, cap, w, h);
+		goto out;
+	}
+	if (cap > len) {
+		unsigned char *d = realloc(data, cap);
+
+		if (!d) {
+			rc = gsc_err_set(err, GSC_ENOMEM, "%s: out of memory",
+					 path);
+			goto out;
+		}
+		data = d;
+		len += fread(data + len, 1, cap - len, f);
+	}
+	if (len > cap)
+		len = cap;
+
+	n = w * h;
+	if (n > SIZE_MAX / 4 || !(rgba = malloc(4 * n))) {
+		rc = gsc_err_set(err, GSC_ENOMEM,
+				 "%s: out of memory for a %zux%zu image", path,
+				 w, h);
+		goto out;
+	}
+	config.output.colorspace = MODE_RGBA;
+	config.output.is_external_memory = 1;
+	config.output.u.RGBA.rgba = rgba;
+	config.output.u.RGBA.stride = (int)(4 * w);
+	config.output.u.RGBA.size = 4 * n;
+	s = WebPDecode(data, len, &config);
+	WebPFreeDecBuffer(&config.output);
+	if (s != VP8_STATUS_OK) {
+		rc = gsc_err_set(err, GSC_EFORMAT, "%s: damaged WebP: %s", path,
+				 image_webp_status(s));
+		goto out;
+	}
+	/* RGBA to gray in place, as for TIFF. */
+	for (i = 0; i < n; i++) {
+		const unsigned char *p = rgba + 4 * i;
+
+		rgba[i] = p[3] < 128 ? 0 : image_luma(p[0], p[1], p[2], 255);
+	}
+	out->px = rgba;
+	out->w = w;
+	out->h = h;
+	rgba = NULL;
+	{
+		unsigned char *px = realloc(out->px, n);
+
+		if (px)
+			out->px = px;
+	}
+out:
+	free(data);
+	free(rgba);
+	return rc;
+}
+
+/* ---- BMP (stb_image, libstb) ------------------------------------------- */
+
+/* The DIB header sizes stb_image's BMP decoder knows (BITMAPCOREHEADER,
+ * BITMAPINFOHEADER, the two V3 variants, V4, V5).  A file is handed to
+ * stb_image only if it starts "BM" and has one of them, which is exactly
+ * stb_image's own BMP test: so it decodes as BMP, never as one of the
+ * other formats libstb carries (libstb's loader tries them all in turn). */
+static int
+image_bmp_header_known(unsigned long sz)
+{
+	return sz == 12 || sz == 40 || sz == 56 || sz == 108 || sz == 124;
+}
+
+struct image_bmp {
+	FILE *f;
+	int past_end;  /* stb_image asked for bytes after the end */
+};
+
+static int
+image_bmp_read(void *user, char *data, int size)
+{
+	struct image_bmp *st = user;
+	size_t n = fread(data, 1, (size_t)size, st->f);
+
+	/* stb_image reads ahead in blocks, so a short read is normal at the
+	 * end; a read that gets nothing means it needed bytes the file does
+	 * not have (it would carry on with zeros). */
+	if (n == 0 && size > 0)
+		st->past_end = 1;
+	return (int)n;
+}
+
+static void
+image_bmp_skip(void *user, int n)
+{
+	struct image_bmp *st = user;
+
+	if (fseek(st->f, n, SEEK_CUR) != 0)
+		st->past_end = 1;
+}
+
+static int
+image_bmp_eof(void *user)
+{
+	struct image_bmp *st = user;
+
+	return feof(st->f) || ferror(st->f);
+}
+
+static int
+image_load_bmp(FILE *f, const char *path, size_t max_pixels,
+	       struct image_gray *out, struct gsc_err *err)
+{
+	const stbi_io_callbacks cb = {image_bmp_read, image_bmp_skip,
+				      image_bmp_eof};
+	struct image_bmp st = {f, 0};
+	unsigned char head[18], *rgba = NULL;
+	unsigned long hsz;
+	int iw, ih, comp, rc = 0;
+	size_t w, h, i, n;
+
+	if (fread(head, 1, sizeof head, f) != sizeof head)
+		return gsc_err_set(err, GSC_EFORMAT,
+				   "%s: damaged BMP: truncated header", path);
+	hsz = (unsigned long)head[14] | (unsigned long)head[15] << 8 |
+	      (unsigned long)head[16] << 16 | (unsigned long)head[17] << 24;
+	if (!image_bmp_header_known(hsz))
+		return gsc_err_set(err, GSC_EFORMAT,
+				   "%s: unsupported BMP: header of %lu bytes",
+				   path, hsz);
+	rewind(f);
+	/* stb_image's BMP info gives a top-down file's height as stored,
+	 * negative (its loader takes the absolute value). */
+	if (!stbi_info_from_callbacks(&cb, &st, &iw, &ih, &comp) || iw <= 0 ||
+	    ih == 0 || ih == INT_MIN || st.past_end) {
+		const char *why = stbi_failure_reason();
+
+		return gsc_err_set(err, GSC_EFORMAT, "%s: damaged BMP: %s",
+				   path, st.past_end ? "truncated header"
+				   : why ? why : "bad header");
+	}
+	w = (size_t)iw;
+	h = (size_t)(ih < 0 ? -ih : ih);
+	rc = image_check_size(path, "BMP", w, h, max_pixels, err);
+	if (rc)
+		return rc;
+	rewind(f);
+	/* Four channels asked for: stb_image's alpha (32-bit files whose
+	 * alpha is not all zero), and the luma computed here as for the
+	 * other formats. */
+	rgba = stbi_load_from_callbacks(&cb, &st, &iw, &ih, &comp, 4);
+	if (!rgba || st.past_end || (size_t)iw != w || (size_t)ih != h) {
+		const char *why = stbi_failure_reason();
+
+		rc = gsc_err_set(err, GSC_EFORMAT, "%s: damaged BMP: %s", path,
+				 rgba || st.past_end ? "truncated file"
+				 : why ? why : "cannot decode the image");
+		goto out;
+	}
+	rc = image_alloc_gray(out, w, h, path, err);
+	if (rc)
+		goto out;
+	n = w * h;
+	for (i = 0; i < n; i++) {
+		const unsigned char *p = rgba + 4 * i;
+
+		out->px[i] = p[3] < 128 ? 0 : image_luma(p[0], p[1], p[2], 255);
+	}
+out:
+	stbi_image_free(rgba);
+	return rc;
+}
+
 /* ---- binarisation ------------------------------------------------------ */
+
+/* Otsu's threshold (Otsu 1979, "A threshold selection method from
+ * gray-level histograms"): the level t that maximises the between-class
+ * variance w0 w1 (mu0 - mu1)^2 of the split "<= t" / "> t" of the
+ * histogram.  Returns the first bright level, t + 1.  Where a range of t
+ * gives the same split (no pixel between two levels a < b, as in a
+ * two-level image) the middle of the range is taken, so that a clean 0/255
+ * image splits at 128 as the border rule does. */
+static unsigned
+image_otsu(const struct image_gray *g)
+{
+	size_t hist[256] = {0}, i, n = g->w * g->h;
+	double sum = 0, sum0 = 0, w0 = 0, best = -1;
+	unsigned t, lo = 0, hi = 0;
+
+	for (i = 0; i < n; i++)
+		hist[g->px[i]]++;
+	for (t = 0; t < 256; t++)
+		sum += (double)t * (double)hist[t];
+	for (t = 0; t < 255; t++) {
+		double w1, d, v;
+
+		w0 += (double)hist[t];
+		sum0 += (double)t * (double)hist[t];
+		w1 = (double)n - w0;
+		if (w0 == 0 || w1 == 0)
+			continue;
+		d = sum0 / w0 - (sum - sum0) / w1;
+		v = w0 * w1 * d * d;
+		/* The same split gives the same sums, so the same v to the
+		 * bit: equality is exact, not a tolerance. */
+		if (v > best) {
+			best = v;
+			lo = hi = t;
+		} else if (v == best && hi + 1 == t) {
+			hi = t;
+		}
+	}
+	/* A single gray level: no split; every pixel then falls on one side
+	 * and the mask is empty (or full), as with the border rule. */
+	if (best < 0)
+		return IMAGE_BRIGHT;
+	return (lo + hi) / 2 + 1;
+}
 
 /* Binarises g in place and hands its pixels over to the mask *out (g->px is
  * NULL afterwards). */
 static int
-image_binarise(struct image_gray *g, int invert, const char *path,
-	       struct gsc_mask **out, struct gsc_err *err)
+image_binarise(struct image_gray *g, const struct gsc_load_opts *o,
+	       const char *path, struct gsc_mask **out, struct gsc_err *err)
 {
 	struct gsc_mask *m;
 	size_t x, y, i, n, bright = 0, border = 0, fg = 0;
 	unsigned char bg_bright;
+	unsigned level = o->binarise == GSC_BINARISE_OTSU ? image_otsu(g)
+							  : IMAGE_BRIGHT;
 
 	/* Border pixels, each once, also for 1-pixel-wide or -high images. */
 	for (x = 0; x < g->w; x++) {
-		bright += g->px[x] >= IMAGE_BRIGHT;
+		bright += g->px[x] >= level;
 		border++;
 		if (g->h > 1) {
-			bright += g->px[(g->h - 1) * g->w + x] >= IMAGE_BRIGHT;
+			bright += g->px[(g->h - 1) * g->w + x] >= level;
 			border++;
 		}
 	}
 	for (y = 1; y + 1 < g->h; y++) {
-		bright += g->px[y * g->w] >= IMAGE_BRIGHT;
+		bright += g->px[y * g->w] >= level;
 		border++;
 		if (g->w > 1) {
-			bright += g->px[y * g->w + g->w - 1] >= IMAGE_BRIGHT;
+			bright += g->px[y * g->w + g->w - 1] >= level;
 			border++;
 		}
 	}
@@ -625,9 +1304,9 @@ image_binarise(struct image_gray *g, int invert, const char *path,
 
 	n = g->w * g->h;
 	for (i = 0; i < n; i++) {
-		unsigned char is_bright = g->px[i] >= IMAGE_BRIGHT;
+		unsigned char is_bright = g->px[i] >= level;
 
-		g->px[i] = (unsigned char)((is_bright != bg_bright) ^ !!invert);
+		g->px[i] = (unsigned char)((is_bright != bg_bright) ^ !!o->invert);
 		fg += g->px[i];
 	}
 	if (fg == 0)
@@ -649,7 +1328,7 @@ image_load_stream(FILE *f, const char *path, const struct gsc_load_opts *o,
 {
 	struct gsc_load_opts defaults;
 	struct image_gray g = {0, 0, NULL};
-	unsigned char magic[8];
+	unsigned char magic[12];
 	size_t n, max_pixels;
 	int rc;
 
@@ -678,6 +1357,19 @@ image_load_stream(FILE *f, const char *path, const struct gsc_load_opts *o,
 	else if (n >= 6 && (memcmp(magic, "GIF87a", 6) == 0 ||
 			    memcmp(magic, "GIF89a", 6) == 0))
 		rc = image_load_gif(f, path, max_pixels, &g, err);
+	else if (n >= 3 && magic[0] == 0xff && magic[1] == 0xd8 &&
+		 magic[2] == 0xff)
+		rc = image_load_jpeg(f, path, max_pixels, &g, err);
+	else if (n >= 4 && (memcmp(magic, "II*\0", 4) == 0 ||
+			    memcmp(magic, "MM\0*", 4) == 0 ||
+			    memcmp(magic, "II+\0", 4) == 0 ||
+			    memcmp(magic, "MM\0+", 4) == 0))
+		rc = image_load_tiff(f, path, max_pixels, &g, err);
+	else if (n >= 12 && memcmp(magic, "RIFF", 4) == 0 &&
+		 memcmp(magic + 8, "WEBP", 4) == 0)
+		rc = image_load_webp(f, path, max_pixels, &g, err);
+	else if (n >= 2 && magic[0] == 'B' && magic[1] == 'M')
+		rc = image_load_bmp(f, path, max_pixels, &g, err);
 	else if (n >= 2 && magic[0] == 'P' && magic[1] >= '1' &&
 		 magic[1] <= '6')
 		rc = image_load_pnm(f, path,
@@ -688,14 +1380,15 @@ image_load_stream(FILE *f, const char *path, const struct gsc_load_opts *o,
 				    max_pixels, &g, err);
 	else
 		rc = gsc_err_set(err, GSC_EFORMAT,
-				 "%s: not a PNG, GIF, PGM or PBM image", path);
+				 "%s: not a PNG, GIF, JPEG, TIFF, BMP, WebP, "
+				 "PBM, PGM or PPM image", path);
 	/* A decoder sees a failing read as a short file; say what it was. */
 	if (rc == GSC_EFORMAT && ferror(f))
 		rc = gsc_err_set(err, GSC_EIO, "%s: read error", path);
 	if (rc)
 		goto out;
 
-	rc = image_binarise(&g, o->invert, path, out, err);
+	rc = image_binarise(&g, o, path, out, err);
 out:
 	free(g.px);
 	return rc;

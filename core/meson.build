@@ -21,7 +21,7 @@ core_inc = include_directories('.')
 libgsc = library('gsc', core_src,
   c_args: ['-DGSC_BUILDING'],
   include_directories: core_inc,
-  dependencies: [m_dep, png_dep, gif_dep, netpbm_dep, cairo_dep, thread_dep],
+  dependencies: [m_dep, image_deps, cairo_dep, thread_dep],
   gnu_symbol_visibility: 'hidden',
   version: meson.project_version(),
   install: true)
@@ -29,13 +29,13 @@ libgsc = library('gsc', core_src,
 libgsc_static = static_library('gsc-static', core_src,
   c_args: ['-DGSC_BUILDING'],
   include_directories: core_inc,
-  dependencies: [m_dep, png_dep, gif_dep, netpbm_dep, cairo_dep, thread_dep])
+  dependencies: [m_dep, image_deps, cairo_dep, thread_dep])
 
 gsc_dep = declare_dependency(link_with: libgsc, include_directories: core_inc,
   dependencies: [m_dep, thread_dep])
 gsc_static_dep = declare_dependency(link_with: libgsc_static,
-  include_directories: core_inc, dependencies: [m_dep, png_dep, gif_dep,
-  netpbm_dep, cairo_dep, thread_dep])
+  include_directories: core_inc, dependencies: [m_dep, image_deps,
+  cairo_dep, thread_dep])
 
 install_headers(core_headers, subdir: 'gsc')
 pkg = import('pkgconfig')

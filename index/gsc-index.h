@@ -95,7 +95,8 @@ GSC_API int gsc_index_put(struct gsc_index *ix, const char *name,
 
 /* Ingest: image files and folders into the store, as gsc-index build and
  * add do.  A plan walks the inputs (folders recursively, symbolic links
- * followed; image files by extension: .png .gif .pgm .pbm .ppm .pnm),
+ * followed; image files by extension, any case: .png .gif .jpg .jpeg
+ * .tif .tiff .bmp .webp .pgm .pbm .ppm .pnm),
  * names each file by its path under the folder given (a file given alone
  * by its base name), sorts the names and reads the labels; it touches no
  * store, so a refusal writes nothing. */

@@ -105,8 +105,9 @@ files_add(struct gsc_ingest *in, const char *path, const char *name, const struc
 static int
 image_ext(const char *name)
 {
-	static const char *const ext[] = {".png", ".gif", ".pgm", ".pbm", ".ppm",
-					  ".pnm", NULL};
+	static const char *const ext[] = {".png", ".gif", ".jpg", ".jpeg", ".tif",
+					  ".tiff", ".bmp", ".webp", ".pgm", ".pbm",
+					  ".ppm", ".pnm", NULL};
 	size_t len = strlen(name);
 	for (size_t i = 0; ext[i]; i++) {
 		size_t el = strlen(ext[i]);

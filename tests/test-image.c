@@ -7,11 +7,15 @@
 #include <fcntl.h>
 #include <inttypes.h>
 #include <stdint.h>
+#include <stdio.h> /* before jpeglib.h, which uses FILE */
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <gif_lib.h>
+#include <jpeglib.h>
 #include <png.h>
+#include <tiffio.h>
+#include <webp/encode.h>
 
 #include "gsc-contour.h"
 #include "test.h"
@@ -313,6 +317,320 @@ truncate_copy(const char *src, const char *dst, size_t num, size_t den)
 	write_bytes(dst, buf, n * num / den);
 }
 
+/* JPEG through libjpeg.  Gray, colour (YCbCr), progressive, and CMYK with
+ * Adobe's inverted inks (also as YCCK). */
+enum jpeg_kind { JPEG_GRAY, JPEG_COLOR, JPEG_PROGRESSIVE, JPEG_CMYK, JPEG_YCCK };
+
+static void
+write_jpeg(const char *path, size_t w, size_t h, const unsigned char *gray,
+	   enum jpeg_kind kind, int quality)
+{
+	struct jpeg_compress_struct ci;
+	struct jpeg_error_mgr jerr;
+	FILE *f = fopen(path, "wb");
+	require(f);
+	ci.err = jpeg_std_error(&jerr);
+	jpeg_create_compress(&ci);
+	jpeg_stdio_dest(&ci, f);
+	ci.image_width = (JDIMENSION)w;
+	ci.image_height = (JDIMENSION)h;
+	int cmyk = kind == JPEG_CMYK || kind == JPEG_YCCK;
+	ci.input_components = kind == JPEG_GRAY ? 1 : cmyk ? 4 : 3;
+	ci.in_color_space = kind == JPEG_GRAY ? JCS_GRAYSCALE
+			    : cmyk ? JCS_CMYK : JCS_RGB;
+	jpeg_set_defaults(&ci);
+	if (kind == JPEG_YCCK)
+		jpeg_set_colorspace(&ci, JCS_YCCK);
+	jpeg_set_quality(&ci, quality, TRUE);
+	if (kind == JPEG_PROGRESSIVE)
+		jpeg_simple_progression(&ci);
+	jpeg_start_compress(&ci, TRUE);
+	unsigned char *row = malloc(4 * w);
+	require(row);
+	for (size_t y = 0; y < h; y++) {
+		for (size_t x = 0; x < w; x++) {
+			unsigned char g = gray[y * w + x];
+			unsigned char *p = row + x * ci.input_components;
+			if (kind == JPEG_GRAY) {
+				p[0] = g;
+			} else if (cmyk) {
+				/* Black ink only, stored inverted (255 = none):
+				 * the stored K is the gray level. */
+				p[0] = p[1] = p[2] = 255;
+				p[3] = g;
+			} else {
+				/* A tint: luma .943 g + 7. */
+				p[0] = p[1] = g;
+				p[2] = (unsigned char)(g / 2 + 64);
+			}
+		}
+		JSAMPROW r = row;
+		jpeg_write_scanlines(&ci, &r, 1);
+	}
+	jpeg_finish_compress(&ci);
+	jpeg_destroy_compress(&ci);
+	free(row);
+	require(fclose(f) == 0);
+}
+
+/* TIFF through libtiff. */
+enum tiff_kind {
+	TIFF_GRAY8,
+	TIFF_GRAY16,     /* 16 bits, deflate */
+	TIFF_GRAY1,      /* bilevel, min-is-white, PackBits */
+	TIFF_PALETTE,    /* 8-bit palette, LZW */
+	TIFF_RGBA,       /* RGB + unassociated alpha: dark is transparent */
+	TIFF_CMYK,       /* separated, black ink */
+	TIFF_TILED_BE,   /* 16x16 tiles, big-endian */
+	TIFF_BOTLEFT,    /* rows stored bottom up */
+	TIFF_MULTIPAGE,  /* the shape, then a page of something else */
+};
+
+static void
+tiff_page(TIFF *t, size_t w, size_t h, const unsigned char *gray,
+	  enum tiff_kind kind)
+{
+	uint16_t spp = kind == TIFF_RGBA || kind == TIFF_CMYK ? 4 : 1;
+	uint16_t bps = kind == TIFF_GRAY16 ? 16 : kind == TIFF_GRAY1 ? 1 : 8;
+	TIFFSetField(t, TIFFTAG_IMAGEWIDTH, (uint32_t)w);
+	TIFFSetField(t, TIFFTAG_IMAGELENGTH, (uint32_t)h);
+	TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, spp);
+	TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, bps);
+	TIFFSetField(t, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG);
+	TIFFSetField(t, TIFFTAG_COMPRESSION,
+		     kind == TIFF_GRAY16 || kind == TIFF_TILED_BE ? COMPRESSION_ADOBE_DEFLATE
+		     : kind == TIFF_GRAY1 ? COMPRESSION_PACKBITS
+		     : kind == TIFF_PALETTE ? COMPRESSION_LZW : COMPRESSION_NONE);
+	TIFFSetField(t, TIFFTAG_PHOTOMETRIC,
+		     kind == TIFF_GRAY1 ? PHOTOMETRIC_MINISWHITE
+		     : kind == TIFF_PALETTE ? PHOTOMETRIC_PALETTE
+		     : kind == TIFF_RGBA ? PHOTOMETRIC_RGB
+		     : kind == TIFF_CMYK ? PHOTOMETRIC_SEPARATED
+					 : PHOTOMETRIC_MINISBLACK);
+	if (kind == TIFF_RGBA) {
+		uint16_t extra = EXTRASAMPLE_UNASSALPHA;
+		TIFFSetField(t, TIFFTAG_EXTRASAMPLES, 1, &extra);
+	}
+	if (kind == TIFF_CMYK)
+		TIFFSetField(t, TIFFTAG_INKSET, INKSET_CMYK);
+	if (kind == TIFF_BOTLEFT)
+		TIFFSetField(t, TIFFTAG_ORIENTATION, ORIENTATION_BOTLEFT);
+	static uint16_t map[3][256];
+	if (kind == TIFF_PALETTE) {
+		/* Index i is the gray level i, in a scrambled order: index
+		 * 255 - i holds level i. */
+		for (int i = 0; i < 256; i++)
+			map[0][255 - i] = map[1][255 - i] = map[2][255 - i] =
+				(uint16_t)(i * 257);
+		TIFFSetField(t, TIFFTAG_COLORMAP, map[0], map[1], map[2]);
+	}
+	size_t rowbytes = kind == TIFF_GRAY1 ? (w + 7) / 8 : w * spp * bps / 8;
+	unsigned char *row = calloc(h, rowbytes);
+	require(row);
+	for (size_t y = 0; y < h; y++) {
+		size_t sy = kind == TIFF_BOTLEFT ? h - 1 - y : y;
+		unsigned char *r = row + y * rowbytes;
+		for (size_t x = 0; x < w; x++) {
+			unsigned char g = gray[sy * w + x];
+			int bright = g >= 128;
+			switch (kind) {
+			case TIFF_GRAY16: {
+				uint16_t v = (uint16_t)(g * 257 ^ 0x55);
+				memcpy(r + 2 * x, &v, 2);
+				break;
+			}
+			case TIFF_GRAY1:
+				if (!bright)
+					r[x / 8] |= (unsigned char)(0x80 >> (x % 8));
+				break;
+			case TIFF_PALETTE:
+				r[x] = (unsigned char)(255 - g);
+				break;
+			case TIFF_RGBA:
+				/* Dark pixels transparent white, bright ones
+				 * opaque light blue. */
+				r[4 * x] = bright ? 200 : 255;
+				r[4 * x + 1] = bright ? 220 : 255;
+				r[4 * x + 2] = 255;
+				r[4 * x + 3] = bright ? 255 : 0;
+				break;
+			case TIFF_CMYK:
+				r[4 * x] = r[4 * x + 1] = r[4 * x + 2] = 0;
+				r[4 * x + 3] = (unsigned char)(255 - g);
+				break;
+			default:
+				r[x] = g;
+				break;
+			}
+		}
+	}
+	if (kind == TIFF_TILED_BE) {
+		TIFFSetField(t, TIFFTAG_TILEWIDTH, 16);
+		TIFFSetField(t, TIFFTAG_TILELENGTH, 16);
+		unsigned char tile[256];
+		for (uint32_t ty = 0; ty < h; ty += 16)
+			for (uint32_t tx = 0; tx < w; tx += 16) {
+				memset(tile, 0, sizeof tile);
+				for (uint32_t y = 0; y < 16 && ty + y < h; y++)
+					for (uint32_t x = 0; x < 16 && tx + x < w; x++)
+						tile[y * 16 + x] = row[(ty + y) * w + tx + x];
+				require(TIFFWriteTile(t, tile, tx, ty, 0, 0) > 0);
+			}
+	} else {
+		TIFFSetField(t, TIFFTAG_ROWSPERSTRIP, (uint32_t)8);
+		for (size_t y = 0; y < h; y++)
+			require(TIFFWriteScanline(t, row + y * rowbytes, (uint32_t)y, 0) == 1);
+	}
+	free(row);
+}
+
+static void
+write_tiff(const char *path, size_t w, size_t h, const unsigned char *gray,
+	   enum tiff_kind kind)
+{
+	TIFF *t = TIFFOpen(path, kind == TIFF_TILED_BE ? "wb" : "wl");
+	require(t);
+	if (kind == TIFF_MULTIPAGE) {
+		tiff_page(t, w, h, gray, TIFF_GRAY8);
+		require(TIFFWriteDirectory(t));
+		/* Page 2: a bright square on dark over a larger canvas; read,
+		 * it would give another size and shape. */
+		unsigned char *g2 = calloc(2 * w * h, 1);
+		require(g2);
+		for (size_t y = 2; y < 12; y++)
+			for (size_t x = 2; x < 12; x++)
+				g2[y * 2 * w + x] = 255;
+		tiff_page(t, 2 * w, h, g2, TIFF_GRAY8);
+		free(g2);
+	} else {
+		tiff_page(t, w, h, gray, kind);
+	}
+	TIFFClose(t);
+}
+
+/* WebP through libwebp's simple encoding API. */
+enum webp_kind { WEBP_LOSSLESS, WEBP_LOSSLESS_ALPHA, WEBP_LOSSY };
+
+static void
+write_webp(const char *path, size_t w, size_t h, const unsigned char *gray,
+	   enum webp_kind kind, float quality)
+{
+	unsigned char *rgba = malloc(4 * w * h), *out = NULL;
+	require(rgba);
+	for (size_t i = 0; i < w * h; i++) {
+		unsigned char g = gray[i];
+		int bright = g >= 128;
+		if (kind == WEBP_LOSSLESS_ALPHA) {
+			rgba[4 * i] = bright ? 200 : 255;
+			rgba[4 * i + 1] = bright ? 220 : 255;
+			rgba[4 * i + 2] = 255;
+			rgba[4 * i + 3] = bright ? 255 : 0;
+		} else {
+			rgba[4 * i] = rgba[4 * i + 1] = rgba[4 * i + 2] = g;
+			rgba[4 * i + 3] = 255;
+		}
+	}
+	int stride = (int)(4 * w);
+	size_t n = kind == WEBP_LOSSY
+			   ? WebPEncodeRGBA(rgba, (int)w, (int)h, stride, quality, &out)
+			   : WebPEncodeLosslessRGBA(rgba, (int)w, (int)h, stride, &out);
+	require(n > 0);
+	write_bytes(path, out, n);
+	WebPFree(out);
+	free(rgba);
+}
+
+/* BMP, byte by byte (little endian): the header and the rows. */
+enum bmp_kind {
+	BMP_24,          /* bottom up, BITMAPINFOHEADER */
+	BMP_8_TOPDOWN,   /* 8-bit palette, negative height: top down */
+	BMP_1,           /* 1 bit, rows padded to 4 bytes */
+	BMP_32_ALPHA,    /* 32 bits, dark pixels transparent white */
+	BMP_CORE,        /* 24 bits, the old 12-byte BITMAPCOREHEADER */
+};
+
+static void
+put16(unsigned char *p, unsigned v)
+{
+	p[0] = (unsigned char)v;
+	p[1] = (unsigned char)(v >> 8);
+}
+
+static void
+put32(unsigned char *p, uint32_t v)
+{
+	put16(p, v & 0xffff);
+	put16(p + 2, v >> 16);
+}
+
+static void
+write_bmp(const char *path, size_t w, size_t h, const unsigned char *gray,
+	  enum bmp_kind kind)
+{
+	unsigned bpp = kind == BMP_8_TOPDOWN ? 8 : kind == BMP_1 ? 1
+		       : kind == BMP_32_ALPHA ? 32 : 24;
+	size_t hsz = kind == BMP_CORE ? 12 : 40;
+	size_t ncolors = bpp == 8 ? 256 : bpp == 1 ? 2 : 0;
+	size_t stride = (w * bpp + 31) / 32 * 4;
+	size_t off = 14 + hsz + 4 * ncolors, size = off + stride * h;
+	unsigned char *b = calloc(size, 1);
+	require(b);
+	b[0] = 'B';
+	b[1] = 'M';
+	put32(b + 2, (uint32_t)size);
+	put32(b + 10, (uint32_t)off);
+	put32(b + 14, (uint32_t)hsz);
+	if (kind == BMP_CORE) {
+		put16(b + 18, (unsigned)w);
+		put16(b + 20, (unsigned)h);
+		put16(b + 22, 1);
+		put16(b + 24, bpp);
+	} else {
+		put32(b + 18, (uint32_t)w);
+		/* Negative height: rows top down. */
+		put32(b + 22, kind == BMP_8_TOPDOWN ? (uint32_t)-(int32_t)h : (uint32_t)h);
+		put16(b + 26, 1);
+		put16(b + 28, bpp);
+		put32(b + 34, (uint32_t)(stride * h));
+		put32(b + 46, (uint32_t)ncolors);
+	}
+	unsigned char *pal = b + 14 + hsz;
+	for (size_t i = 0; i < ncolors; i++) {
+		/* 8 bits: index i is level 255 - i; 1 bit: 0 white, 1 black.
+		 * Entries are blue, green, red, 0. */
+		unsigned char v = (unsigned char)(bpp == 8 ? 255 - i : i ? 0 : 255);
+		pal[4 * i] = pal[4 * i + 1] = pal[4 * i + 2] = v;
+	}
+	for (size_t y = 0; y < h; y++) {
+		size_t sy = kind == BMP_8_TOPDOWN ? y : h - 1 - y;
+		unsigned char *r = b + off + y * stride;
+		for (size_t x = 0; x < w; x++) {
+			unsigned char g = gray[sy * w + x];
+			int bright = g >= 128;
+			switch (bpp) {
+			case 1:
+				if (!bright)
+					r[x / 8] |= (unsigned char)(0x80 >> (x % 8));
+				break;
+			case 8:
+				r[x] = (unsigned char)(255 - g);
+				break;
+			case 24:
+				r[3 * x] = r[3 * x + 1] = r[3 * x + 2] = g;
+				break;
+			case 32:
+				r[4 * x] = 255;
+				r[4 * x + 1] = bright ? 220 : 255;
+				r[4 * x + 2] = bright ? 200 : 255;
+				r[4 * x + 3] = bright ? 255 : 0;
+				break;
+			}
+		}
+	}
+	write_bytes(path, b, size);
+	free(b);
+}
+
 /* A fixture gray image: the test shape bright on dark, or the reverse. */
 static unsigned char *
 shape_gray(int dark_on_bright)
@@ -422,27 +740,44 @@ test_formats(void)
 {
 	static const struct {
 		const char *name;
-		int type; /* 0 PNG, 1 GIF, 2 netpbm */
+		int type; /* 0 PNG, 1 GIF, 2 netpbm, 3 TIFF, 4 WebP, 5 BMP */
 		int kind;
+		int alpha; /* transparent dark pixels: bright on dark only */
 	} fmts[] = {
-		{"gray8.png", 0, PNG_GRAY8},
-		{"gray16.png", 0, PNG_GRAY16},
-		{"gray1.png", 0, PNG_GRAY1},
-		{"adam7.png", 0, PNG_GRAY8_ADAM7},
-		{"palette.png", 0, PNG_PALETTE4_TRNS},
-		{"rgba.png", 0, PNG_RGBA},
-		{"rgba-adam7.png", 0, PNG_RGBA_ADAM7},
-		{"full.gif", 1, GIF_FULL},
-		{"offset.gif", 1, GIF_OFFSET},
-		{"interlaced.gif", 1, GIF_INTERLACED},
-		{"transparent.gif", 1, GIF_TRANSPARENT},
-		{"p1.pbm", 2, PNM_P1},
-		{"p2.pgm", 2, PNM_P2},
-		{"p3.ppm", 2, PNM_P3},
-		{"p4.pbm", 2, PNM_P4},
-		{"p5.pgm", 2, PNM_P5},
-		{"p5-16.pgm", 2, PNM_P5_16},
-		{"p6.ppm", 2, PNM_P6},
+		{"gray8.png", 0, PNG_GRAY8, 0},
+		{"gray16.png", 0, PNG_GRAY16, 0},
+		{"gray1.png", 0, PNG_GRAY1, 0},
+		{"adam7.png", 0, PNG_GRAY8_ADAM7, 0},
+		{"palette.png", 0, PNG_PALETTE4_TRNS, 0},
+		{"rgba.png", 0, PNG_RGBA, 1},
+		{"rgba-adam7.png", 0, PNG_RGBA_ADAM7, 1},
+		{"full.gif", 1, GIF_FULL, 0},
+		{"offset.gif", 1, GIF_OFFSET, 0},
+		{"interlaced.gif", 1, GIF_INTERLACED, 0},
+		{"transparent.gif", 1, GIF_TRANSPARENT, 1},
+		{"p1.pbm", 2, PNM_P1, 0},
+		{"p2.pgm", 2, PNM_P2, 0},
+		{"p3.ppm", 2, PNM_P3, 0},
+		{"p4.pbm", 2, PNM_P4, 0},
+		{"p5.pgm", 2, PNM_P5, 0},
+		{"p5-16.pgm", 2, PNM_P5_16, 0},
+		{"p6.ppm", 2, PNM_P6, 0},
+		{"gray8.tif", 3, TIFF_GRAY8, 0},
+		{"gray16.tif", 3, TIFF_GRAY16, 0},
+		{"gray1.tif", 3, TIFF_GRAY1, 0},
+		{"palette.tif", 3, TIFF_PALETTE, 0},
+		{"rgba.tif", 3, TIFF_RGBA, 1},
+		{"cmyk.tif", 3, TIFF_CMYK, 0},
+		{"tiled-be.tif", 3, TIFF_TILED_BE, 0},
+		{"botleft.tif", 3, TIFF_BOTLEFT, 0},
+		{"pages.tif", 3, TIFF_MULTIPAGE, 0},
+		{"lossless.webp", 4, WEBP_LOSSLESS, 0},
+		{"alpha.webp", 4, WEBP_LOSSLESS_ALPHA, 1},
+		{"rgb24.bmp", 5, BMP_24, 0},
+		{"pal8-topdown.bmp", 5, BMP_8_TOPDOWN, 0},
+		{"mono.bmp", 5, BMP_1, 0},
+		{"alpha32.bmp", 5, BMP_32_ALPHA, 1},
+		{"core.bmp", 5, BMP_CORE, 0},
 	};
 	for (int dob = 0; dob < 2; dob++) {
 		unsigned char *gray = shape_gray(dob);
@@ -451,21 +786,19 @@ test_formats(void)
 			/* Transparency turns the bright background of a
 			 * dark-on-bright image dark; those variants only make
 			 * sense bright on dark. */
-			if (dob && (fmts[i].kind == PNG_RGBA || fmts[i].kind == PNG_RGBA_ADAM7) &&
-			    fmts[i].type == 0)
-				continue;
-			if (dob && fmts[i].type == 1 &&
-			    fmts[i].kind == GIF_TRANSPARENT)
+			if (dob && fmts[i].alpha)
 				continue;
 			snprintf(name, sizeof name, "%s-%s",
 				 dob ? "dob" : "bod", fmts[i].name);
 			tpath(path, name);
-			if (fmts[i].type == 0)
-				write_png(path, SW, SH, gray, fmts[i].kind);
-			else if (fmts[i].type == 1)
-				write_gif(path, SW, SH, gray, fmts[i].kind);
-			else
-				write_pnm(path, SW, SH, gray, fmts[i].kind);
+			switch (fmts[i].type) {
+			case 0: write_png(path, SW, SH, gray, fmts[i].kind); break;
+			case 1: write_gif(path, SW, SH, gray, fmts[i].kind); break;
+			case 2: write_pnm(path, SW, SH, gray, fmts[i].kind); break;
+			case 3: write_tiff(path, SW, SH, gray, fmts[i].kind); break;
+			case 4: write_webp(path, SW, SH, gray, fmts[i].kind, 0); break;
+			default: write_bmp(path, SW, SH, gray, fmts[i].kind); break;
+			}
 			for (int inv = 0; inv < 2; inv++) {
 				struct gsc_mask *m = NULL;
 				struct gsc_err err = {""};
@@ -804,11 +1137,11 @@ test_errors(void)
 
 	tpath(path, "empty.png");
 	write_bytes(path, "", 0);
-	expect_fail(path, 0, 0, GSC_EFORMAT, "not a PNG, GIF, PGM or PBM");
+	expect_fail(path, 0, 0, GSC_EFORMAT, "not a PNG, GIF, JPEG, TIFF, BMP, WebP, PBM, PGM or PPM image");
 
 	tpath(path, "text.pgm");
 	write_bytes(path, "hello, world\n", 13);
-	expect_fail(path, 0, 1, GSC_EFORMAT, "not a PNG, GIF, PGM or PBM");
+	expect_fail(path, 0, 1, GSC_EFORMAT, "not a PNG, GIF, JPEG, TIFF, BMP, WebP, PBM, PGM or PPM image");
 
 	tpath(src, "bod-gray8.png");
 	tpath(path, "half.png");
