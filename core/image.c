@@ -778,6 +778,7 @@ image_load_jpeg(FILE *f, const char *path, size_t max_pixels,
  * go to per-file handlers (libtiff >= 4.5), never to stderr. */
 struct image_tiff {
 	FILE *f;
+	const char *path;
 	int errors;
 	char msg[200];
 };
@@ -856,9 +857,17 @@ image_tiff_error(TIFF *tif, void *user, const char *module, const char *fmt,
 
 	(void)tif;
 	(void)module;
-	/* The first message is the specific one. */
-	if (!st->errors++)
+	/* The first message is the specific one.  libtiff starts some with
+	 * the file's name, which the gsc_err message gives already. */
+	if (!st->errors++) {
+		size_t k = strlen(st->path);
+
 		vsnprintf(st->msg, sizeof st->msg, fmt, ap);
+		if (!strncmp(st->msg, st->path, k) && st->msg[k] == ':' &&
+		    st->msg[k + 1] == ' ')
+			memmove(st->msg, st->msg + k + 2,
+				strlen(st->msg + k + 2) + 1);
+	}
 	return 1; /* handled: libtiff's global handlers stay silent */
 }
 
@@ -891,6 +900,7 @@ image_load_tiff(FILE *f, const char *path, size_t max_pixels,
 
 	memset(&st, 0, sizeof st);
 	st.f = f;
+	st.path = path;
 	if (!(opts = TIFFOpenOptionsAlloc()))
 		return gsc_err_set(err, GSC_ENOMEM, "%s: out of memory", path);
 	TIFFOpenOptionsSetErrorHandlerExtR(opts, image_tiff_error, &st);

@@ -317,6 +317,19 @@ truncate_copy(const char *src, const char *dst, size_t num, size_t den)
 	write_bytes(dst, buf, n * num / den);
 }
 
+/* Copies src to dst without its last drop bytes. */
+static void
+truncate_by(const char *src, const char *dst, size_t drop)
+{
+	FILE *f = fopen(src, "rb");
+	require(f);
+	unsigned char buf[1 << 16];
+	size_t n = fread(buf, 1, sizeof buf, f);
+	require(n > drop && n < sizeof buf);
+	fclose(f);
+	write_bytes(dst, buf, n - drop);
+}
+
 /* JPEG through libjpeg.  Gray, colour (YCbCr), progressive, and CMYK with
  * Adobe's inverted inks (also as YCCK). */
 enum jpeg_kind { JPEG_GRAY, JPEG_COLOR, JPEG_PROGRESSIVE, JPEG_CMYK, JPEG_YCCK };
@@ -506,6 +519,41 @@ write_tiff(const char *path, size_t w, size_t h, const unsigned char *gray,
 		tiff_page(t, w, h, gray, kind);
 	}
 	TIFFClose(t);
+}
+
+/* A TIFF written byte by byte with its directory before the pixels (libtiff
+ * writes it after them), so that a cut falls in the pixel data: 8-bit gray,
+ * uncompressed, one strip. */
+static void put16(unsigned char *p, unsigned v);
+static void put32(unsigned char *p, uint32_t v);
+
+static void
+write_tiff_ifd_first(const char *path, size_t w, size_t h,
+		     const unsigned char *gray)
+{
+	static const uint16_t tags[9][2] = {
+		{256, 4}, {257, 4}, {258, 3}, {259, 3}, {262, 3},
+		{273, 4}, {277, 3}, {278, 4}, {279, 4}};
+	size_t off = 8 + 2 + 9 * 12 + 4;
+	uint32_t vals[9] = {(uint32_t)w, (uint32_t)h, 8, 1, 1, (uint32_t)off, 1,
+			    (uint32_t)h, (uint32_t)(w * h)};
+	unsigned char *b = calloc(off + w * h, 1);
+	require(b);
+	memcpy(b, "II*\0\x08\0\0\0", 8);
+	put16(b + 8, 9);
+	for (size_t i = 0; i < 9; i++) {
+		unsigned char *e = b + 10 + 12 * i;
+		put16(e, tags[i][0]);
+		put16(e + 2, tags[i][1]);
+		put32(e + 4, 1);
+		if (tags[i][1] == 3)
+			put16(e + 8, (unsigned)vals[i]);
+		else
+			put32(e + 8, vals[i]);
+	}
+	memcpy(b + off, gray, w * h);
+	write_bytes(path, b, off + w * h);
+	free(b);
 }
 
 /* WebP through libwebp's simple encoding API. */
@@ -740,7 +788,8 @@ test_formats(void)
 {
 	static const struct {
 		const char *name;
-		int type; /* 0 PNG, 1 GIF, 2 netpbm, 3 TIFF, 4 WebP, 5 BMP */
+		int type; /* 0 PNG, 1 GIF, 2 netpbm, 3 TIFF, 4 WebP, 5 BMP,
+			   * 6 TIFF written by hand */
 		int kind;
 		int alpha; /* transparent dark pixels: bright on dark only */
 	} fmts[] = {
@@ -771,6 +820,7 @@ test_formats(void)
 		{"tiled-be.tif", 3, TIFF_TILED_BE, 0},
 		{"botleft.tif", 3, TIFF_BOTLEFT, 0},
 		{"pages.tif", 3, TIFF_MULTIPAGE, 0},
+		{"ifd-first.tif", 6, 0, 0},
 		{"lossless.webp", 4, WEBP_LOSSLESS, 0},
 		{"alpha.webp", 4, WEBP_LOSSLESS_ALPHA, 1},
 		{"rgb24.bmp", 5, BMP_24, 0},
@@ -797,7 +847,8 @@ test_formats(void)
 			case 2: write_pnm(path, SW, SH, gray, fmts[i].kind); break;
 			case 3: write_tiff(path, SW, SH, gray, fmts[i].kind); break;
 			case 4: write_webp(path, SW, SH, gray, fmts[i].kind, 0); break;
-			default: write_bmp(path, SW, SH, gray, fmts[i].kind); break;
+			case 5: write_bmp(path, SW, SH, gray, fmts[i].kind); break;
+			default: write_tiff_ifd_first(path, SW, SH, gray); break;
 			}
 			for (int inv = 0; inv < 2; inv++) {
 				struct gsc_mask *m = NULL;
@@ -835,6 +886,90 @@ test_formats(void)
 	assert_near(c->p[0].x, 19, 0); /* top of the bump */
 	assert_near(c->p[0].y, 7, 0);
 	gsc_contour_free(c);
+}
+
+/* Pixels where m differs from the test shape (all of them if m is not
+ * SW x SH). */
+static size_t
+mask_diff(const struct gsc_mask *m, int inverted)
+{
+	size_t d = 0;
+	if (!m || m->w != SW || m->h != SH)
+		return SW * SH;
+	for (size_t y = 0; y < SH; y++)
+		for (size_t x = 0; x < SW; x++)
+			d += m->px[y * SW + x] != (shape_at(x, y) != inverted);
+	return d;
+}
+
+/* The lossy encodings (JPEG, lossy WebP) of a clean two-level picture: the
+ * mask may differ from the PNG's only by a few pixels along the edges.
+ * Measured at quality 90 and 50 with libjpeg-turbo 2.1.5 and libwebp
+ * 1.2.4: 0 pixels for every variant here (the ringing of a 0/255 step stays
+ * far from 128); 2 are allowed, for other versions of the libraries. */
+static void
+test_lossy(void)
+{
+	static const struct {
+		const char *name;
+		int webp;
+		int kind;
+	} fmts[] = {
+		{"gray.jpg", 0, JPEG_GRAY},
+		{"color.jpg", 0, JPEG_COLOR},
+		{"progressive.jpg", 0, JPEG_PROGRESSIVE},
+		{"cmyk.jpg", 0, JPEG_CMYK},
+		{"ycck.jpg", 0, JPEG_YCCK},
+		{"lossy.webp", 1, WEBP_LOSSY},
+	};
+	static const int quality[] = {90, 50};
+	unsigned char *gray = malloc(SW * SH);
+	require(gray);
+	printf("lossy formats, pixels off the PNG's mask:\n");
+	for (int dob = 0; dob < 2; dob++) {
+		for (size_t i = 0; i < SW * SH; i++)
+			gray[i] = shape_at(i % SW, i / SW) != dob ? 255 : 0;
+		char path[PATH_LEN], name[64];
+		struct gsc_mask *ref = NULL;
+		struct gsc_err err = {""};
+		snprintf(name, sizeof name, "clean-%d.png", dob);
+		tpath(path, name);
+		write_png(path, SW, SH, gray, PNG_GRAY8);
+		assert_eq(gsc_mask_load(path, NULL, &ref, &err), 0);
+		require(ref);
+		for (size_t i = 0; i < sizeof fmts / sizeof fmts[0]; i++)
+			for (size_t q = 0; q < 2; q++) {
+				struct gsc_mask *m = NULL;
+				snprintf(name, sizeof name, "q%d-%s-%s", quality[q],
+					 dob ? "dob" : "bod", fmts[i].name);
+				tpath(path, name);
+				if (fmts[i].webp)
+					write_webp(path, SW, SH, gray, fmts[i].kind,
+						   (float)quality[q]);
+				else
+					write_jpeg(path, SW, SH, gray, fmts[i].kind,
+						   quality[q]);
+				quiet_begin();
+				int rc = gsc_mask_load(path, NULL, &m, &err);
+				long noise = quiet_end();
+				assert_eq(rc, 0);
+				assert_eq(noise, 0);
+				if (rc)
+					fprintf(stderr, "  %s\n", err.msg);
+				size_t d = SW * SH;
+				if (m && m->w == ref->w && m->h == ref->h) {
+					d = 0;
+					for (size_t k = 0; k < SW * SH; k++)
+						d += m->px[k] != ref->px[k];
+				}
+				check(mask_diff(ref, 0) == 0);
+				check(d <= 2);
+				printf("  %-26s %zu\n", name, d);
+				gsc_mask_free(m);
+			}
+		gsc_mask_free(ref);
+	}
+	free(gray);
 }
 
 static void
@@ -1187,6 +1322,81 @@ test_errors(void)
 	tpath(path, "junk.pbm");
 	write_bytes(path, "P1\n3 2\n0 1 0\n1 x 1\n", 19);
 	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PBM: ");
+	/* Every new format cut short: at an eighth, half, seven eighths and
+	 * one byte before its end. */
+	static const struct {
+		const char *src, *want;
+	} cut[] = {
+		{"q90-bod-gray.jpg", "damaged JPEG: "},
+		{"q90-bod-progressive.jpg", "damaged JPEG: "},
+		{"q90-bod-cmyk.jpg", "damaged JPEG: "},
+		{"bod-gray8.tif", "damaged TIFF: "},
+		{"bod-tiled-be.tif", "damaged TIFF: "},
+		{"bod-ifd-first.tif", "damaged TIFF: "},
+		{"bod-lossless.webp", "damaged WebP: "},
+		{"q90-bod-lossy.webp", "damaged WebP: "},
+		{"bod-rgb24.bmp", "damaged BMP: "},
+		{"bod-pal8-topdown.bmp", "damaged BMP: "},
+		{"bod-alpha32.bmp", "damaged BMP: "},
+	};
+	for (size_t i = 0; i < sizeof cut / sizeof cut[0]; i++) {
+		static const size_t num[] = {1, 4, 7};
+		const char *ext = strrchr(cut[i].src, '.');
+		char name[64];
+		tpath(src, cut[i].src);
+		for (size_t k = 0; k < 4; k++) {
+			snprintf(name, sizeof name, "cut%zu-%zu%s", i, k, ext);
+			tpath(path, name);
+			if (k < 3)
+				truncate_copy(src, path, num[k], 8);
+			else
+				truncate_by(src, path, 1);
+			expect_fail(path, 0, 0, GSC_EFORMAT, cut[i].want);
+		}
+	}
+	/* A multi-page TIFF cut in its second page: the first is whole, and
+	 * read. */
+	{
+		struct gsc_mask *m = NULL;
+		struct gsc_err e2 = {""};
+		tpath(src, "bod-pages.tif");
+		tpath(path, "pages-cut.tif");
+		truncate_by(src, path, 100);
+		assert_eq(gsc_mask_load(path, NULL, &m, &e2), 0);
+		check(mask_matches(m, 0));
+		gsc_mask_free(m);
+	}
+	tpath(path, "soi.jpg");
+	write_bytes(path, "\xff\xd8\xff", 3);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged JPEG: ");
+	tpath(path, "header.tif");
+	write_bytes(path, "II*\0\x08\0\0\0", 8);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "TIFF: ");
+	tpath(path, "riff.webp");
+	write_bytes(path, "RIFF\x04\0\0\0WEBP", 12);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged WebP: ");
+	tpath(path, "bm.bmp");
+	write_bytes(path, "BM", 2);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged BMP: truncated header");
+	/* An OS/2 2.x header (64 bytes) stb_image does not know; refused
+	 * before stb_image sees it (it would try its other formats). */
+	{
+		unsigned char b[80] = {'B', 'M'};
+		put32(b + 14, 64);
+		tpath(path, "os2.bmp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_EFORMAT, "unsupported BMP: header of 64 bytes");
+	}
+	/* An animated WebP: refused (not its first frame). */
+	{
+		unsigned char b[30] = "RIFF\x16\0\0\0WEBPVP8X\x0a\0\0\0\x02";
+		put16(b + 24, SW - 1);
+		put16(b + 27, SH - 1);
+		tpath(path, "anim.webp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_EFORMAT, "animated WebP is not supported");
+	}
+
 	tpath(path, "huge.pgm");
 	write_bytes(path, "P5\n40000 10\n255\n", 16);
 	expect_fail(path, 0, 0, GSC_ERANGE, "at most 32768 pixels a side");
@@ -1246,6 +1456,89 @@ test_limits(void)
 	lo.max_pixels = SW * SH;
 	assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
 	gsc_mask_free(m);
+	/* Each new decoder checks the limit, from the header. */
+	{
+		static const char *const small[] = {
+			"q90-bod-gray.jpg", "q90-bod-cmyk.jpg", "bod-gray8.tif",
+			"bod-pages.tif", "bod-lossless.webp", "bod-rgb24.bmp",
+			"bod-pal8-topdown.bmp",
+		};
+		for (size_t i = 0; i < sizeof small / sizeof small[0]; i++) {
+			tpath(path, small[i]);
+			lo.max_pixels = SW * SH - 1;
+			m = NULL;
+			assert_eq(gsc_mask_load(path, &lo, &m, &err), GSC_ERANGE);
+			check(strstr(err.msg, "40x30 = 1200 pixels, over the limit of 1199") != NULL);
+			check(m == NULL);
+			lo.max_pixels = SW * SH;
+			assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
+			gsc_mask_free(m);
+		}
+	}
+	/* Tiny files that declare huge images: refused from the header. */
+	{
+		/* A JPEG whose frame header says 30000 x 30000. */
+		unsigned char b[1 << 16];
+		tpath(path, "q90-bod-gray.jpg");
+		FILE *f = fopen(path, "rb");
+		require(f);
+		size_t n = fread(b, 1, sizeof b, f), k;
+		fclose(f);
+		for (k = 2; k + 9 < n && !(b[k] == 0xff && b[k + 1] == 0xc0); k++)
+			;
+		require(k + 9 < n);
+		b[k + 5] = b[k + 7] = 30000 >> 8;
+		b[k + 6] = b[k + 8] = 30000 & 0xff;
+		tpath(path, "huge.jpg");
+		write_bytes(path, b, n);
+		expect_fail(path, 0, 0, GSC_ERANGE, "JPEG image too large (30000x30000 = 900000000 pixels");
+	}
+	{
+		/* A TIFF directory of 30000 x 30000 8-bit gray in one strip of
+		 * 900 MB, in a 122-byte file. */
+		static const uint16_t tags[9][2] = {
+			{256, 4}, {257, 4}, {258, 3}, {259, 3}, {262, 3},
+			{273, 4}, {277, 3}, {278, 4}, {279, 4}};
+		static const uint32_t vals[9] = {30000, 30000, 8, 1, 1, 8, 1,
+						 30000, 900000000};
+		unsigned char b[8 + 2 + 9 * 12 + 4] = {'I', 'I', 42, 0, 8};
+		put16(b + 8, 9);
+		for (size_t i = 0; i < 9; i++) {
+			unsigned char *e = b + 10 + 12 * i;
+			put16(e, tags[i][0]);
+			put16(e + 2, tags[i][1]);
+			put32(e + 4, 1);
+			if (tags[i][1] == 3)
+				put16(e + 8, (unsigned)vals[i]);
+			else
+				put32(e + 8, vals[i]);
+		}
+		tpath(path, "huge.tif");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_ERANGE, "TIFF image too large (30000x30000 = 900000000 pixels");
+	}
+	{
+		/* A WebP extended header of a 16384 x 16384 canvas. */
+		unsigned char b[30] = "RIFF\x16\0\0\0WEBPVP8X\x0a\0\0\0\0";
+		put16(b + 24, 16383);
+		put16(b + 27, 16383);
+		tpath(path, "huge.webp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_ERANGE, "WebP image too large (16384x16384 = 268435456 pixels");
+	}
+	{
+		/* A BMP header of 30000 x 30000 at 24 bits, and no pixels. */
+		unsigned char b[54] = {'B', 'M'};
+		put32(b + 10, 54);
+		put32(b + 14, 40);
+		put32(b + 18, 30000);
+		put32(b + 22, 30000);
+		put16(b + 26, 1);
+		put16(b + 28, 24);
+		tpath(path, "huge.bmp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_ERANGE, "BMP image too large (30000x30000 = 900000000 pixels");
+	}
 	/* Beyond GSC_MAX_SIDE whatever the limit. */
 	lo.max_pixels = SIZE_MAX;
 	tpath(path, "wide.pgm");
@@ -1507,6 +1800,7 @@ main(int argc, char **argv)
 	tpath(noise_path, "stderr.txt");
 
 	test_formats();
+	test_lossy();
 	test_rectangles();
 	test_hole();
 	test_components();
