@@ -972,6 +972,90 @@ test_lossy(void)
 	free(gray);
 }
 
+/* Otsu's threshold on synthetic gray scans, where the fixed 128 puts shape
+ * and background on the same side: a dark scan (shape 50 on 110) and a
+ * faint one (shape 150 on 215), each with uniform noise of +-15. */
+static void
+test_otsu(void)
+{
+	static const struct {
+		const char *name;
+		int shape, bg;
+	} scans[] = {
+		{"scan-dark.pgm", 50, 110},
+		{"scan-faint.pgm", 150, 215},
+		{"scan-90-160.pgm", 90, 160}, /* 128 works here too */
+	};
+	unsigned char *gray = malloc(SW * SH);
+	uint64_t r = 12345;
+	require(gray);
+	for (size_t k = 0; k < sizeof scans / sizeof scans[0]; k++) {
+		char path[PATH_LEN];
+		for (size_t i = 0; i < SW * SH; i++) {
+			r = r * 6364136223846793005u + 1442695040888963407u;
+			int noise = (int)((r >> 33) % 31) - 15;
+			int v = (shape_at(i % SW, i / SW) ? scans[k].shape
+							 : scans[k].bg) + noise;
+			gray[i] = (unsigned char)v;
+		}
+		tpath(path, scans[k].name);
+		write_pnm(path, SW, SH, gray, PNM_P5);
+		struct gsc_load_opts lo;
+		struct gsc_mask *m = NULL;
+		struct gsc_err err = {""};
+		gsc_load_opts_init(&lo);
+		assert_eq(lo.binarise, GSC_BINARISE_BORDER);
+		int rc = gsc_mask_load(path, &lo, &m, &err);
+		if (k < 2) {
+			/* Everything on one side of 128: no shape. */
+			assert_eq(rc, GSC_EEMPTY);
+		} else {
+			assert_eq(rc, 0);
+			check(mask_matches(m, 0));
+		}
+		gsc_mask_free(m);
+		m = NULL;
+		lo.binarise = GSC_BINARISE_OTSU;
+		for (int inv = 0; inv < 2; inv++) {
+			lo.invert = inv;
+			assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
+			check(mask_matches(m, inv));
+			gsc_mask_free(m);
+			m = NULL;
+		}
+	}
+	/* On the fixtures of test_formats (levels 0..119 and 200..255) Otsu
+	 * and 128 agree; and a uniform image is still empty. */
+	static const char *const same[] = {"bod-gray8.png", "dob-gray8.png",
+					   "dob-p5.pgm", "bod-gray8.tif"};
+	for (size_t k = 0; k < sizeof same / sizeof same[0]; k++) {
+		char path[PATH_LEN];
+		struct gsc_load_opts lo;
+		struct gsc_mask *m = NULL;
+		struct gsc_err err = {""};
+		tpath(path, same[k]);
+		gsc_load_opts_init(&lo);
+		lo.binarise = GSC_BINARISE_OTSU;
+		assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
+		check(mask_matches(m, 0));
+		gsc_mask_free(m);
+	}
+	{
+		char path[PATH_LEN];
+		struct gsc_load_opts lo;
+		struct gsc_mask *m = NULL;
+		struct gsc_err err = {""};
+		memset(gray, 77, SW * SH);
+		tpath(path, "uniform.pgm");
+		write_pnm(path, SW, SH, gray, PNM_P5);
+		gsc_load_opts_init(&lo);
+		lo.binarise = GSC_BINARISE_OTSU;
+		assert_eq(gsc_mask_load(path, &lo, &m, &err), GSC_EEMPTY);
+		check(m == NULL);
+	}
+	free(gray);
+}
+
 static void
 test_rectangles(void)
 {
@@ -1736,6 +1820,7 @@ test_kimia(void)
 	FILE *f = fopen(path, "r");
 	require(f);
 	size_t count = 0, nmin = SIZE_MAX, nmax = 0;
+	size_t otsu_images = 0, otsu_pixels = 0;
 	int header = 1;
 	while (fgets(line, sizeof line, f)) {
 		if (header) {
@@ -1754,6 +1839,22 @@ test_kimia(void)
 			fprintf(stderr, "  %s\n", err.msg);
 			continue;
 		}
+		/* Otsu against the border rule on the Kimia set. */
+		{
+			struct gsc_mask *mb = NULL, *mo = NULL;
+			struct gsc_load_opts lo;
+			gsc_load_opts_init(&lo);
+			require(gsc_mask_load(path, &lo, &mb, &err) == 0);
+			lo.binarise = GSC_BINARISE_OTSU;
+			assert_eq(gsc_mask_load(path, &lo, &mo, &err), 0);
+			size_t d = 0;
+			for (size_t k = 0; mo && k < mb->w * mb->h; k++)
+				d += mb->px[k] != mo->px[k];
+			otsu_images += d > 0;
+			otsu_pixels += d;
+			gsc_mask_free(mb);
+			gsc_mask_free(mo);
+		}
 		check(c->n >= 100);
 		check(area(c) < 0);
 		check(chain_ok(c));
@@ -1769,6 +1870,8 @@ test_kimia(void)
 	check(count > 0);
 	printf("kimia99: %zu shapes, %zu..%zu contour points\n", count, nmin,
 	       nmax);
+	printf("kimia99: Otsu's masks differ from the border rule's in %zu "
+	       "images, %zu pixels\n", otsu_images, otsu_pixels);
 }
 
 static void
@@ -1801,6 +1904,7 @@ main(int argc, char **argv)
 
 	test_formats();
 	test_lossy();
+	test_otsu();
 	test_rectangles();
 	test_hole();
 	test_components();
