@@ -1,34 +1,76 @@
-/* image.c: loads PNG, GIF and netpbm images through their own libraries and
- * binarises them into a gsc_mask, taking the background from the image
- * border.  Every decoder only produces 8-bit gray; the binarisation is shared.
+/* image.c: loads PNG, GIF, JPEG, TIFF, BMP, WebP and netpbm images through
+ * maintained decoding libraries and binarises them into a gsc_mask, taking
+ * the background from the image border.  Every decoder only produces 8-bit
+ * gray; the binarisation is shared.
+ *
+ * Formats and libraries.  The format is recognised by its magic bytes,
+ * never by the file's name: PNG (libpng), GIF (giflib), JPEG
+ * (libjpeg-turbo), TIFF and BigTIFF (libtiff >= 4.5), WebP (libwebp), BMP
+ * (stb_image, from libstb), PBM/PGM/PPM (libnetpbm).  BMP has no
+ * standalone library in Debian: libstb (stb_image 2.27 built as a shared
+ * library, so it gets the distribution's security updates) is the
+ * maintained decoder at hand, preferred to a hand-written one.  libstb's
+ * loader tries each format it carries in turn, so a file is handed to it
+ * only after the checks of stb_image's own BMP test ("BM" and a DIB header
+ * of 12, 40, 56, 108 or 124 bytes): it then decodes as a BMP or not at all,
+ * never as one of stb_image's other formats.
  *
  * Decoding.  Each decoder turns the file into gray levels 0 (black) ..255
- * (white); anything transparent (PNG alpha < 128, the GIF transparent colour
- * index) becomes 0.  Colour is reduced with the Rec. 601 luma weights
- * (libpng's default for PNG, the same weights by hand for GIF and PPM).  A GIF
- * is rendered as its first frame on the logical screen, the area outside the
- * frame painted with the screen background colour.  Only the first image of a
- * GIF is decoded (record by record, so that its size is checked before giflib
- * allocates anything).
+ * (white); anything transparent (alpha < 128 in PNG, TIFF, WebP and 32-bit
+ * BMP; the GIF transparent colour index) becomes 0.  Colour is reduced with
+ * the Rec. 601 luma weights (libpng's default for PNG, libjpeg's Y for
+ * YCbCr JPEG, the same weights by hand for the others).  16-bit samples
+ * are reduced to 8 by the libraries, palettes expanded.  A CMYK or YCCK
+ * JPEG (which libjpeg gives only as CMYK) is turned into RGB as
+ * (1 - C)(1 - K) etc., its inks inverted when it carries Adobe's APP14
+ * marker, as Adobe writes them.  A TIFF goes through libtiff's RGBA
+ * interface (every photometric it knows: gray, palette, RGB, CMYK, YCbCr,
+ * L*a*b*; strips or tiles; any orientation); only its first page is read.
+ * An animated WebP is refused with a message asking for a still image:
+ * libwebp's decoder does not read animations (libwebpdemux's
+ * WebPAnimDecoder would, compositing frames on a whole RGBA canvas).
+ * A GIF is rendered as its first frame on the logical screen, the area
+ * outside the frame painted with the screen background colour.  Only the
+ * first image of a GIF is decoded (record by record, so that its size is
+ * checked before giflib allocates anything).
  *
- * Binarisation.  A pixel is bright when its gray level is >= 128.  The
- * background is whichever of bright/dark is the majority among the border
- * pixels (each counted once; a tie makes dark the background), the shape is
- * everything else, and invert swaps the two.  This accepts both white-on-black
- * silhouettes and black-on-white drawings (the Kimia sets) without a flag.
+ * Binarisation.  A pixel is bright when its gray level is >= 128, or
+ * (GSC_BINARISE_OTSU) above Otsu's threshold, the level that best splits
+ * the image's histogram in two, for gray scans where 128 cuts through
+ * both shape and background.  The background is whichever of bright/dark
+ * is the majority among the border pixels (each counted once; a tie makes
+ * dark the background), the shape is everything else, and invert swaps
+ * the two.  This accepts both white-on-black silhouettes and black-on-white
+ * drawings (the Kimia sets) without a flag.  On Kimia-99 and Kimia-216
+ * (two-level images) both thresholds give the same masks to the pixel;
+ * the default stays 128.
  *
- * Library quirks handled here: libpng and libnetpbm report errors by longjmp
- * (libnetpbm calls exit() unless given a jmp_buf) and print to stderr unless
- * given handlers; both are silenced and their message is carried into the
- * gsc_err.  libnetpbm keeps its handlers in globals, so its use is serialised
- * by a mutex.
+ * Library quirks handled here: libpng, libjpeg and libnetpbm report errors
+ * by longjmp (libnetpbm calls exit() unless given a jmp_buf) and print to
+ * stderr unless given handlers; all are silenced and their message is
+ * carried into the gsc_err.  libjpeg goes on past a truncated or corrupt
+ * stream with invented pixels, warning only: those warnings are errors
+ * here, and a progressive JPEG of more than 500 scans is refused (the
+ * limit of libjpeg-turbo's own tools).  libtiff gets per-file error and
+ * warning handlers (libtiff 4.5's TIFFOpenOptions), never its global
+ * ones.  stb_image reads zeros past the end of a file: a read that finds
+ * nothing is taken as truncation.  libnetpbm keeps its handlers in
+ * globals, so its use is serialised by a mutex.
  *
  * Bounds.  The size in the header is checked against the caller's pixel
  * limit before any pixel buffer exists (a 39-byte GIF can declare a
- * 16384 x 13056 screen).  Memory is one gray byte a pixel, binarised in
- * place into the mask; PNG rows with alpha go through a one-row buffer
- * unless the file is interlaced (then libpng needs the whole image, two
- * bytes a pixel). */
+ * 16384 x 13056 screen; a 54-byte BMP 30000 x 30000).  Memory is one gray
+ * byte a pixel, binarised in place into the mask; PNG rows with alpha go
+ * through a one-row buffer unless the file is interlaced (then libpng
+ * needs the whole image, two bytes a pixel), baseline JPEG rows go
+ * straight into the gray image.  The others need more while decoding: a
+ * progressive JPEG libjpeg's coefficients (about 2 bytes a pixel a
+ * component, capped at 8 bytes a pixel through max_memory_to_use), TIFF and
+ * WebP an RGBA image (4 bytes a pixel, made gray in place), BMP stb_image's
+ * RGBA plus the gray image (5), WebP the file too.  libtiff's single
+ * allocations are capped at 16 bytes a pixel of the limit, so that a
+ * header claiming thousands of samples a pixel fails rather than
+ * allocating. */
 #include <assert.h>
 #include <errno.h>
 #include <limits.h>
