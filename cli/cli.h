@@ -16,7 +16,7 @@ enum { CLI_OK = 0, CLI_FAIL = 1, CLI_USAGE = 2 };
 #define CLI_MAX_TOP ((size_t)100000)
 #define CLI_MAX_CANDIDATES ((size_t)1000000)
 
-/* Loads the contour named by spec: an image (PNG, GIF, PGM, PBM), a text
+/* Loads the contour named by spec: an image (gsc_mask_load's formats), a text
  * contour (.txt, .xy) or "gen:NAME[,rot=DEG][,scale=S][,noise=PX]
  * [,seed=N][,size=WxH]", a generated shape rendered and traced like an
  * image (its canvas within lo's pixel limit).  lo: NULL for the defaults.

@@ -96,6 +96,20 @@ expect_error 1 "$T/dir.png" "$M" "$T/dir.png" "$T/L.png"
 expect_error 1 "empty" "$M" "$T/black.pgm" "$T/L.png"
 # Inverted, the same image is all foreground.
 expect_error 1 "all foreground" "$M" --invert "$T/black.pgm" "$T/black.pgm"
+# A dark gray scan (a square at 40 on 100): all dark at 128, found by Otsu.
+awk 'BEGIN { printf "P5\n24 24\n255\n"; for (y = 0; y < 24; y++) for (x = 0; x < 24; x++)
+	printf "%c", (x >= 6 && x < 18 && y >= 6 && y < 18) ? 40 : 100 }' >"$T/scan.pgm"
+expect_error 1 "$T/scan.pgm: empty mask" "$M" "$T/scan.pgm" "$T/scan.pgm"
+expect_exit 0 "$M" --binarise otsu "$T/scan.pgm" "$T/scan.pgm"
+if [ "$(cat "$T/out")" = "0" ]; then ok; else bad "otsu self cost $(cat "$T/out"), expected 0"; fi
+expect_error 2 "--binarise 'mean': expected border or otsu" "$M" --binarise mean gen:L gen:L
+expect_exit 0 "$M" --help
+has "--binarise border|otsu" "$T/out"
+# The formats of the fuzz seeds, through the command (the same 16 x 12 shape).
+C="$S/tests/fuzz/corpus/image"
+for f in gray.jpg cmyk-progressive.jpg lzw.tif tiled-be.tif alpha-lossless.webp mono.bmp; do
+	expect_exit 0 "$M" "$C/$f" "$C/gray.jpg"
+done
 # A shape of one pixel is too small to sample.
 { printf 'P5\n5 5\n255\n'; head -c 12 /dev/zero; printf '\377'; head -c 12 /dev/zero; } >"$T/dot.pgm"
 expect_error 1 "dot.pgm" "$M" "$T/dot.pgm" "$T/L.png"

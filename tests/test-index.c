@@ -500,6 +500,51 @@ put_u32(unsigned char *p, uint32_t v)
 /* Descriptor BLOB version 2 (blob.c): gsc+sc rows with both shape
  * contexts (120 floats) say their split; every other layout stays
  * version 1, byte for byte. */
+/* The folder walk takes every image extension in any case, and nothing
+ * else; the content is not looked at until ingest. */
+static void
+test_ingest_ext(void)
+{
+	static const char *const take[] = {
+		"a.png", "b.GIF", "c.jpg", "d.JPEG", "e.Jpg", "f.tif", "g.TIFF",
+		"h.bmp", "i.WebP", "j.pgm", "k.PBM", "l.ppm", "m.pnm",
+	};
+	static const char *const skip[] = {
+		"n.txt", "o.jpgx", "p.webp.txt", "q.tiffany", ".jpg", "rbmp",
+	};
+	char dir[4096], buf[4200];
+	snprintf(dir, sizeof dir, "%.1800s/exts", tmp_dir);
+	require(mkdir(dir, 0700) == 0);
+	for (size_t i = 0; i < sizeof take / sizeof take[0]; i++) {
+		snprintf(buf, sizeof buf, "%s/%s", dir, take[i]);
+		file_write(buf, "x", 1);
+	}
+	for (size_t i = 0; i < sizeof skip / sizeof skip[0]; i++) {
+		snprintf(buf, sizeof buf, "%s/%s", dir, skip[i]);
+		file_write(buf, "x", 1);
+	}
+	struct ingest_seen seen = {0};
+	struct gsc_ingest_opts io = {.jobs = 1, .warn = ingest_warned, .ctx = &seen};
+	gsc_load_opts_init(&io.load);
+	struct gsc_ingest *in = NULL;
+	struct gsc_err e;
+	char *paths[1] = {dir};
+	require(gsc_ingest_plan(paths, 1, &io, &in, &e) == 0);
+	assert_eq(gsc_ingest_count(in), sizeof take / sizeof take[0]);
+	assert_eq(gsc_ingest_skipped(in), 0);
+	assert_eq(seen.warnings, 0);
+	gsc_ingest_free(in);
+	for (size_t i = 0; i < sizeof take / sizeof take[0]; i++) {
+		snprintf(buf, sizeof buf, "%s/%s", dir, take[i]);
+		unlink(buf);
+	}
+	for (size_t i = 0; i < sizeof skip / sizeof skip[0]; i++) {
+		snprintf(buf, sizeof buf, "%s/%s", dir, skip[i]);
+		unlink(buf);
+	}
+	check(rmdir(dir) == 0);
+}
+
 static void
 test_blob_v2(void)
 {
@@ -2925,6 +2970,7 @@ main(int argc, char **argv)
 	test_snapshot();
 	test_readonly();
 	test_ingest();
+	test_ingest_ext();
 
 	for (size_t i = 0; i < n_shapes; i++) {
 		gsc_contour_free(shapes[i].c);

@@ -1,5 +1,6 @@
-/* fuzz-image: libFuzzer harness for the image loaders (PNG, GIF, PBM, PGM,
- * PPM) and the tracer behind them: any bytes, decoded from memory through
+/* fuzz-image: libFuzzer harness for the image loaders (PNG, GIF, JPEG,
+ * TIFF, WebP, BMP, PBM, PGM, PPM), both binarisations and the tracer
+ * behind them: any bytes, decoded from memory through
  * fmemopen, under a small pixel limit so that each input runs fast.
  * Whatever the bytes, the loader returns a mask or an error with a
  * message; a mask traces to a contour or an error. */
@@ -27,6 +28,7 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 	gsc_load_opts_init(&lo);
 	lo.max_pixels = 1 << 18;
 	lo.invert = data[size - 1] & 1;
+	lo.binarise = data[size - 1] & 2 ? GSC_BINARISE_OTSU : GSC_BINARISE_BORDER;
 	err.msg[0] = 0;
 	int rc = image_load_stream(f, "fuzz", &lo, &m, &err);
 	fclose(f);
