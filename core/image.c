@@ -25,7 +25,8 @@
  * (1 - C)(1 - K) etc., its inks inverted when it carries Adobe's APP14
  * marker, as Adobe writes them.  A TIFF goes through libtiff's RGBA
  * interface (every photometric it knows: gray, palette, RGB, CMYK, YCbCr,
- * L*a*b*; strips or tiles; any orientation); only its first page is read.
+ * L*a*b*; strips or tiles; any orientation), a band of rows at a time;
+ * only its first page is read.
  * An animated WebP is refused with a message asking for a still image:
  * libwebp's decoder does not read animations (libwebpdemux's
  * WebPAnimDecoder would, compositing frames on a whole RGBA canvas).
@@ -65,9 +66,10 @@
  * needs the whole image, two bytes a pixel), baseline JPEG rows go
  * straight into the gray image.  The others need more while decoding: a
  * progressive JPEG libjpeg's coefficients (about 2 bytes a pixel a
- * component, capped at 8 bytes a pixel through max_memory_to_use), TIFF and
- * WebP an RGBA image (4 bytes a pixel, made gray in place), BMP stb_image's
- * RGBA plus the gray image (5), WebP the file too.  libtiff's single
+ * component, capped at 8 bytes a pixel through max_memory_to_use), TIFF an
+ * RGBA band of at least 64 rows (whole strips or rows of tiles) beside the
+ * gray image, WebP an RGBA image (4 bytes a pixel, made gray in place) and
+ * the file, BMP stb_image's RGBA plus the gray image (5).  libtiff's single
  * allocations are capped at 16 bytes a pixel of the limit, so that a
  * header claiming thousands of samples a pixel fails rather than
  * allocating. */
@@ -935,10 +937,11 @@ image_load_tiff(FILE *f, const char *path, size_t max_pixels,
 	TIFF *tif = NULL;
 	TIFFRGBAImage img;
 	int have_img = 0, rc = 0;
-	uint32_t tw = 0, th = 0;
+	uint32_t tw = 0, th = 0, band = 0, r0, rows;
 	uint32_t *raster = NULL;
 	char emsg[1024] = "";
 	size_t w, h, i, n;
+	int flip;
 
 	memset(&st, 0, sizeof st);
 	st.f = f;
@@ -990,38 +993,55 @@ image_load_tiff(FILE *f, const char *path, size_t max_pixels,
 				 "%s: damaged TIFF: inconsistent size", path);
 		goto out;
 	}
-	n = w * h;
-	if (n > SIZE_MAX / 4 || !(raster = malloc(n * 4))) {
+	/* Decoded a band of rows at a time (whole strips or rows of tiles,
+	 * at least 64 rows), so that the RGBA buffer is a band, not the
+	 * image.  libtiff flips a bottom-up file (orientations 3, 4, 7 and
+	 * 8; the others are upright) within the band it is asked for, so a
+	 * band of file rows r0.. lands at picture row h - r0 - rows. */
+	if (TIFFIsTiled(tif)) {
+		if (!TIFFGetField(tif, TIFFTAG_TILELENGTH, &band))
+			band = th;
+	} else if (!TIFFGetFieldDefaulted(tif, TIFFTAG_ROWSPERSTRIP, &band)) {
+		band = th;
+	}
+	if (band == 0 || band > th)
+		band = th;
+	if (band < 64)
+		band *= (64 + band - 1) / band;
+	if (band > th)
+		band = th;
+	flip = img.orientation == ORIENTATION_BOTRIGHT ||
+	       img.orientation == ORIENTATION_BOTLEFT ||
+	       img.orientation == ORIENTATION_RIGHTBOT ||
+	       img.orientation == ORIENTATION_LEFTBOT;
+	rc = image_alloc_gray(out, w, h, path, err);
+	if (rc)
+		goto out;
+	if (w > SIZE_MAX / 4 / band || !(raster = malloc(w * band * 4))) {
 		rc = gsc_err_set(err, GSC_ENOMEM,
 				 "%s: out of memory for a %zux%zu image", path,
 				 w, h);
 		goto out;
 	}
-	/* stop_on_error = 1: a strip that cannot be read fails the image. */
-	if (!TIFFRGBAImageGet(&img, raster, tw, th) || st.errors)
-		goto damaged;
+	for (r0 = 0; r0 < th; r0 += rows) {
+		unsigned char *dst;
 
-	/* RGBA to gray in place, byte i from word i >= i; then the buffer is
-	 * the gray image. */
-	for (i = 0; i < n; i++) {
-		uint32_t p = raster[i];
+		rows = th - r0 < band ? th - r0 : band;
+		img.row_offset = (int)r0;
+		/* stop_on_error = 1: a strip that cannot be read fails the
+		 * image. */
+		if (!TIFFRGBAImageGet(&img, raster, tw, rows) || st.errors)
+			goto damaged;
+		dst = out->px + (size_t)(flip ? th - r0 - rows : r0) * w;
+		n = (size_t)rows * w;
+		for (i = 0; i < n; i++) {
+			uint32_t p = raster[i];
 
-		((unsigned char *)raster)[i] =
-			TIFFGetA(p) < 128 ? 0
-					  : image_luma(TIFFGetR(p), TIFFGetG(p),
-						       TIFFGetB(p), 255);
-	}
-	out->px = (unsigned char *)raster;
-	out->w = w;
-	out->h = h;
-	raster = NULL;
-	/* Give back the three quarters no longer used (a failure to shrink
-	 * leaves the larger buffer, still valid). */
-	{
-		unsigned char *px = realloc(out->px, n);
-
-		if (px)
-			out->px = px;
+			dst[i] = TIFFGetA(p) < 128
+					 ? 0
+					 : image_luma(TIFFGetR(p), TIFFGetG(p),
+						      TIFFGetB(p), 255);
+		}
 	}
 	goto out;
 

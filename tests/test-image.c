@@ -1056,6 +1056,88 @@ test_otsu(void)
 	free(gray);
 }
 
+/* TIFF decodes in bands of at least 64 rows: a picture of 200 rows in
+ * strips of 1, 7 and 8 rows and in 16 x 16 tiles, upright and bottom up,
+ * gives the PNG's mask of the same picture to the pixel. */
+static void
+write_tiff_banded(const char *path, size_t w, size_t h,
+		  const unsigned char *gray, uint32_t rps, int tiled, int botleft)
+{
+	TIFF *t = TIFFOpen(path, "w");
+	require(t);
+	TIFFSetField(t, TIFFTAG_IMAGEWIDTH, (uint32_t)w);
+	TIFFSetField(t, TIFFTAG_IMAGELENGTH, (uint32_t)h);
+	TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
+	TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 8);
+	TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+	TIFFSetField(t, TIFFTAG_COMPRESSION, COMPRESSION_LZW);
+	if (botleft)
+		TIFFSetField(t, TIFFTAG_ORIENTATION, ORIENTATION_BOTLEFT);
+	unsigned char *rows = malloc(w * h);
+	require(rows);
+	for (size_t y = 0; y < h; y++)
+		memcpy(rows + y * w, gray + (botleft ? h - 1 - y : y) * w, w);
+	if (tiled) {
+		TIFFSetField(t, TIFFTAG_TILEWIDTH, 16);
+		TIFFSetField(t, TIFFTAG_TILELENGTH, 16);
+		unsigned char tile[256];
+		for (uint32_t ty = 0; ty < h; ty += 16)
+			for (uint32_t tx = 0; tx < w; tx += 16) {
+				memset(tile, 0, sizeof tile);
+				for (uint32_t y = 0; y < 16 && ty + y < h; y++)
+					for (uint32_t x = 0; x < 16 && tx + x < w; x++)
+						tile[y * 16 + x] = rows[(ty + y) * w + tx + x];
+				require(TIFFWriteTile(t, tile, tx, ty, 0, 0) > 0);
+			}
+	} else {
+		TIFFSetField(t, TIFFTAG_ROWSPERSTRIP, rps);
+		for (size_t y = 0; y < h; y++)
+			require(TIFFWriteScanline(t, rows + y * w, (uint32_t)y, 0) == 1);
+	}
+	free(rows);
+	TIFFClose(t);
+}
+
+static void
+test_tiff_bands(void)
+{
+	enum { BW = 37, BH = 200 };
+	static const struct {
+		uint32_t rps;
+		int tiled, botleft;
+	} v[] = {{1, 0, 0}, {7, 0, 0}, {8, 0, 1}, {200, 0, 1}, {0, 1, 0}, {0, 1, 1}};
+	unsigned char *gray = malloc(BW * BH);
+	require(gray);
+	/* Dark border; inside, a pattern that differs from row to row, so
+	 * that a band in the wrong place or the wrong way up shows. */
+	for (size_t y = 0; y < BH; y++)
+		for (size_t x = 0; x < BW; x++)
+			gray[y * BW + x] = x > 0 && y > 0 && x + 1 < BW && y + 1 < BH &&
+						   ((x * 7 + y * y * 3) % 11 < 5 || y < 20)
+					   ? 230 : 20;
+	char path[PATH_LEN];
+	struct gsc_mask *ref = NULL;
+	struct gsc_err err = {""};
+	tpath(path, "bands.png");
+	write_png(path, BW, BH, gray, PNG_GRAY8);
+	require(gsc_mask_load(path, NULL, &ref, &err) == 0);
+	for (size_t k = 0; k < sizeof v / sizeof v[0]; k++) {
+		char name[64];
+		struct gsc_mask *m = NULL;
+		snprintf(name, sizeof name, "bands-%zu.tif", k);
+		tpath(path, name);
+		write_tiff_banded(path, BW, BH, gray, v[k].rps, v[k].tiled, v[k].botleft);
+		assert_eq(gsc_mask_load(path, NULL, &m, &err), 0);
+		check(m && m->w == BW && m->h == BH &&
+		      memcmp(m->px, ref->px, BW * BH) == 0);
+		if (!m || memcmp(m->px, ref->px, BW * BH))
+			fprintf(stderr, "  %s: wrong mask\n", name);
+		gsc_mask_free(m);
+	}
+	gsc_mask_free(ref);
+	free(gray);
+}
+
 static void
 test_rectangles(void)
 {
@@ -1905,6 +1987,7 @@ main(int argc, char **argv)
 	test_formats();
 	test_lossy();
 	test_otsu();
+	test_tiff_bands();
 	test_rectangles();
 	test_hole();
 	test_components();
