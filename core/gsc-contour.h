@@ -81,7 +81,8 @@ struct gsc_load_opts {
 			     * GIF's logical screen) is refused before its
 			     * pixels are decoded; default GSC_MAX_PIXELS_DEFAULT,
 			     * at most GSC_MAX_SIDE x GSC_MAX_SIDE.  Decoding
-			     * and tracing take about 2 bytes a pixel. */
+			     * and tracing take about 2 bytes a pixel (up to
+			     * 5 for WebP, BMP and progressive JPEG). */
 	size_t max_lines;   /* a text contour of more lines (comments and
 			     * blank lines included) is refused; default
 			     * GSC_TEXT_MAX_LINES_DEFAULT */
