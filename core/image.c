@@ -23,14 +23,16 @@
  * are reduced to 8 by the libraries, palettes expanded.  A CMYK or YCCK
  * JPEG (which libjpeg gives only as CMYK) is turned into RGB as
  * (1 - C)(1 - K) etc., its inks inverted when it carries Adobe's APP14
- * marker, as Adobe writes them.  A TIFF goes through libtiff's RGBA
- * interface (every photometric it knows: gray, palette, RGB, CMYK, YCbCr,
- * L*a*b*; strips or tiles; any orientation), a band of rows at a time;
- * only its first page is read.
+ * marker, as Adobe writes them.  A JPEG's pixels are taken as stored: an
+ * EXIF orientation is not applied (libjpeg does not read it; a rotation
+ * does not change the descriptor, and coordinates stay the file's).  A
+ * TIFF goes through libtiff's RGBA interface (every photometric it knows:
+ * gray, palette, RGB, CMYK, YCbCr, L*a*b*; strips or tiles; any
+ * orientation), a band of rows at a time; only its first page is read.
  * An animated WebP is refused with a message asking for a still image:
  * libwebp's decoder does not read animations (libwebpdemux's
- * WebPAnimDecoder would, compositing frames on a whole RGBA canvas).
- * A GIF is rendered as its first frame on the logical screen, the area
+ * WebPAnimDecoder would, compositing frames on a whole RGBA canvas).  A
+ * GIF is rendered as its first frame on the logical screen, the area
  * outside the frame painted with the screen background colour.  Only the
  * first image of a GIF is decoded (record by record, so that its size is
  * checked before giflib allocates anything).
@@ -680,17 +682,16 @@ image_jpeg_message(j_common_ptr cinfo, int level)
 	/* Level -1 is a warning.  libjpeg carries on past a truncated or
 	 * corrupt stream, inventing the missing pixels (gray, or zero
 	 * coefficients); those warnings are errors here, since a silhouette
-	 * with a made-up half is a wrong answer.  The benign ones (stray
-	 * bytes between markers, an unknown JFIF revision) stay quiet, as do
-	 * the trace messages (levels >= 0). */
+	 * with a made-up half is a wrong answer.  The others (stray bytes
+	 * between markers, an unknown JFIF revision, an odd but complete
+	 * progression) stay quiet, as do the trace messages (levels >= 0). */
 	if (level < 0 &&
 	    (code == JWRN_JPEG_EOF || code == JWRN_HIT_MARKER ||
 	     code == JWRN_HUFF_BAD_CODE ||
 #if defined(D_ARITH_CODING_SUPPORTED) || JPEG_LIB_VERSION >= 70
 	     code == JWRN_ARITH_BAD_CODE ||
 #endif
-	     code == JWRN_MUST_RESYNC || code == JWRN_NOT_SEQUENTIAL ||
-	     code == JWRN_BOGUS_PROGRESSION)) {
+	     code == JWRN_MUST_RESYNC || code == JWRN_NOT_SEQUENTIAL)) {
 		(*cinfo->err->format_message)(cinfo, st->msg);
 		longjmp(st->jb, 1);
 	}
