@@ -186,6 +186,19 @@ image_luma(unsigned long r, unsigned long g, unsigned long b,
 	return (unsigned char)((y * 255 + d / 2) / d);
 }
 
+/* n RGBA pixels (8 bits a component) to gray, transparent (alpha < 128)
+ * as 0.  dst may be rgba itself: pixel i is read before byte i is
+ * written. */
+static void
+image_rgba_gray(const unsigned char *rgba, size_t n, unsigned char *dst)
+{
+	for (size_t i = 0; i < n; i++) {
+		const unsigned char *p = rgba + 4 * i;
+
+		dst[i] = p[3] < 128 ? 0 : image_luma(p[0], p[1], p[2], 255);
+	}
+}
+
 /* ---- PNG (libpng) ------------------------------------------------------ */
 
 /* Everything the libpng decoder touches lives here, outside the frame of the
@@ -1086,7 +1099,7 @@ image_load_webp(FILE *f, const char *path, size_t max_pixels,
 	WebPDecoderConfig config;
 	VP8StatusCode s;
 	unsigned char *data = NULL, *rgba = NULL;
-	size_t n, len, cap, w, h, i;
+	size_t n, len, cap, w, h;
 	uint32_t riff;
 	int rc = 0;
 
@@ -1162,12 +1175,7 @@ image_load_webp(FILE *f, const char *path, size_t max_pixels,
 				 image_webp_status(s));
 		goto out;
 	}
-	/* RGBA to gray in place, as for TIFF. */
-	for (i = 0; i < n; i++) {
-		const unsigned char *p = rgba + 4 * i;
-
-		rgba[i] = p[3] < 128 ? 0 : image_luma(p[0], p[1], p[2], 255);
-	}
+	image_rgba_gray(rgba, n, rgba);
 	out->px = rgba;
 	out->w = w;
 	out->h = h;
@@ -1243,7 +1251,7 @@ image_load_bmp(FILE *f, const char *path, size_t max_pixels,
 	unsigned char head[18], *rgba = NULL;
 	unsigned long hsz;
 	int iw, ih, comp, rc = 0;
-	size_t w, h, i, n;
+	size_t w, h;
 
 	if (fread(head, 1, sizeof head, f) != sizeof head)
 		return gsc_err_set(err, GSC_EFORMAT,
@@ -1286,12 +1294,7 @@ image_load_bmp(FILE *f, const char *path, size_t max_pixels,
 	rc = image_alloc_gray(out, w, h, path, err);
 	if (rc)
 		goto out;
-	n = w * h;
-	for (i = 0; i < n; i++) {
-		const unsigned char *p = rgba + 4 * i;
-
-		out->px[i] = p[3] < 128 ? 0 : image_luma(p[0], p[1], p[2], 255);
-	}
+	image_rgba_gray(rgba, w * h, out->px);
 out:
 	stbi_image_free(rgba);
 	return rc;
