@@ -7,11 +7,15 @@
 #include <fcntl.h>
 #include <inttypes.h>
 #include <stdint.h>
+#include <stdio.h> /* before jpeglib.h, which uses FILE */
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <gif_lib.h>
+#include <jpeglib.h>
 #include <png.h>
+#include <tiffio.h>
+#include <webp/encode.h>
 
 #include "gsc-contour.h"
 #include "test.h"
@@ -313,6 +317,368 @@ truncate_copy(const char *src, const char *dst, size_t num, size_t den)
 	write_bytes(dst, buf, n * num / den);
 }
 
+/* Copies src to dst without its last drop bytes. */
+static void
+truncate_by(const char *src, const char *dst, size_t drop)
+{
+	FILE *f = fopen(src, "rb");
+	require(f);
+	unsigned char buf[1 << 16];
+	size_t n = fread(buf, 1, sizeof buf, f);
+	require(n > drop && n < sizeof buf);
+	fclose(f);
+	write_bytes(dst, buf, n - drop);
+}
+
+/* JPEG through libjpeg.  Gray, colour (YCbCr), progressive, and CMYK with
+ * Adobe's inverted inks (also as YCCK). */
+enum jpeg_kind { JPEG_GRAY, JPEG_COLOR, JPEG_PROGRESSIVE, JPEG_CMYK, JPEG_YCCK };
+
+static void
+write_jpeg(const char *path, size_t w, size_t h, const unsigned char *gray,
+	   enum jpeg_kind kind, int quality)
+{
+	struct jpeg_compress_struct ci;
+	struct jpeg_error_mgr jerr;
+	FILE *f = fopen(path, "wb");
+	require(f);
+	ci.err = jpeg_std_error(&jerr);
+	jpeg_create_compress(&ci);
+	jpeg_stdio_dest(&ci, f);
+	ci.image_width = (JDIMENSION)w;
+	ci.image_height = (JDIMENSION)h;
+	int cmyk = kind == JPEG_CMYK || kind == JPEG_YCCK;
+	ci.input_components = kind == JPEG_GRAY ? 1 : cmyk ? 4 : 3;
+	ci.in_color_space = kind == JPEG_GRAY ? JCS_GRAYSCALE
+			    : cmyk ? JCS_CMYK : JCS_RGB;
+	jpeg_set_defaults(&ci);
+	if (kind == JPEG_YCCK)
+		jpeg_set_colorspace(&ci, JCS_YCCK);
+	jpeg_set_quality(&ci, quality, TRUE);
+	if (kind == JPEG_PROGRESSIVE)
+		jpeg_simple_progression(&ci);
+	jpeg_start_compress(&ci, TRUE);
+	unsigned char *row = malloc(4 * w);
+	require(row);
+	for (size_t y = 0; y < h; y++) {
+		for (size_t x = 0; x < w; x++) {
+			unsigned char g = gray[y * w + x];
+			unsigned char *p = row + x * ci.input_components;
+			if (kind == JPEG_GRAY) {
+				p[0] = g;
+			} else if (cmyk) {
+				/* Black ink only, stored inverted (255 = none):
+				 * the stored K is the gray level. */
+				p[0] = p[1] = p[2] = 255;
+				p[3] = g;
+			} else {
+				/* A tint: luma .943 g + 7. */
+				p[0] = p[1] = g;
+				p[2] = (unsigned char)(g / 2 + 64);
+			}
+		}
+		JSAMPROW r = row;
+		jpeg_write_scanlines(&ci, &r, 1);
+	}
+	jpeg_finish_compress(&ci);
+	jpeg_destroy_compress(&ci);
+	free(row);
+	require(fclose(f) == 0);
+}
+
+/* TIFF through libtiff. */
+enum tiff_kind {
+	TIFF_GRAY8,
+	TIFF_GRAY16,     /* 16 bits, deflate */
+	TIFF_GRAY1,      /* bilevel, min-is-white, PackBits */
+	TIFF_PALETTE,    /* 8-bit palette, LZW */
+	TIFF_RGBA,       /* RGB + unassociated alpha: dark is transparent */
+	TIFF_CMYK,       /* separated, black ink */
+	TIFF_TILED_BE,   /* 16x16 tiles, big-endian */
+	TIFF_BOTLEFT,    /* rows stored bottom up */
+	TIFF_MULTIPAGE,  /* the shape, then a page of something else */
+};
+
+static void
+tiff_page(TIFF *t, size_t w, size_t h, const unsigned char *gray,
+	  enum tiff_kind kind)
+{
+	uint16_t spp = kind == TIFF_RGBA || kind == TIFF_CMYK ? 4 : 1;
+	uint16_t bps = kind == TIFF_GRAY16 ? 16 : kind == TIFF_GRAY1 ? 1 : 8;
+	TIFFSetField(t, TIFFTAG_IMAGEWIDTH, (uint32_t)w);
+	TIFFSetField(t, TIFFTAG_IMAGELENGTH, (uint32_t)h);
+	TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, spp);
+	TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, bps);
+	TIFFSetField(t, TIFFTAG_PLANARCONFIG, PLANARCONFIG_CONTIG);
+	TIFFSetField(t, TIFFTAG_COMPRESSION,
+		     kind == TIFF_GRAY16 || kind == TIFF_TILED_BE ? COMPRESSION_ADOBE_DEFLATE
+		     : kind == TIFF_GRAY1 ? COMPRESSION_PACKBITS
+		     : kind == TIFF_PALETTE ? COMPRESSION_LZW : COMPRESSION_NONE);
+	TIFFSetField(t, TIFFTAG_PHOTOMETRIC,
+		     kind == TIFF_GRAY1 ? PHOTOMETRIC_MINISWHITE
+		     : kind == TIFF_PALETTE ? PHOTOMETRIC_PALETTE
+		     : kind == TIFF_RGBA ? PHOTOMETRIC_RGB
+		     : kind == TIFF_CMYK ? PHOTOMETRIC_SEPARATED
+					 : PHOTOMETRIC_MINISBLACK);
+	if (kind == TIFF_RGBA) {
+		uint16_t extra = EXTRASAMPLE_UNASSALPHA;
+		TIFFSetField(t, TIFFTAG_EXTRASAMPLES, 1, &extra);
+	}
+	if (kind == TIFF_CMYK)
+		TIFFSetField(t, TIFFTAG_INKSET, INKSET_CMYK);
+	if (kind == TIFF_BOTLEFT)
+		TIFFSetField(t, TIFFTAG_ORIENTATION, ORIENTATION_BOTLEFT);
+	static uint16_t map[3][256];
+	if (kind == TIFF_PALETTE) {
+		/* Index i is the gray level i, in a scrambled order: index
+		 * 255 - i holds level i. */
+		for (int i = 0; i < 256; i++)
+			map[0][255 - i] = map[1][255 - i] = map[2][255 - i] =
+				(uint16_t)(i * 257);
+		TIFFSetField(t, TIFFTAG_COLORMAP, map[0], map[1], map[2]);
+	}
+	size_t rowbytes = kind == TIFF_GRAY1 ? (w + 7) / 8 : w * spp * bps / 8;
+	unsigned char *row = calloc(h, rowbytes);
+	require(row);
+	for (size_t y = 0; y < h; y++) {
+		size_t sy = kind == TIFF_BOTLEFT ? h - 1 - y : y;
+		unsigned char *r = row + y * rowbytes;
+		for (size_t x = 0; x < w; x++) {
+			unsigned char g = gray[sy * w + x];
+			int bright = g >= 128;
+			switch (kind) {
+			case TIFF_GRAY16: {
+				uint16_t v = (uint16_t)(g * 257 ^ 0x55);
+				memcpy(r + 2 * x, &v, 2);
+				break;
+			}
+			case TIFF_GRAY1:
+				if (!bright)
+					r[x / 8] |= (unsigned char)(0x80 >> (x % 8));
+				break;
+			case TIFF_PALETTE:
+				r[x] = (unsigned char)(255 - g);
+				break;
+			case TIFF_RGBA:
+				/* Dark pixels transparent white, bright ones
+				 * opaque light blue. */
+				r[4 * x] = bright ? 200 : 255;
+				r[4 * x + 1] = bright ? 220 : 255;
+				r[4 * x + 2] = 255;
+				r[4 * x + 3] = bright ? 255 : 0;
+				break;
+			case TIFF_CMYK:
+				r[4 * x] = r[4 * x + 1] = r[4 * x + 2] = 0;
+				r[4 * x + 3] = (unsigned char)(255 - g);
+				break;
+			default:
+				r[x] = g;
+				break;
+			}
+		}
+	}
+	if (kind == TIFF_TILED_BE) {
+		TIFFSetField(t, TIFFTAG_TILEWIDTH, 16);
+		TIFFSetField(t, TIFFTAG_TILELENGTH, 16);
+		unsigned char tile[256];
+		for (uint32_t ty = 0; ty < h; ty += 16)
+			for (uint32_t tx = 0; tx < w; tx += 16) {
+				memset(tile, 0, sizeof tile);
+				for (uint32_t y = 0; y < 16 && ty + y < h; y++)
+					for (uint32_t x = 0; x < 16 && tx + x < w; x++)
+						tile[y * 16 + x] = row[(ty + y) * w + tx + x];
+				require(TIFFWriteTile(t, tile, tx, ty, 0, 0) > 0);
+			}
+	} else {
+		TIFFSetField(t, TIFFTAG_ROWSPERSTRIP, (uint32_t)8);
+		for (size_t y = 0; y < h; y++)
+			require(TIFFWriteScanline(t, row + y * rowbytes, (uint32_t)y, 0) == 1);
+	}
+	free(row);
+}
+
+static void
+write_tiff(const char *path, size_t w, size_t h, const unsigned char *gray,
+	   enum tiff_kind kind)
+{
+	TIFF *t = TIFFOpen(path, kind == TIFF_TILED_BE ? "wb" : "wl");
+	require(t);
+	if (kind == TIFF_MULTIPAGE) {
+		tiff_page(t, w, h, gray, TIFF_GRAY8);
+		require(TIFFWriteDirectory(t));
+		/* Page 2: a bright square on dark over a larger canvas; read,
+		 * it would give another size and shape. */
+		unsigned char *g2 = calloc(2 * w * h, 1);
+		require(g2);
+		for (size_t y = 2; y < 12; y++)
+			for (size_t x = 2; x < 12; x++)
+				g2[y * 2 * w + x] = 255;
+		tiff_page(t, 2 * w, h, g2, TIFF_GRAY8);
+		free(g2);
+	} else {
+		tiff_page(t, w, h, gray, kind);
+	}
+	TIFFClose(t);
+}
+
+/* A TIFF written byte by byte with its directory before the pixels (libtiff
+ * writes it after them), so that a cut falls in the pixel data: 8-bit gray,
+ * uncompressed, one strip. */
+static void put16(unsigned char *p, unsigned v);
+static void put32(unsigned char *p, uint32_t v);
+
+static void
+write_tiff_ifd_first(const char *path, size_t w, size_t h,
+		     const unsigned char *gray)
+{
+	static const uint16_t tags[9][2] = {
+		{256, 4}, {257, 4}, {258, 3}, {259, 3}, {262, 3},
+		{273, 4}, {277, 3}, {278, 4}, {279, 4}};
+	size_t off = 8 + 2 + 9 * 12 + 4;
+	uint32_t vals[9] = {(uint32_t)w, (uint32_t)h, 8, 1, 1, (uint32_t)off, 1,
+			    (uint32_t)h, (uint32_t)(w * h)};
+	unsigned char *b = calloc(off + w * h, 1);
+	require(b);
+	memcpy(b, "II*\0\x08\0\0\0", 8);
+	put16(b + 8, 9);
+	for (size_t i = 0; i < 9; i++) {
+		unsigned char *e = b + 10 + 12 * i;
+		put16(e, tags[i][0]);
+		put16(e + 2, tags[i][1]);
+		put32(e + 4, 1);
+		if (tags[i][1] == 3)
+			put16(e + 8, (unsigned)vals[i]);
+		else
+			put32(e + 8, vals[i]);
+	}
+	memcpy(b + off, gray, w * h);
+	write_bytes(path, b, off + w * h);
+	free(b);
+}
+
+/* WebP through libwebp's simple encoding API. */
+enum webp_kind { WEBP_LOSSLESS, WEBP_LOSSLESS_ALPHA, WEBP_LOSSY };
+
+static void
+write_webp(const char *path, size_t w, size_t h, const unsigned char *gray,
+	   enum webp_kind kind, float quality)
+{
+	unsigned char *rgba = malloc(4 * w * h), *out = NULL;
+	require(rgba);
+	for (size_t i = 0; i < w * h; i++) {
+		unsigned char g = gray[i];
+		int bright = g >= 128;
+		if (kind == WEBP_LOSSLESS_ALPHA) {
+			rgba[4 * i] = bright ? 200 : 255;
+			rgba[4 * i + 1] = bright ? 220 : 255;
+			rgba[4 * i + 2] = 255;
+			rgba[4 * i + 3] = bright ? 255 : 0;
+		} else {
+			rgba[4 * i] = rgba[4 * i + 1] = rgba[4 * i + 2] = g;
+			rgba[4 * i + 3] = 255;
+		}
+	}
+	int stride = (int)(4 * w);
+	size_t n = kind == WEBP_LOSSY
+			   ? WebPEncodeRGBA(rgba, (int)w, (int)h, stride, quality, &out)
+			   : WebPEncodeLosslessRGBA(rgba, (int)w, (int)h, stride, &out);
+	require(n > 0);
+	write_bytes(path, out, n);
+	WebPFree(out);
+	free(rgba);
+}
+
+/* BMP, byte by byte (little endian): the header and the rows. */
+enum bmp_kind {
+	BMP_24,          /* bottom up, BITMAPINFOHEADER */
+	BMP_8_TOPDOWN,   /* 8-bit palette, negative height: top down */
+	BMP_1,           /* 1 bit, rows padded to 4 bytes */
+	BMP_32_ALPHA,    /* 32 bits, dark pixels transparent white */
+	BMP_CORE,        /* 24 bits, the old 12-byte BITMAPCOREHEADER */
+};
+
+static void
+put16(unsigned char *p, unsigned v)
+{
+	p[0] = (unsigned char)v;
+	p[1] = (unsigned char)(v >> 8);
+}
+
+static void
+put32(unsigned char *p, uint32_t v)
+{
+	put16(p, v & 0xffff);
+	put16(p + 2, v >> 16);
+}
+
+static void
+write_bmp(const char *path, size_t w, size_t h, const unsigned char *gray,
+	  enum bmp_kind kind)
+{
+	unsigned bpp = kind == BMP_8_TOPDOWN ? 8 : kind == BMP_1 ? 1
+		       : kind == BMP_32_ALPHA ? 32 : 24;
+	size_t hsz = kind == BMP_CORE ? 12 : 40;
+	size_t ncolors = bpp == 8 ? 256 : bpp == 1 ? 2 : 0;
+	size_t stride = (w * bpp + 31) / 32 * 4;
+	size_t off = 14 + hsz + 4 * ncolors, size = off + stride * h;
+	unsigned char *b = calloc(size, 1);
+	require(b);
+	b[0] = 'B';
+	b[1] = 'M';
+	put32(b + 2, (uint32_t)size);
+	put32(b + 10, (uint32_t)off);
+	put32(b + 14, (uint32_t)hsz);
+	if (kind == BMP_CORE) {
+		put16(b + 18, (unsigned)w);
+		put16(b + 20, (unsigned)h);
+		put16(b + 22, 1);
+		put16(b + 24, bpp);
+	} else {
+		put32(b + 18, (uint32_t)w);
+		/* Negative height: rows top down. */
+		put32(b + 22, kind == BMP_8_TOPDOWN ? (uint32_t)-(int32_t)h : (uint32_t)h);
+		put16(b + 26, 1);
+		put16(b + 28, bpp);
+		put32(b + 34, (uint32_t)(stride * h));
+		put32(b + 46, (uint32_t)ncolors);
+	}
+	unsigned char *pal = b + 14 + hsz;
+	for (size_t i = 0; i < ncolors; i++) {
+		/* 8 bits: index i is level 255 - i; 1 bit: 0 white, 1 black.
+		 * Entries are blue, green, red, 0. */
+		unsigned char v = (unsigned char)(bpp == 8 ? 255 - i : i ? 0 : 255);
+		pal[4 * i] = pal[4 * i + 1] = pal[4 * i + 2] = v;
+	}
+	for (size_t y = 0; y < h; y++) {
+		size_t sy = kind == BMP_8_TOPDOWN ? y : h - 1 - y;
+		unsigned char *r = b + off + y * stride;
+		for (size_t x = 0; x < w; x++) {
+			unsigned char g = gray[sy * w + x];
+			int bright = g >= 128;
+			switch (bpp) {
+			case 1:
+				if (!bright)
+					r[x / 8] |= (unsigned char)(0x80 >> (x % 8));
+				break;
+			case 8:
+				r[x] = (unsigned char)(255 - g);
+				break;
+			case 24:
+				r[3 * x] = r[3 * x + 1] = r[3 * x + 2] = g;
+				break;
+			case 32:
+				r[4 * x] = 255;
+				r[4 * x + 1] = bright ? 220 : 255;
+				r[4 * x + 2] = bright ? 200 : 255;
+				r[4 * x + 3] = bright ? 255 : 0;
+				break;
+			}
+		}
+	}
+	write_bytes(path, b, size);
+	free(b);
+}
+
 /* A fixture gray image: the test shape bright on dark, or the reverse. */
 static unsigned char *
 shape_gray(int dark_on_bright)
@@ -422,27 +788,46 @@ test_formats(void)
 {
 	static const struct {
 		const char *name;
-		int type; /* 0 PNG, 1 GIF, 2 netpbm */
+		int type; /* 0 PNG, 1 GIF, 2 netpbm, 3 TIFF, 4 WebP, 5 BMP,
+			   * 6 TIFF written by hand */
 		int kind;
+		int alpha; /* transparent dark pixels: bright on dark only */
 	} fmts[] = {
-		{"gray8.png", 0, PNG_GRAY8},
-		{"gray16.png", 0, PNG_GRAY16},
-		{"gray1.png", 0, PNG_GRAY1},
-		{"adam7.png", 0, PNG_GRAY8_ADAM7},
-		{"palette.png", 0, PNG_PALETTE4_TRNS},
-		{"rgba.png", 0, PNG_RGBA},
-		{"rgba-adam7.png", 0, PNG_RGBA_ADAM7},
-		{"full.gif", 1, GIF_FULL},
-		{"offset.gif", 1, GIF_OFFSET},
-		{"interlaced.gif", 1, GIF_INTERLACED},
-		{"transparent.gif", 1, GIF_TRANSPARENT},
-		{"p1.pbm", 2, PNM_P1},
-		{"p2.pgm", 2, PNM_P2},
-		{"p3.ppm", 2, PNM_P3},
-		{"p4.pbm", 2, PNM_P4},
-		{"p5.pgm", 2, PNM_P5},
-		{"p5-16.pgm", 2, PNM_P5_16},
-		{"p6.ppm", 2, PNM_P6},
+		{"gray8.png", 0, PNG_GRAY8, 0},
+		{"gray16.png", 0, PNG_GRAY16, 0},
+		{"gray1.png", 0, PNG_GRAY1, 0},
+		{"adam7.png", 0, PNG_GRAY8_ADAM7, 0},
+		{"palette.png", 0, PNG_PALETTE4_TRNS, 0},
+		{"rgba.png", 0, PNG_RGBA, 1},
+		{"rgba-adam7.png", 0, PNG_RGBA_ADAM7, 1},
+		{"full.gif", 1, GIF_FULL, 0},
+		{"offset.gif", 1, GIF_OFFSET, 0},
+		{"interlaced.gif", 1, GIF_INTERLACED, 0},
+		{"transparent.gif", 1, GIF_TRANSPARENT, 1},
+		{"p1.pbm", 2, PNM_P1, 0},
+		{"p2.pgm", 2, PNM_P2, 0},
+		{"p3.ppm", 2, PNM_P3, 0},
+		{"p4.pbm", 2, PNM_P4, 0},
+		{"p5.pgm", 2, PNM_P5, 0},
+		{"p5-16.pgm", 2, PNM_P5_16, 0},
+		{"p6.ppm", 2, PNM_P6, 0},
+		{"gray8.tif", 3, TIFF_GRAY8, 0},
+		{"gray16.tif", 3, TIFF_GRAY16, 0},
+		{"gray1.tif", 3, TIFF_GRAY1, 0},
+		{"palette.tif", 3, TIFF_PALETTE, 0},
+		{"rgba.tif", 3, TIFF_RGBA, 1},
+		{"cmyk.tif", 3, TIFF_CMYK, 0},
+		{"tiled-be.tif", 3, TIFF_TILED_BE, 0},
+		{"botleft.tif", 3, TIFF_BOTLEFT, 0},
+		{"pages.tif", 3, TIFF_MULTIPAGE, 0},
+		{"ifd-first.tif", 6, 0, 0},
+		{"lossless.webp", 4, WEBP_LOSSLESS, 0},
+		{"alpha.webp", 4, WEBP_LOSSLESS_ALPHA, 1},
+		{"rgb24.bmp", 5, BMP_24, 0},
+		{"pal8-topdown.bmp", 5, BMP_8_TOPDOWN, 0},
+		{"mono.bmp", 5, BMP_1, 0},
+		{"alpha32.bmp", 5, BMP_32_ALPHA, 1},
+		{"core.bmp", 5, BMP_CORE, 0},
 	};
 	for (int dob = 0; dob < 2; dob++) {
 		unsigned char *gray = shape_gray(dob);
@@ -451,21 +836,20 @@ test_formats(void)
 			/* Transparency turns the bright background of a
 			 * dark-on-bright image dark; those variants only make
 			 * sense bright on dark. */
-			if (dob && (fmts[i].kind == PNG_RGBA || fmts[i].kind == PNG_RGBA_ADAM7) &&
-			    fmts[i].type == 0)
-				continue;
-			if (dob && fmts[i].type == 1 &&
-			    fmts[i].kind == GIF_TRANSPARENT)
+			if (dob && fmts[i].alpha)
 				continue;
 			snprintf(name, sizeof name, "%s-%s",
 				 dob ? "dob" : "bod", fmts[i].name);
 			tpath(path, name);
-			if (fmts[i].type == 0)
-				write_png(path, SW, SH, gray, fmts[i].kind);
-			else if (fmts[i].type == 1)
-				write_gif(path, SW, SH, gray, fmts[i].kind);
-			else
-				write_pnm(path, SW, SH, gray, fmts[i].kind);
+			switch (fmts[i].type) {
+			case 0: write_png(path, SW, SH, gray, fmts[i].kind); break;
+			case 1: write_gif(path, SW, SH, gray, fmts[i].kind); break;
+			case 2: write_pnm(path, SW, SH, gray, fmts[i].kind); break;
+			case 3: write_tiff(path, SW, SH, gray, fmts[i].kind); break;
+			case 4: write_webp(path, SW, SH, gray, fmts[i].kind, 0); break;
+			case 5: write_bmp(path, SW, SH, gray, fmts[i].kind); break;
+			default: write_tiff_ifd_first(path, SW, SH, gray); break;
+			}
 			for (int inv = 0; inv < 2; inv++) {
 				struct gsc_mask *m = NULL;
 				struct gsc_err err = {""};
@@ -502,6 +886,256 @@ test_formats(void)
 	assert_near(c->p[0].x, 19, 0); /* top of the bump */
 	assert_near(c->p[0].y, 7, 0);
 	gsc_contour_free(c);
+}
+
+/* Pixels where m differs from the test shape (all of them if m is not
+ * SW x SH). */
+static size_t
+mask_diff(const struct gsc_mask *m, int inverted)
+{
+	size_t d = 0;
+	if (!m || m->w != SW || m->h != SH)
+		return SW * SH;
+	for (size_t y = 0; y < SH; y++)
+		for (size_t x = 0; x < SW; x++)
+			d += m->px[y * SW + x] != (shape_at(x, y) != inverted);
+	return d;
+}
+
+/* The lossy encodings (JPEG, lossy WebP) of a clean two-level picture: the
+ * mask may differ from the PNG's only by a few pixels along the edges.
+ * Measured at quality 90 and 50 with libjpeg-turbo 2.1.5 and libwebp
+ * 1.2.4: 0 pixels for every variant here (the ringing of a 0/255 step stays
+ * far from 128); 2 are allowed, for other versions of the libraries. */
+static void
+test_lossy(void)
+{
+	static const struct {
+		const char *name;
+		int webp;
+		int kind;
+	} fmts[] = {
+		{"gray.jpg", 0, JPEG_GRAY},
+		{"color.jpg", 0, JPEG_COLOR},
+		{"progressive.jpg", 0, JPEG_PROGRESSIVE},
+		{"cmyk.jpg", 0, JPEG_CMYK},
+		{"ycck.jpg", 0, JPEG_YCCK},
+		{"lossy.webp", 1, WEBP_LOSSY},
+	};
+	static const int quality[] = {90, 50};
+	unsigned char *gray = malloc(SW * SH);
+	require(gray);
+	printf("lossy formats, pixels off the PNG's mask:\n");
+	for (int dob = 0; dob < 2; dob++) {
+		for (size_t i = 0; i < SW * SH; i++)
+			gray[i] = shape_at(i % SW, i / SW) != dob ? 255 : 0;
+		char path[PATH_LEN], name[64];
+		struct gsc_mask *ref = NULL;
+		struct gsc_err err = {""};
+		snprintf(name, sizeof name, "clean-%d.png", dob);
+		tpath(path, name);
+		write_png(path, SW, SH, gray, PNG_GRAY8);
+		assert_eq(gsc_mask_load(path, NULL, &ref, &err), 0);
+		require(ref);
+		for (size_t i = 0; i < sizeof fmts / sizeof fmts[0]; i++)
+			for (size_t q = 0; q < 2; q++) {
+				struct gsc_mask *m = NULL;
+				snprintf(name, sizeof name, "q%d-%s-%s", quality[q],
+					 dob ? "dob" : "bod", fmts[i].name);
+				tpath(path, name);
+				if (fmts[i].webp)
+					write_webp(path, SW, SH, gray, fmts[i].kind,
+						   (float)quality[q]);
+				else
+					write_jpeg(path, SW, SH, gray, fmts[i].kind,
+						   quality[q]);
+				quiet_begin();
+				int rc = gsc_mask_load(path, NULL, &m, &err);
+				long noise = quiet_end();
+				assert_eq(rc, 0);
+				assert_eq(noise, 0);
+				if (rc)
+					fprintf(stderr, "  %s\n", err.msg);
+				size_t d = SW * SH;
+				if (m && m->w == ref->w && m->h == ref->h) {
+					d = 0;
+					for (size_t k = 0; k < SW * SH; k++)
+						d += m->px[k] != ref->px[k];
+				}
+				check(mask_diff(ref, 0) == 0);
+				check(d <= 2);
+				printf("  %-26s %zu\n", name, d);
+				gsc_mask_free(m);
+			}
+		gsc_mask_free(ref);
+	}
+	free(gray);
+}
+
+/* Otsu's threshold on synthetic gray scans, where the fixed 128 puts shape
+ * and background on the same side: a dark scan (shape 50 on 110) and a
+ * faint one (shape 150 on 215), each with uniform noise of +-15. */
+static void
+test_otsu(void)
+{
+	static const struct {
+		const char *name;
+		int shape, bg;
+	} scans[] = {
+		{"scan-dark.pgm", 50, 110},
+		{"scan-faint.pgm", 150, 215},
+		{"scan-90-160.pgm", 90, 160}, /* 128 works here too */
+	};
+	unsigned char *gray = malloc(SW * SH);
+	uint64_t r = 12345;
+	require(gray);
+	for (size_t k = 0; k < sizeof scans / sizeof scans[0]; k++) {
+		char path[PATH_LEN];
+		for (size_t i = 0; i < SW * SH; i++) {
+			r = r * 6364136223846793005u + 1442695040888963407u;
+			int noise = (int)((r >> 33) % 31) - 15;
+			int v = (shape_at(i % SW, i / SW) ? scans[k].shape
+							 : scans[k].bg) + noise;
+			gray[i] = (unsigned char)v;
+		}
+		tpath(path, scans[k].name);
+		write_pnm(path, SW, SH, gray, PNM_P5);
+		struct gsc_load_opts lo;
+		struct gsc_mask *m = NULL;
+		struct gsc_err err = {""};
+		gsc_load_opts_init(&lo);
+		assert_eq(lo.binarise, GSC_BINARISE_BORDER);
+		int rc = gsc_mask_load(path, &lo, &m, &err);
+		if (k < 2) {
+			/* Everything on one side of 128: no shape. */
+			assert_eq(rc, GSC_EEMPTY);
+		} else {
+			assert_eq(rc, 0);
+			check(mask_matches(m, 0));
+		}
+		gsc_mask_free(m);
+		m = NULL;
+		lo.binarise = GSC_BINARISE_OTSU;
+		for (int inv = 0; inv < 2; inv++) {
+			lo.invert = inv;
+			assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
+			check(mask_matches(m, inv));
+			gsc_mask_free(m);
+			m = NULL;
+		}
+	}
+	/* On the fixtures of test_formats (levels 0..119 and 200..255) Otsu
+	 * and 128 agree; and a uniform image is still empty. */
+	static const char *const same[] = {"bod-gray8.png", "dob-gray8.png",
+					   "dob-p5.pgm", "bod-gray8.tif"};
+	for (size_t k = 0; k < sizeof same / sizeof same[0]; k++) {
+		char path[PATH_LEN];
+		struct gsc_load_opts lo;
+		struct gsc_mask *m = NULL;
+		struct gsc_err err = {""};
+		tpath(path, same[k]);
+		gsc_load_opts_init(&lo);
+		lo.binarise = GSC_BINARISE_OTSU;
+		assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
+		check(mask_matches(m, 0));
+		gsc_mask_free(m);
+	}
+	{
+		char path[PATH_LEN];
+		struct gsc_load_opts lo;
+		struct gsc_mask *m = NULL;
+		struct gsc_err err = {""};
+		memset(gray, 77, SW * SH);
+		tpath(path, "uniform.pgm");
+		write_pnm(path, SW, SH, gray, PNM_P5);
+		gsc_load_opts_init(&lo);
+		lo.binarise = GSC_BINARISE_OTSU;
+		assert_eq(gsc_mask_load(path, &lo, &m, &err), GSC_EEMPTY);
+		check(m == NULL);
+	}
+	free(gray);
+}
+
+/* TIFF decodes in bands of at least 64 rows: a picture of 200 rows in
+ * strips of 1, 7 and 8 rows and in 16 x 16 tiles, upright and bottom up,
+ * gives the PNG's mask of the same picture to the pixel. */
+static void
+write_tiff_banded(const char *path, size_t w, size_t h,
+		  const unsigned char *gray, uint32_t rps, int tiled, int botleft)
+{
+	TIFF *t = TIFFOpen(path, "w");
+	require(t);
+	TIFFSetField(t, TIFFTAG_IMAGEWIDTH, (uint32_t)w);
+	TIFFSetField(t, TIFFTAG_IMAGELENGTH, (uint32_t)h);
+	TIFFSetField(t, TIFFTAG_SAMPLESPERPIXEL, 1);
+	TIFFSetField(t, TIFFTAG_BITSPERSAMPLE, 8);
+	TIFFSetField(t, TIFFTAG_PHOTOMETRIC, PHOTOMETRIC_MINISBLACK);
+	TIFFSetField(t, TIFFTAG_COMPRESSION, COMPRESSION_LZW);
+	if (botleft)
+		TIFFSetField(t, TIFFTAG_ORIENTATION, ORIENTATION_BOTLEFT);
+	unsigned char *rows = malloc(w * h);
+	require(rows);
+	for (size_t y = 0; y < h; y++)
+		memcpy(rows + y * w, gray + (botleft ? h - 1 - y : y) * w, w);
+	if (tiled) {
+		TIFFSetField(t, TIFFTAG_TILEWIDTH, 16);
+		TIFFSetField(t, TIFFTAG_TILELENGTH, 16);
+		unsigned char tile[256];
+		for (uint32_t ty = 0; ty < h; ty += 16)
+			for (uint32_t tx = 0; tx < w; tx += 16) {
+				memset(tile, 0, sizeof tile);
+				for (uint32_t y = 0; y < 16 && ty + y < h; y++)
+					for (uint32_t x = 0; x < 16 && tx + x < w; x++)
+						tile[y * 16 + x] = rows[(ty + y) * w + tx + x];
+				require(TIFFWriteTile(t, tile, tx, ty, 0, 0) > 0);
+			}
+	} else {
+		TIFFSetField(t, TIFFTAG_ROWSPERSTRIP, rps);
+		for (size_t y = 0; y < h; y++)
+			require(TIFFWriteScanline(t, rows + y * w, (uint32_t)y, 0) == 1);
+	}
+	free(rows);
+	TIFFClose(t);
+}
+
+static void
+test_tiff_bands(void)
+{
+	enum { BW = 37, BH = 200 };
+	static const struct {
+		uint32_t rps;
+		int tiled, botleft;
+	} v[] = {{1, 0, 0}, {7, 0, 0}, {8, 0, 1}, {200, 0, 1}, {0, 1, 0}, {0, 1, 1}};
+	unsigned char *gray = malloc(BW * BH);
+	require(gray);
+	/* Dark border; inside, a pattern that differs from row to row, so
+	 * that a band in the wrong place or the wrong way up shows. */
+	for (size_t y = 0; y < BH; y++)
+		for (size_t x = 0; x < BW; x++)
+			gray[y * BW + x] = x > 0 && y > 0 && x + 1 < BW && y + 1 < BH &&
+						   ((x * 7 + y * y * 3) % 11 < 5 || y < 20)
+					   ? 230 : 20;
+	char path[PATH_LEN];
+	struct gsc_mask *ref = NULL;
+	struct gsc_err err = {""};
+	tpath(path, "bands.png");
+	write_png(path, BW, BH, gray, PNG_GRAY8);
+	require(gsc_mask_load(path, NULL, &ref, &err) == 0);
+	for (size_t k = 0; k < sizeof v / sizeof v[0]; k++) {
+		char name[64];
+		struct gsc_mask *m = NULL;
+		snprintf(name, sizeof name, "bands-%zu.tif", k);
+		tpath(path, name);
+		write_tiff_banded(path, BW, BH, gray, v[k].rps, v[k].tiled, v[k].botleft);
+		assert_eq(gsc_mask_load(path, NULL, &m, &err), 0);
+		check(m && m->w == BW && m->h == BH &&
+		      memcmp(m->px, ref->px, BW * BH) == 0);
+		if (!m || memcmp(m->px, ref->px, BW * BH))
+			fprintf(stderr, "  %s: wrong mask\n", name);
+		gsc_mask_free(m);
+	}
+	gsc_mask_free(ref);
+	free(gray);
 }
 
 static void
@@ -804,11 +1438,11 @@ test_errors(void)
 
 	tpath(path, "empty.png");
 	write_bytes(path, "", 0);
-	expect_fail(path, 0, 0, GSC_EFORMAT, "not a PNG, GIF, PGM or PBM");
+	expect_fail(path, 0, 0, GSC_EFORMAT, "not a PNG, GIF, JPEG, TIFF, BMP, WebP, PBM, PGM or PPM image");
 
 	tpath(path, "text.pgm");
 	write_bytes(path, "hello, world\n", 13);
-	expect_fail(path, 0, 1, GSC_EFORMAT, "not a PNG, GIF, PGM or PBM");
+	expect_fail(path, 0, 1, GSC_EFORMAT, "not a PNG, GIF, JPEG, TIFF, BMP, WebP, PBM, PGM or PPM image");
 
 	tpath(src, "bod-gray8.png");
 	tpath(path, "half.png");
@@ -854,6 +1488,81 @@ test_errors(void)
 	tpath(path, "junk.pbm");
 	write_bytes(path, "P1\n3 2\n0 1 0\n1 x 1\n", 19);
 	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged PBM: ");
+	/* Every new format cut short: at an eighth, half, seven eighths and
+	 * one byte before its end. */
+	static const struct {
+		const char *src, *want;
+	} cut[] = {
+		{"q90-bod-gray.jpg", "damaged JPEG: "},
+		{"q90-bod-progressive.jpg", "damaged JPEG: "},
+		{"q90-bod-cmyk.jpg", "damaged JPEG: "},
+		{"bod-gray8.tif", "damaged TIFF: "},
+		{"bod-tiled-be.tif", "damaged TIFF: "},
+		{"bod-ifd-first.tif", "damaged TIFF: "},
+		{"bod-lossless.webp", "damaged WebP: "},
+		{"q90-bod-lossy.webp", "damaged WebP: "},
+		{"bod-rgb24.bmp", "damaged BMP: "},
+		{"bod-pal8-topdown.bmp", "damaged BMP: "},
+		{"bod-alpha32.bmp", "damaged BMP: "},
+	};
+	for (size_t i = 0; i < sizeof cut / sizeof cut[0]; i++) {
+		static const size_t num[] = {1, 4, 7};
+		const char *ext = strrchr(cut[i].src, '.');
+		char name[64];
+		tpath(src, cut[i].src);
+		for (size_t k = 0; k < 4; k++) {
+			snprintf(name, sizeof name, "cut%zu-%zu%s", i, k, ext);
+			tpath(path, name);
+			if (k < 3)
+				truncate_copy(src, path, num[k], 8);
+			else
+				truncate_by(src, path, 1);
+			expect_fail(path, 0, 0, GSC_EFORMAT, cut[i].want);
+		}
+	}
+	/* A multi-page TIFF cut in its second page: the first is whole, and
+	 * read. */
+	{
+		struct gsc_mask *m = NULL;
+		struct gsc_err e2 = {""};
+		tpath(src, "bod-pages.tif");
+		tpath(path, "pages-cut.tif");
+		truncate_by(src, path, 100);
+		assert_eq(gsc_mask_load(path, NULL, &m, &e2), 0);
+		check(mask_matches(m, 0));
+		gsc_mask_free(m);
+	}
+	tpath(path, "soi.jpg");
+	write_bytes(path, "\xff\xd8\xff", 3);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged JPEG: ");
+	tpath(path, "header.tif");
+	write_bytes(path, "II*\0\x08\0\0\0", 8);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "TIFF: ");
+	tpath(path, "riff.webp");
+	write_bytes(path, "RIFF\x04\0\0\0WEBP", 12);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged WebP: ");
+	tpath(path, "bm.bmp");
+	write_bytes(path, "BM", 2);
+	expect_fail(path, 0, 0, GSC_EFORMAT, "damaged BMP: truncated header");
+	/* An OS/2 2.x header (64 bytes) stb_image does not know; refused
+	 * before stb_image sees it (it would try its other formats). */
+	{
+		unsigned char b[80] = {'B', 'M'};
+		put32(b + 14, 64);
+		tpath(path, "os2.bmp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_EFORMAT, "unsupported BMP: header of 64 bytes");
+	}
+	/* An animated WebP: refused (not its first frame). */
+	{
+		unsigned char b[30] = "RIFF\x16\0\0\0WEBPVP8X\x0a\0\0\0\x02";
+		put16(b + 24, SW - 1);
+		put16(b + 27, SH - 1);
+		tpath(path, "anim.webp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_EFORMAT, "animated WebP is not supported");
+	}
+
 	tpath(path, "huge.pgm");
 	write_bytes(path, "P5\n40000 10\n255\n", 16);
 	expect_fail(path, 0, 0, GSC_ERANGE, "at most 32768 pixels a side");
@@ -913,6 +1622,89 @@ test_limits(void)
 	lo.max_pixels = SW * SH;
 	assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
 	gsc_mask_free(m);
+	/* Each new decoder checks the limit, from the header. */
+	{
+		static const char *const small[] = {
+			"q90-bod-gray.jpg", "q90-bod-cmyk.jpg", "bod-gray8.tif",
+			"bod-pages.tif", "bod-lossless.webp", "bod-rgb24.bmp",
+			"bod-pal8-topdown.bmp",
+		};
+		for (size_t i = 0; i < sizeof small / sizeof small[0]; i++) {
+			tpath(path, small[i]);
+			lo.max_pixels = SW * SH - 1;
+			m = NULL;
+			assert_eq(gsc_mask_load(path, &lo, &m, &err), GSC_ERANGE);
+			check(strstr(err.msg, "40x30 = 1200 pixels, over the limit of 1199") != NULL);
+			check(m == NULL);
+			lo.max_pixels = SW * SH;
+			assert_eq(gsc_mask_load(path, &lo, &m, &err), 0);
+			gsc_mask_free(m);
+		}
+	}
+	/* Tiny files that declare huge images: refused from the header. */
+	{
+		/* A JPEG whose frame header says 30000 x 30000. */
+		unsigned char b[1 << 16];
+		tpath(path, "q90-bod-gray.jpg");
+		FILE *f = fopen(path, "rb");
+		require(f);
+		size_t n = fread(b, 1, sizeof b, f), k;
+		fclose(f);
+		for (k = 2; k + 9 < n && !(b[k] == 0xff && b[k + 1] == 0xc0); k++)
+			;
+		require(k + 9 < n);
+		b[k + 5] = b[k + 7] = 30000 >> 8;
+		b[k + 6] = b[k + 8] = 30000 & 0xff;
+		tpath(path, "huge.jpg");
+		write_bytes(path, b, n);
+		expect_fail(path, 0, 0, GSC_ERANGE, "JPEG image too large (30000x30000 = 900000000 pixels");
+	}
+	{
+		/* A TIFF directory of 30000 x 30000 8-bit gray in one strip of
+		 * 900 MB, in a 122-byte file. */
+		static const uint16_t tags[9][2] = {
+			{256, 4}, {257, 4}, {258, 3}, {259, 3}, {262, 3},
+			{273, 4}, {277, 3}, {278, 4}, {279, 4}};
+		static const uint32_t vals[9] = {30000, 30000, 8, 1, 1, 8, 1,
+						 30000, 900000000};
+		unsigned char b[8 + 2 + 9 * 12 + 4] = {'I', 'I', 42, 0, 8};
+		put16(b + 8, 9);
+		for (size_t i = 0; i < 9; i++) {
+			unsigned char *e = b + 10 + 12 * i;
+			put16(e, tags[i][0]);
+			put16(e + 2, tags[i][1]);
+			put32(e + 4, 1);
+			if (tags[i][1] == 3)
+				put16(e + 8, (unsigned)vals[i]);
+			else
+				put32(e + 8, vals[i]);
+		}
+		tpath(path, "huge.tif");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_ERANGE, "TIFF image too large (30000x30000 = 900000000 pixels");
+	}
+	{
+		/* A WebP extended header of a 16384 x 16384 canvas. */
+		unsigned char b[30] = "RIFF\x16\0\0\0WEBPVP8X\x0a\0\0\0\0";
+		put16(b + 24, 16383);
+		put16(b + 27, 16383);
+		tpath(path, "huge.webp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_ERANGE, "WebP image too large (16384x16384 = 268435456 pixels");
+	}
+	{
+		/* A BMP header of 30000 x 30000 at 24 bits, and no pixels. */
+		unsigned char b[54] = {'B', 'M'};
+		put32(b + 10, 54);
+		put32(b + 14, 40);
+		put32(b + 18, 30000);
+		put32(b + 22, 30000);
+		put16(b + 26, 1);
+		put16(b + 28, 24);
+		tpath(path, "huge.bmp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_ERANGE, "BMP image too large (30000x30000 = 900000000 pixels");
+	}
 	/* Beyond GSC_MAX_SIDE whatever the limit. */
 	lo.max_pixels = SIZE_MAX;
 	tpath(path, "wide.pgm");
@@ -1110,6 +1902,7 @@ test_kimia(void)
 	FILE *f = fopen(path, "r");
 	require(f);
 	size_t count = 0, nmin = SIZE_MAX, nmax = 0;
+	size_t otsu_images = 0, otsu_pixels = 0;
 	int header = 1;
 	while (fgets(line, sizeof line, f)) {
 		if (header) {
@@ -1128,6 +1921,22 @@ test_kimia(void)
 			fprintf(stderr, "  %s\n", err.msg);
 			continue;
 		}
+		/* Otsu against the border rule on the Kimia set. */
+		{
+			struct gsc_mask *mb = NULL, *mo = NULL;
+			struct gsc_load_opts lo;
+			gsc_load_opts_init(&lo);
+			require(gsc_mask_load(path, &lo, &mb, &err) == 0);
+			lo.binarise = GSC_BINARISE_OTSU;
+			assert_eq(gsc_mask_load(path, &lo, &mo, &err), 0);
+			size_t d = 0;
+			for (size_t k = 0; mo && k < mb->w * mb->h; k++)
+				d += mb->px[k] != mo->px[k];
+			otsu_images += d > 0;
+			otsu_pixels += d;
+			gsc_mask_free(mb);
+			gsc_mask_free(mo);
+		}
 		check(c->n >= 100);
 		check(area(c) < 0);
 		check(chain_ok(c));
@@ -1143,6 +1952,8 @@ test_kimia(void)
 	check(count > 0);
 	printf("kimia99: %zu shapes, %zu..%zu contour points\n", count, nmin,
 	       nmax);
+	printf("kimia99: Otsu's masks differ from the border rule's in %zu "
+	       "images, %zu pixels\n", otsu_images, otsu_pixels);
 }
 
 static void
@@ -1174,6 +1985,9 @@ main(int argc, char **argv)
 	tpath(noise_path, "stderr.txt");
 
 	test_formats();
+	test_lossy();
+	test_otsu();
+	test_tiff_bands();
 	test_rectangles();
 	test_hole();
 	test_components();
