@@ -22,6 +22,8 @@ png_dep = dependency('libpng')
 cairo_dep = dependency('cairo')
 gif_dep = cc.find_library('gif', has_headers: ['gif_lib.h'])
 netpbm_dep = cc.find_library('netpbm', has_headers: ['netpbm/pgm.h'])
+# gsc-serve's HTTP server.
+microhttpd_dep = dependency('libmicrohttpd')
 
 subdir('core')
 subdir('index')

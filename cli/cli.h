@@ -138,4 +138,21 @@ void cli_csv_field(FILE *f, const char *s);
  * return and backslash as \t, \n, \r and \\. */
 void cli_tsv_field(FILE *f, const char *s);
 
+/* A correspondence as gsc-match --json writes it: [[xa, ya, xb, yb], ...],
+ * one pair per point i of da matched (to[i] != GSC_MATCH_NONE) to point
+ * to[i] of db, in the images' pixel coordinates. */
+void cli_json_pairs(FILE *f, const struct gsc_desc *da, const struct gsc_desc *db,
+		    const uint32_t *to);
+
+/* A query's results as gsc-query --json writes them, a line: {"query",
+ * "rerank", "results": [{"rank", "name", "label", "cost", "score"
+ * (re-ranked only)}, ...]}.  hits[i] and hs[i] (gsc-query.h, gsc-index.h)
+ * describe hit i of n; hit_extra (may be NULL) writes further members of
+ * hit i's object, each starting with ", ". */
+struct gsc_query_hit;
+struct gsc_index_shape;
+void cli_json_query(FILE *f, const char *query, const struct gsc_query_hit *hits,
+		    struct gsc_index_shape *const *hs, size_t n,
+		    void (*hit_extra)(FILE *f, size_t i, void *ctx), void *ctx);
+
 #endif

@@ -123,16 +123,10 @@ main(int argc, char **argv)
 		cli_json_string(stdout, pa);
 		printf(", \"b\": ");
 		cli_json_string(stdout, pb);
-		printf(", \"descriptor\": \"%s\", \"cost\": %.9g, \"pairs\": [",
+		printf(", \"descriptor\": \"%s\", \"cost\": %.9g, \"pairs\": ",
 		       kind_name(so.desc.kind), cost);
-		/* Points the order-preserving matcher left unmatched have
-		 * no pair. */
-		for (size_t i = 0, k = 0; i < da->n; i++)
-			if (to[i] != GSC_MATCH_NONE)
-				printf("%s[%.3f, %.3f, %.3f, %.3f]", k++ ? ", " : "",
-				       da->p[i].x, da->p[i].y, db->p[to[i]].x,
-				       db->p[to[i]].y);
-		printf("], \"unmatched\": %zu}\n", info.unmatched);
+		cli_json_pairs(stdout, da, db, to);
+		printf(", \"unmatched\": %zu}\n", info.unmatched);
 	} else {
 		printf("%.9g\n", cost);
 	}

@@ -187,23 +187,7 @@ main(int argc, char **argv)
 		}
 	int reranked = nh && !isnan(hits[0].score);
 	if (json) {
-		printf("{\"query\": ");
-		cli_json_string(stdout, qname);
-		printf(", \"rerank\": \"%s\", \"results\": [", reranked ? "diffusion" : "none");
-		for (size_t i = 0; i < nh; i++) {
-			printf("%s{\"rank\": %zu, \"name\": ", i ? ", " : "", i + 1);
-			cli_json_string(stdout, hs[i]->name);
-			printf(", \"label\": ");
-			if (hs[i]->label)
-				cli_json_string(stdout, hs[i]->label);
-			else
-				printf("null");
-			printf(", \"cost\": %.9g", hits[i].cost);
-			if (reranked)
-				printf(", \"score\": %.9g", hits[i].score);
-			printf("}");
-		}
-		printf("]}\n");
+		cli_json_query(stdout, qname, hits, hs, nh, NULL, NULL);
 	} else {
 		for (size_t i = 0; i < nh; i++) {
 			printf("%zu\t", i + 1);

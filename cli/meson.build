@@ -1,5 +1,7 @@
+# output.c writes a query's results: the index headers, not the library.
 cli_common = static_library('gsc-cli', 'common.c', 'draw.c', 'output.c',
-  dependencies: [gsc_dep, cairo_dep])
+  dependencies: [gsc_dep, cairo_dep,
+    gsc_index_dep.partial_dependency(compile_args: true, includes: true)])
 cli_dep = declare_dependency(link_with: cli_common,
   include_directories: include_directories('.'),
   dependencies: [gsc_dep, cairo_dep])
@@ -14,3 +16,11 @@ gsc_index_exe = executable('gsc-index', 'gsc-index.c',
   dependencies: [cli_dep, gsc_index_dep], install: true)
 gsc_query = executable('gsc-query', 'gsc-query.c',
   dependencies: [cli_dep, gsc_index_dep], install: true)
+
+# The query server; its page (serve-page.html) is compiled in.
+serve_page = custom_target('serve-page',
+  input: 'serve-page.html', output: 'serve-page.h',
+  command: [find_program('python3'), files('embed.py'), '@INPUT@', '@OUTPUT@',
+    'serve_page'])
+gsc_serve = executable('gsc-serve', 'gsc-serve.c', serve_page,
+  dependencies: [cli_dep, gsc_index_dep, microhttpd_dep, thread_dep], install: true)

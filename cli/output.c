@@ -5,11 +5,14 @@
  * complete, so that a failed or killed command leaves the old file or the
  * new one, never a part.  Also the escapes of the text formats: JSON
  * strings are valid UTF-8 whatever the bytes of a name, CSV follows
- * RFC 4180, tab-separated text escapes its separators. */
+ * RFC 4180, tab-separated text escapes its separators; and the JSON
+ * objects that more than one command writes (a query's results, a
+ * correspondence). */
 #define _GNU_SOURCE /* O_TMPFILE */
 #include <errno.h>
 #include <fcntl.h>
 #include <limits.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
@@ -17,6 +20,7 @@
 #include <unistd.h>
 
 #include "cli.h"
+#include "gsc-query.h"
 
 /* ---- what an output must not be */
 
@@ -438,4 +442,44 @@ cli_tsv_field(FILE *f, const char *s)
 		default: fputc(*s, f);
 		}
 	}
+}
+
+void
+cli_json_pairs(FILE *f, const struct gsc_desc *da, const struct gsc_desc *db,
+	       const uint32_t *to)
+{
+	fputc('[', f);
+	/* Points the order-preserving matcher left unmatched have no pair. */
+	for (size_t i = 0, k = 0; i < da->n; i++)
+		if (to[i] != GSC_MATCH_NONE)
+			fprintf(f, "%s[%.3f, %.3f, %.3f, %.3f]", k++ ? ", " : "", da->p[i].x,
+				da->p[i].y, db->p[to[i]].x, db->p[to[i]].y);
+	fputc(']', f);
+}
+
+void
+cli_json_query(FILE *f, const char *query, const struct gsc_query_hit *hits,
+	       struct gsc_index_shape *const *hs, size_t n,
+	       void (*hit_extra)(FILE *f, size_t i, void *ctx), void *ctx)
+{
+	int reranked = n && !isnan(hits[0].score);
+	fprintf(f, "{\"query\": ");
+	cli_json_string(f, query);
+	fprintf(f, ", \"rerank\": \"%s\", \"results\": [", reranked ? "diffusion" : "none");
+	for (size_t i = 0; i < n; i++) {
+		fprintf(f, "%s{\"rank\": %zu, \"name\": ", i ? ", " : "", i + 1);
+		cli_json_string(f, hs[i]->name);
+		fprintf(f, ", \"label\": ");
+		if (hs[i]->label)
+			cli_json_string(f, hs[i]->label);
+		else
+			fprintf(f, "null");
+		fprintf(f, ", \"cost\": %.9g", hits[i].cost);
+		if (reranked)
+			fprintf(f, ", \"score\": %.9g", hits[i].score);
+		if (hit_extra)
+			hit_extra(f, i, ctx);
+		fprintf(f, "}");
+	}
+	fprintf(f, "]}\n");
 }

@@ -52,6 +52,17 @@ test('adversarial', find_program('test-adversarial.sh'),
   depends: [sqlrun, gsc_index_exe, gsc_query, gsc_gen, gsc_match],
   suite: 'cli', timeout: 600)
 
+# gsc-serve over HTTP on 127.0.0.1 (curl), and its page in headless
+# Chromium (selenium; skipped where either is missing).
+test('serve', find_program('test-serve.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [gsc_serve, gsc_index_exe, gsc_query, gsc_gen],
+  suite: 'cli', timeout: 300)
+test('serve-page', find_program('/usr/bin/python3', 'python3'),
+  args: [files('test-serve-page.py'), meson.project_build_root()],
+  depends: [gsc_serve, gsc_index_exe, gsc_gen],
+  suite: 'cli', timeout: 300)
+
 # The store and the search: golden BLOBs, schema checks, the FLANN
 # prefilter, concurrency and crash safety.  Linked statically for the
 # private BLOB codecs of index-priv.h.
