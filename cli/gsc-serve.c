@@ -32,6 +32,7 @@
 #define SERVE_MAX_JOBS ((size_t)64)
 #define SERVE_CONNECTIONS 64   /* connections at once (a thread each) */
 #define SERVE_TIMEOUT 60       /* seconds a connection may stay idle */
+#define SERVE_DRAIN 30         /* seconds a stop waits for requests begun */
 
 /* The store handles, lent to one request at a time. */
 struct serve_pool {
@@ -49,6 +50,7 @@ struct serve {
 	size_t max_body;
 	char tmpdir[4096];        /* private (0700), for request bodies */
 	pthread_mutex_t draw_mu;  /* pictures drawn one at a time */
+	atomic_size_t busy;       /* requests begun and not yet completed */
 };
 
 /* One request's state, kept by MHD between the calls of its handler. */
@@ -449,9 +451,11 @@ static void
 serve_completed(void *cls, struct MHD_Connection *conn, void **con_cls,
 		enum MHD_RequestTerminationCode toe)
 {
-	(void)cls, (void)conn, (void)toe;
+	(void)conn, (void)toe;
+	struct serve *s = cls;
 	serve_req_free(*con_cls);
 	*con_cls = NULL;
+	atomic_fetch_sub(&s->busy, 1);
 }
 
 static enum MHD_Result
@@ -464,7 +468,10 @@ serve_access(void *cls, struct MHD_Connection *conn, const char *url, const char
 	struct timespec t0;
 	if (!r) {
 		/* The request's headers: route it, and answer at once all
-		 * but a query, whose body comes next. */
+		 * but a query, whose body comes next.  Counted until its
+		 * completion (serve_completed), for a shutdown that lets it
+		 * finish. */
+		atomic_fetch_add(&s->busy, 1);
 		clock_gettime(CLOCK_MONOTONIC, &t0);
 		int get = !strcmp(method, "GET") || !strcmp(method, "HEAD");
 		if (!strcmp(url, "/")) {
@@ -781,13 +788,13 @@ main(int argc, char **argv)
 	struct sockaddr_in sin = {.sin_family = AF_INET, .sin_port = htons((uint16_t)port)};
 	sin.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
 	d = MHD_start_daemon(MHD_USE_AUTO | MHD_USE_INTERNAL_POLLING_THREAD |
-				     MHD_USE_THREAD_PER_CONNECTION | MHD_USE_ERROR_LOG,
+				     MHD_USE_THREAD_PER_CONNECTION | MHD_USE_ITC | MHD_USE_ERROR_LOG,
 			     (uint16_t)port, NULL, NULL, serve_access, &s,
 			     MHD_OPTION_EXTERNAL_LOGGER, serve_log, NULL,
 			     MHD_OPTION_SOCK_ADDR, (struct sockaddr *)&sin,
 			     MHD_OPTION_CONNECTION_LIMIT, (unsigned)SERVE_CONNECTIONS,
 			     MHD_OPTION_CONNECTION_TIMEOUT, (unsigned)SERVE_TIMEOUT,
-			     MHD_OPTION_NOTIFY_COMPLETED, serve_completed, NULL, MHD_OPTION_END);
+			     MHD_OPTION_NOTIFY_COMPLETED, serve_completed, &s, MHD_OPTION_END);
 	if (!d) {
 		fprintf(stderr, "gsc-serve: cannot listen on 127.0.0.1:%zu%s%s\n", port,
 			serve_start_msg[0] ? ": " : "", serve_start_msg);
@@ -802,9 +809,18 @@ main(int argc, char **argv)
 	while (sigwait(&sigs, &sig))
 		;
 	fprintf(stderr, "gsc-serve: %s, stopping\n", sig == SIGINT ? "SIGINT" : "SIGTERM");
+	/* No new connection; the requests begun are answered (for up to
+	 * SERVE_DRAIN seconds; an idle kept-alive connection is no request),
+	 * then the connections are closed. */
+	MHD_socket ls = MHD_quiesce_daemon(d);
+	for (int i = 0; i < SERVE_DRAIN * 100 && atomic_load(&s.busy); i++)
+		nanosleep(&(struct timespec){0, 10000000}, NULL);
+	MHD_stop_daemon(d);
+	d = NULL;
+	if (ls != MHD_INVALID_SOCKET)
+		close(ls);
 	rc = CLI_OK;
 out:
-	/* Waits for the requests being answered, then frees what they use. */
 	if (d)
 		MHD_stop_daemon(d);
 	for (size_t i = 0; i < p->n; i++)

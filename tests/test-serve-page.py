@@ -78,7 +78,7 @@ def main(argv):
             opts = webdriver.ChromeOptions()
             opts.binary_location = chromium
             for a in ("--headless=new", "--no-sandbox", "--disable-gpu",
-                      "--disable-dev-shm-usage", "--window-size=1080,960"):
+                      "--disable-dev-shm-usage", "--window-size=1120,1000"):
                 opts.add_argument(a)
             driver = webdriver.Chrome(service=Service(executable_path=driver_bin), options=opts)
             wait = WebDriverWait(driver, 60)

@@ -207,13 +207,21 @@ has "SIGINT, stopping" "$T/srv.err"
 n=$(find "$T/tmp" -mindepth 1 | wc -l)
 [ "$n" -eq 0 ] && ok || { bad "the temporary folder is left"; find "$T/tmp" >&2; }
 
-# A request in progress when SIGTERM comes is answered before the exit.
+# A request in progress when SIGTERM comes (its body still coming, slowly)
+# is answered before the exit; a new connection is refused meanwhile.
 if ! start --exact; then bad "the server did not start"; finish; exit; fi
-curl -s -X POST --data-binary "@$T/q.png" "$URL/query?top=27&pairs=1" >"$T/late" &
+"$Q" --db "$DB" --json --top 30 --exact "$T/q.txt" >"$T/want"
+# q.txt has about 68 kB: 1.7 s at 40 kB/s.
+curl -s --limit-rate 40000 -X POST --data-binary "@$T/q.txt" \
+	"$URL/query?top=30&file=$T/q.txt" >"$T/late" &
 cpid=$!
-sleep 0.05
-stop TERM && ok || bad "SIGTERM during a request: exit $st"
+sleep 0.5
+kill -TERM "$PID"
+sleep 0.3
+if curl -s -o /dev/null "$URL/"; then bad "a new connection was taken while stopping"; else ok; fi
+wait "$PID" && ok || bad "SIGTERM during a request: exit $?"
+PID=""
 wait "$cpid"
-if [ -s "$T/late" ]; then has '"results": [' "$T/late"; else ok; fi
+if cmp -s "$T/want" "$T/late"; then ok; else bad "the request in progress at SIGTERM was not answered whole"; cat "$T/late" >&2; fi
 
 finish
