@@ -118,7 +118,14 @@ serve_reply(struct MHD_Connection *conn, const char *method, const char *url,
 		MHD_add_response_header(resp, MHD_HTTP_HEADER_ALLOW, allow);
 	enum MHD_Result rc = MHD_queue_response(conn, status, resp);
 	MHD_destroy_response(resp);
-	fprintf(stderr, "gsc-serve: %s %s %u (%.1f ms)\n", method, url, status, serve_ms(t0));
+	/* A line a request, whatever bytes its path holds. */
+	char u[256];
+	size_t k = 0;
+	for (; url[k] && k + 1 < sizeof u; k++)
+		u[k] = (unsigned char)url[k] < 0x20 || url[k] == 0x7f ? '?' : url[k];
+	u[k] = 0;
+	fprintf(stderr, "gsc-serve: %.16s %s%s %u (%.1f ms)\n", method, u, url[k] ? "..." : "",
+		status, serve_ms(t0));
 	return rc;
 }
 
@@ -614,7 +621,8 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"Answers queries on the store over HTTP on 127.0.0.1, keeping the store\n"
 		"and its prefilter open; prints the address it listens on, a line on\n"
 		"standard output, then a line per request on standard error.  SIGINT or\n"
-		"SIGTERM stops it.\n\n"
+		"SIGTERM stops it: no new connection, the requests begun are answered\n"
+		"(for up to %d s), exit 0.\n\n"
 		"  POST /query?top=K[&pairs=1][&file=NAME]\n"
 		"      the body: a shape (PNG, GIF, PGM or PBM image, or a text contour,\n"
 		"      one \"x y\" a line); the answer: gsc-query --json's object\n"
@@ -638,7 +646,7 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"  -h, --help        this help\n\n"
 		"Matching and re-ranking options as gsc-query (see gsc-query --help).\n\n"
 		"Exit status: 0 stopped by a signal, 1 failure, 2 usage error.\n",
-		SERVE_MAX_TOP, q->top, SERVE_MAX_JOBS, SERVE_MAX_BODY_DEFAULT, q->candidates,
+		SERVE_DRAIN, SERVE_MAX_TOP, q->top, SERVE_MAX_JOBS, SERVE_MAX_BODY_DEFAULT, q->candidates,
 		q->refine);
 }
 

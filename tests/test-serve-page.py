@@ -3,7 +3,8 @@
 person uses it: open it, choose a silhouette through its file input, wait
 for the five hits (the names gsc-query gives, their pictures loaded), click
 one, see the correspondence drawn (a line per pair of the answer), save a
-screenshot; then a file that is not a shape shows the server's message.
+screenshot; then drop a file on it (a synthetic drop event), and choose a
+file that is not a shape, whose message from the server is shown.
 Skipped (77) without selenium, Chromium or chromedriver.
 
 Usage: test-serve-page.py BUILD_DIR [--db STORE --query FILE] [--click N]
@@ -116,6 +117,23 @@ def main(argv):
             else:
                 check(driver.save_screenshot(t + "/page.png") and
                       os.path.getsize(t + "/page.png") > 10000, "screenshot")
+            # A file dropped on the page (a synthetic drop event carrying
+            # the server's own picture of a hit): queried the same way.
+            driver.set_script_timeout(60)
+            driver.execute_async_script(
+                "const done = arguments[arguments.length - 1];"
+                "fetch('/shape/' + encodeURIComponent(arguments[0])).then(r => r.blob())"
+                ".then(b => { const dt = new DataTransfer();"
+                "dt.items.add(new File([b], 'dropped.png', {type: 'image/png'}));"
+                "document.getElementById('drop').dispatchEvent(new DragEvent('drop',"
+                "{dataTransfer: dt, bubbles: true, cancelable: true})); done(true); });",
+                names[k])
+            wait.until(lambda d: "hits for dropped.png" in d.find_element(By.ID, "status").text)
+            dropped = [h.get_attribute("title")
+                       for h in driver.find_elements(By.CSS_SELECTOR, ".hit")]
+            check(names[k] in dropped, "the dropped picture of %s found %s" % (names[k], dropped))
+            check(not driver.find_elements(By.CSS_SELECTOR, "#corr-svg"),
+                  "the old correspondence stays after a new query")
             # A file that is not a shape: the server's message, shown.
             with open(t + "/noise.png", "wb") as f:
                 f.write(os.urandom(2000))

@@ -124,6 +124,21 @@ for h, hw in zip(a["results"], w["results"]):
         assert [p[2], p[3]] in h["points"], p
 EOF
 
+# --- the store changes under the server: a new shape is found at once;
+# names with spaces, escapes and folders, percent-encoded in the path
+mkdir -p "$T/new/sub"
+"$G" hand --rotate 33 -o "$T/new/a b%.png" >/dev/null 2>&1
+"$G" heart --rotate 12 -o "$T/new/sub/h?#.png" >/dev/null 2>&1
+expect_exit 0 "$I" add --db "$DB" "$T/new"
+req 200 -X POST --data-binary "@$T/new/a b%.png" "$URL/query?top=1"
+has '"rank": 1, "name": "a b%.png"' "$T/body"
+req 200 "$URL/shape/a%20b%25.png"
+req 200 "$URL/shape/sub%2Fh%3F%23.png"
+req 200 "$URL/shape/sub/h%3F%23.png"
+jerr 404 "no stored shape named 'sub/h'" "$URL/shape/sub/h"
+curl -s -o /dev/null "$URL/x%0Ay"
+has "GET /x?y 404" "$T/srv.err"
+
 # --- GET /shape/NAME and the page
 req 200 "$URL/shape/star-2.png"
 if head -c 8 "$T/body" | od -An -c | grep -q 'P   N   G'; then ok; else bad "/shape/star-2.png is not a PNG"; fi
