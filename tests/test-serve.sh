@@ -230,10 +230,19 @@ if ! start --exact; then bad "the server did not start"; finish; exit; fi
 curl -s --limit-rate 40000 -X POST --data-binary "@$T/q.txt" \
 	"$URL/query?top=30&file=$T/q.txt" >"$T/late" &
 cpid=$!
-sleep 0.5
+# Its headers are in once the server has made the body's file.
+i=0
+while [ $i -lt 100 ] && ! ls "$T"/tmp/gsc-serve-*/body-* >/dev/null 2>&1; do
+	sleep 0.1
+	i=$((i + 1))
+done
 kill -TERM "$PID"
-sleep 0.3
-if curl -s -o /dev/null "$URL/"; then bad "a new connection was taken while stopping"; else ok; fi
+i=0
+while [ $i -lt 10 ] && curl -s -o /dev/null "$URL/"; do
+	sleep 0.1
+	i=$((i + 1))
+done
+[ $i -lt 10 ] && ok || bad "new connections were still taken 1 s after SIGTERM"
 wait "$PID" && ok || bad "SIGTERM during a request: exit $?"
 PID=""
 wait "$cpid"
