@@ -785,6 +785,22 @@ main(int argc, char **argv)
 		goto out;
 	}
 	shapes = info.shapes;
+	/* --rerank diffusion without a graph to diffuse over would fail every
+	 * query: said now, as gsc-query says it. */
+	int present, usable;
+	size_t rows;
+	if (s.qo.rerank == GSC_RERANK_DIFFUSION &&
+	    gsc_index_graph_state(p->all[0], &s.qo, &present, &usable, &rows)) {
+		fprintf(stderr, "gsc-serve: %s\n", gsc_index_errmsg(p->all[0]));
+		goto out;
+	}
+	if (s.qo.rerank == GSC_RERANK_DIFFUSION && !usable) {
+		fprintf(stderr,
+			"gsc-serve: %s: no neighbour graph of these options at the store's "
+			"current state; gsc-index graph computes it (or --rerank none)\n",
+			s.db);
+		goto out;
+	}
 	const char *tmp = getenv("TMPDIR");
 	snprintf(s.tmpdir, sizeof s.tmpdir, "%s/gsc-serve-XXXXXX", tmp && *tmp ? tmp : "/tmp");
 	if (!mkdtemp(s.tmpdir)) {

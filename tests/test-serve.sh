@@ -38,6 +38,7 @@ expect_error 2 "--port 'x'" "$S" --db "$DB" --port x
 expect_error 2 "--port '70000'" "$S" --db "$DB" --port 70000
 expect_error 2 "descriptor options come from the store" "$S" --db "$DB" --points 64
 expect_error 2 "unexpected argument" "$S" --db "$DB" extra
+expect_error 1 "no neighbour graph of these options" "$S" --db "$DB" --port 0 --rerank diffusion --rerank-k 5
 printf 'not a store' >"$T/foreign.db"
 expect_exit 1 "$S" --db "$T/foreign.db" --port 0
 has "foreign.db" "$T/err"
