@@ -29,6 +29,8 @@ webp_dep = dependency('libwebp')
 # stb_image, for BMP only (core/image.c says why).
 stb_dep = dependency('stb')
 image_deps = [png_dep, gif_dep, netpbm_dep, jpeg_dep, tiff_dep, webp_dep, stb_dep]
+# gsc-serve's HTTP server.
+microhttpd_dep = dependency('libmicrohttpd')
 
 subdir('core')
 subdir('gen')

@@ -355,6 +355,7 @@ cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv)
 			paper = 1;
 	}
 	o->desc_given = 0;
+	o->quiet = 0;
 	o->sc_dist_given = 0;
 	o->rerank = CLI_RERANK_DEFAULT;
 	gsc_diffusion_opts_init(&o->diffusion);

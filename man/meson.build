@@ -6,7 +6,8 @@ help2man = find_program('help2man', required: get_option('man'))
 man_pages = []
 if help2man.found()
   foreach cmd : [['gsc-match', gsc_match], ['gsc-index', gsc_index_exe],
-                 ['gsc-query', gsc_query], ['gsc-gen', gsc_gen]]
+                 ['gsc-query', gsc_query], ['gsc-gen', gsc_gen],
+                 ['gsc-serve', gsc_serve]]
     man_pages += custom_target(cmd[0] + '.1',
       input: [cmd[0] + '.h2m', 'common.h2m'],
       output: cmd[0] + '.1',

@@ -53,7 +53,7 @@ complete_line gsc-index matrix --np
 has "--npy" "$T/out"
 
 # Man pages: made from --help, with the name line and the environment.
-for m in gsc-match gsc-index gsc-query gsc-gen; do
+for m in gsc-match gsc-index gsc-query gsc-gen gsc-serve; do
 	f="$B/man/$m.1"
 	if [ -s "$f" ]; then ok; else bad "$f missing"; continue; fi
 	has ".SH NAME" "$f"

@@ -18,7 +18,7 @@ unset GSC_DB
 cd "$T" || exit 1
 
 # --- --version on every command, the same version
-for cmd in "$I" "$Q" "$M" "$G"; do
+for cmd in "$I" "$Q" "$M" "$G" "$B/cli/gsc-serve"; do
 	expect_exit 0 "$cmd" --version
 	has "(gsc) " "$T/out"
 done
@@ -38,6 +38,7 @@ has "else gsc.db in the current folder" "$T/out"
 expect_error 1 "\$GSC_DB is not set and there is no gsc.db" "$Q" "$T/set/hand-1.png"
 has "gsc-index build FOLDER" "$T/err"
 expect_error 1 "\$GSC_DB is not set and there is no gsc.db" "$I" list
+expect_error 1 "\$GSC_DB is not set and there is no gsc.db" "$B/cli/gsc-serve" --port 0
 GSC_DB="$T/env.db" expect_error 1 "env.db (from \$GSC_DB): no such store" "$Q" "$T/set/hand-1.png"
 [ ! -e gsc.db ] && ok || bad "a failed query created gsc.db"
 expect_exit 0 "$I" build set
