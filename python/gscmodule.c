@@ -546,7 +546,8 @@ pygsc_shape_clear(struct pygsc_shape *s)
 }
 
 /* An (n, 2) array of finite points within +-GSC_COORD_MAX (the text
- * contours' bound, which the descriptors assume), n >= 3, as a contour. */
+ * contours' bound, which the descriptors assume), n >= 3, as a contour;
+ * (n, 1, 2), OpenCV's layout, too. */
 static int
 pygsc_array_contour(PyObject *obj, const char *what, struct gsc_contour **out)
 {
@@ -566,7 +567,10 @@ pygsc_array_contour(PyObject *obj, const char *what, struct gsc_contour **out)
 	int rc = -1;
 	int nd = PyArray_NDIM(a);
 	npy_intp *dims = PyArray_DIMS(a);
-	if (nd != 2 || dims[1] != 2) {
+	/* OpenCV's contours (cv2.findContours) are (n, 1, 2): the same
+	 * points in the same memory order. */
+	int cv = nd == 3 && dims[1] == 1 && dims[2] == 2;
+	if (!cv && (nd != 2 || dims[1] != 2)) {
 		char shape[96] = "";
 		for (int i = 0; i < nd && i < 4; i++) {
 			size_t l = strlen(shape);
@@ -697,7 +701,8 @@ PyDoc_STRVAR(pygsc_contour_doc,
 "silhouette, traced as gsc-match traces it (the outer boundary of the\n"
 "largest 8-connected component, counter-clockwise on screen), or to a text\n"
 "contour (.txt, .xy); or an (n, 2) array of points (n >= 3, finite, within\n"
-"+-1e6), returned as a float64 copy.\n"
+"+-1e6; OpenCV's (n, 1, 2) contours too), returned as an (n, 2) float64\n"
+"copy.\n"
 "points: resample to this many points equally spaced by arc length\n"
 "(0: as traced or given).\n"
 "invert: swap shape and background in images; max_pixels: refuse larger\n"

@@ -5,7 +5,6 @@ if get_option('python').disabled()
   subdir_done()
 endif
 pymod = import('python')
-py = disabler()
 py_found = false
 # The first python3 on PATH may be one without numpy (a pyenv shim, a
 # virtualenv); Debian's (python3-numpy, python3-dev) is tried next.
@@ -28,6 +27,23 @@ endif
 numpy_inc = run_command(py, '-c', 'import numpy; print(numpy.get_include())',
   check: true).stdout().strip()
 
+# Where the module goes: meson's choice, unless that folder is not on the
+# interpreter's sys.path while another under the prefix is (Debian's
+# interpreter reads /usr/local/lib/python3.X/dist-packages, meson picks
+# /usr/local/lib/python3/dist-packages: meson issue 8739).  An explicit
+# -Dpython.platlibdir wins.
+py_where = {}
+if get_option('python.platlibdir') == ''
+  py_dir = run_command(py, '-c', '''
+import sys
+d, prefix = sys.argv[1], sys.argv[2].rstrip("/") + "/"
+on_path = [p for p in sys.path
+           if p.startswith(prefix) and p.endswith(("site-packages", "dist-packages"))]
+print(d if d in sys.path or not on_path else on_path[0])
+''', py.get_install_dir(), get_option('prefix'), check: true).stdout().strip()
+  py_where = {'install_dir': py_dir}
+endif
+
 gsc_py = py.extension_module('gsc', 'gscmodule.c',
   include_directories: include_directories(numpy_inc, is_system: true),
   dependencies: [py.dependency(), gsc_index_dep, gsc_dep],
@@ -35,7 +51,7 @@ gsc_py = py.extension_module('gsc', 'gscmodule.c',
   # pointers kept as void *, and so are CPython's type slots.
   override_options: ['warning_level=2'],
   install_rpath: get_option('prefix') / get_option('libdir'),
-  install: true)
+  install: true, kwargs: py_where)
 
 # pytest over the built module and commands (exit 77, a skip, without
 # pytest); the Kimia check reads ../shared/data and skips without it.

@@ -120,6 +120,10 @@ def test_contour_paths_and_arrays(shapes):
     assert np.array_equal(gsc.contour(c[::-1].copy()[::-1]), c)
     assert np.array_equal(gsc.contour(np.asfortranarray(c)), c)
     assert np.array_equal(gsc.contour(c.tolist()), c)
+    # OpenCV's contours (cv2.findContours: (n, 1, 2) int32) are taken.
+    cv = c.astype(np.int32).reshape(-1, 1, 2)
+    assert np.array_equal(gsc.contour(cv), c)
+    assert gsc.match(cv, c).cost == gsc.match(c, c).cost
     # A text contour (gsc-gen --contour: x y u) reads back as x, y.
     poly = np.loadtxt(shapes / "hand.txt")
     assert np.array_equal(gsc.contour(shapes / "hand.txt"), poly[:, :2])
@@ -225,6 +229,7 @@ def test_match_releases_the_gil(shapes):
     (np.zeros((2, 2)), "2 points"),
     (np.zeros((5, 3)), "shape (5, 3)"),
     (np.zeros(6), "shape (6,)"),
+    (np.zeros((4, 2, 2)), "shape (4, 2, 2)"),
     (np.array([[0, 0], [1, np.nan], [2, 2]]), "not finite"),
     (np.array([[0, 0], [1, np.inf], [2, 2]]), "not finite"),
     (np.array([[0, 0], [1e7, 0], [0, 1]]), "outside"),
