@@ -220,25 +220,38 @@ pygsc_choice(PyObject *v, const char *opt, const char *const *names)
 	return -1;
 }
 
-/* A non-negative integer (bool refused), at most hi. */
+/* An integer in lo..hi: an int or anything with __index__
+ * (numpy's integers), bool refused. */
 static int
-pygsc_count(PyObject *v, const char *opt, size_t hi, size_t *out)
+pygsc_count(PyObject *v, const char *opt, size_t lo, size_t hi, size_t *out)
 {
-	if (!PyLong_Check(v) || PyBool_Check(v)) {
+	PyObject *i = PyBool_Check(v) ? NULL : PyNumber_Index(v);
+	if (!i) {
+		PyErr_Clear();
 		PyErr_Format(PyExc_TypeError, "%s: expected an int, got %.100s", opt,
 			     Py_TYPE(v)->tp_name);
 		return -1;
 	}
-	size_t x = PyLong_AsSize_t(v);
-	if (x == (size_t)-1 && PyErr_Occurred()) {
+	size_t x = PyLong_AsSize_t(i);
+	int bad = x == (size_t)-1 && PyErr_Occurred(); /* negative or too large */
+	if (bad)
 		PyErr_Clear();
-		PyErr_Format(PyExc_ValueError, "%s = %R: expected an integer in 0..%zu", opt, v, hi);
+	if (bad || x < lo || x > hi) {
+		PyObject *zero = PyLong_FromLong(0);
+		int neg = zero ? PyObject_RichCompareBool(i, zero, Py_LT) : -1;
+		Py_XDECREF(zero);
+		if (neg > 0)
+			PyErr_Format(PyExc_ValueError, "%s = %R: expected a non-negative integer",
+				     opt, i);
+		else if (neg == 0 && hi != SIZE_MAX && hi != UINT_MAX)
+			PyErr_Format(PyExc_ValueError, "%s = %R: expected an integer in %zu..%zu",
+				     opt, i, lo, hi);
+		else if (neg == 0)
+			PyErr_Format(PyExc_ValueError, "%s = %R: out of range", opt, i);
+		Py_DECREF(i);
 		return -1;
 	}
-	if (x > hi) {
-		PyErr_Format(PyExc_ValueError, "%s = %R: expected an integer in 0..%zu", opt, v, hi);
-		return -1;
-	}
+	Py_DECREF(i);
 	*out = x;
 	return 0;
 }
@@ -322,14 +335,14 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		o->kind_given = 1;
 		return 0;
 	case O_POINTS:
-		return pygsc_count(v, name, SIZE_MAX, &d->n_points);
+		return pygsc_count(v, name, 0, SIZE_MAX, &d->n_points);
 	case O_W:
-		if (pygsc_count(v, name, UINT_MAX, &z))
+		if (pygsc_count(v, name, 0, UINT_MAX, &z))
 			return -1;
 		d->w = (unsigned)z;
 		return 0;
 	case O_SIGNAL:
-		return pygsc_count(v, name, SIZE_MAX, &d->n_signal);
+		return pygsc_count(v, name, 0, SIZE_MAX, &d->n_signal);
 	case O_UNIT:
 		return pygsc_number(v, name, &d->unit);
 	case O_CLIP:
@@ -351,7 +364,7 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		d->bins = (enum gsc_bins)k;
 		return 0;
 	case O_NBINS:
-		return pygsc_count(v, name, SIZE_MAX, &d->n_bins);
+		return pygsc_count(v, name, 0, SIZE_MAX, &d->n_bins);
 	case O_FORM:
 		if ((k = pygsc_choice(v, name, pygsc_forms)) < 0)
 			return -1;
@@ -364,14 +377,14 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		o->sc_dist_given = 1;
 		return 0;
 	case O_SC_NODES:
-		return pygsc_count(v, name, SIZE_MAX, &d->inner_nodes);
+		return pygsc_count(v, name, 0, SIZE_MAX, &d->inner_nodes);
 	case O_MATCHING:
 		if ((k = pygsc_choice(v, name, pygsc_matchings)) < 0)
 			return -1;
 		m->matching = (enum gsc_matching)k;
 		return 0;
 	case O_ANCHORS:
-		if (pygsc_count(v, name, UINT_MAX, &z))
+		if (pygsc_count(v, name, 0, UINT_MAX, &z))
 			return -1;
 		m->anchors = (unsigned)z;
 		return 0;
@@ -397,29 +410,17 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 	case O_INVERT:
 		return pygsc_flag(v, &o->load.invert);
 	case O_MAX_PIXELS:
-		if (pygsc_count(v, name, GSC_MAX_SIDE * GSC_MAX_SIDE, &o->load.max_pixels))
-			return -1;
-		if (!o->load.max_pixels) {
-			PyErr_Format(PyExc_ValueError, "max_pixels = 0: expected an integer in 1..%zu",
-				     GSC_MAX_SIDE * GSC_MAX_SIDE);
-			return -1;
-		}
-		return 0;
+		return pygsc_count(v, name, 1, GSC_MAX_SIDE * GSC_MAX_SIDE, &o->load.max_pixels);
 	case O_TOP:
 	case O_CANDIDATES: {
 		size_t hi = id == O_TOP ? PYGSC_MAX_TOP : PYGSC_MAX_CANDIDATES;
-		if (pygsc_count(v, name, hi, &z))
+		if (pygsc_count(v, name, 1, hi, &z))
 			return -1;
-		if (!z) {
-			PyErr_Format(PyExc_ValueError, "%s = 0: expected an integer in 1..%zu",
-				     name, hi);
-			return -1;
-		}
 		*(id == O_TOP ? &q->top : &q->candidates) = z;
 		return 0;
 	}
 	case O_REFINE:
-		return pygsc_count(v, name, PYGSC_MAX_CANDIDATES, &q->refine);
+		return pygsc_count(v, name, 0, PYGSC_MAX_CANDIDATES, &q->refine);
 	case O_EXACT:
 		return pygsc_flag(v, &q->exact);
 	case O_RERANK:
@@ -434,15 +435,17 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		o->matrix_rerank = k;
 		return 0;
 	case O_RERANK_K:
-		return pygsc_count(v, name, SIZE_MAX, &q->diffusion.k);
+		/* gsc-index's --rerank-k range: k = 1 keeps no neighbour but
+		 * itself, which gsc_diffusion_opts_check lets through. */
+		return pygsc_count(v, name, 2, GSC_DIFFUSION_MAX_K, &q->diffusion.k);
 	case O_RERANK_SCALE:
-		return pygsc_count(v, name, SIZE_MAX, &q->diffusion.k_scale);
+		return pygsc_count(v, name, 0, SIZE_MAX, &q->diffusion.k_scale);
 	case O_RERANK_ITER:
-		return pygsc_count(v, name, SIZE_MAX, &q->diffusion.iterations);
+		return pygsc_count(v, name, 0, SIZE_MAX, &q->diffusion.iterations);
 	case O_JOBS:
-		return pygsc_count(v, name, 256, &o->jobs);
+		return pygsc_count(v, name, 0, 256, &o->jobs);
 	case O_RESAMPLE:
-		if (pygsc_count(v, name, PYGSC_MAX_RESAMPLE, &o->resample))
+		if (pygsc_count(v, name, 0, PYGSC_MAX_RESAMPLE, &o->resample))
 			return -1;
 		if (o->resample && o->resample < 3) {
 			PyErr_Format(PyExc_ValueError,
@@ -1290,7 +1293,7 @@ static PyStructSequence_Desc pygsc_hit_desc = {
 };
 
 PyDoc_STRVAR(pygsc_store_query_doc,
-"query(shape=None, /, *, name=None, top=5, candidates=320, refine=40,\n"
+"query($self, shape=None, /, *, name=None, top=5, candidates=320, refine=40,\n"
 "      exact=False, rerank='auto', rerank_k=10, rerank_scale=5,\n"
 "      rerank_iter=4, invert=False, max_pixels=67108864,\n"
 "      **matching_options)\n--\n\n"
@@ -1463,7 +1466,7 @@ fail_early:
 }
 
 PyDoc_STRVAR(pygsc_store_matrix_doc,
-"matrix(*, rerank='diffusion', rerank_k=10, rerank_scale=5, rerank_iter=4,\n"
+"matrix($self, /, *, rerank='diffusion', rerank_k=10, rerank_scale=5, rerank_iter=4,\n"
 "       jobs=0, **matching_options)\n--\n\n"
 "The all-pairs dissimilarity of the stored shapes, as gsc-index matrix\n"
 "writes it: (D, names), D an (n, n) float64 array whose row i is shape i\n"
@@ -1557,13 +1560,13 @@ static PyMethodDef pygsc_store_methods[] = {
 	{"matrix", (PyCFunction)(void (*)(void))pygsc_store_matrix,
 	 METH_VARARGS | METH_KEYWORDS, pygsc_store_matrix_doc},
 	{"names", pygsc_store_names, METH_NOARGS,
-	 "names()\n--\n\nThe stored shapes' names, in name order (gsc-index list's)."},
+	 "names($self, /)\n--\n\nThe stored shapes' names, in name order (gsc-index list's)."},
 	{"labels", pygsc_store_labels, METH_NOARGS,
-	 "labels()\n--\n\nThe stored shapes' labels (None for none), in the order of names()."},
+	 "labels($self, /)\n--\n\nThe stored shapes' labels (None for none), in the order of names()."},
 	{"info", pygsc_store_info, METH_NOARGS,
-	 "info()\n--\n\nThe store's figures, as gsc-index info prints them, as a dict."},
+	 "info($self, /)\n--\n\nThe store's figures, as gsc-index info prints them, as a dict."},
 	{"close", pygsc_store_close, METH_NOARGS,
-	 "close()\n--\n\nCloses the store (again: nothing); later calls raise ValueError."},
+	 "close($self, /)\n--\n\nCloses the store (again: nothing); later calls raise ValueError."},
 	{"__enter__", pygsc_store_enter_cm, METH_NOARGS, NULL},
 	{"__exit__", pygsc_store_exit_cm, METH_VARARGS, NULL},
 	{NULL, NULL, 0, NULL},

@@ -89,6 +89,24 @@ def test_defaults_are_the_commands():
     assert dflt["top"] == 5
 
 
+def test_documented_defaults_are_the_librarys():
+    """The signatures in the docstrings (inspect.signature) give the
+    defaults gsc.defaults() reads from the library."""
+    import inspect
+    dflt = gsc.defaults()
+    seen = 0
+    for f in (gsc.contour, gsc.descriptor, gsc.match, gsc.Store.query, gsc.Store.matrix):
+        for p in inspect.signature(f).parameters.values():
+            if p.default is inspect.Parameter.empty or p.name not in dflt:
+                continue
+            if f is gsc.contour and p.name == "points":
+                assert p.default == 0  # as traced
+                continue
+            assert p.default == dflt[p.name], (f.__name__, p.name)
+            seen += 1
+    assert seen > 30
+
+
 # ---- contours
 
 
@@ -369,6 +387,13 @@ def test_store_errors(store, tmp_path, shapes):
         s.query(tmp_path / "missing.png")
     with pytest.raises(ValueError, match="rerank 'auto'"):
         s.matrix(rerank="auto")
+    with pytest.raises(ValueError, match=r"rerank_k = 1: expected an integer in 2\.\.1000"):
+        s.matrix(rerank_k=1)
+    with pytest.raises(gsc.InputError, match=r"iterations = 0 out of range"):
+        s.matrix(rerank_iter=0)
+    with pytest.raises(TypeError, match="top: expected an int"):
+        s.query(ds / "L-1.png", top=2.5)
+    assert len(s.query(ds / "L-1.png", top=np.int64(3))) == 3
     # The store still answers after each refusal.
     assert s.query(ds / "L-1.png", top=1)[0].name == "L-1.png"
     s.close()
