@@ -12,11 +12,13 @@
 #include <numpy/arrayobject.h>
 
 #include <limits.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
+#include <time.h>
 
 #include "gsc.h"
 #include "gsc-query.h"
@@ -1465,15 +1467,58 @@ fail_early:
 	return NULL;
 }
 
+/* The matrix's computation, on a thread of its own so that the calling
+ * thread can take signals (Ctrl-C) while it runs: gsc_matrix asks its
+ * progress callback after every row, which answers the cancel flag. */
+struct pygsc_mx {
+	const struct gsc_index_all *a;
+	struct gsc_matrix_opts mo;
+	const struct gsc_diffusion_opts *dif; /* NULL: no re-ranking */
+	double *D;  /* the costs, n x n */
+	double *R;  /* the re-ranked dissimilarity (with dif), n x n */
+	struct gsc_err err;
+	int rc;
+	pthread_mutex_t mu;
+	pthread_cond_t cv;
+	int done, cancel;
+};
+
+static int
+pygsc_mx_progress(size_t done, size_t total, void *ctx)
+{
+	(void)done;
+	(void)total;
+	struct pygsc_mx *x = ctx;
+	pthread_mutex_lock(&x->mu);
+	int c = x->cancel;
+	pthread_mutex_unlock(&x->mu);
+	return c;
+}
+
+static void *
+pygsc_mx_run(void *arg)
+{
+	struct pygsc_mx *x = arg;
+	x->rc = gsc_matrix(x->a->desc, x->a->n, &x->mo, x->D, &x->err);
+	if (!x->rc && x->dif)
+		x->rc = gsc_diffuse(x->D, x->a->n, x->dif, x->R, &x->err);
+	pthread_mutex_lock(&x->mu);
+	x->done = 1;
+	pthread_cond_signal(&x->cv);
+	pthread_mutex_unlock(&x->mu);
+	return NULL;
+}
+
 PyDoc_STRVAR(pygsc_store_matrix_doc,
-"matrix($self, /, *, rerank='diffusion', rerank_k=10, rerank_scale=5, rerank_iter=4,\n"
-"       jobs=0, **matching_options)\n--\n\n"
+"matrix($self, /, *, rerank='diffusion', rerank_k=10, rerank_scale=5,\n"
+"       rerank_iter=4, jobs=0, **matching_options)\n--\n\n"
 "The all-pairs dissimilarity of the stored shapes, as gsc-index matrix\n"
 "writes it: (D, names), D an (n, n) float64 array whose row i is shape i\n"
 "matched onto each shape (0 on the diagonal), names in the order of\n"
 "names() (gsc-index list).  rerank 'diffusion' (the default): the\n"
 "dissimilarity re-ranked by diffusion over the matrix; 'none': the plain\n"
-"correspondence costs.  jobs: threads (0: every core).");
+"correspondence costs.  jobs: threads (0: every core).  Ctrl-C (a signal\n"
+"handler that raises) stops it after the rows in progress.");
 
 static PyObject *
 pygsc_store_matrix(PyObject *self, PyObject *args, PyObject *kw)
@@ -1486,70 +1531,87 @@ pygsc_store_matrix(PyObject *self, PyObject *args, PyObject *kw)
 	if (pygsc_store_enter(s))
 		return NULL;
 	struct gsc_index_all *a = NULL;
-	struct gsc_err err = {""};
-	const char *msg = NULL;
-	double *D = NULL, *R = NULL;
+	PyObject *res = NULL, *arr = NULL, *names = NULL;
+	double *tmp = NULL;
 	int rc;
 	/* As gsc-index matrix: the store loaded, gsc_matrix, then
-	 * gsc_diffuse unless rerank='none'. */
+	 * gsc_diffuse unless rerank='none'; the result is written into the
+	 * array returned (the costs beside it when re-ranked). */
 	Py_BEGIN_ALLOW_THREADS
-	if ((rc = gsc_index_all_load(s->ix, &a))) {
-		msg = gsc_index_errmsg(s->ix);
-		goto done;
-	}
-	if (!(D = malloc((a->n ? a->n * a->n : 1) * sizeof *D))) {
-		rc = GSC_ENOMEM;
-		msg = "out of memory for the matrix";
-		goto done;
-	}
-	struct gsc_matrix_opts mo;
-	gsc_matrix_opts_init(&mo);
-	mo.match = o.match;
-	mo.jobs = o.jobs;
-	mo.names = a->name;
-	if ((rc = gsc_matrix(a->desc, a->n, &mo, D, &err))) {
-		msg = err.msg;
-		goto done;
-	}
-	if (o.matrix_rerank) {
-		if (!(R = malloc((a->n ? a->n * a->n : 1) * sizeof *R))) {
-			rc = GSC_ENOMEM;
-			msg = "out of memory for the matrix";
-			goto done;
-		}
-		if ((rc = gsc_diffuse(D, a->n, &o.query.diffusion, R, &err))) {
-			msg = err.msg;
-			goto done;
-		}
-		free(D);
-		D = R;
-		R = NULL;
-	}
-done:
+	rc = gsc_index_all_load(s->ix, &a);
 	Py_END_ALLOW_THREADS
-	PyObject *res = NULL, *arr = NULL, *names = NULL;
 	if (rc) {
-		pygsc_raise(rc, msg);
+		pygsc_raise(rc, gsc_index_errmsg(s->ix));
 		goto out;
 	}
 	npy_intp dims[2] = {(npy_intp)a->n, (npy_intp)a->n};
 	if (!(arr = PyArray_SimpleNew(2, dims, NPY_DOUBLE)) ||
 	    !(names = PyList_New((Py_ssize_t)a->n)))
 		goto out;
-	memcpy(PyArray_DATA((PyArrayObject *)arr), D, a->n * a->n * sizeof *D);
 	for (size_t i = 0; i < a->n; i++) {
 		PyObject *nm = PyUnicode_DecodeFSDefault(a->name[i]);
 		if (!nm)
 			goto out;
 		PyList_SET_ITEM(names, (Py_ssize_t)i, nm);
 	}
+	double *out = PyArray_DATA((PyArrayObject *)arr);
+	if (o.matrix_rerank && !(tmp = malloc((a->n ? a->n * a->n : 1) * sizeof *tmp))) {
+		PyErr_NoMemory();
+		goto out;
+	}
+	struct pygsc_mx x = {.a = a, .dif = o.matrix_rerank ? &o.query.diffusion : NULL,
+			     .D = o.matrix_rerank ? tmp : out, .R = out};
+	gsc_matrix_opts_init(&x.mo);
+	x.mo.match = o.match;
+	x.mo.jobs = o.jobs;
+	x.mo.names = a->name;
+	x.mo.progress = pygsc_mx_progress;
+	x.mo.ctx = &x;
+	pthread_mutex_init(&x.mu, NULL);
+	pthread_cond_init(&x.cv, NULL);
+	int interrupted = 0;
+	Py_BEGIN_ALLOW_THREADS
+	pthread_t th;
+	if (pthread_create(&th, NULL, pygsc_mx_run, &x)) {
+		pygsc_mx_run(&x); /* no thread to spare: not interruptible */
+	} else {
+		pthread_mutex_lock(&x.mu);
+		while (!x.done) {
+			struct timespec ts;
+			clock_gettime(CLOCK_REALTIME, &ts);
+			ts.tv_nsec += 100000000; /* a signal is seen within 0.1 s */
+			if (ts.tv_nsec >= 1000000000) {
+				ts.tv_sec++;
+				ts.tv_nsec -= 1000000000;
+			}
+			pthread_cond_timedwait(&x.cv, &x.mu, &ts);
+			if (x.done || interrupted)
+				continue;
+			pthread_mutex_unlock(&x.mu);
+			Py_BLOCK_THREADS
+			interrupted = PyErr_CheckSignals() < 0;
+			Py_UNBLOCK_THREADS
+			pthread_mutex_lock(&x.mu);
+			x.cancel = interrupted;
+		}
+		pthread_mutex_unlock(&x.mu);
+		pthread_join(th, NULL);
+	}
+	Py_END_ALLOW_THREADS
+	pthread_cond_destroy(&x.cv);
+	pthread_mutex_destroy(&x.mu);
+	if (interrupted)
+		goto out; /* the signal handler's exception */
+	if (x.rc) {
+		pygsc_raise(x.rc, x.err.msg);
+		goto out;
+	}
 	res = PyTuple_Pack(2, arr, names);
 out:
 	PyThread_release_lock(s->lock);
 	Py_XDECREF(arr);
 	Py_XDECREF(names);
-	free(D);
-	free(R);
+	free(tmp);
 	gsc_index_all_free(a);
 	return res;
 }

@@ -426,6 +426,43 @@ def test_store_threads(store):
     s.close()
 
 
+def test_matrix_stops_on_a_signal(tmp_path):
+    """Ctrl-C during matrix(): the signal handler's exception comes out
+    within a fraction of the computation (200 shapes on one thread take
+    seconds), and the store answers afterwards."""
+    import signal
+    run(CLI / "gsc-gen", "--dataset", tmp_path / "ds", "--count", "20")
+    db = tmp_path / "big.db"
+    run(CLI / "gsc-index", "build", "--db", db, "--no-graph", tmp_path / "ds")
+
+    class Stop(Exception):
+        pass
+
+    def handler(sig, frame):
+        raise Stop
+
+    s = gsc.Store(db)
+    assert len(s) == 200
+    old = signal.signal(signal.SIGINT, handler)
+    timer = threading.Timer(0.2, os.kill, (os.getpid(), signal.SIGINT))
+    returned = False
+    try:
+        t0 = time.perf_counter()
+        timer.start()
+        with pytest.raises(Stop):
+            s.matrix(jobs=1)
+            returned = True
+            time.sleep(10)  # a signal after the call lands here
+        elapsed = time.perf_counter() - t0
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, old)
+    assert not returned, "matrix() ended before the signal"
+    assert elapsed < 0.9, elapsed
+    assert s.query(tmp_path / "ds" / "L-1.png", top=1)[0].name == "L-1.png"
+    s.close()
+
+
 # ---- Kimia
 
 
