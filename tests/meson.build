@@ -39,6 +39,8 @@ add_test_setup('valgrind',
   exe_wrapper: ['valgrind', '--error-exitcode=99', '--leak-check=full',
     '--errors-for-leak-kinds=definite', '-q',
     '--suppressions=' + meson.current_source_dir() / 'flann.supp'],
+  # python3 itself under valgrind takes over 15 minutes for the suite.
+  exclude_suites: ['python'],
   timeout_multiplier: 20)
 
 sqlrun = executable('sqlrun', 'sqlrun.c', dependencies: [sqlite_dep])
