@@ -1,11 +1,13 @@
 """Runs the pytest suite of the gsc module for meson: exit 77 (a skip)
-when pytest is not installed, else pytest's status."""
+when pytest or numpy is not installed, else pytest's status."""
+import importlib.util
 import sys
 
-try:
-    import pytest
-except ImportError:
-    print("python: pytest is not installed (Debian: python3-pytest): skipped")
-    sys.exit(77)
+for mod, pkg in (("pytest", "python3-pytest"), ("numpy", "python3-numpy")):
+    if importlib.util.find_spec(mod) is None:
+        print(f"python: {mod} is not installed (Debian: {pkg}): skipped")
+        sys.exit(77)
+
+import pytest  # noqa: E402
 
 sys.exit(pytest.main(["-q", "-p", "no:cacheprovider", *sys.argv[1:]]))
