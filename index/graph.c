@@ -478,6 +478,8 @@ ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_gra
 		rc = ix_sqlite(ix, src, "cannot read the graph");
 		goto out;
 	}
+	/* No row to read (an emptied store) is the end of the table. */
+	src = SQLITE_DONE;
 	while (g->n < rows && (src = sqlite3_step(st)) == SQLITE_ROW) {
 		if (graph_decode(sqlite3_column_blob(st, 1), (size_t)sqlite3_column_bytes(st, 1), k,
 				 raw + g->n * k, g->cost + g->n * k)) {

@@ -137,4 +137,9 @@ mkdir "$T/m2.names.txt"
 expect_error 1 "m2.names.txt" "$I" matrix --npy "$T/m2.npy"
 [ ! -e "$T/m2.npy" ] && ok || bad "matrix wrote m2.npy though its names file cannot be written"
 
+# --- an emptied store (its graph of no rows) answers with no hits
+"$I" remove --quiet $("$I" list | cut -f1) >/dev/null 2>&1
+expect_exit 0 "$Q" --json gen:hand
+has '"results": []' "$T/out"
+
 finish
