@@ -43,6 +43,8 @@ struct cli_shape_opts {
 	int sc_dist_given; /* --sc-distance was given (else --descriptor sc
 			    * means the classic, Euclidean shape context) */
 	int quiet;      /* --quiet: no progress, no warnings */
+	int version;    /* --version was given: print it and exit (the
+			 * command does, once its options are read) */
 };
 
 /* Fills the defaults (or the paper preset if argv holds "--preset paper"). */

@@ -356,6 +356,7 @@ cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv)
 	}
 	o->desc_given = 0;
 	o->quiet = 0;
+	o->version = 0;
 	o->sc_dist_given = 0;
 	o->rerank = CLI_RERANK_DEFAULT;
 	gsc_diffusion_opts_init(&o->diffusion);
@@ -573,7 +574,8 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	case OPT_RERANK_ITER:
 		return cli_opt_count(prog, "rerank-iter", arg, 1, 100, &o->diffusion.iterations);
 	case OPT_VERSION:
-		exit(cli_version(prog));
+		o->version = 1;
+		return 0;
 	case OPT_QUIET:
 		o->quiet = 1;
 		return 0;

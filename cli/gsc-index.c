@@ -763,6 +763,8 @@ main(int argc, char **argv)
 				return CLI_USAGE;
 		}
 	}
+	if (c.so.version)
+		return cli_version("gsc-index");
 	if (optind >= argc) {
 		fprintf(stderr, "gsc-index: no command (see --help)\n");
 		return CLI_USAGE;

@@ -70,6 +70,8 @@ main(int argc, char **argv)
 				return CLI_USAGE;
 		}
 	}
+	if (so.version)
+		return cli_version("gsc-match");
 	if (argc - optind != 2) {
 		fprintf(stderr, "gsc-match: expected two shapes, got %d (see --help)\n",
 			argc - optind);

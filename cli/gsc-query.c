@@ -375,6 +375,10 @@ main(int argc, char **argv)
 				goto usage;
 		}
 	}
+	if (so.version) {
+		rc = cli_version("gsc-query");
+		goto out;
+	}
 	if (so.desc_given) {
 		fprintf(stderr, "gsc-query: descriptor options come from the store; "
 				"use gsc-index rebuild to change them\n");

@@ -19,6 +19,9 @@
 #include <stdarg.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
+#include <fcntl.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
@@ -58,9 +61,7 @@ struct serve_req {
 	struct timespec t0;
 	int fd;                   /* the body's temporary file, or -1 */
 	char path[4200];          /* its name (before the suffix) */
-	char named[4210];         /* its name with the suffix, once renamed */
 	size_t got;               /* body bytes so far */
-	unsigned char head[8];    /* the first bytes, for the format */
 	size_t top;
 	int pairs;
 	char file[256];           /* the name given for the query, or "body" */
@@ -166,25 +167,6 @@ serve_error(struct MHD_Connection *conn, const char *method, const char *url,
 	return serve_reply(conn, method, url, t0, status, "application/json", buf, len, allow);
 }
 
-/* msg with every occurrence of path replaced by "the request body": a
- * loader's message names the file it read, which is a temporary here. */
-static void
-serve_unpath(const char *msg, const char *path, char *out, size_t cap)
-{
-	size_t pl = strlen(path), o = 0;
-	while (*msg && o + 1 < cap) {
-		if (pl && !strncmp(msg, path, pl)) {
-			o += (size_t)snprintf(out + o, cap - o, "the request body");
-			if (o >= cap)
-				break;
-			msg += pl;
-		} else {
-			out[o++] = *msg++;
-		}
-	}
-	out[o < cap ? o : cap - 1] = 0;
-}
-
 /* ---- GET /shape/NAME: the stored contour drawn as a PNG */
 
 static enum MHD_Result
@@ -280,34 +262,28 @@ serve_run(struct serve *s, struct serve_req *r, unsigned *status, char **out, si
 	struct gsc_err err;
 	int rc = -1;
 	*status = MHD_HTTP_BAD_REQUEST;
-	/* The format by the first bytes: the image loaders know theirs by
-	 * magic; anything else is taken as a text contour, whose loader
-	 * says what is wrong with it. */
-	const unsigned char *h = r->head;
-	int image = (r->got >= 8 && !memcmp(h, "\x89PNG\r\n\x1a\n", 8)) ||
-		    (r->got >= 6 && (!memcmp(h, "GIF87a", 6) || !memcmp(h, "GIF89a", 6))) ||
-		    (r->got >= 2 && h[0] == 'P' && h[1] >= '1' && h[1] <= '6');
-	snprintf(r->named, sizeof r->named, "%s%s", r->path, image ? ".img" : ".txt");
-	if (rename(r->path, r->named)) {
+	/* A handle first: it also bounds how many bodies are decoded at
+	 * once (an image costs up to a few bytes a pixel to decode). */
+	struct gsc_index *ix = pool_take(&s->pool);
+	/* The body as the library reads bytes: an image by its signature,
+	 * else a text contour. */
+	void *body = MAP_FAILED;
+	int fd = open(r->path, O_RDONLY);
+	if (fd >= 0) {
+		body = mmap(NULL, r->got, PROT_READ, MAP_PRIVATE, fd, 0);
+		close(fd);
+	}
+	if (body == MAP_FAILED) {
+		pool_give(&s->pool, ix);
 		*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
-		snprintf(msg, cap, "cannot name the body's temporary file: %s", strerror(errno));
-		r->named[0] = 0;
+		snprintf(msg, cap, "cannot read the body back: %s", strerror(errno));
 		return -1;
 	}
-	if (cli_load_contour(r->named, &s->load, &qc, &err)) {
-		char m[sizeof err.msg];
-		serve_unpath(err.msg, r->named, m, sizeof m);
-		/* The text loader's "PATH:LINE: ..." reads "line LINE: ...". */
-		const char *tail = m + strlen("the request body:");
-		int line = !strncmp(m, "the request body:", strlen("the request body:")) &&
-			   tail[0] >= '0' && tail[0] <= '9';
-		if (image)
-			snprintf(msg, cap, "%s", m);
-		else
-			snprintf(msg, cap,
-				 "the request body is neither an image (PNG, GIF, PGM, PBM) nor a "
-				 "text contour (%s%s)",
-				 line ? "line " : "", line ? tail : m);
+	int lrc = gsc_contour_load_memory(body, r->got, "the request body", &s->load, &qc, &err);
+	munmap(body, r->got);
+	if (lrc) {
+		pool_give(&s->pool, ix);
+		snprintf(msg, cap, "%s", err.msg);
 		goto out;
 	}
 	struct gsc_query_opts qo = s->qo;
@@ -317,13 +293,13 @@ serve_run(struct serve *s, struct serve_req *r, unsigned *status, char **out, si
 	to = calloc(qo.top, sizeof *to);
 	unm = calloc(qo.top, sizeof *unm);
 	if (!hits || !hs || !to || !unm) {
+		pool_give(&s->pool, ix);
 		*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
 		snprintf(msg, cap, "out of memory");
 		goto out;
 	}
 	/* As gsc-query: one snapshot for the parameters, the query's
 	 * descriptor, the search and the hits. */
-	struct gsc_index *ix = pool_take(&s->pool);
 	int bad_shape = 0;
 	if (!(rc = gsc_index_read_begin(ix))) {
 		struct gsc_desc_opts params;
@@ -453,8 +429,6 @@ serve_req_free(struct serve_req *r)
 		close(r->fd);
 	if (r->path[0])
 		unlink(r->path);
-	if (r->named[0])
-		unlink(r->named);
 	free(r);
 }
 
@@ -467,6 +441,22 @@ serve_completed(void *cls, struct MHD_Connection *conn, void **con_cls,
 	serve_req_free(*con_cls);
 	*con_cls = NULL;
 	atomic_fetch_sub(&s->busy, 1);
+}
+
+/* A Host header naming loopback: 127.0.0.1 or localhost, with or
+ * without a port (the server listens on 127.0.0.1 only). */
+static int
+serve_host_ok(const char *host)
+{
+	static const char *const ok[] = {"127.0.0.1", "localhost"};
+	for (size_t i = 0; i < sizeof ok / sizeof ok[0]; i++) {
+		size_t k = strlen(ok[i]);
+		if (!strncasecmp(host, ok[i], k) &&
+		    (!host[k] || (host[k] == ':' && strspn(host + k + 1, "0123456789") ==
+							strlen(host + k + 1))))
+			return 1;
+	}
+	return 0;
 }
 
 static enum MHD_Result
@@ -485,6 +475,14 @@ serve_access(void *cls, struct MHD_Connection *conn, const char *url, const char
 		atomic_fetch_add(&s->busy, 1);
 		clock_gettime(CLOCK_MONOTONIC, &t0);
 		int get = !strcmp(method, "GET") || !strcmp(method, "HEAD");
+		/* Only requests meant for this address: a page elsewhere that
+		 * rebinds its own name to 127.0.0.1 sends its own Host. */
+		const char *host = MHD_lookup_connection_value(conn, MHD_HEADER_KIND,
+							       MHD_HTTP_HEADER_HOST);
+		if (host && !serve_host_ok(host))
+			return serve_error(conn, method, url, &t0, MHD_HTTP_FORBIDDEN, NULL,
+					   "Host '%.100s' is not this server (127.0.0.1 or "
+					   "localhost)", host);
 		if (!strcmp(url, "/")) {
 			if (!get)
 				return serve_error(conn, method, url, &t0,
@@ -560,9 +558,6 @@ serve_access(void *cls, struct MHD_Connection *conn, const char *url, const char
 				method, url, s->max_body);
 			return MHD_NO;
 		}
-		if (r->got < sizeof r->head)
-			memcpy(r->head + r->got, upload,
-			       n < sizeof r->head - r->got ? n : sizeof r->head - r->got);
 		if (!r->failed) {
 			const char *p = upload;
 			size_t left = n;
@@ -723,6 +718,8 @@ main(int argc, char **argv)
 				return CLI_USAGE;
 		}
 	}
+	if (so.version)
+		return cli_version("gsc-serve");
 	if (so.desc_given) {
 		fprintf(stderr, "gsc-serve: descriptor options come from the store; "
 				"use gsc-index rebuild to change them\n");

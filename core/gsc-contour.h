@@ -129,9 +129,10 @@ GSC_API int gsc_contour_load(const char *path, const struct gsc_load_opts *o,
 			     struct gsc_contour **out, struct gsc_err *err);
 
 /* A contour from bytes in memory (standard input, a request body): an
- * image if they start with an image signature, else a text contour (bytes
- * starting with a digit, a sign, '.', '#' or white space).  name stands for
- * the source in messages ("standard input").  GSC_EEMPTY for no bytes. */
+ * image if they start with the signature of a format gsc_mask_load reads,
+ * else a text contour (an error then says they were neither).  name stands
+ * for the source in messages ("standard input").  GSC_EEMPTY for no
+ * bytes. */
 GSC_API int gsc_contour_load_memory(const void *buf, size_t len, const char *name,
 				    const struct gsc_load_opts *o,
 				    struct gsc_contour **out, struct gsc_err *err);

@@ -8,6 +8,14 @@
 
 #include "gsc-contour.h"
 
+/* The formats gsc reads, for messages. */
+#define IMAGE_FORMATS "PNG, GIF, JPEG, TIFF, BMP, WebP, PBM, PGM or PPM"
+
+/* The image format whose signature starts magic (n bytes; 12 are enough):
+ * "PNG", "GIF", "JPEG", "TIFF", "WebP", "BMP", "PBM", "PGM", "PPM", or NULL
+ * for none. */
+const char *image_format(const unsigned char *magic, size_t n);
+
 /* gsc_mask_load on an open, seekable stream; path names it in messages. */
 int image_load_stream(FILE *f, const char *path,
 		      const struct gsc_load_opts *o, struct gsc_mask **out,

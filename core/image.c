@@ -1398,6 +1398,28 @@ image_binarise(struct image_gray *g, const struct gsc_load_opts *o,
 	return 0;
 }
 
+const char *
+image_format(const unsigned char *magic, size_t n)
+{
+	if (n >= 8 && png_sig_cmp(magic, 0, 8) == 0)
+		return "PNG";
+	if (n >= 6 && (memcmp(magic, "GIF87a", 6) == 0 || memcmp(magic, "GIF89a", 6) == 0))
+		return "GIF";
+	if (n >= 3 && magic[0] == 0xff && magic[1] == 0xd8 && magic[2] == 0xff)
+		return "JPEG";
+	if (n >= 4 && (memcmp(magic, "II*\0", 4) == 0 || memcmp(magic, "MM\0*", 4) == 0 ||
+		       memcmp(magic, "II+\0", 4) == 0 || memcmp(magic, "MM\0+", 4) == 0))
+		return "TIFF";
+	if (n >= 12 && memcmp(magic, "RIFF", 4) == 0 && memcmp(magic + 8, "WEBP", 4) == 0)
+		return "WebP";
+	if (n >= 2 && magic[0] == 'B' && magic[1] == 'M')
+		return "BMP";
+	if (n >= 2 && magic[0] == 'P' && magic[1] >= '1' && magic[1] <= '6')
+		return magic[1] == '1' || magic[1] == '4' ? "PBM"
+		       : magic[1] == '2' || magic[1] == '5' ? "PGM" : "PPM";
+	return NULL;
+}
+
 int
 image_load_stream(FILE *f, const char *path, const struct gsc_load_opts *o,
 		  struct gsc_mask **out, struct gsc_err *err)
@@ -1428,36 +1450,24 @@ image_load_stream(FILE *f, const char *path, const struct gsc_load_opts *o,
 		goto out;
 	}
 
-	if (n >= 8 && png_sig_cmp(magic, 0, 8) == 0)
+	const char *fmt = image_format(magic, n);
+	if (!fmt)
+		rc = gsc_err_set(err, GSC_EFORMAT, "%s: not a%s image", path,
+				 " " IMAGE_FORMATS);
+	else if (!strcmp(fmt, "PNG"))
 		rc = image_load_png(f, path, max_pixels, &g, err);
-	else if (n >= 6 && (memcmp(magic, "GIF87a", 6) == 0 ||
-			    memcmp(magic, "GIF89a", 6) == 0))
+	else if (!strcmp(fmt, "GIF"))
 		rc = image_load_gif(f, path, max_pixels, &g, err);
-	else if (n >= 3 && magic[0] == 0xff && magic[1] == 0xd8 &&
-		 magic[2] == 0xff)
+	else if (!strcmp(fmt, "JPEG"))
 		rc = image_load_jpeg(f, path, max_pixels, &g, err);
-	else if (n >= 4 && (memcmp(magic, "II*\0", 4) == 0 ||
-			    memcmp(magic, "MM\0*", 4) == 0 ||
-			    memcmp(magic, "II+\0", 4) == 0 ||
-			    memcmp(magic, "MM\0+", 4) == 0))
+	else if (!strcmp(fmt, "TIFF"))
 		rc = image_load_tiff(f, path, max_pixels, &g, err);
-	else if (n >= 12 && memcmp(magic, "RIFF", 4) == 0 &&
-		 memcmp(magic + 8, "WEBP", 4) == 0)
+	else if (!strcmp(fmt, "WebP"))
 		rc = image_load_webp(f, path, max_pixels, &g, err);
-	else if (n >= 2 && magic[0] == 'B' && magic[1] == 'M')
+	else if (!strcmp(fmt, "BMP"))
 		rc = image_load_bmp(f, path, max_pixels, &g, err);
-	else if (n >= 2 && magic[0] == 'P' && magic[1] >= '1' &&
-		 magic[1] <= '6')
-		rc = image_load_pnm(f, path,
-				    magic[1] == '1' || magic[1] == '4' ? "PBM"
-				    : magic[1] == '2' || magic[1] == '5'
-					    ? "PGM"
-					    : "PPM",
-				    max_pixels, &g, err);
 	else
-		rc = gsc_err_set(err, GSC_EFORMAT,
-				 "%s: not a PNG, GIF, JPEG, TIFF, BMP, WebP, "
-				 "PBM, PGM or PPM image", path);
+		rc = image_load_pnm(f, path, fmt, max_pixels, &g, err);
 	/* A decoder sees a failing read as a short file; say what it was. */
 	if (rc == GSC_EFORMAT && ferror(f))
 		rc = gsc_err_set(err, GSC_EIO, "%s: read error", path);

@@ -28,10 +28,10 @@
  * (negative shoelace area in y-down coordinates).  Holes are never visited.
  *
  * Loading.  gsc_contour_load picks text or image by the file's suffix;
- * gsc_contour_load_memory (standard input, a request body, a Python bytes
- * object) has no name to go by, so it tells them apart by the first byte:
- * every image signature gsc reads starts with a byte that cannot begin a
- * text contour (a digit, a sign, '.', '#' or white space). */
+ * gsc_contour_load_memory (standard input, a request body) has no name to
+ * go by, so it tells them apart by the image signatures gsc reads
+ * (image_format); bytes with none are read as a text contour, and a
+ * failure says it was neither. */
 #include <assert.h>
 #include <stdio.h>
 #include <stddef.h>
@@ -388,18 +388,6 @@ out:
 	return rc;
 }
 
-/* The bytes of a text contour start with a number, a sign, a comment or
- * white space; no image signature gsc reads does. */
-static int
-trace_looks_text(const unsigned char *b, size_t n)
-{
-	if (n == 0)
-		return 1;
-	return (b[0] >= '0' && b[0] <= '9') || b[0] == '-' || b[0] == '+' ||
-	       b[0] == '.' || b[0] == '#' || b[0] == ' ' || b[0] == '\t' ||
-	       b[0] == '\r' || b[0] == '\n';
-}
-
 int
 gsc_contour_load_memory(const void *buf, size_t len, const char *name,
 			const struct gsc_load_opts *o, struct gsc_contour **out,
@@ -417,9 +405,20 @@ gsc_contour_load_memory(const void *buf, size_t len, const char *name,
 	/* fmemopen gives a seekable stream, which the decoders need. */
 	if (!(f = fmemopen((void *)buf, len, "rb")))
 		return gsc_err_set(err, GSC_ENOMEM, "%s: cannot open a stream on memory", name);
-	if (trace_looks_text(buf, len)) {
-		rc = contour_parse_text(f, name, o, out, err);
+	if (!image_format(buf, len)) {
+		struct gsc_err terr;
+		rc = contour_parse_text(f, name, o, out, &terr);
 		fclose(f);
+		if (rc) {
+			/* "NAME:LINE: why" or "NAME: why", said of both readings. */
+			size_t k = strlen(name);
+			const char *why = strncmp(terr.msg, name, k) ? terr.msg : terr.msg + k;
+			why += *why == ':';
+			why += *why == ' ';
+			gsc_err_set(err, rc, "%s: neither an image (%s) nor a text contour (%s%s)",
+				    name, IMAGE_FORMATS, *why >= '0' && *why <= '9' ? "line " : "",
+				    why);
+		}
 		return rc;
 	}
 	rc = image_load_stream(f, name, o, &m, err);

@@ -45,6 +45,20 @@ complete_line gsc-query --name ha
 has "hand-1.png" "$T/out"
 complete_line gsc-index remove st
 has "star-1.png" "$T/out"
+# A stored name is data, never code: one that holds $(...) is offered
+# quoted and runs nothing.
+mkdir "$T/evil"
+cp "$T/set/hand-1.png" "$T/evil/\$(touch\${IFS}pwned).png"
+cp "$T/set/hand-1.png" "$T/evil/two words.png"
+gsc-index build --quiet --db "$T/evil.db" "$T/evil" >/dev/null 2>&1
+complete_line gsc-query --db "$T/evil.db" --name ""
+[ ! -e "$T/pwned" ] && ok || bad "completing --name ran code from a stored name"
+has '\$\(touch\$\{IFS\}pwned\).png' "$T/out"
+has 'two\ words.png' "$T/out"
+complete_line gsc-index --db "$T/evil.db" remove tw
+[ "$(cat "$T/out")" = 'two\ words.png' ] && ok || bad "remove tw -> $(cat "$T/out")"
+[ ! -e "$T/pwned" ] && ok || bad "completing remove ran code from a stored name"
+
 complete_line gsc-gen h
 has "hand" "$T/out"
 complete_line gsc-match set/hand

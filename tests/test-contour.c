@@ -238,7 +238,7 @@ test_memory(void)
 	check(strstr(err.msg, "upload") != NULL && b == NULL);
 	assert_eq(gsc_contour_load_memory("0 0\n1 x\n", 8, "upload", NULL, &b, &err),
 		  GSC_EFORMAT);
-	check(strstr(err.msg, "upload:2") != NULL);
+	check(strstr(err.msg, "upload: neither an image") && strstr(err.msg, "(line 2: "));
 }
 
 int

@@ -95,7 +95,15 @@ if ! start; then bad "the server did not start"; finish; exit; fi
 has "30 shapes of $DB on http://127.0.0.1:" "$T/srv.out"
 
 # --- the answers are gsc-query's
-for f in "$T/set/star-1.png" "$T/q.txt" "$T/q.png"; do
+# Only requests for this address (against DNS rebinding).
+req 403 -H 'Host: evil.example:80' "$URL/"
+has "is not this server" "$T/body"
+req 200 -H "Host: localhost:${URL##*:}" "$URL/"
+
+# Every format gsc reads (the fuzz seeds of the new decoders among them).
+C="${2:?}/tests/fuzz/corpus/image"
+for f in "$T/set/star-1.png" "$T/q.txt" "$T/q.png" "$C/gray.jpg" "$C/lzw.tif" "$C/mono.bmp" \
+	"$C/alpha-lossless.webp"; do
 	"$Q" --db "$DB" --json --top 4 "$f" >"$T/want"
 	req 200 -X POST --data-binary "@$f" "$URL/query?top=4&file=$f"
 	if cmp -s "$T/want" "$T/body"; then ok; else bad "POST /query of $f differs from gsc-query --json:"; diff "$T/want" "$T/body" >&2; fi
@@ -166,7 +174,7 @@ jerr 400 "top '-1'" -X POST --data-binary "@$T/q.png" "$URL/query?top=-1"
 jerr 400 "pairs '2'" -X POST --data-binary "@$T/q.png" "$URL/query?pairs=2"
 jerr 400 "unknown parameter 'k'" -X POST --data-binary "@$T/q.png" "$URL/query?k=3"
 head -c 3000 /dev/urandom >"$T/noise.bin"
-jerr 400 "neither an image (PNG, GIF, PGM, PBM) nor a text contour" -X POST --data-binary "@$T/noise.bin" "$URL/query"
+jerr 400 "neither an image (PNG, GIF, JPEG, TIFF, BMP, WebP, PBM, PGM or PPM) nor a text contour" -X POST --data-binary "@$T/noise.bin" "$URL/query"
 printf 'hello\nworld\n' >"$T/words.txt"
 jerr 400 "text contour (line 1: " -X POST --data-binary "@$T/words.txt" "$URL/query"
 head -c 200 "$T/q.png" >"$T/cut.png"
