@@ -136,8 +136,8 @@ static void
 build_warn(const char *msg, void *ctx)
 {
 	const struct progress *p = ctx;
-	if (quiet)
-		return;
+	/* Printed under --quiet too: a skipped file is an error of its own
+	 * (the exit status 3 refers to these lines). */
 	if (p->tty)
 		fprintf(stderr, "\r\033[K");
 	fprintf(stderr, "gsc-index: %s\n", msg);
@@ -352,14 +352,6 @@ perm_cmp(const void *x, const void *y)
 	return r ? r : strcmp(sort_all->name[a], sort_all->name[b]);
 }
 
-/* Rows in name order, the order of list. */
-static int
-name_cmp(const void *x, const void *y)
-{
-	size_t a = *(const size_t *)x, b = *(const size_t *)y;
-	return strcmp(sort_all->name[a], sort_all->name[b]);
-}
-
 /* The matrix as CSV (RFC 4180: names quoted where they need it, CRLF
  * line breaks), rows and columns in the order ord, written atomically. */
 static int
@@ -463,11 +455,9 @@ cmd_matrix(struct common *c)
 		free(D);
 		D = R;
 	}
-	/* The exports in the order of list: by name. */
+	/* The exports in the store's order, that of list (by name). */
 	for (size_t i = 0; i < a->n; i++)
 		perm[i] = i;
-	sort_all = a;
-	qsort(perm, a->n, sizeof *perm, name_cmp);
 	if (c->out && write_csv(c->out, a, D, perm))
 		goto out;
 	if (c->npy && (cli_write_npy(c->npy, D, a->n, perm, &e) ||

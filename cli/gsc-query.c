@@ -5,6 +5,8 @@
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <errno.h>
 
 #include "cli.h"
 #include "gsc-query.h"
@@ -227,14 +229,20 @@ static int
 read_list(const char *path, struct query **qs, size_t *n, size_t *cap, char ***owned,
 	  size_t *n_owned)
 {
-	struct gsc_err err;
 	FILE *f = stdin;
 	char line[4096];
 	long len;
 	size_t lineno = 0;
 	int rc = CLI_OK;
-	if (strcmp(path, "-") && gsc_input_open(path, &f, &err)) {
-		fprintf(stderr, "gsc-query: %s\n", err.msg);
+	/* Read once, in order: a pipe or a FIFO (--list <(find ...)) is
+	 * fine here, unlike for an image; a folder is not. */
+	struct stat st;
+	if (strcmp(path, "-") && (!(f = fopen(path, "r")) || fstat(fileno(f), &st) ||
+				  S_ISDIR(st.st_mode))) {
+		int e = f && S_ISDIR(st.st_mode) ? EISDIR : errno;
+		if (f)
+			fclose(f);
+		fprintf(stderr, "gsc-query: %s: cannot read: %s\n", path, strerror(e));
 		return CLI_FAIL;
 	}
 	const char *shown = strcmp(path, "-") ? path : "standard input";

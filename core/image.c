@@ -1195,7 +1195,8 @@ out:
 /* ---- BMP (stb_image, libstb) ------------------------------------------- */
 
 /* The DIB header sizes stb_image's BMP decoder knows (BITMAPCOREHEADER,
- * BITMAPINFOHEADER, the two V3 variants, V4, V5).  A file is handed to
+ * BITMAPINFOHEADER, the two V3 variants, V4, V5); a BITMAPCOREHEADER
+ * file with a palette is refused by image_load_bmp.  A file is handed to
  * stb_image only if it starts "BM" and has one of them, which is exactly
  * stb_image's own BMP test: so it decodes as BMP, never as one of the
  * other formats libstb carries (libstb's loader tries them all in turn). */
@@ -1241,6 +1242,14 @@ image_bmp_eof(void *user)
 	return feof(st->f) || ferror(st->f);
 }
 
+/* A little-endian 32-bit field. */
+static unsigned long
+image_le32(const unsigned char *b)
+{
+	return (unsigned long)b[0] | (unsigned long)b[1] << 8 | (unsigned long)b[2] << 16 |
+	       (unsigned long)b[3] << 24;
+}
+
 static int
 image_load_bmp(FILE *f, const char *path, size_t max_pixels,
 	       struct image_gray *out, struct gsc_err *err)
@@ -1248,20 +1257,31 @@ image_load_bmp(FILE *f, const char *path, size_t max_pixels,
 	const stbi_io_callbacks cb = {image_bmp_read, image_bmp_skip,
 				      image_bmp_eof};
 	struct image_bmp st = {f, 0};
-	unsigned char head[18], *rgba = NULL;
+	unsigned char head[54], *rgba = NULL;
 	unsigned long hsz;
+	size_t got;
 	int iw, ih, comp, rc = 0;
 	size_t w, h;
 
-	if (fread(head, 1, sizeof head, f) != sizeof head)
+	got = fread(head, 1, sizeof head, f);
+	if (got < 18)
 		return gsc_err_set(err, GSC_EFORMAT,
 				   "%s: damaged BMP: truncated header", path);
-	hsz = (unsigned long)head[14] | (unsigned long)head[15] << 8 |
-	      (unsigned long)head[16] << 16 | (unsigned long)head[17] << 24;
+	hsz = image_le32(head + 14);
 	if (!image_bmp_header_known(hsz))
 		return gsc_err_set(err, GSC_EFORMAT,
 				   "%s: unsupported BMP: header of %lu bytes",
 				   path, hsz);
+	/* OS/2 1.x palette files: stb_image sizes their palette for the
+	 * 4-byte entries of later headers and reads part of it from
+	 * nowhere (seen: the last entries unset, under valgrind). */
+	unsigned bpp = hsz == 12 ? (got >= 26 ? head[24] | head[25] << 8 : 0)
+				 : (got >= 30 ? head[28] | head[29] << 8 : 0);
+	unsigned long comp_kind = hsz >= 40 && got >= 34 ? image_le32(head + 30) : 0;
+	if (hsz == 12 && bpp < 24)
+		return gsc_err_set(err, GSC_EFORMAT,
+				   "%s: unsupported BMP: OS/2 1.x palette image "
+				   "(%u bits a pixel)", path, bpp);
 	rewind(f);
 	/* stb_image's BMP info gives a top-down file's height as stored,
 	 * negative (its loader takes the absolute value). */
@@ -1278,6 +1298,18 @@ image_load_bmp(FILE *f, const char *path, size_t max_pixels,
 	rc = image_check_size(path, "BMP", w, h, max_pixels, err);
 	if (rc)
 		return rc;
+	/* An uncompressed file must hold its rows: checked before stb_image
+	 * allocates the whole image for a 54-byte header. */
+	if ((comp_kind == 0 || comp_kind == 3) && bpp > 0 && bpp <= 32) {
+		unsigned long off = image_le32(head + 10);
+		size_t stride = (w * bpp + 31) / 32 * 4;
+		long size = fseek(f, 0, SEEK_END) ? -1 : ftell(f);
+		if (size >= 0 && (double)size < (double)off + (double)stride * (double)h)
+			return gsc_err_set(err, GSC_EFORMAT,
+					   "%s: damaged BMP: truncated file (%ld bytes, "
+					   "%.0f needed)", path, size,
+					   (double)off + (double)stride * (double)h);
+	}
 	rewind(f);
 	/* Four channels asked for: stb_image's alpha (32-bit files whose
 	 * alpha is not all zero), and the luma computed here as for the

@@ -86,6 +86,8 @@ struct gsc_index_all {
 	size_t pooled_dim;
 	uint8_t *hash;          /* n x 16: each shape's content hash */
 };
+/* Every stored shape, in name order (that of gsc_index_foreach and of
+ * gsc-index list). */
 GSC_API int gsc_index_all_load(struct gsc_index *ix,
 			       struct gsc_index_all **out);
 GSC_API void gsc_index_all_free(struct gsc_index_all *a);

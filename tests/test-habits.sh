@@ -61,7 +61,12 @@ expect_exit 0 "$I" add --quiet more
 [ ! -s "$T/err" ] && ok || { bad "add --quiet printed on stderr"; cat "$T/err" >&2; }
 expect_exit 0 "$I" remove --quiet L-1.png
 [ ! -s "$T/err" ] && ok || bad "remove --quiet printed on stderr"
-# Errors still speak.
+# Errors still speak: a skipped file is named, and the exit is 3.
+head -c 100 "$T/set/hand-1.png" >"$T/more/bad.png"
+expect_exit 3 "$I" add --quiet more
+has "bad.png" "$T/err"
+[ "$(wc -l <"$T/err")" -eq 1 ] && ok || bad "add --quiet printed more than the skipped file"
+rm "$T/more/bad.png"
 expect_error 1 "no shape named 'nope'" "$I" remove --quiet nope
 
 # --- standard input: an image and a text contour
@@ -106,6 +111,12 @@ grep -F "$T/set/star-3.png	" "$T/out" | cut -f2- | cmp -s - "$T/one.tsv" && ok |
 	bad "a query of --list differs from the same query alone"
 expect_exit 0 "$Q" --top 1 --list - <"$T/list.txt"
 [ "$(wc -l <"$T/out")" -eq 2 ] && ok || bad "--list - did not read standard input"
+# A pipe as the list (bash's <(...) is a /dev/fd FIFO); a folder is refused.
+mkfifo "$T/fifo"
+(cat "$T/list.txt" >"$T/fifo" &)
+expect_exit 0 "$Q" --top 1 --list "$T/fifo"
+[ "$(wc -l <"$T/out")" -eq 2 ] && ok || bad "--list FIFO did not answer two queries"
+expect_error 1 "$T/set: cannot read: Is a directory" "$Q" --list "$T/set"
 expect_error 2 "standard input can be read once" "$Q" --list - - <"$T/list.txt"
 expect_error 2 "--sheet draws one query" "$Q" --sheet "$T/s.png" "$T/set/hand-1.png" "$T/set/L-2.png"
 expect_error 2 "no query" "$Q"

@@ -1553,6 +1553,35 @@ test_errors(void)
 		write_bytes(path, b, sizeof b);
 		expect_fail(path, 0, 0, GSC_EFORMAT, "unsupported BMP: header of 64 bytes");
 	}
+	/* An OS/2 1.x palette BMP: stb_image reads part of its palette from
+	 * nowhere, so it is refused by name. */
+	{
+		unsigned char b[14 + 12 + 3 * 256 + 16 * 16] = {'B', 'M'};
+		put32(b + 2, sizeof b);
+		put32(b + 10, 14 + 12 + 3 * 256);
+		put32(b + 14, 12);
+		put16(b + 18, 16);
+		put16(b + 20, 16);
+		put16(b + 22, 1);
+		put16(b + 24, 8);
+		tpath(path, "os2pal.bmp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_EFORMAT, "unsupported BMP: OS/2 1.x palette image");
+	}
+	/* A 54-byte header of 8000 x 8000 at 24 bits: within the pixel limit,
+	 * and refused for its size before stb_image allocates 256 MB. */
+	{
+		unsigned char b[54] = {'B', 'M'};
+		put32(b + 10, 54);
+		put32(b + 14, 40);
+		put32(b + 18, 8000);
+		put32(b + 22, 8000);
+		put16(b + 26, 1);
+		put16(b + 28, 24);
+		tpath(path, "bomb.bmp");
+		write_bytes(path, b, sizeof b);
+		expect_fail(path, 0, 0, GSC_EFORMAT, "damaged BMP: truncated file (54 bytes");
+	}
 	/* An animated WebP: refused (not its first frame). */
 	{
 		unsigned char b[30] = "RIFF\x16\0\0\0WEBPVP8X\x0a\0\0\0\x02";
