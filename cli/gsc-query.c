@@ -69,7 +69,6 @@ usage(FILE *f, const struct gsc_query_opts *q)
  * snapshot. */
 struct run {
 	struct gsc_index *ix;
-	struct gsc_desc_opts params;
 	struct gsc_query_opts qo;
 	struct cli_shape_opts *so;
 	const char *sheet;
@@ -144,51 +143,20 @@ static int
 query_one(struct run *r, const struct query *q)
 {
 	struct gsc_err err;
-	struct gsc_index_shape *self = NULL;
 	struct gsc_contour *qc = NULL;
-	struct gsc_desc *qd = NULL;
-	struct gsc_query_hit *hits = NULL;
-	struct gsc_index_shape **hs = NULL;
-	size_t nh = 0;
+	struct gsc_query_result res;
 	int rc = CLI_FAIL;
 	const char *qname = q->stored || strcmp(q->spec, "-") ? q->spec : "standard input";
-	r->qo.exclude = 0;
-	if (q->stored) {
-		if (gsc_index_get(r->ix, q->spec, GSC_GET_CONTOUR | GSC_GET_DESC, &self)) {
-			rc = query_failed(r, qname, gsc_index_errmsg(r->ix));
-			goto out;
-		}
-		r->qo.exclude = self->id;
-		qd = self->desc;
-		qc = self->contour;
-	} else {
-		if (cli_load_contour(q->spec, &r->so->load, &qc, &err)) {
-			rc = query_failed(r, qname, err.msg);
-			goto out;
-		}
-		if (gsc_desc_compute(qc, &r->params, &qd, &err)) {
-			char msg[sizeof err.msg + 512];
-			snprintf(msg, sizeof msg, "%s: %s", qname, err.msg);
-			rc = query_failed(r, qname, msg);
-			goto out;
-		}
-	}
-	hits = calloc(r->qo.top, sizeof *hits);
-	hs = calloc(r->qo.top, sizeof *hs);
-	if (!hits || !hs) {
-		rc = query_failed(r, qname, "out of memory");
-		goto out;
-	}
-	if (gsc_query_run(r->ix, qd, &r->qo, hits, &nh)) {
+	if (!q->stored && cli_load_contour(q->spec, &r->so->load, &qc, &err))
+		return query_failed(r, qname, err.msg);
+	if (gsc_query_shape(r->ix, qc, q->stored ? q->spec : NULL, qname, &r->qo,
+			    r->sheet ? GSC_GET_CONTOUR : 0, &res)) {
 		rc = query_failed(r, qname, gsc_index_errmsg(r->ix));
-		nh = 0;
 		goto out;
 	}
-	for (size_t i = 0; i < nh; i++)
-		if (gsc_index_get_id(r->ix, hits[i].id, r->sheet ? GSC_GET_CONTOUR : 0, &hs[i])) {
-			rc = query_failed(r, qname, gsc_index_errmsg(r->ix));
-			goto out;
-		}
+	const struct gsc_query_hit *hits = res.hits;
+	struct gsc_index_shape **hs = res.shapes;
+	size_t nh = res.n;
 	int reranked = nh && !isnan(hits[0].score);
 	if (r->json) {
 		cli_json_query(stdout, qname, hits, hs, nh, NULL, NULL);
@@ -205,20 +173,13 @@ query_one(struct run *r, const struct query *q)
 			putchar('\n');
 		}
 	}
-	if (r->sheet && draw_sheet(r->sheet, qname, qc, hs, hits, nh))
+	if (r->sheet &&
+	    draw_sheet(r->sheet, qname, qc ? qc : res.self->contour, hs, hits, nh))
 		goto out;
 	rc = CLI_OK;
 out:
-	for (size_t i = 0; hs && i < nh; i++)
-		gsc_index_shape_free(hs[i]);
-	free(hs);
-	free(hits);
-	if (self) {
-		gsc_index_shape_free(self);
-	} else {
-		gsc_desc_free(qd);
-		gsc_contour_free(qc);
-	}
+	gsc_query_result_free(&res);
+	gsc_contour_free(qc);
 	return rc;
 }
 
@@ -447,7 +408,6 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(r.ix));
 		goto out;
 	}
-	gsc_index_params(r.ix, &r.params);
 	rc = CLI_OK;
 	for (size_t i = 0; i < nq; i++)
 		if (query_one(&r, &qs[i]))

@@ -253,11 +253,9 @@ serve_run(struct serve *s, struct serve_req *r, unsigned *status, char **out, si
 	  char *msg, size_t cap)
 {
 	struct gsc_contour *qc = NULL;
-	struct gsc_desc *qd = NULL;
-	struct gsc_query_hit *hits = NULL;
-	struct gsc_index_shape **hs = NULL;
+	struct gsc_query_result res = {0};
 	uint32_t **to = NULL;
-	size_t *unm = NULL, nh = 0;
+	size_t *unm = NULL;
 	struct gsc_match_ws *ws = NULL;
 	struct gsc_err err;
 	int rc = -1;
@@ -286,63 +284,36 @@ serve_run(struct serve *s, struct serve_req *r, unsigned *status, char **out, si
 		snprintf(msg, cap, "%s", err.msg);
 		goto out;
 	}
+	/* The query as gsc-query makes it, in one snapshot. */
 	struct gsc_query_opts qo = s->qo;
 	qo.top = r->top;
-	hits = calloc(qo.top, sizeof *hits);
-	hs = calloc(qo.top, sizeof *hs);
-	to = calloc(qo.top, sizeof *to);
-	unm = calloc(qo.top, sizeof *unm);
-	if (!hits || !hs || !to || !unm) {
-		pool_give(&s->pool, ix);
-		*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
-		snprintf(msg, cap, "out of memory");
-		goto out;
-	}
-	/* As gsc-query: one snapshot for the parameters, the query's
-	 * descriptor, the search and the hits. */
-	int bad_shape = 0;
-	if (!(rc = gsc_index_read_begin(ix))) {
-		struct gsc_desc_opts params;
-		gsc_index_params(ix, &params);
-		if ((rc = gsc_desc_compute(qc, &params, &qd, &err))) {
-			bad_shape = 1;
-		} else if (!(rc = gsc_query_run(ix, qd, &qo, hits, &nh))) {
-			for (size_t i = 0; i < nh && !rc; i++)
-				rc = gsc_index_get_id(ix, hits[i].id, r->pairs ? GSC_GET_DESC : 0,
-						      &hs[i]);
-		}
-		if (rc && !bad_shape)
-			snprintf(msg, cap, "%s", gsc_index_errmsg(ix));
-		gsc_index_read_end(ix);
-	} else {
+	if ((rc = gsc_query_shape(ix, qc, NULL, "the request body", &qo,
+				  r->pairs ? GSC_GET_DESC : 0, &res))) {
 		snprintf(msg, cap, "%s", gsc_index_errmsg(ix));
+		if (!res.bad_query)
+			*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
 	}
 	pool_give(&s->pool, ix);
-	if (bad_shape) {
-		snprintf(msg, cap, "the request body: %s", err.msg);
+	if (rc)
 		goto out;
-	}
-	if (rc) {
-		*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
-		goto out;
-	}
+	rc = -1;
 	/* The correspondences, outside the snapshot: the hits are in memory. */
 	if (r->pairs) {
-		if (!(ws = gsc_match_ws_new())) {
-			rc = -1;
+		to = calloc(res.n ? res.n : 1, sizeof *to);
+		unm = calloc(res.n ? res.n : 1, sizeof *unm);
+		if (!to || !unm || !(ws = gsc_match_ws_new())) {
 			*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
 			snprintf(msg, cap, "out of memory");
 			goto out;
 		}
-		for (size_t i = 0; i < nh; i++) {
+		for (size_t i = 0; i < res.n; i++) {
 			struct gsc_match_info info;
 			double cost;
-			if (!(to[i] = malloc(qd->n * sizeof *to[i])) ||
-			    (rc = gsc_match(ws, qd, hs[i]->desc, &qo.match, &cost, to[i], &info,
-					    &err))) {
+			if (!(to[i] = malloc(res.desc->n * sizeof *to[i])) ||
+			    gsc_match(ws, res.desc, res.shapes[i]->desc, &qo.match, &cost, to[i],
+				      &info, &err)) {
 				*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
 				snprintf(msg, cap, "%s", to[i] ? err.msg : "out of memory");
-				rc = -1;
 				goto out;
 			}
 			unm[i] = info.unmatched;
@@ -350,17 +321,16 @@ serve_run(struct serve *s, struct serve_req *r, unsigned *status, char **out, si
 	}
 	FILE *f = open_memstream(out, outlen);
 	if (!f) {
-		rc = -1;
 		*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
 		snprintf(msg, cap, "out of memory");
 		goto out;
 	}
-	struct serve_pairs sp = {qd, hs, to, unm};
-	cli_json_query(f, r->file, hits, hs, nh, r->pairs ? serve_hit_pairs : NULL, &sp);
+	struct serve_pairs sp = {res.desc, res.shapes, to, unm};
+	cli_json_query(f, r->file, res.hits, res.shapes, res.n,
+		       r->pairs ? serve_hit_pairs : NULL, &sp);
 	if (fclose(f)) {
 		free(*out);
 		*out = NULL;
-		rc = -1;
 		*status = MHD_HTTP_INTERNAL_SERVER_ERROR;
 		snprintf(msg, cap, "out of memory");
 		goto out;
@@ -368,16 +338,12 @@ serve_run(struct serve *s, struct serve_req *r, unsigned *status, char **out, si
 	*status = MHD_HTTP_OK;
 	rc = 0;
 out:
-	for (size_t i = 0; i < nh; i++) {
-		gsc_index_shape_free(hs ? hs[i] : NULL);
-		free(to ? to[i] : NULL);
-	}
-	gsc_match_ws_free(ws);
-	free(hs);
+	for (size_t i = 0; to && i < res.n; i++)
+		free(to[i]);
 	free(to);
 	free(unm);
-	free(hits);
-	gsc_desc_free(qd);
+	gsc_match_ws_free(ws);
+	gsc_query_result_free(&res);
 	gsc_contour_free(qc);
 	return rc;
 }

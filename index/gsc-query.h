@@ -46,6 +46,31 @@ GSC_API int gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 			  const struct gsc_query_opts *o,
 			  struct gsc_query_hit *hits, size_t *n_hits);
 
+/* A whole query, as gsc-query, gsc-serve and the Python module make it:
+ * the query is the contour qc (its descriptor computed with the store's
+ * parameters) or, if qc is NULL, the stored shape named name (left out of
+ * its own results); the o->top best hits with their shapes (the parts get
+ * asks for, GSC_GET_*).  All in one read snapshot: the caller's if one is
+ * open (gsc_index_read_begin, for a batch), else one of its own.  On
+ * failure the message is gsc_index_errmsg's, naming qname (the query as
+ * the caller calls it) where the query itself is at fault, and
+ * r->bad_query says so (a shape too small for the descriptor, a name not
+ * stored) as against a failing store.  r is freed by
+ * gsc_query_result_free, also after a failure. */
+struct gsc_query_result {
+	struct gsc_query_hit *hits;      /* n of them, best first */
+	struct gsc_index_shape **shapes; /* the hits' shapes */
+	size_t n;
+	struct gsc_desc *desc;           /* the query's descriptor */
+	struct gsc_index_shape *self;    /* the stored query (by name), or NULL */
+	int bad_query;
+};
+GSC_API int gsc_query_shape(struct gsc_index *ix, const struct gsc_contour *qc,
+			    const char *name, const char *qname,
+			    const struct gsc_query_opts *o, unsigned get,
+			    struct gsc_query_result *r);
+GSC_API void gsc_query_result_free(struct gsc_query_result *r);
+
 /* The neighbour graph (graph.c): for every stored shape its k nearest
  * stored shapes by the full cost, through the pipeline of a query with o
  * (prefilter, cascade), k = o->diffusion.k - 1; kept in the store (table

@@ -118,6 +118,73 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 	return rc ? rc : rc2;
 }
 
+static int
+query_shape_snapshot(struct gsc_index *ix, const struct gsc_contour *qc, const char *name,
+		     const char *qname, const struct gsc_query_opts *o, unsigned get,
+		     struct gsc_query_result *r)
+{
+	struct gsc_query_opts qo = *o;
+	struct gsc_err e;
+	int rc;
+	if (!qc) {
+		if ((rc = gsc_index_get(ix, name, GSC_GET_CONTOUR | GSC_GET_DESC, &r->self))) {
+			r->bad_query = rc == GSC_ENOTFOUND;
+			return rc;
+		}
+		qo.exclude = r->self->id;
+	} else {
+		struct gsc_desc_opts params;
+		gsc_index_params(ix, &params);
+		if ((rc = gsc_desc_compute(qc, &params, &r->desc, &e))) {
+			r->bad_query = 1;
+			return ix_fail(ix, rc, "%s: %s", qname, e.msg);
+		}
+	}
+	if (!(r->hits = calloc(qo.top ? qo.top : 1, sizeof *r->hits)) ||
+	    !(r->shapes = calloc(qo.top ? qo.top : 1, sizeof *r->shapes)))
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	size_t nh = 0;
+	if ((rc = gsc_query_run(ix, r->self ? r->self->desc : r->desc, &qo, r->hits, &nh)))
+		return rc;
+	for (; r->n < nh; r->n++)
+		if ((rc = gsc_index_get_id(ix, r->hits[r->n].id, get, &r->shapes[r->n])))
+			return rc;
+	return 0;
+}
+
+int
+gsc_query_shape(struct gsc_index *ix, const struct gsc_contour *qc, const char *name,
+		const char *qname, const struct gsc_query_opts *o, unsigned get,
+		struct gsc_query_result *r)
+{
+	memset(r, 0, sizeof *r);
+	if (!qc && !name)
+		return ix_fail(ix, GSC_EINVAL, "a query needs a contour or a stored name");
+	if (ix->in_tx || ix->in_read)
+		return query_shape_snapshot(ix, qc, name, qname ? qname : name, o, get, r);
+	int rc = gsc_index_read_begin(ix);
+	if (rc)
+		return rc;
+	rc = query_shape_snapshot(ix, qc, name, qname ? qname : name, o, get, r);
+	/* A successful end leaves the failure's message as it is. */
+	int rc2 = gsc_index_read_end(ix);
+	return rc ? rc : rc2;
+}
+
+void
+gsc_query_result_free(struct gsc_query_result *r)
+{
+	for (size_t i = 0; r->shapes && i < r->n; i++)
+		gsc_index_shape_free(r->shapes[i]);
+	free(r->shapes);
+	free(r->hits);
+	if (r->self)
+		gsc_index_shape_free(r->self);
+	else
+		gsc_desc_free(r->desc);
+	memset(r, 0, sizeof *r);
+}
+
 /* Position of id among the graph's rows, or -1. */
 static int64_t
 query_graph_pos(const struct ix_graph *g, int64_t id)

@@ -1016,29 +1016,51 @@ typedef struct {
 	PyObject_HEAD
 	struct gsc_index *ix;
 	PyThread_type_lock lock;
+	unsigned long owner; /* the thread holding lock, 0 for none */
 	PyObject *path; /* str, for repr */
 } pygsc_Store;
 
 static PyTypeObject *pygsc_StoreType;
 static PyTypeObject *pygsc_HitType;
 
-static void
+/* Takes the store's lock; -1 with RuntimeError if this thread holds it
+ * already (a signal handler run by matrix()'s wait that uses the store),
+ * which would wait for itself.  owner is read and written with the GIL
+ * held. */
+static int
 pygsc_store_acquire(pygsc_Store *s)
 {
+	if (s->owner == PyThread_get_thread_ident()) {
+		PyErr_SetString(PyExc_RuntimeError,
+				"gsc.Store used again by the thread already inside it "
+				"(from a signal handler?)");
+		return -1;
+	}
 	if (!PyThread_acquire_lock(s->lock, NOWAIT_LOCK)) {
 		Py_BEGIN_ALLOW_THREADS
 		PyThread_acquire_lock(s->lock, WAIT_LOCK);
 		Py_END_ALLOW_THREADS
 	}
+	s->owner = PyThread_get_thread_ident();
+	return 0;
+}
+
+/* Gives the store's lock back (the GIL held). */
+static void
+pygsc_store_release(pygsc_Store *s)
+{
+	s->owner = 0;
+	PyThread_release_lock(s->lock);
 }
 
 /* Takes the lock of an open store: 0, or -1 with ValueError (closed). */
 static int
 pygsc_store_enter(pygsc_Store *s)
 {
-	pygsc_store_acquire(s);
+	if (pygsc_store_acquire(s))
+		return -1;
 	if (!s->ix) {
-		PyThread_release_lock(s->lock);
+		pygsc_store_release(s);
 		PyErr_SetString(PyExc_ValueError, "operation on a closed gsc.Store");
 		return -1;
 	}
@@ -1100,11 +1122,15 @@ pygsc_store_init(PyObject *self, PyObject *args, PyObject *kw)
 		return -1;
 	}
 	/* __init__ called again on an open store: the new one replaces it. */
-	pygsc_store_acquire(s);
+	if (pygsc_store_acquire(s)) {
+		gsc_index_close(ix);
+		Py_DECREF(name);
+		return -1;
+	}
 	pygsc_store_close_handle(s);
 	s->ix = ix;
 	Py_XSETREF(s->path, name);
-	PyThread_release_lock(s->lock);
+	pygsc_store_release(s);
 	return 0;
 }
 
@@ -1135,9 +1161,10 @@ pygsc_store_close(PyObject *self, PyObject *unused)
 {
 	(void)unused;
 	pygsc_Store *s = (pygsc_Store *)self;
-	pygsc_store_acquire(s);
+	if (pygsc_store_acquire(s))
+		return NULL;
 	pygsc_store_close_handle(s);
-	PyThread_release_lock(s->lock);
+	pygsc_store_release(s);
 	Py_RETURN_NONE;
 }
 
@@ -1148,7 +1175,7 @@ pygsc_store_enter_cm(PyObject *self, PyObject *unused)
 	pygsc_Store *s = (pygsc_Store *)self;
 	if (pygsc_store_enter(s))
 		return NULL;
-	PyThread_release_lock(s->lock);
+	pygsc_store_release(s);
 	Py_INCREF(self);
 	return self;
 }
@@ -1173,10 +1200,10 @@ pygsc_store_len(PyObject *self)
 	Py_END_ALLOW_THREADS
 	if (rc) {
 		pygsc_raise(rc, gsc_index_errmsg(s->ix));
-		PyThread_release_lock(s->lock);
+		pygsc_store_release(s);
 		return -1;
 	}
-	PyThread_release_lock(s->lock);
+	pygsc_store_release(s);
 	return (Py_ssize_t)in.shapes;
 }
 
@@ -1218,7 +1245,7 @@ pygsc_store_walk(pygsc_Store *s, int labels)
 	int rc = gsc_index_foreach(s->ix, 0, pygsc_walk_one, &w);
 	if (rc < 0)
 		pygsc_raise(rc, gsc_index_errmsg(s->ix));
-	PyThread_release_lock(s->lock);
+	pygsc_store_release(s);
 	if (rc) {
 		Py_DECREF(w.list);
 		return NULL;
@@ -1254,10 +1281,10 @@ pygsc_store_info(PyObject *self, PyObject *unused)
 	Py_END_ALLOW_THREADS
 	if (rc) {
 		pygsc_raise(rc, gsc_index_errmsg(s->ix));
-		PyThread_release_lock(s->lock);
+		pygsc_store_release(s);
 		return NULL;
 	}
-	PyThread_release_lock(s->lock);
+	pygsc_store_release(s);
 	PyObject *r = PyDict_New();
 	if (!r)
 		return NULL;
@@ -1348,60 +1375,26 @@ pygsc_store_query(PyObject *self, PyObject *args, PyObject *kw)
 	struct gsc_query_opts *q = &o.query;
 	q->match = o.match;
 	const char *name = name_bytes ? PyBytes_AS_STRING(name_bytes) : NULL;
-	struct gsc_index_shape *selfsh = NULL, **hs = NULL;
-	struct gsc_query_hit *hits = NULL;
-	struct gsc_desc *qd = NULL;
+	struct gsc_query_result qr;
+	struct gsc_contour *qc = NULL;
 	struct gsc_err err = {""};
 	const char *msg = NULL;
-	size_t nh = 0;
-	int rc, in_read = 0;
-	/* As gsc-query: one snapshot for the parameters, the query's
-	 * descriptor, the search and the hits' names. */
+	int rc, owned = 0;
+	/* The query as gsc-query makes it, in one snapshot. */
 	Py_BEGIN_ALLOW_THREADS
-	if ((rc = gsc_index_read_begin(s->ix))) {
-		msg = gsc_index_errmsg(s->ix);
-		goto done;
-	}
-	in_read = 1;
-	struct gsc_desc_opts params;
-	gsc_index_params(s->ix, &params);
-	if (name) {
-		if ((rc = gsc_index_get(s->ix, name, GSC_GET_DESC, &selfsh))) {
-			msg = gsc_index_errmsg(s->ix);
-			goto done;
-		}
-		q->exclude = selfsh->id;
-		qd = selfsh->desc;
-	} else if ((rc = pygsc_shape_desc(&sq, &o.load, &params, &qd, &err))) {
+	memset(&qr, 0, sizeof qr);
+	if (!name && (rc = pygsc_shape_contour(&sq, &o.load, &qc, &owned, &err))) {
 		msg = err.msg;
-		goto done;
-	}
-	hits = calloc(q->top, sizeof *hits);
-	hs = calloc(q->top, sizeof *hs);
-	if (!hits || !hs) {
-		rc = GSC_ENOMEM;
-		msg = "out of memory";
-		goto done;
-	}
-	if ((rc = gsc_query_run(s->ix, qd, q, hits, &nh))) {
-		msg = gsc_index_errmsg(s->ix);
-		nh = 0;
-		goto done;
-	}
-	for (size_t i = 0; i < nh; i++)
-		if ((rc = gsc_index_get_id(s->ix, hits[i].id, 0, &hs[i]))) {
-			msg = gsc_index_errmsg(s->ix);
-			goto done;
-		}
-done:
-	/* The handle's message lasts until its next call: kept first. */
-	if (rc && msg != err.msg) {
-		snprintf(err.msg, sizeof err.msg, "%s", msg);
+	} else if ((rc = gsc_query_shape(s->ix, name ? NULL : qc, name, name ? name : sq.what, q,
+					 0, &qr))) {
+		/* The handle's message lasts until its next call: kept. */
+		snprintf(err.msg, sizeof err.msg, "%s", gsc_index_errmsg(s->ix));
 		msg = err.msg;
 	}
-	if (in_read)
-		gsc_index_read_end(s->ix);
 	Py_END_ALLOW_THREADS
+	const struct gsc_query_hit *hits = qr.hits;
+	struct gsc_index_shape **hs = qr.shapes;
+	size_t nh = qr.n;
 	PyObject *res = NULL;
 	if (rc) {
 		pygsc_raise(rc, msg);
@@ -1448,15 +1441,10 @@ done:
 		Py_DECREF(h);
 	}
 out:
-	PyThread_release_lock(s->lock);
-	for (size_t i = 0; hs && i < nh; i++)
-		gsc_index_shape_free(hs[i]);
-	free(hs);
-	free(hits);
-	if (selfsh)
-		gsc_index_shape_free(selfsh);
-	else
-		gsc_desc_free(qd);
+	pygsc_store_release(s);
+	gsc_query_result_free(&qr);
+	if (owned)
+		gsc_contour_free(qc);
 	Py_XDECREF(name_bytes);
 	pygsc_shape_clear(&sq);
 	return res;
@@ -1607,7 +1595,7 @@ pygsc_store_matrix(PyObject *self, PyObject *args, PyObject *kw)
 	}
 	res = PyTuple_Pack(2, arr, names);
 out:
-	PyThread_release_lock(s->lock);
+	pygsc_store_release(s);
 	Py_XDECREF(arr);
 	Py_XDECREF(names);
 	free(tmp);
