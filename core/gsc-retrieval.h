@@ -39,6 +39,25 @@ GSC_API void gsc_labels_free(struct gsc_labels *ls);
 GSC_API int gsc_match_cascades(const struct gsc_match_opts *m, size_t refine,
 			       size_t candidates);
 
+struct gsc_matrix_opts;
+
+/* Who computes a batch of rows: NULL (the default) this process's
+ * threads; a runner spreads them over other processes (the MPI layer of
+ * index/gsc-dist.h).  Its two functions have the contracts of
+ * gsc_matrix_rows and gsc_knn (they are called with o->runner the runner
+ * itself and compute through those with a copy whose runner is NULL), so
+ * a row is computed by the same code wherever it runs and the result is
+ * the same to the byte. */
+struct gsc_runner {
+	int (*rows)(void *self, struct gsc_desc *const *d, size_t n, const size_t *rows,
+		    size_t nrows, const struct gsc_matrix_opts *o, double *out,
+		    struct gsc_err *err);
+	int (*knn)(void *self, struct gsc_desc *const *d, size_t n, const size_t *rows,
+		   size_t nrows, const struct gsc_matrix_opts *o, size_t k, int64_t *nbr,
+		   double *cost, struct gsc_err *err);
+	void *self;
+};
+
 struct gsc_matrix_opts {
 	struct gsc_match_opts match; /* the cost of a pair */
 	size_t jobs;                 /* threads; 0 = all cores */
@@ -52,6 +71,7 @@ struct gsc_matrix_opts {
 	gsc_progress_fn progress;    /* called once a row, serialised */
 	void *ctx;
 	char *const *names;          /* the rows' names for messages, or NULL */
+	const struct gsc_runner *runner; /* NULL: this process's threads */
 };
 GSC_API void gsc_matrix_opts_init(struct gsc_matrix_opts *o);
 
@@ -65,6 +85,16 @@ GSC_API void gsc_matrix_opts_init(struct gsc_matrix_opts *o);
 GSC_API int gsc_matrix(struct gsc_desc *const *d, size_t n,
 		       const struct gsc_matrix_opts *o, double *D,
 		       struct gsc_err *err);
+
+/* Rows rows[0..nrows) (NULL: 0..nrows-1) of the matrix gsc_matrix
+ * computes, row r into out[r * n ..] (nrows * n entries; with o->cand,
+ * row r's candidates are o->cand[r * kc ..]).  With a symmetric matcher
+ * and no candidates only the upper triangle is computed: the entries
+ * before the diagonal are left as they are (gsc_matrix mirrors them).
+ * How a batch job splits the matrix between processes. */
+GSC_API int gsc_matrix_rows(struct gsc_desc *const *d, size_t n, const size_t *rows,
+			    size_t nrows, const struct gsc_matrix_opts *o, double *out,
+			    struct gsc_err *err);
 
 /* The k nearest shapes of each of rows[0..nrows) by cost (itself
  * excluded), as gsc_matrix would rank row rows[r] (with o->cand, row r's

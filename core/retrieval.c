@@ -31,8 +31,9 @@ gsc_matrix_opts_init(struct gsc_matrix_opts *o)
 	gsc_match_opts_init(&o->match);
 }
 
-/* The work shared by the threads: a dense matrix D, or (rows not NULL)
- * the k nearest columns of the listed rows. */
+/* The work shared by the threads: the listed rows (rows NULL: 0..nrows-1)
+ * of a dense matrix, row r at D + r * n, or (knn) their k nearest
+ * columns. */
 struct mx_job {
 	struct gsc_desc *const *d;
 	size_t n;
@@ -40,6 +41,7 @@ struct mx_job {
 	struct gsc_match_opts fast; /* first stage of a cascade */
 	int cascade;
 	int sym;          /* a dense D of a symmetric cost: the upper triangle */
+	int knn;          /* the k nearest of each row, into nbr and cost */
 	double *D;
 	const size_t *rows;
 	size_t nrows, k;
@@ -119,7 +121,7 @@ mx_row(struct mx_job *j, struct gsc_match_ws *ws, size_t i, const int64_t *cand,
        double *row, double *tmp, double *top, struct gsc_err *e)
 {
 	const struct gsc_matrix_opts *o = j->o;
-	size_t n = j->n, keep = j->rows ? j->k : 0, ntop = 0;
+	size_t n = j->n, keep = j->knn ? j->k : 0, ntop = 0;
 	int rc = 0;
 	if (!cand) {
 		row[i] = 0;
@@ -191,9 +193,9 @@ mx_worker(void *arg)
 	struct gsc_match_ws *ws = gsc_match_ws_new();
 	struct gsc_err e;
 	double *tmp = j->cascade ? malloc((j->n ? j->n : 1) * sizeof *tmp) : NULL;
-	double *own = j->rows ? malloc((j->n ? j->n : 1) * sizeof *own) : NULL;
-	double *top = j->rows ? malloc(j->k * sizeof *top) : NULL;
-	if (!ws || (j->cascade && !tmp) || (j->rows && (!own || !top))) {
+	double *own = j->knn ? malloc((j->n ? j->n : 1) * sizeof *own) : NULL;
+	double *top = j->knn ? malloc(j->k * sizeof *top) : NULL;
+	if (!ws || (j->cascade && !tmp) || (j->knn && (!own || !top))) {
 		gsc_match_ws_free(ws);
 		free(tmp);
 		free(own);
@@ -206,7 +208,7 @@ mx_worker(void *arg)
 		pthread_mutex_unlock(&j->mu);
 		return NULL;
 	}
-	size_t total = j->rows ? j->nrows : j->n;
+	size_t total = j->nrows;
 	for (;;) {
 		pthread_mutex_lock(&j->mu);
 		size_t r = j->next++;
@@ -216,9 +218,9 @@ mx_worker(void *arg)
 			break;
 		size_t i = j->rows ? j->rows[r] : r;
 		const int64_t *cand = j->o->cand ? j->o->cand + r * j->o->kc : NULL;
-		double *row = j->rows ? own : j->D + i * j->n;
+		double *row = j->knn ? own : j->D + r * j->n;
 		int rc = i < j->n ? mx_row(j, ws, i, cand, row, tmp, top, &e) : GSC_EINVAL;
-		if (!rc && j->rows)
+		if (!rc && j->knn)
 			mx_nearest(row, j->n, i, j->k, j->nbr + r * j->k, j->cost + r * j->k);
 		pthread_mutex_lock(&j->mu);
 		if (rc && !j->rc) {
@@ -246,12 +248,9 @@ mx_run(struct mx_job *j0, struct gsc_err *err)
 {
 	struct mx_job j = *j0;
 	const struct gsc_matrix_opts *o = j.o;
-	size_t n = j.rows ? j.nrows : j.n;
+	size_t n = j.nrows;
 	pthread_t th[256];
 	size_t started = 0, jobs = o->jobs;
-	int rc = gsc_match_opts_check(&o->match, err);
-	if (rc)
-		return rc;
 	j.fast = o->match;
 	j.fast.matching = GSC_MATCHING_ANCHOR;
 	j.cascade = o->cand && gsc_match_cascades(&o->match, o->refine, o->kc);
@@ -292,17 +291,30 @@ mx_symmetric(const struct gsc_match_opts *m)
 }
 
 int
+gsc_matrix_rows(struct gsc_desc *const *d, size_t n, const size_t *rows, size_t nrows,
+		const struct gsc_matrix_opts *o, double *out, struct gsc_err *err)
+{
+	int rc = gsc_match_opts_check(&o->match, err);
+	if (rc || !nrows)
+		return rc;
+	if (o->runner)
+		return o->runner->rows(o->runner->self, d, n, rows, nrows, o, out, err);
+	struct mx_job j = {.d = d, .n = n, .o = o, .D = out, .rows = rows, .nrows = nrows,
+			   .sym = !o->cand && mx_symmetric(&o->match)};
+	return mx_run(&j, err);
+}
+
+int
 gsc_matrix(struct gsc_desc *const *d, size_t n, const struct gsc_matrix_opts *o,
 	   double *D, struct gsc_err *err)
 {
 	/* A symmetric cost is matched once a pair, the upper triangle, and
 	 * mirrored: half the matches (the 1,400-shape matrix of README,
 	 * "Speed": 151 -> 75 s), the lower triangle differing from matching it
-	 * by float rounding. */
-	struct mx_job j = {.d = d, .n = n, .o = o, .D = D,
-			   .sym = !o->cand && mx_symmetric(&o->match)};
-	int rc = mx_run(&j, err);
-	for (size_t i = 0; !rc && j.sym && i < n; i++)
+	 * by float rounding.  Whoever computes the rows (o->runner), the
+	 * mirror is made here, once. */
+	int rc = gsc_matrix_rows(d, n, NULL, n, o, D, err);
+	for (size_t i = 0; !rc && !o->cand && mx_symmetric(&o->match) && i < n; i++)
 		for (size_t k = i + 1; k < n; k++)
 			D[k * n + i] = D[i * n + k];
 	return rc;
@@ -315,9 +327,14 @@ gsc_knn(struct gsc_desc *const *d, size_t n, const size_t *rows, size_t nrows,
 {
 	if (!k)
 		return gsc_err_set(err, GSC_ERANGE, "k = 0 neighbours");
+	int rc = gsc_match_opts_check(&o->match, err);
+	if (rc || !nrows)
+		return rc;
+	if (o->runner)
+		return o->runner->knn(o->runner->self, d, n, rows, nrows, o, k, nbr, cost, err);
 	struct mx_job j = {.d = d, .n = n, .o = o, .rows = rows, .nrows = nrows, .k = k,
-			   .nbr = nbr, .cost = cost};
-	return nrows ? mx_run(&j, err) : 0;
+			   .knn = 1, .nbr = nbr, .cost = cost};
+	return mx_run(&j, err);
 }
 
 /* ---- scores */

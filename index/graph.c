@@ -15,8 +15,24 @@
  * generation, an update brings the graph to it); gsc_index_rebuild drops
  * it (the costs change with the descriptors).
  *
+ * An update is resumable.  Its computed rows are committed in batches
+ * (graph_batch rows, each batch one transaction) as rows of the job in
+ * progress: their hash is 17 bytes, the content hash and a byte saying
+ * whether the shape was new or changed when the job began (2) or its row
+ * was recomputed for a changed neighbour (1) -- the two cases the update's
+ * last step tells apart.  Meta "graph_job": "GEN FULL PARAMS", the
+ * generation, --full (0 or 1) and the parameters text of the job.  A
+ * query never sees a job's rows as complete: graph_generation is not
+ * written before the job's last transaction (and is deleted by its first
+ * when the parameters change).  A later update of the same generation and
+ * parameters (and not --full over a job that was not) takes the job's
+ * rows as computed and does the rest, so that its result is the one the
+ * job would have given; any other update drops them.  Readers of the
+ * first layout skip 17-byte rows (computed again).
+ *
  * An update reads every shape into memory (gsc_index_all_load): its cost
- * is one query a computed row, over all cores. */
+ * is one query a computed row, over all cores (or over the ranks of an
+ * MPI job: gsc_query_opts.runner). */
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -140,11 +156,13 @@ graph_map(const struct gsc_index_all *a)
 }
 
 /* The graph's rows as positions of a: nbr/cost n x k; have[i] = 1 if shape
- * i has a row of its current content.  Rows of removed shapes are counted
- * in *removed. */
+ * i has a row of its current content: a complete one if old, a row of the
+ * job in progress if job is not NULL (then job[i] = its flag, 1 or 2).
+ * Rows of removed shapes are counted in *removed. */
 static int
 graph_read(struct gsc_index *ix, const struct gsc_index_all *a, const int64_t *map, size_t k,
-	   int64_t *nbr, double *cost, unsigned char *have, size_t *removed)
+	   int64_t *nbr, double *cost, unsigned char *have, int old, unsigned char *job,
+	   size_t *removed)
 {
 	sqlite3_stmt *st = NULL;
 	int src = sqlite3_prepare_v2(ix->db, "SELECT id, hash, nbrs FROM graph", -1, &st, NULL);
@@ -165,9 +183,11 @@ graph_read(struct gsc_index *ix, const struct gsc_index_all *a, const int64_t *m
 			(*removed)++;
 			continue;
 		}
-		const void *h = sqlite3_column_blob(st, 1);
-		if (sqlite3_column_bytes(st, 1) != 16 || memcmp(h, a->hash + 16 * i, 16))
-			continue; /* changed since: computed again */
+		const unsigned char *h = sqlite3_column_blob(st, 1);
+		int hb = sqlite3_column_bytes(st, 1);
+		int pend = hb == 17 && job && (h[16] == 1 || h[16] == 2);
+		if (!(pend || (hb == 16 && old)) || memcmp(h, a->hash + 16 * i, 16))
+			continue; /* changed since, or not wanted: computed again */
 		double *c = cost + (size_t)i * k;
 		if (graph_decode(sqlite3_column_blob(st, 2), (size_t)sqlite3_column_bytes(st, 2), k,
 				 ids, c))
@@ -175,6 +195,8 @@ graph_read(struct gsc_index *ix, const struct gsc_index_all *a, const int64_t *m
 		for (size_t r = 0; r < k; r++)
 			nbr[(size_t)i * k + r] = ids[r] < 0 ? -1 : graph_pos(map, a->n, ids[r]);
 		have[i] = 1;
+		if (pend)
+			job[i] = h[16];
 	}
 	if (src != SQLITE_DONE)
 		rc = ix_sqlite(ix, src, "cannot read the graph");
@@ -203,77 +225,163 @@ graph_offer(int64_t *nbr, double *cost, size_t k, int64_t j, double c)
 	return 1;
 }
 
-/* Writes the graph (every row in rows[], or all), its params and its
- * generation, dropping rows of shapes no longer stored, in one
- * transaction; fails with GSC_ESTALE if the store changed since gen. */
+/* Inserts (or replaces) the rows of the positions pos[0..m): a complete
+ * row (flag 0: a 16-byte hash) or a row of the job in progress (flag 1 or
+ * 2, flag[i]: the 17th byte).  Inside the caller's transaction. */
 static int
-graph_write(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const int64_t *nbr,
-	    const double *cost, const unsigned char *dirty, int64_t gen, const char *params)
+graph_put(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const int64_t *nbr,
+	  const double *cost, const size_t *pos, size_t m, const unsigned char *flag)
 {
-	int rc, src;
-	int64_t now;
 	sqlite3_stmt *st = NULL;
-	unsigned char *blob = malloc(k * GRAPH_ENTRY);
+	unsigned char *blob = malloc(k * GRAPH_ENTRY), h[17];
 	if (!blob)
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
-	if ((rc = gsc_index_begin(ix))) {
-		free(blob);
-		return rc;
-	}
-	if ((rc = ix_generation(ix, &now)))
-		goto out;
-	if (now != gen) {
-		rc = ix_fail(ix, GSC_ESTALE, "%s: the store changed while its graph was computed; "
-					     "run gsc-index graph again", ix->path);
-		goto out;
-	}
-	src = sqlite3_exec(ix->db,
-			   "CREATE TABLE IF NOT EXISTS graph(id INTEGER PRIMARY KEY,"
-			   " hash BLOB NOT NULL, nbrs BLOB NOT NULL);"
-			   "DELETE FROM graph WHERE id NOT IN (SELECT id FROM shape);",
-			   NULL, NULL, NULL);
-	if (src != SQLITE_OK) {
-		rc = ix_sqlite(ix, src, "cannot write the graph");
-		goto out;
-	}
-	src = sqlite3_prepare_v2(ix->db, "INSERT OR REPLACE INTO graph(id, hash, nbrs) VALUES (?, ?, ?)",
-				 -1, &st, NULL);
-	for (size_t i = 0; i < a->n && src == SQLITE_OK; i++) {
-		if (!dirty[i])
-			continue;
-		size_t m = 0;
+	int src = sqlite3_prepare_v2(ix->db,
+				     "INSERT OR REPLACE INTO graph(id, hash, nbrs) VALUES (?, ?, ?)",
+				     -1, &st, NULL);
+	for (size_t p = 0; p < m && src == SQLITE_OK; p++) {
+		size_t i = pos[p], e = 0;
 		for (size_t r = 0; r < k; r++) {
 			int64_t j = nbr[i * k + r];
 			if (j < 0)
 				break;
 			uint64_t c;
 			memcpy(&c, &cost[i * k + r], 8);
-			graph_put_u64(blob + GRAPH_ENTRY * m, (uint64_t)a->id[j]);
-			graph_put_u64(blob + GRAPH_ENTRY * m + 8, c);
-			m++;
+			graph_put_u64(blob + GRAPH_ENTRY * e, (uint64_t)a->id[j]);
+			graph_put_u64(blob + GRAPH_ENTRY * e + 8, c);
+			e++;
 		}
+		memcpy(h, a->hash + 16 * i, 16);
+		h[16] = flag ? flag[i] : 0;
 		sqlite3_reset(st);
 		sqlite3_bind_int64(st, 1, a->id[i]);
-		sqlite3_bind_blob(st, 2, a->hash + 16 * i, 16, SQLITE_STATIC);
-		sqlite3_bind_blob(st, 3, blob, (int)(m * GRAPH_ENTRY), SQLITE_STATIC);
+		sqlite3_bind_blob(st, 2, h, flag ? 17 : 16, SQLITE_TRANSIENT);
+		sqlite3_bind_blob(st, 3, blob, (int)(e * GRAPH_ENTRY), SQLITE_STATIC);
 		src = sqlite3_step(st);
 		src = src == SQLITE_DONE ? SQLITE_OK : src;
 	}
 	sqlite3_finalize(st);
-	if (src != SQLITE_OK) {
+	free(blob);
+	return src == SQLITE_OK ? 0 : ix_sqlite(ix, src, "cannot write the graph");
+}
+
+/* Opens the write transaction of a batch or of the end: GSC_ESTALE if
+ * the store changed since gen. */
+static int
+graph_begin(struct gsc_index *ix, int64_t gen)
+{
+	int64_t now;
+	int rc = gsc_index_begin(ix);
+	if (rc)
+		return rc;
+	if (!(rc = ix_generation(ix, &now)) && now != gen)
+		rc = ix_fail(ix, GSC_ESTALE, "%s: the store changed while its graph was computed; "
+					     "run gsc-index graph again", ix->path);
+	int src = rc ? SQLITE_OK
+		     : sqlite3_exec(ix->db,
+				    "CREATE TABLE IF NOT EXISTS graph(id INTEGER PRIMARY KEY,"
+				    " hash BLOB NOT NULL, nbrs BLOB NOT NULL);",
+				    NULL, NULL, NULL);
+	if (src != SQLITE_OK)
 		rc = ix_sqlite(ix, src, "cannot write the graph");
-		goto out;
+	if (rc)
+		ix_rollback(ix);
+	return rc;
+}
+
+/* Commits one batch of the job: the rows pos[0..m) with their flags; the
+ * first batch of a new job also drops the rows of any earlier job, writes
+ * the job's marker and, when the parameters change, takes the old graph
+ * out of use. */
+static int
+graph_batch(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const int64_t *nbr,
+	    const double *cost, const size_t *pos, size_t m, const unsigned char *flag,
+	    int64_t gen, const char *marker, int first, int same)
+{
+	int rc = graph_begin(ix, gen);
+	if (rc)
+		return rc;
+	if (first) {
+		int src = sqlite3_exec(ix->db, same ? "DELETE FROM graph WHERE length(hash) != 16;"
+					       : "DELETE FROM graph WHERE length(hash) != 16;"
+						 "DELETE FROM meta WHERE key = 'graph_generation';",
+				       NULL, NULL, NULL);
+		if (src != SQLITE_OK)
+			rc = ix_sqlite(ix, src, "cannot write the graph");
+		if (!rc)
+			rc = ix_meta_set(ix, "graph_job", marker);
 	}
+	if (!rc)
+		rc = graph_put(ix, a, k, nbr, cost, pos, m, flag);
+	if (rc) {
+		ix_rollback(ix);
+		return rc;
+	}
+	return gsc_index_commit(ix);
+}
+
+/* The last transaction: the dirty rows complete, the rows of shapes no
+ * longer stored and of any job dropped, the parameters and generation
+ * written, the job's marker removed. */
+static int
+graph_finish(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const int64_t *nbr,
+	     const double *cost, const unsigned char *dirty, int64_t gen, const char *params)
+{
+	size_t *pos = malloc((a->n ? a->n : 1) * sizeof *pos), m = 0;
+	if (!pos)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	for (size_t i = 0; i < a->n; i++)
+		if (dirty[i])
+			pos[m++] = i;
+	int rc = graph_begin(ix, gen);
+	if (rc) {
+		free(pos);
+		return rc;
+	}
+	int src = sqlite3_exec(ix->db,
+			       "DELETE FROM graph WHERE id NOT IN (SELECT id FROM shape)"
+			       " OR length(hash) != 16;"
+			       "DELETE FROM meta WHERE key = 'graph_job';",
+			       NULL, NULL, NULL);
+	if (src != SQLITE_OK)
+		rc = ix_sqlite(ix, src, "cannot write the graph");
+	if (!rc)
+		rc = graph_put(ix, a, k, nbr, cost, pos, m, NULL);
 	char g[32];
 	snprintf(g, sizeof g, "%lld", (long long)gen);
-	if ((rc = ix_meta_set(ix, "graph", params)) || (rc = ix_meta_set(ix, "graph_generation", g)))
-		goto out;
-	free(blob);
+	if (!rc && !(rc = ix_meta_set(ix, "graph", params)))
+		rc = ix_meta_set(ix, "graph_generation", g);
+	free(pos);
+	if (rc) {
+		ix_rollback(ix);
+		return rc;
+	}
 	return gsc_index_commit(ix);
-out:
-	free(blob);
-	ix_rollback(ix);
-	return rc;
+}
+
+/* Rows committed a batch: enough for a resume to save most of the work,
+ * few enough transactions (and, over MPI, few enough rounds) to cost
+ * nothing measurable. */
+static size_t
+graph_batch_rows(size_t nrows)
+{
+	size_t b = nrows / 10;
+	return b < 16 ? 16 : b > 256 ? 256 : b;
+}
+
+/* Progress over every batch of an update. */
+struct graph_progress {
+	gsc_progress_fn fn;
+	void *ctx;
+	size_t off, total;
+};
+
+static int
+graph_progress_cb(size_t done, size_t total, void *ctx)
+{
+	struct graph_progress *p = ctx;
+	(void)total;
+	return p->fn ? p->fn(p->off + done, p->total, p->ctx) : 0;
 }
 
 int
@@ -283,13 +391,13 @@ gsc_index_graph_update(struct gsc_index *ix, const struct gsc_query_opts *o, siz
 	struct gsc_graph_stats dummy;
 	struct gsc_index_all *a = NULL;
 	struct gsc_match_ws *ws = NULL;
-	char params[1024], have[1024];
-	int64_t *map = NULL, *nbr = NULL, *cand = NULL, gen;
-	double *cost = NULL;
-	unsigned char *fresh = NULL, *dirty = NULL;
+	char params[1024], have[1024], marker[1100], jm[1100];
+	int64_t *map = NULL, *nbr = NULL, *cand = NULL, *rn = NULL, gen;
+	double *cost = NULL, *rcst = NULL;
+	unsigned char *fresh = NULL, *dirty = NULL, *job = NULL;
 	size_t *rows = NULL, nrows = 0, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
-	size_t kc = (o->candidates > k ? o->candidates : k) + 1;
-	int rc;
+	size_t kc = (o->candidates > k ? o->candidates : k) + 1, done = 0;
+	int rc, resume = 0, same = 0;
 	struct gsc_err e;
 	if (!st)
 		st = &dummy;
@@ -309,26 +417,50 @@ gsc_index_graph_update(struct gsc_index *ix, const struct gsc_query_opts *o, siz
 	cost = malloc((n * k > 0 ? n * k : 1) * sizeof *cost);
 	fresh = calloc(n ? n : 1, 1);
 	dirty = calloc(n ? n : 1, 1);
+	job = calloc(n ? n : 1, 1);
 	rows = malloc((n ? n : 1) * sizeof *rows);
-	if (!map || !nbr || !cost || !fresh || !dirty || !rows) {
+	if (!map || !nbr || !cost || !fresh || !dirty || !job || !rows) {
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory for the graph of %zu shapes", n);
 		goto read_done;
 	}
-	int same = ix_meta_get(ix, "graph", have, sizeof have) == 0 && !strcmp(have, params);
-	if (same && !full &&
-	    (rc = graph_read(ix, a, map, k, nbr, cost, fresh, &st->removed)))
-		goto read_done;
+	for (size_t i = 0; i < n * k; i++) {
+		nbr[i] = -1;
+		cost[i] = INFINITY;
+	}
+	same = ix_meta_get(ix, "graph", have, sizeof have) == 0 && !strcmp(have, params);
+	/* A job in progress of this generation and these options is taken
+	 * up (with its own --full: its rows are those of a full run). */
+	long long jgen;
+	int jfull, off = 0;
+	if (ix_meta_get(ix, "graph_job", jm, sizeof jm) == 0 &&
+	    sscanf(jm, "%lld %d %n", &jgen, &jfull, &off) == 2 && off > 0 &&
+	    jgen == (long long)gen && !strcmp(jm + off, params) && (jfull == 1 || jfull == 0) &&
+	    (jfull || !full)) {
+		resume = 1;
+		full = jfull;
+	}
+	snprintf(marker, sizeof marker, "%lld %d %s", (long long)gen, full ? 1 : 0, params);
+	if ((same && !full) || resume)
+		rc = graph_read(ix, a, map, k, nbr, cost, fresh, same && !full,
+				resume ? job : NULL, &st->removed);
 read_done:
 	gsc_index_read_end(ix);
 	if (rc)
 		goto out;
 	/* The rows to compute: shapes without a fresh row, and shapes whose
-	 * list names one that is gone or changed. */
+	 * list names one that is gone or changed (for a job's rows: one that
+	 * was new or changed when it began).  A job's rows are not computed
+	 * again, but are its rows all the same (job[i] 1 or 2). */
 	for (size_t i = 0; i < n; i++) {
+		if (job[i]) {
+			dirty[i] = 1;
+			st->resumed++;
+			continue;
+		}
 		int redo = !fresh[i];
 		for (size_t r = 0; r < k && !redo; r++) {
 			int64_t j = nbr[i * k + r];
-			redo = j >= 0 ? !fresh[j] : r < k && isfinite(cost[i * k + r]);
+			redo = j >= 0 ? !fresh[j] || job[j] == 2 : r < k && isfinite(cost[i * k + r]);
 		}
 		/* A list shorter than k in a store that has grown past it. */
 		if (!redo && n > k && nbr[i * k + k - 1] < 0)
@@ -336,6 +468,7 @@ read_done:
 		if (redo) {
 			rows[nrows++] = i;
 			dirty[i] = 1;
+			job[i] = fresh[i] ? 1 : 2;
 		}
 	}
 	/* Candidates as a query's: the prefilter's K, itself left out. */
@@ -344,7 +477,7 @@ read_done:
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
-	if (!o->exact) {
+	if (!o->exact && nrows) {
 		/* Every row's candidates in one search on every job. */
 		if ((rc = ix_prefilter_query_many(ix, a->pooled, a->pooled_dim, rows, nrows, kc,
 						  jobs, cand)))
@@ -356,48 +489,56 @@ read_done:
 				cand[r * kc + c] = p == (int64_t)rows[r] ? -1 : p;
 			}
 	}
+	struct graph_progress gp = {progress, ctx, 0, nrows};
 	struct gsc_matrix_opts mo;
 	gsc_matrix_opts_init(&mo);
 	mo.match = o->match;
 	mo.jobs = jobs;
-	mo.cand = o->exact ? NULL : cand;
 	mo.kc = kc;
 	mo.refine = !o->exact && gsc_match_cascades(&o->match, o->refine, o->candidates)
 			    ? (o->refine > o->top ? o->refine : o->top)
 			    : 0;
-	mo.progress = progress;
-	mo.ctx = ctx;
+	mo.progress = graph_progress_cb;
+	mo.ctx = &gp;
 	mo.names = a->name;
-	int64_t *rn = malloc((nrows * k > 0 ? nrows * k : 1) * sizeof *rn);
-	double *rcst = malloc((nrows * k > 0 ? nrows * k : 1) * sizeof *rcst);
+	mo.runner = o->runner;
+	size_t batch = graph_batch_rows(nrows);
+	rn = malloc(batch * k * sizeof *rn);
+	rcst = malloc(batch * k * sizeof *rcst);
 	if (!rn || !rcst) {
-		free(rn);
-		free(rcst);
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
-	rc = gsc_knn(a->desc, n, rows, nrows, &mo, k, rn, rcst, &e);
-	for (size_t r = 0; !rc && r < nrows; r++) {
-		memcpy(nbr + rows[r] * k, rn + r * k, k * sizeof *nbr);
-		memcpy(cost + rows[r] * k, rcst + r * k, k * sizeof *cost);
-	}
-	free(rn);
-	free(rcst);
-	if (rc) {
-		ix_fail(ix, rc, "%s", e.msg);
-		goto out;
+	/* The rows in batches, each committed as rows of the job. */
+	for (size_t lo = 0; lo < nrows; lo += batch) {
+		size_t m = nrows - lo < batch ? nrows - lo : batch;
+		mo.cand = o->exact ? NULL : cand + lo * kc;
+		gp.off = lo;
+		rc = gsc_knn(a->desc, n, rows + lo, m, &mo, k, rn, rcst, &e);
+		if (rc) {
+			ix_fail(ix, rc, "%s", e.msg);
+			goto stopped;
+		}
+		for (size_t r = 0; r < m; r++) {
+			memcpy(nbr + rows[lo + r] * k, rn + r * k, k * sizeof *nbr);
+			memcpy(cost + rows[lo + r] * k, rcst + r * k, k * sizeof *cost);
+		}
+		if ((rc = graph_batch(ix, a, k, nbr, cost, rows + lo, m, job, gen, marker,
+				      lo == 0 && !resume, same)))
+			goto stopped;
+		done = lo + m;
 	}
 	st->computed = nrows;
 	/* A new shape may belong in the lists of the rows kept: offered to
-	 * those of its own nearest, with their cost onto it. */
+	 * those of its own nearest, with their cost onto it (in index order,
+	 * a job's resumed rows among them). */
 	if (!(ws = gsc_match_ws_new())) {
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
-	for (size_t r = 0; r < nrows; r++) {
-		size_t x = rows[r];
-		if (fresh[x])
-			continue; /* recomputed, not new */
+	for (size_t x = 0; x < n; x++) {
+		if (job[x] != 2)
+			continue; /* kept, or recomputed: not new */
 		for (size_t m = 0; m < k; m++) {
 			int64_t y = nbr[x * k + m];
 			double c;
@@ -413,9 +554,20 @@ read_done:
 				dirty[y] = 1;
 		}
 	}
-	if ((rc = graph_write(ix, a, k, nbr, cost, dirty, gen, params)))
+	if ((rc = graph_finish(ix, a, k, nbr, cost, dirty, gen, params)))
 		goto out;
 	st->rows = n;
+	goto out;
+stopped:
+	/* What was committed stays, as rows of the job: say so. */
+	if (done + st->resumed) {
+		char m[512];
+		snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix));
+		ix_fail(ix, rc, "%.300s; the graph is not complete: %zu of its %zu rows to compute "
+				"are committed, and gsc-index graph takes up from them",
+			m, done + st->resumed, nrows + st->resumed);
+	}
+	st->computed = done;
 out:
 	gsc_match_ws_free(ws);
 	gsc_index_all_free(a);
@@ -424,8 +576,11 @@ out:
 	free(cost);
 	free(fresh);
 	free(dirty);
+	free(job);
 	free(rows);
 	free(cand);
+	free(rn);
+	free(rcst);
 	return rc;
 }
 

@@ -26,6 +26,10 @@ struct gsc_query_opts {
 	 * (GSC_ESTALE without such a graph), _NONE never. */
 	int rerank;
 	struct gsc_diffusion_opts diffusion;
+	/* The batch jobs (gsc_index_graph_update, gsc_matrix_prefiltered):
+	 * who computes their rows (gsc-retrieval.h); NULL: this process's
+	 * threads.  A single query ignores it. */
+	const struct gsc_runner *runner;
 };
 enum { GSC_RERANK_NONE = 0, GSC_RERANK_DIFFUSION = 1, GSC_RERANK_AUTO = 2 };
 GSC_API void gsc_query_opts_init(struct gsc_query_opts *o);
@@ -54,12 +58,18 @@ GSC_API int gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
  * list held a removed or changed one, and offers each new shape to the
  * lists of its own nearest (the insertion is exact for them, the rest of
  * the graph is as it was: full recomputes every row).  Options that differ
- * from the stored graph's, or a rebuild, make it compute every row. */
+ * from the stored graph's, or a rebuild, make it compute every row.  The
+ * computed rows are committed in batches as they are done (not yet
+ * complete: queries do not use them): an update that fails or is
+ * interrupted (GSC_EINTR) keeps them, and the next update of the same
+ * store and options takes up from them, with the same result. */
 struct gsc_graph_stats {
 	size_t rows;      /* rows in the graph afterwards */
 	size_t computed;  /* rows computed (a query each) */
 	size_t offered;   /* lists a new shape was offered to */
 	size_t removed;   /* rows of removed shapes dropped */
+	size_t resumed;   /* rows an interrupted update had committed, taken
+			   * as they were (not computed again) */
 };
 GSC_API int gsc_index_graph_update(struct gsc_index *ix,
 				   const struct gsc_query_opts *o, size_t jobs,

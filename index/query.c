@@ -523,6 +523,7 @@ gsc_matrix_prefiltered(struct gsc_index *ix, const struct gsc_index_all *a,
 	mo.progress = progress;
 	mo.ctx = ctx;
 	mo.names = a->name;
+	mo.runner = o->runner;
 	if ((rc = gsc_matrix(a->desc, n, &mo, D, &e)))
 		ix_fail(ix, rc, "%s", e.msg);
 out:

@@ -15,7 +15,8 @@
  *                             absent until the first one
  *                             "graph", "graph_generation": the options
  *                             the neighbour graph was computed with and
- *                             the generation it is complete for
+ *                             the generation it is complete for;
+ *                             "graph_job": an update in progress (graph.c)
  *   shape  id        INTEGER  row id (stable while the shape is stored)
  *          name      TEXT     unique name: the file's path relative to the
  *                             folder it was found in (its base name for a
@@ -29,6 +30,7 @@
  *          added     INTEGER  unix time of the last write
  *   graph  id        INTEGER  a shape's id (made by the first graph update)
  *          hash      BLOB     the shape's hash when its row was computed
+ *                             (17 bytes: a row of an update in progress)
  *          nbrs      BLOB     its k nearest shapes: (id i64 LE, cost f64
  *                             LE) pairs, nearest first (graph.c)
  *
@@ -1373,7 +1375,7 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	    (rc = ix_meta_set(ix, "pooled_dim", pd)))
 		goto out;
 	/* The graph's costs were of the old descriptors. */
-	if ((rc = store_exec(ix, "DELETE FROM meta WHERE key IN ('graph', 'graph_generation');"
+	if ((rc = store_exec(ix, "DELETE FROM meta WHERE key IN ('graph', 'graph_generation', 'graph_job');"
 				 "DROP TABLE IF EXISTS graph;")))
 		goto out;
 	store_changed(ix);
