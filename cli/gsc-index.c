@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "cli.h"
+#include "gsc-dist.h"
 #include "gsc-query.h"
 
 static volatile sig_atomic_t interrupted;
@@ -105,16 +106,16 @@ update_graph(struct common *c, struct gsc_index *ix, int full)
 		return 0;
 	}
 	if (rc) {
-		fprintf(stderr, "gsc-index: %s\n", rc == GSC_EINTR ? "interrupted: the graph is "
-					"unchanged; run gsc-index graph to finish it" : gsc_index_errmsg(ix));
-		return rc == GSC_EINTR ? 130 : CLI_FAIL;
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		return rc == GSC_EINTR && interrupted ? 130 : CLI_FAIL;
 	}
 	double dt = now() - pr.t0;
 	if (!quiet)
 		fprintf(stderr,
 		"gsc-index: %s: neighbour graph of %zu shapes: %zu rows computed, %zu lists "
-		"offered a new shape, %zu rows dropped (%.2f s, %.1f ms a computed row)\n",
-		c->db, st.rows, st.computed, st.offered, st.removed, dt,
+		"offered a new shape, %zu rows dropped, %zu taken from an interrupted update "
+		"(%.2f s, %.1f ms a computed row)\n",
+		c->db, st.rows, st.computed, st.offered, st.removed, st.resumed, dt,
 		st.computed ? 1e3 * dt / (double)st.computed : 0);
 	return 0;
 }
@@ -404,6 +405,7 @@ exact_matrix(const struct common *c, const struct gsc_index_all *a, double *D,
 	mo.progress = progress_cb;
 	mo.ctx = pr;
 	mo.names = a->name;
+	mo.runner = c->qo.runner;
 	return gsc_matrix(a->desc, a->n, &mo, D, e);
 }
 
@@ -634,6 +636,8 @@ out:
 	return rc;
 }
 
+static int run(struct common *c, const char *cmd, int rest, char **args);
+
 static void
 usage(FILE *f, size_t candidates)
 {
@@ -771,30 +775,57 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return CLI_USAGE;
 	}
-	int rest = argc - optind;
-	char **args = argv + optind;
+	/* Under mpirun (MPI_Init only then): rank 0 runs the command, the
+	 * other ranks compute the rows of its batch jobs. */
+	struct gsc_dist *dist;
+	if (gsc_dist_init(&dist, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		return CLI_FAIL;
+	}
+	int rc;
+	if (dist && strcmp(cmd, "graph") && strcmp(cmd, "matrix") && strcmp(cmd, "eval")) {
+		if (gsc_dist_rank(dist) == 0)
+			fprintf(stderr, "gsc-index: %s runs as one process; under mpirun only graph, "
+					"matrix and eval do\n", cmd);
+		rc = CLI_USAGE;
+	} else if (gsc_dist_rank(dist) > 0) {
+		rc = gsc_dist_serve(dist, c.db, c.jobs, &e) ? CLI_FAIL : CLI_OK;
+		if (rc)
+			fprintf(stderr, "gsc-index: rank %d: %s\n", gsc_dist_rank(dist), e.msg);
+	} else {
+		c.qo.runner = gsc_dist_runner(dist);
+		rc = run(&c, cmd, argc - optind, argv + optind);
+	}
+	gsc_dist_end(dist);
+	return rc;
+}
+
+/* The command cmd with its arguments. */
+static int
+run(struct common *c, const char *cmd, int rest, char **args)
+{
 	if (!strcmp(cmd, "build"))
-		return cmd_build(&c, rest, args, 1);
+		return cmd_build(c, rest, args, 1);
 	if (!strcmp(cmd, "add"))
-		return cmd_build(&c, rest, args, 0);
+		return cmd_build(c, rest, args, 0);
 	if (!strcmp(cmd, "remove"))
-		return cmd_remove(&c, rest, args);
+		return cmd_remove(c, rest, args);
 	if (rest) {
 		fprintf(stderr, "gsc-index: %s: unexpected argument '%s'\n", cmd, args[0]);
 		return CLI_USAGE;
 	}
 	if (!strcmp(cmd, "list"))
-		return cmd_list(&c);
+		return cmd_list(c);
 	if (!strcmp(cmd, "info"))
-		return cmd_info(&c);
+		return cmd_info(c);
 	if (!strcmp(cmd, "rebuild"))
-		return cmd_rebuild(&c);
+		return cmd_rebuild(c);
 	if (!strcmp(cmd, "graph"))
-		return cmd_graph(&c);
+		return cmd_graph(c);
 	if (!strcmp(cmd, "matrix"))
-		return cmd_matrix(&c);
+		return cmd_matrix(c);
 	if (!strcmp(cmd, "eval"))
-		return cmd_eval(&c);
+		return cmd_eval(c);
 	fprintf(stderr, "gsc-index: unknown command '%s' (see --help)\n", cmd);
 	return CLI_USAGE;
 }

@@ -15,6 +15,6 @@ gsc_gen = executable('gsc-gen', 'gsc-gen.c',
   dependencies: [cli_dep], install: true, install_rpath: install_rpath)
 
 gsc_index_exe = executable('gsc-index', 'gsc-index.c',
-  dependencies: [cli_dep, gsc_index_dep], install: true, install_rpath: install_rpath)
+  dependencies: [cli_dep, gsc_index_dep, gsc_dist_dep], install: true, install_rpath: install_rpath)
 gsc_query = executable('gsc-query', 'gsc-query.c',
   dependencies: [cli_dep, gsc_index_dep], install: true, install_rpath: install_rpath)

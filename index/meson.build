@@ -26,3 +26,13 @@ gsc_index_static_dep = declare_dependency(link_with: libgsc_index_static,
 install_headers('gsc-index.h', 'gsc-query.h', subdir: 'gsc')
 pkg.generate(libgsc_index, description: 'gsc shape store and retrieval',
   subdirs: 'gsc', requires: ['gsc'])
+
+# The batch jobs over MPI ranks (dist.c; gsc-dist.h): linked into
+# gsc-index only, so that libgsc-index and its other users never load MPI.
+mpi_dep = dependency('mpi', language: 'c', required: get_option('mpi'))
+libgsc_dist = static_library('gsc-dist', mpi_dep.found() ? 'dist.c' : 'dist-stub.c',
+  include_directories: include_directories('.'),
+  dependencies: [gsc_index_dep, mpi_dep, xxhash_dep, thread_dep])
+gsc_dist_dep = declare_dependency(link_with: libgsc_dist,
+  include_directories: include_directories('.'),
+  dependencies: [gsc_index_dep, mpi_dep, thread_dep])

@@ -60,6 +60,13 @@ test('completion', find_program('test-completion.sh'),
 test('packaging', find_program('test-packaging.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
   depends: [libgsc, libgsc_index, gsc_match], suite: 'cli', timeout: 120)
+# The batch jobs over MPI ranks (issue 11): the plain run's bytes under
+# mpirun -n 1, 2, 3, and a killed rank; skipped in a build without MPI.
+test('mpi', find_program('test-mpi.sh'),
+  args: [meson.project_build_root(), meson.project_source_root(),
+    mpi_dep.found() ? 'mpi' : 'none'],
+  depends: [sqlrun, gsc_index_exe, gsc_gen],
+  suite: 'cli', timeout: 600, is_parallel: false)
 # The reproductions of the adversarial run of issue 7, one block a finding.
 test('adversarial', find_program('test-adversarial.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],

@@ -1,12 +1,23 @@
 /* sqlrun: test fixture.  sqlrun [--live-wal] DB SQL runs SQL on the SQLite
  * database DB (created if missing), as a foreign application or a damaging
- * tool would.  With --live-wal it exits without closing the database, so
+ * tool would, and prints the rows a query returns (fields by tabs).  With --live-wal it exits without closing the database, so
  * that a WAL-mode database keeps a -wal file holding what the main file
  * lacks (a writer that was killed). */
 #include <sqlite3.h>
 #include <stdio.h>
 #include <string.h>
 #include <unistd.h>
+
+static int
+print_row(void *ctx, int n, char **v, char **names)
+{
+	(void)ctx;
+	(void)names;
+	for (int i = 0; i < n; i++)
+		printf("%s%s", i ? "\t" : "", v[i] ? v[i] : "NULL");
+	putchar('\n');
+	return 0;
+}
 
 int
 main(int argc, char **argv)
@@ -20,7 +31,7 @@ main(int argc, char **argv)
 	}
 	if (sqlite3_open(argv[1 + live], &db) != SQLITE_OK)
 		return 1;
-	if (sqlite3_exec(db, argv[2 + live], NULL, NULL, &msg) != SQLITE_OK) {
+	if (sqlite3_exec(db, argv[2 + live], print_row, NULL, &msg) != SQLITE_OK) {
 		fprintf(stderr, "sqlrun: %s\n", msg ? msg : "error");
 		return 1;
 	}

@@ -1,0 +1,708 @@
+/* dist.c: the batch jobs of gsc-index over the ranks of an MPI job (see
+ * gsc-dist.h): rank 0's runner hands out chunks of rows, a master/worker
+ * loop of MPI_Send and MPI_Recv, while a thread of its own computes chunks
+ * too; the other ranks compute the chunks they are given.  Rows differ in
+ * cost (a row of the upper triangle has n - i - 1 matches, a candidate
+ * list may be short), so the work is shared on demand: a chunk is a
+ * quarter of a rank's share of the rows left, at least its thread count,
+ * at most 16 rows (the first rows of a triangle are the dearest), and a
+ * rank asks for the next with the result of the last.  A row
+ * is computed by gsc_matrix_rows or gsc_knn wherever it runs, so the
+ * result is the one of a single process to the byte.
+ *
+ * Messages (MPI_COMM_WORLD duplicated; the ranks run one build, so the
+ * structs go as bytes):
+ *   0 -> w  JOB    struct dist_job, then ROWS (nrows size_t, if has_rows)
+ *                  and CAND (nrows x kc int64, if has_cand)
+ *   w -> 0  REQ    struct dist_msg: the chunk [lo, hi) whose result follows
+ *                  as DATA (rows: (hi - lo) x n doubles; knn: (hi - lo) x k
+ *                  int64 ids, then as many doubles), or none (lo = hi);
+ *                  rc and a message if the chunk or the rank's store failed
+ *   0 -> w  CHUNK  struct dist_chunk: the next chunk, or lo = hi: the job is
+ *                  done (every rank is told so before the next JOB)
+ *   0 -> w  QUIT   the command is over
+ * Waits poll with a short sleep rather than block: Open MPI's blocking
+ * calls spin, and a rank idle between jobs would take a core from rank 0's
+ * threads on a small machine.
+ *
+ * A rank that dies makes mpirun abort the job: it sends rank 0 a SIGTERM,
+ * which stops the job in progress with a message (then a SIGKILL).  What
+ * rank 0 had committed stays (the graph's batches); what it had not is
+ * lost whole. */
+#define _GNU_SOURCE
+#include <mpi.h>
+#include <pthread.h>
+#include <sched.h>
+#include <signal.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+#include <xxhash.h>
+
+#include "gsc-dist.h"
+#include "gsc-query.h"
+
+enum { DIST_JOB = 1, DIST_ROWS, DIST_CAND, DIST_QUIT, DIST_REQ, DIST_CHUNK, DIST_DATA };
+enum { DIST_KIND_ROWS = 1, DIST_KIND_KNN = 2 };
+#define DIST_MAX_CHUNK 16
+
+struct dist_job {
+	int64_t kind, n, nrows, k, kc, refine, has_rows, has_cand;
+	uint64_t fp; /* the descriptors' fingerprint (dist_fingerprint) */
+	struct gsc_match_opts match;
+};
+
+struct dist_msg {
+	int64_t lo, hi, rc, jobs;
+	char msg[512];
+};
+
+struct dist_chunk {
+	int64_t lo, hi;
+};
+
+struct gsc_dist {
+	MPI_Comm comm;
+	int rank, size, local; /* local: ranks on this node */
+	int stopped;           /* by mpirun: no more messages */
+	struct gsc_runner runner;
+	/* A serving rank's store, loaded by the first job. */
+	struct gsc_index *ix;
+	struct gsc_index_all *all;
+	uint64_t fp;
+};
+
+static volatile sig_atomic_t dist_term;
+
+static void
+dist_on_term(int sig)
+{
+	static const char m[] =
+		"gsc-index: mpirun is stopping the job (another rank failed, see below, or the job "
+		"was killed): only what was committed stays\n";
+	(void)sig;
+	if (!dist_term) {
+		ssize_t w = write(2, m, sizeof m - 1);
+		(void)w;
+	}
+	dist_term = 1;
+}
+
+static void
+dist_nap(void)
+{
+	struct timespec ts = {0, 500000};
+	nanosleep(&ts, NULL);
+}
+
+/* Threads for a rank: asked, or the cores it may run on (divided among
+ * the node's ranks when they are not bound to their own). */
+static size_t
+dist_threads(const struct gsc_dist *d, size_t jobs)
+{
+	if (jobs)
+		return jobs;
+	long online = sysconf(_SC_NPROCESSORS_ONLN);
+	cpu_set_t set;
+	size_t t = online > 0 ? (size_t)online : 1;
+	if (sched_getaffinity(0, sizeof set, &set) == 0 && CPU_COUNT(&set) > 0)
+		t = (size_t)CPU_COUNT(&set);
+	if (online > 0 && t == (size_t)online && d->local > 1)
+		t /= (size_t)d->local;
+	return t ? t : 1;
+}
+
+/* What every rank must agree on: the descriptors, in order. */
+static uint64_t
+dist_fingerprint(struct gsc_desc *const *desc, size_t n)
+{
+	XXH3_state_t *s = XXH3_createState();
+	if (!s)
+		return 0;
+	XXH3_64bits_reset(s);
+	XXH3_64bits_update(s, &n, sizeof n);
+	for (size_t i = 0; i < n; i++) {
+		const struct gsc_desc *d = desc[i];
+		int64_t h[6] = {d->kind, d->metric, d->form, (int64_t)d->n, (int64_t)d->dim,
+				(int64_t)d->split};
+		XXH3_64bits_update(s, h, sizeof h);
+		XXH3_64bits_update(s, &d->perimeter, sizeof d->perimeter);
+		if (d->v)
+			XXH3_64bits_update(s, d->v, d->n * d->dim * sizeof *d->v);
+		if (d->s)
+			XXH3_64bits_update(s, d->s, d->n * sizeof *d->s);
+		if (d->p)
+			XXH3_64bits_update(s, d->p, d->n * sizeof *d->p);
+	}
+	uint64_t v = XXH3_64bits_digest(s);
+	XXH3_freeState(s);
+	return v;
+}
+
+/* The rows [lo, lo + c) of a job, whoever computes them: the listed rows
+ * (or lo.. for rows NULL) with their candidates, into out (rows; row lo
+ * first) or nbr and cost (knn). */
+static int
+dist_compute(int kind, struct gsc_desc *const *desc, size_t n, const size_t *rows, size_t lo,
+	     size_t c, const struct gsc_matrix_opts *base, size_t k, double *out, int64_t *nbr,
+	     double *cost, struct gsc_err *e)
+{
+	struct gsc_matrix_opts o = *base;
+	size_t ids[DIST_MAX_CHUNK + 256];
+	o.runner = NULL;
+	if (o.cand)
+		o.cand += lo * o.kc;
+	if (!rows) {
+		for (size_t r = 0; r < c; r++)
+			ids[r] = lo + r;
+		rows = ids;
+	} else {
+		rows += lo;
+	}
+	return kind == DIST_KIND_ROWS ? gsc_matrix_rows(desc, n, rows, c, &o, out, e)
+				      : gsc_knn(desc, n, rows, c, &o, k, nbr, cost, e);
+}
+
+/* ---- rank 0 */
+
+struct dist_run {
+	struct gsc_dist *d;
+	int kind;
+	struct gsc_desc *const *desc;
+	size_t n, k;
+	const size_t *rows;
+	size_t nrows;
+	const struct gsc_matrix_opts *o;
+	double *out, *cost;
+	int64_t *nbr;
+	size_t jobs; /* rank 0's threads */
+	pthread_mutex_t mu;
+	size_t next, done; /* rows handed out, rows finished */
+	int cancel, local_done, rc;
+	char msg[512];
+};
+
+/* The next chunk for a rank of t threads ([*lo, *lo + c), c = 0: none),
+ * under r->mu. */
+static size_t
+dist_take(struct dist_run *r, size_t t, size_t *lo)
+{
+	size_t left = r->nrows - r->next, width = r->kind == DIST_KIND_ROWS ? r->n : r->k;
+	if (r->cancel || r->rc || !left)
+		return 0;
+	size_t c = left / (4 * (size_t)r->d->size), cap = t > DIST_MAX_CHUNK ? t : DIST_MAX_CHUNK;
+	if (cap > DIST_MAX_CHUNK + 256)
+		cap = DIST_MAX_CHUNK + 256;
+	if (c < t)
+		c = t;
+	if (c > cap)
+		c = cap;
+	/* One message of the result holds at most INT_MAX values. */
+	if (width && c > (size_t)INT32_MAX / width)
+		c = (size_t)INT32_MAX / width;
+	if (c > left)
+		c = left;
+	if (!c)
+		c = 1;
+	*lo = r->next;
+	r->next += c;
+	return c;
+}
+
+static void
+dist_fail(struct dist_run *r, int rc, const char *fmt, const char *a, const char *b)
+{
+	pthread_mutex_lock(&r->mu);
+	if (!r->rc) {
+		r->rc = rc;
+		snprintf(r->msg, sizeof r->msg, fmt, a, b);
+	}
+	pthread_mutex_unlock(&r->mu);
+}
+
+/* Rank 0's own rows, one at a time in its count (so progress moves, and
+ * a stop is seen within a row). */
+static int
+dist_local_progress(size_t done, size_t total, void *ctx)
+{
+	struct dist_run *r = ctx;
+	(void)done;
+	(void)total;
+	pthread_mutex_lock(&r->mu);
+	r->done++;
+	int stop = r->cancel || r->rc;
+	pthread_mutex_unlock(&r->mu);
+	return stop;
+}
+
+static void *
+dist_local(void *arg)
+{
+	struct dist_run *r = arg;
+	struct gsc_matrix_opts o = *r->o;
+	struct gsc_err e;
+	o.jobs = r->jobs;
+	o.progress = dist_local_progress;
+	o.ctx = r;
+	for (;;) {
+		size_t lo = 0, c;
+		pthread_mutex_lock(&r->mu);
+		c = dist_take(r, r->jobs, &lo);
+		pthread_mutex_unlock(&r->mu);
+		if (!c)
+			break;
+		int rc = dist_compute(r->kind, r->desc, r->n, r->rows, lo, c, &o, r->k,
+				      r->out ? r->out + lo * r->n : NULL,
+				      r->nbr ? r->nbr + lo * r->k : NULL,
+				      r->cost ? r->cost + lo * r->k : NULL, &e);
+		if (rc == GSC_EINTR)
+			break; /* stopped: the reason is set already */
+		if (rc) {
+			dist_fail(r, rc, "%s%s", e.msg, "");
+			break;
+		}
+	}
+	pthread_mutex_lock(&r->mu);
+	r->local_done = 1;
+	pthread_mutex_unlock(&r->mu);
+	return NULL;
+}
+
+/* Sends the job to every other rank. */
+static void
+dist_send_job(struct dist_run *r)
+{
+	struct gsc_dist *d = r->d;
+	struct dist_job h;
+	memset(&h, 0, sizeof h);
+	h.kind = r->kind;
+	h.n = (int64_t)r->n;
+	h.nrows = (int64_t)r->nrows;
+	h.k = (int64_t)r->k;
+	h.kc = (int64_t)r->o->kc;
+	h.refine = (int64_t)r->o->refine;
+	h.has_rows = r->rows != NULL;
+	h.has_cand = r->o->cand != NULL;
+	h.fp = dist_fingerprint(r->desc, r->n);
+	h.match = r->o->match;
+	for (int w = 1; w < d->size; w++) {
+		MPI_Send(&h, sizeof h, MPI_BYTE, w, DIST_JOB, d->comm);
+		if (r->rows)
+			MPI_Send(r->rows, (int)(r->nrows * sizeof *r->rows), MPI_BYTE, w, DIST_ROWS,
+				 d->comm);
+		if (r->o->cand)
+			MPI_Send(r->o->cand, (int)(r->nrows * r->o->kc), MPI_INT64_T, w, DIST_CAND,
+				 d->comm);
+	}
+}
+
+/* One request of rank w: the result it carries, and its next chunk. */
+static void
+dist_serve_request(struct dist_run *r, int w, struct dist_chunk *given, int *idle)
+{
+	struct gsc_dist *d = r->d;
+	struct dist_msg m;
+	MPI_Recv(&m, sizeof m, MPI_BYTE, w, DIST_REQ, d->comm, MPI_STATUS_IGNORE);
+	m.msg[sizeof m.msg - 1] = 0;
+	if (m.lo < m.hi && !m.rc) {
+		/* Only the chunk it was given: anything else would write
+		 * outside the rows. */
+		if (m.lo != given[w].lo || m.hi != given[w].hi) {
+			char who[32];
+			snprintf(who, sizeof who, "%d", w);
+			dist_fail(r, GSC_EINVAL, "rank %s sent rows it was not given%s", who, "");
+		} else {
+			size_t lo = (size_t)m.lo, c = (size_t)(m.hi - m.lo);
+			if (r->kind == DIST_KIND_ROWS) {
+				MPI_Recv(r->out + lo * r->n, (int)(c * r->n), MPI_DOUBLE, w, DIST_DATA,
+					 d->comm, MPI_STATUS_IGNORE);
+			} else {
+				MPI_Recv(r->nbr + lo * r->k, (int)(c * r->k), MPI_INT64_T, w, DIST_DATA,
+					 d->comm, MPI_STATUS_IGNORE);
+				MPI_Recv(r->cost + lo * r->k, (int)(c * r->k), MPI_DOUBLE, w,
+					 DIST_DATA, d->comm, MPI_STATUS_IGNORE);
+			}
+			pthread_mutex_lock(&r->mu);
+			r->done += c;
+			pthread_mutex_unlock(&r->mu);
+		}
+	}
+	if (m.rc) {
+		char who[32];
+		snprintf(who, sizeof who, "%d", w);
+		dist_fail(r, (int)m.rc, "rank %s: %.400s", who, m.msg);
+	}
+	struct dist_chunk ch = {0, 0};
+	size_t lo = 0, c;
+	pthread_mutex_lock(&r->mu);
+	c = dist_take(r, m.jobs > 0 ? (size_t)m.jobs : 1, &lo);
+	pthread_mutex_unlock(&r->mu);
+	if (c) {
+		ch.lo = (int64_t)lo;
+		ch.hi = (int64_t)(lo + c);
+	} else {
+		*idle = 1;
+	}
+	given[w] = ch;
+	MPI_Send(&ch, sizeof ch, MPI_BYTE, w, DIST_CHUNK, d->comm);
+}
+
+static int
+dist_run(struct dist_run *r, struct gsc_err *err)
+{
+	struct gsc_dist *d = r->d;
+	const struct gsc_matrix_opts *o = r->o;
+	int *idle = calloc((size_t)d->size, sizeof *idle);
+	struct dist_chunk *given = calloc((size_t)d->size, sizeof *given);
+	pthread_t th;
+	if (!idle || !given) {
+		free(idle);
+		free(given);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	if (r->nrows > (size_t)INT32_MAX / (o->cand ? o->kc : 1) / sizeof(size_t)) {
+		free(idle);
+		free(given);
+		return gsc_err_set(err, GSC_ERANGE, "%zu rows are too many for one MPI job",
+				   r->nrows);
+	}
+	r->jobs = dist_threads(d, o->jobs);
+	pthread_mutex_init(&r->mu, NULL);
+	dist_send_job(r);
+	int started = pthread_create(&th, NULL, dist_local, r) == 0;
+	if (!started)
+		r->local_done = 1; /* the other ranks do it all */
+	size_t busy = (size_t)d->size - 1, reported = 0;
+	for (;;) {
+		if (dist_term) {
+			pthread_mutex_lock(&r->mu);
+			r->cancel = 1;
+			pthread_mutex_unlock(&r->mu);
+			d->stopped = 1;
+			break;
+		}
+		int flag = 0;
+		MPI_Status st;
+		MPI_Iprobe(MPI_ANY_SOURCE, DIST_REQ, d->comm, &flag, &st);
+		if (flag) {
+			int w = st.MPI_SOURCE, was = idle[w];
+			dist_serve_request(r, w, given, &idle[w]);
+			busy -= !was && idle[w];
+			continue;
+		}
+		pthread_mutex_lock(&r->mu);
+		size_t done = r->done;
+		int local_done = r->local_done;
+		pthread_mutex_unlock(&r->mu);
+		if (done != reported && o->progress) {
+			reported = done;
+			if (o->progress(done, r->nrows, o->ctx)) {
+				pthread_mutex_lock(&r->mu);
+				r->cancel = 1;
+				pthread_mutex_unlock(&r->mu);
+			}
+		}
+		if (local_done && !busy)
+			break;
+		dist_nap();
+	}
+	if (started)
+		pthread_join(th, NULL);
+	pthread_mutex_destroy(&r->mu);
+	free(idle);
+	free(given);
+	if (d->stopped)
+		return gsc_err_set(err, GSC_EINTR, "stopped by mpirun");
+	if (r->rc)
+		return gsc_err_set(err, r->rc, "%s", r->msg);
+	if (r->cancel)
+		return gsc_err_set(err, GSC_EINTR, "interrupted");
+	return 0;
+}
+
+static int
+dist_rows(void *self, struct gsc_desc *const *desc, size_t n, const size_t *rows, size_t nrows,
+	  const struct gsc_matrix_opts *o, double *out, struct gsc_err *err)
+{
+	struct dist_run r = {.d = self, .kind = DIST_KIND_ROWS, .desc = desc, .n = n,
+			     .rows = rows, .nrows = nrows, .o = o, .out = out};
+	return dist_run(&r, err);
+}
+
+static int
+dist_knn(void *self, struct gsc_desc *const *desc, size_t n, const size_t *rows, size_t nrows,
+	 const struct gsc_matrix_opts *o, size_t k, int64_t *nbr, double *cost,
+	 struct gsc_err *err)
+{
+	struct dist_run r = {.d = self, .kind = DIST_KIND_KNN, .desc = desc, .n = n, .k = k,
+			     .rows = rows, .nrows = nrows, .o = o, .nbr = nbr, .cost = cost};
+	return dist_run(&r, err);
+}
+
+/* ---- the other ranks */
+
+/* The store's descriptors as rank 0 has them (fingerprint fp, n shapes):
+ * loaded, or loaded again if the store changed since. */
+/* (Re)loads the store's descriptors and their fingerprint. */
+static int
+dist_open(struct gsc_dist *d, const char *db, struct gsc_err *err)
+{
+	gsc_index_all_free(d->all);
+	d->all = NULL;
+	gsc_index_close(d->ix);
+	d->ix = NULL;
+	int rc = gsc_index_open(db, GSC_INDEX_READONLY, NULL, &d->ix, err);
+	if (rc)
+		return rc;
+	if ((rc = gsc_index_read_begin(d->ix)) == 0) {
+		rc = gsc_index_all_load(d->ix, &d->all);
+		gsc_index_read_end(d->ix);
+	}
+	if (rc)
+		return gsc_err_set(err, rc, "%s", gsc_index_errmsg(d->ix));
+	d->fp = dist_fingerprint(d->all->desc, d->all->n);
+	return 0;
+}
+
+static int
+dist_load(struct gsc_dist *d, const char *db, uint64_t fp, size_t n, struct gsc_err *err)
+{
+	if (d->all && d->fp == fp && d->all->n == n)
+		return 0;
+	int rc = dist_open(d, db, err);
+	if (rc)
+		return rc;
+	if (d->all->n != n || d->fp != fp)
+		return gsc_err_set(err, GSC_ESTALE,
+				   "%s: its copy of the store (%zu shapes) is not rank 0's (%zu): the "
+				   "store changed during the job, or the ranks do not see the same file",
+				   db, d->all->n, n);
+	return 0;
+}
+
+/* Waits for a message from rank 0 (any tag), napping. */
+static void
+dist_wait(struct gsc_dist *d, MPI_Status *st)
+{
+	for (;;) {
+		int flag = 0;
+		MPI_Iprobe(0, MPI_ANY_TAG, d->comm, &flag, st);
+		if (flag)
+			return;
+		dist_nap();
+	}
+}
+
+/* Test hook: GSC_TEST_MPI_DIE_AFTER=ROWS makes rank 1 _exit(9) once it has
+ * computed ROWS rows, before sending the chunk that reached them, as a
+ * rank killed in the middle of a job (tests/test-mpi.sh). */
+static size_t
+dist_die_after(const struct gsc_dist *d)
+{
+	const char *s = getenv("GSC_TEST_MPI_DIE_AFTER");
+	return s && d->rank == 1 ? (size_t)strtoull(s, NULL, 10) : 0;
+}
+
+/* One job on a serving rank: chunks until rank 0 says it is done. */
+static int
+dist_work(struct gsc_dist *d, const char *db, size_t jobs, size_t *computed, size_t die)
+{
+	struct dist_job h;
+	struct dist_msg m;
+	struct gsc_err e;
+	size_t *rows = NULL;
+	int64_t *cand = NULL;
+	MPI_Recv(&h, sizeof h, MPI_BYTE, 0, DIST_JOB, d->comm, MPI_STATUS_IGNORE);
+	size_t nrows = (size_t)h.nrows, n = (size_t)h.n, k = (size_t)h.k, kc = (size_t)h.kc;
+	memset(&m, 0, sizeof m);
+	m.jobs = (int64_t)dist_threads(d, jobs);
+	if (h.has_rows) {
+		rows = malloc((nrows ? nrows : 1) * sizeof *rows);
+		MPI_Recv(rows ? (void *)rows : (void *)&m, rows ? (int)(nrows * sizeof *rows) : 0,
+			 MPI_BYTE, 0, DIST_ROWS, d->comm, MPI_STATUS_IGNORE);
+	}
+	if (h.has_cand) {
+		cand = malloc((nrows * kc > 0 ? nrows * kc : 1) * sizeof *cand);
+		MPI_Recv(cand ? (void *)cand : (void *)&m, cand ? (int)(nrows * kc) : 0, MPI_INT64_T,
+			 0, DIST_CAND, d->comm, MPI_STATUS_IGNORE);
+	}
+	int rc = (h.has_rows && !rows) || (h.has_cand && !cand)
+			 ? gsc_err_set(&e, GSC_ENOMEM, "out of memory")
+			 : dist_load(d, db, h.fp, n, &e);
+	struct gsc_matrix_opts o;
+	gsc_matrix_opts_init(&o);
+	o.match = h.match;
+	o.cand = cand;
+	o.kc = kc;
+	o.refine = (size_t)h.refine;
+	o.jobs = (size_t)m.jobs;
+	o.names = d->all ? d->all->name : NULL;
+	double *out = NULL, *cost = NULL;
+	int64_t *nbr = NULL;
+	if (rc) {
+		m.rc = rc;
+		snprintf(m.msg, sizeof m.msg, "%s", e.msg);
+	}
+	for (;;) {
+		MPI_Send(&m, sizeof m, MPI_BYTE, 0, DIST_REQ, d->comm);
+		if (m.lo < m.hi && !m.rc) {
+			size_t c = (size_t)(m.hi - m.lo);
+			if (h.kind == DIST_KIND_ROWS) {
+				MPI_Send(out, (int)(c * n), MPI_DOUBLE, 0, DIST_DATA, d->comm);
+			} else {
+				MPI_Send(nbr, (int)(c * k), MPI_INT64_T, 0, DIST_DATA, d->comm);
+				MPI_Send(cost, (int)(c * k), MPI_DOUBLE, 0, DIST_DATA, d->comm);
+			}
+		}
+		free(out);
+		free(nbr);
+		free(cost);
+		out = cost = NULL;
+		nbr = NULL;
+		struct dist_chunk ch;
+		MPI_Recv(&ch, sizeof ch, MPI_BYTE, 0, DIST_CHUNK, d->comm, MPI_STATUS_IGNORE);
+		if (ch.lo >= ch.hi)
+			break;
+		size_t lo = (size_t)ch.lo, c = (size_t)(ch.hi - ch.lo);
+		memset(&m, 0, sizeof m);
+		m.jobs = (int64_t)o.jobs;
+		/* A failed rank (its store) keeps failing every chunk. */
+		if (rc || lo + c > nrows) {
+			m.rc = rc ? rc : GSC_EINVAL;
+			snprintf(m.msg, sizeof m.msg, "%s", rc ? e.msg : "a chunk past the rows");
+			continue;
+		}
+		/* Zeros where gsc_matrix_rows writes nothing (the lower
+		 * triangle): the bytes sent are defined. */
+		if (h.kind == DIST_KIND_ROWS)
+			out = calloc(c * n > 0 ? c * n : 1, sizeof *out);
+		else {
+			nbr = malloc(c * k * sizeof *nbr);
+			cost = malloc(c * k * sizeof *cost);
+		}
+		int crc = (h.kind == DIST_KIND_ROWS ? !out : !nbr || !cost)
+				  ? gsc_err_set(&e, GSC_ENOMEM, "out of memory")
+				  : dist_compute((int)h.kind, d->all->desc, n, rows, lo, c, &o, k, out,
+						 nbr, cost, &e);
+		*computed += c;
+		if (die && *computed >= die)
+			_exit(9);
+		m.lo = ch.lo;
+		m.hi = ch.hi;
+		if (crc) {
+			m.rc = crc;
+			snprintf(m.msg, sizeof m.msg, "%s", e.msg);
+		}
+	}
+	free(rows);
+	free(cand);
+	return 0;
+}
+
+int
+gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_err *err)
+{
+	size_t computed = 0, die = dist_die_after(d);
+	struct gsc_err e;
+	/* The store now, while rank 0 loads it too; a failure is reported
+	 * with the first job (dist_load tries again). */
+	dist_open(d, db, &e);
+	for (;;) {
+		MPI_Status st;
+		dist_wait(d, &st);
+		if (st.MPI_TAG == DIST_QUIT) {
+			MPI_Recv(NULL, 0, MPI_BYTE, 0, DIST_QUIT, d->comm, MPI_STATUS_IGNORE);
+			return 0;
+		}
+		if (st.MPI_TAG != DIST_JOB)
+			return gsc_err_set(err, GSC_EINVAL, "unexpected message %d from rank 0",
+					   st.MPI_TAG);
+		dist_work(d, db, jobs, &computed, die);
+	}
+}
+
+/* ---- the job */
+
+int
+gsc_dist_built(void)
+{
+	return 1;
+}
+
+int
+gsc_dist_init(struct gsc_dist **out, struct gsc_err *err)
+{
+	*out = NULL;
+	if (!getenv("OMPI_COMM_WORLD_SIZE") && !getenv("PMIX_RANK") && !getenv("PMI_RANK"))
+		return 0;
+	struct gsc_dist *d = calloc(1, sizeof *d);
+	if (!d)
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	int provided, flag = 0;
+	MPI_Initialized(&flag);
+	/* Only the main thread calls MPI; the compute threads do not. */
+	if (!flag && MPI_Init_thread(NULL, NULL, MPI_THREAD_FUNNELED, &provided) != MPI_SUCCESS) {
+		free(d);
+		return gsc_err_set(err, GSC_EIO, "MPI_Init failed");
+	}
+	MPI_Comm_dup(MPI_COMM_WORLD, &d->comm);
+	MPI_Comm_rank(d->comm, &d->rank);
+	MPI_Comm_size(d->comm, &d->size);
+	MPI_Comm node;
+	d->local = 1;
+	if (MPI_Comm_split_type(d->comm, MPI_COMM_TYPE_SHARED, 0, MPI_INFO_NULL, &node) ==
+	    MPI_SUCCESS) {
+		MPI_Comm_size(node, &d->local);
+		MPI_Comm_free(&node);
+	}
+	d->runner.rows = dist_rows;
+	d->runner.knn = dist_knn;
+	d->runner.self = d;
+	if (d->rank == 0) {
+		struct sigaction sa;
+		memset(&sa, 0, sizeof sa);
+		sa.sa_handler = dist_on_term;
+		sigemptyset(&sa.sa_mask);
+		sigaction(SIGTERM, &sa, NULL);
+	}
+	*out = d;
+	return 0;
+}
+
+int
+gsc_dist_rank(const struct gsc_dist *d)
+{
+	return d ? d->rank : 0;
+}
+
+int
+gsc_dist_size(const struct gsc_dist *d)
+{
+	return d ? d->size : 1;
+}
+
+const struct gsc_runner *
+gsc_dist_runner(struct gsc_dist *d)
+{
+	return d && d->rank == 0 ? &d->runner : NULL;
+}
+
+void
+gsc_dist_end(struct gsc_dist *d)
+{
+	if (!d)
+		return;
+	if (!d->stopped && !dist_term) {
+		if (d->rank == 0)
+			for (int w = 1; w < d->size; w++)
+				MPI_Send(NULL, 0, MPI_BYTE, w, DIST_QUIT, d->comm);
+		MPI_Comm_free(&d->comm);
+		MPI_Finalize();
+	}
+	gsc_index_all_free(d->all);
+	gsc_index_close(d->ix);
+	free(d);
+}
