@@ -69,7 +69,7 @@ struct gsc_dist {
 	int rank, size, local; /* local: ranks on this node */
 	int stopped;           /* by mpirun: no more messages */
 	struct gsc_runner runner;
-	/* A serving rank's store, loaded by the first job. */
+	/* A serving rank's descriptors, read from the store. */
 	struct gsc_index *ix;
 	struct gsc_index_all *all;
 	uint64_t fp;
@@ -462,9 +462,14 @@ dist_open(struct gsc_dist *d, const char *db, struct gsc_err *err)
 		gsc_index_read_end(d->ix);
 	}
 	if (rc)
-		return gsc_err_set(err, rc, "%s", gsc_index_errmsg(d->ix));
-	d->fp = dist_fingerprint(d->all->desc, d->all->n);
-	return 0;
+		rc = gsc_err_set(err, rc, "%s", gsc_index_errmsg(d->ix));
+	else
+		d->fp = dist_fingerprint(d->all->desc, d->all->n);
+	/* Closed at once: rank 0, the writer, is then the last to close
+	 * the store and checkpoints its WAL away (a reader cannot). */
+	gsc_index_close(d->ix);
+	d->ix = NULL;
+	return rc;
 }
 
 static int

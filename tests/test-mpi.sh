@@ -58,6 +58,9 @@ for np in 2 3; do
 	has "neighbour graph of 40 shapes: 40 rows computed" "$T/err"
 	graph_rows "$T/g$np.db" >"$T/g$np.txt"
 	if cmp -s "$T/g1.txt" "$T/g$np.txt"; then ok; else bad "graph under mpirun -n $np differs"; fi
+	# Rank 0 closes the store last: its WAL is checkpointed away, the
+	# file alone is the store (a copy of it is whole).
+	if [ ! -s "$T/g$np.db-wal" ]; then ok; else bad "mpirun -n $np left a WAL with data"; fi
 	"$SQL" "$T/g$np.db" "SELECT value FROM meta WHERE key = 'graph_generation';" >"$T/gg"
 	"$SQL" "$T/g1.db" "SELECT value FROM meta WHERE key = 'graph_generation';" >"$T/gg1"
 	if cmp -s "$T/gg" "$T/gg1"; then ok; else bad "graph_generation under mpirun -n $np"; fi
@@ -79,14 +82,15 @@ has "runs as one process" "$T/err"
 if cmp -s "$DB" "$T/u.db"; then ok; else bad "a refused command wrote the store"; fi
 
 # --- a rank killed mid-job: a store of 160 shapes, batches of 16 rows; rank
-# 1 dies once it has computed 40 rows, so that it has worked in two batches
+# 1 dies once it has computed 17 rows, so that it has worked in two batches
 # at least and the first is committed.
-"$G" --dataset "$T/big" --count 16 >/dev/null 2>&1
+mkdir "$T/big"
+"$G" --dataset "$T/big/b" --count 16 >/dev/null 2>&1
 expect_exit 0 "$I" build --quiet --no-graph --db "$T/k.db" "$T/big"
 cp "$T/k.db" "$T/kp.db"
 expect_exit 0 "$I" graph --full --quiet --db "$T/kp.db"
 graph_rows "$T/kp.db" >"$T/kp.txt"
-GSC_TEST_MPI_DIE_AFTER=40 $MPI -n 2 -x GSC_TEST_MPI_DIE_AFTER "$I" graph --full --jobs 1 \
+GSC_TEST_MPI_DIE_AFTER=17 $MPI -n 2 -x GSC_TEST_MPI_DIE_AFTER "$I" graph --full --jobs 1 \
 	--db "$T/k.db" >"$T/out" 2>"$T/err"
 rc=$?
 if [ "$rc" -ne 0 ]; then ok; else bad "a killed rank: exit 0"; fi
@@ -123,5 +127,23 @@ GSC_TEST_MPI_DIE_AFTER=20 $MPI -n 2 -x GSC_TEST_MPI_DIE_AFTER "$I" graph --full 
 expect_exit 0 "$I" graph --full --db "$T/k2.db"
 graph_rows "$T/k2.db" >"$T/k2.txt"
 if cmp -s "$T/kp.txt" "$T/k2.txt"; then ok; else bad "a plain rerun of a killed job differs"; fi
+
+# An incremental update killed and resumed gives what it would have given
+# whole, new shapes offered to the lists of the rows kept included: the
+# 40-shape store with its graph, plus the 160 shapes (names b/...).
+cp "$T/g1.db" "$T/i1.db"
+expect_exit 0 "$I" add --quiet --no-graph --db "$T/i1.db" "$T/big"
+cp "$T/i1.db" "$T/i2.db"
+expect_exit 0 "$I" graph --db "$T/i1.db"
+has "160 rows computed" "$T/err"
+GSC_TEST_MPI_DIE_AFTER=17 $MPI -n 2 -x GSC_TEST_MPI_DIE_AFTER "$I" graph --jobs 1 \
+	--db "$T/i2.db" >/dev/null 2>&1
+rc=$?
+if [ "$rc" -ne 0 ]; then ok; else bad "a killed incremental update: exit 0"; fi
+expect_exit 0 $MPI -n 3 "$I" graph --db "$T/i2.db"
+lacks " 0 taken from an interrupted update" "$T/err"
+graph_rows "$T/i1.db" >"$T/i1.txt"
+graph_rows "$T/i2.db" >"$T/i2.txt"
+if cmp -s "$T/i1.txt" "$T/i2.txt"; then ok; else bad "a resumed incremental update differs"; fi
 
 finish
