@@ -373,7 +373,9 @@ dist_run(struct dist_run *r, struct gsc_err *err)
 	pthread_mutex_init(&r->mu, NULL);
 	dist_send_job(r);
 	int started = pthread_create(&th, NULL, dist_local, r) == 0;
-	if (!started)
+	if (!started && d->size == 1)
+		dist_local(r);
+	else if (!started)
 		r->local_done = 1; /* the other ranks do it all */
 	size_t busy = (size_t)d->size - 1, reported = 0;
 	for (;;) {

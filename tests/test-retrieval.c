@@ -226,6 +226,116 @@ test_matrix(void)
 		gsc_desc_free(d[i]);
 }
 
+/* A runner as the MPI layer is one: the rows in chunks of two, last chunk
+ * first, each through gsc_matrix_rows / gsc_knn with no runner. */
+static int runner_calls;
+
+static int
+fake_rows(void *self, struct gsc_desc *const *d, size_t n, const size_t *rows, size_t nrows,
+	  const struct gsc_matrix_opts *o, double *out, struct gsc_err *err)
+{
+	struct gsc_matrix_opts lo = *o;
+	(void)self;
+	lo.runner = NULL;
+	runner_calls++;
+	for (size_t at = (nrows - 1) / 2 * 2;; at -= 2) {
+		size_t c = nrows - at < 2 ? nrows - at : 2, ids[2] = {at, at + 1};
+		lo.cand = o->cand ? o->cand + at * o->kc : NULL;
+		int rc = gsc_matrix_rows(d, n, rows ? rows + at : ids, c, &lo, out + at * n, err);
+		if (rc || !at)
+			return rc;
+	}
+}
+
+static int
+fake_knn(void *self, struct gsc_desc *const *d, size_t n, const size_t *rows, size_t nrows,
+	 const struct gsc_matrix_opts *o, size_t k, int64_t *nbr, double *cost,
+	 struct gsc_err *err)
+{
+	struct gsc_matrix_opts lo = *o;
+	(void)self;
+	lo.runner = NULL;
+	runner_calls++;
+	for (size_t at = 0; at < nrows; at += 2) {
+		size_t c = nrows - at < 2 ? nrows - at : 2;
+		int rc = gsc_knn(d, n, rows + at, c, &lo, k, nbr + at * k, cost + at * k, err);
+		if (rc)
+			return rc;
+	}
+	return 0;
+}
+
+/* gsc_matrix_rows and a runner: rows computed anywhere, in any order and
+ * any chunks, give gsc_matrix's bytes (the triangle mirrored once, by
+ * gsc_matrix). */
+static void
+test_runner(void)
+{
+	static const char *const names[] = {"L", "star", "hand", "fish", "cross", "heart",
+					    "mushroom"};
+	enum { N = sizeof names / sizeof names[0] };
+	struct gsc_desc *d[N];
+	struct gsc_desc_opts o;
+	struct gsc_err e;
+	gsc_desc_opts_init(&o);
+	for (size_t i = 0; i < N; i++) {
+		struct gsc_contour *c = fixture_shape(names[i], 20.0 * (double)i, 1, 256, 256, 0, NULL);
+		d[i] = fixture_desc(c, &o);
+		gsc_contour_free(c);
+	}
+	struct gsc_runner run = {fake_rows, fake_knn, NULL};
+	struct gsc_matrix_opts mo;
+	gsc_matrix_opts_init(&mo);
+	mo.jobs = 2;
+	double D1[N * N], D2[N * N], R[2 * N];
+	for (int m = 0; m < 2; m++) {
+		/* dp (symmetric: the upper triangle), then best (every entry). */
+		mo.match.matching = m ? GSC_MATCHING_BEST : GSC_MATCHING_DP;
+		mo.runner = NULL;
+		assert_eq(gsc_matrix(d, N, &mo, D1, &e), 0);
+		mo.runner = &run;
+		runner_calls = 0;
+		memset(D2, 0xff, sizeof D2);
+		assert_eq(gsc_matrix(d, N, &mo, D2, &e), 0);
+		assert_eq(runner_calls, 1);
+		check(!memcmp(D1, D2, sizeof D1));
+		/* Listed rows: row r of the list is row rows[r]; with dp only
+		 * the columns past the diagonal are written. */
+		size_t rows[2] = {5, 1};
+		mo.runner = NULL;
+		for (size_t j = 0; j < 2 * N; j++)
+			R[j] = -1;
+		assert_eq(gsc_matrix_rows(d, N, rows, 2, &mo, R, &e), 0);
+		for (size_t r = 0; r < 2; r++)
+			for (size_t j = 0; j < N; j++) {
+				double v = R[r * N + j];
+				if (!m && j < rows[r])
+					check(v == -1);
+				else
+					check(v == D1[rows[r] * N + j]);
+			}
+	}
+	/* The neighbours through a runner: the same. */
+	gsc_match_opts_init(&mo.match);
+	size_t rows[5] = {6, 0, 3, 2, 5};
+	int64_t n1[5 * 3], n2[5 * 3];
+	double c1[5 * 3], c2[5 * 3];
+	mo.runner = NULL;
+	assert_eq(gsc_knn(d, N, rows, 5, &mo, 3, n1, c1, &e), 0);
+	mo.runner = &run;
+	runner_calls = 0;
+	assert_eq(gsc_knn(d, N, rows, 5, &mo, 3, n2, c2, &e), 0);
+	assert_eq(runner_calls, 1);
+	check(!memcmp(n1, n2, sizeof n1) && !memcmp(c1, c2, sizeof c1));
+	/* A bad option is refused before the runner is called. */
+	mo.match.occlusion = -1;
+	runner_calls = 0;
+	assert_eq(gsc_matrix(d, N, &mo, D2, &e), GSC_ERANGE);
+	assert_eq(runner_calls, 0);
+	for (size_t i = 0; i < N; i++)
+		gsc_desc_free(d[i]);
+}
+
 /* Diffusion (diffusion.c) on a collection worked out by hand: three
  * classes of six shapes on a line each (costs grow with the distance
  * along it), and one pair across two classes made the cheapest of all, the
@@ -302,6 +412,7 @@ main(void)
 {
 	test_eval();
 	test_matrix();
+	test_runner();
 	test_diffusion();
 	return test_exit();
 }
