@@ -75,20 +75,26 @@ struct gsc_dist {
 	uint64_t fp;
 };
 
-static volatile sig_atomic_t dist_term;
+static volatile sig_atomic_t dist_term, dist_in_job;
 
+/* Rank 0's SIGTERM: said once; inside a job the loop stops it (the rows
+ * in flight are dropped, nothing is written), outside one it ends the
+ * process as it would have. */
 static void
 dist_on_term(int sig)
 {
 	static const char m[] =
 		"gsc-index: mpirun is stopping the job (another rank failed, see below, or the job "
 		"was killed): only what was committed stays\n";
-	(void)sig;
 	if (!dist_term) {
 		ssize_t w = write(2, m, sizeof m - 1);
 		(void)w;
 	}
 	dist_term = 1;
+	if (!dist_in_job) {
+		signal(sig, SIG_DFL);
+		raise(sig);
+	}
 }
 
 static void
@@ -371,6 +377,7 @@ dist_run(struct dist_run *r, struct gsc_err *err)
 	}
 	r->jobs = dist_threads(d, o->jobs);
 	pthread_mutex_init(&r->mu, NULL);
+	dist_in_job = 1;
 	dist_send_job(r);
 	int started = pthread_create(&th, NULL, dist_local, r) == 0;
 	if (!started && d->size == 1)
@@ -413,6 +420,7 @@ dist_run(struct dist_run *r, struct gsc_err *err)
 	}
 	if (started)
 		pthread_join(th, NULL);
+	dist_in_job = 0;
 	pthread_mutex_destroy(&r->mu);
 	free(idle);
 	free(given);
