@@ -22,6 +22,15 @@ png_dep = dependency('libpng')
 cairo_dep = dependency('cairo')
 gif_dep = cc.find_library('gif', has_headers: ['gif_lib.h'])
 netpbm_dep = cc.find_library('netpbm', has_headers: ['netpbm/pgm.h'])
+jpeg_dep = dependency('libjpeg')
+# 4.5 for the per-file error handlers (TIFFOpenOptionsSetErrorHandlerExtR).
+tiff_dep = dependency('libtiff-4', version: '>=4.5')
+webp_dep = dependency('libwebp')
+# stb_image, for BMP only (core/image.c says why).
+stb_dep = dependency('stb')
+image_deps = [png_dep, gif_dep, netpbm_dep, jpeg_dep, tiff_dep, webp_dep, stb_dep]
+# gsc-serve's HTTP server.
+microhttpd_dep = dependency('libmicrohttpd')
 
 subdir('core')
 subdir('gen')
@@ -29,6 +38,7 @@ subdir('index')
 subdir('cli')
 subdir('man')
 subdir('completion')
+subdir('python')
 subdir('bench')
 subdir('tests')
 subdir('tests/fuzz')

@@ -16,7 +16,7 @@ enum { CLI_OK = 0, CLI_FAIL = 1, CLI_USAGE = 2 };
 #define CLI_MAX_TOP ((size_t)100000)
 #define CLI_MAX_CANDIDATES ((size_t)1000000)
 
-/* Loads the contour named by spec: an image (PNG, GIF, PGM, PBM), a text
+/* Loads the contour named by spec: an image (gsc_mask_load's formats), a text
  * contour (.txt, .xy), "-" for standard input (an image or a text contour,
  * told apart by its first bytes) or "gen:NAME[,rot=DEG][,scale=S][,noise=PX]
  * [,seed=N][,size=WxH]", a generated shape rendered and traced like an
@@ -73,8 +73,10 @@ void cli_shape_help(FILE *f);
 int cli_version(const char *prog);
 /* The help lines of --quiet, --version and --help. */
 void cli_general_help(FILE *f);
-/* A descriptor kind's name on the command line ("gsc+sc"). */
+/* A descriptor kind's and a matcher's names on the command line
+ * ("gsc+sc", "dp"). */
 const char *cli_desc_name(enum gsc_desc_kind k);
+const char *cli_matching_name(enum gsc_matching m);
 
 /* The store a command uses: --db (given), else $GSC_DB, else gsc.db in the
  * current folder.  *explicit: it was given with --db. */
@@ -131,23 +133,61 @@ int cli_draw_match(const char *path, int svg, const struct gsc_contour *ca,
 		   const struct gsc_desc *db, const uint32_t *to,
 		   const char *title, struct gsc_err *err);
 
+/* What the correspondence picture says beside the shapes: fill with
+ * cli_match_picture_init (nothing known), then set what is.  Borrowed for
+ * the call. */
+struct cli_match_picture {
+	const char *title;           /* NULL: "NAME_A vs NAME_B" */
+	const char *name_a, *name_b; /* under each panel; NULL: "A", "B" */
+	const char *method;          /* e.g. "gsc+sc descriptor, dp matching" */
+	double cost;                 /* shown to 3 significant digits; NAN: not */
+	const uint8_t *occluded;     /* NULL, or da->n flags (gsc_match_occluded):
+				      * drawn apart, dashed to their partner */
+	int mirrored;                /* B's mirror image matched (gsc_match_info):
+				      * B is drawn mirrored */
+};
+void cli_match_picture_init(struct cli_match_picture *p);
+/* cli_draw_match with the title, names, cost, method and occluded points
+ * of p, and a legend.  The SVG has <text> elements and one <line> per
+ * pair drawn (class "pair matched" or "pair occluded", data-a and data-b
+ * the indices in da and db), every point whose to[i] is not
+ * GSC_MATCH_NONE. */
+int cli_draw_match_picture(const char *path, int svg, const struct gsc_contour *ca,
+			   const struct gsc_contour *cb, const struct gsc_desc *da,
+			   const struct gsc_desc *db, const uint32_t *to,
+			   const struct cli_match_picture *p, struct gsc_err *err);
+
 /* A row of silhouettes with captions: the query, then its hits (Fig. 4 of
- * the paper).  n shapes c[0..n), caption lines top[i] and bottom[i]
- * (either may be NULL). */
+ * the paper).  n shapes c[0..n), captions top[i] and bottom[i] (either may
+ * be NULL), set smaller or wrapped to fit their cell, never cut. */
 int cli_draw_sheet(const char *path, struct gsc_contour *const *c, size_t n,
 		   char *const *top, char *const *bottom, struct gsc_err *err);
 
 /* The dissimilarity matrix as an image (Fig. 5): n x n costs D in the
  * order given by perm (perm[k] = row shown k-th), dark = similar, with
- * lines between classes (label changes along perm) and the class names. */
+ * lines between classes (label changes along perm), the class names and a
+ * colour bar. */
 int cli_draw_matrix(const char *path, const double *D, size_t n,
 		    const size_t *perm, char *const *label,
 		    struct gsc_err *err);
+/* The same with a title (e.g. the store and the descriptor; NULL: none)
+ * before the number of shapes, and what the colour bar measures (NULL:
+ * "dissimilarity").  Colours are viridis, dark = similar; labels all NULL:
+ * no class lines. */
+int cli_draw_matrix_titled(const char *path, const double *D, size_t n,
+			   const size_t *perm, char *const *label,
+			   const char *title, const char *what,
+			   struct gsc_err *err);
 
 /* Writes a mask as an 8-bit grayscale PNG, shape 255 on background 0
  * (cairo writes an A8 surface as the grayscale of its alpha). */
 int cli_write_mask_png(const char *path, const struct gsc_mask *m,
 		       struct gsc_err *err);
+
+/* Length of the well-formed UTF-8 sequence at s (1..4), or 0 when the byte
+ * at s does not start one (RFC 3629: no overlongs, no surrogates, nothing
+ * past U+10FFFF).  s must be readable up to its NUL. */
+size_t cli_utf8_len(const unsigned char *s);
 
 /* Writes s as a JSON string literal (quotes included), always valid
  * UTF-8: a byte that is not part of a well-formed UTF-8 sequence is written
@@ -172,5 +212,22 @@ void cli_csv_field(FILE *f, const char *s);
 /* Writes s as one field of tab-separated text: tab, newline, carriage
  * return and backslash as \t, \n, \r and \\. */
 void cli_tsv_field(FILE *f, const char *s);
+
+/* A correspondence as gsc-match --json writes it: [[xa, ya, xb, yb], ...],
+ * one pair per point i of da matched (to[i] != GSC_MATCH_NONE) to point
+ * to[i] of db, in the images' pixel coordinates. */
+void cli_json_pairs(FILE *f, const struct gsc_desc *da, const struct gsc_desc *db,
+		    const uint32_t *to);
+
+/* A query's results as gsc-query --json writes them, a line: {"query",
+ * "rerank", "results": [{"rank", "name", "label", "cost", "score"
+ * (re-ranked only)}, ...]}.  hits[i] and hs[i] (gsc-query.h, gsc-index.h)
+ * describe hit i of n; hit_extra (may be NULL) writes further members of
+ * hit i's object, each starting with ", ". */
+struct gsc_query_hit;
+struct gsc_index_shape;
+void cli_json_query(FILE *f, const char *query, const struct gsc_query_hit *hits,
+		    struct gsc_index_shape *const *hs, size_t n,
+		    void (*hit_extra)(FILE *f, size_t i, void *ctx), void *ctx);
 
 #endif

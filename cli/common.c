@@ -260,6 +260,7 @@ enum {
 	OPT_SC_WEIGHT,
 	OPT_OCCLUSION,
 	OPT_MAX_PIXELS,
+	OPT_BINARISE,
 	OPT_RERANK,
 	OPT_RERANK_K,
 	OPT_RERANK_SCALE,
@@ -299,6 +300,7 @@ const struct option cli_shape_longopts[] = {
 	{"sc-weight", required_argument, NULL, OPT_SC_WEIGHT},
 	{"occlusion", required_argument, NULL, OPT_OCCLUSION},
 	{"max-pixels", required_argument, NULL, OPT_MAX_PIXELS},
+	{"binarise", required_argument, NULL, OPT_BINARISE},
 	{"version", no_argument, NULL, OPT_VERSION},
 	{"quiet", no_argument, NULL, OPT_QUIET},
 	{NULL, 0, NULL, 0},
@@ -353,6 +355,7 @@ cli_shape_opts_init(struct cli_shape_opts *o, int argc, char **argv)
 			paper = 1;
 	}
 	o->desc_given = 0;
+	o->quiet = 0;
 	o->sc_dist_given = 0;
 	o->rerank = CLI_RERANK_DEFAULT;
 	gsc_diffusion_opts_init(&o->diffusion);
@@ -545,6 +548,14 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	case OPT_MAX_PIXELS:
 		return cli_opt_count(prog, "max-pixels", arg, 1, GSC_MAX_SIDE * GSC_MAX_SIDE,
 				     &o->load.max_pixels);
+	case OPT_BINARISE:
+		if (!strcmp(arg, "border"))
+			o->load.binarise = GSC_BINARISE_BORDER;
+		else if (!strcmp(arg, "otsu"))
+			o->load.binarise = GSC_BINARISE_OTSU;
+		else
+			return cli_bad(prog, "binarise", arg, "border or otsu");
+		return 0;
 	case OPT_RERANK:
 		if (!strcmp(arg, "none"))
 			o->rerank = CLI_RERANK_NONE;
@@ -616,6 +627,13 @@ const char *
 cli_desc_name(enum gsc_desc_kind k)
 {
 	return k == GSC_DESC_SC ? "sc" : k == GSC_DESC_CMAP ? "cmap" : k == GSC_DESC_GSCSC ? "gsc+sc" : "gsc";
+}
+
+const char *
+cli_matching_name(enum gsc_matching m)
+{
+	return m == GSC_MATCHING_BEST ? "best" : m == GSC_MATCHING_ANCHOR ? "anchor"
+	       : m == GSC_MATCHING_HUNGARIAN ? "hungarian" : "dp";
 }
 
 const char *
@@ -706,7 +724,10 @@ cli_shape_help(FILE *f)
 		"                            A_S entries (%g)\n"
 		"Input options:\n"
 		"  --max-pixels N            refuse larger images and gen: canvases\n"
-		"                            (%zu; about 2 bytes a pixel to load)\n",
+		"                            (%zu; about 2 bytes a pixel to load)\n"
+		"  --binarise border|otsu    bright = gray >= 128, or above Otsu's\n"
+		"                            threshold (gray scans); the border's\n"
+		"                            majority is the background (border)\n",
 		cli_desc_name(d.kind), d.n_points, d.w, d.n_signal, d.unit, d.clip,
 		cli_name_thresh(d.thresh), cp, d.tau_factor,
 		d.clip_pos ? "on" : "off",
@@ -714,9 +735,7 @@ cli_shape_help(FILE *f)
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
 		d.sc_dist == GSC_SC_INNER ? "inner" : d.sc_dist == GSC_SC_BOTH ? "both" : "euclid",
 		d.inner_nodes,
-		m.matching == GSC_MATCHING_BEST ? "best"
-		: m.matching == GSC_MATCHING_ANCHOR ? "anchor"
-		: m.matching == GSC_MATCHING_HUNGARIAN ? "hungarian" : "dp", m.anchors,
+		cli_matching_name(m.matching), m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
 		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight, m.occlusion,
 		(size_t)GSC_MAX_PIXELS_DEFAULT);

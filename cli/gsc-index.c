@@ -482,7 +482,14 @@ cmd_matrix(struct common *c)
 			perm[i] = i;
 		sort_all = a;
 		qsort(perm, a->n, sizeof *perm, perm_cmp);
-		if (cli_draw_matrix(c->png, D, a->n, perm, a->label, &e)) {
+		const char *base = strrchr(c->db, '/');
+		char title[512];
+		snprintf(title, sizeof title, "%s, %s descriptor, %s", base ? base + 1 : c->db,
+			 a->n ? cli_desc_name(a->desc[0]->kind) : "no",
+			 c->so.rerank != CLI_RERANK_NONE ? "re-ranked by diffusion" : "plain cost");
+		if (cli_draw_matrix_titled(c->png, D, a->n, perm, a->label, title,
+					   c->so.rerank != CLI_RERANK_NONE ? "re-ranked dissimilarity"
+									   : "cost", &e)) {
 			fprintf(stderr, "gsc-index: %s\n", e.msg);
 			goto out;
 		}
@@ -647,7 +654,8 @@ usage(FILE *f, size_t candidates)
 		"FLANN prefilter beside it (STORE.flann) for gsc-query.\n\n"
 		"Commands:\n"
 		"  build PATH...   index folders (walked recursively for .png .gif .pgm\n"
-		"                  .pbm .ppm .pnm) and files; creates the store if needed.\n"
+		"                  .pbm .ppm .pnm .jpg .jpeg .tif .tiff .bmp .webp, in\n"
+		"                  any case) and files; creates the store if needed.\n"
 		"                  Run again to add only new or changed files.\n"
 		"  add PATH...     the same, into an existing store\n"
 		"  remove NAME...  remove shapes by name\n"

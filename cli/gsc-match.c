@@ -13,10 +13,10 @@ usage(FILE *f)
 		"Usage: gsc-match [options] A B\n"
 		"Matches every sampled point of shape A to a point of shape B and prints\n"
 		"the shape dissimilarity (the sum of the matched DisSim, section 4).\n"
-		"A and B: a PNG, GIF, PGM or PBM silhouette, a contour as text (.txt or\n"
-		".xy, one \"x y\" per line), or a generated shape gen:NAME[,rot=DEG]\n"
-		"[,scale=S][,noise=PX][,seed=N][,size=WxH] (see gsc-gen --list); - is\n"
-		"standard input (an image or a text contour).\n\n"
+		"A and B: a PNG, GIF, JPEG, TIFF, WebP, BMP, PGM or PBM silhouette, a\n"
+		"contour as text (.txt or .xy, one \"x y\" per line), a generated shape\n"
+		"gen:NAME[,rot=DEG][,scale=S][,noise=PX][,seed=N][,size=WxH] (see\n"
+		"gsc-gen --list), or - for standard input (an image or a text contour).\n\n"
 		"Output options:\n"
 		"  --json            print {\"a\", \"b\", \"descriptor\", \"cost\", \"pairs\",\n"
 		"                    \"unmatched\"}: pairs [xa, ya, xb, yb] in image pixel\n"
@@ -31,12 +31,6 @@ usage(FILE *f)
 	fputc('\n', f);
 	cli_shape_help(f);
 	fprintf(f, "\nExit status: 0 success, 1 bad input or failure, 2 usage error.\n");
-}
-
-static const char *
-kind_name(enum gsc_desc_kind k)
-{
-	return k == GSC_DESC_SC ? "sc" : k == GSC_DESC_CMAP ? "cmap" : k == GSC_DESC_GSCSC ? "gsc+sc" : "gsc";
 }
 
 int
@@ -102,6 +96,7 @@ main(int argc, char **argv)
 	struct gsc_desc *da = NULL, *db = NULL;
 	struct gsc_match_ws *ws = NULL;
 	uint32_t *to = NULL;
+	uint8_t *occ = NULL;
 	double cost;
 	if (cli_load_contour(pa, &so.load, &ca, &err) ||
 	    cli_load_contour(pb, &so.load, &cb, &err)) {
@@ -118,12 +113,13 @@ main(int argc, char **argv)
 	}
 	ws = gsc_match_ws_new();
 	to = malloc(da->n * sizeof *to);
-	if (!ws || !to) {
+	occ = malloc(da->n);
+	if (!ws || !to || !occ) {
 		fprintf(stderr, "gsc-match: out of memory\n");
 		goto out;
 	}
 	struct gsc_match_info info;
-	if (gsc_match(ws, da, db, &so.match, &cost, to, &info, &err)) {
+	if (gsc_match_occluded(ws, da, db, &so.match, &cost, to, occ, &info, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}
@@ -134,27 +130,29 @@ main(int argc, char **argv)
 		cli_json_string(stdout, pa);
 		printf(", \"b\": ");
 		cli_json_string(stdout, pb);
-		printf(", \"descriptor\": \"%s\", \"cost\": %.9g, \"pairs\": [",
-		       kind_name(so.desc.kind), cost);
-		/* Points the order-preserving matcher left unmatched have
-		 * no pair. */
-		for (size_t i = 0, k = 0; i < da->n; i++)
-			if (to[i] != GSC_MATCH_NONE)
-				printf("%s[%.3f, %.3f, %.3f, %.3f]", k++ ? ", " : "",
-				       da->p[i].x, da->p[i].y, db->p[to[i]].x,
-				       db->p[to[i]].y);
-		printf("], \"unmatched\": %zu}\n", info.unmatched);
+		printf(", \"descriptor\": \"%s\", \"cost\": %.9g, \"pairs\": ",
+		       cli_desc_name(so.desc.kind), cost);
+		cli_json_pairs(stdout, da, db, to);
+		printf(", \"unmatched\": %zu}\n", info.unmatched);
 	} else {
 		printf("%.9g\n", cost);
 	}
-	char title[256];
-	snprintf(title, sizeof title, "%s  vs  %s   (%s, cost %.4g)", pa, pb,
-		 kind_name(so.desc.kind), cost);
-	if (png && cli_draw_match(png, 0, ca, cb, da, db, to, title, &err)) {
+	char method[96];
+	snprintf(method, sizeof method, "%s descriptor, %s matching", cli_desc_name(so.desc.kind),
+		 cli_matching_name(so.match.matching));
+	struct cli_match_picture pic;
+	cli_match_picture_init(&pic);
+	pic.name_a = pa;
+	pic.name_b = pb;
+	pic.method = method;
+	pic.cost = cost;
+	pic.occluded = occ;
+	pic.mirrored = info.mirrored;
+	if (png && cli_draw_match_picture(png, 0, ca, cb, da, db, to, &pic, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}
-	if (svg && cli_draw_match(svg, 1, ca, cb, da, db, to, title, &err)) {
+	if (svg && cli_draw_match_picture(svg, 1, ca, cb, da, db, to, &pic, &err)) {
 		fprintf(stderr, "gsc-match: %s\n", err.msg);
 		goto out;
 	}
@@ -165,6 +163,7 @@ main(int argc, char **argv)
 	rc = CLI_OK;
 out:
 	free(to);
+	free(occ);
 	gsc_match_ws_free(ws);
 	gsc_desc_free(da);
 	gsc_desc_free(db);

@@ -189,23 +189,7 @@ query_one(struct run *r, const struct query *q)
 		}
 	int reranked = nh && !isnan(hits[0].score);
 	if (r->json) {
-		printf("{\"query\": ");
-		cli_json_string(stdout, qname);
-		printf(", \"rerank\": \"%s\", \"results\": [", reranked ? "diffusion" : "none");
-		for (size_t i = 0; i < nh; i++) {
-			printf("%s{\"rank\": %zu, \"name\": ", i ? ", " : "", i + 1);
-			cli_json_string(stdout, hs[i]->name);
-			printf(", \"label\": ");
-			if (hs[i]->label)
-				cli_json_string(stdout, hs[i]->label);
-			else
-				printf("null");
-			printf(", \"cost\": %.9g", hits[i].cost);
-			if (reranked)
-				printf(", \"score\": %.9g", hits[i].score);
-			printf("}");
-		}
-		printf("]}\n");
+		cli_json_query(stdout, qname, hits, hs, nh, NULL, NULL);
 	} else if (!(r->sheet && !strcmp(r->sheet, "-"))) {
 		for (size_t i = 0; i < nh; i++) {
 			query_prefix(r, qname);

@@ -39,6 +39,8 @@ add_test_setup('valgrind',
   exe_wrapper: ['valgrind', '--error-exitcode=99', '--leak-check=full',
     '--errors-for-leak-kinds=definite', '-q',
     '--suppressions=' + meson.current_source_dir() / 'flann.supp'],
+  # python3 itself under valgrind takes over 15 minutes for the suite.
+  exclude_suites: ['python'],
   timeout_multiplier: 20)
 
 sqlrun = executable('sqlrun', 'sqlrun.c', dependencies: [sqlite_dep])
@@ -50,7 +52,7 @@ test('index-cli', find_program('test-index-cli.sh'),
 # batches of queries, the matrix for NumPy.
 test('habits', find_program('test-habits.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
-  depends: [gsc_index_exe, gsc_query, gsc_gen, gsc_match],
+  depends: [gsc_index_exe, gsc_query, gsc_gen, gsc_match, gsc_serve],
   suite: 'cli', timeout: 300)
 # Bash completion and the man pages.
 test('completion', find_program('test-completion.sh'),
@@ -72,6 +74,17 @@ test('adversarial', find_program('test-adversarial.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
   depends: [sqlrun, gsc_index_exe, gsc_query, gsc_gen, gsc_match],
   suite: 'cli', timeout: 600)
+
+# gsc-serve over HTTP on 127.0.0.1 (curl), and its page in headless
+# Chromium (selenium; skipped where either is missing).
+test('serve', find_program('test-serve.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [gsc_serve, gsc_index_exe, gsc_query, gsc_gen],
+  suite: 'cli', timeout: 300)
+test('serve-page', find_program('/usr/bin/python3', 'python3'),
+  args: [files('test-serve-page.py'), meson.project_build_root()],
+  depends: [gsc_serve, gsc_index_exe, gsc_gen],
+  suite: 'cli', timeout: 300)
 
 # The store and the search: golden BLOBs, schema checks, the FLANN
 # prefilter, concurrency and crash safety.  Linked statically for the

@@ -18,7 +18,7 @@ unset GSC_DB
 cd "$T" || exit 1
 
 # --- --version on every command, the same version
-for cmd in "$I" "$Q" "$M" "$G"; do
+for cmd in "$I" "$Q" "$M" "$G" "$B/cli/gsc-serve"; do
 	expect_exit 0 "$cmd" --version
 	has "(gsc) " "$T/out"
 done
@@ -38,6 +38,7 @@ has "else gsc.db in the current folder" "$T/out"
 expect_error 1 "\$GSC_DB is not set and there is no gsc.db" "$Q" "$T/set/hand-1.png"
 has "gsc-index build FOLDER" "$T/err"
 expect_error 1 "\$GSC_DB is not set and there is no gsc.db" "$I" list
+expect_error 1 "\$GSC_DB is not set and there is no gsc.db" "$B/cli/gsc-serve" --port 0
 GSC_DB="$T/env.db" expect_error 1 "env.db (from \$GSC_DB): no such store" "$Q" "$T/set/hand-1.png"
 [ ! -e gsc.db ] && ok || bad "a failed query created gsc.db"
 expect_exit 0 "$I" build set
@@ -135,5 +136,10 @@ expect_error 2 "--npy needs a file name" "$I" matrix --npy -
 mkdir "$T/m2.names.txt"
 expect_error 1 "m2.names.txt" "$I" matrix --npy "$T/m2.npy"
 [ ! -e "$T/m2.npy" ] && ok || bad "matrix wrote m2.npy though its names file cannot be written"
+
+# --- an emptied store (its graph of no rows) answers with no hits
+"$I" remove --quiet $("$I" list | cut -f1) >/dev/null 2>&1
+expect_exit 0 "$Q" --json gen:hand
+has '"results": []' "$T/out"
 
 finish
