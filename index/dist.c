@@ -23,7 +23,7 @@
  *   0 -> w  QUIT   the command is over
  * Waits poll with a short sleep rather than block: Open MPI's blocking
  * calls spin, and a rank idle between jobs would take a core from rank 0's
- * threads on a small machine.
+ * threads on a small machine (dist_nap).
  *
  * A rank that dies makes mpirun abort the job: it sends rank 0 a SIGTERM,
  * which stops the job in progress with a message (then a SIGKILL).  What
@@ -97,10 +97,14 @@ dist_on_term(int sig)
 	}
 }
 
+/* A nap between polls, in microseconds: rank 0 polls every millisecond
+ * (its main thread shares the rank's core with the compute thread, and
+ * MPI's progress engine is not free; a chunk takes many milliseconds),
+ * a rank that waits for its next chunk every 100 us. */
 static void
-dist_nap(void)
+dist_nap(long us)
 {
-	struct timespec ts = {0, 500000};
+	struct timespec ts = {0, us * 1000};
 	nanosleep(&ts, NULL);
 }
 
@@ -395,7 +399,8 @@ dist_run(struct dist_run *r, struct gsc_err *err)
 		}
 		int flag = 0;
 		MPI_Status st;
-		MPI_Iprobe(MPI_ANY_SOURCE, DIST_REQ, d->comm, &flag, &st);
+		if (d->size > 1)
+			MPI_Iprobe(MPI_ANY_SOURCE, DIST_REQ, d->comm, &flag, &st);
 		if (flag) {
 			int w = st.MPI_SOURCE, was = idle[w];
 			dist_serve_request(r, w, given, &idle[w]);
@@ -416,7 +421,7 @@ dist_run(struct dist_run *r, struct gsc_err *err)
 		}
 		if (local_done && !busy)
 			break;
-		dist_nap();
+		dist_nap(1000);
 	}
 	if (started)
 		pthread_join(th, NULL);
@@ -498,16 +503,17 @@ dist_load(struct gsc_dist *d, const char *db, uint64_t fp, size_t n, struct gsc_
 	return 0;
 }
 
-/* Waits for a message from rank 0 (any tag), napping. */
+/* Waits for a message of tag (or any) from rank 0, napping us between
+ * polls. */
 static void
-dist_wait(struct gsc_dist *d, MPI_Status *st)
+dist_wait(struct gsc_dist *d, int tag, long us, MPI_Status *st)
 {
 	for (;;) {
 		int flag = 0;
-		MPI_Iprobe(0, MPI_ANY_TAG, d->comm, &flag, st);
+		MPI_Iprobe(0, tag, d->comm, &flag, st);
 		if (flag)
 			return;
-		dist_nap();
+		dist_nap(us);
 	}
 }
 
@@ -578,6 +584,8 @@ dist_work(struct gsc_dist *d, const char *db, size_t jobs, size_t *computed, siz
 		out = cost = NULL;
 		nbr = NULL;
 		struct dist_chunk ch;
+		MPI_Status st;
+		dist_wait(d, DIST_CHUNK, 100, &st);
 		MPI_Recv(&ch, sizeof ch, MPI_BYTE, 0, DIST_CHUNK, d->comm, MPI_STATUS_IGNORE);
 		if (ch.lo >= ch.hi)
 			break;
@@ -627,7 +635,7 @@ gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_err *
 	dist_open(d, db, &e);
 	for (;;) {
 		MPI_Status st;
-		dist_wait(d, &st);
+		dist_wait(d, MPI_ANY_TAG, 1000, &st);
 		if (st.MPI_TAG == DIST_QUIT) {
 			MPI_Recv(NULL, 0, MPI_BYTE, 0, DIST_QUIT, d->comm, MPI_STATUS_IGNORE);
 			return 0;
