@@ -382,12 +382,14 @@ dist_run(struct dist_run *r, struct gsc_err *err)
 	r->jobs = dist_threads(d, o->jobs);
 	pthread_mutex_init(&r->mu, NULL);
 	dist_in_job = 1;
-	dist_send_job(r);
+	/* Rank 0's thread first: sending the job waits for each rank to take
+	 * it (a rank may still be reading the store). */
 	int started = pthread_create(&th, NULL, dist_local, r) == 0;
 	if (!started && d->size == 1)
 		dist_local(r);
 	else if (!started)
 		r->local_done = 1; /* the other ranks do it all */
+	dist_send_job(r);
 	size_t busy = (size_t)d->size - 1, reported = 0;
 	for (;;) {
 		if (dist_term) {
