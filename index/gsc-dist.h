@@ -42,9 +42,10 @@ int gsc_dist_size(const struct gsc_dist *d);
 const struct gsc_runner *gsc_dist_runner(struct gsc_dist *d);
 
 /* The other ranks: computes the rows rank 0 hands out, on jobs threads
- * (0 as above), over the descriptors of the store at db (opened read-only
- * when the first job comes), until rank 0 ends the job (gsc_dist_end).
- * A failure of a rank's rows goes to rank 0, which reports it. */
+ * (0 as above), over the descriptors of the store at db (read at once,
+ * read-only, and closed; read again if a job's fingerprint differs),
+ * until rank 0 ends the job (gsc_dist_end).  A failure of a rank's rows
+ * or of its store goes to rank 0, which reports it. */
 int gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_err *err);
 
 /* Ends the job and frees d: rank 0 releases the other ranks; every rank
