@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "cli.h"
+#include "gsc-dist.h"
 #include "gsc-query.h"
 
 static volatile sig_atomic_t interrupted;
@@ -105,16 +106,16 @@ update_graph(struct common *c, struct gsc_index *ix, int full)
 		return 0;
 	}
 	if (rc) {
-		fprintf(stderr, "gsc-index: %s\n", rc == GSC_EINTR ? "interrupted: the graph is "
-					"unchanged; run gsc-index graph to finish it" : gsc_index_errmsg(ix));
-		return rc == GSC_EINTR ? 130 : CLI_FAIL;
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		return rc == GSC_EINTR && interrupted ? 130 : CLI_FAIL;
 	}
 	double dt = now() - pr.t0;
 	if (!quiet)
 		fprintf(stderr,
 		"gsc-index: %s: neighbour graph of %zu shapes: %zu rows computed, %zu lists "
-		"offered a new shape, %zu rows dropped (%.2f s, %.1f ms a computed row)\n",
-		c->db, st.rows, st.computed, st.offered, st.removed, dt,
+		"offered a new shape, %zu rows dropped, %zu taken from an interrupted update "
+		"(%.2f s, %.1f ms a computed row)\n",
+		c->db, st.rows, st.computed, st.offered, st.removed, st.resumed, dt,
 		st.computed ? 1e3 * dt / (double)st.computed : 0);
 	return 0;
 }
@@ -396,6 +397,7 @@ exact_matrix(const struct common *c, const struct gsc_index_all *a, double *D,
 	mo.progress = progress_cb;
 	mo.ctx = pr;
 	mo.names = a->name;
+	mo.runner = c->qo.runner;
 	return gsc_matrix(a->desc, a->n, &mo, D, e);
 }
 
@@ -631,6 +633,8 @@ out:
 	return rc;
 }
 
+static int run(struct common *c, const char *cmd, int rest, char **args);
+
 static void
 usage(FILE *f, size_t candidates)
 {
@@ -653,7 +657,9 @@ usage(FILE *f, size_t candidates)
 		"                  row); build, add, remove and rebuild do it themselves\n"
 		"  matrix          all-pairs dissimilarity: --out m.csv and/or --png m.png\n"
 		"  eval            retrieval scores (Kimia rank counts, bull's eye, top-1)\n"
-		"                  of the exact rerank and the prefiltered pipeline\n\n"
+		"                  of the exact rerank and the prefiltered pipeline\n"
+		"  Under mpirun -n P, graph, matrix and eval spread their rows over the P\n"
+		"  processes (rank 0 writes; the same result as one process).\n\n"
 		"Options:\n"
 		"  --db STORE        the store (default: $GSC_DB if set, else %s in the\n"
 		"                    current folder)\n"
@@ -771,30 +777,57 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return CLI_USAGE;
 	}
-	int rest = argc - optind;
-	char **args = argv + optind;
+	/* Under mpirun (MPI_Init only then): rank 0 runs the command, the
+	 * other ranks compute the rows of its batch jobs. */
+	struct gsc_dist *dist;
+	if (gsc_dist_init(&dist, &e)) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		return CLI_FAIL;
+	}
+	int rc;
+	if (dist && strcmp(cmd, "graph") && strcmp(cmd, "matrix") && strcmp(cmd, "eval")) {
+		if (gsc_dist_rank(dist) == 0)
+			fprintf(stderr, "gsc-index: %s runs as one process; under mpirun only graph, "
+					"matrix and eval do\n", cmd);
+		rc = CLI_USAGE;
+	} else if (gsc_dist_rank(dist) > 0) {
+		rc = gsc_dist_serve(dist, c.db, c.jobs, &e) ? CLI_FAIL : CLI_OK;
+		if (rc)
+			fprintf(stderr, "gsc-index: rank %d: %s\n", gsc_dist_rank(dist), e.msg);
+	} else {
+		c.qo.runner = gsc_dist_runner(dist);
+		rc = run(&c, cmd, argc - optind, argv + optind);
+	}
+	gsc_dist_end(dist);
+	return rc;
+}
+
+/* The command cmd with its arguments. */
+static int
+run(struct common *c, const char *cmd, int rest, char **args)
+{
 	if (!strcmp(cmd, "build"))
-		return cmd_build(&c, rest, args, 1);
+		return cmd_build(c, rest, args, 1);
 	if (!strcmp(cmd, "add"))
-		return cmd_build(&c, rest, args, 0);
+		return cmd_build(c, rest, args, 0);
 	if (!strcmp(cmd, "remove"))
-		return cmd_remove(&c, rest, args);
+		return cmd_remove(c, rest, args);
 	if (rest) {
 		fprintf(stderr, "gsc-index: %s: unexpected argument '%s'\n", cmd, args[0]);
 		return CLI_USAGE;
 	}
 	if (!strcmp(cmd, "list"))
-		return cmd_list(&c);
+		return cmd_list(c);
 	if (!strcmp(cmd, "info"))
-		return cmd_info(&c);
+		return cmd_info(c);
 	if (!strcmp(cmd, "rebuild"))
-		return cmd_rebuild(&c);
+		return cmd_rebuild(c);
 	if (!strcmp(cmd, "graph"))
-		return cmd_graph(&c);
+		return cmd_graph(c);
 	if (!strcmp(cmd, "matrix"))
-		return cmd_matrix(&c);
+		return cmd_matrix(c);
 	if (!strcmp(cmd, "eval"))
-		return cmd_eval(&c);
+		return cmd_eval(c);
 	fprintf(stderr, "gsc-index: unknown command '%s' (see --help)\n", cmd);
 	return CLI_USAGE;
 }
