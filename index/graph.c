@@ -542,7 +542,10 @@ read_done:
 		for (size_t m = 0; m < k; m++) {
 			int64_t y = nbr[x * k + m];
 			double c;
-			if (y < 0 || dirty[y])
+			/* Rows computed by this update (or its job) saw every
+			 * shape; a kept row takes each new shape offered, also
+			 * after a first one changed it. */
+			if (y < 0 || job[y])
 				continue;
 			if ((rc = gsc_match(ws, a->desc[y], a->desc[x], &o->match, &c, NULL, NULL,
 					    &e))) {

@@ -201,4 +201,25 @@ expect_exit 0 "$Q" --db "$T/c.db" --top 3 gen:L
 wait "$pid"
 expect_exit 0 "$Q" --db "$T/c.db" --top 3 gen:L
 
+
+# --- an incremental graph update offers every new shape to a kept list:
+# two copies of a stored shape, added at once, both join its row (the
+# second was skipped once the first had changed the row).
+mkdir "$T/g" "$T/g2"
+"$G" --dataset "$T/g/set" --count 3 >/dev/null 2>&1
+expect_exit 0 "$I" build --quiet --db "$T/g.db" "$T/g/set"
+cp "$T/g/set/star-1.png" "$T/g2/dup1.png"
+cp "$T/g/set/star-1.png" "$T/g2/dup2.png"
+expect_exit 0 "$I" add --db "$T/g.db" "$T/g2"
+has "2 new" "$T/err"
+"$B/tests/sqlrun" "$T/g.db" "SELECT hex(nbrs) FROM graph WHERE id = (SELECT id FROM shape WHERE name = 'star-1.png');" >"$T/row"
+"$B/tests/sqlrun" "$T/g.db" "SELECT id FROM shape WHERE name IN ('dup1.png', 'dup2.png') ORDER BY id;" >"$T/dups"
+/usr/bin/python3 - "$T/row" "$T/dups" <<'PY' && ok || bad "star-1.png's kept row lacks one of the two copies added at once"
+import struct, sys
+b = bytes.fromhex(open(sys.argv[1]).read().strip())
+ids = [struct.unpack_from("<q", b, 16 * r)[0] for r in range(len(b) // 16)]
+dups = [int(x) for x in open(sys.argv[2]).read().split()]
+assert len(dups) == 2 and all(d in ids for d in dups), (ids, dups)
+PY
+
 finish
