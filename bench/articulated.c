@@ -109,16 +109,38 @@ write_pictures(const char *dir, const struct item *it, size_t nobj,
 		}
 		const struct item *a = &it[o * npose], *b = &it[o * npose + npose - 1];
 		uint32_t *to = malloc(a->d->n * sizeof *to);
+		uint8_t *occ = malloc(a->d->n);
 		double cost;
+		struct gsc_match_info info;
+		char method[96];
 		snprintf(path, sizeof path, "%s/match-%s.png", dir, names[o]);
 		snprintf(title, sizeof title, "%s: pose 0 onto pose %zu", names[o],
 			 npose - 1);
-		if (!rc && (!to || gsc_match(ws, a->d, b->d, mo, &cost, to, NULL, &err) ||
-			    cli_draw_match(path, 0, a->c, b->c, a->d, b->d, to, title,
-					   &err))) {
-			fprintf(stderr, "articulated: %s\n", to ? err.msg : "out of memory");
+		snprintf(method, sizeof method, "%s descriptor, %s matching",
+			 cli_desc_name(a->d->kind), cli_matching_name(mo->matching));
+		/* As gsc-match draws it: cost, method and occluded points. */
+		struct cli_match_picture pic;
+		cli_match_picture_init(&pic);
+		char nb[32];
+		snprintf(nb, sizeof nb, "pose %zu", npose - 1);
+		pic.title = title;
+		pic.name_a = "pose 0";
+		pic.name_b = nb;
+		pic.method = method;
+		pic.occluded = occ;
+		int bad = !rc && (!to || !occ);
+		if (!rc && !bad)
+			bad = gsc_match_occluded(ws, a->d, b->d, mo, &cost, to, occ, &info, &err);
+		if (!rc && !bad) {
+			pic.cost = cost;
+			pic.mirrored = info.mirrored;
+			bad = cli_draw_match_picture(path, 0, a->c, b->c, a->d, b->d, to, &pic, &err);
+		}
+		if (bad) {
+			fprintf(stderr, "articulated: %s\n", to && occ ? err.msg : "out of memory");
 			rc = -1;
 		}
+		free(occ);
 		free(to);
 	}
 out:
