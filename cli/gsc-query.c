@@ -29,7 +29,10 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"With several queries each line starts with the query.\n\n"
 		"Options:\n"
 		"  --db STORE        the store built by gsc-index (default: $GSC_DB if\n"
-		"                    set, else %s in the current folder)\n"
+		"                    set, else %s in the current folder); repeated:\n"
+		"                    the shards of one collection, each query run on\n"
+		"                    every shard and the hits merged by cost (a last\n"
+		"                    column / \"store\" names each hit's; no re-ranking)\n"
 		"  --list FILE       also the queries listed in FILE, one a line (- for\n"
 		"                    standard input; lines starting with # skipped)\n"
 		"  --top N           results (default %zu)\n"
@@ -68,7 +71,9 @@ usage(FILE *f, const struct gsc_query_opts *q)
 /* What one query prints (and draws); the store is open in a read
  * snapshot. */
 struct run {
-	struct gsc_index *ix;
+	struct gsc_index **ix;    /* nix stores: the shards of one collection */
+	const char **db;
+	size_t nix;
 	struct gsc_query_opts qo;
 	struct cli_shape_opts *so;
 	const char *sheet;
@@ -138,6 +143,20 @@ draw_sheet(const char *path, const char *qname, struct gsc_contour *qc,
 	return bad ? CLI_FAIL : CLI_OK;
 }
 
+/* With several stores, each hit's "store" in JSON. */
+struct store_of {
+	const struct run *r;
+	const struct gsc_query_result *res;
+};
+
+static void
+hit_store(FILE *f, size_t i, void *ctx)
+{
+	const struct store_of *s = ctx;
+	fputs(", \"store\": ", f);
+	cli_json_string(f, s->r->db[s->res->store[i]]);
+}
+
 /* Answers one query: CLI_OK or CLI_FAIL (reported). */
 static int
 query_one(struct run *r, const struct query *q)
@@ -149,17 +168,18 @@ query_one(struct run *r, const struct query *q)
 	const char *qname = q->stored || strcmp(q->spec, "-") ? q->spec : "standard input";
 	if (!q->stored && cli_load_contour(q->spec, &r->so->load, &qc, &err))
 		return query_failed(r, qname, err.msg);
-	if (gsc_query_shape(r->ix, qc, q->stored ? q->spec : NULL, qname, &r->qo,
-			    r->sheet ? GSC_GET_CONTOUR : 0, &res)) {
-		rc = query_failed(r, qname, gsc_index_errmsg(r->ix));
+	if (gsc_query_shards(r->ix, r->nix, qc, q->stored ? q->spec : NULL, qname, &r->qo,
+			     r->sheet ? GSC_GET_CONTOUR : 0, &res)) {
+		rc = query_failed(r, qname, gsc_index_errmsg(r->ix[0]));
 		goto out;
 	}
 	const struct gsc_query_hit *hits = res.hits;
 	struct gsc_index_shape **hs = res.shapes;
 	size_t nh = res.n;
 	int reranked = nh && !isnan(hits[0].score);
+	struct store_of so = {r, &res};
 	if (r->json) {
-		cli_json_query(stdout, qname, hits, hs, nh, NULL, NULL);
+		cli_json_query(stdout, qname, hits, hs, nh, r->nix > 1 ? hit_store : NULL, &so);
 	} else if (!(r->sheet && !strcmp(r->sheet, "-"))) {
 		for (size_t i = 0; i < nh; i++) {
 			query_prefix(r, qname);
@@ -170,6 +190,10 @@ query_one(struct run *r, const struct query *q)
 			printf("\t%.6g", hits[i].cost);
 			if (reranked)
 				printf("\t%.6g", hits[i].score);
+			if (r->nix > 1) {
+				putchar('\t');
+				cli_tsv_field(stdout, r->db[res.store[i]]);
+			}
 			putchar('\n');
 		}
 	}
@@ -262,7 +286,8 @@ main(int argc, char **argv)
 {
 	struct cli_shape_opts so;
 	struct run r = {0};
-	const char *db = NULL, *list = NULL;
+	const char *list = NULL, **dbs = NULL;
+	size_t ndb = 0;
 	struct query *qs = NULL;
 	char **owned = NULL;
 	size_t nq = 0, cap = 0, n_owned = 0;
@@ -289,7 +314,11 @@ main(int argc, char **argv)
 	gsc_query_opts_init(&r.qo);
 	r.so = &so;
 	/* The queries in the order given, --name entries among the shapes. */
-	if (!(qs = malloc((size_t)argc * sizeof *qs))) {
+	if (!(qs = malloc((size_t)argc * sizeof *qs)) ||
+	    !(dbs = malloc(((size_t)argc + 1) * sizeof *dbs)) ||
+	    !(r.ix = calloc((size_t)argc + 1, sizeof *r.ix))) {
+		free(qs);
+		free(dbs);
 		fprintf(stderr, "gsc-query: out of memory\n");
 		return CLI_FAIL;
 	}
@@ -304,7 +333,9 @@ main(int argc, char **argv)
 			qs[nq++] = (struct query){optarg, 0};
 			stdin_uses += !strcmp(optarg, "-");
 			break;
-		case OPT_DB: db = optarg; break;
+		case OPT_DB:
+			dbs[ndb++] = optarg;
+			break;
 		case OPT_NAME: qs[nq++] = (struct query){optarg, 1}; break;
 		case OPT_LIST:
 			if (list) {
@@ -353,8 +384,6 @@ main(int argc, char **argv)
 				"use gsc-index rebuild to change them\n");
 		goto usage;
 	}
-	int explicit;
-	db = cli_store(db, &explicit);
 	/* After "--": shapes whose names start with '-'. */
 	for (int i = optind; i < argc; i++) {
 		qs[nq++] = (struct query){argv[i], 0};
@@ -392,33 +421,43 @@ main(int argc, char **argv)
 	int sheet_out = r.sheet && !strcmp(r.sheet, "-");
 	const char *outs[] = {sheet_out ? NULL : "-", r.sheet};
 	const char *ins[1] = {nq == 1 && !qs[0].stored ? qs[0].spec : NULL};
-	if ((rc = cli_check_outputs("gsc-query", outs, 2, ins, 1, db)))
-		goto out;
-	if ((rc = cli_store_missing("gsc-query", db, explicit)))
-		goto out;
+	int explicit = ndb > 0;
+	if (!ndb)
+		dbs[ndb++] = cli_store(NULL, &explicit);
+	r.db = dbs;
+	for (size_t k = 0; k < ndb; k++)
+		if ((rc = cli_check_outputs("gsc-query", outs, 2, ins, 1, dbs[k])) ||
+		    (rc = cli_store_missing("gsc-query", dbs[k], explicit)))
+			goto out;
 	rc = CLI_FAIL;
-	if (gsc_index_open(db, GSC_INDEX_READONLY, NULL, &r.ix, &err)) {
-		fprintf(stderr, "gsc-query: %s\n", err.msg);
-		goto out;
-	}
-	/* One snapshot for the parameters, the queries' descriptors, the
-	 * searches and the hits' names: a rebuild committing meanwhile is not
-	 * seen half-way. */
-	if (gsc_index_read_begin(r.ix)) {
-		fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(r.ix));
-		goto out;
-	}
+	for (; r.nix < ndb; r.nix++)
+		if (gsc_index_open(dbs[r.nix], GSC_INDEX_READONLY, NULL, &r.ix[r.nix], &err)) {
+			fprintf(stderr, "gsc-query: %s\n", err.msg);
+			goto out;
+		}
+	/* One snapshot (of each store) for the parameters, the queries'
+	 * descriptors, the searches and the hits' names: a rebuild
+	 * committing meanwhile is not seen half-way. */
+	for (size_t k = 0; k < r.nix; k++)
+		if (gsc_index_read_begin(r.ix[k])) {
+			fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(r.ix[k]));
+			goto out;
+		}
 	rc = CLI_OK;
 	for (size_t i = 0; i < nq; i++)
 		if (query_one(&r, &qs[i]))
 			rc = CLI_FAIL;
-	gsc_index_read_end(r.ix);
+	for (size_t k = 0; k < r.nix; k++)
+		gsc_index_read_end(r.ix[k]);
 	if (fflush(stdout) || ferror(stdout)) {
 		fprintf(stderr, "gsc-query: cannot write the output\n");
 		rc = CLI_FAIL;
 	}
 out:
-	gsc_index_close(r.ix);
+	for (size_t k = 0; r.ix && k < r.nix; k++)
+		gsc_index_close(r.ix[k]);
+	free(r.ix);
+	free(dbs);
 	for (size_t i = 0; i < n_owned; i++)
 		free(owned[i]);
 	free(owned);

@@ -68,12 +68,33 @@ struct gsc_query_result {
 	struct gsc_desc *desc;           /* the query's descriptor */
 	struct gsc_index_shape *self;    /* the stored query (by name), or NULL */
 	int bad_query;
+	size_t *store;                   /* gsc_query_shards: the store of each
+					  * hit (its index in ix); else NULL */
 };
 GSC_API int gsc_query_shape(struct gsc_index *ix, const struct gsc_contour *qc,
 			    const char *name, const char *qname,
 			    const struct gsc_query_opts *o, unsigned get,
 			    struct gsc_query_result *r);
+/* The same for a descriptor computed already (with these parameters: a
+ * stored shape's of another store, for shards); r->desc stays NULL. */
+GSC_API int gsc_query_shape_desc(struct gsc_index *ix, const struct gsc_desc *qd,
+				 const char *qname, const struct gsc_query_opts *o,
+				 unsigned get, struct gsc_query_result *r);
 GSC_API void gsc_query_result_free(struct gsc_query_result *r);
+
+/* gsc_query_shape over the n stores ix[0..n) of one collection split in
+ * shards (the same descriptor parameters, checked): the query runs on
+ * each (a stored name on the store that holds it, its stored descriptor
+ * on the others) and the hits are merged by cost (ties by name), with
+ * r->store naming each hit's store.  With o->exact the answer is the
+ * unsharded store's: every shape is matched either way.  Re-ranking needs
+ * one store's graph: o->rerank AUTO is taken as NONE, DIFFUSION refused.
+ * A failure's message is gsc_index_errmsg(ix[0]).  n = 1 is
+ * gsc_query_shape. */
+GSC_API int gsc_query_shards(struct gsc_index *const *ix, size_t n,
+			     const struct gsc_contour *qc, const char *name,
+			     const char *qname, const struct gsc_query_opts *o,
+			     unsigned get, struct gsc_query_result *r);
 
 /* The neighbour graph (graph.c): for every stored shape its k nearest
  * stored shapes by the full cost, through the pipeline of a query with o

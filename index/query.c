@@ -119,14 +119,17 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
 }
 
 static int
-query_shape_snapshot(struct gsc_index *ix, const struct gsc_contour *qc, const char *name,
-		     const char *qname, const struct gsc_query_opts *o, unsigned get,
-		     struct gsc_query_result *r)
+query_shape_snapshot(struct gsc_index *ix, const struct gsc_contour *qc,
+		     const struct gsc_desc *qd, const char *name, const char *qname,
+		     const struct gsc_query_opts *o, unsigned get, struct gsc_query_result *r)
 {
 	struct gsc_query_opts qo = *o;
 	struct gsc_err e;
 	int rc;
-	if (!qc) {
+	if (qd) {
+		/* The caller's descriptor (checked against the store's
+		 * parameters by the query). */
+	} else if (!qc) {
 		if ((rc = gsc_index_get(ix, name, GSC_GET_CONTOUR | GSC_GET_DESC, &r->self))) {
 			r->bad_query = rc == GSC_ENOTFOUND;
 			return rc;
@@ -144,7 +147,8 @@ query_shape_snapshot(struct gsc_index *ix, const struct gsc_contour *qc, const c
 	    !(r->shapes = calloc(qo.top ? qo.top : 1, sizeof *r->shapes)))
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
 	size_t nh = 0;
-	if ((rc = gsc_query_run(ix, r->self ? r->self->desc : r->desc, &qo, r->hits, &nh)))
+	if ((rc = gsc_query_run(ix, qd ? qd : r->self ? r->self->desc : r->desc, &qo, r->hits,
+				&nh)))
 		return rc;
 	for (; r->n < nh; r->n++)
 		if ((rc = gsc_index_get_id(ix, r->hits[r->n].id, get, &r->shapes[r->n])))
@@ -152,23 +156,167 @@ query_shape_snapshot(struct gsc_index *ix, const struct gsc_contour *qc, const c
 	return 0;
 }
 
+static int
+query_shape_any(struct gsc_index *ix, const struct gsc_contour *qc, const struct gsc_desc *qd,
+		const char *name, const char *qname, const struct gsc_query_opts *o,
+		unsigned get, struct gsc_query_result *r)
+{
+	memset(r, 0, sizeof *r);
+	if (!qc && !qd && !name)
+		return ix_fail(ix, GSC_EINVAL, "a query needs a contour or a stored name");
+	if (!qname)
+		qname = name ? name : "the query";
+	if (ix->in_tx || ix->in_read)
+		return query_shape_snapshot(ix, qc, qd, name, qname, o, get, r);
+	int rc = gsc_index_read_begin(ix);
+	if (rc)
+		return rc;
+	rc = query_shape_snapshot(ix, qc, qd, name, qname, o, get, r);
+	/* A successful end leaves the failure's message as it is. */
+	int rc2 = gsc_index_read_end(ix);
+	return rc ? rc : rc2;
+}
+
 int
 gsc_query_shape(struct gsc_index *ix, const struct gsc_contour *qc, const char *name,
 		const char *qname, const struct gsc_query_opts *o, unsigned get,
 		struct gsc_query_result *r)
 {
+	return query_shape_any(ix, qc, NULL, qc ? NULL : name, qname, o, get, r);
+}
+
+int
+gsc_query_shape_desc(struct gsc_index *ix, const struct gsc_desc *qd, const char *qname,
+		     const struct gsc_query_opts *o, unsigned get, struct gsc_query_result *r)
+{
+	return query_shape_any(ix, NULL, qd, NULL, qname, o, get, r);
+}
+
+/* One merged hit: its store and its place in that store's result. */
+struct shard_hit {
+	double cost;
+	const char *name;
+	size_t store, at;
+};
+
+static int
+shard_hit_cmp(const void *x, const void *y)
+{
+	const struct shard_hit *a = x, *b = y;
+	if (a->cost != b->cost)
+		return a->cost < b->cost ? -1 : 1;
+	return strcmp(a->name, b->name);
+}
+
+int
+gsc_query_shards(struct gsc_index *const *ix, size_t n, const struct gsc_contour *qc,
+		 const char *name, const char *qname, const struct gsc_query_opts *o,
+		 unsigned get, struct gsc_query_result *r)
+{
+	if (n == 1)
+		return gsc_query_shape(ix[0], qc, name, qname, o, get, r);
 	memset(r, 0, sizeof *r);
-	if (!qc && !name)
-		return ix_fail(ix, GSC_EINVAL, "a query needs a contour or a stored name");
-	if (ix->in_tx || ix->in_read)
-		return query_shape_snapshot(ix, qc, name, qname ? qname : name, o, get, r);
-	int rc = gsc_index_read_begin(ix);
-	if (rc)
-		return rc;
-	rc = query_shape_snapshot(ix, qc, name, qname ? qname : name, o, get, r);
-	/* A successful end leaves the failure's message as it is. */
-	int rc2 = gsc_index_read_end(ix);
-	return rc ? rc : rc2;
+	if (o->rerank == GSC_RERANK_DIFFUSION)
+		return ix_fail(ix[0], GSC_EINVAL, "re-ranking needs the graph of one store; "
+						  "with %zu stores give --rerank none", n);
+	struct gsc_query_opts qo = *o;
+	qo.rerank = GSC_RERANK_NONE;
+	/* One collection: the same descriptors everywhere. */
+	struct gsc_desc_opts p0, pk;
+	char diff[512];
+	gsc_index_params(ix[0], &p0);
+	for (size_t k = 1; k < n; k++) {
+		gsc_index_params(ix[k], &pk);
+		if (gsc_desc_opts_diff(&p0, &pk, diff, sizeof diff))
+			return ix_fail(ix[0], GSC_EINVAL,
+				       "%s: not a shard of %s: descriptor parameters differ (%s)",
+				       ix[k]->path, ix[0]->path, diff);
+	}
+	struct gsc_query_result *part = calloc(n, sizeof *part);
+	struct shard_hit *all = NULL;
+	int rc = 0;
+	size_t holder = n, bad = 0, total = 0;
+	if (!part)
+		return ix_fail(ix[0], GSC_ENOMEM, "out of memory");
+	if (!qc) {
+		/* The store that holds the name, then its descriptor for the
+		 * others. */
+		for (size_t k = 0; k < n && holder == n; k++) {
+			rc = gsc_query_shape(ix[k], NULL, name, qname, &qo, get, &part[k]);
+			if (!rc) {
+				holder = k;
+			} else if (rc != GSC_ENOTFOUND) {
+				bad = k;
+				goto failed;
+			} else {
+				gsc_query_result_free(&part[k]);
+			}
+		}
+		if (holder == n) {
+			r->bad_query = 1;
+			rc = ix_fail(ix[0], GSC_ENOTFOUND, "no shape named '%s' in any of the %zu "
+							  "stores", name, n);
+			goto out;
+		}
+	}
+	for (size_t k = 0; k < n; k++) {
+		if (k == holder)
+			continue;
+		rc = qc ? gsc_query_shape(ix[k], qc, NULL, qname, &qo, get, &part[k])
+			: gsc_query_shape_desc(ix[k], part[holder].self->desc, qname, &qo, get,
+					       &part[k]);
+		if (rc) {
+			r->bad_query = part[k].bad_query;
+			bad = k;
+			goto failed;
+		}
+	}
+	for (size_t k = 0; k < n; k++)
+		total += part[k].n;
+	if (!(all = malloc((total ? total : 1) * sizeof *all)) ||
+	    !(r->hits = calloc(qo.top ? qo.top : 1, sizeof *r->hits)) ||
+	    !(r->shapes = calloc(qo.top ? qo.top : 1, sizeof *r->shapes)) ||
+	    !(r->store = calloc(qo.top ? qo.top : 1, sizeof *r->store))) {
+		rc = ix_fail(ix[0], GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	size_t m = 0;
+	for (size_t k = 0; k < n; k++)
+		for (size_t i = 0; i < part[k].n; i++)
+			all[m++] = (struct shard_hit){part[k].hits[i].cost,
+						      part[k].shapes[i]->name, k, i};
+	qsort(all, m, sizeof *all, shard_hit_cmp);
+	for (; r->n < m && r->n < qo.top; r->n++) {
+		const struct shard_hit *h = &all[r->n];
+		r->hits[r->n] = part[h->store].hits[h->at];
+		r->shapes[r->n] = part[h->store].shapes[h->at];
+		part[h->store].shapes[h->at] = NULL; /* moved */
+		r->store[r->n] = h->store;
+	}
+	/* The query's own descriptor and stored shape move to r. */
+	if (qc) {
+		r->desc = part[0].desc;
+		part[0].desc = NULL;
+	} else {
+		r->self = part[holder].self;
+		part[holder].self = NULL;
+	}
+	goto out;
+failed:
+	/* The failing store's message, where the caller reads it. */
+	if (bad != 0) {
+		char msg[1024];
+		snprintf(msg, sizeof msg, "%s", gsc_index_errmsg(ix[bad]));
+		ix_fail(ix[0], rc, "%s", msg);
+	}
+out:
+	for (size_t k = 0; k < n; k++) {
+		/* Moved shapes are NULL: gsc_index_shape_free takes NULL. */
+		gsc_query_result_free(&part[k]);
+	}
+	free(part);
+	free(all);
+	return rc;
 }
 
 void
@@ -178,6 +326,7 @@ gsc_query_result_free(struct gsc_query_result *r)
 		gsc_index_shape_free(r->shapes[i]);
 	free(r->shapes);
 	free(r->hits);
+	free(r->store);
 	if (r->self)
 		gsc_index_shape_free(r->self);
 	else

@@ -69,6 +69,10 @@ test('mpi', find_program('test-mpi.sh'),
     mpi_dep.found() ? 'mpi' : 'none'],
   depends: [sqlrun, gsc_index_exe, gsc_gen],
   suite: 'cli', timeout: 600, is_parallel: false)
+# gsc-query over the shards of one collection.
+test('query-shards', find_program('test-query-shards.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [gsc_index_exe, gsc_query, gsc_gen], suite: 'cli', timeout: 300)
 # The reproductions of the adversarial run of issue 7, one block a finding.
 test('adversarial', find_program('test-adversarial.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],

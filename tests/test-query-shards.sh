@@ -1,0 +1,60 @@
+#!/bin/sh
+# test-query-shards.sh: gsc-query over several stores, the shards of one
+# collection: with --exact the merged answer is the unsharded store's
+# (names, costs, order), by shape and by stored name; each hit names its
+# store; a store of other parameters, or re-ranking, is refused.
+# Usage: test-query-shards.sh BUILD_DIR SOURCE_DIR
+set -u
+B=${1:?build dir}
+I="$B/cli/gsc-index"
+Q="$B/cli/gsc-query"
+G="$B/cli/gsc-gen"
+T=$(mktemp -d "${TMPDIR:-/tmp}/gsc-shards-XXXXXX")
+trap 'rm -rf "$T"' EXIT
+. "${2:?source dir}/tests/cli-lib.sh"
+"$G" --dataset "$T/set" --count 4 >/dev/null 2>&1 || { echo "0 passed, 1 failed"; exit 1; }
+# Three parts of the set, by the order of the names.
+mkdir "$T/p0" "$T/p1" "$T/p2"
+k=0
+for f in "$T"/set/*.png; do
+	cp "$f" "$T/p$((k % 3))/"
+	k=$((k + 1))
+done
+expect_exit 0 "$I" build --quiet --db "$T/all.db" "$T/set"
+for p in 0 1 2; do expect_exit 0 "$I" build --quiet --db "$T/s$p.db" "$T/p$p"; done
+S="--db $T/s0.db --db $T/s1.db --db $T/s2.db"
+
+# By shape and by stored name: the same hits and costs as the whole store.
+for q in "$T/set/hand-1.png" gen:star,rot=20 "--name fish-2.png" "--name L-3.png"; do
+	# shellcheck disable=SC2086
+	"$Q" --db "$T/all.db" --exact --rerank none --top 8 $q >"$T/want" 2>"$T/err" || bad "whole store: $q"
+	# shellcheck disable=SC2086
+	expect_exit 0 "$Q" $S --exact --rerank none --top 8 $q
+	cut -f1-4 "$T/out" >"$T/got"
+	if cmp -s "$T/want" "$T/got"; then ok; else bad "shards differ from the store for $q"; diff "$T/want" "$T/got" >&2; fi
+	[ "$(cut -f5 "$T/out" | sort -u | wc -l)" -ge 2 ] && ok || bad "hits of $q from one shard only"
+done
+# The default pipeline (prefilter per shard) finds the same best hit.
+# shellcheck disable=SC2086
+expect_exit 0 "$Q" $S --top 1 "$T/set/star-2.png"
+has "star-2.png" "$T/out"
+# JSON: every hit names its store, one of those given.
+# shellcheck disable=SC2086
+expect_exit 0 "$Q" $S --json --top 5 --name hand-2.png
+/usr/bin/python3 - "$T/out" "$T" <<'PY' && ok || bad "JSON hits lack their store"
+import json, sys
+a = json.loads(open(sys.argv[1]).read())
+t = sys.argv[2]
+assert a["rerank"] == "none" and len(a["results"]) == 5
+assert all(h["store"] in (t + "/s0.db", t + "/s1.db", t + "/s2.db") for h in a["results"])
+assert all(h["name"] != "hand-2.png" for h in a["results"])
+PY
+# Refusals: a name in no shard, re-ranking, a store of other parameters.
+# shellcheck disable=SC2086
+expect_error 1 "no shape named 'nope.png' in any of the 3 stores" "$Q" $S --name nope.png
+# shellcheck disable=SC2086
+expect_error 1 "re-ranking needs the graph of one store" "$Q" $S --rerank diffusion gen:L
+expect_exit 0 "$I" build --quiet --db "$T/other.db" --nbins 6 "$T/p0"
+expect_error 1 "not a shard of" "$Q" --db "$T/s0.db" --db "$T/other.db" gen:L
+expect_error 1 "no such store" "$Q" --db "$T/s0.db" --db "$T/missing.db" gen:L
+finish
