@@ -57,4 +57,6 @@ expect_error 1 "re-ranking needs the graph of one store" "$Q" $S --rerank diffus
 expect_exit 0 "$I" build --quiet --db "$T/other.db" --nbins 6 "$T/p0"
 expect_error 1 "not a shard of" "$Q" --db "$T/s0.db" --db "$T/other.db" gen:L
 expect_error 1 "no such store" "$Q" --db "$T/s0.db" --db "$T/missing.db" gen:L
+ln -s "$T/s1.db" "$T/link.db"
+expect_error 2 "are the same store" "$Q" --db "$T/s1.db" --db "$T/s0.db" --db "$T/link.db" gen:L
 finish
