@@ -75,6 +75,8 @@ progress_end(struct progress *p)
 struct common {
 	const char *db, *labels, *out, *png, *npy;
 	size_t jobs, ranks, top;
+	size_t shards;            /* shard: --shards N */
+	unsigned shard, of;       /* build, add: --shard I/N (of 0: none) */
 	int json, create, exact, no_graph, full;
 	struct cli_shape_opts so;
 	struct gsc_query_opts qo;
@@ -162,6 +164,7 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 	struct gsc_ingest_opts io = {
 		.labels = c->labels, .load = c->so.load, .jobs = c->jobs,
 		.warn = build_warn, .progress = progress_cb, .ctx = &pr,
+		.shard = c->shard, .shards = c->of,
 	};
 	/* The plan before the store: a refusal writes nothing, not even a
 	 * new empty store. */
@@ -183,11 +186,14 @@ cmd_build(struct common *c, int argc, char **argv, int create)
 		rc = irc == GSC_EINTR ? 130 : CLI_FAIL;
 		goto out;
 	}
+	char other[64] = "";
+	if (c->of)
+		snprintf(other, sizeof other, ", %zu in other shards", st.other);
 	if (!quiet)
 		fprintf(stderr,
-		"gsc-index: %s: %zu new, %zu changed, %zu unchanged, %zu skipped (%.1f shapes/s; "
+		"gsc-index: %s: %zu new, %zu changed, %zu unchanged, %zu skipped%s (%.1f shapes/s; "
 		"%.2f s: hashing %.2f, shapes %.2f, prefilter %.2f)\n",
-		c->db, st.added, st.changed, st.same, st.failed + st.skipped,
+		c->db, st.added, st.changed, st.same, st.failed + st.skipped, other,
 		(double)(st.added + st.changed) / (st.seconds > 1e-9 ? st.seconds : 1e-9),
 		st.seconds, st.hash_seconds,
 		st.seconds - st.hash_seconds - st.prefilter_seconds, st.prefilter_seconds);
@@ -339,6 +345,80 @@ cmd_graph(struct common *c)
 	int rc = update_graph(c, ix, c->full);
 	gsc_index_close(ix);
 	return rc;
+}
+
+static int
+cmd_shard(struct common *c)
+{
+	struct gsc_index *ix;
+	if (!c->out || !c->shards) {
+		fprintf(stderr, "gsc-index: shard: give --shards N and --out DIR (see --help)\n");
+		return CLI_USAGE;
+	}
+	unsigned n = (unsigned)c->shards;
+	size_t *counts = calloc(n, sizeof *counts);
+	if (!counts) {
+		fprintf(stderr, "gsc-index: out of memory\n");
+		return CLI_FAIL;
+	}
+	/* Read only: the store split is never written. */
+	if (open_store(c, GSC_INDEX_READONLY, &ix)) {
+		free(counts);
+		return CLI_FAIL;
+	}
+	c->qo.match = c->so.match;
+	c->qo.diffusion = c->so.diffusion;
+	struct progress pr;
+	progress_init(&pr, "gsc-index: neighbour graphs");
+	struct gsc_shard_opts so = {
+		.graph = c->no_graph ? NULL : &c->qo, .jobs = c->jobs,
+		.progress = progress_cb, .ctx = &pr,
+	};
+	signal(SIGINT, on_signal);
+	signal(SIGTERM, on_signal);
+	int rc = gsc_index_shard_split(ix, c->out, n, &so, counts);
+	progress_end(&pr);
+	if (rc) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix));
+		rc = rc == GSC_EINTR && interrupted ? 130 : CLI_FAIL;
+	} else if (!quiet) {
+		size_t total = 0;
+		for (unsigned i = 0; i < n; i++) {
+			char path[4200];
+			gsc_index_shard_path(c->out, i, n, path, sizeof path);
+			fprintf(stderr, "gsc-index: %s: %zu shapes\n", path, counts[i]);
+			total += counts[i];
+		}
+		fprintf(stderr, "gsc-index: %s: %zu shapes in %u shards%s (%.2f s)\n", c->db,
+			total, n, c->no_graph ? ", no neighbour graphs" : ", each with its neighbour graph",
+			now() - pr.t0);
+	}
+	free(counts);
+	gsc_index_close(ix);
+	return rc;
+}
+
+/* --shard I/N: 0, or CLI_USAGE after a one-line message. */
+static int
+parse_shard(const char *arg, unsigned *i, unsigned *n)
+{
+	const char *slash = strchr(arg, '/');
+	char head[32];
+	size_t a, b;
+	if (!slash || (size_t)(slash - arg) >= sizeof head)
+		goto bad;
+	snprintf(head, sizeof head, "%.*s", (int)(slash - arg), arg);
+	if (cli_parse_size(head, &a) || cli_parse_size(slash + 1, &b))
+		goto bad;
+	if (b < 2 || b > GSC_SHARDS_MAX || a >= b)
+		goto bad;
+	*i = (unsigned)a;
+	*n = (unsigned)b;
+	return 0;
+bad:
+	fprintf(stderr, "gsc-index: --shard '%s': expected I/N, N from 2 to %d, I from 0 to N-1\n",
+		arg, GSC_SHARDS_MAX);
+	return CLI_USAGE;
 }
 
 /* Rows in label order (then name order), for the picture. */
@@ -658,6 +738,11 @@ usage(FILE *f, size_t candidates)
 		"  matrix          all-pairs dissimilarity: --out m.csv and/or --png m.png\n"
 		"  eval            retrieval scores (Kimia rank counts, bull's eye, top-1)\n"
 		"                  of the exact rerank and the prefiltered pipeline\n"
+		"  shard           split the store by shape name into --shards N stores\n"
+		"                  --out DIR/shard-I-of-N.db (I = 0..N-1; the folder must\n"
+		"                  exist, no such file may), the rows copied as stored,\n"
+		"                  each with its prefilter and its own neighbour graph\n"
+		"                  (a graph across shards is not built yet)\n"
 		"  Under mpirun -n P, graph, matrix and eval spread their rows over the P\n"
 		"  processes (rank 0 writes; the same result as one process).\n\n"
 		"Options:\n"
@@ -665,7 +750,11 @@ usage(FILE *f, size_t candidates)
 		"                    current folder)\n"
 		"  --labels TSV      file<TAB>class lines (header first) for build, add, eval\n"
 		"  --jobs N          threads (default: all cores)\n"
-		"  --out FILE        matrix CSV (- for standard output)\n"
+		"  --out FILE        matrix CSV (- for standard output); shard: the folder\n"
+		"  --shards N        shard: the number of shards, 2 to %d\n"
+		"  --shard I/N       build, add: only the files whose shape name falls in\n"
+		"                    shard I of N (as shard splits), so that N machines\n"
+		"                    each build their own part\n"
 		"  --npy FILE        matrix as a NumPy .npy (float64, n x n), and the\n"
 		"                    names, one a line, in FILE without .npy + .names.txt\n"
 		"                    (CSV and .npy rows and columns: the order of list)\n"
@@ -681,7 +770,7 @@ usage(FILE *f, size_t candidates)
 		"  --quiet           no progress, summaries or warnings; errors only\n"
 		"  --version         print the version and exit\n"
 		"  -h, --help        this help\n\n",
-		CLI_STORE_DEFAULT, candidates);
+		CLI_STORE_DEFAULT, GSC_SHARDS_MAX, candidates);
 	cli_shape_help(f);
 	cli_rerank_help(f);
 	fprintf(f, "\nDescriptor options apply to build (a new store) and rebuild; an\n"
@@ -698,7 +787,8 @@ main(int argc, char **argv)
 {
 	struct common c = {0};
 	enum { OPT_DB = 1, OPT_LABELS, OPT_JOBS, OPT_OUT, OPT_PNG, OPT_RANKS,
-	       OPT_CAND, OPT_JSON, OPT_REFINE, OPT_NO_GRAPH, OPT_FULL, OPT_NPY };
+	       OPT_CAND, OPT_JSON, OPT_REFINE, OPT_NO_GRAPH, OPT_FULL, OPT_NPY,
+	       OPT_SHARDS, OPT_SHARD };
 	const struct option own[] = {
 		{"db", required_argument, NULL, OPT_DB},
 		{"labels", required_argument, NULL, OPT_LABELS},
@@ -712,6 +802,8 @@ main(int argc, char **argv)
 		{"refine", required_argument, NULL, OPT_REFINE},
 		{"no-graph", no_argument, NULL, OPT_NO_GRAPH},
 		{"full", no_argument, NULL, OPT_FULL},
+		{"shards", required_argument, NULL, OPT_SHARDS},
+		{"shard", required_argument, NULL, OPT_SHARD},
 		{"help", no_argument, NULL, 'h'},
 		{NULL, 0, NULL, 0},
 	};
@@ -733,6 +825,14 @@ main(int argc, char **argv)
 		case OPT_FULL: c.full = 1; break;
 		case OPT_JOBS:
 			if (cli_opt_count("gsc-index", "jobs", optarg, 1, 256, &c.jobs))
+				return CLI_USAGE;
+			break;
+		case OPT_SHARDS:
+			if (cli_opt_count("gsc-index", "shards", optarg, 2, GSC_SHARDS_MAX, &c.shards))
+				return CLI_USAGE;
+			break;
+		case OPT_SHARD:
+			if (parse_shard(optarg, &c.shard, &c.of))
 				return CLI_USAGE;
 			break;
 		case OPT_RANKS:
@@ -767,6 +867,14 @@ main(int argc, char **argv)
 	}
 	const char *cmd = argv[optind++];
 	quiet = c.so.quiet;
+	if (c.shards && strcmp(cmd, "shard")) {
+		fprintf(stderr, "gsc-index: --shards is an option of shard, not of %s\n", cmd);
+		return CLI_USAGE;
+	}
+	if (c.of && strcmp(cmd, "build") && strcmp(cmd, "add")) {
+		fprintf(stderr, "gsc-index: --shard is an option of build and add, not of %s\n", cmd);
+		return CLI_USAGE;
+	}
 	int explicit;
 	c.db = cli_store(c.db, &explicit);
 	/* Every command but build needs the store to exist. */
@@ -828,6 +936,8 @@ run(struct common *c, const char *cmd, int rest, char **args)
 		return cmd_matrix(c);
 	if (!strcmp(cmd, "eval"))
 		return cmd_eval(c);
+	if (!strcmp(cmd, "shard"))
+		return cmd_shard(c);
 	fprintf(stderr, "gsc-index: unknown command '%s' (see --help)\n", cmd);
 	return CLI_USAGE;
 }

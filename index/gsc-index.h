@@ -114,12 +114,18 @@ struct gsc_ingest_opts {
 	 * (GSC_EINTR, what is committed stays).  May be NULL. */
 	gsc_progress_fn progress;
 	void *ctx;
+	/* Only the files of one shard (gsc_index_shard_of(name, shards) ==
+	 * shard), so that N machines each build their own part of a sharded
+	 * store; shards 0: every file.  The others are dropped from the plan
+	 * silently and counted (gsc_ingest_other). */
+	unsigned shard, shards;
 };
 
 struct gsc_ingest_stats {
 	size_t added, changed, same; /* rows written new, rewritten, left */
 	size_t failed;               /* image files that could not be used */
 	size_t skipped;              /* inputs the walk skipped */
+	size_t other;                /* image files left to other shards */
 	double seconds;              /* wall time of gsc_index_ingest, of which */
 	double hash_seconds;         /* reading and hashing every file */
 	double prefilter_seconds;    /* bringing the prefilter up to date */
@@ -134,6 +140,8 @@ GSC_API int gsc_ingest_plan(char *const *paths, size_t n,
 			    struct gsc_ingest **out, struct gsc_err *err);
 GSC_API size_t gsc_ingest_count(const struct gsc_ingest *in);
 GSC_API size_t gsc_ingest_skipped(const struct gsc_ingest *in);
+/* Image files the plan left to other shards (gsc_ingest_opts.shards). */
+GSC_API size_t gsc_ingest_other(const struct gsc_ingest *in);
 GSC_API void gsc_ingest_free(struct gsc_ingest *in);
 
 /* Runs the plan on ix: checks the store (gsc_index_check, nothing written
@@ -146,6 +154,19 @@ GSC_API void gsc_ingest_free(struct gsc_ingest *in);
  * st (may be NULL) is filled on success and failure alike. */
 GSC_API int gsc_index_ingest(struct gsc_index *ix, struct gsc_ingest *in,
 			     struct gsc_ingest_stats *st);
+
+/* Sharding (shard.c): a store split by shape name into N stores.  The
+ * shard of a name is XXH3-64 (seed 0) of its bytes, without the final NUL,
+ * taken as an unsigned 64-bit integer, mod n: a function of the name only,
+ * the same on every machine, so that gsc_index_shard_split, a build of one
+ * shard (gsc_ingest_opts.shard) and a router agree.  n >= 1. */
+#define GSC_SHARDS_MAX 1024
+GSC_API unsigned gsc_index_shard_of(const char *name, unsigned n);
+
+/* The file of shard i of n in the folder dir: DIR/shard-I-of-N.db (I from
+ * 0).  0, or GSC_EINVAL when it does not fit in cap. */
+GSC_API int gsc_index_shard_path(const char *dir, unsigned i, unsigned n, char *buf,
+				 size_t cap);
 
 /* Sets the label of a stored shape (NULL clears it). GSC_ENOTFOUND. */
 GSC_API int gsc_index_set_label(struct gsc_index *ix, const char *name,

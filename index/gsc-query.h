@@ -110,6 +110,32 @@ GSC_API int gsc_index_graph_state(struct gsc_index *ix,
  * missing, stale or damaged one); *rebuilt says whether it had to. */
 GSC_API int gsc_index_prefilter_sync(struct gsc_index *ix, int *rebuilt);
 
+/* Splits the store ix into n stores (2 to GSC_SHARDS_MAX), the shards
+ * gsc_index_shard_path(dir, i, n), each holding the shapes whose
+ * gsc_index_shard_of(name, n) is i: the rows copied as stored (contour,
+ * descriptor and pooled BLOBs, path, label, hash, time; new ids), under
+ * the same descriptor parameters, all from one snapshot of ix, which is
+ * only read.  Each shard gets its prefilter (gsc_index_prefilter_sync)
+ * and, if o->graph is not NULL, its neighbour graph with those options,
+ * computed over the shard itself (no graph across shards).  Every shard
+ * is written under a temporary name beside its file (SHARD.tmp-PID-*,
+ * removed on failure and, if a kill left them, by the next split into
+ * dir or writer of the shard) and linked into place once all are
+ * complete, so an interrupted split leaves no file of a shard's name.  A
+ * shard file that exists already, a folder that does not, or n out of
+ * range is refused before anything is written (GSC_EINVAL, GSC_EIO,
+ * GSC_ERANGE).  counts (n entries, may be NULL) gets the shapes of each
+ * shard.  o->progress, if set, is called as the graph rows are computed;
+ * a non-zero return stops (GSC_EINTR, nothing left). */
+struct gsc_shard_opts {
+	const struct gsc_query_opts *graph; /* options of each shard's graph; NULL: none */
+	size_t jobs;                        /* threads of the graph; 0: every core */
+	gsc_progress_fn progress;
+	void *ctx;
+};
+GSC_API int gsc_index_shard_split(struct gsc_index *ix, const char *dir, unsigned n,
+				  const struct gsc_shard_opts *o, size_t *counts);
+
 /* Every stored shape in memory, for all-pairs work.  Free with
  * gsc_index_all_free. */
 struct gsc_index_all {

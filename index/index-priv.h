@@ -57,6 +57,8 @@ void ix_rollback(struct gsc_index *ix);
 /* Removes the temporaries (store, prefilter, stamp) that killed processes
  * left beside the store; best effort. */
 void ix_remove_orphans(struct gsc_index *ix);
+/* The same for the store at path, which need not exist yet (shard.c). */
+void ix_remove_orphans_path(const char *path);
 
 /* Reads and writes one meta value (index of the schema in store.c);
  * ix_meta_get gives GSC_ENOTFOUND, with no message, for an absent key. */

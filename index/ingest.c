@@ -44,6 +44,7 @@ struct gsc_ingest {
 	struct ingest_file *f;
 	size_t n, cap;
 	size_t skipped; /* inputs the walk reported and skipped */
+	size_t other;   /* image files of other shards, dropped */
 	struct gsc_labels *lab;
 };
 
@@ -221,6 +222,11 @@ gsc_ingest_plan(char *const *paths, size_t n, const struct gsc_ingest_opts *o,
 	if (o)
 		in->o = *o;
 	int rc = 0;
+	if (in->o.shards && (in->o.shards > GSC_SHARDS_MAX || in->o.shard >= in->o.shards)) {
+		rc = gsc_err_set(err, GSC_ERANGE, "shard %u of %u: expected a shard from 0 to N-1 "
+				 "of N from 1 to %d", in->o.shard, in->o.shards, GSC_SHARDS_MAX);
+		goto fail;
+	}
 	if (in->o.labels && (rc = gsc_labels_load(in->o.labels, &in->lab, err)))
 		goto fail;
 	for (size_t i = 0; i < n; i++) {
@@ -244,6 +250,21 @@ gsc_ingest_plan(char *const *paths, size_t n, const struct gsc_ingest_opts *o,
 			gsc_err_set(err, rc, "out of memory");
 			goto fail;
 		}
+	}
+	/* One shard only: the others' files are dropped before anything is
+	 * read, so that each machine of a sharded build reads its own. */
+	if (in->o.shards) {
+		size_t kept = 0;
+		for (size_t i = 0; i < in->n; i++) {
+			if (gsc_index_shard_of(in->f[i].name, in->o.shards) == in->o.shard) {
+				in->f[kept++] = in->f[i];
+			} else {
+				free(in->f[i].path);
+				free(in->f[i].name);
+				in->other++;
+			}
+		}
+		in->n = kept;
 	}
 	if (in->n)
 		qsort(in->f, in->n, sizeof *in->f, files_cmp);
@@ -293,6 +314,12 @@ size_t
 gsc_ingest_skipped(const struct gsc_ingest *in)
 {
 	return in->skipped;
+}
+
+size_t
+gsc_ingest_other(const struct gsc_ingest *in)
+{
+	return in->other;
 }
 
 /* ---- threads */
@@ -450,6 +477,7 @@ gsc_index_ingest(struct gsc_index *ix, struct gsc_ingest *in, struct gsc_ingest_
 	double t0 = ingest_now();
 	int rc = 0;
 	s.skipped = in->skipped;
+	s.other = in->other;
 	if ((rc = gsc_index_check(ix))) {
 		char keep[sizeof ix->msg];
 		snprintf(keep, sizeof keep, "%s", ix->msg);

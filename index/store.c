@@ -605,10 +605,16 @@ store_precheck(struct gsc_index *ix)
 void
 ix_remove_orphans(struct gsc_index *ix)
 {
+	ix_remove_orphans_path(ix->path);
+}
+
+void
+ix_remove_orphans_path(const char *path)
+{
 	char dir[4200];
-	const char *slash = strrchr(ix->path, '/'), *base = slash ? slash + 1 : ix->path;
+	const char *slash = strrchr(path, '/'), *base = slash ? slash + 1 : path;
 	if (slash)
-		snprintf(dir, sizeof dir, "%.*s", (int)(slash - ix->path + 1), ix->path);
+		snprintf(dir, sizeof dir, "%.*s", (int)(slash - path + 1), path);
 	else
 		snprintf(dir, sizeof dir, "./");
 	DIR *d = opendir(dir);

@@ -44,9 +44,15 @@ add_test_setup('valgrind',
   timeout_multiplier: 20)
 
 sqlrun = executable('sqlrun', 'sqlrun.c', dependencies: [sqlite_dep])
+shard_of = executable('shard-of', 'shard-of.c', dependencies: [gsc_index_dep])
 test('index-cli', find_program('test-index-cli.sh'),
   args: [meson.project_build_root(), meson.project_source_root()],
   depends: [sqlrun, gsc_index_exe, gsc_query, gsc_gen],
+  suite: 'cli', timeout: 300)
+# Sharded stores (issue 11): gsc-index shard and build --shard.
+test('shard', find_program('test-shard.sh'),
+  args: [meson.project_build_root(), meson.project_source_root()],
+  depends: [sqlrun, shard_of, gsc_index_exe, gsc_query, gsc_gen],
   suite: 'cli', timeout: 300)
 # Issue 10's command-line habits: default store, --version, -, --quiet,
 # batches of queries, the matrix for NumPy.
