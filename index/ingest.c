@@ -1,7 +1,9 @@
 /* ingest.c: image folders into the store.  A plan (gsc_ingest_plan) walks
  * the inputs, names every image file by its path under the folder given,
  * sorts the names, refuses two files of one name, and reads the labels; it
- * touches no store.  gsc_index_ingest then hashes the files over the
+ * touches no store.  A plan of one shard (gsc_ingest_opts.shards) drops the
+ * files whose name is of another shard (gsc_index_shard_of, shard.c)
+ * before anything is read.  gsc_index_ingest then hashes the files over the
  * threads (a rerun over an unchanged folder costs a parallel read), and
  * for those that are new or changed runs the pipeline: the workers trace
  * the contour, compute the descriptor, pool it and encode the row's BLOBs

@@ -2933,6 +2933,48 @@ test_readonly(void)
 	rmdir(dir);
 }
 
+/* ---- sharding ---------------------------------------------------------------- */
+
+/* The shard rule is part of the on-disk contract (a store built with
+ * build --shard must stay the shard of its names): golden values.  That of
+ * the empty name is the published XXH3-64 of empty input,
+ * 0x2D06800538D394C2, mod n; the others were recorded when the rule was
+ * made (2026-12-21). */
+static void
+test_shard_rule(void)
+{
+	check(gsc_index_shard_of("", 3) == (unsigned)(0x2D06800538D394C2ull % 3));
+	check(gsc_index_shard_of("", 1024) == (unsigned)(0x2D06800538D394C2ull % 1024));
+	check(gsc_index_shard_of("", 7) == (unsigned)(0x2D06800538D394C2ull % 7));
+	check(gsc_index_shard_of("hand-1.png", 3) == 2);
+	check(gsc_index_shard_of("star-12.png", 3) == 0);
+	check(gsc_index_shard_of("sub/dir/L-3.png", 3) == 2);
+	check(gsc_index_shard_of("hand-1.png", 1024) == 606);
+	check(gsc_index_shard_of("star-12.png", 1024) == 361);
+	check(gsc_index_shard_of("sub/dir/L-3.png", 1024) == 427);
+	check(gsc_index_shard_of("hand-1.png", 1) == 0);
+	/* Spread: 3000 names over 3 shards, each within 10% of a third. */
+	size_t count[3] = {0};
+	for (int i = 0; i < 3000; i++) {
+		char name[32];
+		snprintf(name, sizeof name, "shape-%d.png", i);
+		unsigned k = gsc_index_shard_of(name, 3);
+		require(k < 3);
+		count[k]++;
+	}
+	for (int k = 0; k < 3; k++)
+		check(count[k] > 900 && count[k] < 1100);
+	char buf[64];
+	check(gsc_index_shard_path("out", 2, 5, buf, sizeof buf) == 0 &&
+	      !strcmp(buf, "out/shard-2-of-5.db"));
+	check(gsc_index_shard_path("out//", 0, 2, buf, sizeof buf) == 0 &&
+	      !strcmp(buf, "out/shard-0-of-2.db"));
+	check(gsc_index_shard_path("/", 0, 2, buf, sizeof buf) == 0 &&
+	      !strcmp(buf, "/shard-0-of-2.db"));
+	check(gsc_index_shard_path("a-folder-name-far-too-long-for-the-buffer", 0, 2, buf,
+				   16) == GSC_EINVAL);
+}
+
 /* ---- main ------------------------------------------------------------------ */
 
 int
@@ -2950,6 +2992,7 @@ main(int argc, char **argv)
 	atexit(tmp_remove);
 
 	gsc_desc_opts_init(&defaults);
+	test_shard_rule();
 	test_blobs();
 	test_blob_v2();
 	test_blob_compact();

@@ -137,4 +137,36 @@ for f in "$T"/sh/*.keep; do
 	cmp -s "$f" "${f%.keep}" && ok || bad "a refused split changed ${f%.keep}"
 done
 
+# --- a killed split leaves no file of a shard's name, and the next split
+# into the folder removes its temporaries.
+"$G" --dataset "$T/big" --count 30 >/dev/null 2>&1
+expect_exit 0 "$I" build --quiet --no-graph --db "$T/big.db" "$T/big"
+mkdir "$T/k"
+"$I" shard --quiet --db "$T/big.db" --shards 3 --out "$T/k" --jobs 1 &
+pid=$!
+# Until the first temporary shard appears, then a little into its graph.
+for _ in $(seq 100); do
+	ls "$T/k" | grep -q tmp && break
+	sleep 0.05
+done
+sleep 0.3
+kill -9 "$pid" 2>/dev/null
+wait "$pid" 2>/dev/null
+if ls "$T/k" | grep -q 'tmp'; then
+	ok
+	ls "$T/k" | grep -v '\.tmp-' >"$T/names"
+	[ ! -s "$T/names" ] && ok || bad "a killed split left shard files: $(cat "$T/names")"
+	expect_exit 0 "$I" shard --quiet --db "$T/big.db" --shards 3 --out "$T/k"
+	ls "$T/k" | grep -v -- '-shm$\|-wal$' >"$T/files"
+	[ "$(cat "$T/files")" = "$(printf 'shard-0-of-3.db\nshard-1-of-3.db\nshard-2-of-3.db')" ] && ok ||
+		bad "after a killed split and a new one the folder holds: $(cat "$T/files")"
+else
+	echo "the split finished before the kill: the kill case not checked" >&2
+fi
+n=0
+for i in 0 1 2; do
+	n=$((n + $("$I" list --db "$T/k/shard-$i-of-3.db" | wc -l)))
+done
+[ "$n" -eq 300 ] && ok || bad "the shards of the 300-shape store hold $n shapes"
+
 finish
