@@ -369,7 +369,7 @@ cmd_shard(struct common *c)
 	c->qo.match = c->so.match;
 	c->qo.diffusion = c->so.diffusion;
 	struct progress pr;
-	progress_init(&pr, "gsc-index: neighbour graphs");
+	progress_init(&pr, "gsc-index: splitting");
 	struct gsc_shard_opts so = {
 		.graph = c->no_graph ? NULL : &c->qo, .jobs = c->jobs,
 		.progress = progress_cb, .ctx = &pr,

@@ -125,8 +125,10 @@ GSC_API int gsc_index_prefilter_sync(struct gsc_index *ix, int *rebuilt);
  * shard file that exists already, a folder that does not, or n out of
  * range is refused before anything is written (GSC_EINVAL, GSC_EIO,
  * GSC_ERANGE).  counts (n entries, may be NULL) gets the shapes of each
- * shard.  o->progress, if set, is called as the graph rows are computed;
- * a non-zero return stops (GSC_EINTR, nothing left). */
+ * shard.  o->progress, if set, is called with the rows copied so far out
+ * of the store's, every 256 rows and after each shard, and is given to
+ * the graph updates (their rows of their shard); a non-zero return stops
+ * the split (GSC_EINTR, nothing left). */
 struct gsc_shard_opts {
 	const struct gsc_query_opts *graph; /* options of each shard's graph; NULL: none */
 	size_t jobs;                        /* threads of the graph; 0: every core */

@@ -110,7 +110,8 @@ shard_link(struct gsc_index *ix, const char *from, const char *to)
  * store sx, in one transaction; *count the rows.  Failures, of either
  * side, have their message in sx. */
 static int
-shard_copy(struct gsc_index *ix, struct gsc_index *sx, unsigned i, unsigned n, size_t *count)
+shard_copy(struct gsc_index *ix, struct gsc_index *sx, unsigned i, unsigned n,
+	   const struct gsc_shard_opts *o, size_t *done, size_t total, size_t *count)
 {
 	sqlite3_stmt *rd = NULL, *wr = NULL;
 	int rc = 0, src;
@@ -144,6 +145,11 @@ shard_copy(struct gsc_index *ix, struct gsc_index *sx, unsigned i, unsigned n, s
 			break;
 		}
 		++*count;
+		/* A stop now and then: a large shard takes a while to copy. */
+		if (++*done % 256 == 0 && o && o->progress && o->progress(*done, total, o->ctx)) {
+			rc = GSC_EINTR;
+			break;
+		}
 	}
 	if (!rc && src != SQLITE_DONE)
 		rc = ix_fail(sx, GSC_EDB, "%s: cannot read: %s", ix->path, sqlite3_errmsg(ix->db));
@@ -165,7 +171,7 @@ out:
  * A failure's message goes into ix->msg. */
 static int
 shard_make(struct gsc_index *ix, const struct shard_file *f, unsigned i, unsigned n,
-	   const struct gsc_shard_opts *o, size_t *count)
+	   const struct gsc_shard_opts *o, size_t *done, size_t total, size_t *count)
 {
 	struct gsc_index *sx = NULL;
 	struct gsc_err e;
@@ -174,12 +180,17 @@ shard_make(struct gsc_index *ix, const struct shard_file *f, unsigned i, unsigne
 	int rc = gsc_index_open(f->tmp, GSC_INDEX_CREATE, &params, &sx, &e);
 	if (rc)
 		return ix_fail(ix, rc, "%s", e.msg);
-	if (!(rc = shard_copy(ix, sx, i, n, count)) && !(rc = gsc_index_prefilter_sync(sx, NULL)) &&
-	    o && o->graph) {
+	if (!(rc = shard_copy(ix, sx, i, n, o, done, total, count)) &&
+	    !(rc = gsc_index_prefilter_sync(sx, NULL)) && o && o->graph) {
 		struct gsc_graph_stats gs;
 		rc = gsc_index_graph_update(sx, o->graph, o->jobs, 1, o->progress, o->ctx, &gs);
 	}
-	if (rc) {
+	if (!rc && o && o->progress && o->progress(*done, total, o->ctx))
+		rc = GSC_EINTR;
+	if (rc == GSC_EINTR) {
+		/* Whatever stopped (copy or graph): the temporaries go. */
+		ix_fail(ix, rc, "%s: split interrupted; nothing left", ix->path);
+	} else if (rc) {
 		/* The shard's message names its temporary: name the shard. */
 		const char *m = sx->msg;
 		size_t tl = strlen(f->tmp);
@@ -252,9 +263,13 @@ gsc_index_shard_split(struct gsc_index *ix, const char *dir, unsigned n,
 	snap = 1;
 	for (unsigned i = 0; i < n; i++)
 		ix_remove_orphans_path(f[i].final);
+	struct gsc_index_info info;
+	if ((rc = gsc_index_info(ix, &info)))
+		goto out;
+	size_t done = 0;
 	for (unsigned i = 0; i < n && !rc; i++) {
 		size_t c = 0;
-		rc = shard_make(ix, &f[i], i, n, o, &c);
+		rc = shard_make(ix, &f[i], i, n, o, &done, info.shapes, &c);
 		if (counts)
 			counts[i] = c;
 	}

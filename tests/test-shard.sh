@@ -163,6 +163,27 @@ if ls "$T/k" | grep -q 'tmp'; then
 else
 	echo "the split finished before the kill: the kill case not checked" >&2
 fi
+# Interrupted (SIGINT): exit 130, the temporaries removed, nothing left.
+mkdir "$T/int"
+"$I" shard --db "$T/big.db" --shards 3 --out "$T/int" --jobs 1 2>"$T/int.err" &
+pid=$!
+for _ in $(seq 100); do
+	ls "$T/int" | grep -q tmp && break
+	sleep 0.05
+done
+sleep 0.3
+kill -INT "$pid" 2>/dev/null
+wait "$pid"
+st=$?
+if [ "$st" -eq 130 ]; then
+	ok
+	has "split interrupted; nothing left" "$T/int.err"
+	[ -z "$(ls "$T/int")" ] && ok || bad "an interrupted split left: $(ls "$T/int")"
+elif [ "$st" -eq 0 ]; then
+	echo "the split finished before SIGINT: the interrupt case not checked" >&2
+else
+	bad "an interrupted split exited $st"; cat "$T/int.err" >&2
+fi
 n=0
 for i in 0 1 2; do
 	n=$((n + $("$I" list --db "$T/k/shard-$i-of-3.db" | wc -l)))
