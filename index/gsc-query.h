@@ -121,7 +121,8 @@ GSC_API int gsc_index_prefilter_sync(struct gsc_index *ix, int *rebuilt);
  * is written under a temporary name beside its file (SHARD.tmp-PID-*,
  * removed on failure and, if a kill left them, by the next split into
  * dir or writer of the shard) and linked into place once all are
- * complete, so an interrupted split leaves no file of a shard's name.  A
+ * complete, so an interrupted split leaves no file of a shard's name
+ * (but for a kill during those N links: the shards linked, complete).  A
  * shard file that exists already, a folder that does not, or n out of
  * range is refused before anything is written (GSC_EINVAL, GSC_EIO,
  * GSC_ERANGE).  counts (n entries, may be NULL) gets the shapes of each

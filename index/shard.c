@@ -6,8 +6,10 @@
  *
  * A split reads the source once a shard, in one snapshot, through the SQL
  * function gsc_shard(name, n) registered on the source's connection: the
- * rows of other shards cost the read of their name only (name is the
- * second column, the BLOBs sit after it, on overflow pages not read).
+ * rows of other shards cost little more than the read of their name (name
+ * is the second column; SQLite reads a row's overflow pages, where the
+ * BLOBs after it mostly sit, only for a column asked for).  4400 shapes
+ * split in two in 0.65 s, graphs left out.
  * Each shard is a store created the normal way (gsc_index_open with
  * GSC_INDEX_CREATE and the source's parameters: schema, application id,
  * version, params, pooled_dim, generation 1), into which the rows are
@@ -22,7 +24,8 @@
  * own temporaries, so that the temporaries of a killed split are removed
  * by the next split into DIR or writer of that shard (ix_remove_orphans).
  * They are then linked to their names (link(2): an existing file is never
- * replaced), the .flann first. */
+ * replaced), the .flann first: a kill during these N links, the only
+ * window, leaves the shards linked so far, each complete. */
 #include <errno.h>
 #include <fcntl.h>
 #include <stdio.h>
