@@ -1,7 +1,9 @@
 /* ingest.c: image folders into the store.  A plan (gsc_ingest_plan) walks
  * the inputs, names every image file by its path under the folder given,
  * sorts the names, refuses two files of one name, and reads the labels; it
- * touches no store.  gsc_index_ingest then hashes the files over the
+ * touches no store.  A plan of one shard (gsc_ingest_opts.shards) drops the
+ * files whose name is of another shard (gsc_index_shard_of, shard.c)
+ * before anything is read.  gsc_index_ingest then hashes the files over the
  * threads (a rerun over an unchanged folder costs a parallel read), and
  * for those that are new or changed runs the pipeline: the workers trace
  * the contour, compute the descriptor, pool it and encode the row's BLOBs
@@ -44,6 +46,7 @@ struct gsc_ingest {
 	struct ingest_file *f;
 	size_t n, cap;
 	size_t skipped; /* inputs the walk reported and skipped */
+	size_t other;   /* image files of other shards, dropped */
 	struct gsc_labels *lab;
 };
 
@@ -221,6 +224,11 @@ gsc_ingest_plan(char *const *paths, size_t n, const struct gsc_ingest_opts *o,
 	if (o)
 		in->o = *o;
 	int rc = 0;
+	if (in->o.shards && (in->o.shards > GSC_SHARDS_MAX || in->o.shard >= in->o.shards)) {
+		rc = gsc_err_set(err, GSC_ERANGE, "shard %u of %u: expected a shard from 0 to N-1 "
+				 "of N from 1 to %d", in->o.shard, in->o.shards, GSC_SHARDS_MAX);
+		goto fail;
+	}
 	if (in->o.labels && (rc = gsc_labels_load(in->o.labels, &in->lab, err)))
 		goto fail;
 	for (size_t i = 0; i < n; i++) {
@@ -244,6 +252,21 @@ gsc_ingest_plan(char *const *paths, size_t n, const struct gsc_ingest_opts *o,
 			gsc_err_set(err, rc, "out of memory");
 			goto fail;
 		}
+	}
+	/* One shard only: the others' files are dropped before anything is
+	 * read, so that each machine of a sharded build reads its own. */
+	if (in->o.shards) {
+		size_t kept = 0;
+		for (size_t i = 0; i < in->n; i++) {
+			if (gsc_index_shard_of(in->f[i].name, in->o.shards) == in->o.shard) {
+				in->f[kept++] = in->f[i];
+			} else {
+				free(in->f[i].path);
+				free(in->f[i].name);
+				in->other++;
+			}
+		}
+		in->n = kept;
 	}
 	if (in->n)
 		qsort(in->f, in->n, sizeof *in->f, files_cmp);
@@ -293,6 +316,12 @@ size_t
 gsc_ingest_skipped(const struct gsc_ingest *in)
 {
 	return in->skipped;
+}
+
+size_t
+gsc_ingest_other(const struct gsc_ingest *in)
+{
+	return in->other;
 }
 
 /* ---- threads */
@@ -450,6 +479,7 @@ gsc_index_ingest(struct gsc_index *ix, struct gsc_ingest *in, struct gsc_ingest_
 	double t0 = ingest_now();
 	int rc = 0;
 	s.skipped = in->skipped;
+	s.other = in->other;
 	if ((rc = gsc_index_check(ix))) {
 		char keep[sizeof ix->msg];
 		snprintf(keep, sizeof keep, "%s", ix->msg);
