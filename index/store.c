@@ -556,6 +556,22 @@ store_wal_app_id(const char *path, uint32_t *app)
 	return found;
 }
 
+/* store_check on a read-only connection opened with the URI parameter
+ * how ("immutable=1" or "mode=ro"). */
+static int
+store_precheck_open(struct gsc_index *ix, const char *how)
+{
+	char uri[12800];
+	store_uri(ix->path, how, uri, sizeof uri);
+	int src = sqlite3_open_v2(uri, &ix->db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, NULL);
+	if (src == SQLITE_OK)
+		sqlite3_busy_timeout(ix->db, STORE_BUSY_MS);
+	int rc = src == SQLITE_OK ? store_check(ix) : ix_sqlite(ix, src, "cannot open");
+	sqlite3_close(ix->db);
+	ix->db = NULL;
+	return rc;
+}
+
 /* Checks an existing file before anything can write to it.  First its
  * header, read as plain bytes: a file that is not SQLite, or whose
  * application id is another's (in the main file, or in the newest page 1
@@ -588,14 +604,29 @@ store_precheck(struct gsc_index *ix)
 		return ix_fail(ix, GSC_ESCHEMA,
 			       "%s: store schema version %lu is newer than this gsc understands (%d)",
 			       ix->path, (unsigned long)ver, STORE_VERSION);
-	char uri[12800];
-	store_uri(ix->path, wal ? "mode=ro" : "immutable=1", uri, sizeof uri);
-	int src = sqlite3_open_v2(uri, &ix->db, SQLITE_OPEN_READONLY | SQLITE_OPEN_URI, NULL);
-	if (src == SQLITE_OK)
-		sqlite3_busy_timeout(ix->db, STORE_BUSY_MS);
-	rc = src == SQLITE_OK ? store_check(ix) : ix_sqlite(ix, src, "cannot open");
-	sqlite3_close(ix->db);
-	ix->db = NULL;
+	/* Immutable is exact only while nobody writes: another process may
+	 * begin (a -wal appears) and checkpoint into the main file while it
+	 * is read, and the torn read looks like a damaged store (seen under
+ * ASan with four processes creating one store at once).  A failed
+	 * immutable check is therefore made again: on a locking read-only
+	 * connection if the writer's sidecars are there (it sees the
+	 * writer's pages in their order, and creates no sidecar that is not
+	 * there already), else immutable again (the writer is gone and the
+	 * file settled).  A store that fails every time is what the first
+	 * check said; a damaged one is still given no sidecar. */
+	if (!(rc = store_precheck_open(ix, wal ? "mode=ro" : "immutable=1")) || wal)
+		return rc;
+	char first[sizeof ix->msg];
+	memcpy(first, ix->msg, sizeof first);
+	for (int tries = 0; tries < 3; tries++) {
+		char shm[4200];
+		struct stat sb;
+		snprintf(shm, sizeof shm, "%s-shm", ix->path);
+		int live = store_has_wal(ix->path) || stat(shm, &sb) == 0;
+		if (!store_precheck_open(ix, live ? "mode=ro" : "immutable=1"))
+			return 0;
+	}
+	memcpy(ix->msg, first, sizeof first);
 	return rc;
 }
 
