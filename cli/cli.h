@@ -12,10 +12,6 @@
 /* Exit codes of every gsc command. */
 enum { CLI_OK = 0, CLI_FAIL = 1, CLI_USAGE = 2 };
 
-/* Ranges of the query options (--top, --candidates, --refine). */
-#define CLI_MAX_TOP ((size_t)100000)
-#define CLI_MAX_CANDIDATES ((size_t)1000000)
-
 /* Loads the contour named by spec: an image (gsc_mask_load's formats), a text
  * contour (.txt, .xy), "-" for standard input (an image or a text contour,
  * told apart by its first bytes) or "gen:NAME[,rot=DEG][,scale=S][,noise=PX]

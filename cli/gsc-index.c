@@ -842,12 +842,12 @@ main(int argc, char **argv)
 				return CLI_USAGE;
 			break;
 		case OPT_CAND:
-			if (cli_opt_count("gsc-index", "candidates", optarg, 1, CLI_MAX_CANDIDATES,
+			if (cli_opt_count("gsc-index", "candidates", optarg, 1, GSC_QUERY_MAX_CANDIDATES,
 					  &c.qo.candidates))
 				return CLI_USAGE;
 			break;
 		case OPT_REFINE:
-			if (cli_opt_count("gsc-index", "refine", optarg, 0, CLI_MAX_CANDIDATES,
+			if (cli_opt_count("gsc-index", "refine", optarg, 0, GSC_QUERY_MAX_CANDIDATES,
 					  &c.qo.refine))
 				return CLI_USAGE;
 			break;

@@ -349,16 +349,16 @@ main(int argc, char **argv)
 		case OPT_EXACT: r.qo.exact = 1; break;
 		case OPT_INVERT: so.load.invert = 1; break;
 		case OPT_TOP:
-			if (cli_opt_count("gsc-query", "top", optarg, 1, CLI_MAX_TOP, &r.qo.top))
+			if (cli_opt_count("gsc-query", "top", optarg, 1, GSC_QUERY_MAX_TOP, &r.qo.top))
 				goto usage;
 			break;
 		case OPT_CAND:
 			if (cli_opt_count("gsc-query", "candidates", optarg, 1,
-					  CLI_MAX_CANDIDATES, &r.qo.candidates))
+					  GSC_QUERY_MAX_CANDIDATES, &r.qo.candidates))
 				goto usage;
 			break;
 		case OPT_REFINE:
-			if (cli_opt_count("gsc-query", "refine", optarg, 0, CLI_MAX_CANDIDATES,
+			if (cli_opt_count("gsc-query", "refine", optarg, 0, GSC_QUERY_MAX_CANDIDATES,
 					  &r.qo.refine))
 				goto usage;
 			break;

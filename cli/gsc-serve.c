@@ -665,12 +665,12 @@ main(int argc, char **argv)
 				return CLI_USAGE;
 			break;
 		case OPT_CAND:
-			if (cli_opt_count("gsc-serve", "candidates", optarg, 1, CLI_MAX_CANDIDATES,
+			if (cli_opt_count("gsc-serve", "candidates", optarg, 1, GSC_QUERY_MAX_CANDIDATES,
 					  &s.qo.candidates))
 				return CLI_USAGE;
 			break;
 		case OPT_REFINE:
-			if (cli_opt_count("gsc-serve", "refine", optarg, 0, CLI_MAX_CANDIDATES,
+			if (cli_opt_count("gsc-serve", "refine", optarg, 0, GSC_QUERY_MAX_CANDIDATES,
 					  &s.qo.refine))
 				return CLI_USAGE;
 			break;

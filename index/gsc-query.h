@@ -10,6 +10,12 @@
 extern "C" {
 #endif
 
+/* The ranges of a query's counts (top, and candidates and refine), for
+ * every caller that takes them from a user: the library sizes its
+ * buffers by them and leaves the bound to the caller. */
+#define GSC_QUERY_MAX_TOP ((size_t)100000)
+#define GSC_QUERY_MAX_CANDIDATES ((size_t)1000000)
+
 struct gsc_query_opts {
 	size_t top;        /* results wanted (default 5) */
 	size_t candidates; /* K: prefilter candidates reranked (default in

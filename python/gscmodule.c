@@ -22,11 +22,6 @@
 #include "gsc.h"
 #include "gsc-query.h"
 
-/* The ranges of a query's counts, those of gsc-query (cli/cli.h's
- * CLI_MAX_TOP and CLI_MAX_CANDIDATES): the library sizes its buffers by
- * them and leaves the bound to the caller. */
-#define PYGSC_MAX_TOP ((size_t)100000)
-#define PYGSC_MAX_CANDIDATES ((size_t)1000000)
 /* Points of a resampled contour (gsc.contour(..., points=N)). */
 #define PYGSC_MAX_RESAMPLE ((size_t)10000000)
 
@@ -414,14 +409,14 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		return pygsc_count(v, name, 1, GSC_MAX_SIDE * GSC_MAX_SIDE, &o->load.max_pixels);
 	case O_TOP:
 	case O_CANDIDATES: {
-		size_t hi = id == O_TOP ? PYGSC_MAX_TOP : PYGSC_MAX_CANDIDATES;
+		size_t hi = id == O_TOP ? GSC_QUERY_MAX_TOP : GSC_QUERY_MAX_CANDIDATES;
 		if (pygsc_count(v, name, 1, hi, &z))
 			return -1;
 		*(id == O_TOP ? &q->top : &q->candidates) = z;
 		return 0;
 	}
 	case O_REFINE:
-		return pygsc_count(v, name, 0, PYGSC_MAX_CANDIDATES, &q->refine);
+		return pygsc_count(v, name, 0, GSC_QUERY_MAX_CANDIDATES, &q->refine);
 	case O_EXACT:
 		return pygsc_flag(v, &q->exact);
 	case O_RERANK:
