@@ -611,6 +611,22 @@ put32(unsigned char *p, uint32_t v)
 	put16(p + 2, v >> 16);
 }
 
+/* The 54 bytes of a 24-bit w x h BMP (BITMAPINFOHEADER) that has no
+ * pixels after them. */
+static void
+bmp_header_only(unsigned char b[54], uint32_t w, uint32_t h)
+{
+	memset(b, 0, 54);
+	b[0] = 'B';
+	b[1] = 'M';
+	put32(b + 10, 54);
+	put32(b + 14, 40);
+	put32(b + 18, w);
+	put32(b + 22, h);
+	put16(b + 26, 1);
+	put16(b + 28, 24);
+}
+
 static void
 write_bmp(const char *path, size_t w, size_t h, const unsigned char *gray,
 	  enum bmp_kind kind)
@@ -1571,13 +1587,8 @@ test_errors(void)
 	/* A 54-byte header of 8000 x 8000 at 24 bits: within the pixel limit,
 	 * and refused for its size before stb_image allocates 256 MB. */
 	{
-		unsigned char b[54] = {'B', 'M'};
-		put32(b + 10, 54);
-		put32(b + 14, 40);
-		put32(b + 18, 8000);
-		put32(b + 22, 8000);
-		put16(b + 26, 1);
-		put16(b + 28, 24);
+		unsigned char b[54];
+		bmp_header_only(b, 8000, 8000);
 		tpath(path, "bomb.bmp");
 		write_bytes(path, b, sizeof b);
 		expect_fail(path, 0, 0, GSC_EFORMAT, "damaged BMP: truncated file (54 bytes");
@@ -1723,13 +1734,8 @@ test_limits(void)
 	}
 	{
 		/* A BMP header of 30000 x 30000 at 24 bits, and no pixels. */
-		unsigned char b[54] = {'B', 'M'};
-		put32(b + 10, 54);
-		put32(b + 14, 40);
-		put32(b + 18, 30000);
-		put32(b + 22, 30000);
-		put16(b + 26, 1);
-		put16(b + 28, 24);
+		unsigned char b[54];
+		bmp_header_only(b, 30000, 30000);
 		tpath(path, "huge.bmp");
 		write_bytes(path, b, sizeof b);
 		expect_fail(path, 0, 0, GSC_ERANGE, "BMP image too large (30000x30000 = 900000000 pixels");
