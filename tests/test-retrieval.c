@@ -84,6 +84,20 @@ prog_cb(size_t done, size_t total, void *ctx)
 	return p->cancel_at && done >= p->cancel_at;
 }
 
+/* Default descriptors of the generated shapes names[0..n), the i-th
+ * rotated by i x step degrees. */
+static void
+shape_descs(const char *const *names, size_t n, double step, struct gsc_desc **d)
+{
+	struct gsc_desc_opts o;
+	gsc_desc_opts_init(&o);
+	for (size_t i = 0; i < n; i++) {
+		struct gsc_contour *c = fixture_shape(names[i], step * (double)i, 1, 256, 256, 0, NULL);
+		d[i] = fixture_desc(c, &o);
+		gsc_contour_free(c);
+	}
+}
+
 static void
 test_matrix(void)
 {
@@ -91,14 +105,8 @@ test_matrix(void)
 					    "fish", "cross", "heart", "mushroom"};
 	enum { N = sizeof names / sizeof names[0] };
 	struct gsc_desc *d[N];
-	struct gsc_desc_opts o;
 	struct gsc_err e;
-	gsc_desc_opts_init(&o);
-	for (size_t i = 0; i < N; i++) {
-		struct gsc_contour *c = fixture_shape(names[i], 30.0 * (double)i, 1, 256, 256, 0, NULL);
-		d[i] = fixture_desc(c, &o);
-		gsc_contour_free(c);
-	}
+	shape_descs(names, N, 30.0, d);
 	struct gsc_matrix_opts mo;
 	gsc_matrix_opts_init(&mo);
 	double D1[N * N], D2[N * N], D3[N * N];
@@ -275,14 +283,8 @@ test_runner(void)
 					    "mushroom"};
 	enum { N = sizeof names / sizeof names[0] };
 	struct gsc_desc *d[N];
-	struct gsc_desc_opts o;
 	struct gsc_err e;
-	gsc_desc_opts_init(&o);
-	for (size_t i = 0; i < N; i++) {
-		struct gsc_contour *c = fixture_shape(names[i], 20.0 * (double)i, 1, 256, 256, 0, NULL);
-		d[i] = fixture_desc(c, &o);
-		gsc_contour_free(c);
-	}
+	shape_descs(names, N, 20.0, d);
 	struct gsc_runner run = {fake_rows, fake_knn, NULL};
 	struct gsc_matrix_opts mo;
 	gsc_matrix_opts_init(&mo);
