@@ -57,6 +57,10 @@ void cli_opts_merge(struct option *out, size_t cap, const struct option *own);
  * commands over a collection. */
 extern const struct option cli_rerank_longopts[];
 void cli_opts_merge_rerank(struct option *out, size_t cap, const struct option *own);
+/* The matching and re-ranking of a query (gsc-query.h) from the options
+ * given: --rerank none / diffusion, else the library's AUTO. */
+struct gsc_query_opts;
+void cli_query_opts(const struct cli_shape_opts *so, struct gsc_query_opts *qo);
 /* Prints the help lines of the re-ranking options, with the defaults. */
 void cli_rerank_help(FILE *f);
 /* Applies one option (opt from getopt_long, arg its argument).  Returns 0,

@@ -8,6 +8,7 @@
 #include <sys/stat.h>
 
 #include "cli.h"
+#include "gsc-query.h"
 #include "gsc-shapegen.h"
 
 int
@@ -589,6 +590,16 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 		return 0;
 	}
 	return CLI_USAGE;
+}
+
+void
+cli_query_opts(const struct cli_shape_opts *so, struct gsc_query_opts *qo)
+{
+	qo->match = so->match;
+	qo->diffusion = so->diffusion;
+	qo->rerank = so->rerank == CLI_RERANK_NONE	  ? GSC_RERANK_NONE
+		     : so->rerank == CLI_RERANK_DIFFUSION ? GSC_RERANK_DIFFUSION
+							  : GSC_RERANK_AUTO;
 }
 
 void

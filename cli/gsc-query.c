@@ -412,11 +412,7 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-query: %s\n", err.msg);
 		goto usage;
 	}
-	r.qo.match = so.match;
-	r.qo.diffusion = so.diffusion;
-	r.qo.rerank = so.rerank == CLI_RERANK_NONE ? GSC_RERANK_NONE
-		      : so.rerank == CLI_RERANK_DIFFUSION ? GSC_RERANK_DIFFUSION
-							  : GSC_RERANK_AUTO;
+	cli_query_opts(&so, &r.qo);
 	/* "-": the results go to standard output, unless the sheet does. */
 	int sheet_out = r.sheet && !strcmp(r.sheet, "-");
 	const char *outs[] = {sheet_out ? NULL : "-", r.sheet};

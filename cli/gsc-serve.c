@@ -705,11 +705,7 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-serve: %s\n", err.msg);
 		return CLI_USAGE;
 	}
-	s.qo.match = so.match;
-	s.qo.diffusion = so.diffusion;
-	s.qo.rerank = so.rerank == CLI_RERANK_NONE ? GSC_RERANK_NONE
-		      : so.rerank == CLI_RERANK_DIFFUSION ? GSC_RERANK_DIFFUSION
-							  : GSC_RERANK_AUTO;
+	cli_query_opts(&so, &s.qo);
 	s.load = so.load;
 	if (!jobs) {
 		long nc = sysconf(_SC_NPROCESSORS_ONLN);
