@@ -197,12 +197,12 @@ size_t cli_utf8_len(const unsigned char *s);
  * surrogateescape, so that os.fsencode(name) restores the original bytes. */
 void cli_json_string(FILE *f, const char *s);
 /* A matrix export for NumPy: n x n float64 (little-endian) in .npy format
- * 1.0, rows and columns in the order ord (ord[k] = the k-th row written),
+ * 1.0, row-major as D,
  * written atomically (cli_out_open).  np.load reads it. */
-int cli_write_npy(const char *path, const double *D, size_t n, const size_t *ord,
+int cli_write_npy(const char *path, const double *D, size_t n,
 		  struct gsc_err *err);
-/* names[ord[k]] one a line (cli_tsv_field escapes), atomically. */
-int cli_write_names(const char *path, char *const *names, size_t n, const size_t *ord,
+/* names[0..n) one a line (cli_tsv_field escapes), atomically. */
+int cli_write_names(const char *path, char *const *names, size_t n,
 		    struct gsc_err *err);
 /* The names file beside an .npy: "m.npy" -> "m.names.txt" (any other name
  * gets ".names.txt" appended).  -1 for "-" or a name too long for buf. */

@@ -434,10 +434,9 @@ perm_cmp(const void *x, const void *y)
 }
 
 /* The matrix as CSV (RFC 4180: names quoted where they need it, CRLF
- * line breaks), rows and columns in the order ord, written atomically. */
+ * line breaks), rows and columns in the store's order, written atomically. */
 static int
-write_csv(const char *path, const struct gsc_index_all *a, const double *D,
-	  const size_t *ord)
+write_csv(const char *path, const struct gsc_index_all *a, const double *D)
 {
 	struct cli_out *o;
 	struct gsc_err e;
@@ -449,13 +448,13 @@ write_csv(const char *path, const struct gsc_index_all *a, const double *D,
 	fputs("name", f);
 	for (size_t j = 0; j < a->n; j++) {
 		fputc(',', f);
-		cli_csv_field(f, a->name[ord[j]]);
+		cli_csv_field(f, a->name[j]);
 	}
 	fputs("\r\n", f);
 	for (size_t i = 0; i < a->n; i++) {
-		cli_csv_field(f, a->name[ord[i]]);
+		cli_csv_field(f, a->name[i]);
 		for (size_t j = 0; j < a->n; j++)
-			fprintf(f, ",%.9g", D[ord[i] * a->n + ord[j]]);
+			fprintf(f, ",%.9g", D[i * a->n + j]);
 		fputs("\r\n", f);
 	}
 	if (cli_out_commit(o, &e)) {
@@ -538,12 +537,10 @@ cmd_matrix(struct common *c)
 		D = R;
 	}
 	/* The exports in the store's order, that of list (by name). */
-	for (size_t i = 0; i < a->n; i++)
-		perm[i] = i;
-	if (c->out && write_csv(c->out, a, D, perm))
+	if (c->out && write_csv(c->out, a, D))
 		goto out;
-	if (c->npy && (cli_write_npy(c->npy, D, a->n, perm, &e) ||
-		       cli_write_names(names, a->name, a->n, perm, &e))) {
+	if (c->npy && (cli_write_npy(c->npy, D, a->n, &e) ||
+		       cli_write_names(names, a->name, a->n, &e))) {
 		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		goto out;
 	}

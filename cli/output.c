@@ -457,8 +457,7 @@ cli_npy_names_path(const char *npy, char *buf, size_t cap)
 }
 
 int
-cli_write_npy(const char *path, const double *D, size_t n, const size_t *ord,
-	      struct gsc_err *err)
+cli_write_npy(const char *path, const double *D, size_t n, struct gsc_err *err)
 {
 	struct cli_out *o;
 	FILE *f;
@@ -481,23 +480,20 @@ cli_write_npy(const char *path, const double *D, size_t n, const size_t *ord,
 				 (unsigned char)(hlen & 0xff), (unsigned char)(hlen >> 8)};
 	fwrite(pre, 1, sizeof pre, f);
 	fwrite(hdr, 1, hlen, f);
-	for (size_t i = 0; i < n; i++)
-		for (size_t j = 0; j < n; j++) {
-			/* Little-endian whatever the host. */
-			double v = D[ord[i] * n + ord[j]];
-			uint64_t u;
-			unsigned char b[8];
-			memcpy(&u, &v, sizeof u);
-			for (int k = 0; k < 8; k++)
-				b[k] = (unsigned char)(u >> (8 * k));
-			fwrite(b, 1, sizeof b, f);
-		}
+	for (size_t i = 0; i < n * n; i++) {
+		/* Little-endian whatever the host. */
+		uint64_t u;
+		unsigned char b[8];
+		memcpy(&u, &D[i], sizeof u);
+		for (int k = 0; k < 8; k++)
+			b[k] = (unsigned char)(u >> (8 * k));
+		fwrite(b, 1, sizeof b, f);
+	}
 	return cli_out_commit(o, err);
 }
 
 int
-cli_write_names(const char *path, char *const *names, size_t n, const size_t *ord,
-		struct gsc_err *err)
+cli_write_names(const char *path, char *const *names, size_t n, struct gsc_err *err)
 {
 	struct cli_out *o;
 	FILE *f;
@@ -505,7 +501,7 @@ cli_write_names(const char *path, char *const *names, size_t n, const size_t *or
 	if ((rc = cli_out_open(path, &o, &f, err)))
 		return rc;
 	for (size_t i = 0; i < n; i++) {
-		cli_tsv_field(f, names[ord[i]]);
+		cli_tsv_field(f, names[i]);
 		fputc('\n', f);
 	}
 	return cli_out_commit(o, err);
