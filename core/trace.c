@@ -363,12 +363,24 @@ trace_has_suffix(const char *s, const char *suffix)
 	return n >= k && strcmp(s + n - k, suffix) == 0;
 }
 
+/* gsc_contour_trace of a loaded mask, its message naming the source. */
+static int
+trace_named(const struct gsc_mask *m, const char *name, struct gsc_contour **out,
+	    struct gsc_err *err)
+{
+	struct gsc_err terr;
+	terr.msg[0] = '\0';
+	int rc = gsc_contour_trace(m, out, &terr);
+	if (rc)
+		gsc_err_set(err, rc, "%s: %s", name, terr.msg);
+	return rc;
+}
+
 int
 gsc_contour_load(const char *path, const struct gsc_load_opts *o,
 		 struct gsc_contour **out, struct gsc_err *err)
 {
 	struct gsc_mask *m = NULL;
-	struct gsc_err terr;
 	int rc;
 
 	assert(path && out);
@@ -377,13 +389,8 @@ gsc_contour_load(const char *path, const struct gsc_load_opts *o,
 		return gsc_contour_load_text(path, o, out, err);
 
 	rc = gsc_mask_load(path, o, &m, err);
-	if (rc)
-		goto out;
-	terr.msg[0] = '\0';
-	rc = gsc_contour_trace(m, out, &terr);
-	if (rc)
-		gsc_err_set(err, rc, "%s: %s", path, terr.msg);
-out:
+	if (!rc)
+		rc = trace_named(m, path, out, err);
 	gsc_mask_free(m);
 	return rc;
 }
@@ -394,7 +401,6 @@ gsc_contour_load_memory(const void *buf, size_t len, const char *name,
 			struct gsc_err *err)
 {
 	struct gsc_mask *m = NULL;
-	struct gsc_err terr;
 	FILE *f;
 	int rc;
 
@@ -423,12 +429,8 @@ gsc_contour_load_memory(const void *buf, size_t len, const char *name,
 	}
 	rc = image_load_stream(f, name, o, &m, err);
 	fclose(f);
-	if (rc)
-		return rc;
-	terr.msg[0] = '\0';
-	rc = gsc_contour_trace(m, out, &terr);
-	if (rc)
-		gsc_err_set(err, rc, "%s: %s", name, terr.msg);
+	if (!rc)
+		rc = trace_named(m, name, out, err);
 	gsc_mask_free(m);
 	return rc;
 }
