@@ -89,18 +89,69 @@ GSC_API int gsc_query_shape_desc(struct gsc_index *ix, const struct gsc_desc *qd
 GSC_API void gsc_query_result_free(struct gsc_query_result *r);
 
 /* gsc_query_shape over the n stores ix[0..n) of one collection split in
- * shards (the same descriptor parameters, checked): the query runs on
- * each (a stored name on the store that holds it, its stored descriptor
- * on the others) and the hits are merged by cost (ties by name), with
- * r->store naming each hit's store.  With o->exact the answer is the
- * unsharded store's: every shape is matched either way.  Re-ranking needs
- * one store's graph: o->rerank AUTO is taken as NONE, DIFFUSION refused.
- * A failure's message is gsc_index_errmsg(ix[0]).  n = 1 is
- * gsc_query_shape. */
+ * shards (the same descriptor parameters, checked): gsc_query_collection
+ * with every shard local.  A failure's message is gsc_index_errmsg(ix[0]).
+ * n = 1 is gsc_query_shape. */
 GSC_API int gsc_query_shards(struct gsc_index *const *ix, size_t n,
 			     const struct gsc_contour *qc, const char *name,
 			     const char *qname, const struct gsc_query_opts *o,
 			     unsigned get, struct gsc_query_result *r);
+
+/* A shard that another process holds (gsc-dist.h carries the bytes under
+ * MPI): a query sends it a request with send and reads the answer with
+ * recv (*msg malloc'ed, freed by the caller); the bytes are those of
+ * gsc_shard_server_answer on the other side, which must run the same
+ * build (structs go as bytes).  A non-zero return of either is a broken
+ * link (err says why): the query fails. */
+struct gsc_shard_link {
+	int (*send)(void *ctx, const void *msg, size_t len, struct gsc_err *err);
+	int (*recv)(void *ctx, void **msg, size_t *len, struct gsc_err *err);
+	void *ctx;
+};
+/* One shard of a collection: a store open here (ix), or a link. */
+struct gsc_shard {
+	struct gsc_index *ix;
+	const struct gsc_shard_link *link;
+	const char *what; /* how messages call it (its path) */
+};
+
+/* gsc_query_shape over the n shards s[0..n) of one collection, as if it
+ * were one store: a stored name is looked up in the shards in turn and
+ * its descriptor queries all of them (it is left out of the results); the
+ * pipeline runs across the shards, stage by stage, each shard doing its
+ * part on its own shapes (every linked shard is sent its request before
+ * the local ones run, so they work at the same time):
+ *   - the K = o->candidates nearest by the pooled descriptor: each shard's
+ *     nearest K, merged;
+ *   - the cascade (fast matching of the K, then o->match on the best
+ *     o->refine) or o->match on the K, each match bounded by its shard's
+ *     k-th best so far, merged by cost;
+ *   - with o->exact, every shape of every shard.
+ * Equal distances and costs are ordered by name, so the answer is the
+ * unsharded store's (names, costs, order) whenever the prefilter's search
+ * is exact: always with o->exact, and when every store is small enough to
+ * be scanned (fewer than 2,000 shapes); over a kd-forest (FLANN is
+ * approximate) each shard's forest finds its own nearest.  Re-ranking
+ * needs the graph of one store: with n > 1, o->rerank AUTO is taken as
+ * NONE and DIFFUSION is refused.  r->store names each hit's shard (an
+ * index into s; NULL for n = 1).  Messages go to err, naming the shard at
+ * fault. */
+GSC_API int gsc_query_collection(const struct gsc_shard *s, size_t n,
+				 const struct gsc_contour *qc, const char *name,
+				 const char *qname, const struct gsc_query_opts *o,
+				 unsigned get, struct gsc_query_result *r,
+				 struct gsc_err *err);
+
+/* The other side of a link: answers the requests of sharded queries
+ * against the store ix (borrowed, open for reading), one at a time.
+ * *ans (malloc'ed) is to be sent back; a failure of the request itself
+ * goes in the answer, so the return is non-zero only when no answer could
+ * be made (out of memory). */
+struct gsc_shard_server;
+GSC_API struct gsc_shard_server *gsc_shard_server_new(struct gsc_index *ix);
+GSC_API int gsc_shard_server_answer(struct gsc_shard_server *s, const void *msg,
+				    size_t len, void **ans, size_t *alen);
+GSC_API void gsc_shard_server_free(struct gsc_shard_server *s);
 
 /* The neighbour graph (graph.c): for every stored shape its k nearest
  * stored shapes by the full cost, through the pipeline of a query with o

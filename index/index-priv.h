@@ -118,4 +118,77 @@ int ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k,
 int ix_prefilter_query_many(struct gsc_index *ix, const float *q, size_t stride,
 			    const size_t *rows, size_t nq, size_t k, size_t jobs, int64_t *ids);
 
+
+/* One shard's part of a query over the shards of a collection (query.c,
+ * the operations; wire.c, their bytes for a shard another process holds).
+ * A request, and its answer: */
+enum {
+	IX_SH_BEGIN = 1, /* a read snapshot for the query -> params */
+	IX_SH_FIND,      /* name, what -> shapes[0] (with its descriptor), or
+			  * GSC_ENOTFOUND */
+	IX_SH_QUERY,     /* q: the query's descriptor from now on */
+	IX_SH_CANDS,     /* k, exclude -> cand: the k nearest by the pooled
+			  * descriptor (less exclude), with names */
+	IX_SH_COSTS,     /* match, k, ids -> cost (NAN: gone), each id bounded
+			  * by the k-th best cost so far among them (k = 0:
+			  * not) */
+	IX_SH_EXACT,     /* match, k, exclude -> cand: the k best by cost of
+			  * every stored shape */
+	IX_SH_GET,       /* ids, what -> shapes */
+	IX_SH_END,       /* the query is over */
+};
+struct ix_cand {
+	int64_t id;
+	size_t shard;
+	float pf;
+	double cost;
+	char *name;
+};
+struct ix_shard_req {
+	int op;
+	size_t k;
+	int64_t exclude;
+	unsigned what;
+	struct gsc_match_opts match;
+	const int64_t *ids;
+	size_t nids;
+	const struct gsc_desc *q;
+	const char *name;
+	void *own; /* decoded: what the pointers above point into */
+};
+struct ix_shard_ans {
+	int rc;
+	char msg[1024];
+	struct gsc_desc_opts params;
+	struct ix_cand *cand;
+	size_t ncand;
+	double *cost;
+	size_t ncost;
+	struct gsc_index_shape **shapes;
+	size_t nshapes;
+};
+/* A shard as its holder serves it: the store and the current query. */
+struct ix_shard_srv {
+	struct gsc_index *ix;
+	struct gsc_desc *q; /* owned by the srv when own_q */
+	int own_q, began;
+	sqlite3_stmt *byid, *byname;
+	struct gsc_match_ws *ws;
+};
+void ix_shard_srv_init(struct ix_shard_srv *s, struct gsc_index *ix);
+void ix_shard_srv_done(struct ix_shard_srv *s);
+/* Carries out q on s into a (cleared first; a->rc and a->msg say how it
+ * went); q->q of QUERY is borrowed (s->own_q set after by a caller that
+ * hands it over). */
+void ix_shard_do(struct ix_shard_srv *s, const struct ix_shard_req *q, struct ix_shard_ans *a);
+void ix_shard_ans_clear(struct ix_shard_ans *a);
+void ix_shard_req_clear(struct ix_shard_req *q);
+/* The bytes of requests and answers (wire.c); decoders check every
+ * length and return GSC_EFORMAT (with a message in err) on damage. */
+int ix_shard_req_encode(const struct ix_shard_req *q, unsigned char **out, size_t *len);
+int ix_shard_req_decode(const void *b, size_t len, struct ix_shard_req *q, struct gsc_err *err);
+int ix_shard_ans_encode(const struct ix_shard_ans *a, int op, unsigned char **out, size_t *len);
+int ix_shard_ans_decode(const void *b, size_t len, int op, struct ix_shard_ans *a,
+			struct gsc_err *err);
+
 #endif

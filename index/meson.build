@@ -5,7 +5,7 @@ zlib_dep = dependency('zlib')
 deflate_dep = dependency('libdeflate')
 flann_dep = cc.find_library('flann', has_headers: ['flann/flann.h'])
 
-index_src = files('store.c', 'blob.c', 'prefilter.c', 'query.c', 'graph.c', 'ingest.c', 'shard.c')
+index_src = files('store.c', 'blob.c', 'prefilter.c', 'query.c', 'graph.c', 'ingest.c', 'shard.c', 'wire.c')
 libgsc_index = library('gsc-index', index_src,
   c_args: ['-DGSC_BUILDING'],
   include_directories: include_directories('.'),

@@ -22,33 +22,93 @@ gsc_query_opts_init(struct gsc_query_opts *o)
 	gsc_diffusion_opts_init(&o->diffusion);
 }
 
-/* Keeps hits[0..*n) sorted by cost, at most cap of them. */
+/* Keeps the cap smallest costs seen, ascending, in c[0..*n). */
 static void
-query_keep(struct gsc_query_hit *hits, size_t *n, size_t cap,
-	   struct gsc_query_hit h)
+query_keep_cost(double *c, size_t *n, size_t cap, double v)
 {
 	size_t m;
 	if (*n < cap) {
 		m = (*n)++;
 	} else {
-		if (!cap || h.cost >= hits[cap - 1].cost)
+		if (!cap || !(v < c[cap - 1]))
 			return;
 		m = cap - 1;
 	}
-	while (m > 0 && hits[m - 1].cost > h.cost) {
-		hits[m] = hits[m - 1];
+	while (m > 0 && c[m - 1] > v) {
+		c[m] = c[m - 1];
 		m--;
 	}
-	hits[m] = h;
+	c[m] = v;
 }
 
-/* What a match must beat to enter hits (cap of them, *n kept): the worst
- * kept cost once hits is full, so that gsc_match_bounded may abandon the
+/* What a match must beat to enter the best cap (*n kept): the worst kept
+ * cost once they are full, so that gsc_match_bounded may abandon the
  * matches that cannot. */
 static double
-query_bound(const struct gsc_query_hit *hits, size_t n, size_t cap)
+query_bound(const double *c, size_t n, size_t cap)
 {
-	return cap && n == cap ? hits[cap - 1].cost : HUGE_VAL;
+	return cap && n == cap ? c[cap - 1] : HUGE_VAL;
+}
+
+/* The order of candidates and hits whatever the split of the collection:
+ * by pooled distance or by cost, then by name. */
+static int
+cand_cmp_pf(const struct ix_cand *a, const struct ix_cand *b)
+{
+	if (a->pf != b->pf)
+		return a->pf < b->pf ? -1 : 1;
+	return strcmp(a->name, b->name);
+}
+
+static int
+cand_cmp_cost(const struct ix_cand *a, const struct ix_cand *b)
+{
+	if (a->cost != b->cost)
+		return a->cost < b->cost ? -1 : 1;
+	return strcmp(a->name, b->name);
+}
+
+static int
+cand_qsort_pf(const void *x, const void *y)
+{
+	return cand_cmp_pf(x, y);
+}
+
+static int
+cand_qsort_cost(const void *x, const void *y)
+{
+	return cand_cmp_cost(x, y);
+}
+
+static void
+cands_free(struct ix_cand *c, size_t n)
+{
+	for (size_t i = 0; c && i < n; i++)
+		free(c[i].name);
+	free(c);
+}
+
+/* Keeps c[0..*n) in cand_cmp_cost order, at most cap of them; h (its name
+ * taken over) goes in or is freed, as is the one it pushes out. */
+static void
+cand_keep(struct ix_cand *c, size_t *n, size_t cap, struct ix_cand h)
+{
+	size_t m;
+	if (*n < cap) {
+		m = (*n)++;
+	} else {
+		if (!cap || cand_cmp_cost(&h, &c[cap - 1]) >= 0) {
+			free(h.name);
+			return;
+		}
+		free(c[cap - 1].name);
+		m = cap - 1;
+	}
+	while (m > 0 && cand_cmp_cost(&c[m - 1], &h) > 0) {
+		c[m] = c[m - 1];
+		m--;
+	}
+	c[m] = h;
 }
 
 static int
@@ -93,230 +153,6 @@ query_load(struct gsc_index *ix, sqlite3_stmt *st, int64_t id,
 							  : "?",
 			       e.msg);
 	return 0;
-}
-
-static int query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
-			      const struct gsc_query_opts *o,
-			      struct gsc_query_hit *hits, size_t *n_hits);
-
-int
-gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q,
-	      const struct gsc_query_opts *o, struct gsc_query_hit *hits,
-	      size_t *n_hits)
-{
-	*n_hits = 0;
-	if (ix->in_tx || ix->in_read)
-		return query_snapshot_run(ix, q, o, hits, n_hits);
-	/* One snapshot for the parameters, the prefilter and the
-	 * descriptors; q was computed with the parameters the caller saw,
-	 * which query_check compares with the snapshot's. */
-	int rc = gsc_index_read_begin(ix);
-	if (rc)
-		return rc;
-	rc = query_snapshot_run(ix, q, o, hits, n_hits);
-	int rc2 = gsc_index_read_end(ix);
-	return rc ? rc : rc2;
-}
-
-static int
-query_shape_snapshot(struct gsc_index *ix, const struct gsc_contour *qc,
-		     const struct gsc_desc *qd, const char *name, const char *qname,
-		     const struct gsc_query_opts *o, unsigned get, struct gsc_query_result *r)
-{
-	struct gsc_query_opts qo = *o;
-	struct gsc_err e;
-	int rc;
-	if (qd) {
-		/* The caller's descriptor (checked against the store's
-		 * parameters by the query). */
-	} else if (!qc) {
-		if ((rc = gsc_index_get(ix, name, GSC_GET_CONTOUR | GSC_GET_DESC, &r->self))) {
-			r->bad_query = rc == GSC_ENOTFOUND;
-			return rc;
-		}
-		qo.exclude = r->self->id;
-	} else {
-		struct gsc_desc_opts params;
-		gsc_index_params(ix, &params);
-		if ((rc = gsc_desc_compute(qc, &params, &r->desc, &e))) {
-			r->bad_query = 1;
-			return ix_fail(ix, rc, "%s: %s", qname, e.msg);
-		}
-	}
-	if (!(r->hits = calloc(qo.top ? qo.top : 1, sizeof *r->hits)) ||
-	    !(r->shapes = calloc(qo.top ? qo.top : 1, sizeof *r->shapes)))
-		return ix_fail(ix, GSC_ENOMEM, "out of memory");
-	size_t nh = 0;
-	if ((rc = gsc_query_run(ix, qd ? qd : r->self ? r->self->desc : r->desc, &qo, r->hits,
-				&nh)))
-		return rc;
-	for (; r->n < nh; r->n++)
-		if ((rc = gsc_index_get_id(ix, r->hits[r->n].id, get, &r->shapes[r->n])))
-			return rc;
-	return 0;
-}
-
-static int
-query_shape_any(struct gsc_index *ix, const struct gsc_contour *qc, const struct gsc_desc *qd,
-		const char *name, const char *qname, const struct gsc_query_opts *o,
-		unsigned get, struct gsc_query_result *r)
-{
-	memset(r, 0, sizeof *r);
-	if (!qc && !qd && !name)
-		return ix_fail(ix, GSC_EINVAL, "a query needs a contour or a stored name");
-	if (!qname)
-		qname = name ? name : "the query";
-	if (ix->in_tx || ix->in_read)
-		return query_shape_snapshot(ix, qc, qd, name, qname, o, get, r);
-	int rc = gsc_index_read_begin(ix);
-	if (rc)
-		return rc;
-	rc = query_shape_snapshot(ix, qc, qd, name, qname, o, get, r);
-	/* A successful end leaves the failure's message as it is. */
-	int rc2 = gsc_index_read_end(ix);
-	return rc ? rc : rc2;
-}
-
-int
-gsc_query_shape(struct gsc_index *ix, const struct gsc_contour *qc, const char *name,
-		const char *qname, const struct gsc_query_opts *o, unsigned get,
-		struct gsc_query_result *r)
-{
-	return query_shape_any(ix, qc, NULL, qc ? NULL : name, qname, o, get, r);
-}
-
-int
-gsc_query_shape_desc(struct gsc_index *ix, const struct gsc_desc *qd, const char *qname,
-		     const struct gsc_query_opts *o, unsigned get, struct gsc_query_result *r)
-{
-	return query_shape_any(ix, NULL, qd, NULL, qname, o, get, r);
-}
-
-/* One merged hit: its store and its place in that store's result. */
-struct shard_hit {
-	double cost;
-	const char *name;
-	size_t store, at;
-};
-
-static int
-shard_hit_cmp(const void *x, const void *y)
-{
-	const struct shard_hit *a = x, *b = y;
-	if (a->cost != b->cost)
-		return a->cost < b->cost ? -1 : 1;
-	return strcmp(a->name, b->name);
-}
-
-int
-gsc_query_shards(struct gsc_index *const *ix, size_t n, const struct gsc_contour *qc,
-		 const char *name, const char *qname, const struct gsc_query_opts *o,
-		 unsigned get, struct gsc_query_result *r)
-{
-	if (n == 1)
-		return gsc_query_shape(ix[0], qc, name, qname, o, get, r);
-	memset(r, 0, sizeof *r);
-	if (o->rerank == GSC_RERANK_DIFFUSION)
-		return ix_fail(ix[0], GSC_EINVAL, "re-ranking needs the graph of one store; "
-						  "with %zu stores give --rerank none", n);
-	struct gsc_query_opts qo = *o;
-	qo.rerank = GSC_RERANK_NONE;
-	/* One collection: the same descriptors everywhere. */
-	struct gsc_desc_opts p0, pk;
-	char diff[512];
-	gsc_index_params(ix[0], &p0);
-	for (size_t k = 1; k < n; k++) {
-		gsc_index_params(ix[k], &pk);
-		if (gsc_desc_opts_diff(&p0, &pk, diff, sizeof diff))
-			return ix_fail(ix[0], GSC_EINVAL,
-				       "%s: not a shard of %s: descriptor parameters differ (%s)",
-				       ix[k]->path, ix[0]->path, diff);
-	}
-	struct gsc_query_result *part = calloc(n, sizeof *part);
-	struct shard_hit *all = NULL;
-	int rc = 0;
-	size_t holder = n, bad = 0, total = 0;
-	if (!part)
-		return ix_fail(ix[0], GSC_ENOMEM, "out of memory");
-	if (!qc) {
-		/* The store that holds the name, then its descriptor for the
-		 * others. */
-		for (size_t k = 0; k < n && holder == n; k++) {
-			rc = gsc_query_shape(ix[k], NULL, name, qname, &qo, get, &part[k]);
-			if (!rc) {
-				holder = k;
-			} else if (rc != GSC_ENOTFOUND) {
-				bad = k;
-				goto failed;
-			} else {
-				gsc_query_result_free(&part[k]);
-			}
-		}
-		if (holder == n) {
-			r->bad_query = 1;
-			rc = ix_fail(ix[0], GSC_ENOTFOUND, "no shape named '%s' in any of the %zu "
-							  "stores", name, n);
-			goto out;
-		}
-	}
-	for (size_t k = 0; k < n; k++) {
-		if (k == holder)
-			continue;
-		rc = qc ? gsc_query_shape(ix[k], qc, NULL, qname, &qo, get, &part[k])
-			: gsc_query_shape_desc(ix[k], part[holder].self->desc, qname, &qo, get,
-					       &part[k]);
-		if (rc) {
-			r->bad_query = part[k].bad_query;
-			bad = k;
-			goto failed;
-		}
-	}
-	for (size_t k = 0; k < n; k++)
-		total += part[k].n;
-	if (!(all = malloc((total ? total : 1) * sizeof *all)) ||
-	    !(r->hits = calloc(qo.top ? qo.top : 1, sizeof *r->hits)) ||
-	    !(r->shapes = calloc(qo.top ? qo.top : 1, sizeof *r->shapes)) ||
-	    !(r->store = calloc(qo.top ? qo.top : 1, sizeof *r->store))) {
-		rc = ix_fail(ix[0], GSC_ENOMEM, "out of memory");
-		goto out;
-	}
-	size_t m = 0;
-	for (size_t k = 0; k < n; k++)
-		for (size_t i = 0; i < part[k].n; i++)
-			all[m++] = (struct shard_hit){part[k].hits[i].cost,
-						      part[k].shapes[i]->name, k, i};
-	qsort(all, m, sizeof *all, shard_hit_cmp);
-	for (; r->n < m && r->n < qo.top; r->n++) {
-		const struct shard_hit *h = &all[r->n];
-		r->hits[r->n] = part[h->store].hits[h->at];
-		r->shapes[r->n] = part[h->store].shapes[h->at];
-		part[h->store].shapes[h->at] = NULL; /* moved */
-		r->store[r->n] = h->store;
-	}
-	/* The query's own descriptor and stored shape move to r. */
-	if (qc) {
-		r->desc = part[0].desc;
-		part[0].desc = NULL;
-	} else {
-		r->self = part[holder].self;
-		part[holder].self = NULL;
-	}
-	goto out;
-failed:
-	/* The failing store's message, where the caller reads it. */
-	if (bad != 0) {
-		char msg[1024];
-		snprintf(msg, sizeof msg, "%s", gsc_index_errmsg(ix[bad]));
-		ix_fail(ix[0], rc, "%s", msg);
-	}
-out:
-	for (size_t k = 0; k < n; k++) {
-		/* Moved shapes are NULL: gsc_index_shape_free takes NULL. */
-		gsc_query_result_free(&part[k]);
-	}
-	free(part);
-	free(all);
-	return rc;
 }
 
 void
@@ -430,164 +266,828 @@ out:
 	return rc;
 }
 
-static int
-query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
-		   const struct gsc_query_opts *o, struct gsc_query_hit *hits,
-		   size_t *n_hits)
+
+/* ---- one shard's part of a query (the operations of index-priv.h) */
+
+void
+ix_shard_srv_init(struct ix_shard_srv *s, struct gsc_index *ix)
 {
+	memset(s, 0, sizeof *s);
+	s->ix = ix;
+}
+
+static void
+shard_end(struct ix_shard_srv *s)
+{
+	sqlite3_finalize(s->byid);
+	sqlite3_finalize(s->byname);
+	s->byid = s->byname = NULL;
+	if (s->began)
+		gsc_index_read_end(s->ix);
+	s->began = 0;
+	if (s->own_q)
+		gsc_desc_free(s->q);
+	s->q = NULL;
+	s->own_q = 0;
+}
+
+void
+ix_shard_srv_done(struct ix_shard_srv *s)
+{
+	shard_end(s);
+	gsc_match_ws_free(s->ws);
+	s->ws = NULL;
+}
+
+void
+ix_shard_ans_clear(struct ix_shard_ans *a)
+{
+	cands_free(a->cand, a->ncand);
+	free(a->cost);
+	for (size_t i = 0; a->shapes && i < a->nshapes; i++)
+		gsc_index_shape_free(a->shapes[i]);
+	free(a->shapes);
+	memset(a, 0, sizeof *a);
+}
+
+void
+ix_shard_req_clear(struct ix_shard_req *q)
+{
+	free(q->own);
+	memset(q, 0, sizeof *q);
+}
+
+/* The snapshot of a query: the caller's if one is open, else its own;
+ * the store's parameters as the snapshot has them. */
+static int
+shard_begin(struct ix_shard_srv *s, struct ix_shard_ans *a)
+{
+	struct gsc_index *ix = s->ix;
+	int rc;
+	shard_end(s);
+	if (!ix->in_tx && !ix->in_read) {
+		if ((rc = gsc_index_read_begin(ix)))
+			return rc;
+		s->began = 1;
+	}
+	gsc_index_params(ix, &a->params);
+	if (!s->ws && !(s->ws = gsc_match_ws_new()))
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	int src = sqlite3_prepare_v2(ix->db, "SELECT desc, name FROM shape WHERE id = ?", -1,
+				     &s->byid, NULL);
+	if (src == SQLITE_OK)
+		src = sqlite3_prepare_v2(ix->db, "SELECT name FROM shape WHERE id = ?", -1,
+					 &s->byname, NULL);
+	return src == SQLITE_OK ? 0 : ix_sqlite(ix, src, "cannot read");
+}
+
+/* The k nearest by the pooled descriptor, exclude left out, with their
+ * names (a shape removed since the prefilter was read is left out). */
+static int
+shard_cands(struct ix_shard_srv *s, size_t k, int64_t exclude, struct ix_shard_ans *a)
+{
+	struct gsc_index *ix = s->ix;
 	struct gsc_err e;
-	sqlite3_stmt *st = NULL, *byid = NULL;
-	struct gsc_match_ws *ws = NULL;
-	struct gsc_query_hit *stage = NULL, *best = NULL;
-	int64_t *cand = NULL;
-	float *cdist = NULL, *pool = NULL;
-	struct ix_graph *g = NULL;
-	int rc, src;
-	*n_hits = 0;
-	if ((rc = query_check(ix, q)))
-		return rc;
-	/* The graph first: a re-ranked query keeps more hits, to seed it. */
-	if (o->rerank != GSC_RERANK_NONE && (rc = ix_graph_get(ix, o, &g)))
-		return rc;
-	if (!g && o->rerank == GSC_RERANK_DIFFUSION)
-		return ix_fail(ix, GSC_ESTALE,
-			       "%s: no neighbour graph of these options at the store's current "
-			       "state; gsc-index graph computes it (or --rerank none)",
-			       ix->path);
-	size_t nbest = o->top;
-	if (g && g->k > nbest)
-		nbest = g->k;
-	if (!(ws = gsc_match_ws_new()) || !(best = calloc(nbest, sizeof *best)))
-		return (gsc_match_ws_free(ws), ix_fail(ix, GSC_ENOMEM, "out of memory"));
-	size_t nb = 0;
-	src = sqlite3_prepare_v2(ix->db, "SELECT desc, name FROM shape WHERE id = ?", -1, &byid,
-				 NULL);
-	if (src != SQLITE_OK) {
-		rc = ix_sqlite(ix, src, "cannot read");
-		goto out;
-	}
-	if (o->exact) {
-		src = sqlite3_prepare_v2(ix->db, "SELECT id, desc, name FROM shape", -1, &st, NULL);
-		if (src != SQLITE_OK) {
-			rc = ix_sqlite(ix, src, "cannot read");
-			goto out;
-		}
-		while ((src = sqlite3_step(st)) == SQLITE_ROW) {
-			struct gsc_query_hit h = {.id = sqlite3_column_int64(st, 0)};
-			struct gsc_desc *d;
-			if (h.id == o->exclude)
-				continue;
-			if ((rc = blob_desc_decode(sqlite3_column_blob(st, 1),
-						   (size_t)sqlite3_column_bytes(st, 1), &d, &e))) {
-				ix_fail(ix, rc, "%s: shape '%s': %s; " IX_REMEDY_DESC, ix->path,
-					(const char *)sqlite3_column_text(st, 2), e.msg);
-				goto out;
-			}
-			rc = gsc_match_bounded(ws, q, d, &o->match, query_bound(best, nb, nbest),
-					       &h.cost, NULL, NULL, &e);
-			gsc_desc_free(d);
-			if (rc) {
-				ix_fail(ix, rc, "%s", e.msg);
-				goto out;
-			}
-			query_keep(best, &nb, nbest, h);
-		}
-		if (src != SQLITE_DONE) {
-			rc = ix_sqlite(ix, src, "cannot read");
-			goto out;
-		}
-		goto ranked;
-	}
-	size_t k = (o->candidates > nbest ? o->candidates : nbest) + 1, nk;
-	cand = malloc(k * sizeof *cand);
-	cdist = malloc(k * sizeof *cdist);
-	pool = malloc(ix->pooled_dim * sizeof *pool);
-	if (!cand || !cdist || !pool) {
+	int64_t *id = malloc((k + 1) * sizeof *id);
+	float *dist = malloc((k + 1) * sizeof *dist), *pool = malloc(ix->pooled_dim * sizeof *pool);
+	size_t nk = 0;
+	int rc = 0;
+	if (!id || !dist || !pool || !(a->cand = calloc(k + 1, sizeof *a->cand))) {
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
-	if ((rc = gsc_desc_pool(q, pool, &e))) {
+	if ((rc = gsc_desc_pool(s->q, pool, &e))) {
 		ix_fail(ix, rc, "%s", e.msg);
 		goto out;
 	}
-	if ((rc = ix_prefilter_query(ix, pool, k, cand, cdist, &nk)))
+	if ((rc = ix_prefilter_query(ix, pool, k + 1, id, dist, &nk)))
 		goto out;
-	/* Two stages when the matcher is slow: the fast anchor matching of
-	 * section 3.2 ranks the K candidates, the requested matcher reranks
-	 * the best o->refine of them. */
-	struct gsc_match_opts fast = o->match;
-	size_t keep = nbest;
-	int cascade = query_cascade(o);
-	if (cascade) {
-		fast.matching = GSC_MATCHING_ANCHOR;
-		keep = o->refine > nbest ? o->refine : nbest;
-		if (!(stage = calloc(keep, sizeof *stage))) {
+	for (size_t c = 0; c < nk && a->ncand < k; c++) {
+		if (id[c] == exclude)
+			continue;
+		sqlite3_reset(s->byname);
+		sqlite3_bind_int64(s->byname, 1, id[c]);
+		int src = sqlite3_step(s->byname);
+		if (src == SQLITE_DONE)
+			continue;
+		if (src != SQLITE_ROW) {
+			rc = ix_sqlite(ix, src, "cannot read");
+			goto out;
+		}
+		const char *nm = (const char *)sqlite3_column_text(s->byname, 0);
+		struct ix_cand *h = &a->cand[a->ncand];
+		*h = (struct ix_cand){.id = id[c], .pf = dist[c]};
+		if (!(h->name = strdup(nm ? nm : ""))) {
 			rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 			goto out;
 		}
-	}
-	size_t used = 0, nstage = 0;
-	for (size_t c = 0; c < nk && used < k - 1; c++) {
-		struct gsc_query_hit h = {.id = cand[c], .prefilter = cdist[c]};
-		struct gsc_desc *d;
-		if (h.id == o->exclude)
-			continue;
-		used++;
-		if ((rc = query_load(ix, byid, h.id, &d)))
-			goto out;
-		if (!d)
-			continue; /* removed since the prefilter was read */
-		rc = gsc_match_bounded(ws, q, d, cascade ? &fast : &o->match,
-				       cascade ? HUGE_VAL : query_bound(best, nb, nbest), &h.cost,
-				       NULL, NULL, &e);
-		gsc_desc_free(d);
-		if (rc) {
-			ix_fail(ix, rc, "%s", e.msg);
-			goto out;
-		}
-		if (cascade)
-			query_keep(stage, &nstage, keep, h);
-		else
-			query_keep(best, &nb, nbest, h);
-	}
-	for (size_t c = 0; c < nstage; c++) {
-		struct gsc_query_hit h = stage[c];
-		struct gsc_desc *d;
-		if ((rc = query_load(ix, byid, h.id, &d)))
-			goto out;
-		if (!d)
-			continue;
-		rc = gsc_match_bounded(ws, q, d, &o->match, query_bound(best, nb, nbest), &h.cost,
-				       NULL, NULL, &e);
-		gsc_desc_free(d);
-		if (rc) {
-			ix_fail(ix, rc, "%s", e.msg);
-			goto out;
-		}
-		query_keep(best, &nb, nbest, h);
-	}
-ranked:
-	if (g) {
-		rc = query_diffuse(ix, q, o, g, best, nb, byid, ws, hits, n_hits);
-	} else {
-		for (size_t r = 0; r < nb && r < o->top; r++) {
-			hits[r] = best[r];
-			hits[r].score = NAN;
-		}
-		*n_hits = nb < o->top ? nb : o->top;
+		a->ncand++;
 	}
 out:
-	sqlite3_finalize(st);
-	sqlite3_finalize(byid);
-	gsc_match_ws_free(ws);
-	free(stage);
-	free(best);
-	free(cand);
-	free(cdist);
+	free(id);
+	free(dist);
 	free(pool);
 	return rc;
 }
 
+/* The costs of the listed shapes, each bounded by the k-th best so far
+ * among them (k = 0: not bounded); NAN for a shape gone meanwhile. */
+static int
+shard_costs(struct ix_shard_srv *s, const struct gsc_match_opts *m, size_t k,
+	    const int64_t *ids, size_t n, struct ix_shard_ans *a)
+{
+	struct gsc_err e;
+	double *kept = malloc((k ? k : 1) * sizeof *kept);
+	size_t nk = 0;
+	int rc = 0;
+	if (!kept || !(a->cost = malloc((n ? n : 1) * sizeof *a->cost))) {
+		free(kept);
+		return ix_fail(s->ix, GSC_ENOMEM, "out of memory");
+	}
+	a->ncost = n;
+	for (size_t i = 0; i < n; i++) {
+		struct gsc_desc *d;
+		a->cost[i] = NAN;
+		if ((rc = query_load(s->ix, s->byid, ids[i], &d)))
+			break;
+		if (!d)
+			continue;
+		rc = gsc_match_bounded(s->ws, s->q, d, m, k ? query_bound(kept, nk, k) : HUGE_VAL,
+				       &a->cost[i], NULL, NULL, &e);
+		gsc_desc_free(d);
+		if (rc) {
+			ix_fail(s->ix, rc, "%s", e.msg);
+			break;
+		}
+		query_keep_cost(kept, &nk, k, a->cost[i]);
+	}
+	free(kept);
+	return rc;
+}
+
+/* The k best of every stored shape but exclude, in cand_cmp_cost order. */
+static int
+shard_exact(struct ix_shard_srv *s, const struct gsc_match_opts *m, size_t k, int64_t exclude,
+	    struct ix_shard_ans *a)
+{
+	struct gsc_index *ix = s->ix;
+	struct gsc_err e;
+	sqlite3_stmt *st = NULL;
+	double *kept = malloc((k ? k : 1) * sizeof *kept);
+	size_t nk = 0;
+	int rc = 0;
+	if (!kept || !(a->cand = calloc(k ? k : 1, sizeof *a->cand))) {
+		free(kept);
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	}
+	int src = sqlite3_prepare_v2(ix->db, "SELECT id, desc, name FROM shape", -1, &st, NULL);
+	if (src != SQLITE_OK) {
+		free(kept);
+		return ix_sqlite(ix, src, "cannot read");
+	}
+	while ((src = sqlite3_step(st)) == SQLITE_ROW) {
+		struct ix_cand h = {.id = sqlite3_column_int64(st, 0)};
+		const char *nm = (const char *)sqlite3_column_text(st, 2);
+		struct gsc_desc *d;
+		if (h.id == exclude)
+			continue;
+		if ((rc = blob_desc_decode(sqlite3_column_blob(st, 1),
+					   (size_t)sqlite3_column_bytes(st, 1), &d, &e))) {
+			ix_fail(ix, rc, "%s: shape '%s': %s; " IX_REMEDY_DESC, ix->path,
+				nm ? nm : "?", e.msg);
+			break;
+		}
+		rc = gsc_match_bounded(s->ws, s->q, d, m, query_bound(kept, nk, k), &h.cost, NULL,
+				       NULL, &e);
+		gsc_desc_free(d);
+		if (rc) {
+			ix_fail(ix, rc, "%s", e.msg);
+			break;
+		}
+		query_keep_cost(kept, &nk, k, h.cost);
+		if (!(h.name = strdup(nm ? nm : ""))) {
+			rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+			break;
+		}
+		cand_keep(a->cand, &a->ncand, k, h);
+	}
+	if (!rc && src != SQLITE_DONE)
+		rc = ix_sqlite(ix, src, "cannot read");
+	sqlite3_finalize(st);
+	free(kept);
+	return rc;
+}
+
+void
+ix_shard_do(struct ix_shard_srv *s, const struct ix_shard_req *q, struct ix_shard_ans *a)
+{
+	struct gsc_index *ix = s->ix;
+	int rc = 0;
+	ix_shard_ans_clear(a);
+	if (q->op != IX_SH_BEGIN && q->op != IX_SH_END && !s->byid)
+		rc = ix_fail(ix, GSC_EINVAL, "%s: a query's request before it began", ix->path);
+	else if ((q->op == IX_SH_CANDS || q->op == IX_SH_COSTS || q->op == IX_SH_EXACT) && !s->q)
+		rc = ix_fail(ix, GSC_EINVAL, "%s: a request before the query's descriptor",
+			     ix->path);
+	else
+		switch (q->op) {
+		case IX_SH_BEGIN:
+			rc = shard_begin(s, a);
+			break;
+		case IX_SH_FIND:
+			if (!(a->shapes = calloc(1, sizeof *a->shapes))) {
+				rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+				break;
+			}
+			if (!(rc = gsc_index_get(ix, q->name, q->what | GSC_GET_DESC, &a->shapes[0])))
+				a->nshapes = 1;
+			break;
+		case IX_SH_QUERY:
+			if (s->own_q)
+				gsc_desc_free(s->q);
+			s->q = NULL;
+			s->own_q = 0;
+			if (!(rc = query_check(ix, q->q)))
+				s->q = (struct gsc_desc *)q->q;
+			break;
+		case IX_SH_CANDS:
+			rc = shard_cands(s, q->k, q->exclude, a);
+			break;
+		case IX_SH_COSTS:
+			rc = shard_costs(s, &q->match, q->k, q->ids, q->nids, a);
+			break;
+		case IX_SH_EXACT:
+			rc = shard_exact(s, &q->match, q->k, q->exclude, a);
+			break;
+		case IX_SH_GET:
+			if (!(a->shapes = calloc(q->nids ? q->nids : 1, sizeof *a->shapes))) {
+				rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+				break;
+			}
+			for (; a->nshapes < q->nids && !rc; a->nshapes++)
+				rc = gsc_index_get_id(ix, q->ids[a->nshapes], q->what,
+						      &a->shapes[a->nshapes]);
+			break;
+		case IX_SH_END:
+			shard_end(s);
+			break;
+		default:
+			rc = ix_fail(ix, GSC_EINVAL, "%s: unknown request %d", ix->path, q->op);
+		}
+	a->rc = rc;
+	if (rc)
+		snprintf(a->msg, sizeof a->msg, "%s", gsc_index_errmsg(ix));
+}
+
+/* ---- a query across the shards */
+
+struct qc {
+	const struct gsc_shard *s;
+	size_t n;
+	struct ix_shard_srv *srv;  /* n: the local shards' */
+	struct ix_shard_ans *ans;  /* n */
+	struct ix_shard_req *req;  /* n */
+	int *begun;                /* n: END owed */
+	struct gsc_err *err;
+};
+
+/* Sends req[k] to every shard k with go[k] (NULL: all), linked shards
+ * first, so that they work while the local ones do; the answers in
+ * ans[k].  The first failure (in shard order) is returned, its message in
+ * c->err. */
+static int
+qc_round(struct qc *c, const int *go)
+{
+	int rc = 0, *sent = calloc(c->n, sizeof *sent);
+	char what[1024] = "";
+	if (!sent)
+		return gsc_err_set(c->err, GSC_ENOMEM, "out of memory");
+	for (size_t k = 0; k < c->n; k++) {
+		const struct gsc_shard_link *l = c->s[k].link;
+		struct gsc_err e;
+		unsigned char *b = NULL;
+		size_t len = 0;
+		if (c->s[k].ix || (go && !go[k]))
+			continue;
+		ix_shard_ans_clear(&c->ans[k]);
+		int lrc = ix_shard_req_encode(&c->req[k], &b, &len);
+		if (lrc)
+			gsc_err_set(&e, lrc, "out of memory");
+		else if (!(lrc = l->send(l->ctx, b, len, &e)))
+			sent[k] = 1;
+		free(b);
+		if (lrc) {
+			c->ans[k].rc = lrc;
+			snprintf(c->ans[k].msg, sizeof c->ans[k].msg, "%s: %s", c->s[k].what, e.msg);
+		}
+	}
+	for (size_t k = 0; k < c->n; k++)
+		if (c->s[k].ix && (!go || go[k]))
+			ix_shard_do(&c->srv[k], &c->req[k], &c->ans[k]);
+	for (size_t k = 0; k < c->n; k++) {
+		const struct gsc_shard_link *l = c->s[k].link;
+		struct gsc_err e;
+		void *b = NULL;
+		size_t len = 0;
+		if (!sent[k])
+			continue;
+		int lrc = l->recv(l->ctx, &b, &len, &e);
+		if (!lrc)
+			lrc = ix_shard_ans_decode(b, len, c->req[k].op, &c->ans[k], &e);
+		free(b);
+		if (lrc) {
+			ix_shard_ans_clear(&c->ans[k]);
+			c->ans[k].rc = lrc;
+			snprintf(c->ans[k].msg, sizeof c->ans[k].msg, "%s: %s", c->s[k].what, e.msg);
+		}
+	}
+	for (size_t k = 0; k < c->n && !rc; k++)
+		if ((!go || go[k]) && c->ans[k].rc) {
+			rc = c->ans[k].rc;
+			snprintf(what, sizeof what, "%s", c->ans[k].msg);
+		}
+	free(sent);
+	if (rc)
+		gsc_err_set(c->err, rc, "%s", what);
+	return rc;
+}
+
+/* The same request (op, and what the caller set in c->req[0]) to all. */
+static int
+qc_all(struct qc *c, int op)
+{
+	for (size_t k = 0; k < c->n; k++) {
+		c->req[k] = c->req[0];
+		c->req[k].op = op;
+	}
+	return qc_round(c, NULL);
+}
+
+/* Everything a shard says about the query's hits and candidates comes in
+ * global order; per[k] lists the indices of all[] that shard k holds. */
+static int
+qc_costs(struct qc *c, struct ix_cand *all, const size_t *order, size_t n,
+	 const struct gsc_match_opts *m, size_t bound_k)
+{
+	size_t *cnt = calloc(c->n, sizeof *cnt), **per = calloc(c->n, sizeof *per);
+	int64_t **ids = calloc(c->n, sizeof *ids);
+	int rc = 0;
+	if (!cnt || !per || !ids) {
+		rc = gsc_err_set(c->err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	for (size_t k = 0; k < c->n && !rc; k++)
+		if (!(per[k] = malloc((n ? n : 1) * sizeof **per)) ||
+		    !(ids[k] = malloc((n ? n : 1) * sizeof **ids)))
+			rc = gsc_err_set(c->err, GSC_ENOMEM, "out of memory");
+	if (rc)
+		goto out;
+	for (size_t i = 0; i < n; i++) {
+		size_t k = all[order[i]].shard;
+		per[k][cnt[k]] = order[i];
+		ids[k][cnt[k]++] = all[order[i]].id;
+	}
+	for (size_t k = 0; k < c->n; k++)
+		c->req[k] = (struct ix_shard_req){.op = IX_SH_COSTS, .match = *m, .k = bound_k,
+						  .ids = ids[k], .nids = cnt[k]};
+	if ((rc = qc_round(c, NULL)))
+		goto out;
+	for (size_t k = 0; k < c->n; k++) {
+		if (c->ans[k].ncost != cnt[k]) {
+			rc = gsc_err_set(c->err, GSC_EFORMAT, "%s: %zu costs for %zu shapes",
+					 c->s[k].what, c->ans[k].ncost, cnt[k]);
+			goto out;
+		}
+		for (size_t i = 0; i < cnt[k]; i++)
+			all[per[k][i]].cost = c->ans[k].cost[i];
+	}
+out:
+	for (size_t k = 0; per && k < c->n; k++) {
+		free(per[k]);
+		if (ids)
+			free(ids[k]);
+	}
+	free(cnt);
+	free(per);
+	free(ids);
+	return rc;
+}
+
+/* Keeps in best[0..*nb) the indices of the cap best of all[order[..n)]
+ * by (cost, name); a shape gone meanwhile (NAN) is left out. */
+static void
+qc_keep(const struct ix_cand *all, const size_t *order, size_t n, size_t cap, size_t *best,
+	size_t *nb)
+{
+	*nb = 0;
+	for (size_t i = 0; i < n; i++) {
+		const struct ix_cand *h = &all[order[i]];
+		size_t m;
+		if (isnan(h->cost))
+			continue;
+		if (*nb < cap) {
+			m = (*nb)++;
+		} else {
+			if (!cap || cand_cmp_cost(h, &all[best[cap - 1]]) >= 0)
+				continue;
+			m = cap - 1;
+		}
+		while (m > 0 && cand_cmp_cost(&all[best[m - 1]], h) > 0) {
+			best[m] = best[m - 1];
+			m--;
+		}
+		best[m] = order[i];
+	}
+}
+
+/* The hits of the query c->req's descriptor q (set on every shard), into
+ * best (*nb of them, nbest at most, ascending): every shard's exact best,
+ * or the pipeline of prefilter and rerank. */
+static int
+qc_rank(struct qc *c, const struct gsc_query_opts *o, size_t nbest, size_t ex_shard,
+	int64_t ex_id, struct ix_cand **best, size_t *nb)
+{
+	struct ix_cand *all = NULL;
+	size_t nall = 0, *order = NULL, *kept = NULL, nkept = 0;
+	int rc;
+	*best = NULL;
+	*nb = 0;
+	for (size_t k = 0; k < c->n; k++)
+		c->req[k] = (struct ix_shard_req){.op = o->exact ? IX_SH_EXACT : IX_SH_CANDS,
+						  .match = o->match,
+						  .k = o->exact || o->candidates < nbest ? nbest
+											   : o->candidates,
+						  .exclude = k == ex_shard ? ex_id : 0};
+	if ((rc = qc_round(c, NULL)))
+		return rc;
+	for (size_t k = 0; k < c->n; k++)
+		nall += c->ans[k].ncand;
+	if (!(all = calloc(nall ? nall : 1, sizeof *all)) ||
+	    !(order = malloc((nall ? nall : 1) * sizeof *order)) ||
+	    !(kept = malloc((nall ? nall : 1) * sizeof *kept))) {
+		rc = gsc_err_set(c->err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	nall = 0;
+	for (size_t k = 0; k < c->n; k++) {
+		for (size_t i = 0; i < c->ans[k].ncand; i++) {
+			all[nall] = c->ans[k].cand[i];
+			all[nall++].shard = k;
+			c->ans[k].cand[i].name = NULL; /* moved */
+		}
+	}
+	if (o->exact) {
+		qsort(all, nall, sizeof *all, cand_qsort_cost);
+		nkept = nall < nbest ? nall : nbest;
+		for (size_t i = 0; i < nkept; i++)
+			kept[i] = i;
+		goto done;
+	}
+	/* The K nearest of the collection are among the K nearest of each
+	 * shard. */
+	qsort(all, nall, sizeof *all, cand_qsort_pf);
+	size_t K = c->req[0].k;
+	for (size_t i = K; i < nall; i++)
+		free(all[i].name);
+	if (nall > K)
+		nall = K;
+	for (size_t i = 0; i < nall; i++)
+		order[i] = i;
+	/* Two stages when the matcher is slow: the fast anchor matching of
+	 * section 3.2 ranks the K candidates, the requested matcher reranks
+	 * the best o->refine of them. */
+	if (query_cascade(o)) {
+		struct gsc_match_opts fast = o->match;
+		size_t keep = o->refine > nbest ? o->refine : nbest;
+		fast.matching = GSC_MATCHING_ANCHOR;
+		if ((rc = qc_costs(c, all, order, nall, &fast, 0)))
+			goto out;
+		qc_keep(all, order, nall, keep, kept, &nkept);
+		memcpy(order, kept, nkept * sizeof *order);
+		if ((rc = qc_costs(c, all, order, nkept, &o->match, nbest)))
+			goto out;
+		qc_keep(all, order, nkept, nbest, kept, &nkept);
+	} else {
+		if ((rc = qc_costs(c, all, order, nall, &o->match, nbest)))
+			goto out;
+		qc_keep(all, order, nall, nbest, kept, &nkept);
+	}
+done:
+	if (!(*best = calloc(nkept ? nkept : 1, sizeof **best))) {
+		rc = gsc_err_set(c->err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	for (size_t i = 0; i < nkept; i++) {
+		(*best)[i] = all[kept[i]];
+		all[kept[i]].name = NULL;
+	}
+	*nb = nkept;
+out:
+	cands_free(all, nall);
+	free(order);
+	free(kept);
+	return rc;
+}
+
+/* The shapes of the hits from their shards, in hit order. */
+static int
+qc_shapes(struct qc *c, const struct gsc_query_hit *hits, const size_t *shard, size_t n,
+	  unsigned get, struct gsc_index_shape **out)
+{
+	size_t *cnt = calloc(c->n, sizeof *cnt);
+	int64_t *ids = malloc((n ? n : 1) * c->n * sizeof *ids);
+	int *go = calloc(c->n, sizeof *go), rc = 0;
+	if (!cnt || !ids || !go) {
+		rc = gsc_err_set(c->err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	for (size_t i = 0; i < n; i++) {
+		size_t k = shard[i];
+		ids[k * n + cnt[k]++] = hits[i].id;
+		go[k] = 1;
+	}
+	for (size_t k = 0; k < c->n; k++)
+		c->req[k] = (struct ix_shard_req){.op = IX_SH_GET, .what = get, .ids = ids + k * n,
+						  .nids = cnt[k]};
+	if ((rc = qc_round(c, go)))
+		goto out;
+	memset(cnt, 0, c->n * sizeof *cnt);
+	for (size_t i = 0; i < n; i++) {
+		struct ix_shard_ans *a = &c->ans[shard[i]];
+		if (cnt[shard[i]] >= a->nshapes) {
+			rc = gsc_err_set(c->err, GSC_EFORMAT, "%s: fewer shapes than asked for",
+					 c->s[shard[i]].what);
+			goto out;
+		}
+		out[i] = a->shapes[cnt[shard[i]]];
+		a->shapes[cnt[shard[i]]++] = NULL; /* moved */
+	}
+out:
+	free(cnt);
+	free(ids);
+	free(go);
+	return rc;
+}
+
+/* The whole query over the shards: the descriptor qd, or computed from
+ * qc, or the stored shape name's; exclude (an id of shard 0, 0: none)
+ * left out besides.  get < 0: hits only (no shapes). */
+static int
+qc_query(const struct gsc_shard *s, size_t n, const struct gsc_contour *qcon,
+	 const struct gsc_desc *qd, const char *name, const char *qname,
+	 const struct gsc_query_opts *o, int64_t exclude, int get,
+	 struct gsc_query_result *r, struct gsc_err *err)
+{
+	struct qc c = {.s = s, .n = n, .err = err};
+	struct gsc_query_opts qo = *o;
+	struct ix_cand *best = NULL;
+	struct ix_graph *g = NULL;
+	size_t nb = 0, ex_shard = 0;
+	int64_t ex_id = exclude;
+	int rc = 0;
+	memset(r, 0, sizeof *r);
+	if (!n)
+		return gsc_err_set(err, GSC_EINVAL, "a query needs a store");
+	if (!qcon && !qd && !name)
+		return gsc_err_set(err, GSC_EINVAL, "a query needs a contour or a stored name");
+	if (!qname)
+		qname = name ? name : "the query";
+	if (n > 1) {
+		if (o->rerank == GSC_RERANK_DIFFUSION)
+			return gsc_err_set(err, GSC_EINVAL,
+					   "re-ranking needs the graph of one store; with %zu "
+					   "stores give --rerank none",
+					   n);
+		qo.rerank = GSC_RERANK_NONE;
+	}
+	if (!(c.srv = calloc(n, sizeof *c.srv)) || !(c.ans = calloc(n, sizeof *c.ans)) ||
+	    !(c.req = calloc(n, sizeof *c.req)) || !(c.begun = calloc(n, sizeof *c.begun))) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	for (size_t k = 0; k < n; k++)
+		if (s[k].ix)
+			ix_shard_srv_init(&c.srv[k], s[k].ix);
+	/* Every shard's snapshot, and one collection: the same descriptors
+	 * everywhere. */
+	rc = qc_all(&c, IX_SH_BEGIN);
+	for (size_t k = 0; k < n; k++)
+		c.begun[k] = c.ans[k].rc == 0;
+	if (rc)
+		goto out;
+	for (size_t k = 1; k < n; k++) {
+		char diff[512];
+		if (gsc_desc_opts_diff(&c.ans[0].params, &c.ans[k].params, diff, sizeof diff)) {
+			rc = gsc_err_set(err, GSC_EINVAL,
+					 "%s: not a shard of %s: descriptor parameters differ (%s)",
+					 s[k].what, s[0].what, diff);
+			goto out;
+		}
+	}
+	if (qcon) {
+		struct gsc_err e;
+		if ((rc = gsc_desc_compute(qcon, &c.ans[0].params, &r->desc, &e))) {
+			r->bad_query = 1;
+			gsc_err_set(err, rc, "%s: %s", qname, e.msg);
+			goto out;
+		}
+		qd = r->desc;
+	} else if (!qd) {
+		/* The shard that holds the name. */
+		for (size_t k = 0; k < n && !r->self; k++) {
+			int *go = calloc(n, sizeof *go);
+			if (!go) {
+				rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+				goto out;
+			}
+			go[k] = 1;
+			c.req[k] = (struct ix_shard_req){.op = IX_SH_FIND, .name = name,
+							 .what = GSC_GET_CONTOUR};
+			rc = qc_round(&c, go);
+			free(go);
+			if (rc == GSC_ENOTFOUND && (n > 1 || k + 1 < n))
+				continue;
+			if (rc) {
+				r->bad_query = rc == GSC_ENOTFOUND;
+				goto out;
+			}
+			r->self = c.ans[k].shapes[0];
+			c.ans[k].shapes[0] = NULL;
+			ex_shard = k;
+			ex_id = r->self->id;
+		}
+		if (!r->self) {
+			r->bad_query = 1;
+			rc = gsc_err_set(err, GSC_ENOTFOUND,
+					 "no shape named '%s' in any of the %zu stores", name, n);
+			goto out;
+		}
+		qd = r->self->desc;
+	}
+	c.req[0] = (struct ix_shard_req){.q = qd};
+	if ((rc = qc_all(&c, IX_SH_QUERY)))
+		goto out;
+	/* The graph first: a re-ranked query keeps more hits, to seed it. */
+	if (qo.rerank != GSC_RERANK_NONE) {
+		if (!s[0].ix) {
+			qo.rerank = GSC_RERANK_NONE;
+		} else if ((rc = ix_graph_get(s[0].ix, &qo, &g))) {
+			gsc_err_set(err, rc, "%s", gsc_index_errmsg(s[0].ix));
+			goto out;
+		}
+	}
+	if (!g && qo.rerank == GSC_RERANK_DIFFUSION) {
+		rc = gsc_err_set(err, GSC_ESTALE,
+				 "%s: no neighbour graph of these options at the store's current "
+				 "state; gsc-index graph computes it (or --rerank none)",
+				 s[0].what);
+		goto out;
+	}
+	size_t nbest = qo.top;
+	if (g && g->k > nbest)
+		nbest = g->k;
+	if ((rc = qc_rank(&c, &qo, nbest, ex_shard, ex_id, &best, &nb)))
+		goto out;
+	size_t cap = qo.top ? qo.top : 1;
+	if (!(r->hits = calloc(cap, sizeof *r->hits)) ||
+	    !(r->shapes = calloc(cap, sizeof *r->shapes)) ||
+	    (n > 1 && !(r->store = calloc(cap, sizeof *r->store)))) {
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	size_t nh = 0;
+	if (g) {
+		struct gsc_query_hit *bh = calloc(nb ? nb : 1, sizeof *bh);
+		struct gsc_query_opts dq = qo;
+		if (!bh) {
+			rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+			goto out;
+		}
+		for (size_t i = 0; i < nb; i++)
+			bh[i] = (struct gsc_query_hit){best[i].id, best[i].cost, best[i].pf, NAN};
+		dq.exclude = ex_id;
+		rc = query_diffuse(s[0].ix, qd, &dq, g, bh, nb, c.srv[0].byid, c.srv[0].ws, r->hits,
+				   &nh);
+		free(bh);
+		if (rc) {
+			gsc_err_set(err, rc, "%s", gsc_index_errmsg(s[0].ix));
+			goto out;
+		}
+	} else {
+		for (; nh < nb && nh < qo.top; nh++) {
+			r->hits[nh] = (struct gsc_query_hit){best[nh].id, best[nh].cost, best[nh].pf,
+							     NAN};
+			if (r->store)
+				r->store[nh] = best[nh].shard;
+		}
+	}
+	if (get >= 0) {
+		size_t *shard = r->store;
+		size_t zero[1] = {0};
+		if (!shard && nh && !(shard = calloc(nh, sizeof *shard))) {
+			rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+			goto out;
+		}
+		rc = qc_shapes(&c, r->hits, nh ? shard : zero, nh, (unsigned)get, r->shapes);
+		if (shard != r->store)
+			free(shard);
+		if (rc)
+			goto out;
+	}
+	r->n = nh;
+out:
+	if (c.begun) {
+		/* END to every shard that began, whatever failed. */
+		struct gsc_err e;
+		c.err = &e;
+		int *go = calloc(n, sizeof *go);
+		if (go) {
+			for (size_t k = 0; k < n; k++) {
+				go[k] = c.begun[k];
+				c.req[k] = (struct ix_shard_req){.op = IX_SH_END};
+			}
+			int erc = qc_round(&c, go);
+			if (erc && !rc) {
+				rc = erc;
+				gsc_err_set(err, erc, "%s", e.msg);
+			}
+			free(go);
+		}
+	}
+	for (size_t k = 0; c.srv && k < n; k++)
+		if (s[k].ix)
+			ix_shard_srv_done(&c.srv[k]);
+	for (size_t k = 0; c.ans && k < n; k++)
+		ix_shard_ans_clear(&c.ans[k]);
+	free(c.srv);
+	free(c.ans);
+	free(c.req);
+	free(c.begun);
+	cands_free(best, nb);
+	return rc;
+}
+
+int
+gsc_query_collection(const struct gsc_shard *s, size_t n, const struct gsc_contour *qc,
+		     const char *name, const char *qname, const struct gsc_query_opts *o,
+		     unsigned get, struct gsc_query_result *r, struct gsc_err *err)
+{
+	return qc_query(s, n, qc, NULL, qc ? NULL : name, qname, o, 0, (int)get, r, err);
+}
+
+int
+gsc_query_shards(struct gsc_index *const *ix, size_t n, const struct gsc_contour *qc,
+		 const char *name, const char *qname, const struct gsc_query_opts *o,
+		 unsigned get, struct gsc_query_result *r)
+{
+	struct gsc_shard *s = calloc(n ? n : 1, sizeof *s);
+	struct gsc_err e;
+	memset(r, 0, sizeof *r);
+	if (!s)
+		return ix_fail(ix[0], GSC_ENOMEM, "out of memory");
+	for (size_t k = 0; k < n; k++)
+		s[k] = (struct gsc_shard){.ix = ix[k], .what = ix[k]->path};
+	int rc = qc_query(s, n, qc, NULL, qc ? NULL : name, qname, o, 0, (int)get, r, &e);
+	free(s);
+	return rc ? ix_fail(ix[0], rc, "%s", e.msg) : 0;
+}
+
+int
+gsc_query_shape(struct gsc_index *ix, const struct gsc_contour *qc, const char *name,
+		const char *qname, const struct gsc_query_opts *o, unsigned get,
+		struct gsc_query_result *r)
+{
+	return gsc_query_shards(&ix, 1, qc, name, qname, o, get, r);
+}
+
+int
+gsc_query_shape_desc(struct gsc_index *ix, const struct gsc_desc *qd, const char *qname,
+		     const struct gsc_query_opts *o, unsigned get, struct gsc_query_result *r)
+{
+	struct gsc_shard s = {.ix = ix, .what = ix->path};
+	struct gsc_err e;
+	int rc = qc_query(&s, 1, NULL, qd, NULL, qname, o, 0, (int)get, r, &e);
+	return rc ? ix_fail(ix, rc, "%s", e.msg) : 0;
+}
+
+int
+gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q, const struct gsc_query_opts *o,
+	      struct gsc_query_hit *hits, size_t *n_hits)
+{
+	struct gsc_shard s = {.ix = ix, .what = ix->path};
+	struct gsc_query_result r;
+	struct gsc_err e;
+	*n_hits = 0;
+	int rc = qc_query(&s, 1, NULL, q, NULL, NULL, o, o->exclude, -1, &r, &e);
+	if (rc) {
+		gsc_query_result_free(&r);
+		return ix_fail(ix, rc, "%s", e.msg);
+	}
+	memcpy(hits, r.hits, r.n * sizeof *hits);
+	*n_hits = r.n;
+	gsc_query_result_free(&r);
+	return 0;
+}
 void
 gsc_index_all_free(struct gsc_index_all *a)
 {

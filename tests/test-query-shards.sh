@@ -34,7 +34,33 @@ for q in "$T/set/hand-1.png" gen:star,rot=20 "--name fish-2.png" "--name L-3.png
 	if cmp -s "$T/want" "$T/got"; then ok; else bad "shards differ from the store for $q"; diff "$T/want" "$T/got" >&2; fi
 	[ "$(cut -f5 "$T/out" | sort -u | wc -l)" -ge 2 ] && ok || bad "hits of $q from one shard only"
 done
-# The default pipeline (prefilter per shard) finds the same best hit.
+# The prefiltered pipeline, stage by stage across the shards (the K
+# nearest by the pooled descriptor, then the cascade or the plain rerank):
+# the whole store's answer when K is well below the store, so that the
+# prefilter decides which shapes are matched.
+for opts in "--candidates 12 --refine 6" "--candidates 9 --refine 0" "--candidates 7 --matching anchor"; do
+	for q in "$T/set/hand-1.png" gen:star,rot=20 "--name fish-2.png" "--name L-3.png"; do
+		# shellcheck disable=SC2086
+		"$Q" --db "$T/all.db" --rerank none --top 5 $opts $q >"$T/want" 2>"$T/err" || bad "whole store: $opts $q"
+		# shellcheck disable=SC2086
+		expect_exit 0 "$Q" $S --rerank none --top 5 $opts $q
+		cut -f1-4 "$T/out" >"$T/got"
+		if [ -s "$T/want" ] && cmp -s "$T/want" "$T/got"; then ok; else bad "prefiltered shards differ from the store for $opts $q"; diff "$T/want" "$T/got" >&2; fi
+	done
+done
+# The same in JSON, the prefilter distances too (all but each hit's store).
+# shellcheck disable=SC2086
+"$Q" --db "$T/all.db" --json --rerank none --top 5 --candidates 10 --name hand-2.png >"$T/want" 2>"$T/err" || bad "whole store: JSON"
+# shellcheck disable=SC2086
+expect_exit 0 "$Q" $S --json --rerank none --top 5 --candidates 10 --name hand-2.png
+/usr/bin/python3 - "$T/want" "$T/out" <<'PY' && ok || bad "JSON of the shards differs from the store's"
+import json, sys
+a, b = (json.loads(open(f).read()) for f in sys.argv[1:3])
+for h in b["results"]:
+    del h["store"]
+assert a["results"] == b["results"], (a["results"], b["results"])
+PY
+# The default pipeline finds the same best hit.
 # shellcheck disable=SC2086
 expect_exit 0 "$Q" $S --top 1 "$T/set/star-2.png"
 has "star-2.png" "$T/out"
