@@ -9,6 +9,7 @@
 #include <errno.h>
 
 #include "cli.h"
+#include "gsc-dist.h"
 #include "gsc-query.h"
 
 /* One query: a shape to load (file, gen: spec, "-") or a stored name. */
@@ -30,9 +31,10 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"Options:\n"
 		"  --db STORE        the store built by gsc-index (default: $GSC_DB if\n"
 		"                    set, else %s in the current folder); repeated:\n"
-		"                    the shards of one collection, each query run on\n"
-		"                    every shard and the hits merged by cost (a last\n"
-		"                    column / \"store\" names each hit's; no re-ranking)\n"
+		"                    the shards of one collection, queried as one store:\n"
+		"                    each stage of the pipeline runs on every shard and\n"
+		"                    is merged (a last column / \"store\" names each\n"
+		"                    hit's; no re-ranking); under mpirun, one a rank\n"
 		"  --list FILE       also the queries listed in FILE, one a line (- for\n"
 		"                    standard input; lines starting with # skipped)\n"
 		"  --top N           results (default %zu)\n"
@@ -63,6 +65,9 @@ usage(FILE *f, const struct gsc_query_opts *q)
 		"computes it) the hits are re-ranked by diffusion over it by default;\n"
 		"--rerank none gives the plain order, --rerank diffusion insists.\n"
 		"  --rerank-k N, --rerank-scale N (as gsc-index; the graph must match)\n\n"
+		"Under mpirun -n P, the stores (--db, P of them) are the ranks': only\n"
+		"rank r opens the r-th, which may be on its own machine; the output is\n"
+		"the one process's over the same files.\n\n"
 		"Exit status: 0 success, 1 failure (of any query: the others are\n"
 		"still answered), 2 usage error.\n",
 		CLI_STORE_DEFAULT, q->top, q->candidates, q->refine);
@@ -71,7 +76,9 @@ usage(FILE *f, const struct gsc_query_opts *q)
 /* What one query prints (and draws); the store is open in a read
  * snapshot. */
 struct run {
-	struct gsc_index **ix;    /* nix stores: the shards of one collection */
+	struct gsc_index **ix;    /* nix stores: the shards of one collection,
+				   * open here (NULL: another rank's) */
+	struct gsc_shard *shard;  /* nix: the stores as the queries see them */
 	const char **db;
 	size_t nix;
 	struct gsc_query_opts qo;
@@ -168,9 +175,9 @@ query_one(struct run *r, const struct query *q)
 	const char *qname = q->stored || strcmp(q->spec, "-") ? q->spec : "standard input";
 	if (!q->stored && cli_load_contour(q->spec, &r->so->load, &qc, &err))
 		return query_failed(r, qname, err.msg);
-	if (gsc_query_shards(r->ix, r->nix, qc, q->stored ? q->spec : NULL, qname, &r->qo,
-			     r->sheet ? GSC_GET_CONTOUR : 0, &res)) {
-		rc = query_failed(r, qname, gsc_index_errmsg(r->ix[0]));
+	if (gsc_query_collection(r->shard, r->nix, qc, q->stored ? q->spec : NULL, qname, &r->qo,
+				 r->sheet ? GSC_GET_CONTOUR : 0, &res, &err)) {
+		rc = query_failed(r, qname, err.msg);
 		goto out;
 	}
 	const struct gsc_query_hit *hits = res.hits;
@@ -286,6 +293,7 @@ main(int argc, char **argv)
 {
 	struct cli_shape_opts so;
 	struct run r = {0};
+	struct gsc_dist *dist = NULL;
 	const char *list = NULL, **dbs = NULL;
 	size_t ndb = 0;
 	struct query *qs = NULL;
@@ -379,6 +387,26 @@ main(int argc, char **argv)
 		rc = cli_version("gsc-query");
 		goto out;
 	}
+	/* Under mpirun -n P (MPI_Init only then) with P stores: rank r holds
+	 * the r-th, rank 0 runs the queries over all of them. */
+	struct gsc_err derr;
+	if (gsc_dist_init(&dist, &derr)) {
+		fprintf(stderr, "gsc-query: %s\n", derr.msg);
+		rc = CLI_FAIL;
+		goto out;
+	}
+	int ranks = gsc_dist_size(dist), rank = gsc_dist_rank(dist);
+	if (ranks > 1 && ndb != (size_t)ranks) {
+		if (rank == 0)
+			fprintf(stderr, "gsc-query: under mpirun -n %d each rank holds one store: "
+					"give %d --db (%zu given)\n", ranks, ranks, ndb);
+		goto usage;
+	}
+	if (rank > 0) {
+		if ((rc = gsc_dist_serve_shard(dist, dbs[rank], &derr) ? CLI_FAIL : CLI_OK))
+			fprintf(stderr, "gsc-query: rank %d: %s\n", rank, derr.msg);
+		goto out;
+	}
 	if (so.desc_given) {
 		fprintf(stderr, "gsc-query: descriptor options come from the store; "
 				"use gsc-index rebuild to change them\n");
@@ -421,12 +449,15 @@ main(int argc, char **argv)
 	if (!ndb)
 		dbs[ndb++] = cli_store(NULL, &explicit);
 	r.db = dbs;
-	for (size_t k = 0; k < ndb; k++)
+	/* Under MPI only the first store is here; the others are their
+	 * ranks' (which say so if they cannot open them). */
+	size_t here = ranks > 1 ? 1 : ndb;
+	for (size_t k = 0; k < here; k++)
 		if ((rc = cli_check_outputs("gsc-query", outs, 2, ins, 1, dbs[k])) ||
 		    (rc = cli_store_missing("gsc-query", dbs[k], explicit)))
 			goto out;
 	/* A shard given twice would answer twice. */
-	for (size_t k = 1; k < ndb; k++)
+	for (size_t k = 1; k < here; k++)
 		for (size_t j = 0; j < k; j++) {
 			struct stat a, b;
 			if (!stat(dbs[j], &a) && !stat(dbs[k], &b) && a.st_dev == b.st_dev &&
@@ -438,15 +469,29 @@ main(int argc, char **argv)
 			}
 		}
 	rc = CLI_FAIL;
-	for (; r.nix < ndb; r.nix++)
-		if (gsc_index_open(dbs[r.nix], GSC_INDEX_READONLY, NULL, &r.ix[r.nix], &err)) {
+	if (!(r.shard = calloc(ndb, sizeof *r.shard))) {
+		fprintf(stderr, "gsc-query: out of memory\n");
+		goto out;
+	}
+	for (; r.nix < ndb; r.nix++) {
+		r.shard[r.nix].what = dbs[r.nix];
+		if (r.nix >= here) {
+			if (!(r.shard[r.nix].link = gsc_dist_shard_link(dist, (int)r.nix))) {
+				fprintf(stderr, "gsc-query: out of memory\n");
+				goto out;
+			}
+		} else if (gsc_index_open(dbs[r.nix], GSC_INDEX_READONLY, NULL, &r.ix[r.nix],
+					  &err)) {
 			fprintf(stderr, "gsc-query: %s\n", err.msg);
 			goto out;
 		}
-	/* One snapshot (of each store) for the parameters, the queries'
+		r.shard[r.nix].ix = r.ix[r.nix];
+	}
+	/* One snapshot (of each store here) for the parameters, the queries'
 	 * descriptors, the searches and the hits' names: a rebuild
-	 * committing meanwhile is not seen half-way. */
-	for (size_t k = 0; k < r.nix; k++)
+	 * committing meanwhile is not seen half-way (another rank's store:
+	 * a snapshot a query). */
+	for (size_t k = 0; k < here; k++)
 		if (gsc_index_read_begin(r.ix[k])) {
 			fprintf(stderr, "gsc-query: %s\n", gsc_index_errmsg(r.ix[k]));
 			goto out;
@@ -455,7 +500,7 @@ main(int argc, char **argv)
 	for (size_t i = 0; i < nq; i++)
 		if (query_one(&r, &qs[i]))
 			rc = CLI_FAIL;
-	for (size_t k = 0; k < r.nix; k++)
+	for (size_t k = 0; k < here; k++)
 		gsc_index_read_end(r.ix[k]);
 	if (fflush(stdout) || ferror(stdout)) {
 		fprintf(stderr, "gsc-query: cannot write the output\n");
@@ -465,6 +510,8 @@ out:
 	for (size_t k = 0; r.ix && k < r.nix; k++)
 		gsc_index_close(r.ix[k]);
 	free(r.ix);
+	free(r.shard);
+	gsc_dist_end(dist);
 	free(dbs);
 	for (size_t i = 0; i < n_owned; i++)
 		free(owned[i]);

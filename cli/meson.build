@@ -19,7 +19,7 @@ gsc_gen = executable('gsc-gen', 'gsc-gen.c',
 gsc_index_exe = executable('gsc-index', 'gsc-index.c',
   dependencies: [cli_dep, gsc_index_dep, gsc_dist_dep], install: true, install_rpath: install_rpath)
 gsc_query = executable('gsc-query', 'gsc-query.c',
-  dependencies: [cli_dep, gsc_index_dep], install: true, install_rpath: install_rpath)
+  dependencies: [cli_dep, gsc_index_dep, gsc_dist_dep], install: true, install_rpath: install_rpath)
 
 # The query server; its page (serve-page.html) is compiled in.
 serve_page = custom_target('serve-page',

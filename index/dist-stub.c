@@ -62,3 +62,19 @@ gsc_dist_end(struct gsc_dist *d)
 {
 	(void)d;
 }
+
+const struct gsc_shard_link *
+gsc_dist_shard_link(struct gsc_dist *d, int rank)
+{
+	(void)d;
+	(void)rank;
+	return NULL;
+}
+
+int
+gsc_dist_serve_shard(struct gsc_dist *d, const char *db, struct gsc_err *err)
+{
+	(void)d;
+	(void)db;
+	return gsc_err_set(err, GSC_EINVAL, "built without MPI");
+}

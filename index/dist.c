@@ -21,6 +21,9 @@
  *   0 -> w  CHUNK  struct dist_chunk: the next chunk, or lo = hi: the job is
  *                  done (every rank is told so before the next JOB)
  *   0 -> w  QUIT   the command is over
+ * and for gsc-query, whose rank r holds the r-th shard of the collection:
+ *   0 -> w  SHARD      a request of a sharded query (wire.c's bytes)
+ *   w -> 0  SHARD_ANS  its answer
  * Waits poll with a short sleep rather than block: Open MPI's blocking
  * calls spin, and a rank idle between jobs would take a core from rank 0's
  * threads on a small machine (dist_nap).
@@ -30,6 +33,7 @@
  * rank 0 had committed stays (the graph's batches); what it had not is
  * lost whole. */
 #define _GNU_SOURCE
+#include <limits.h>
 #include <mpi.h>
 #include <pthread.h>
 #include <sched.h>
@@ -45,7 +49,10 @@
 #include "gsc-dist.h"
 #include "gsc-query.h"
 
-enum { DIST_JOB = 1, DIST_ROWS, DIST_CAND, DIST_QUIT, DIST_REQ, DIST_CHUNK, DIST_DATA };
+enum {
+	DIST_JOB = 1, DIST_ROWS, DIST_CAND, DIST_QUIT, DIST_REQ, DIST_CHUNK, DIST_DATA,
+	DIST_SHARD, DIST_SHARD_ANS
+};
 enum { DIST_KIND_ROWS = 1, DIST_KIND_KNN = 2 };
 #define DIST_MAX_CHUNK 16
 
@@ -73,6 +80,14 @@ struct gsc_dist {
 	struct gsc_index *ix;
 	struct gsc_index_all *all;
 	uint64_t fp;
+	/* gsc-query: rank 0's links to the other ranks' shards. */
+	struct dist_link *links;
+	struct gsc_shard_link *shard_links;
+};
+
+struct dist_link {
+	struct gsc_dist *d;
+	int rank;
 };
 
 static volatile sig_atomic_t dist_term, dist_in_job;
@@ -649,6 +664,121 @@ gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_err *
 	}
 }
 
+/* ---- gsc-query: a shard a rank */
+
+static int
+dist_link_send(void *ctx, const void *msg, size_t len, struct gsc_err *err)
+{
+	struct dist_link *l = ctx;
+	if (len > INT_MAX)
+		return gsc_err_set(err, GSC_ERANGE, "a request of %zu bytes", len);
+	if (MPI_Send(msg, (int)len, MPI_BYTE, l->rank, DIST_SHARD, l->d->comm) != MPI_SUCCESS)
+		return gsc_err_set(err, GSC_EIO, "rank %d: MPI_Send failed", l->rank);
+	return 0;
+}
+
+static int
+dist_link_recv(void *ctx, void **msg, size_t *len, struct gsc_err *err)
+{
+	struct dist_link *l = ctx;
+	MPI_Status st;
+	int flag = 0, count = 0;
+	*msg = NULL;
+	*len = 0;
+	/* Short naps: a query waits for several answers in turn. */
+	for (;;) {
+		MPI_Iprobe(l->rank, DIST_SHARD_ANS, l->d->comm, &flag, &st);
+		if (flag)
+			break;
+		dist_nap(20);
+	}
+	MPI_Get_count(&st, MPI_BYTE, &count);
+	if (count < 0 || !(*msg = malloc(count ? (size_t)count : 1)))
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	if (MPI_Recv(*msg, count, MPI_BYTE, l->rank, DIST_SHARD_ANS, l->d->comm,
+		     MPI_STATUS_IGNORE) != MPI_SUCCESS) {
+		free(*msg);
+		*msg = NULL;
+		return gsc_err_set(err, GSC_EIO, "rank %d: MPI_Recv failed", l->rank);
+	}
+	*len = (size_t)count;
+	return 0;
+}
+
+const struct gsc_shard_link *
+gsc_dist_shard_link(struct gsc_dist *d, int rank)
+{
+	if (!d || d->rank != 0 || rank < 1 || rank >= d->size)
+		return NULL;
+	if (!d->links) {
+		d->links = calloc((size_t)d->size, sizeof *d->links);
+		d->shard_links = calloc((size_t)d->size, sizeof *d->shard_links);
+		if (!d->links || !d->shard_links) {
+			free(d->links);
+			free(d->shard_links);
+			d->links = NULL;
+			d->shard_links = NULL;
+			return NULL;
+		}
+		for (int r = 0; r < d->size; r++) {
+			d->links[r] = (struct dist_link){d, r};
+			d->shard_links[r] = (struct gsc_shard_link){dist_link_send, dist_link_recv,
+								    &d->links[r]};
+		}
+	}
+	return &d->shard_links[rank];
+}
+
+int
+gsc_dist_serve_shard(struct gsc_dist *d, const char *db, struct gsc_err *err)
+{
+	struct gsc_index *ix = NULL;
+	struct gsc_err e;
+	char why[1024] = "";
+	/* A store that does not open answers every request with why. */
+	if (gsc_index_open(db, GSC_INDEX_READONLY, NULL, &ix, &e))
+		snprintf(why, sizeof why, "rank %d: %s", d->rank, e.msg);
+	struct gsc_shard_server *srv = gsc_shard_server_new(ix, ix ? NULL : why);
+	if (!srv) {
+		gsc_index_close(ix);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	int rc = 0;
+	for (;;) {
+		MPI_Status st;
+		int count = 0;
+		dist_wait(d, MPI_ANY_TAG, 50, &st);
+		if (st.MPI_TAG == DIST_QUIT) {
+			MPI_Recv(NULL, 0, MPI_BYTE, 0, DIST_QUIT, d->comm, MPI_STATUS_IGNORE);
+			break;
+		}
+		if (st.MPI_TAG != DIST_SHARD) {
+			rc = gsc_err_set(err, GSC_EINVAL, "unexpected message %d from rank 0",
+					 st.MPI_TAG);
+			break;
+		}
+		MPI_Get_count(&st, MPI_BYTE, &count);
+		void *msg = malloc(count > 0 ? (size_t)count : 1), *ans = NULL;
+		size_t alen = 0;
+		if (!msg) {
+			rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+			break;
+		}
+		MPI_Recv(msg, count, MPI_BYTE, 0, DIST_SHARD, d->comm, MPI_STATUS_IGNORE);
+		rc = gsc_shard_server_answer(srv, msg, (size_t)count, &ans, &alen);
+		free(msg);
+		if (rc) {
+			gsc_err_set(err, rc, "out of memory");
+			break;
+		}
+		MPI_Send(ans, (int)alen, MPI_BYTE, 0, DIST_SHARD_ANS, d->comm);
+		free(ans);
+	}
+	gsc_shard_server_free(srv);
+	gsc_index_close(ix);
+	return rc;
+}
+
 /* ---- the job */
 
 int
@@ -729,5 +859,7 @@ gsc_dist_end(struct gsc_dist *d)
 	}
 	gsc_index_all_free(d->all);
 	gsc_index_close(d->ix);
+	free(d->links);
+	free(d->shard_links);
 	free(d);
 }

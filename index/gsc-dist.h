@@ -14,6 +14,7 @@
 #include <stddef.h>
 
 #include "gsc.h"
+#include "gsc-query.h"
 
 #ifdef __cplusplus
 extern "C" {
@@ -47,6 +48,21 @@ const struct gsc_runner *gsc_dist_runner(struct gsc_dist *d);
  * until rank 0 ends the job (gsc_dist_end).  A failure of a rank's rows
  * or of its store goes to rank 0, which reports it. */
 int gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_err *err);
+
+/* gsc-query under mpirun -n P with P stores (--db), the shards of one
+ * collection: rank r holds the r-th (only it opens that file, so each
+ * may live on its own machine).  Rank 0 runs the queries
+ * (gsc_query_collection) over its own store and a link to every other
+ * rank; what crosses the network is a query's descriptor once a shard,
+ * then at each stage the candidates' ids out and their names, distances
+ * or costs back, and the hits' shapes.
+ * Rank 0: the link to rank's shard (1 <= rank < P; NULL otherwise, or
+ * out of memory), owned by d. */
+const struct gsc_shard_link *gsc_dist_shard_link(struct gsc_dist *d, int rank);
+/* The other ranks: answers rank 0's requests against the store at db
+ * (opened read-only; if it cannot be, every answer says why) until rank 0
+ * ends the job (gsc_dist_end). */
+int gsc_dist_serve_shard(struct gsc_dist *d, const char *db, struct gsc_err *err);
 
 /* Ends the job and frees d: rank 0 releases the other ranks; every rank
  * finalises MPI (not after a stop by mpirun, whose abort ends the job).

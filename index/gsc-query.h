@@ -143,12 +143,15 @@ GSC_API int gsc_query_collection(const struct gsc_shard *s, size_t n,
 				 struct gsc_err *err);
 
 /* The other side of a link: answers the requests of sharded queries
- * against the store ix (borrowed, open for reading), one at a time.
+ * against the store ix (borrowed, open for reading), one at a time; with
+ * ix NULL (it could not be opened) every answer is a failure that says
+ * failure.
  * *ans (malloc'ed) is to be sent back; a failure of the request itself
  * goes in the answer, so the return is non-zero only when no answer could
  * be made (out of memory). */
 struct gsc_shard_server;
-GSC_API struct gsc_shard_server *gsc_shard_server_new(struct gsc_index *ix);
+GSC_API struct gsc_shard_server *gsc_shard_server_new(struct gsc_index *ix,
+						      const char *failure);
 GSC_API int gsc_shard_server_answer(struct gsc_shard_server *s, const void *msg,
 				    size_t len, void **ans, size_t *alen);
 GSC_API void gsc_shard_server_free(struct gsc_shard_server *s);

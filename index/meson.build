@@ -27,8 +27,9 @@ install_headers('gsc-index.h', 'gsc-query.h', subdir: 'gsc')
 pkg.generate(libgsc_index, description: 'gsc shape store and retrieval',
   subdirs: 'gsc', requires: ['gsc'])
 
-# The batch jobs over MPI ranks (dist.c; gsc-dist.h): linked into
-# gsc-index only, so that libgsc-index and its other users never load MPI.
+# The batch jobs and sharded queries over MPI ranks (dist.c; gsc-dist.h):
+# linked into gsc-index and gsc-query only, so that libgsc-index and its
+# other users never load MPI.
 mpi_dep = dependency('mpi', language: 'c', required: get_option('mpi'))
 libgsc_dist = static_library('gsc-dist', mpi_dep.found() ? 'dist.c' : 'dist-stub.c',
   include_directories: include_directories('.'),

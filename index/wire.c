@@ -452,14 +452,18 @@ ix_shard_ans_decode(const void *b, size_t len, int op, struct ix_shard_ans *a,
 struct gsc_shard_server {
 	struct ix_shard_srv srv;
 	struct ix_shard_ans ans;
+	char failure[1024]; /* no store: every answer says why */
 };
 
 struct gsc_shard_server *
-gsc_shard_server_new(struct gsc_index *ix)
+gsc_shard_server_new(struct gsc_index *ix, const char *failure)
 {
 	struct gsc_shard_server *s = calloc(1, sizeof *s);
-	if (s)
-		ix_shard_srv_init(&s->srv, ix);
+	if (!s)
+		return NULL;
+	ix_shard_srv_init(&s->srv, ix);
+	if (!ix)
+		snprintf(s->failure, sizeof s->failure, "%s", failure ? failure : "no store");
 	return s;
 }
 
@@ -473,13 +477,20 @@ gsc_shard_server_answer(struct gsc_shard_server *s, const void *msg, size_t len,
 	int op = 0, rc = ix_shard_req_decode(msg, len, &q, &e);
 	*ans = NULL;
 	*alen = 0;
-	if (rc) {
+	if (!rc && !s->srv.ix) {
+		op = q.op;
+		ix_shard_ans_clear(&s->ans);
+		s->ans.rc = GSC_EIO;
+		snprintf(s->ans.msg, sizeof s->ans.msg, "%s", s->failure);
+		gsc_desc_free((struct gsc_desc *)q.q);
+		ix_shard_req_clear(&q);
+	} else if (rc) {
 		/* Answered as a failure of the op it claims to be, if any. */
 		if (len > sizeof wire_magic)
 			op = ((const unsigned char *)msg)[sizeof wire_magic];
 		ix_shard_ans_clear(&s->ans);
 		s->ans.rc = rc;
-		snprintf(s->ans.msg, sizeof s->ans.msg, "%s: %s", s->srv.ix->path, e.msg);
+		snprintf(s->ans.msg, sizeof s->ans.msg, "%s: %s", s->srv.ix ? s->srv.ix->path : "shard", e.msg);
 	} else {
 		op = q.op;
 		ix_shard_do(&s->srv, &q, &s->ans);

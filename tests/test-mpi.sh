@@ -5,7 +5,9 @@
 # killed in the middle of a graph update (the test hook
 # GSC_TEST_MPI_DIE_AFTER) fails the job with a message, leaves only
 # complete batches of rows (never a graph marked complete), and a rerun
-# takes up from them and gives the plain run's graph.  Skipped (77)
+# takes up from them and gives the plain run's graph.  gsc-query under
+# mpirun -n 3 over three shards, one a rank, prints what one process
+# prints over the same files.  Skipped (77)
 # without mpirun or in a build without MPI.
 # Usage: test-mpi.sh BUILD_DIR SOURCE_DIR mpi|none
 set -u
@@ -145,5 +147,49 @@ lacks " 0 taken from an interrupted update" "$T/err"
 graph_rows "$T/i1.db" >"$T/i1.txt"
 graph_rows "$T/i2.db" >"$T/i2.txt"
 if cmp -s "$T/i1.txt" "$T/i2.txt"; then ok; else bad "a resumed incremental update differs"; fi
+
+# --- gsc-query under mpirun -n 3, one shard a rank: rank 0 runs the
+# queries, ranks 1 and 2 answer for their shards; the output is the one
+# process's over the same three files byte for byte (text, JSON, the
+# prefiltered pipeline and --exact, a name held by another rank, --sheet
+# with the hits' contours from the other ranks), and the names, costs and
+# order are the unsharded store's.
+Q="$B/cli/gsc-query"
+expect_exit 0 "$I" shard --quiet --db "$DB" --shards 3 --out "$T"
+S="--db $T/shard-0-of-3.db --db $T/shard-1-of-3.db --db $T/shard-2-of-3.db"
+printf '%s\n' "$T/set/hand-1.png" gen:star,rot=20 "$T/set/fish-2.png" >"$T/qlist"
+for opts in "--candidates 10" "--candidates 12 --refine 6" "--exact" "--json --candidates 9"; do
+	# shellcheck disable=SC2086
+	"$Q" $S --rerank none $opts --list "$T/qlist" --name L-3.png >"$T/qp" 2>"$T/err" || bad "plain: $opts"
+	# shellcheck disable=SC2086
+	expect_exit 0 $MPI -n 3 "$Q" $S --rerank none $opts --list "$T/qlist" --name L-3.png
+	if [ -s "$T/qp" ] && cmp -s "$T/qp" "$T/out"; then ok; else bad "gsc-query under mpirun -n 3 differs ($opts)"; diff "$T/qp" "$T/out" >&2; fi
+	lacks "gsc-query" "$T/err"
+done
+# shellcheck disable=SC2086
+"$Q" --db "$DB" --rerank none --candidates 10 --list "$T/qlist" --name L-3.png | cut -f1-5 >"$T/qw"
+# shellcheck disable=SC2086
+$MPI -n 3 "$Q" $S --candidates 10 --list "$T/qlist" --name L-3.png 2>/dev/null | cut -f1-5 >"$T/qm"
+if [ -s "$T/qw" ] && cmp -s "$T/qw" "$T/qm"; then ok; else bad "sharded queries under MPI differ from the unsharded store"; diff "$T/qw" "$T/qm" >&2; fi
+# shellcheck disable=SC2086
+"$Q" $S --name hand-2.png --sheet "$T/sp.png" >/dev/null 2>&1
+# shellcheck disable=SC2086
+expect_exit 0 $MPI -n 3 "$Q" $S --name hand-2.png --sheet "$T/sm.png"
+if cmp -s "$T/sp.png" "$T/sm.png"; then ok; else bad "the sheet under mpirun -n 3 differs"; fi
+# Refusals: not one store a rank; a store a rank cannot open (named by its
+# rank, on rank 0's standard error); a name in no shard.
+# shellcheck disable=SC2086
+expect_exit 2 $MPI -n 2 "$Q" $S gen:L
+has "under mpirun -n 2 each rank holds one store: give 2 --db (3 given)" "$T/err"
+expect_exit 1 $MPI -n 3 "$Q" --db "$T/shard-0-of-3.db" --db "$T/shard-1-of-3.db" --db "$T/none.db" gen:L
+has "rank 2: $T/none.db: no such store" "$T/err"
+# shellcheck disable=SC2086
+expect_exit 1 $MPI -n 3 "$Q" $S --name nope.png
+has "no shape named 'nope.png' in any of the 3 stores" "$T/err"
+# -n 1 is a plain run over every store given.
+# shellcheck disable=SC2086
+expect_exit 0 $MPI -n 1 "$Q" $S --rerank none --candidates 10 --list "$T/qlist" --name L-3.png
+cut -f1-5 "$T/out" >"$T/q1"
+if cmp -s "$T/qw" "$T/q1"; then ok; else bad "gsc-query under mpirun -n 1 differs"; fi
 
 finish
