@@ -74,6 +74,8 @@ progress_end(struct progress *p)
 
 struct common {
 	const char *db, *labels, *out, *png, *npy;
+	const char **dbs;         /* graph: --db repeated, the shards (ndb) */
+	size_t ndb;
 	size_t jobs, ranks, top;
 	size_t shards;            /* shard: --shards N */
 	unsigned shard, of;       /* build, add: --shard I/N (of 0: none) */
@@ -335,10 +337,65 @@ cmd_rebuild(struct common *c)
 	return rc;
 }
 
+/* graph --db S0 --db S1 ...: the graph across the shards of a
+ * collection, in each shard for its own shapes. */
+static int
+cmd_graph_shards(struct common *c)
+{
+	struct gsc_index **ix = calloc(c->ndb, sizeof *ix);
+	struct gsc_graph_stats st;
+	struct gsc_err e;
+	struct progress pr;
+	int rc = CLI_FAIL;
+	if (!ix) {
+		fprintf(stderr, "gsc-index: out of memory\n");
+		return CLI_FAIL;
+	}
+	for (size_t k = 0; k < c->ndb; k++) {
+		struct stat a, b;
+		for (size_t j = 0; j < k; j++)
+			if (!stat(c->dbs[j], &a) && !stat(c->dbs[k], &b) && a.st_dev == b.st_dev &&
+			    a.st_ino == b.st_ino) {
+				fprintf(stderr, "gsc-index: %s and %s are the same store\n",
+					c->dbs[j], c->dbs[k]);
+				rc = CLI_USAGE;
+				goto out;
+			}
+		if (gsc_index_open(c->dbs[k], 0, NULL, &ix[k], &e)) {
+			fprintf(stderr, "gsc-index: %s\n", e.msg);
+			goto out;
+		}
+	}
+	c->qo.match = c->so.match;
+	c->qo.diffusion = c->so.diffusion;
+	progress_init(&pr, "gsc-index: neighbour graph across the shards");
+	signal(SIGINT, on_signal);
+	int grc = gsc_index_graph_collection(ix, c->ndb, &c->qo, c->jobs, progress_cb, &pr, &st);
+	progress_end(&pr);
+	if (grc) {
+		fprintf(stderr, "gsc-index: %s\n", gsc_index_errmsg(ix[0]));
+		rc = grc == GSC_EINTR && interrupted ? 130 : CLI_FAIL;
+		goto out;
+	}
+	double dt = now() - pr.t0;
+	if (!quiet)
+		fprintf(stderr, "gsc-index: neighbour graph across %zu shards: %zu shapes, %zu rows "
+			"computed (%.2f s, %.1f ms a row)\n", c->ndb, st.rows, st.computed, dt,
+			st.computed ? 1e3 * dt / (double)st.computed : 0);
+	rc = CLI_OK;
+out:
+	for (size_t k = 0; k < c->ndb; k++)
+		gsc_index_close(ix[k]);
+	free(ix);
+	return rc;
+}
+
 static int
 cmd_graph(struct common *c)
 {
 	struct gsc_index *ix;
+	if (c->ndb > 1)
+		return cmd_graph_shards(c);
 	if (open_store(c, 0, &ix))
 		return CLI_FAIL;
 	signal(SIGINT, on_signal);
@@ -785,6 +842,7 @@ int
 main(int argc, char **argv)
 {
 	struct common c = {0};
+	const char *dbs[GSC_SHARDS_MAX];
 	enum { OPT_DB = 1, OPT_LABELS, OPT_JOBS, OPT_OUT, OPT_PNG, OPT_RANKS,
 	       OPT_CAND, OPT_JSON, OPT_REFINE, OPT_NO_GRAPH, OPT_FULL, OPT_NPY,
 	       OPT_SHARDS, OPT_SHARD };
@@ -814,7 +872,12 @@ main(int argc, char **argv)
 	int ch;
 	while ((ch = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
 		switch (ch) {
-		case OPT_DB: c.db = optarg; break;
+		case OPT_DB:
+			if (c.ndb < GSC_SHARDS_MAX)
+				dbs[c.ndb] = optarg;
+			c.ndb++;
+			c.db = dbs[0];
+			break;
 		case OPT_LABELS: c.labels = optarg; break;
 		case OPT_OUT: c.out = optarg; break;
 		case OPT_PNG: c.png = optarg; break;
@@ -874,6 +937,20 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-index: --shard is an option of build and add, not of %s\n", cmd);
 		return CLI_USAGE;
 	}
+	if (c.ndb > 1 && strcmp(cmd, "graph")) {
+		fprintf(stderr, "gsc-index: --db given %zu times: only graph takes the shards of a "
+				"collection\n", c.ndb);
+		return CLI_USAGE;
+	}
+	if (c.ndb > GSC_SHARDS_MAX) {
+		fprintf(stderr, "gsc-index: graph: at most %d shards (%zu given)\n", GSC_SHARDS_MAX,
+			c.ndb);
+		return CLI_USAGE;
+	}
+	c.dbs = dbs;
+	for (size_t k = 1; k < c.ndb; k++)
+		if (cli_store_missing("gsc-index", dbs[k], 1))
+			return CLI_FAIL;
 	int explicit;
 	c.db = cli_store(c.db, &explicit);
 	/* Every command but build needs the store to exist. */
@@ -892,7 +969,12 @@ main(int argc, char **argv)
 		return CLI_FAIL;
 	}
 	int rc;
-	if (dist && strcmp(cmd, "graph") && strcmp(cmd, "matrix") && strcmp(cmd, "eval")) {
+	if (dist && c.ndb > 1) {
+		if (gsc_dist_rank(dist) == 0)
+			fprintf(stderr, "gsc-index: graph across shards runs as one process (on the "
+					"machine that reaches every shard)\n");
+		rc = CLI_USAGE;
+	} else if (dist && strcmp(cmd, "graph") && strcmp(cmd, "matrix") && strcmp(cmd, "eval")) {
 		if (gsc_dist_rank(dist) == 0)
 			fprintf(stderr, "gsc-index: %s runs as one process; under mpirun only graph, "
 					"matrix and eval do\n", cmd);

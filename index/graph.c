@@ -34,9 +34,12 @@
  * is one query a computed row, over all cores (or over the ranks of an
  * MPI job: gsc_query_opts.runner). */
 #include <math.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
+#include <xxhash.h>
 
 #include "index-priv.h"
 
@@ -68,10 +71,8 @@ graph_get_u64(const unsigned char *p)
 	return v;
 }
 
-/* Decodes a row of up to k pairs into ids and costs (padded with -1,
- * INFINITY); -1 if the BLOB is damaged. */
-static int
-graph_decode(const unsigned char *b, size_t len, size_t k, int64_t *id, double *cost)
+int
+ix_graph_decode(const unsigned char *b, size_t len, size_t k, int64_t *id, double *cost)
 {
 	size_t m = len / GRAPH_ENTRY;
 	if (len % GRAPH_ENTRY || m > k)
@@ -189,7 +190,7 @@ graph_read(struct gsc_index *ix, const struct gsc_index_all *a, const int64_t *m
 		if (!(pend || (hb == 16 && old)) || memcmp(h, a->hash + 16 * i, 16))
 			continue; /* changed since, or not wanted: computed again */
 		double *c = cost + (size_t)i * k;
-		if (graph_decode(sqlite3_column_blob(st, 2), (size_t)sqlite3_column_bytes(st, 2), k,
+		if (ix_graph_decode(sqlite3_column_blob(st, 2), (size_t)sqlite3_column_bytes(st, 2), k,
 				 ids, c))
 			continue; /* damaged: computed again */
 		for (size_t r = 0; r < k; r++)
@@ -639,7 +640,7 @@ ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_gra
 	/* No row to read (an emptied store) is the end of the table. */
 	src = SQLITE_DONE;
 	while (g->n < rows && (src = sqlite3_step(st)) == SQLITE_ROW) {
-		if (graph_decode(sqlite3_column_blob(st, 1), (size_t)sqlite3_column_bytes(st, 1), k,
+		if (ix_graph_decode(sqlite3_column_blob(st, 1), (size_t)sqlite3_column_bytes(st, 1), k,
 				 raw + g->n * k, g->cost + g->n * k)) {
 			rc = ix_fail(ix, GSC_EFORMAT, "%s: damaged graph row of shape id %lld; "
 						      "gsc-index graph --full recomputes it",
@@ -673,5 +674,318 @@ out:
 	sqlite3_finalize(st);
 	free(raw);
 	ix_graph_free(g);
+	return rc;
+}
+
+/* ---- the graph of a collection split in shards
+ *
+ * Each shard keeps the rows of its own shapes in its graph table, as a
+ * store's own graph does, but an entry's id is a reference into the
+ * collection: shard << GRAPH_SHARD_SHIFT | id.  Meta "graph" is the
+ * parameters text followed by " shards=N of=I" (so a query of the shard
+ * alone never takes it for the shard's own graph), "graph_generation" the
+ * shard's generation, and "graph_collection", the same text in every
+ * shard: "gsc-collection 1 n=N" then, for every shard, "G:C:F", its
+ * generation, its shape count and XXH3-64 of its (id, hash) pairs when
+ * the graph was computed.  A query over the shards uses the graph only if
+ * all of them say so for the same text and each still has its G and C (a
+ * change to any shard bumps its generation): a shard from another split,
+ * or changed since, or given in another place, leaves the collection
+ * without a graph. */
+
+void
+ix_graph_params_of(const struct gsc_query_opts *o, size_t n, size_t of, char *buf, size_t cap)
+{
+	size_t len;
+	graph_params(o, buf, cap);
+	len = strlen(buf);
+	snprintf(buf + len, cap - len, " shards=%zu of=%zu", n, of);
+}
+
+struct cg_job {
+	const char *const *path;
+	size_t n, k, total;
+	const struct gsc_query_opts *o;
+	struct gsc_index_all *const *a;
+	const size_t *base;
+	int64_t *ref;
+	double *cost;
+	pthread_mutex_t mu;
+	size_t next, done;
+	int rc;
+	char msg[1024];
+	gsc_progress_fn progress;
+	void *ctx;
+};
+
+static void
+cg_fail(struct cg_job *j, int rc, const char *msg)
+{
+	pthread_mutex_lock(&j->mu);
+	if (!j->rc) {
+		j->rc = rc;
+		snprintf(j->msg, sizeof j->msg, "%s", msg);
+	}
+	pthread_mutex_unlock(&j->mu);
+}
+
+/* A worker: its own handles on every shard, then rows until none is left. */
+static void *
+cg_work(void *arg)
+{
+	struct cg_job *j = arg;
+	struct gsc_index **h = calloc(j->n, sizeof *h);
+	struct gsc_shard *s = calloc(j->n, sizeof *s);
+	struct gsc_err e;
+	if (!h || !s) {
+		cg_fail(j, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	for (size_t k = 0; k < j->n; k++) {
+		int rc = gsc_index_open(j->path[k], GSC_INDEX_READONLY, NULL, &h[k], &e);
+		if (rc) {
+			cg_fail(j, rc, e.msg);
+			goto out;
+		}
+		s[k] = (struct gsc_shard){.ix = h[k], .what = j->path[k]};
+	}
+	for (;;) {
+		pthread_mutex_lock(&j->mu);
+		size_t r = j->next < j->total && !j->rc ? j->next++ : j->total;
+		pthread_mutex_unlock(&j->mu);
+		if (r >= j->total)
+			break;
+		size_t k = 0;
+		while (k + 1 < j->n && j->base[k + 1] <= r)
+			k++;
+		const struct gsc_index_all *a = j->a[k];
+		size_t i = r - j->base[k];
+		struct gsc_query_result res;
+		int rc = ix_query_collection(s, j->n, NULL, a->desc[i], NULL, a->name[i], j->o, k,
+					     a->id[i], -1, &res, &e);
+		if (rc) {
+			cg_fail(j, rc, e.msg);
+			gsc_query_result_free(&res);
+			break;
+		}
+		for (size_t m = 0; m < j->k; m++) {
+			int64_t ref = -1;
+			double c = INFINITY;
+			if (m < res.n) {
+				size_t sh = res.store ? res.store[m] : 0;
+				ref = (int64_t)((uint64_t)sh << GRAPH_SHARD_SHIFT) | res.hits[m].id;
+				c = res.hits[m].cost;
+			}
+			j->ref[r * j->k + m] = ref;
+			j->cost[r * j->k + m] = c;
+		}
+		gsc_query_result_free(&res);
+		pthread_mutex_lock(&j->mu);
+		j->done++;
+		if (j->progress && !j->rc && j->progress(j->done, j->total, j->ctx)) {
+			j->rc = GSC_EINTR;
+			snprintf(j->msg, sizeof j->msg, "interrupted: the graph is as it was");
+		}
+		pthread_mutex_unlock(&j->mu);
+	}
+out:
+	for (size_t k = 0; h && k < j->n; k++)
+		gsc_index_close(h[k]);
+	free(h);
+	free(s);
+	return NULL;
+}
+
+/* The shard's rows, parameters and collection text, in one transaction;
+ * GSC_ESTALE if the shard changed since gen. */
+static int
+cg_write(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const int64_t *ref,
+	 const double *cost, int64_t gen, const char *params, const char *coll)
+{
+	unsigned char *blob = malloc(k * GRAPH_ENTRY);
+	sqlite3_stmt *st = NULL;
+	char g[32];
+	int rc = blob ? graph_begin(ix, gen) : ix_fail(ix, GSC_ENOMEM, "out of memory");
+	if (rc) {
+		free(blob);
+		return rc;
+	}
+	int src = sqlite3_exec(ix->db, "DELETE FROM graph;", NULL, NULL, NULL);
+	if (src == SQLITE_OK)
+		src = sqlite3_prepare_v2(ix->db,
+					 "INSERT INTO graph(id, hash, nbrs) VALUES (?, ?, ?)", -1,
+					 &st, NULL);
+	for (size_t i = 0; i < a->n && src == SQLITE_OK; i++) {
+		size_t e = 0;
+		for (size_t m = 0; m < k && ref[i * k + m] >= 0; m++, e++) {
+			uint64_t c;
+			memcpy(&c, &cost[i * k + m], 8);
+			graph_put_u64(blob + GRAPH_ENTRY * e, (uint64_t)ref[i * k + m]);
+			graph_put_u64(blob + GRAPH_ENTRY * e + 8, c);
+		}
+		sqlite3_reset(st);
+		sqlite3_bind_int64(st, 1, a->id[i]);
+		sqlite3_bind_blob(st, 2, a->hash + 16 * i, 16, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 3, blob, (int)(e * GRAPH_ENTRY), SQLITE_STATIC);
+		src = sqlite3_step(st);
+		src = src == SQLITE_DONE ? SQLITE_OK : src;
+	}
+	sqlite3_finalize(st);
+	free(blob);
+	if (src != SQLITE_OK)
+		rc = ix_sqlite(ix, src, "cannot write the graph");
+	snprintf(g, sizeof g, "%lld", (long long)gen);
+	if (!rc && !(rc = ix_meta_set(ix, "graph", params)) &&
+	    !(rc = ix_meta_set(ix, "graph_generation", g)) &&
+	    !(rc = ix_meta_set(ix, "graph_collection", coll))) {
+		src = sqlite3_exec(ix->db, "DELETE FROM meta WHERE key = 'graph_job';", NULL, NULL,
+				   NULL);
+		if (src != SQLITE_OK)
+			rc = ix_sqlite(ix, src, "cannot write the graph");
+	}
+	if (rc) {
+		ix_rollback(ix);
+		return rc;
+	}
+	return gsc_index_commit(ix);
+}
+
+/* XXH3-64 of a shard's (id, hash) pairs, in the order of a. */
+static uint64_t
+cg_content(const struct gsc_index_all *a)
+{
+	XXH3_state_t *s = XXH3_createState();
+	if (!s)
+		return 0;
+	XXH3_64bits_reset(s);
+	for (size_t i = 0; i < a->n; i++) {
+		XXH3_64bits_update(s, &a->id[i], sizeof a->id[i]);
+		XXH3_64bits_update(s, a->hash + 16 * i, 16);
+	}
+	uint64_t v = XXH3_64bits_digest(s);
+	XXH3_freeState(s);
+	return v;
+}
+
+int
+gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct gsc_query_opts *o,
+			   size_t jobs, gsc_progress_fn progress, void *ctx,
+			   struct gsc_graph_stats *st)
+{
+	struct gsc_graph_stats dummy;
+	struct gsc_index_all **a = calloc(n ? n : 1, sizeof *a);
+	const char **path = calloc(n ? n : 1, sizeof *path);
+	size_t *base = calloc(n + 1, sizeof *base), k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	int64_t *gen = calloc(n ? n : 1, sizeof *gen);
+	char *coll = malloc(64 + 64 * n), params[1200];
+	struct cg_job j = {.path = path, .n = n, .k = k, .base = base, .progress = progress,
+			   .ctx = ctx};
+	struct gsc_query_opts qo = *o;
+	pthread_t *th = NULL;
+	size_t nth = 0;
+	struct gsc_err e;
+	int rc = 0;
+	if (!st)
+		st = &dummy;
+	memset(st, 0, sizeof *st);
+	if (!a || !path || !base || !gen || !coll) {
+		rc = ix_fail(ix[0], GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	if ((rc = gsc_diffusion_opts_check(&o->diffusion, &e)) ||
+	    (rc = gsc_match_opts_check(&o->match, &e))) {
+		ix_fail(ix[0], rc, "%s", e.msg);
+		goto out;
+	}
+	/* Every shard's shapes and generation, each from one snapshot. */
+	size_t len = (size_t)snprintf(coll, 64, "gsc-collection 1 n=%zu", n);
+	for (size_t s = 0; s < n; s++) {
+		path[s] = ix[s]->path;
+		if ((rc = gsc_index_read_begin(ix[s])))
+			goto fail_at;
+		if (!(rc = ix_generation(ix[s], &gen[s])))
+			rc = gsc_index_all_load(ix[s], &a[s]);
+		gsc_index_read_end(ix[s]);
+		if (rc)
+			goto fail_at;
+		base[s + 1] = base[s] + a[s]->n;
+		len += (size_t)snprintf(coll + len, 64, " %lld:%zu:%016llx", (long long)gen[s],
+					a[s]->n, (unsigned long long)cg_content(a[s]));
+		if (a[s]->n >= (size_t)1 << GRAPH_SHARD_SHIFT || (a[s]->n && a[s]->id[a[s]->n - 1] >=
+								   (int64_t)1 << GRAPH_SHARD_SHIFT)) {
+			rc = ix_fail(ix[s], GSC_ERANGE, "%s: ids past 2^%d", ix[s]->path,
+				     GRAPH_SHARD_SHIFT);
+			goto fail_at;
+		}
+		continue;
+fail_at:
+		if (s) {
+			char m[1024];
+			snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[s]));
+			ix_fail(ix[0], rc, "%s", m);
+		}
+		goto out;
+	}
+	j.total = base[n];
+	j.a = a;
+	qo.rerank = GSC_RERANK_NONE;
+	qo.top = k;
+	qo.exclude = 0;
+	j.o = &qo;
+	size_t cells = j.total * k > 0 ? j.total * k : 1;
+	if (!(j.ref = malloc(cells * sizeof *j.ref)) || !(j.cost = malloc(cells * sizeof *j.cost))) {
+		rc = ix_fail(ix[0], GSC_ENOMEM, "out of memory for the graph of %zu shapes", j.total);
+		goto out;
+	}
+	if (!jobs) {
+		long c = sysconf(_SC_NPROCESSORS_ONLN);
+		jobs = c > 0 ? (size_t)c : 1;
+	}
+	if (jobs > j.total)
+		jobs = j.total ? j.total : 1;
+	pthread_mutex_init(&j.mu, NULL);
+	if (!(th = calloc(jobs, sizeof *th))) {
+		rc = ix_fail(ix[0], GSC_ENOMEM, "out of memory");
+		goto joined;
+	}
+	for (; nth < jobs; nth++)
+		if (pthread_create(&th[nth], NULL, cg_work, &j)) {
+			if (!nth) {
+				rc = ix_fail(ix[0], GSC_ENOMEM, "cannot start a thread");
+				goto joined;
+			}
+			break;
+		}
+	for (size_t t = 0; t < nth; t++)
+		pthread_join(th[t], NULL);
+	if (j.rc) {
+		rc = ix_fail(ix[0], j.rc, "%s", j.msg);
+		goto joined;
+	}
+	/* Each shard's rows, after all are computed: a job that fails or
+	 * is interrupted leaves every graph as it was. */
+	for (size_t s = 0; s < n && !rc; s++) {
+		ix_graph_params_of(o, n, s, params, sizeof params);
+		if ((rc = cg_write(ix[s], a[s], k, j.ref + base[s] * k, j.cost + base[s] * k, gen[s],
+				   params, coll)) && s) {
+			char m[1024];
+			snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[s]));
+			ix_fail(ix[0], rc, "%s", m);
+		}
+	}
+	st->rows = st->computed = j.total;
+joined:
+	pthread_mutex_destroy(&j.mu);
+out:
+	for (size_t s = 0; a && s < n; s++)
+		gsc_index_all_free(a[s]);
+	free(a);
+	free(path);
+	free(base);
+	free(gen);
+	free(coll);
+	free(th);
+	free(j.ref);
+	free(j.cost);
 	return rc;
 }

@@ -181,6 +181,26 @@ GSC_API int gsc_index_graph_update(struct gsc_index *ix,
 				   const struct gsc_query_opts *o, size_t jobs,
 				   int full, gsc_progress_fn progress, void *ctx,
 				   struct gsc_graph_stats *st);
+/* The neighbour graph of a collection split in the n shards ix[0..n)
+ * (each open for writing; shards of one collection: the descriptor
+ * parameters are checked): every stored shape's k nearest over the whole
+ * collection, as gsc_query_collection finds them, on jobs threads (0:
+ * every core; each opens every shard for reading).  Each shard keeps the
+ * rows of its own shapes, whose entries name the shard of each neighbour,
+ * with a text naming the collection (graph.c), so that a query over the
+ * same shards in the same order re-ranks with it; a query of one shard
+ * alone does not, and a change to any shard (an add, a remove, an update
+ * of its own graph) takes it out of use until it is computed again.
+ * Every row is computed (no incremental update) and the shards are
+ * written only once all rows are: a failure or an interruption
+ * (progress returning non-zero, GSC_EINTR) leaves every shard's graph as
+ * it was; a shard changed meanwhile fails with GSC_ESTALE.  Messages go
+ * to ix[0]. */
+GSC_API int gsc_index_graph_collection(struct gsc_index *const *ix, size_t n,
+				       const struct gsc_query_opts *o, size_t jobs,
+				       gsc_progress_fn progress, void *ctx,
+				       struct gsc_graph_stats *st);
+
 /* Whether the store has a graph, fresh (made at the store's current
  * generation) and of options o (then *usable = 1); *rows its rows. */
 GSC_API int gsc_index_graph_state(struct gsc_index *ix,

@@ -11,6 +11,9 @@ struct ix_prefilter;
 
 /* The neighbour graph as a query uses it (graph.c): rows in id order, the
  * neighbours as positions among them. */
+/* A collection graph's entry: shard << GRAPH_SHARD_SHIFT | id (graph.c). */
+#define GRAPH_SHARD_SHIFT 48
+
 struct ix_graph {
 	int64_t gen;
 	size_t n, k;
@@ -34,6 +37,10 @@ struct gsc_index {
 	 * every shape at generation pf_gen. */
 	struct ix_prefilter *pf;
 	struct ix_graph *graph; /* loaded by the first re-ranked query */
+	struct ix_graph *cgraph; /* the graph of the collection this store is
+				  * the first shard of, as a query over the
+				  * shards loaded it last, and its text */
+	char *cgraph_key;
 };
 
 /* What a message about a damaged row tells the user to do. */
@@ -102,6 +109,12 @@ int ix_row_put(struct gsc_index *ix, const char *name, const char *path,
 /* The graph for a query with o: *g is NULL when the store has none that
  * is fresh and of these options (graph.c); owned by ix. */
 int ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_graph **g);
+/* Decodes a graph row of up to k pairs into ids and costs (padded with -1,
+ * INFINITY); -1 if the BLOB is damaged. */
+int ix_graph_decode(const unsigned char *b, size_t len, size_t k, int64_t *id, double *cost);
+/* The parameters text of shard of of n's part of a collection graph. */
+void ix_graph_params_of(const struct gsc_query_opts *o, size_t n, size_t of, char *buf,
+			size_t cap);
 void ix_graph_free(struct ix_graph *g);
 
 /* The prefilter (prefilter.c). */
@@ -136,6 +149,8 @@ enum {
 			  * every stored shape */
 	IX_SH_GET,       /* ids, what -> shapes */
 	IX_SH_END,       /* the query is over */
+	IX_SH_GRAPH,     /* k, what -> the graph's texts, the shard's generation
+			  * and shapes, and with what its rows of k */
 };
 struct ix_cand {
 	int64_t id;
@@ -166,6 +181,14 @@ struct ix_shard_ans {
 	size_t ncost;
 	struct gsc_index_shape **shapes;
 	size_t nshapes;
+	/* GRAPH: meta graph, graph_generation, graph_collection ("" when
+	 * absent), meta generation and the shapes; rows: gid (grows, by id),
+	 * gref and gcost (grows x gk). */
+	char *gtext[3];
+	int64_t gen;
+	size_t count, grows, gk;
+	int64_t *gid, *gref;
+	double *gcost;
 };
 /* A shard as its holder serves it: the store and the current query. */
 struct ix_shard_srv {
@@ -183,6 +206,13 @@ void ix_shard_srv_done(struct ix_shard_srv *s);
 void ix_shard_do(struct ix_shard_srv *s, const struct ix_shard_req *q, struct ix_shard_ans *a);
 void ix_shard_ans_clear(struct ix_shard_ans *a);
 void ix_shard_req_clear(struct ix_shard_req *q);
+/* gsc_query_collection, with the descriptor qd (or qcon, or the stored
+ * name's), and the shape exclude of shard ex_shard left out besides (0:
+ * none); get < 0: the hits only, no shapes. */
+int ix_query_collection(const struct gsc_shard *s, size_t n, const struct gsc_contour *qcon,
+			const struct gsc_desc *qd, const char *name, const char *qname,
+			const struct gsc_query_opts *o, size_t ex_shard, int64_t exclude, int get,
+			struct gsc_query_result *r, struct gsc_err *err);
 /* The bytes of requests and answers (wire.c); decoders check every
  * length and return GSC_EFORMAT (with a message in err) on damage. */
 int ix_shard_req_encode(const struct ix_shard_req *q, unsigned char **out, size_t *len);

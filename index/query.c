@@ -185,24 +185,23 @@ query_graph_pos(const struct ix_graph *g, int64_t id)
 	return lo < g->n && g->id[lo] == id ? (int64_t)lo : -1;
 }
 
-/* Re-ranks by query-time diffusion over the stored graph g, seeded by the
- * query's best hits best[0..nbest) (ascending cost): the o->top shapes of
- * the highest diffused affinity into hits, each with its full cost (from
- * best, or matched now through st). */
+/* Re-ranks by query-time diffusion over the graph g, seeded by the
+ * query's best hits best[0..nbest) (ascending cost; their ids are g's:
+ * refs for a collection's graph), exclude (a g id, or 0) left out: the
+ * o->top shapes of the highest diffused affinity into hits, each with
+ * its full cost if it is a seed's, else NAN (to be matched). */
 static int
-query_diffuse(struct gsc_index *ix, const struct gsc_desc *q, const struct gsc_query_opts *o,
-	      const struct ix_graph *g, const struct gsc_query_hit *best, size_t nbest,
-	      sqlite3_stmt *st, struct gsc_match_ws *ws, struct gsc_query_hit *hits,
-	      size_t *n_hits)
+query_diffuse(const struct gsc_query_opts *o, const struct ix_graph *g,
+	      const struct gsc_query_hit *best, size_t nbest, int64_t exclude,
+	      struct gsc_query_hit *hits, size_t *n_hits, struct gsc_err *err)
 {
-	struct gsc_err e;
 	int64_t *seed = malloc((nbest ? nbest : 1) * sizeof *seed);
 	double *sc = malloc((nbest ? nbest : 1) * sizeof *sc);
 	double *score = malloc((g->n ? g->n : 1) * sizeof *score);
 	int rc = 0;
 	*n_hits = 0;
 	if (!seed || !sc || !score) {
-		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
+		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
 	for (size_t r = 0; r < nbest; r++) {
@@ -210,11 +209,9 @@ query_diffuse(struct gsc_index *ix, const struct gsc_desc *q, const struct gsc_q
 		sc[r] = best[r].cost;
 	}
 	struct gsc_graph gr = {.n = g->n, .k = g->k, .nbr = g->nbr, .cost = g->cost};
-	int64_t ex = o->exclude ? query_graph_pos(g, o->exclude) : -1;
-	if ((rc = gsc_diffuse_query(&gr, seed, sc, nbest, ex, &o->diffusion, score, &e))) {
-		ix_fail(ix, rc, "%s", e.msg);
+	int64_t ex = exclude ? query_graph_pos(g, exclude) : -1;
+	if ((rc = gsc_diffuse_query(&gr, seed, sc, nbest, ex, &o->diffusion, score, err)))
 		goto out;
-	}
 	/* The top o->top by score (ties by id), nothing the walk missed. */
 	for (size_t j = 0; j < g->n; j++) {
 		if (!(score[j] > 0) || (int64_t)j == ex)
@@ -234,8 +231,7 @@ query_diffuse(struct gsc_index *ix, const struct gsc_desc *q, const struct gsc_q
 		}
 		hits[m] = h;
 	}
-	/* Their full costs beside: known for the seeds, matched for the shapes
-	 * the walk found beyond them. */
+	/* The seeds' full costs beside. */
 	for (size_t r = 0; r < *n_hits; r++) {
 		hits[r].cost = NAN;
 		for (size_t b = 0; b < nbest; b++)
@@ -243,21 +239,6 @@ query_diffuse(struct gsc_index *ix, const struct gsc_desc *q, const struct gsc_q
 				hits[r].cost = best[b].cost;
 				hits[r].prefilter = best[b].prefilter;
 			}
-		if (!isnan(hits[r].cost))
-			continue;
-		struct gsc_desc *d;
-		if ((rc = query_load(ix, st, hits[r].id, &d)))
-			goto out;
-		if (!d) {
-			hits[r].cost = INFINITY; /* removed meanwhile */
-			continue;
-		}
-		rc = gsc_match(ws, q, d, &o->match, &hits[r].cost, NULL, NULL, &e);
-		gsc_desc_free(d);
-		if (rc) {
-			ix_fail(ix, rc, "%s", e.msg);
-			goto out;
-		}
 	}
 out:
 	free(seed);
@@ -265,7 +246,6 @@ out:
 	free(score);
 	return rc;
 }
-
 
 /* ---- one shard's part of a query (the operations of index-priv.h) */
 
@@ -307,6 +287,11 @@ ix_shard_ans_clear(struct ix_shard_ans *a)
 	for (size_t i = 0; a->shapes && i < a->nshapes; i++)
 		gsc_index_shape_free(a->shapes[i]);
 	free(a->shapes);
+	for (int t = 0; t < 3; t++)
+		free(a->gtext[t]);
+	free(a->gid);
+	free(a->gref);
+	free(a->gcost);
 	memset(a, 0, sizeof *a);
 }
 
@@ -478,13 +463,73 @@ shard_exact(struct ix_shard_srv *s, const struct gsc_match_opts *m, size_t k, in
 	return rc;
 }
 
+/* The shard's graph as a collection's part: its texts, generation and
+ * shapes, and with rows its rows of k entries. */
+static int
+shard_graph(struct ix_shard_srv *s, size_t k, int rows, struct ix_shard_ans *a)
+{
+	static const char *const key[3] = {"graph", "graph_generation", "graph_collection"};
+	struct gsc_index *ix = s->ix;
+	sqlite3_stmt *st = NULL;
+	char buf[16384];
+	int rc = 0, src;
+	for (int t = 0; t < 3; t++) {
+		rc = ix_meta_get(ix, key[t], buf, sizeof buf);
+		if (rc == GSC_ENOTFOUND)
+			buf[0] = 0;
+		else if (rc)
+			return rc;
+		if (!(a->gtext[t] = strdup(buf)))
+			return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	}
+	if ((rc = ix_generation(ix, &a->gen)))
+		return rc;
+	for (int t = 0; t < 1 + rows; t++) {
+		src = sqlite3_prepare_v2(ix->db, t ? "SELECT count(*) FROM graph"
+						   : "SELECT count(*) FROM shape",
+					 -1, &st, NULL);
+		if (src == SQLITE_OK && (src = sqlite3_step(st)) == SQLITE_ROW)
+			*(t ? &a->grows : &a->count) = (size_t)sqlite3_column_int64(st, 0);
+		sqlite3_finalize(st);
+		if (src != SQLITE_ROW)
+			return ix_sqlite(ix, src, "cannot read the graph");
+	}
+	if (!rows)
+		return 0;
+	size_t cells = a->grows * k > 0 ? a->grows * k : 1;
+	a->gk = k;
+	if (!(a->gid = malloc((a->grows ? a->grows : 1) * sizeof *a->gid)) ||
+	    !(a->gref = malloc(cells * sizeof *a->gref)) ||
+	    !(a->gcost = malloc(cells * sizeof *a->gcost)))
+		return ix_fail(ix, GSC_ENOMEM, "out of memory for the graph");
+	src = sqlite3_prepare_v2(ix->db, "SELECT id, nbrs FROM graph ORDER BY id", -1, &st, NULL);
+	if (src != SQLITE_OK)
+		return ix_sqlite(ix, src, "cannot read the graph");
+	size_t r = 0;
+	while (r < a->grows && (src = sqlite3_step(st)) == SQLITE_ROW) {
+		if (ix_graph_decode(sqlite3_column_blob(st, 1), (size_t)sqlite3_column_bytes(st, 1),
+				    k, a->gref + r * k, a->gcost + r * k)) {
+			rc = ix_fail(ix, GSC_EFORMAT, "%s: damaged graph row of shape id %lld; "
+						      "gsc-index graph recomputes it",
+				     ix->path, (long long)sqlite3_column_int64(st, 0));
+			break;
+		}
+		a->gid[r++] = sqlite3_column_int64(st, 0);
+	}
+	sqlite3_finalize(st);
+	if (!rc && src != SQLITE_ROW && src != SQLITE_DONE)
+		rc = ix_sqlite(ix, src, "cannot read the graph");
+	a->grows = r;
+	return rc;
+}
+
 void
 ix_shard_do(struct ix_shard_srv *s, const struct ix_shard_req *q, struct ix_shard_ans *a)
 {
 	struct gsc_index *ix = s->ix;
 	int rc = 0;
 	ix_shard_ans_clear(a);
-	if (q->op != IX_SH_BEGIN && q->op != IX_SH_END && !s->byid)
+	if (q->op != IX_SH_BEGIN && q->op != IX_SH_END && q->op != IX_SH_GRAPH && !s->byid)
 		rc = ix_fail(ix, GSC_EINVAL, "%s: a query's request before it began", ix->path);
 	else if ((q->op == IX_SH_CANDS || q->op == IX_SH_COSTS || q->op == IX_SH_EXACT) && !s->q)
 		rc = ix_fail(ix, GSC_EINVAL, "%s: a request before the query's descriptor",
@@ -531,6 +576,9 @@ ix_shard_do(struct ix_shard_srv *s, const struct ix_shard_req *q, struct ix_shar
 		case IX_SH_END:
 			shard_end(s);
 			break;
+		case IX_SH_GRAPH:
+			rc = shard_graph(s, q->k, q->what != 0, a);
+			break;
 		default:
 			rc = ix_fail(ix, GSC_EINVAL, "%s: unknown request %d", ix->path, q->op);
 		}
@@ -549,6 +597,7 @@ struct qc {
 	struct ix_shard_req *req;  /* n */
 	int *begun;                /* n: END owed */
 	struct gsc_err *err;
+	struct ix_graph *graph;    /* a collection's graph no handle keeps */
 };
 
 /* Sends req[k] to every shard k with go[k] (NULL: all), linked shards
@@ -789,6 +838,128 @@ out:
 	return rc;
 }
 
+static int64_t
+qc_ref(size_t shard, int64_t id)
+{
+	return (int64_t)((uint64_t)shard << GRAPH_SHARD_SHIFT) | id;
+}
+
+/* The graph across the shards (graph.c), if every shard has its part of
+ * the same computation, at the generation and size each has now; *out is
+ * NULL otherwise.  Its ids are refs (qc_ref), in shard then id order, so
+ * ascending.  Kept by the first shard's handle while its text holds. */
+static int
+qc_graph(struct qc *c, const struct gsc_query_opts *o, struct ix_graph **out)
+{
+	size_t k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1, total = 0;
+	struct gsc_index *home = c->s[0].ix;
+	char want[1200];
+	int rc;
+	*out = NULL;
+	for (size_t s = 0; s < c->n; s++)
+		c->req[s] = (struct ix_shard_req){.op = IX_SH_GRAPH, .k = k};
+	if ((rc = qc_round(c, NULL)))
+		return rc;
+	const char *coll = c->ans[0].gtext[2], *p = coll;
+	size_t nn = 0;
+	int off = 0;
+	if (sscanf(p, "gsc-collection 1 n=%zu%n", &nn, &off) != 1 || nn != c->n)
+		return 0;
+	p += off;
+	for (size_t s = 0; s < c->n; s++) {
+		const struct ix_shard_ans *a = &c->ans[s];
+		long long g;
+		size_t cnt;
+		ix_graph_params_of(o, c->n, s, want, sizeof want);
+		if (strcmp(a->gtext[0], want) || strcmp(a->gtext[2], coll) ||
+		    strtoll(a->gtext[1], NULL, 10) != a->gen ||
+		    sscanf(p, " %lld:%zu:%*x%n", &g, &cnt, &off) != 2 || g != a->gen ||
+		    cnt != a->count)
+			return 0;
+		p += off;
+	}
+	if (home && home->cgraph && home->cgraph->k == k && home->cgraph_key &&
+	    !strcmp(home->cgraph_key, coll)) {
+		*out = home->cgraph;
+		return 0;
+	}
+	for (size_t s = 0; s < c->n; s++)
+		c->req[s] = (struct ix_shard_req){.op = IX_SH_GRAPH, .k = k, .what = 1};
+	if ((rc = qc_round(c, NULL)))
+		return rc;
+	for (size_t s = 0; s < c->n; s++) {
+		if (c->ans[s].gk != k)
+			return gsc_err_set(c->err, GSC_EFORMAT, "%s: a graph of %zu, not %zu",
+					   c->s[s].what, c->ans[s].gk, k);
+		total += c->ans[s].grows;
+	}
+	struct ix_graph *g = calloc(1, sizeof *g);
+	size_t cells = total * k > 0 ? total * k : 1;
+	char *key = strdup(coll);
+	if (!g || !key || !(g->id = malloc((total ? total : 1) * sizeof *g->id)) ||
+	    !(g->nbr = malloc(cells * sizeof *g->nbr)) ||
+	    !(g->cost = malloc(cells * sizeof *g->cost))) {
+		ix_graph_free(g);
+		free(key);
+		return gsc_err_set(c->err, GSC_ENOMEM, "out of memory for the graph");
+	}
+	g->k = k;
+	for (size_t s = 0; s < c->n; s++) {
+		const struct ix_shard_ans *a = &c->ans[s];
+		for (size_t r = 0; r < a->grows; r++, g->n++) {
+			g->id[g->n] = qc_ref(s, a->gid[r]);
+			memcpy(g->cost + g->n * k, a->gcost + r * k, k * sizeof *g->cost);
+			memcpy(g->nbr + g->n * k, a->gref + r * k, k * sizeof *g->nbr);
+		}
+	}
+	/* Refs to positions. */
+	for (size_t r = 0; r < g->n * k; r++) {
+		int64_t id = g->nbr[r];
+		g->nbr[r] = id >= 0 ? query_graph_pos(g, id) : -1;
+	}
+	if (home) {
+		ix_graph_free(home->cgraph);
+		free(home->cgraph_key);
+		home->cgraph = g;
+		home->cgraph_key = key;
+	} else {
+		c->graph = g;
+		free(key);
+	}
+	*out = g;
+	return 0;
+}
+
+/* The full costs of the hits the diffusion found beyond the seeds (NAN),
+ * matched on their shards; a shape gone meanwhile costs INFINITY. */
+static int
+qc_fill_costs(struct qc *c, const struct gsc_match_opts *m, struct gsc_query_hit *hits,
+	      const size_t *shard, size_t n)
+{
+	struct ix_cand *miss = calloc(n ? n : 1, sizeof *miss);
+	size_t *order = malloc((n ? n : 1) * sizeof *order), *at = malloc((n ? n : 1) * sizeof *at);
+	size_t nm = 0;
+	int rc = 0;
+	if (!miss || !order || !at) {
+		rc = gsc_err_set(c->err, GSC_ENOMEM, "out of memory");
+		goto out;
+	}
+	for (size_t i = 0; i < n; i++)
+		if (isnan(hits[i].cost)) {
+			miss[nm] = (struct ix_cand){.id = hits[i].id, .shard = shard ? shard[i] : 0};
+			order[nm] = nm;
+			at[nm++] = i;
+		}
+	if (nm && !(rc = qc_costs(c, miss, order, nm, m, 0)))
+		for (size_t j = 0; j < nm; j++)
+			hits[at[j]].cost = isnan(miss[j].cost) ? INFINITY : miss[j].cost;
+out:
+	free(miss);
+	free(order);
+	free(at);
+	return rc;
+}
+
 /* The shapes of the hits from their shards, in hit order. */
 static int
 qc_shapes(struct qc *c, const struct gsc_query_hit *hits, const size_t *shard, size_t n,
@@ -829,20 +1000,17 @@ out:
 	return rc;
 }
 
-/* The whole query over the shards: the descriptor qd, or computed from
- * qc, or the stored shape name's; exclude (an id of shard 0, 0: none)
- * left out besides.  get < 0: hits only (no shapes). */
-static int
-qc_query(const struct gsc_shard *s, size_t n, const struct gsc_contour *qcon,
-	 const struct gsc_desc *qd, const char *name, const char *qname,
-	 const struct gsc_query_opts *o, int64_t exclude, int get,
-	 struct gsc_query_result *r, struct gsc_err *err)
+int
+ix_query_collection(const struct gsc_shard *s, size_t n, const struct gsc_contour *qcon,
+		    const struct gsc_desc *qd, const char *name, const char *qname,
+		    const struct gsc_query_opts *o, size_t ex_shard, int64_t exclude, int get,
+		    struct gsc_query_result *r, struct gsc_err *err)
 {
 	struct qc c = {.s = s, .n = n, .err = err};
 	struct gsc_query_opts qo = *o;
 	struct ix_cand *best = NULL;
 	struct ix_graph *g = NULL;
-	size_t nb = 0, ex_shard = 0;
+	size_t nb = 0;
 	int64_t ex_id = exclude;
 	int rc = 0;
 	memset(r, 0, sizeof *r);
@@ -852,14 +1020,6 @@ qc_query(const struct gsc_shard *s, size_t n, const struct gsc_contour *qcon,
 		return gsc_err_set(err, GSC_EINVAL, "a query needs a contour or a stored name");
 	if (!qname)
 		qname = name ? name : "the query";
-	if (n > 1) {
-		if (o->rerank == GSC_RERANK_DIFFUSION)
-			return gsc_err_set(err, GSC_EINVAL,
-					   "re-ranking needs the graph of one store; with %zu "
-					   "stores give --rerank none",
-					   n);
-		qo.rerank = GSC_RERANK_NONE;
-	}
 	if (!(c.srv = calloc(n, sizeof *c.srv)) || !(c.ans = calloc(n, sizeof *c.ans)) ||
 	    !(c.req = calloc(n, sizeof *c.req)) || !(c.begun = calloc(n, sizeof *c.begun))) {
 		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
@@ -927,20 +1087,31 @@ qc_query(const struct gsc_shard *s, size_t n, const struct gsc_contour *qcon,
 	c.req[0] = (struct ix_shard_req){.q = qd};
 	if ((rc = qc_all(&c, IX_SH_QUERY)))
 		goto out;
-	/* The graph first: a re-ranked query keeps more hits, to seed it. */
+	/* The graph first: a re-ranked query keeps more hits, to seed it.
+	 * One store's own graph, or the graph across the shards. */
 	if (qo.rerank != GSC_RERANK_NONE) {
-		if (!s[0].ix) {
-			qo.rerank = GSC_RERANK_NONE;
-		} else if ((rc = ix_graph_get(s[0].ix, &qo, &g))) {
-			gsc_err_set(err, rc, "%s", gsc_index_errmsg(s[0].ix));
+		if (n == 1 && s[0].ix) {
+			if ((rc = ix_graph_get(s[0].ix, &qo, &g))) {
+				gsc_err_set(err, rc, "%s", gsc_index_errmsg(s[0].ix));
+				goto out;
+			}
+		} else if ((rc = qc_graph(&c, &qo, &g))) {
 			goto out;
 		}
 	}
 	if (!g && qo.rerank == GSC_RERANK_DIFFUSION) {
-		rc = gsc_err_set(err, GSC_ESTALE,
-				 "%s: no neighbour graph of these options at the store's current "
-				 "state; gsc-index graph computes it (or --rerank none)",
-				 s[0].what);
+		if (n == 1)
+			rc = gsc_err_set(err, GSC_ESTALE,
+					 "%s: no neighbour graph of these options at the store's "
+					 "current state; gsc-index graph computes it (or --rerank "
+					 "none)",
+					 s[0].what);
+		else
+			rc = gsc_err_set(err, GSC_ESTALE,
+					 "no neighbour graph of these options across these %zu "
+					 "shards, in this order, at their current state; gsc-index "
+					 "graph with the same --db computes it (or --rerank none)",
+					 n);
 		goto out;
 	}
 	size_t nbest = qo.top;
@@ -964,15 +1135,20 @@ qc_query(const struct gsc_shard *s, size_t n, const struct gsc_contour *qcon,
 			goto out;
 		}
 		for (size_t i = 0; i < nb; i++)
-			bh[i] = (struct gsc_query_hit){best[i].id, best[i].cost, best[i].pf, NAN};
-		dq.exclude = ex_id;
-		rc = query_diffuse(s[0].ix, qd, &dq, g, bh, nb, c.srv[0].byid, c.srv[0].ws, r->hits,
-				   &nh);
+			bh[i] = (struct gsc_query_hit){n > 1 ? qc_ref(best[i].shard, best[i].id)
+							     : best[i].id,
+						       best[i].cost, best[i].pf, NAN};
+		int64_t ex = !ex_id ? 0 : n > 1 ? qc_ref(ex_shard, ex_id) : ex_id;
+		rc = query_diffuse(&dq, g, bh, nb, ex, r->hits, &nh, err);
 		free(bh);
-		if (rc) {
-			gsc_err_set(err, rc, "%s", gsc_index_errmsg(s[0].ix));
+		if (rc)
 			goto out;
+		for (size_t i = 0; n > 1 && i < nh; i++) {
+			r->store[i] = (size_t)((uint64_t)r->hits[i].id >> GRAPH_SHARD_SHIFT);
+			r->hits[i].id &= ((int64_t)1 << GRAPH_SHARD_SHIFT) - 1;
 		}
+		if ((rc = qc_fill_costs(&c, &qo.match, r->hits, r->store, nh)))
+			goto out;
 	} else {
 		for (; nh < nb && nh < qo.top; nh++) {
 			r->hits[nh] = (struct gsc_query_hit){best[nh].id, best[nh].cost, best[nh].pf,
@@ -1023,6 +1199,7 @@ out:
 	free(c.ans);
 	free(c.req);
 	free(c.begun);
+	ix_graph_free(c.graph);
 	cands_free(best, nb);
 	return rc;
 }
@@ -1032,7 +1209,7 @@ gsc_query_collection(const struct gsc_shard *s, size_t n, const struct gsc_conto
 		     const char *name, const char *qname, const struct gsc_query_opts *o,
 		     unsigned get, struct gsc_query_result *r, struct gsc_err *err)
 {
-	return qc_query(s, n, qc, NULL, qc ? NULL : name, qname, o, 0, (int)get, r, err);
+	return ix_query_collection(s, n, qc, NULL, qc ? NULL : name, qname, o, 0, 0, (int)get, r, err);
 }
 
 int
@@ -1047,7 +1224,7 @@ gsc_query_shards(struct gsc_index *const *ix, size_t n, const struct gsc_contour
 		return ix_fail(ix[0], GSC_ENOMEM, "out of memory");
 	for (size_t k = 0; k < n; k++)
 		s[k] = (struct gsc_shard){.ix = ix[k], .what = ix[k]->path};
-	int rc = qc_query(s, n, qc, NULL, qc ? NULL : name, qname, o, 0, (int)get, r, &e);
+	int rc = ix_query_collection(s, n, qc, NULL, qc ? NULL : name, qname, o, 0, 0, (int)get, r, &e);
 	free(s);
 	return rc ? ix_fail(ix[0], rc, "%s", e.msg) : 0;
 }
@@ -1066,7 +1243,7 @@ gsc_query_shape_desc(struct gsc_index *ix, const struct gsc_desc *qd, const char
 {
 	struct gsc_shard s = {.ix = ix, .what = ix->path};
 	struct gsc_err e;
-	int rc = qc_query(&s, 1, NULL, qd, NULL, qname, o, 0, (int)get, r, &e);
+	int rc = ix_query_collection(&s, 1, NULL, qd, NULL, qname, o, 0, 0, (int)get, r, &e);
 	return rc ? ix_fail(ix, rc, "%s", e.msg) : 0;
 }
 
@@ -1078,7 +1255,7 @@ gsc_query_run(struct gsc_index *ix, const struct gsc_desc *q, const struct gsc_q
 	struct gsc_query_result r;
 	struct gsc_err e;
 	*n_hits = 0;
-	int rc = qc_query(&s, 1, NULL, q, NULL, NULL, o, o->exclude, -1, &r, &e);
+	int rc = ix_query_collection(&s, 1, NULL, q, NULL, NULL, o, 0, o->exclude, -1, &r, &e);
 	if (rc) {
 		gsc_query_result_free(&r);
 		return ix_fail(ix, rc, "%s", e.msg);

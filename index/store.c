@@ -17,6 +17,9 @@
  *                             the neighbour graph was computed with and
  *                             the generation it is complete for;
  *                             "graph_job": an update in progress (graph.c)
+ *                             "graph_collection": with a graph across the
+ *                             shards of a collection, which it names
+ *                             (graph.c)
  *   shape  id        INTEGER  row id (stable while the shape is stored)
  *          name      TEXT     unique name: the file's path relative to the
  *                             folder it was found in (its base name for a
@@ -868,6 +871,8 @@ gsc_index_close(struct gsc_index *ix)
 		sqlite3_exec(ix->db, "ROLLBACK", NULL, NULL, NULL);
 	ix_prefilter_free(ix->pf);
 	ix_graph_free(ix->graph);
+	ix_graph_free(ix->cgraph);
+	free(ix->cgraph_key);
 	sqlite3_finalize(ix->put_stmt);
 	sqlite3_close(ix->db);
 	free(ix->path);
@@ -1412,7 +1417,7 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	    (rc = ix_meta_set(ix, "pooled_dim", pd)))
 		goto out;
 	/* The graph's costs were of the old descriptors. */
-	if ((rc = store_exec(ix, "DELETE FROM meta WHERE key IN ('graph', 'graph_generation', 'graph_job');"
+	if ((rc = store_exec(ix, "DELETE FROM meta WHERE key IN ('graph', 'graph_generation', 'graph_job', 'graph_collection');"
 				 "DROP TABLE IF EXISTS graph;")))
 		goto out;
 	store_changed(ix);

@@ -358,6 +358,20 @@ ix_shard_ans_encode(const struct ix_shard_ans *a, int op, unsigned char **out, s
 		w_u64(&w, a->ncost);
 		w_put(&w, a->cost, a->ncost * sizeof *a->cost);
 		break;
+	case IX_SH_GRAPH: {
+		size_t sent = a->gid ? a->grows : 0;
+		for (int t = 0; t < 3; t++)
+			w_str(&w, a->gtext[t]);
+		w_u64(&w, (uint64_t)a->gen);
+		w_u64(&w, a->count);
+		w_u64(&w, a->grows);
+		w_u64(&w, a->gk);
+		w_u64(&w, sent);
+		w_put(&w, a->gid, sent * sizeof *a->gid);
+		w_put(&w, a->gref, sent * a->gk * sizeof *a->gref);
+		w_put(&w, a->gcost, sent * a->gk * sizeof *a->gcost);
+		break;
+	}
 	default:
 		break;
 	}
@@ -435,6 +449,43 @@ ix_shard_ans_decode(const void *b, size_t len, int op, struct ix_shard_ans *a,
 		if (p)
 			memcpy(a->cost, p, n * sizeof *a->cost);
 		a->ncost = n;
+		break;
+	}
+	case IX_SH_GRAPH: {
+		for (int t = 0; t < 3; t++) {
+			if (r_str(&r, &a->gtext[t]))
+				return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+			if (!r.bad && !a->gtext[t])
+				r.bad = 1;
+		}
+		a->gen = (int64_t)r_u64(&r);
+		a->count = (size_t)r_u64(&r);
+		a->grows = (size_t)r_u64(&r);
+		uint64_t gk = r_u64(&r);
+		/* A row takes an id and gk refs and costs. */
+		if (gk > 1024) {
+			r.bad = 1;
+			break;
+		}
+		a->gk = (size_t)gk;
+		size_t sent = r_count(&r, 8 + 16 * a->gk);
+		if (r.bad)
+			break;
+		size_t cells = sent * a->gk;
+		const void *pi = r_get(&r, sent * 8), *pr = r_get(&r, cells * 8),
+			   *pc = r_get(&r, cells * 8);
+		if (r.bad || !sent)
+			break;
+		if (!(a->gid = malloc(sent * sizeof *a->gid)) ||
+		    !(a->gref = malloc((cells ? cells : 1) * sizeof *a->gref)) ||
+		    !(a->gcost = malloc((cells ? cells : 1) * sizeof *a->gcost))) {
+			rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
+			break;
+		}
+		memcpy(a->gid, pi, sent * 8);
+		memcpy(a->gref, pr, cells * 8);
+		memcpy(a->gcost, pc, cells * 8);
+		a->grows = sent;
 		break;
 	}
 	default:

@@ -1,8 +1,12 @@
 #!/bin/sh
 # test-query-shards.sh: gsc-query over several stores, the shards of one
-# collection: with --exact the merged answer is the unsharded store's
-# (names, costs, order), by shape and by stored name; each hit names its
-# store; a store of other parameters, or re-ranking, is refused.
+# collection: the merged answer is the unsharded store's (names, costs,
+# order), with --exact and through the prefilter, by shape and by stored
+# name; each hit names its store; a store of other parameters is refused.
+# The neighbour graph across the shards (gsc-index graph --db ... --db
+# ...) holds the unsharded store's rows, a re-ranked query over the shards
+# gives the unsharded store's re-ranked answer, and a change to any shard,
+# or the shards in another order, leaves the collection without a graph.
 # Usage: test-query-shards.sh BUILD_DIR SOURCE_DIR
 set -u
 B=${1:?build dir}
@@ -79,10 +83,72 @@ PY
 # shellcheck disable=SC2086
 expect_error 1 "no shape named 'nope.png' in any of the 3 stores" "$Q" $S --name nope.png
 # shellcheck disable=SC2086
-expect_error 1 "re-ranking needs the graph of one store" "$Q" $S --rerank diffusion gen:L
+expect_error 1 "no neighbour graph of these options across these 3 shards" "$Q" $S --rerank diffusion gen:L
 expect_exit 0 "$I" build --quiet --db "$T/other.db" --nbins 6 "$T/p0"
 expect_error 1 "not a shard of" "$Q" --db "$T/s0.db" --db "$T/other.db" gen:L
 expect_error 1 "no such store" "$Q" --db "$T/s0.db" --db "$T/missing.db" gen:L
 ln -s "$T/s1.db" "$T/link.db"
 expect_error 2 "are the same store" "$Q" --db "$T/s1.db" --db "$T/s0.db" --db "$T/link.db" gen:L
+# --- the neighbour graph across the shards
+# graph_names DB...: every row of the shards' graphs (or of one store's
+# own) as "name: neighbour cost, ..." by name.
+graph_names() {
+	/usr/bin/python3 - "$@" <<'PY'
+import sqlite3, struct, sys
+dbs = [sqlite3.connect(p) for p in sys.argv[1:]]
+names = [dict(d.execute("SELECT id, name FROM shape")) for d in dbs]
+out = []
+for k, d in enumerate(dbs):
+    for i, nb in d.execute("SELECT id, nbrs FROM graph"):
+        e = [struct.unpack("<qd", nb[j:j + 16]) for j in range(0, len(nb), 16)]
+        row = []
+        for ref, c in e:
+            s = ref >> 48 if len(dbs) > 1 else 0
+            row.append("%s %.9g" % (names[s][ref & ((1 << 48) - 1)], c))
+        out.append("%s: %s" % (names[k][i], ", ".join(row)))
+print("\n".join(sorted(out)))
+PY
+}
+expect_exit 0 "$I" graph --full --db "$T/all.db"
+# shellcheck disable=SC2086
+expect_exit 0 "$I" graph $S
+has "neighbour graph across 3 shards: 40 shapes, 40 rows computed" "$T/err"
+graph_names "$T/all.db" >"$T/gw"
+graph_names "$T/s0.db" "$T/s1.db" "$T/s2.db" >"$T/gs"
+if [ "$(wc -l <"$T/gw")" -eq 40 ] && cmp -s "$T/gw" "$T/gs"; then ok; else bad "the graph across the shards differs from the store's"; diff "$T/gw" "$T/gs" >&2; fi
+# Re-ranked queries over the shards: the whole store's re-ranked answer.
+for q in "$T/set/hand-1.png" "--name fish-2.png" "--name L-3.png"; do
+	# shellcheck disable=SC2086
+	"$Q" --db "$T/all.db" --rerank diffusion --top 8 $q >"$T/want" 2>"$T/err" || bad "whole store: re-ranked $q"
+	# shellcheck disable=SC2086
+	expect_exit 0 "$Q" $S --top 8 $q
+	cut -f1-5 "$T/out" >"$T/got"
+	if [ -s "$T/want" ] && cmp -s "$T/want" "$T/got"; then ok; else bad "re-ranked shards differ from the store for $q"; diff "$T/want" "$T/got" >&2; fi
+done
+# shellcheck disable=SC2086
+expect_exit 0 "$Q" $S --json --top 3 --name hand-2.png
+/usr/bin/python3 -c 'import json, sys; a = json.load(open(sys.argv[1])); assert a["rerank"] == "diffusion", a' "$T/out" && ok || bad "JSON of a re-ranked sharded query"
+# A shard alone does not take the collection's graph for its own.
+expect_exit 0 "$Q" --db "$T/s1.db" --top 3 gen:L
+if [ "$(awk -F '\t' '{ print NF }' "$T/out" | sort -u)" = 4 ]; then ok; else bad "a shard alone re-ranked with the collection's graph"; fi
+# Another order of the shards: no graph.
+expect_error 1 "no neighbour graph of these options across these 3 shards" "$Q" --db "$T/s1.db" --db "$T/s0.db" --db "$T/s2.db" --rerank diffusion gen:L
+expect_exit 0 "$Q" --db "$T/s1.db" --db "$T/s0.db" --db "$T/s2.db" --top 3 gen:L
+if [ "$(awk -F '\t' '{ print NF }' "$T/out" | sort -u)" = 5 ]; then ok; else bad "shards in another order re-ranked"; fi
+# A change to one shard takes the graph out of use.
+cp "$T/s2.db" "$T/s2-keep.db"
+expect_exit 0 "$I" remove --quiet --no-graph --db "$T/s2.db" "$(cd "$T/p2" && ls | head -n 1)"
+# shellcheck disable=SC2086
+expect_error 1 "no neighbour graph of these options across these 3 shards" "$Q" $S --rerank diffusion gen:L
+mv "$T/s2-keep.db" "$T/s2.db"
+rm -f "$T/s2.db-wal" "$T/s2.db-shm"
+# Refusals: a shard twice, one missing (nothing written), --db repeated
+# for another command, and under mpirun.
+expect_error 2 "are the same store" "$I" graph --db "$T/s0.db" --db "$T/s1.db" --db "$T/link.db"
+cp "$T/s0.db" "$T/s0-keep.db"
+expect_error 1 "no such store" "$I" graph --db "$T/s0.db" --db "$T/missing.db"
+if cmp -s "$T/s0.db" "$T/s0-keep.db"; then ok; else bad "a refused graph job wrote a shard"; fi
+# shellcheck disable=SC2086
+expect_error 2 "only graph takes the shards of a collection" "$I" eval $S
+
 finish
