@@ -21,7 +21,7 @@ gsc_dist_init(struct gsc_dist **out, struct gsc_err *err)
 	*out = NULL;
 	if (size && atoi(size) > 1)
 		return gsc_err_set(err, GSC_EINVAL,
-				   "started by mpirun as %s processes, but this gsc-index was built "
+				   "started by mpirun as %s processes, but gsc was built "
 				   "without MPI (meson setup -Dmpi=enabled, with Open MPI installed)",
 				   size);
 	return 0;

@@ -176,6 +176,19 @@ if [ -s "$T/qw" ] && cmp -s "$T/qw" "$T/qm"; then ok; else bad "sharded queries 
 # shellcheck disable=SC2086
 expect_exit 0 $MPI -n 3 "$Q" $S --name hand-2.png --sheet "$T/sm.png"
 if cmp -s "$T/sp.png" "$T/sm.png"; then ok; else bad "the sheet under mpirun -n 3 differs"; fi
+# Re-ranked over the graph across the shards, whose rows come from the
+# other ranks: the one process's answer, scores too.
+# shellcheck disable=SC2086
+expect_exit 0 "$I" graph $S
+# shellcheck disable=SC2086
+"$Q" $S --rerank diffusion --list "$T/qlist" --name L-3.png >"$T/qp" 2>"$T/err" || bad "plain: re-ranked"
+# shellcheck disable=SC2086
+expect_exit 0 $MPI -n 3 "$Q" $S --rerank diffusion --list "$T/qlist" --name L-3.png
+if [ -s "$T/qp" ] && cmp -s "$T/qp" "$T/out"; then ok; else bad "re-ranked gsc-query under mpirun -n 3 differs"; diff "$T/qp" "$T/out" >&2; fi
+# The graph across shards is one process's job.
+# shellcheck disable=SC2086
+expect_exit 2 $MPI -n 3 "$I" graph $S
+has "graph across shards runs as one process" "$T/err"
 # Refusals: not one store a rank; a store a rank cannot open (named by its
 # rank, on rank 0's standard error); a name in no shard.
 # shellcheck disable=SC2086
