@@ -337,6 +337,44 @@ cmd_rebuild(struct common *c)
 	return rc;
 }
 
+/* graph --db S0 ... --db SP-1 under mpirun -n P: one shard a rank
+ * (gsc_dist_graph_shards), every rank writing its own. */
+static int
+graph_shards_mpi(struct common *c, struct gsc_dist *dist)
+{
+	struct gsc_err e;
+	struct progress pr;
+	size_t rows = 0;
+	int rank = gsc_dist_rank(dist), ranks = gsc_dist_size(dist);
+	if (c->ndb != (size_t)ranks) {
+		if (rank == 0)
+			fprintf(stderr, "gsc-index: graph across shards under mpirun -n %d: give %d "
+					"--db, one a rank (%zu given)\n", ranks, ranks, c->ndb);
+		return CLI_USAGE;
+	}
+	c->qo.match = c->so.match;
+	c->qo.diffusion = c->so.diffusion;
+	if (rank == 0) {
+		progress_init(&pr, "gsc-index: neighbour graph across the shards (rank 0's rows)");
+		signal(SIGINT, on_signal);
+	}
+	int rc = gsc_dist_graph_shards(dist, c->dbs, c->ndb, &c->qo, rank ? NULL : progress_cb,
+				       rank ? NULL : &pr, &rows, &e);
+	if (rank)
+		return rc ? CLI_FAIL : CLI_OK;
+	progress_end(&pr);
+	if (rc) {
+		fprintf(stderr, "gsc-index: %s\n", e.msg);
+		return rc == GSC_EINTR && interrupted ? 130 : CLI_FAIL;
+	}
+	double dt = now() - pr.t0;
+	if (!quiet)
+		fprintf(stderr, "gsc-index: neighbour graph across %zu shards, one a rank: %zu "
+			"shapes, %zu rows computed (%.2f s, %.1f ms a row)\n", c->ndb, rows, rows, dt,
+			rows ? 1e3 * dt / (double)rows : 0);
+	return CLI_OK;
+}
+
 /* graph --db S0 --db S1 ...: the graph across the shards of a
  * collection, in each shard for its own shapes. */
 static int
@@ -351,6 +389,9 @@ cmd_graph_shards(struct common *c)
 		fprintf(stderr, "gsc-index: out of memory\n");
 		return CLI_FAIL;
 	}
+	for (size_t k = 0; k < c->ndb; k++)
+		if (cli_store_missing("gsc-index", c->dbs[k], 1))
+			goto out;
 	for (size_t k = 0; k < c->ndb; k++) {
 		struct stat a, b;
 		for (size_t j = 0; j < k; j++)
@@ -953,13 +994,12 @@ main(int argc, char **argv)
 		return CLI_USAGE;
 	}
 	c.dbs = dbs;
-	for (size_t k = 1; k < c.ndb; k++)
-		if (cli_store_missing("gsc-index", dbs[k], 1))
-			return CLI_FAIL;
 	int explicit;
 	c.db = cli_store(c.db, &explicit);
-	/* Every command but build needs the store to exist. */
-	if (strcmp(cmd, "build") && cli_store_missing("gsc-index", c.db, explicit))
+	/* Every command but build needs the store to exist (the shards of
+	 * graph: each where it is opened, which under mpirun is its rank's
+	 * machine). */
+	if (strcmp(cmd, "build") && c.ndb < 2 && cli_store_missing("gsc-index", c.db, explicit))
 		return CLI_FAIL;
 	struct gsc_err e;
 	if (gsc_desc_opts_check(&c.so.desc, &e) || gsc_match_opts_check(&c.so.match, &e)) {
@@ -975,10 +1015,7 @@ main(int argc, char **argv)
 	}
 	int rc;
 	if (dist && c.ndb > 1) {
-		if (gsc_dist_rank(dist) == 0)
-			fprintf(stderr, "gsc-index: graph across shards runs as one process (on the "
-					"machine that reaches every shard)\n");
-		rc = CLI_USAGE;
+		rc = graph_shards_mpi(&c, dist);
 	} else if (dist && strcmp(cmd, "graph") && strcmp(cmd, "matrix") && strcmp(cmd, "eval")) {
 		if (gsc_dist_rank(dist) == 0)
 			fprintf(stderr, "gsc-index: %s runs as one process; under mpirun only graph, "

@@ -78,3 +78,18 @@ gsc_dist_serve_shard(struct gsc_dist *d, const char *db, struct gsc_err *err)
 	(void)db;
 	return gsc_err_set(err, GSC_EINVAL, "built without MPI");
 }
+
+int
+gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
+		      const struct gsc_query_opts *o, gsc_progress_fn progress, void *ctx,
+		      size_t *rows, struct gsc_err *err)
+{
+	(void)d;
+	(void)db;
+	(void)n;
+	(void)o;
+	(void)progress;
+	(void)ctx;
+	*rows = 0;
+	return gsc_err_set(err, GSC_EINVAL, "built without MPI");
+}

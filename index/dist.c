@@ -24,6 +24,11 @@
  * and for gsc-query, whose rank r holds the r-th shard of the collection:
  *   0 -> w  SHARD      a request of a sharded query (wire.c's bytes)
  *   w -> 0  SHARD_ANS  its answer
+ * and for gsc-index graph across the shards, one a rank, where every rank
+ * queries the others for its own rows:
+ *   v -> w  SHARD, SHARD_ANS as above, between any two ranks
+ *   v -> w  GDONE      v has no more requests (its rows are done, or
+ *                      failed)
  * Waits poll with a short sleep rather than block: Open MPI's blocking
  * calls spin, and a rank idle between jobs would take a core from rank 0's
  * threads on a small machine (dist_nap).
@@ -51,7 +56,7 @@
 
 enum {
 	DIST_JOB = 1, DIST_ROWS, DIST_CAND, DIST_QUIT, DIST_REQ, DIST_CHUNK, DIST_DATA,
-	DIST_SHARD, DIST_SHARD_ANS
+	DIST_SHARD, DIST_SHARD_ANS, DIST_GDONE
 };
 enum { DIST_KIND_ROWS = 1, DIST_KIND_KNN = 2 };
 #define DIST_MAX_CHUNK 16
@@ -80,9 +85,13 @@ struct gsc_dist {
 	struct gsc_index *ix;
 	struct gsc_index_all *all;
 	uint64_t fp;
-	/* gsc-query: rank 0's links to the other ranks' shards. */
+	/* gsc-query: rank 0's links to the other ranks' shards; the graph
+	 * across shards: every rank's, and the server of its own shard that
+	 * answers the others while it waits. */
 	struct dist_link *links;
 	struct gsc_shard_link *shard_links;
+	struct gsc_shard_server **serving; /* by asking rank; NULL: none */
+	int serve_rc;
 };
 
 struct dist_link {
@@ -666,15 +675,76 @@ gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_err *
 
 /* ---- gsc-query: a shard a rank */
 
+static int dist_serve_pending(struct gsc_dist *d);
+
+/* Sends len bytes to rank and waits until they are gone, answering the
+ * other ranks' requests meanwhile when this rank serves its shard: two
+ * ranks that send each other a large request at once would otherwise both
+ * wait in MPI_Send for the other to receive. */
+static int
+dist_send(struct gsc_dist *d, const void *msg, size_t len, int rank, int tag)
+{
+	MPI_Request rq;
+	int flag = 0;
+	if (len > INT_MAX ||
+	    MPI_Isend(msg, (int)len, MPI_BYTE, rank, tag, d->comm, &rq) != MPI_SUCCESS)
+		return GSC_EIO;
+	for (;;) {
+		if (MPI_Test(&rq, &flag, MPI_STATUS_IGNORE) != MPI_SUCCESS)
+			return GSC_EIO;
+		if (flag)
+			return 0;
+		if (!d->serving || !dist_serve_pending(d))
+			dist_nap(20);
+	}
+}
+
 static int
 dist_link_send(void *ctx, const void *msg, size_t len, struct gsc_err *err)
 {
 	struct dist_link *l = ctx;
-	if (len > INT_MAX)
-		return gsc_err_set(err, GSC_ERANGE, "a request of %zu bytes", len);
-	if (MPI_Send(msg, (int)len, MPI_BYTE, l->rank, DIST_SHARD, l->d->comm) != MPI_SUCCESS)
-		return gsc_err_set(err, GSC_EIO, "rank %d: MPI_Send failed", l->rank);
+	if (dist_send(l->d, msg, len, l->rank, DIST_SHARD))
+		return gsc_err_set(err, GSC_EIO, "rank %d: cannot send a request of %zu bytes",
+				   l->rank, len);
 	return 0;
+}
+
+/* Answers one request of another rank for this rank's shard, if one is
+ * waiting (1), else 0. */
+static int
+dist_serve_pending(struct gsc_dist *d)
+{
+	MPI_Status st;
+	int flag = 0, count = 0;
+	MPI_Iprobe(MPI_ANY_SOURCE, DIST_SHARD, d->comm, &flag, &st);
+	if (!flag)
+		return 0;
+	MPI_Get_count(&st, MPI_BYTE, &count);
+	void *msg = malloc(count > 0 ? (size_t)count : 1), *ans = NULL;
+	size_t alen = 0;
+	if (!msg) {
+		d->serve_rc = GSC_ENOMEM;
+		/* Taken all the same, so that the asker is answered below. */
+		char one;
+		MPI_Recv(&one, 0, MPI_BYTE, st.MPI_SOURCE, DIST_SHARD, d->comm, MPI_STATUS_IGNORE);
+	} else {
+		MPI_Recv(msg, count, MPI_BYTE, st.MPI_SOURCE, DIST_SHARD, d->comm, MPI_STATUS_IGNORE);
+		/* Each asking rank has its own query on this shard (none: this
+		 * rank failed before it could serve, and the asker fails on
+		 * the empty answer). */
+		struct gsc_shard_server *sv = d->serving ? d->serving[st.MPI_SOURCE] : NULL;
+		if (sv && gsc_shard_server_answer(sv, msg, (size_t)count, &ans, &alen))
+			d->serve_rc = GSC_ENOMEM;
+		free(msg);
+	}
+	/* An answer is owed whatever happened: an empty one is a broken
+	 * link to the asker, which then fails.  (Other requests are served
+	 * while it goes: at most one a rank, each rank waiting for its
+	 * answers before it asks again.) */
+	if (dist_send(d, ans, alen, st.MPI_SOURCE, DIST_SHARD_ANS))
+		d->serve_rc = GSC_EIO;
+	free(ans);
+	return 1;
 }
 
 static int
@@ -685,12 +755,15 @@ dist_link_recv(void *ctx, void **msg, size_t *len, struct gsc_err *err)
 	int flag = 0, count = 0;
 	*msg = NULL;
 	*len = 0;
-	/* Short naps: a query waits for several answers in turn. */
+	/* Short naps: a query waits for several answers in turn.  A rank
+	 * that serves its shard to the others meanwhile answers them while
+	 * it waits, so that no two ranks wait for each other. */
 	for (;;) {
 		MPI_Iprobe(l->rank, DIST_SHARD_ANS, l->d->comm, &flag, &st);
 		if (flag)
 			break;
-		dist_nap(20);
+		if (!l->d->serving || !dist_serve_pending(l->d))
+			dist_nap(20);
 	}
 	MPI_Get_count(&st, MPI_BYTE, &count);
 	if (count < 0 || !(*msg = malloc(count ? (size_t)count : 1)))
@@ -708,7 +781,7 @@ dist_link_recv(void *ctx, void **msg, size_t *len, struct gsc_err *err)
 const struct gsc_shard_link *
 gsc_dist_shard_link(struct gsc_dist *d, int rank)
 {
-	if (!d || d->rank != 0 || rank < 1 || rank >= d->size)
+	if (!d || rank < 0 || rank >= d->size || rank == d->rank)
 		return NULL;
 	if (!d->links) {
 		d->links = calloc((size_t)d->size, sizeof *d->links);
@@ -727,6 +800,141 @@ gsc_dist_shard_link(struct gsc_dist *d, int rank)
 		}
 	}
 	return &d->shard_links[rank];
+}
+
+/* Whether every rank succeeded: else the failure of the first rank that
+ * failed (its rc and message; codes are negative, so the least). */
+static int
+dist_agree(struct gsc_dist *d, int rc, const char *msg, struct gsc_err *err)
+{
+	int worst = 0;
+	MPI_Allreduce(&rc, &worst, 1, MPI_INT, MPI_MIN, d->comm);
+	if (!worst)
+		return 0;
+	char mine[640] = "", *all = d->rank == 0 ? calloc((size_t)d->size, sizeof mine) : NULL;
+	if (rc)
+		snprintf(mine, sizeof mine, "%s", msg);
+	MPI_Gather(mine, sizeof mine, MPI_CHAR, all, sizeof mine, MPI_CHAR, 0, d->comm);
+	const char *first = "a rank failed";
+	for (int r = 0; all && r < d->size; r++)
+		if (all[r * sizeof mine]) {
+			first = all + r * sizeof mine;
+			break;
+		}
+	gsc_err_set(err, worst, "%s", first);
+	free(all);
+	return worst;
+}
+
+int
+gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
+		      const struct gsc_query_opts *o, gsc_progress_fn progress, void *ctx,
+		      size_t *rows, struct gsc_err *err)
+{
+	size_t my = (size_t)d->rank, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	struct gsc_index *wix = NULL, *sx = NULL;
+	struct gsc_index_all *a = NULL;
+	struct gsc_shard *s = calloc(n, sizeof *s);
+	char stamp[64] = "", *stamps = calloc(n, 64), msg[640] = "";
+	const char **sp = calloc(n, sizeof *sp);
+	int64_t *ref = NULL, gen = 0;
+	double *cost = NULL;
+	struct gsc_err e;
+	int rc = 0;
+	*rows = 0;
+	if (n != (size_t)d->size)
+		return gsc_err_set(err, GSC_EINVAL, "%zu shards for %d ranks", n, d->size);
+	/* The shard, for writing (and the rank's own reads) and for
+	 * serving the others. */
+	if (!s || !stamps || !sp)
+		rc = gsc_err_set(&e, GSC_ENOMEM, "out of memory");
+	else if (!(rc = gsc_index_open(db[my], 0, NULL, &wix, &e)) &&
+		 !(rc = gsc_index_open(db[my], GSC_INDEX_READONLY, NULL, &sx, &e)) &&
+		 (rc = gsc_index_graph_part_begin(wix, stamp, sizeof stamp, &gen, &a)))
+		gsc_err_set(&e, rc, "%s", gsc_index_errmsg(wix));
+	if (rc)
+		snprintf(msg, sizeof msg, "rank %zu: %s", my, e.msg);
+	if ((rc = dist_agree(d, rc, msg, err)))
+		goto out;
+	MPI_Allgather(stamp, 64, MPI_CHAR, stamps, 64, MPI_CHAR, d->comm);
+	for (size_t r = 0; r < n; r++) {
+		sp[r] = stamps + 64 * r;
+		s[r] = (struct gsc_shard){.ix = r == my ? wix : NULL,
+					  .link = r == my ? NULL : gsc_dist_shard_link(d, (int)r),
+					  .what = db[r]};
+		if (r != my && !s[r].link)
+			rc = gsc_err_set(&e, GSC_ENOMEM, "out of memory");
+	}
+	size_t cells = a->n * k > 0 ? a->n * k : 1;
+	if (!rc && (!(ref = malloc(cells * sizeof *ref)) || !(cost = malloc(cells * sizeof *cost)) ||
+		    !(d->serving = calloc(n, sizeof *d->serving))))
+		rc = gsc_err_set(&e, GSC_ENOMEM, "out of memory");
+	/* The serving handle reads one snapshot for the whole job (no rank
+	 * writes before all are done), shared by one server a rank, each
+	 * with its own query. */
+	if (!rc && (rc = gsc_index_read_begin(sx)))
+		gsc_err_set(&e, rc, "%s", gsc_index_errmsg(sx));
+	for (size_t r = 0; !rc && r < n; r++)
+		if (r != my && !(d->serving[r] = gsc_shard_server_new(sx, NULL)))
+			rc = gsc_err_set(&e, GSC_ENOMEM, "out of memory");
+	/* This rank's rows, each a query over every shard; the others'
+	 * requests are answered while this one waits. */
+	size_t die = dist_die_after(d);
+	for (size_t i = 0; !rc && i < a->n; i++) {
+		if (die && i >= die)
+			_exit(9);
+		rc = gsc_index_graph_part_row(s, n, my, a, i, o, ref + i * k, cost + i * k, &e);
+		while (dist_serve_pending(d))
+			;
+		if (!rc && progress && progress(i + 1, a->n, ctx))
+			rc = gsc_err_set(&e, GSC_EINTR, "interrupted: the graphs are as they were");
+	}
+	if (rc)
+		snprintf(msg, sizeof msg, "rank %zu: %s", my, e.msg);
+	/* Serve until every other rank is done with its rows. */
+	for (size_t r = 0; r < n; r++)
+		if (r != my)
+			MPI_Send(NULL, 0, MPI_BYTE, (int)r, DIST_GDONE, d->comm);
+	for (size_t done = 0; done + 1 < n;) {
+		MPI_Status st;
+		int flag = 0;
+		MPI_Iprobe(MPI_ANY_SOURCE, DIST_GDONE, d->comm, &flag, &st);
+		if (flag) {
+			MPI_Recv(NULL, 0, MPI_BYTE, st.MPI_SOURCE, DIST_GDONE, d->comm,
+				 MPI_STATUS_IGNORE);
+			done++;
+		} else if (!dist_serve_pending(d)) {
+			dist_nap(50);
+		}
+	}
+	if (!rc && d->serve_rc) {
+		rc = d->serve_rc;
+		snprintf(msg, sizeof msg, "rank %zu: out of memory serving its shard", my);
+	}
+	/* Every rank writes its shard only when all rows of all are done. */
+	if ((rc = dist_agree(d, rc, msg, err)))
+		goto out;
+	if ((rc = gsc_index_graph_part_write(wix, n, my, a, o, ref, cost, gen, sp)))
+		snprintf(msg, sizeof msg, "rank %zu: %s", my, gsc_index_errmsg(wix));
+	if ((rc = dist_agree(d, rc, msg, err)))
+		goto out;
+	unsigned long long mine = a->n, total = 0;
+	MPI_Allreduce(&mine, &total, 1, MPI_UNSIGNED_LONG_LONG, MPI_SUM, d->comm);
+	*rows = (size_t)total;
+out:
+	for (size_t r = 0; d->serving && r < n; r++)
+		gsc_shard_server_free(d->serving[r]);
+	free(d->serving);
+	d->serving = NULL;
+	gsc_index_all_free(a);
+	gsc_index_close(sx);
+	gsc_index_close(wix);
+	free(s);
+	free(stamps);
+	free(sp);
+	free(ref);
+	free(cost);
+	return rc;
 }
 
 int

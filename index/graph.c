@@ -729,6 +729,29 @@ cg_fail(struct cg_job *j, int rc, const char *msg)
 	pthread_mutex_unlock(&j->mu);
 }
 
+/* Row i of shard my (its shapes a): its k nearest over the shards s, as
+ * refs and costs (-1 and INFINITY past the last). */
+static int
+cg_row(const struct gsc_shard *s, size_t n, size_t my, const struct gsc_index_all *a, size_t i,
+       const struct gsc_query_opts *o, size_t k, int64_t *ref, double *cost,
+       struct gsc_err *err)
+{
+	struct gsc_query_result res;
+	int rc = ix_query_collection(s, n, NULL, a->desc[i], NULL, a->name[i], o, my, a->id[i], -1,
+				     &res, err);
+	for (size_t m = 0; m < k; m++) {
+		ref[m] = -1;
+		cost[m] = INFINITY;
+		if (!rc && m < res.n) {
+			size_t sh = res.store ? res.store[m] : 0;
+			ref[m] = (int64_t)((uint64_t)sh << GRAPH_SHARD_SHIFT) | res.hits[m].id;
+			cost[m] = res.hits[m].cost;
+		}
+	}
+	gsc_query_result_free(&res);
+	return rc;
+}
+
 /* A worker: its own handles on every shard, then rows until none is left. */
 static void *
 cg_work(void *arg)
@@ -758,28 +781,12 @@ cg_work(void *arg)
 		size_t k = 0;
 		while (k + 1 < j->n && j->base[k + 1] <= r)
 			k++;
-		const struct gsc_index_all *a = j->a[k];
-		size_t i = r - j->base[k];
-		struct gsc_query_result res;
-		int rc = ix_query_collection(s, j->n, NULL, a->desc[i], NULL, a->name[i], j->o, k,
-					     a->id[i], -1, &res, &e);
+		int rc = cg_row(s, j->n, k, j->a[k], r - j->base[k], j->o, j->k,
+				j->ref + r * j->k, j->cost + r * j->k, &e);
 		if (rc) {
 			cg_fail(j, rc, e.msg);
-			gsc_query_result_free(&res);
 			break;
 		}
-		for (size_t m = 0; m < j->k; m++) {
-			int64_t ref = -1;
-			double c = INFINITY;
-			if (m < res.n) {
-				size_t sh = res.store ? res.store[m] : 0;
-				ref = (int64_t)((uint64_t)sh << GRAPH_SHARD_SHIFT) | res.hits[m].id;
-				c = res.hits[m].cost;
-			}
-			j->ref[r * j->k + m] = ref;
-			j->cost[r * j->k + m] = c;
-		}
-		gsc_query_result_free(&res);
 		pthread_mutex_lock(&j->mu);
 		j->done++;
 		if (j->progress && !j->rc && j->progress(j->done, j->total, j->ctx)) {
@@ -868,6 +875,64 @@ cg_content(const struct gsc_index_all *a)
 }
 
 int
+gsc_index_graph_part_begin(struct gsc_index *ix, char *stamp, size_t cap, int64_t *gen,
+			   struct gsc_index_all **a)
+{
+	int rc;
+	*a = NULL;
+	if ((rc = gsc_index_read_begin(ix)))
+		return rc;
+	if (!(rc = ix_generation(ix, gen)))
+		rc = gsc_index_all_load(ix, a);
+	gsc_index_read_end(ix);
+	if (!rc && ((*a)->n && (*a)->id[(*a)->n - 1] >= (int64_t)1 << GRAPH_SHARD_SHIFT))
+		rc = ix_fail(ix, GSC_ERANGE, "%s: shape ids past 2^%d", ix->path, GRAPH_SHARD_SHIFT);
+	if (rc) {
+		gsc_index_all_free(*a);
+		*a = NULL;
+		return rc;
+	}
+	snprintf(stamp, cap, "%lld:%zu:%016llx", (long long)*gen, (*a)->n,
+		 (unsigned long long)cg_content(*a));
+	return 0;
+}
+
+int
+gsc_index_graph_part_row(const struct gsc_shard *s, size_t n, size_t my,
+			 const struct gsc_index_all *a, size_t i, const struct gsc_query_opts *o,
+			 int64_t *ref, double *cost, struct gsc_err *err)
+{
+	struct gsc_query_opts qo = *o;
+	size_t k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	qo.rerank = GSC_RERANK_NONE;
+	qo.top = k;
+	qo.exclude = 0;
+	return cg_row(s, n, my, a, i, &qo, k, ref, cost, err);
+}
+
+int
+gsc_index_graph_part_write(struct gsc_index *ix, size_t n, size_t my,
+			   const struct gsc_index_all *a, const struct gsc_query_opts *o,
+			   const int64_t *ref, const double *cost, int64_t gen,
+			   const char *const *stamps)
+{
+	char params[1200];
+	size_t len = 64, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	for (size_t s = 0; s < n; s++)
+		len += strlen(stamps[s]) + 1;
+	char *coll = malloc(len);
+	if (!coll)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	size_t at = (size_t)snprintf(coll, len, "gsc-collection 1 n=%zu", n);
+	for (size_t s = 0; s < n; s++)
+		at += (size_t)snprintf(coll + at, len - at, " %s", stamps[s]);
+	ix_graph_params_of(o, n, my, params, sizeof params);
+	int rc = cg_write(ix, a, k, ref, cost, gen, params, coll);
+	free(coll);
+	return rc;
+}
+
+int
 gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct gsc_query_opts *o,
 			   size_t jobs, gsc_progress_fn progress, void *ctx,
 			   struct gsc_graph_stats *st)
@@ -877,7 +942,8 @@ gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct g
 	const char **path = calloc(n ? n : 1, sizeof *path);
 	size_t *base = calloc(n + 1, sizeof *base), k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
 	int64_t *gen = calloc(n ? n : 1, sizeof *gen);
-	char *coll = malloc(64 + 64 * n), params[1200];
+	char *stamp = malloc(64 * (n ? n : 1));
+	const char **stamps = calloc(n ? n : 1, sizeof *stamps);
 	struct cg_job j = {.path = path, .n = n, .k = k, .base = base, .progress = progress,
 			   .ctx = ctx};
 	struct gsc_query_opts qo = *o;
@@ -888,7 +954,7 @@ gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct g
 	if (!st)
 		st = &dummy;
 	memset(st, 0, sizeof *st);
-	if (!a || !path || !base || !gen || !coll) {
+	if (!a || !path || !base || !gen || !stamp || !stamps) {
 		rc = ix_fail(ix[0], GSC_ENOMEM, "out of memory");
 		goto out;
 	}
@@ -898,33 +964,18 @@ gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct g
 		goto out;
 	}
 	/* Every shard's shapes and generation, each from one snapshot. */
-	size_t len = (size_t)snprintf(coll, 64, "gsc-collection 1 n=%zu", n);
 	for (size_t s = 0; s < n; s++) {
 		path[s] = ix[s]->path;
-		if ((rc = gsc_index_read_begin(ix[s])))
-			goto fail_at;
-		if (!(rc = ix_generation(ix[s], &gen[s])))
-			rc = gsc_index_all_load(ix[s], &a[s]);
-		gsc_index_read_end(ix[s]);
-		if (rc)
-			goto fail_at;
+		stamps[s] = stamp + 64 * s;
+		if ((rc = gsc_index_graph_part_begin(ix[s], stamp + 64 * s, 64, &gen[s], &a[s]))) {
+			if (s) {
+				char m[1024];
+				snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[s]));
+				ix_fail(ix[0], rc, "%s", m);
+			}
+			goto out;
+		}
 		base[s + 1] = base[s] + a[s]->n;
-		len += (size_t)snprintf(coll + len, 64, " %lld:%zu:%016llx", (long long)gen[s],
-					a[s]->n, (unsigned long long)cg_content(a[s]));
-		if (a[s]->n >= (size_t)1 << GRAPH_SHARD_SHIFT || (a[s]->n && a[s]->id[a[s]->n - 1] >=
-								   (int64_t)1 << GRAPH_SHARD_SHIFT)) {
-			rc = ix_fail(ix[s], GSC_ERANGE, "%s: ids past 2^%d", ix[s]->path,
-				     GRAPH_SHARD_SHIFT);
-			goto fail_at;
-		}
-		continue;
-fail_at:
-		if (s) {
-			char m[1024];
-			snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[s]));
-			ix_fail(ix[0], rc, "%s", m);
-		}
-		goto out;
 	}
 	j.total = base[n];
 	j.a = a;
@@ -965,9 +1016,9 @@ fail_at:
 	/* Each shard's rows, after all are computed: a job that fails or
 	 * is interrupted leaves every graph as it was. */
 	for (size_t s = 0; s < n && !rc; s++) {
-		ix_graph_params_of(o, n, s, params, sizeof params);
-		if ((rc = cg_write(ix[s], a[s], k, j.ref + base[s] * k, j.cost + base[s] * k, gen[s],
-				   params, coll)) && s) {
+		if ((rc = gsc_index_graph_part_write(ix[s], n, s, a[s], o, j.ref + base[s] * k,
+						     j.cost + base[s] * k, gen[s], stamps)) &&
+		    s) {
 			char m[1024];
 			snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[s]));
 			ix_fail(ix[0], rc, "%s", m);
@@ -983,7 +1034,8 @@ out:
 	free(path);
 	free(base);
 	free(gen);
-	free(coll);
+	free(stamp);
+	free(stamps);
 	free(th);
 	free(j.ref);
 	free(j.cost);

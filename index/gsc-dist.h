@@ -56,13 +56,26 @@ int gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_e
  * rank; what crosses the network is a query's descriptor once a shard,
  * then at each stage the candidates' ids out and their names, distances
  * or costs back, and the hits' shapes.
- * Rank 0: the link to rank's shard (1 <= rank < P; NULL otherwise, or
+ * The link to rank's shard (any rank but this one; NULL otherwise, or
  * out of memory), owned by d. */
 const struct gsc_shard_link *gsc_dist_shard_link(struct gsc_dist *d, int rank);
 /* The other ranks: answers rank 0's requests against the store at db
  * (opened read-only; if it cannot be, every answer says why) until rank 0
  * ends the job (gsc_dist_end). */
 int gsc_dist_serve_shard(struct gsc_dist *d, const char *db, struct gsc_err *err);
+
+/* gsc-index graph across the shards under mpirun -n P with P stores
+ * (--db), one a rank: every rank calls it.  Rank r computes the rows of
+ * the r-th store's shapes, each a query over all the shards (to the other
+ * ranks through their links), and answers the other ranks' requests for
+ * its own shard while it waits; once every rank's rows are done, each
+ * writes its own store (gsc_index_graph_part_write).  A failure anywhere
+ * (a store that does not open, a row) fails every rank before anything is
+ * written, with the message of the first rank that failed; *rows: the
+ * rows of all ranks.  progress gets this rank's rows. */
+int gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
+			  const struct gsc_query_opts *o, gsc_progress_fn progress, void *ctx,
+			  size_t *rows, struct gsc_err *err);
 
 /* Ends the job and frees d: rank 0 releases the other ranks; every rank
  * finalises MPI (not after a stop by mpirun, whose abort ends the job).

@@ -201,6 +201,27 @@ GSC_API int gsc_index_graph_collection(struct gsc_index *const *ix, size_t n,
 				       gsc_progress_fn progress, void *ctx,
 				       struct gsc_graph_stats *st);
 
+/* The pieces of gsc_index_graph_collection, for a job whose shards are
+ * held by several processes (gsc-dist.h), each running them on its own:
+ * part_begin reads a shard's shapes (*a, for gsc_index_all_free), its
+ * generation and its stamp (generation, shape count and a hash of its ids
+ * and content hashes; 64 bytes are enough); part_row computes row i of
+ * shard my's shapes a over the shards s[0..n) (k = o->diffusion.k - 1
+ * refs and costs); part_write writes shard my's rows (a->n x k) with the
+ * text made of every shard's stamp, GSC_ESTALE if the shard is no longer
+ * at generation gen. */
+struct gsc_index_all;
+GSC_API int gsc_index_graph_part_begin(struct gsc_index *ix, char *stamp, size_t cap,
+				       int64_t *gen, struct gsc_index_all **a);
+GSC_API int gsc_index_graph_part_row(const struct gsc_shard *s, size_t n, size_t my,
+				     const struct gsc_index_all *a, size_t i,
+				     const struct gsc_query_opts *o, int64_t *ref, double *cost,
+				     struct gsc_err *err);
+GSC_API int gsc_index_graph_part_write(struct gsc_index *ix, size_t n, size_t my,
+				       const struct gsc_index_all *a,
+				       const struct gsc_query_opts *o, const int64_t *ref,
+				       const double *cost, int64_t gen, const char *const *stamps);
+
 /* Whether the store has a graph, fresh (made at the store's current
  * generation) and of options o (then *usable = 1); *rows its rows. */
 GSC_API int gsc_index_graph_state(struct gsc_index *ix,

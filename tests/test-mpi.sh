@@ -7,7 +7,8 @@
 # complete batches of rows (never a graph marked complete), and a rerun
 # takes up from them and gives the plain run's graph.  gsc-query under
 # mpirun -n 3 over three shards, one a rank, prints what one process
-# prints over the same files.  Skipped (77)
+# prints over the same files, and the graph across the shards as a job of
+# three ranks is the one process's.  Skipped (77)
 # without mpirun or in a build without MPI.
 # Usage: test-mpi.sh BUILD_DIR SOURCE_DIR mpi|none
 set -u
@@ -185,10 +186,37 @@ expect_exit 0 "$I" graph $S
 # shellcheck disable=SC2086
 expect_exit 0 $MPI -n 3 "$Q" $S --rerank diffusion --list "$T/qlist" --name L-3.png
 if [ -s "$T/qp" ] && cmp -s "$T/qp" "$T/out"; then ok; else bad "re-ranked gsc-query under mpirun -n 3 differs"; diff "$T/qp" "$T/out" >&2; fi
-# The graph across shards is one process's job.
+# The graph across the shards as an MPI job, one shard a rank, every rank
+# querying the others for its rows and answering them meanwhile: the one
+# process's graph, row for row, texts too.
+shard_graphs() {
+	for p in 0 1 2; do
+		"$SQL" "$T/shard-$p-of-3.db" "SELECT id, hex(hash), hex(nbrs) FROM graph ORDER BY id;
+			SELECT key, value FROM meta WHERE key LIKE 'graph%' ORDER BY key;"
+	done
+}
+shard_graphs >"$T/sg1"
+"$SQL" "$T/shard-1-of-3.db" "DELETE FROM graph;" >/dev/null
 # shellcheck disable=SC2086
-expect_exit 2 $MPI -n 3 "$I" graph $S
-has "graph across shards runs as one process" "$T/err"
+expect_exit 0 $MPI -n 3 "$I" graph $S
+has "neighbour graph across 3 shards, one a rank: 40 shapes, 40 rows computed" "$T/err"
+shard_graphs >"$T/sg3"
+if cmp -s "$T/sg1" "$T/sg3"; then ok; else bad "the graph across shards under mpirun -n 3 differs"; diff "$T/sg1" "$T/sg3" >&2; fi
+# A rank whose store does not open, or killed in the middle of its rows:
+# the job fails with a message and no shard is written.
+for p in 0 1 2; do cp "$T/shard-$p-of-3.db" "$T/keep-$p.db"; done
+expect_exit 1 $MPI -n 3 "$I" graph --db "$T/shard-0-of-3.db" --db "$T/shard-1-of-3.db" --db "$T/none.db"
+has "rank 2: $T/none.db: no such store" "$T/err"
+# shellcheck disable=SC2086
+GSC_TEST_MPI_DIE_AFTER=3 $MPI -n 3 -x GSC_TEST_MPI_DIE_AFTER "$I" graph $S >"$T/out" 2>"$T/err"
+if [ $? -ne 0 ]; then ok; else bad "a rank killed in the graph across shards: exit 0"; fi
+has "mpirun is stopping the job" "$T/err"
+for p in 0 1 2; do
+	if cmp -s "$T/shard-$p-of-3.db" "$T/keep-$p.db"; then ok; else bad "a failed graph job wrote shard $p"; fi
+done
+# shellcheck disable=SC2086
+expect_exit 2 $MPI -n 2 "$I" graph $S
+has "give 2 --db, one a rank (3 given)" "$T/err"
 # Refusals: not one store a rank; a store a rank cannot open (named by its
 # rank, on rank 0's standard error); a name in no shard.
 # shellcheck disable=SC2086
