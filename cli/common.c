@@ -248,6 +248,8 @@ enum {
 	OPT_FORM,
 	OPT_SC_DIST,
 	OPT_SC_NODES,
+	OPT_THICKNESS,
+	OPT_THICK_WEIGHT,
 	OPT_MATCHING,
 	OPT_ANCHORS,
 	OPT_C1,
@@ -288,6 +290,8 @@ const struct option cli_shape_longopts[] = {
 	{"form", required_argument, NULL, OPT_FORM},
 	{"sc-distance", required_argument, NULL, OPT_SC_DIST},
 	{"sc-nodes", required_argument, NULL, OPT_SC_NODES},
+	{"thickness", required_argument, NULL, OPT_THICKNESS},
+	{"thickness-weight", required_argument, NULL, OPT_THICK_WEIGHT},
 	{"matching", required_argument, NULL, OPT_MATCHING},
 	{"anchors", required_argument, NULL, OPT_ANCHORS},
 	{"c1", required_argument, NULL, OPT_C1},
@@ -505,6 +509,17 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 		return 0;
 	case OPT_SC_NODES:
 		return cli_opt_count(prog, "sc-nodes", arg, 8, 256, &d->inner_nodes);
+	case OPT_THICKNESS:
+		if (!strcmp(arg, "on"))
+			d->thickness = 1;
+		else if (!strcmp(arg, "off"))
+			d->thickness = 0;
+		else
+			return cli_bad(prog, "thickness", arg, "on or off");
+		return 0;
+	case OPT_THICK_WEIGHT:
+		return cli_opt_number(prog, "thickness-weight", arg, 0, GSC_MATCH_MAX_SC_WEIGHT,
+				      &m->thick_weight);
 	case OPT_MATCHING:
 		if (!strcmp(arg, "best"))
 			m->matching = GSC_MATCHING_BEST;
@@ -722,6 +737,9 @@ cli_shape_help(FILE *f)
 		"                            side by side (%s; euclid with --descriptor sc)\n"
 		"  --sc-nodes N              inner distances among at most N of the\n"
 		"                            points, 8..256 (%zu)\n"
+		"  --thickness on|off        gsc+sc: two local-thickness channels per\n"
+		"                            point, the inward chord and the inner\n"
+		"                            tangent disc (%s)\n"
 		"Matching options:\n"
 		"  --matching M              best, anchor (section 3.2), hungarian\n"
 		"                            (one-to-one) or dp (order-preserving) (%s)\n"
@@ -733,6 +751,7 @@ cli_shape_help(FILE *f)
 		"  --cost dissim|desc        charge the matched DisSim, or only the\n"
 		"                            descriptor distance A_S (%s)\n"
 		"  --sc-weight X             gsc+sc: weight of the shape context (%g)\n"
+		"  --thickness-weight X      gsc+sc: weight of each thickness channel (%g)\n"
 		"  --occlusion X             dp: cost of an unmatched point, in mean\n"
 		"                            A_S entries (%g)\n"
 		"Input options:\n"
@@ -747,9 +766,10 @@ cli_shape_help(FILE *f)
 		d.bins == GSC_BINS_EXP ? "exp" : "repeat", d.n_bins,
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
 		d.sc_dist == GSC_SC_INNER ? "inner" : d.sc_dist == GSC_SC_BOTH ? "both" : "euclid",
-		d.inner_nodes,
+		d.inner_nodes, d.thickness ? "on" : "off",
 		cli_matching_name(m.matching), m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
-		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight, m.occlusion,
+		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight,
+		m.thick_weight, m.occlusion,
 		(size_t)GSC_MAX_PIXELS_DEFAULT);
 }

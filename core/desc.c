@@ -25,7 +25,24 @@
  * Choices the paper leaves open, and the values chosen by measurement on
  * Kimia-99 (see README, "Choices"): the number of points n, the signal
  * density m, w, the curvature unit fed to e^C, the clip, the threshold and
- * its C', the bin layout and count, and the form. */
+ * its C', the bin layout and count, and the form.
+ *
+ * Local thickness (gsc+sc with thickness on, beyond the paper).  A sum of
+ * per-point costs weighs a long thin handle by its many points and its
+ * distinguishing end by its few (Kimia-216's hammers, keys and bones), and
+ * neither context above says how thick the shape is at a point.  Two
+ * floats a point say it: the length of the chord along the inward normal
+ * (from the point to where the normal ray first leaves the silhouette) and
+ * the diameter of the largest disc inside the contour tangent at the point
+ * (the medial ball touching it: min over the other points q of
+ * |q - p|^2 / (q - p).n), both on the resampled polygon, each the log of
+ * its ratio to sqrt(area), so that they are scale-free and a ratio of
+ * thicknesses counts alike on thin and thick parts.  The chord sees across
+ * the part, the disc is bounded by the nearest bend as well; as two
+ * channels, each normalised by its mean over a pair (match.c), they rank
+ * better than either (README, "Choices").  The idea is the local width of
+ * the medial axis (Blum 1967; the shape diameter function of Shapira et
+ * al., 2008, is the same chord on meshes).  O(n^2) a shape, at build. */
 #include <errno.h>
 #include <float.h>
 #include <stdint.h>
@@ -54,6 +71,10 @@ gsc_desc_opts_init(struct gsc_desc_opts *o)
 	 * of 160 at 0.966 within 5% either way; 50 nodes lose the human's
 	 * limbs (0.98 -> 0.88 within 5%).  README, "Choices". */
 	o->inner_nodes = 64;
+	/* The local-thickness channels beside them (README, "Choices":
+	 * Kimia-99 972 -> 973, Kimia-216 2270 -> 2304, articulated 159 ->
+	 * 160 of 160 at 0.966 within 5%). */
+	o->thickness = 1;
 }
 
 void
@@ -129,10 +150,20 @@ gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
 		return gsc_err_set(err, GSC_ERANGE,
 				   "inner-distance nodes = %zu out of range (8..256)",
 				   o->inner_nodes);
+	if (o->thickness != 0 && o->thickness != 1)
+		return gsc_err_set(err, GSC_ERANGE, "thickness = %d (0 or 1)",
+				   o->thickness);
 	if (o->n_bins < 1 || o->n_bins > 32)
 		return gsc_err_set(err, GSC_ERANGE,
 				   "bins = %zu out of range (1..32)", o->n_bins);
 	return 0;
+}
+
+/* The local-thickness floats at the end of a row's L2 part. */
+static size_t
+desc_opts_thick(const struct gsc_desc_opts *o)
+{
+	return o->kind == GSC_DESC_GSCSC && o->thickness ? GSC_DESC_THICK : 0;
 }
 
 /* Where the shape contexts start in a point's row (dim if none do after a
@@ -151,6 +182,7 @@ gsc_desc_opts_pool_dim(const struct gsc_desc_opts *o)
 	struct gsc_desc d = {.kind = o->kind, .form = o->form};
 	d.dim = gsc_desc_opts_dim(o);
 	d.split = desc_opts_split(o);
+	d.thick = desc_opts_thick(o);
 	return gsc_desc_pool_dim(&d);
 }
 
@@ -159,7 +191,7 @@ gsc_desc_opts_dim(const struct gsc_desc_opts *o)
 {
 	size_t g = o->form == GSC_FORM_TWOSIDED ? 2 * o->n_bins : o->n_bins;
 	size_t sc = o->sc_dist == GSC_SC_BOTH ? 2 * SC_DIM : SC_DIM;
-	return o->kind == GSC_DESC_SC ? sc : o->kind == GSC_DESC_GSCSC ? g + sc : g;
+	return o->kind == GSC_DESC_SC ? sc : o->kind == GSC_DESC_GSCSC ? g + desc_opts_thick(o) + sc : g;
 }
 
 size_t
@@ -295,7 +327,8 @@ desc_mirror_sc(const float *src, float *dst)
 void
 gsc_desc_mirror_row(const struct gsc_desc *d, const float *src, float *dst)
 {
-	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->kind == GSC_DESC_SC ? 0 : d->dim;
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->split - d->thick
+		   : d->kind == GSC_DESC_SC ? 0 : d->dim;
 	if (d->form == GSC_FORM_TWOSIDED && g) {
 		/* Reversed traversal: forward and backward bins swap. */
 		size_t h = g / 2;
@@ -304,6 +337,9 @@ gsc_desc_mirror_row(const struct gsc_desc *d, const float *src, float *dst)
 	} else {
 		memcpy(dst, src, g * sizeof *src);
 	}
+	/* Thickness is the mirror image's own. */
+	memcpy(dst + g, src + g, d->thick * sizeof *src);
+	g += d->thick;
 	/* Every shape context after it (one, or the Euclidean and the inner). */
 	if (d->kind == GSC_DESC_SC || d->kind == GSC_DESC_GSCSC)
 		for (size_t k = g; k + SC_DIM <= d->dim; k += SC_DIM)
@@ -373,11 +409,69 @@ gsc_desc_check(const struct gsc_desc *d, struct gsc_err *err)
 		ok = (d->kind != GSC_DESC_GSCSC ||
 		      (d->split > 0 && (sc == SC_DIM || sc == 2 * SC_DIM))) &&
 		     (d->kind == GSC_DESC_GSCSC || d->split == d->dim) &&
-		     (d->form != GSC_FORM_TWOSIDED || g % 2 == 0);
+		     (d->form != GSC_FORM_TWOSIDED || (g - d->thick) % 2 == 0);
+	/* Thickness channels: gsc+sc only, after a geodesic part. */
+	if (ok)
+		ok = d->thick == 0 ||
+		     (d->kind == GSC_DESC_GSCSC && d->thick == GSC_DESC_THICK &&
+		      d->split > d->thick);
 	return ok ? 0
 		  : gsc_err_set(err, GSC_EFORMAT,
-				"descriptor fields disagree (kind %d, form %d, %zu points of %zu floats, split %zu)",
-				(int)d->kind, (int)d->form, d->n, d->dim, d->split);
+				"descriptor fields disagree (kind %d, form %d, %zu points of %zu floats, split %zu, thickness %zu)",
+				(int)d->kind, (int)d->form, d->n, d->dim, d->split, d->thick);
+}
+
+/* The local-thickness channels of the n points p (a closed polygon) into
+ * v[i * stride], v[i * stride + 1]: log(chord / sqrt(area)) and
+ * log(disc diameter / sqrt(area)), see the opening comment.  A normal ray
+ * that leaves through no edge (a degenerate polygon), or a disc no point
+ * bounds, takes 16 sqrt(area); a zero-length tangent or area gives 0. */
+static void
+desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride)
+{
+	double A = 0;
+	for (size_t i = 0; i < n; i++) {
+		const struct gsc_point *a = &p[i], *b = &p[(i + 1) % n];
+		A += a->x * b->y - b->x * a->y;
+	}
+	/* The inside is left of the traversal for a positive signed area. */
+	double sg = A > 0 ? 1 : -1, ra = sqrt(0.5 * fabs(A)), cap = 16 * ra;
+	for (size_t i = 0; i < n; i++) {
+		float *r = v + i * stride;
+		const struct gsc_point *pa = &p[(i + n - 1) % n], *pb = &p[(i + 1) % n];
+		double tx = pb->x - pa->x, ty = pb->y - pa->y, tl = hypot(tx, ty);
+		if (!(tl > 0 && ra > 0)) {
+			r[0] = r[1] = 0;
+			continue;
+		}
+		double nx = -ty / tl * sg, ny = tx / tl * sg;
+		double chord = cap, disc = cap;
+		for (size_t k = 0; k < n; k++) {
+			if (k == i)
+				continue;
+			double qx = p[k].x - p[i].x, qy = p[k].y - p[i].y;
+			/* The disc centred at p + rho n, radius rho, that has
+			 * q on its circle: rho = |q - p|^2 / (2 (q - p).n). */
+			double dt = qx * nx + qy * ny;
+			if (dt > 1e-12) {
+				double dd = (qx * qx + qy * qy) / dt;
+				disc = dd < disc ? dd : disc;
+			}
+			/* The normal ray through edge k (not the two at p). */
+			if ((k + 1) % n == i)
+				continue;
+			const struct gsc_point *q1 = &p[(k + 1) % n];
+			double ex = q1->x - p[k].x, ey = q1->y - p[k].y;
+			double den = nx * ey - ny * ex;
+			if (fabs(den) < 1e-12)
+				continue;
+			double t = (qx * ey - qy * ex) / den, u = (qx * ny - qy * nx) / den;
+			if (t > 1e-9 && u >= 0 && u <= 1 && t < chord)
+				chord = t;
+		}
+		r[0] = (float)log(chord / ra + 1e-3);
+		r[1] = (float)log(disc / ra + 1e-3);
+	}
 }
 
 int
@@ -447,6 +541,7 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 	d->n = n;
 	d->dim = gsc_desc_opts_dim(o);
 	d->split = desc_opts_split(o);
+	d->thick = desc_opts_thick(o);
 	d->perimeter = L;
 	d->v = malloc(n * d->dim * sizeof *d->v);
 	d->s = malloc(n * sizeof *d->s);
@@ -482,6 +577,8 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		if (o->kind == GSC_DESC_SC)
 			goto out;
 	}
+	if (d->thick)
+		desc_thickness(d->p, n, d->v + d->split - d->thick, d->dim);
 	sig = malloc(m * sizeof *sig);
 	P = malloc((m + 1) * sizeof *P);
 	if (!sig || !P) {
@@ -605,14 +702,15 @@ desc_sort(float *v, size_t n)
 }
 
 /* The pooled vector covers the geodesic part and the first shape context
- * only (the Euclidean one when both are kept): the prefilter's recall was
- * measured so, and the inner one would double its length. */
+ * only (the Euclidean one when both are kept; not the thickness): the
+ * prefilter's recall was measured so, and the inner one would double its
+ * length. */
 size_t
 gsc_desc_pool_dim(const struct gsc_desc *d)
 {
 	if (d->kind == GSC_DESC_SC)
 		return 2 * SC_DIM;
-	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->split - d->thick : d->dim;
 	return DESC_NQ * g + (d->kind == GSC_DESC_GSCSC ? 2 * SC_DIM : 0);
 }
 
@@ -642,7 +740,7 @@ gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
 		desc_pool_sc(d, 0, out);
 		return 0;
 	}
-	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
+	size_t g = d->kind == GSC_DESC_GSCSC ? d->split - d->thick : d->dim;
 	size_t half = d->form == GSC_FORM_TWOSIDED ? g / 2 : g;
 	float *col = malloc(n * sizeof *col);
 	if (!col)
@@ -670,7 +768,7 @@ gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	}
 	free(col);
 	if (d->kind == GSC_DESC_GSCSC)
-		desc_pool_sc(d, g, out + DESC_NQ * g);
+		desc_pool_sc(d, d->split, out + DESC_NQ * g);
 	return 0;
 }
 
@@ -704,6 +802,8 @@ gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf, size_t cap)
 	if (len >= 0 && (size_t)len < cap && o->inner_nodes != 256 && o->sc_dist != GSC_SC_EUCLID &&
 	    (o->kind == GSC_DESC_SC || o->kind == GSC_DESC_GSCSC))
 		len += snprintf(buf + len, cap - (size_t)len, " scnodes=%zu", o->inner_nodes);
+	if (len >= 0 && (size_t)len < cap && o->thickness && o->kind == GSC_DESC_GSCSC)
+		len += snprintf(buf + len, cap - (size_t)len, " thickness=1");
 	return len < 0 ? 0 : (size_t)len;
 }
 
@@ -786,7 +886,7 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 		static const char *const keys[] = {
 			"kind", "points", "w", "signal", "unit", "clip", "threshold",
 			"cprime", "tau", "clip_pos", "bins", "nbins", "form", "scdist",
-			"scnodes",
+			"scnodes", "thickness",
 		};
 		char *v = strchr(kv, '=');
 		if (!v)
@@ -861,6 +961,10 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 			bad = desc_uint(v, 256, &u);
 			o->inner_nodes = (size_t)u;
 			break;
+		case 15:
+			bad = desc_uint(v, 1, &u);
+			o->thickness = (int)u;
+			break;
 		}
 		if (bad)
 			return gsc_err_set(err, GSC_EFORMAT, "bad value for '%s': '%s'", kv, v);
@@ -892,6 +996,19 @@ gsc_desc_opts_diff(const struct gsc_desc_opts *a, const struct gsc_desc_opts *b,
 		if (len < cap) {
 			int w = snprintf(buf + len, cap - len, "%s%s: %s vs %s",
 					 nd ? "; " : "", ka, va, vb);
+			len += w > 0 ? (size_t)w : 0;
+		}
+		nd++;
+	}
+	/* A key only one side writes (added after the first version, and
+	 * at its first value on the other side). */
+	for (; ka || kb; ka = ka ? strtok_r(NULL, " ", &sa) : NULL,
+			 kb = kb ? strtok_r(NULL, " ", &sb) : NULL) {
+		char *k = ka ? ka : kb, *v = strchr(k, '=');
+		*v++ = 0;
+		if (len < cap) {
+			int w = snprintf(buf + len, cap - len, "%s%s: %s vs %s", nd ? "; " : "",
+					 k, ka ? v : "(its first value)", ka ? "(its first value)" : v);
 			len += w > 0 ? (size_t)w : 0;
 		}
 		nd++;

@@ -76,6 +76,10 @@ struct gsc_desc_opts {
 			     * many contour points, every (n / nodes)-th,
 			     * each point standing for its nearest node
 			     * (8..256; sc.c) */
+	int thickness;      /* gsc+sc: two local-thickness channels per
+			     * point, the inward-normal chord and the
+			     * diameter of the inner tangent disc (desc.c),
+			     * matched beside the other distances (match.c) */
 };
 
 /* The ranges gsc_desc_opts_check enforces.  The matching is quadratic in
@@ -89,6 +93,8 @@ struct gsc_desc_opts {
 /* A contour's perimeter must be at least this (a vanishingly small one
  * underflows the curvature fit); its points lie within +-GSC_COORD_MAX. */
 #define GSC_DESC_MIN_PERIMETER 1e-6
+/* Local-thickness channels of a gsc+sc row with thickness on. */
+#define GSC_DESC_THICK 2
 /* Every descriptor value is within +-this (a curvature value is a few
  * units, a histogram entry at most 1): larger ones can only be damage, and
  * their squares would overflow the distances. */
@@ -141,6 +147,10 @@ struct gsc_desc {
 	enum gsc_form form;   /* for the mirror match of two-sided gsc */
 	size_t n, dim;
 	size_t split;         /* GSC_METRIC_MIXED: floats of the L2 part */
+	size_t thick;         /* GSC_METRIC_MIXED: the last thick floats of
+			       * the L2 part are the local-thickness
+			       * channels, one distance each (0 or
+			       * GSC_DESC_THICK) */
 	float *v;             /* n * dim */
 	float *s;             /* arc position of each point / perimeter, [0,1) */
 	struct gsc_point *p;  /* the (resampled) points, image coordinates */

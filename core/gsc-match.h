@@ -46,6 +46,9 @@ struct gsc_match_opts {
 	double sc_weight;  /* gsc+sc descriptors: weight of the shape-context
 			    * distance against the geodesic one, each
 			    * normalised by its mean over the pair */
+	double thick_weight; /* gsc+sc with thickness: weight of each
+			      * local-thickness channel's distance, on the
+			      * same footing */
 };
 
 /* The ranges gsc_match_opts_check enforces: weights are relative to the

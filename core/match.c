@@ -61,6 +61,9 @@ gsc_match_opts_init(struct gsc_match_opts *o)
 	o->mirror = 0;
 	o->cost = GSC_COST_DESC;
 	o->sc_weight = 1;
+	/* Each local-thickness channel (gsc+sc with thickness, desc.c) at
+	 * half the geodesic one's weight: README, "Choices". */
+	o->thick_weight = 0.5;
 	o->occlusion = 0.4;
 }
 
@@ -83,11 +86,11 @@ gsc_match_opts_format(const struct gsc_match_opts *o, char *buf, size_t cap)
 	static const char *const m[] = {"best", "anchor", "hungarian", "dp"};
 	int len = snprintf(buf, cap,
 			   "matching=%s anchors=%u c1=%.17g c2=%.17g penalty=%.17g symmetric=%d "
-			   "mirror=%d cost=%s occlusion=%.17g sc_weight=%.17g",
+			   "mirror=%d cost=%s occlusion=%.17g sc_weight=%.17g thick_weight=%.17g",
 			   o->matching <= GSC_MATCHING_DP ? m[o->matching] : "?", o->anchors,
 			   o->c1, o->c2, o->penalty, o->symmetric ? 1 : 0, o->mirror ? 1 : 0,
 			   o->cost == GSC_COST_DESC ? "desc" : "dissim", o->occlusion,
-			   o->sc_weight);
+			   o->sc_weight, o->thick_weight);
 	return len < 0 ? 0 : (size_t)len;
 }
 
@@ -111,6 +114,7 @@ gsc_match_opts_check(const struct gsc_match_opts *o, struct gsc_err *err)
 		{"penalty", o->penalty, GSC_MATCH_MAX_WEIGHT},
 		{"occlusion", o->occlusion, GSC_MATCH_MAX_OCCLUSION},
 		{"sc-weight", o->sc_weight, GSC_MATCH_MAX_SC_WEIGHT},
+		{"thickness-weight", o->thick_weight, GSC_MATCH_MAX_SC_WEIGHT},
 	};
 	for (size_t k = 0; k < sizeof r / sizeof r[0]; k++)
 		if (!(r[k].v >= 0 && r[k].v <= r[k].max))
@@ -365,10 +369,12 @@ match_sum(const float *restrict A, size_t n)
  * the inverse of their means over the pair, so that neither dominates by
  * its units: A = A_gsc / mean(A_gsc) + w A_sc / mean(A_sc), A_sc the
  * (squared) Hellinger distance of the shape contexts (stored square-rooted,
- * sc.c).  A2 is scratch of na x nb + na + nb floats. */
+ * sc.c); with thickness channels (desc.c), each adds wt A_k / mean(A_k),
+ * A_k the squared difference of channel k.  A2 is scratch of na x nb + na
+ * + nb floats. */
 static void
 match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
-	   float *A, float *A2, float w)
+	   float *A, float *A2, float w, float wt)
 {
 	size_t na = a->n, nb = b->n, nn = na * nb, bs = MATCH_BS(nb);
 	if (a->metric == GSC_METRIC_CHI2) {
@@ -376,13 +382,21 @@ match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
 	} else if (a->metric == GSC_METRIC_L2) {
 		match_l2(a->v, na, a->dim, 0, a->dim, bt, nb, bs, A);
 	} else {
-		match_l2(a->v, na, a->dim, 0, a->split, bt, nb, bs, A);
+		size_t g = a->split - a->thick;
+		match_l2(a->v, na, a->dim, 0, g, bt, nb, bs, A);
 		match_l2_dot(a->v, na, a->dim, a->split, a->dim, bt, nb, bs, A2, A2 + nn,
 			     A2 + nn + na);
 		double m1 = match_sum(A, nn) / (double)nn, m2 = match_sum(A2, nn) / (double)nn;
 		float f1 = m1 > 0 ? (float)(1 / m1) : 1, f2 = m2 > 0 ? (float)(w / m2) : w;
 		for (size_t k = 0; k < nn; k++)
 			A[k] = f1 * A[k] + f2 * A2[k];
+		for (size_t c = g; c < a->split; c++) {
+			match_l2(a->v, na, a->dim, c, c + 1, bt, nb, bs, A2);
+			double m3 = match_sum(A2, nn) / (double)nn;
+			float f3 = m3 > 0 ? (float)(wt / m3) : wt;
+			for (size_t k = 0; k < nn; k++)
+				A[k] += f3 * A2[k];
+		}
 	}
 }
 
@@ -402,7 +416,7 @@ gsc_match_dissim(const struct gsc_desc *a, const struct gsc_desc *b,
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
 	match_transpose(b, 0, bt, NULL);
-	match_fill(a, b, bt, out, A2, (float)o.sc_weight);
+	match_fill(a, b, bt, out, A2, (float)o.sc_weight, (float)o.thick_weight);
 	free(bt);
 	free(A2);
 	return 0;
@@ -743,7 +757,7 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 {
 	size_t na = a->n, nb = b->n;
 	float *A = ws->A;
-	match_fill(a, b, ws->bt, A, ws->A2, (float)o->sc_weight);
+	match_fill(a, b, ws->bt, A, ws->A2, (float)o->sc_weight, (float)o->thick_weight);
 	/* The proximity heuristic belongs to the best-match family; the
 	 * one-to-one and order-preserving solvers work on A_S itself. */
 	unsigned nanch = o->matching == GSC_MATCHING_ANCHOR ? o->anchors : 0;

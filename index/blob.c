@@ -19,13 +19,16 @@
  *   24+12n  4 n dim     descriptors, point-major
  *
  * Descriptor BLOB, version 2: for gsc+sc rows whose shape-context part is
- * not the last 60 floats (both the Euclidean and the inner one, 120), which
- * version 1 cannot say; every other descriptor is written as version 1, so
- * that its bytes do not change.  As version 1 with the version = 2 and,
- * before the points:
+ * not the last 60 floats (both the Euclidean and the inner one, 120), or
+ * with local-thickness channels, which version 1 cannot say; every other
+ * descriptor is written as version 1, so that its bytes do not change.  As
+ * version 1 with the version = 2 and, before the points:
  *   24      4           split: the floats of a row before its shape
  *                       contexts (u32; dim - 60 or dim - 120)
- *   28      4           reserved = 0
+ *   28      4           flags (u32): bit 0, the last 2 floats before the
+ *                       shape contexts are the local-thickness channels
+ *                       (desc.c); the other bits 0 (the field was
+ *                       reserved = 0 before thickness: the same meaning)
  * and the points, s and the descriptors 8 bytes later (32, 32+8n,
  * 32+12n).
  *
@@ -43,7 +46,9 @@
  *   24      4           split (u32): floats of a row before its shape
  *                       contexts (0 for sc)
  *   28      4           flags (u32): bit 0, the histograms are square-rooted
- *                       (gsc+sc); the other bits 0
+ *                       (gsc+sc); bit 1, the last 2 floats of the first
+ *                       part are the local-thickness channels; the other
+ *                       bits 0
  *   32      4           step (f32) of the first part: a power of two, the
  *                       smallest within which 32767 steps hold its largest
  *                       magnitude (1 if split = 0)
@@ -180,11 +185,12 @@ blob_get_f64(const unsigned char *p)
 	return d;
 }
 
-/* Whether d needs the version 2 layout (its split is not dim - 60). */
+/* Whether d needs the version 2 layout (its split is not dim - 60, or it
+ * has thickness channels). */
 static int
 blob_desc_v2(const struct gsc_desc *d)
 {
-	return d->kind == GSC_DESC_GSCSC && d->split + 60 != d->dim;
+	return d->kind == GSC_DESC_GSCSC && (d->split + 60 != d->dim || d->thick);
 }
 
 size_t
@@ -229,7 +235,7 @@ blob_desc_encode(const struct gsc_desc *d, unsigned char *out)
 	unsigned char *p = out + 24;
 	if (v2) {
 		blob_u32(p, (uint32_t)d->split);
-		blob_u32(p + 4, 0);
+		blob_u32(p + 4, d->thick ? 1 : 0);
 		p += 8;
 	}
 	p = blob_desc_points(d, p);
@@ -263,8 +269,9 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 	if (kind > GSC_DESC_GSCSC || form > GSC_FORM_TWOSIDED || n == 0 ||
 	    dim == 0 || dim > 4096 || n > (1u << 24) ||
 	    (kind == GSC_DESC_GSCSC && dim <= 60) ||
-	    (version == 2 && (kind != GSC_DESC_GSCSC || split >= dim || split + 60 == dim ||
-			      blob_get_u32(p + 28) != 0)))
+	    (version == 2 && (kind != GSC_DESC_GSCSC || split >= dim ||
+			      (blob_get_u32(p + 28) & ~1u) ||
+			      (split + 60 == dim && blob_get_u32(p + 28) == 0))))
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad fields");
 	if (version == 3 && (n > 256 || len < head + 12 * (size_t)n))
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad fields");
@@ -280,6 +287,10 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 	d->metric = kind == GSC_DESC_SC ? GSC_METRIC_CHI2
 		    : kind == GSC_DESC_GSCSC ? GSC_METRIC_MIXED : GSC_METRIC_L2;
 	d->split = split;
+	/* Version 2's flags, 3's (bit 1); gsc_desc_check checks the rest. */
+	if ((version == 2 && (blob_get_u32(p + 28) & 1)) ||
+	    (version == 3 && (blob_get_u32(p + 28) & 2)))
+		d->thick = GSC_DESC_THICK;
 	d->n = n;
 	d->dim = dim;
 	d->perimeter = blob_get_f64(p + 16);
@@ -635,7 +646,7 @@ blob_desc_pack3(const struct gsc_desc *d, unsigned char **out, size_t *len)
 	free(raw);
 	blob_desc_head(d, 3, b);
 	blob_u32(b + 24, (uint32_t)(d->kind == GSC_DESC_GSCSC ? d->split : 0));
-	blob_u32(b + 28, sq ? 1 : 0);
+	blob_u32(b + 28, (sq ? 1u : 0u) | (d->thick ? 2u : 0u));
 	blob_f32(b + 32, step);
 	blob_u32(b + 36, (uint32_t)packed);
 	blob_desc_points(d, b + 40);
@@ -669,7 +680,7 @@ blob_desc_unpack3(const unsigned char *p, size_t len, struct gsc_desc *d, struct
 	size_t sc0 = d->kind == GSC_DESC_GSCSC ? d->split : 0;
 	int sq = (int)(flags & 1);
 	if ((d->kind != GSC_DESC_GSCSC && d->kind != GSC_DESC_SC) || sc0 >= dim ||
-	    (dim - sc0) % SC_BINS || (flags & ~1u) || sq != (d->kind == GSC_DESC_GSCSC) ||
+	    (dim - sc0) % SC_BINS || (flags & ~3u) || sq != (d->kind == GSC_DESC_GSCSC) ||
 	    !(step > 0 && step <= (float)GSC_DESC_MAX_VALUE) || frexpf(step, &e2) != 0.5f ||
 	    n > 256)
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: bad fields");

@@ -136,8 +136,8 @@ dist_fingerprint(struct gsc_desc *const *desc, size_t n)
 	XXH3_64bits_update(s, &n, sizeof n);
 	for (size_t i = 0; i < n; i++) {
 		const struct gsc_desc *d = desc[i];
-		int64_t h[6] = {d->kind, d->metric, d->form, (int64_t)d->n, (int64_t)d->dim,
-				(int64_t)d->split};
+		int64_t h[7] = {d->kind, d->metric, d->form, (int64_t)d->n, (int64_t)d->dim,
+				(int64_t)d->split, (int64_t)d->thick};
 		XXH3_64bits_update(s, h, sizeof h);
 		XXH3_64bits_update(s, &d->perimeter, sizeof d->perimeter);
 		if (d->v)

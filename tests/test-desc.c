@@ -230,6 +230,108 @@ test_options(void)
 /* The stored-parameter text (issue 7, item 15): a key it lacks takes its
  * first-version value, an unknown key is a newer writer's (GSC_ESCHEMA),
  * values are parsed strictly (integers as integers, in range). */
+/* A closed polygon of n points on a circle (radius r) or along a w x h
+ * rectangle's boundary. */
+static struct gsc_contour *
+thick_shape(int rect, double r, double w, double h, size_t n)
+{
+	struct gsc_contour *c = gsc_contour_new(n);
+	require(c);
+	double per = 2 * (w + h);
+	for (size_t i = 0; i < n; i++) {
+		double t = (double)i / (double)n;
+		if (!rect) {
+			c->p[i].x = 256 + r * cos(2 * M_PI * t);
+			c->p[i].y = 256 + r * sin(2 * M_PI * t);
+			continue;
+		}
+		double u = t * per, x, y;
+		if (u < w)
+			x = u, y = 0;
+		else if (u < w + h)
+			x = w, y = u - w;
+		else if (u < 2 * w + h)
+			x = w - (u - w - h), y = h;
+		else
+			x = 0, y = h - (u - 2 * w - h);
+		c->p[i].x = 100 + x;
+		c->p[i].y = 100 + y;
+	}
+	return c;
+}
+
+/* The local-thickness channels (desc.c): on a circle both are its
+ * diameter; along a 300 x 30 bar the chord and the disc see the width at
+ * the middle of a long side, and at the middle of a short side the chord
+ * sees the length while the disc still sees the width; the values are
+ * scale-free, a mirrored row keeps them, and off drops them. */
+static void
+test_thickness(void)
+{
+	struct gsc_desc_opts o;
+	struct gsc_err err;
+	gsc_desc_opts_init(&o);
+	assert_eq(o.thickness, 1);
+	double circle = log(2 / sqrt(M_PI) + 1e-3);
+	for (int k = 0; k < 2; k++) {
+		struct gsc_contour *c = thick_shape(0, k ? 200 : 20, 0, 0, 400);
+		struct gsc_desc *d = fixture_desc(c, &o);
+		assert_eq(d->thick, 2);
+		double worst = 0;
+		for (size_t i = 0; i < d->n; i++)
+			for (size_t j = 16; j < 18; j++)
+				worst = fmax(worst, fabs(d->v[i * d->dim + j] - circle));
+		printf("circle of radius %d: thickness channels within %.4f of log(2 / sqrt(pi))\n",
+		       k ? 200 : 20, worst);
+		check(worst < 0.01);
+		gsc_desc_free(d);
+		gsc_contour_free(c);
+	}
+	struct gsc_contour *bar = thick_shape(1, 0, 300, 30, 660);
+	struct gsc_desc *d = fixture_desc(bar, &o);
+	double ra = sqrt(300.0 * 30), side = -1, end = -1;
+	for (size_t i = 0; i < d->n; i++) {
+		const float *r = d->v + i * d->dim;
+		double x = d->p[i].x - 100, y = d->p[i].y - 100;
+		if (fabs(x - 150) < 2 && (fabs(y) < 1e-9 || fabs(y - 30) < 1e-9)) {
+			assert_near(r[16], log(30 / ra + 1e-3), 0.05);
+			assert_near(r[17], log(30 / ra + 1e-3), 0.05);
+			side = r[16];
+		}
+		if (fabs(y - 15) < 2 && (fabs(x) < 1e-9 || fabs(x - 300) < 1e-9)) {
+			assert_near(r[16], log(300 / ra + 1e-3), 0.05);
+			assert_near(r[17], log(30 / ra + 1e-3), 0.1);
+			end = r[16];
+		}
+	}
+	printf("300 x 30 bar: chord %.3f at a long side's middle, %.3f at an end's\n", side, end);
+	check(side < 0 && end > 0);
+	/* The mirror image's row: the same thickness. */
+	float m[138];
+	assert_eq(d->dim, 138);
+	gsc_desc_mirror_row(d, d->v, m);
+	assert_near(m[16], d->v[16], 0);
+	assert_near(m[17], d->v[17], 0);
+	assert_near(m[0], d->v[8], 0);
+	/* Fields that disagree: one channel, or thickness on a shape context. */
+	d->thick = 1;
+	assert_eq(gsc_desc_check(d, &err), GSC_EFORMAT);
+	d->thick = 2;
+	d->kind = GSC_DESC_SC;
+	assert_eq(gsc_desc_check(d, &err), GSC_EFORMAT);
+	d->kind = GSC_DESC_GSCSC;
+	assert_eq(gsc_desc_check(d, &err), 0);
+	gsc_desc_free(d);
+	o.thickness = 0;
+	d = fixture_desc(bar, &o);
+	assert_eq(d->thick, 0);
+	assert_eq(d->dim, 136);
+	gsc_desc_free(d);
+	o.thickness = 2;
+	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
+	gsc_contour_free(bar);
+}
+
 static void
 test_params_text(void)
 {
@@ -261,8 +363,25 @@ test_params_text(void)
 	d.kind = GSC_DESC_GSC;
 	gsc_desc_opts_format(&d, buf, sizeof buf);
 	check(strstr(buf, "scdist") == NULL);
+	/* Thickness: written when on (the first version had none) and the
+	 * kind is gsc+sc; a text without it reads as off, and the diff
+	 * names it. */
+	gsc_desc_opts_init(&d);
+	gsc_desc_opts_format(&d, buf, sizeof buf);
+	check(strstr(buf, " thickness=1") != NULL);
+	assert_eq(gsc_desc_opts_parse(buf, &o, &err), 0);
+	assert_eq(o.thickness, 1);
+	o.thickness = 0;
+	char dbuf[256];
+	assert_eq(gsc_desc_opts_diff(&o, &d, dbuf, sizeof dbuf), 1);
+	check(strstr(dbuf, "thickness") != NULL);
+	assert_eq(gsc_desc_opts_parse("thickness=2", &o, &err), GSC_EFORMAT);
+	d.kind = GSC_DESC_SC;
+	gsc_desc_opts_format(&d, buf, sizeof buf);
+	check(strstr(buf, "thickness") == NULL);
 	/* Missing keys: the first version's values. */
 	assert_eq(gsc_desc_opts_parse("nbins=6", &o, &err), 0);
+	assert_eq(o.thickness, 0);
 	assert_eq(o.sc_dist, GSC_SC_EUCLID);
 	assert_eq(o.inner_nodes, 256);
 	assert_eq(o.n_bins, 6);
@@ -410,24 +529,29 @@ test_inner(void)
 	gsc_desc_free(in);
 	gsc_desc_free(b);
 
-	/* gsc+sc with both: the geodesic part, then 120 floats. */
+	/* gsc+sc with both: the geodesic part, the two thickness channels,
+	 * then 120 floats. */
 	gsc_desc_opts_init(&o);
 	struct gsc_desc *d = fixture_desc(c, &o);
-	assert_eq(d->dim, 16 + 120);
-	assert_eq(d->split, 16);
+	assert_eq(d->dim, 16 + 2 + 120);
+	assert_eq(d->split, 18);
+	assert_eq(d->thick, 2);
 	struct gsc_err err;
 	assert_eq(gsc_desc_check(d, &err), 0);
-	d->split = 17;
+	d->split = 19;
 	assert_eq(gsc_desc_check(d, &err), GSC_EFORMAT);
-	d->split = 16;
+	d->split = 18;
 	gsc_desc_free(d);
 	o.sc_dist = GSC_SC_EUCLID;
 	d = fixture_desc(c, &o);
-	assert_eq(d->dim, 16 + 60);
+	assert_eq(d->dim, 16 + 2 + 60);
 	assert_eq(gsc_desc_opts_pool_dim(&o), gsc_desc_pool_dim(d));
 	gsc_desc_free(d);
 	o.sc_dist = GSC_SC_BOTH;
+	assert_eq(gsc_desc_opts_dim(&o), 138);
+	o.thickness = 0;
 	assert_eq(gsc_desc_opts_dim(&o), 136);
+	o.thickness = 1;
 	o.sc_dist = (enum gsc_sc_dist)3;
 	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
 
@@ -501,6 +625,7 @@ main(void)
 	test_layout();
 	test_inner();
 	test_options();
+	test_thickness();
 	test_params_text();
 	test_limits();
 	return test_exit();

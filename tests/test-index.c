@@ -663,6 +663,8 @@ test_blob_compact(void)
 	check(worst <= step / 2);
 	check(desc_same(back, back)); /* fields consistent */
 	assert_eq(back->n, d->n);
+	assert_eq(back->thick, d->thick);
+	assert_eq(d->thick, 2); /* the default has the thickness channels */
 	check(!memcmp(back->s, d->s, d->n * sizeof *d->s));
 	require(blob_desc_pack(back, &b2, &len2) == 0);
 	check(len2 == len && !memcmp(b, b2, len));
@@ -690,7 +692,7 @@ test_blob_compact(void)
 	put_f32(bad + 32, 0.3f);
 	assert_eq(dec_desc(bad, len, &got), GSC_EFORMAT);
 	memcpy(bad, b, len);
-	put_u32(bad + 28, 3); /* an unknown flag */
+	put_u32(bad + 28, 5); /* an unknown flag */
 	assert_eq(dec_desc(bad, len, &got), GSC_EFORMAT);
 	free(bad);
 	free(b);
@@ -701,6 +703,14 @@ test_blob_compact(void)
 	require(blob_desc_pack(d, &b, &len) == 0);
 	assert_eq(b[4] | b[5] << 8, 2);
 	assert_eq(len, blob_desc_size(d));
+	/* Its flags say the thickness channels; an unknown flag is refused. */
+	assert_eq(b[28], 1);
+	require(dec_desc(b, len, &back) == 0);
+	assert_eq(back->thick, 2);
+	check(!memcmp(back->v, d->v, d->n * d->dim * sizeof *d->v));
+	gsc_desc_free(back);
+	b[28] = 2;
+	assert_eq(dec_desc(b, len, &back), GSC_EFORMAT);
 	free(b);
 	gsc_desc_free(d);
 

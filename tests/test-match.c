@@ -154,6 +154,25 @@ test_options(void)
 	/* Not 0: the mirrored contour starts elsewhere, so it is resampled
 	 * at other points. */
 	check(mirrored < 0.4 * plain);
+	/* Thickness channels at weight 0 leave the cost of descriptors
+	 * without them, bit for bit; at their weight they add to it. */
+	gsc_match_opts_init(&mo);
+	double with, w0, without;
+	require(gsc_match(ws, da, db, &mo, &with, NULL, NULL, &err) == 0);
+	mo.thick_weight = 0;
+	require(gsc_match(ws, da, db, &mo, &w0, NULL, NULL, &err) == 0);
+	o.thickness = 0;
+	struct gsc_desc *ta = fixture_desc(ca, &o), *tb = fixture_desc(cb, &o);
+	require(gsc_match(ws, ta, tb, &mo, &without, NULL, NULL, &err) == 0);
+	printf("L vs bent L: cost %.4g with thickness, %.4g without\n", with, without);
+	check(w0 == without);
+	check(with > without);
+	mo.thick_weight = -1;
+	assert_eq(gsc_match(ws, da, db, &mo, &c, NULL, NULL, &err), GSC_ERANGE);
+	check(strstr(err.msg, "thickness-weight") != NULL);
+	gsc_desc_free(ta);
+	gsc_desc_free(tb);
+	o.thickness = 1;
 	/* Mismatched descriptors are refused. */
 	o.kind = GSC_DESC_SC;
 	struct gsc_desc *ds = fixture_desc(ca, &o);
