@@ -61,9 +61,11 @@ gsc_match_opts_init(struct gsc_match_opts *o)
 	o->mirror = 0;
 	o->cost = GSC_COST_DESC;
 	o->sc_weight = 1;
-	/* Each local-thickness channel (gsc+sc with thickness, desc.c) at
-	 * half the geodesic one's weight: README, "Choices". */
-	o->thick_weight = 0.5;
+	/* Each local-thickness channel (gsc+sc with thickness, desc.c) at a
+	 * quarter of the geodesic one's weight, the pair at half: README,
+	 * "Choices" (at 0.5 each the plain Kimia-216 gains 5 more, but the
+	 * re-ranked Kimia-99 falls from 990 to 986). */
+	o->thick_weight = 0.25;
 	o->occlusion = 0.4;
 }
 
@@ -365,6 +367,44 @@ match_sum(const float *restrict A, size_t n)
 	return tot;
 }
 
+/* Adds the two thickness channels' distances to A, each over its mean on
+ * the pair, which is O(n): mean (x - y)^2 = mean x^2 - 2 mean x mean y +
+ * mean y^2; then one pass over A. */
+MATCH_CLONES static void
+match_thick(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
+	    float *restrict A, float wt)
+{
+	size_t na = a->n, nb = b->n, bs = MATCH_BS(nb), g = a->split - a->thick;
+	assert(a->thick == 2);
+	float f[2];
+	for (size_t c = 0; c < 2; c++) {
+		double sa = 0, sa2 = 0, sb = 0, sb2 = 0;
+		for (size_t i = 0; i < na; i++) {
+			double x = a->v[i * a->dim + g + c];
+			sa += x;
+			sa2 += x * x;
+		}
+		for (size_t j = 0; j < nb; j++) {
+			double y = bt[(g + c) * bs + j];
+			sb += y;
+			sb2 += y * y;
+		}
+		sa /= (double)na, sa2 /= (double)na, sb /= (double)nb, sb2 /= (double)nb;
+		double m = sa2 - 2 * sa * sb + sb2;
+		f[c] = m > 1e-12 ? (float)(wt / m) : wt;
+	}
+	const float *restrict x = bt + g * bs, *restrict u = bt + (g + 1) * bs;
+	for (size_t i = 0; i < na; i++) {
+		float *restrict r = A + i * nb;
+		float xa = a->v[i * a->dim + g], ua = a->v[i * a->dim + g + 1];
+#pragma omp simd
+		for (size_t j = 0; j < nb; j++) {
+			float d = xa - x[j], e = ua - u[j];
+			r[j] += f[0] * d * d + f[1] * e * e;
+		}
+	}
+}
+
 /* A_S of the pair.  The mixed metric (gsc+sc) weighs the two distances by
  * the inverse of their means over the pair, so that neither dominates by
  * its units: A = A_gsc / mean(A_gsc) + w A_sc / mean(A_sc), A_sc the
@@ -390,13 +430,8 @@ match_fill(const struct gsc_desc *a, const struct gsc_desc *b, const float *bt,
 		float f1 = m1 > 0 ? (float)(1 / m1) : 1, f2 = m2 > 0 ? (float)(w / m2) : w;
 		for (size_t k = 0; k < nn; k++)
 			A[k] = f1 * A[k] + f2 * A2[k];
-		for (size_t c = g; c < a->split; c++) {
-			match_l2(a->v, na, a->dim, c, c + 1, bt, nb, bs, A2);
-			double m3 = match_sum(A2, nn) / (double)nn;
-			float f3 = m3 > 0 ? (float)(wt / m3) : wt;
-			for (size_t k = 0; k < nn; k++)
-				A[k] += f3 * A2[k];
-		}
+		if (a->thick)
+			match_thick(a, b, bt, A, wt);
 	}
 }
 

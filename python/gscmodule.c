@@ -123,9 +123,9 @@ enum pygsc_group {
 enum pygsc_opt {
 	O_DESCRIPTOR, O_PRESET, O_POINTS, O_W, O_SIGNAL, O_UNIT, O_CLIP,
 	O_THRESHOLD, O_CPRIME, O_TAU, O_CLIP_POS, O_BINS, O_NBINS, O_FORM,
-	O_SC_DISTANCE, O_SC_NODES,
+	O_SC_DISTANCE, O_SC_NODES, O_THICKNESS,
 	O_MATCHING, O_ANCHORS, O_C1, O_C2, O_PENALTY, O_SYMMETRIC, O_MIRROR,
-	O_COST, O_SC_WEIGHT, O_OCCLUSION,
+	O_COST, O_SC_WEIGHT, O_THICK_WEIGHT, O_OCCLUSION,
 	O_INVERT, O_MAX_PIXELS,
 	O_TOP, O_CANDIDATES, O_REFINE, O_EXACT, O_RERANK, O_MRERANK,
 	O_RERANK_K, O_RERANK_SCALE, O_RERANK_ITER, O_JOBS, O_RESAMPLE,
@@ -152,6 +152,7 @@ static const struct pygsc_optdef {
 	{"form", O_FORM, G_DESC},
 	{"sc_distance", O_SC_DISTANCE, G_DESC},
 	{"sc_nodes", O_SC_NODES, G_DESC},
+	{"thickness", O_THICKNESS, G_DESC},
 	{"matching", O_MATCHING, G_MATCH},
 	{"anchors", O_ANCHORS, G_MATCH},
 	{"c1", O_C1, G_MATCH},
@@ -161,6 +162,7 @@ static const struct pygsc_optdef {
 	{"mirror", O_MIRROR, G_MATCH},
 	{"cost", O_COST, G_MATCH},
 	{"sc_weight", O_SC_WEIGHT, G_MATCH},
+	{"thickness_weight", O_THICK_WEIGHT, G_MATCH},
 	{"occlusion", O_OCCLUSION, G_MATCH},
 	{"invert", O_INVERT, G_LOAD},
 	{"max_pixels", O_MAX_PIXELS, G_LOAD},
@@ -374,6 +376,8 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		return 0;
 	case O_SC_NODES:
 		return pygsc_count(v, name, 0, SIZE_MAX, &d->inner_nodes);
+	case O_THICKNESS:
+		return pygsc_flag(v, &d->thickness);
 	case O_MATCHING:
 		if ((k = pygsc_choice(v, name, pygsc_matchings)) < 0)
 			return -1;
@@ -401,6 +405,8 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		return 0;
 	case O_SC_WEIGHT:
 		return pygsc_number(v, name, &m->sc_weight);
+	case O_THICK_WEIGHT:
+		return pygsc_number(v, name, &m->thick_weight);
 	case O_OCCLUSION:
 		return pygsc_number(v, name, &m->occlusion);
 	case O_INVERT:
@@ -746,7 +752,7 @@ PyDoc_STRVAR(pygsc_descriptor_doc,
 "descriptor(shape, /, *, descriptor='gsc+sc', preset='default', points=100,\n"
 "           w=3, signal=100, unit=0.3, clip=20, threshold='hard', cprime=1,\n"
 "           tau=0.25, clip_pos=True, bins='exp', nbins=8, form='two-sided',\n"
-"           sc_distance='both', sc_nodes=64, invert=False,\n"
+"           sc_distance='both', sc_nodes=64, thickness=True, invert=False,\n"
 "           max_pixels=67108864)\n--\n\n"
 "The descriptor of every sampled point of shape (a path or an (n, 2)\n"
 "array, as contour() takes) as a (points, dim) float32 array: the\n"
@@ -757,7 +763,8 @@ PyDoc_STRVAR(pygsc_descriptor_doc,
 "exactly as printed; threshold: 'off', 'hard' (Eq. 1) or 'hyst' (Eq. 2);\n"
 "cprime: 'max', 'pNN' (a percentile) or a number; bins: 'exp' or\n"
 "'repeat'; form: 'ring' or 'two-sided'; sc_distance: 'euclid', 'inner' or\n"
-"'both' ('euclid' for descriptor='sc' unless given).");
+"'both' ('euclid' for descriptor='sc' unless given); thickness: gsc+sc's\n"
+"two local-thickness channels after the geodesic part.");
 
 static PyObject *
 pygsc_descriptor(PyObject *self, PyObject *args, PyObject *kw)
@@ -820,7 +827,7 @@ static PyStructSequence_Desc pygsc_match_desc = {
 PyDoc_STRVAR(pygsc_match_doc,
 "match(a, b, /, *, matching='dp', anchors=2, c1=4, c2=4, penalty=1,\n"
 "      symmetric=False, mirror=False, cost='desc', sc_weight=1,\n"
-"      occlusion=0.4, **descriptor_options)\n--\n\n"
+"      thickness_weight=0.25, occlusion=0.4, **descriptor_options)\n--\n\n"
 "Matches every sampled point of shape a to a point of shape b and returns\n"
 "a gsc.Match: cost (the shape dissimilarity, gsc-match's number), pairs\n"
 "((m, 2) indices into points_a and points_b), unmatched, and by name\n"
@@ -979,6 +986,7 @@ pygsc_defaults(PyObject *self, PyObject *unused)
 	    pygsc_dict_set(r, "form", PyUnicode_FromString(pygsc_forms[d->form])) ||
 	    pygsc_dict_set(r, "sc_distance", PyUnicode_FromString(pygsc_scdists[d->sc_dist])) ||
 	    pygsc_dict_set(r, "sc_nodes", PyLong_FromSize_t(d->inner_nodes)) ||
+	    pygsc_dict_set(r, "thickness", PyBool_FromLong(d->thickness)) ||
 	    pygsc_dict_set(r, "matching", PyUnicode_FromString(pygsc_matchings[m->matching])) ||
 	    pygsc_dict_set(r, "anchors", PyLong_FromUnsignedLong(m->anchors)) ||
 	    pygsc_dict_set(r, "c1", PyFloat_FromDouble(m->c1)) ||
@@ -988,6 +996,7 @@ pygsc_defaults(PyObject *self, PyObject *unused)
 	    pygsc_dict_set(r, "mirror", PyBool_FromLong(m->mirror)) ||
 	    pygsc_dict_set(r, "cost", PyUnicode_FromString(pygsc_costs[m->cost])) ||
 	    pygsc_dict_set(r, "sc_weight", PyFloat_FromDouble(m->sc_weight)) ||
+	    pygsc_dict_set(r, "thickness_weight", PyFloat_FromDouble(m->thick_weight)) ||
 	    pygsc_dict_set(r, "occlusion", PyFloat_FromDouble(m->occlusion)) ||
 	    pygsc_dict_set(r, "invert", PyBool_FromLong(o.load.invert)) ||
 	    pygsc_dict_set(r, "max_pixels", PyLong_FromSize_t(o.load.max_pixels)) ||

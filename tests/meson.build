@@ -24,9 +24,9 @@ test('cli', find_program('test-cli.sh'),
 # Retrieval on the shared Kimia data, a regression floor for the defaults
 # (the measured figures are in README "Results"); skipped without the data.
 data_dir = meson.project_source_root() / '..' / 'shared' / 'data'
-test('kimia99', eval_core, args: ['--expect-min', '965', '--expect-min-rerank', '988',
+test('kimia99', eval_core, args: ['--expect-min', '967', '--expect-min-rerank', '988',
   data_dir / 'kimia99'], suite: 'data', timeout: 300)
-test('kimia216', eval_core, args: ['--expect-min', '2250', '--expect-min-rerank', '2370',
+test('kimia216', eval_core, args: ['--expect-min', '2290', '--expect-min-rerank', '2370',
   data_dir / 'kimia216'], suite: 'data', timeout: 300)
 
 # In a sanitizer build (tests/sanitize.sh makes one): every report fatal.
