@@ -15,7 +15,8 @@ trap 'rm -rf "$T"' EXIT
 expect_exit 0 "$M" --help
 for o in --json --png --svg --invert --descriptor --preset --points --w \
 	--threshold --cprime --tau --bins --nbins --form --matching --anchors \
-	--c1 --c2 --penalty --symmetric --mirror --sc-distance --sc-nodes; do
+	--c1 --c2 --penalty --symmetric --mirror --sc-distance --sc-nodes \
+	--thickness --thickness-weight; do
 	if grep -q -- "$o" "$T/out"; then ok; else bad "--help does not list $o"; fi
 done
 expect_error 2 "expected two shapes" "$M" gen:L
@@ -26,6 +27,8 @@ expect_error 2 "--points 'abc'" "$M" --points abc gen:L gen:L
 expect_error 2 "--descriptor 'foo'" "$M" --descriptor foo gen:L gen:L
 expect_error 2 "--sc-distance 'geodesic': expected euclid, inner or both" "$M" --sc-distance geodesic gen:L gen:L
 expect_error 2 "--sc-nodes '300': expected an integer in 8..256" "$M" --sc-nodes 300 gen:L gen:L
+expect_error 2 "--thickness 'thin': expected on or off" "$M" --thickness thin gen:L gen:L
+expect_error 2 "--thickness-weight" "$M" --thickness-weight -1 gen:L gen:L
 expect_exit 0 "$G" --help
 
 # --- generated shapes, images and the outputs
@@ -98,6 +101,12 @@ same "$(cost --descriptor gsc)" "$(cost --descriptor gsc --sc-distance inner)" "
 same "$(cost)" "$(cost --sc-nodes 64)" "default nodes"
 differ "$(cost)" "$(cost --sc-nodes 256)" "nodes change the inner distances"
 same "$(cost --sc-distance euclid)" "$(cost --sc-distance euclid --sc-nodes 8)" "no nodes without inner distances"
+# The thickness channels: on by default; at weight 0 the cost is that of
+# descriptors without them; gsc alone has none.
+same "$(cost)" "$(cost --thickness on --thickness-weight 0.25)" "default thickness"
+differ "$(cost)" "$(cost --thickness off)" "thickness changes the cost"
+same "$(cost --thickness off)" "$(cost --thickness-weight 0)" "weight 0 is off"
+same "$(cost --descriptor gsc)" "$(cost --descriptor gsc --thickness off)" "gsc has no thickness"
 expect_exit 0 "$M" --points 0 "$T/L.png" "$T/Lb.png"
 # Pairs are in each image's own pixel coordinates: a shape drawn at the
 # right of a wide canvas has large x.

@@ -51,18 +51,21 @@ cp "$DB" "$T/r.db"
 expect_exit 0 "$I" rebuild --db "$T/r.db" --nbins 6
 expect_exit 0 "$I" info --db "$T/r.db"
 has "nbins=6" "$T/out"
-has "132 floats" "$T/out"
+has "134 floats" "$T/out"
 has " scdist=both" "$T/out"
 has " scnodes=64" "$T/out"
-# A store of the Euclidean shape context only (the first version's
-# parameters, whose text has no scdist): opened, added to and queried with
-# its own parameters whatever today's defaults are.
+has " thickness=1" "$T/out"
+# A store of the Euclidean shape context only, without the thickness
+# channels (the first version's parameters, whose text has no scdist and
+# no thickness): opened, added to and queried with its own parameters
+# whatever today's defaults are.
 cp "$DB" "$T/e.db"
-expect_exit 0 "$I" rebuild --db "$T/e.db" --sc-distance euclid
+expect_exit 0 "$I" rebuild --db "$T/e.db" --sc-distance euclid --thickness off
 expect_exit 0 "$I" info --db "$T/e.db"
 has "76 floats" "$T/out"
 lacks "scdist" "$T/out"
 lacks "scnodes" "$T/out"
+lacks "thickness" "$T/out"
 expect_exit 0 "$I" add --db "$T/e.db" "$T/set"
 expect_exit 0 "$Q" --db "$T/e.db" --top 3 gen:hand-bent,rot=33
 n=$(wc -l <"$T/out")
