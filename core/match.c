@@ -12,6 +12,9 @@
  * The shape dissimilarity is the sum of DisSim over the matched pairs
  * (section 4), one way or the mean of both ways.
  *
+ * gsc+sc (beyond the paper) sums the geodesic, shape-context and
+ * local-thickness distances, each over its mean on the pair (match_fill).
+ *
  * Units the paper leaves open: geodesic distances are fractions of each
  * shape's perimeter (in [0, 1/2]), which makes them scale-free; c1, c2 and
  * the penalty multiply the mean entry of A_S of the pair, so that they do
