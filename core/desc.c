@@ -71,9 +71,9 @@ gsc_desc_opts_init(struct gsc_desc_opts *o)
 	 * of 160 at 0.966 within 5% either way; 50 nodes lose the human's
 	 * limbs (0.98 -> 0.88 within 5%).  README, "Choices". */
 	o->inner_nodes = 64;
-	/* The local-thickness channels beside them (README, "Choices":
-	 * Kimia-99 972 -> 973, Kimia-216 2270 -> 2304, articulated 159 ->
-	 * 160 of 160 at 0.966 within 5%). */
+	/* The local-thickness channels beside them (README, "Choices": at
+	 * the default weight, match.c, Kimia-99 972 -> 974, Kimia-216 2270 ->
+	 * 2299, articulated 159 -> 160 of 160 at 0.966 within 5%). */
 	o->thickness = 1;
 }
 
