@@ -26,7 +26,7 @@ total=$(wc -l <"$T/all.names")
 # --- the split
 expect_exit 0 "$I" --help
 has "shard-I-of-N.db" "$T/out"
-has "a graph across shards is not built yet" "$T/out"
+has "every shard's --db: the graph across them" "$T/out"
 mkdir "$T/sh"
 cp "$DB" "$T/before.db"
 expect_exit 0 "$I" shard --db "$DB" --shards 3 --out "$T/sh"
