@@ -92,6 +92,10 @@ struct gsc_dist {
 	struct gsc_shard_link *shard_links;
 	struct gsc_shard_server **serving; /* by asking rank; NULL: none */
 	int serve_rc;
+	/* Answers on their way (MPI_Isend), with their buffers. */
+	MPI_Request *out_rq;
+	void **out_buf;
+	size_t nout, capout;
 };
 
 struct dist_link {
@@ -677,6 +681,24 @@ gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_err *
 
 static int dist_serve_pending(struct gsc_dist *d);
 
+/* Frees the answers that have gone. */
+static void
+dist_reap(struct gsc_dist *d)
+{
+	size_t keep = 0;
+	for (size_t i = 0; i < d->nout; i++) {
+		int flag = 0;
+		MPI_Test(&d->out_rq[i], &flag, MPI_STATUS_IGNORE);
+		if (flag) {
+			free(d->out_buf[i]);
+			continue;
+		}
+		d->out_rq[keep] = d->out_rq[i];
+		d->out_buf[keep++] = d->out_buf[i];
+	}
+	d->nout = keep;
+}
+
 /* Sends len bytes to rank and waits until they are gone, answering the
  * other ranks' requests meanwhile when this rank serves its shard: two
  * ranks that send each other a large request at once would otherwise both
@@ -738,12 +760,32 @@ dist_serve_pending(struct gsc_dist *d)
 		free(msg);
 	}
 	/* An answer is owed whatever happened: an empty one is a broken
-	 * link to the asker, which then fails.  (Other requests are served
-	 * while it goes: at most one a rank, each rank waiting for its
-	 * answers before it asks again.) */
-	if (dist_send(d, ans, alen, st.MPI_SOURCE, DIST_SHARD_ANS))
-		d->serve_rc = GSC_EIO;
-	free(ans);
+	 * link to the asker, which then fails.  It goes without waiting:
+	 * two ranks each answering the other while the other answers too
+	 * would wait for ever (each takes answers only where it waits for
+	 * one); dist_reap frees it once gone. */
+	dist_reap(d);
+	if (d->nout == d->capout) {
+		size_t nc = d->capout ? 2 * d->capout : 16;
+		MPI_Request *r = realloc(d->out_rq, nc * sizeof *r);
+		if (r)
+			d->out_rq = r;
+		void **b = realloc(d->out_buf, nc * sizeof *b);
+		if (b)
+			d->out_buf = b;
+		if (r && b)
+			d->capout = nc;
+	}
+	if (d->nout == d->capout || alen > INT_MAX ||
+	    MPI_Isend(ans, (int)alen, MPI_BYTE, st.MPI_SOURCE, DIST_SHARD_ANS, d->comm,
+		      &d->out_rq[d->nout]) != MPI_SUCCESS) {
+		/* Cannot queue it: sent the blocking way, as a last resort. */
+		d->serve_rc = GSC_ENOMEM;
+		MPI_Send(ans, 0, MPI_BYTE, st.MPI_SOURCE, DIST_SHARD_ANS, d->comm);
+		free(ans);
+		return 1;
+	}
+	d->out_buf[d->nout++] = ans;
 	return 1;
 }
 
@@ -898,6 +940,7 @@ gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
 	for (size_t done = 0; done + 1 < n;) {
 		MPI_Status st;
 		int flag = 0;
+		dist_reap(d);
 		MPI_Iprobe(MPI_ANY_SOURCE, DIST_GDONE, d->comm, &flag, &st);
 		if (flag) {
 			MPI_Recv(NULL, 0, MPI_BYTE, st.MPI_SOURCE, DIST_GDONE, d->comm,
@@ -906,6 +949,13 @@ gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
 		} else if (!dist_serve_pending(d)) {
 			dist_nap(50);
 		}
+	}
+	/* Every rank has had its answers (it said done after its last), so
+	 * the sends complete. */
+	while (d->nout) {
+		dist_reap(d);
+		if (d->nout)
+			dist_nap(20);
 	}
 	if (!rc && d->serve_rc) {
 		rc = d->serve_rc;
@@ -1069,5 +1119,7 @@ gsc_dist_end(struct gsc_dist *d)
 	gsc_index_close(d->ix);
 	free(d->links);
 	free(d->shard_links);
+	free(d->out_rq);
+	free(d->out_buf);
 	free(d);
 }

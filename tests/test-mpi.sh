@@ -202,6 +202,23 @@ expect_exit 0 $MPI -n 3 "$I" graph $S
 has "neighbour graph across 3 shards, one a rank: 40 shapes, 40 rows computed" "$T/err"
 shard_graphs >"$T/sg3"
 if cmp -s "$T/sg1" "$T/sg3"; then ok; else bad "the graph across shards under mpirun -n 3 differs"; diff "$T/sg1" "$T/sg3" >&2; fi
+# Two ranks, 300 shapes: many times both ranks send each other a request
+# at once, and answer each other at once with answers past MPI's eager
+# size (with blocking sends the two waited for each other for ever: this
+# timed out before the answers went without waiting).
+mkdir "$T/b300"
+"$G" --dataset "$T/b300/s" --count 30 >/dev/null 2>&1
+expect_exit 0 "$I" build --quiet --no-graph --db "$T/b300.db" "$T/b300"
+expect_exit 0 "$I" shard --quiet --no-graph --db "$T/b300.db" --shards 2 --out "$T/big"
+B2="--db $T/big/shard-0-of-2.db --db $T/big/shard-1-of-2.db"
+# shellcheck disable=SC2086
+expect_exit 0 "$I" graph $B2
+for p in 0 1; do "$SQL" "$T/big/shard-$p-of-2.db" "SELECT id, hex(nbrs) FROM graph ORDER BY id;"; done >"$T/b1"
+for p in 0 1; do "$SQL" "$T/big/shard-$p-of-2.db" "DELETE FROM graph;" >/dev/null; done
+# shellcheck disable=SC2086
+expect_exit 0 timeout 120 $MPI -n 2 "$I" graph $B2
+for p in 0 1; do "$SQL" "$T/big/shard-$p-of-2.db" "SELECT id, hex(nbrs) FROM graph ORDER BY id;"; done >"$T/b2"
+if [ "$(wc -l <"$T/b1")" -eq 300 ] && cmp -s "$T/b1" "$T/b2"; then ok; else bad "the graph across two shards under mpirun -n 2 differs"; fi
 # A rank whose store does not open, or killed in the middle of its rows:
 # the job fails with a message and no shard is written.
 for p in 0 1 2; do cp "$T/shard-$p-of-3.db" "$T/keep-$p.db"; done
