@@ -4,7 +4,11 @@
  * every K of the curve the prefiltered top 5, its recall@5 and its latency.
  * Prints medians, the recall-versus-K curve, the latency of the default
  * query plain and re-ranked over the stored graph (when there is one),
- * the peak memory, and a checksum of the exact costs.
+ * the peak memory, and a checksum of the exact costs.  The exact answers
+ * do not depend on the prefilter: with GSC_EXACT_CACHE=FILE they are read
+ * from FILE when it holds them (as a run with that variable wrote them),
+ * so that two prefilters of one collection are compared without the
+ * exact scan twice (15 s a query at 100,000 shapes).
  * Usage: query-bench STORE [QUERIES] [K,K,...] */
 #include <stdio.h>
 #include <stdlib.h>
@@ -73,22 +77,64 @@ main(int argc, char **argv)
 	size_t *nex = calloc(nq, sizeof *nex);
 	double *lat = calloc(nq, sizeof *lat), checksum = 0;
 	o.exact = 1;
-	for (size_t q = 0; q < nq; q++) {
-		o.exclude = qid[q];
-		double a = bench_now();
-		if (gsc_query_run(ix, qd[q], &o, ex[q], &nex[q])) {
-			fprintf(stderr, "query-bench: %s\n", gsc_index_errmsg(ix));
+	const char *cache = getenv("GSC_EXACT_CACHE");
+	FILE *cf = cache ? fopen(cache, "r") : NULL;
+	double exact_ms = 0;
+	int cached = cf != NULL;
+	if (cached) {
+		/* "exact-ms X nq N", then a line a query: its id, the count,
+		 * then (id, cost) pairs. */
+		size_t cn;
+		int ok = fscanf(cf, "exact-ms %lf nq %zu", &exact_ms, &cn) == 2 && cn == nq;
+		for (size_t q = 0; ok && q < nq; q++) {
+			long id;
+			ok = fscanf(cf, "%ld %zu", &id, &nex[q]) == 2 && id == qid[q] && nex[q] <= TOP;
+			for (size_t r = 0; ok && r < nex[q]; r++) {
+				long hid;
+				ok = fscanf(cf, "%ld %lf", &hid, &ex[q][r].cost) == 2;
+				ex[q][r].id = hid;
+				checksum += ex[q][r].cost;
+			}
+		}
+		fclose(cf);
+		if (!ok) {
+			fprintf(stderr, "query-bench: %s: not the exact answers of these queries\n",
+				cache);
 			return 1;
 		}
-		lat[q] = bench_now() - a;
-		for (size_t r = 0; r < nex[q]; r++)
-			checksum += ex[q][r].cost;
+	} else {
+		for (size_t q = 0; q < nq; q++) {
+			o.exclude = qid[q];
+			double a = bench_now();
+			if (gsc_query_run(ix, qd[q], &o, ex[q], &nex[q])) {
+				fprintf(stderr, "query-bench: %s\n", gsc_index_errmsg(ix));
+				return 1;
+			}
+			lat[q] = bench_now() - a;
+			for (size_t r = 0; r < nex[q]; r++)
+				checksum += ex[q][r].cost;
+		}
+		exact_ms = 1e3 * bench_median(lat, nq);
+		if (cache && (cf = fopen(cache, "w"))) {
+			fprintf(cf, "exact-ms %.17g nq %zu\n", exact_ms, nq);
+			for (size_t q = 0; q < nq; q++) {
+				fprintf(cf, "%ld %zu", (long)qid[q], nex[q]);
+				for (size_t r = 0; r < nex[q]; r++)
+					fprintf(cf, " %ld %.17g", (long)ex[q][r].id, ex[q][r].cost);
+				fprintf(cf, "\n");
+			}
+			fclose(cf);
+		}
 	}
-	printf("store %s: %zu shapes, %zu queries, prefilter %s (%s, %.1f ms)\n",
+	struct gsc_desc_opts params;
+	gsc_index_params(ix, &params);
+	printf("store %s: %zu shapes, %zu queries, prefilter %s over the %s pooled vector "
+	       "(%s, %.1f ms)\n",
 	       argv[1], info.shapes, nq,
 	       info.shapes >= 2000 ? "FLANN kd-forest" : "linear scan",
+	       params.pooling == GSC_POOLING_SPECTRAL ? "spectral" : "quantiles",
 	       rebuilt ? "built" : "loaded", 1e3 * tsync);
-	printf("exact rerank:  median %.2f ms per query\n", 1e3 * bench_median(lat, nq));
+	printf("exact rerank:  median %.2f ms per query%s\n", exact_ms, cached ? " (cached)" : "");
 	printf("%8s %10s %12s\n", "K", "recall@5", "median ms");
 	o.exact = 0;
 	for (size_t k = 0; k < nk; k++) {

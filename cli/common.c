@@ -248,6 +248,7 @@ enum {
 	OPT_FORM,
 	OPT_SC_DIST,
 	OPT_SC_NODES,
+	OPT_POOLING,
 	OPT_MATCHING,
 	OPT_ANCHORS,
 	OPT_C1,
@@ -288,6 +289,7 @@ const struct option cli_shape_longopts[] = {
 	{"form", required_argument, NULL, OPT_FORM},
 	{"sc-distance", required_argument, NULL, OPT_SC_DIST},
 	{"sc-nodes", required_argument, NULL, OPT_SC_NODES},
+	{"pooling", required_argument, NULL, OPT_POOLING},
 	{"matching", required_argument, NULL, OPT_MATCHING},
 	{"anchors", required_argument, NULL, OPT_ANCHORS},
 	{"c1", required_argument, NULL, OPT_C1},
@@ -505,6 +507,14 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 		return 0;
 	case OPT_SC_NODES:
 		return cli_opt_count(prog, "sc-nodes", arg, 8, 256, &d->inner_nodes);
+	case OPT_POOLING:
+		if (!strcmp(arg, "spectral"))
+			d->pooling = GSC_POOLING_SPECTRAL;
+		else if (!strcmp(arg, "quantiles"))
+			d->pooling = GSC_POOLING_QUANTILES;
+		else
+			return cli_bad(prog, "pooling", arg, "spectral or quantiles");
+		return 0;
 	case OPT_MATCHING:
 		if (!strcmp(arg, "best"))
 			m->matching = GSC_MATCHING_BEST;
@@ -722,6 +732,8 @@ cli_shape_help(FILE *f)
 		"                            side by side (%s; euclid with --descriptor sc)\n"
 		"  --sc-nodes N              inner distances among at most N of the\n"
 		"                            points, 8..256 (%zu)\n"
+		"  --pooling spectral|quantiles  the pooled vector the prefilter\n"
+		"                            indexes (%s; quantiles: before 2026-12)\n"
 		"Matching options:\n"
 		"  --matching M              best, anchor (section 3.2), hungarian\n"
 		"                            (one-to-one) or dp (order-preserving) (%s)\n"
@@ -747,7 +759,7 @@ cli_shape_help(FILE *f)
 		d.bins == GSC_BINS_EXP ? "exp" : "repeat", d.n_bins,
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
 		d.sc_dist == GSC_SC_INNER ? "inner" : d.sc_dist == GSC_SC_BOTH ? "both" : "euclid",
-		d.inner_nodes,
+		d.inner_nodes, d.pooling == GSC_POOLING_SPECTRAL ? "spectral" : "quantiles",
 		cli_matching_name(m.matching), m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
 		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight, m.occlusion,

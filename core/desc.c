@@ -54,6 +54,10 @@ gsc_desc_opts_init(struct gsc_desc_opts *o)
 	 * of 160 at 0.966 within 5% either way; 50 nodes lose the human's
 	 * limbs (0.98 -> 0.88 within 5%).  README, "Choices". */
 	o->inner_nodes = 64;
+	/* The spectral pooled vector: recall@5 against the exact rerank at
+	 * K = 320 among 100,000 deformed Kimia-99 shapes from 0.913 to XXX
+	 * (README, "The retrieval engine at scale"). */
+	o->pooling = GSC_POOLING_SPECTRAL;
 }
 
 void
@@ -132,6 +136,8 @@ gsc_desc_opts_check(const struct gsc_desc_opts *o, struct gsc_err *err)
 	if (o->n_bins < 1 || o->n_bins > 32)
 		return gsc_err_set(err, GSC_ERANGE,
 				   "bins = %zu out of range (1..32)", o->n_bins);
+	if (o->pooling > GSC_POOLING_SPECTRAL)
+		return gsc_err_set(err, GSC_ERANGE, "unknown pooling %d", (int)o->pooling);
 	return 0;
 }
 
@@ -151,7 +157,7 @@ gsc_desc_opts_pool_dim(const struct gsc_desc_opts *o)
 	struct gsc_desc d = {.kind = o->kind, .form = o->form};
 	d.dim = gsc_desc_opts_dim(o);
 	d.split = desc_opts_split(o);
-	return gsc_desc_pool_dim(&d);
+	return gsc_desc_pool_dim_with(&d, o->pooling);
 }
 
 size_t
@@ -604,16 +610,49 @@ desc_sort(float *v, size_t n)
 	}
 }
 
-/* The pooled vector covers the geodesic part and the first shape context
+/* The geodesic part's width and the shape contexts after it, of d. */
+static size_t
+desc_pool_geo(const struct gsc_desc *d)
+{
+	return d->kind == GSC_DESC_SC ? 0 : d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
+}
+
+static size_t
+desc_pool_nsc(const struct gsc_desc *d)
+{
+	return (d->dim - desc_pool_geo(d)) / SC_DIM;
+}
+
+/* GSC_POOLING_SPECTRAL: the harmonics kept of each geodesic channel and of
+ * each shape-context bin, and the mean squared distance per entry of each
+ * block between two unrelated shapes (2,000 random pairs among 10,000
+ * deformed Kimia-99 shapes, the default descriptor), whose inverse square
+ * root scales the block's entries. */
+#define DESC_NH_GEO 3
+#define DESC_NH_SC 1
+#define DESC_MSD_QUANT 0.0229
+#define DESC_MSD_SCMEAN 0.00128
+#define DESC_MSD_GEOH 0.00191
+#define DESC_MSD_SCH 0.000195
+
+/* The first pooling covers the geodesic part and the first shape context
  * only (the Euclidean one when both are kept): the prefilter's recall was
- * measured so, and the inner one would double its length. */
+ * measured so. */
+size_t
+gsc_desc_pool_dim_with(const struct gsc_desc *d, enum gsc_pooling pooling)
+{
+	size_t g = desc_pool_geo(d), nsc = desc_pool_nsc(d);
+	if (pooling == GSC_POOLING_SPECTRAL)
+		return (DESC_NQ + DESC_NH_GEO) * g + (1 + DESC_NH_SC) * SC_DIM * nsc;
+	if (d->kind == GSC_DESC_SC)
+		return 2 * SC_DIM;
+	return DESC_NQ * g + (d->kind == GSC_DESC_GSCSC ? 2 * SC_DIM : 0);
+}
+
 size_t
 gsc_desc_pool_dim(const struct gsc_desc *d)
 {
-	if (d->kind == GSC_DESC_SC)
-		return 2 * SC_DIM;
-	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
-	return DESC_NQ * g + (d->kind == GSC_DESC_GSCSC ? 2 * SC_DIM : 0);
+	return gsc_desc_pool_dim_with(d, GSC_POOLING_SPECTRAL);
 }
 
 /* Mean and standard deviation of each histogram bin across points. */
@@ -634,44 +673,126 @@ desc_pool_sc(const struct gsc_desc *d, size_t off, float *out)
 	}
 }
 
-int
-gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
+/* Geodesic channel k of every point into col: the bin itself, or for a
+ * two-sided descriptor (half bins a side) the mean of the two sides (k <
+ * half) and their absolute difference. */
+static void
+desc_pool_channel(const struct gsc_desc *d, size_t k, size_t half, float *col)
 {
+	for (size_t i = 0; i < d->n; i++) {
+		const float *r = d->v + i * d->dim;
+		if (d->form != GSC_FORM_TWOSIDED)
+			col[i] = r[k];
+		else if (k < half)
+			col[i] = 0.5f * (r[k] + r[half + k]);
+		else
+			col[i] = fabsf(r[k - half] - r[k]);
+	}
+}
+
+/* The DESC_NQ quantiles of col (n values, sorted here) into out. */
+static void
+desc_pool_quantiles(float *col, size_t n, float scale, float *out)
+{
+	desc_sort(col, n);
+	for (size_t q = 0; q < DESC_NQ; q++) {
+		/* Linear interpolation between order statistics. */
+		double x = desc_quantiles[q] * (double)(n - 1);
+		size_t j = (size_t)x;
+		double f = x - (double)j;
+		double v = j + 1 < n ? (1 - f) * col[j] + f * col[j + 1] : col[j];
+		out[q] = (float)(scale * v);
+	}
+}
+
+/* |sum_i col[i] e^(-2 pi i h i / n)| / n for h = 1..nh into out; cs holds
+ * cos and sin of 2 pi h i / n, h-major (2 x DESC_NH_GEO x n). */
+static void
+desc_pool_harmonics(const float *col, size_t n, const double *cs, size_t nh, float scale,
+		    float *out)
+{
+	for (size_t h = 0; h < nh; h++) {
+		const double *c = cs + 2 * h * n, *sn = c + n;
+		double re = 0, im = 0;
+		for (size_t i = 0; i < n; i++) {
+			re += col[i] * c[i];
+			im += col[i] * sn[i];
+		}
+		out[h] = (float)(scale * sqrt(re * re + im * im) / (double)n);
+	}
+}
+
+static int
+desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
+{
+	size_t n = d->n, g = desc_pool_geo(d), nsc = desc_pool_nsc(d);
+	size_t half = d->form == GSC_FORM_TWOSIDED ? g / 2 : g;
+	float *col = malloc(n * sizeof *col);
+	double *cs = malloc(2 * DESC_NH_GEO * n * sizeof *cs);
+	if (!col || !cs) {
+		free(col);
+		free(cs);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	for (size_t h = 0; h < DESC_NH_GEO; h++)
+		for (size_t i = 0; i < n; i++) {
+			double a = 2 * M_PI * (double)(h + 1) * (double)i / (double)n;
+			cs[2 * h * n + i] = cos(a);
+			cs[(2 * h + 1) * n + i] = sin(a);
+		}
+	float sq = (float)(1 / sqrt(DESC_MSD_QUANT * (double)(DESC_NQ * (g ? g : 1))));
+	float sgh = (float)(1 / sqrt(DESC_MSD_GEOH * (double)(DESC_NH_GEO * (g ? g : 1))));
+	float ssm = (float)(1 / sqrt(DESC_MSD_SCMEAN * SC_DIM));
+	float ssh = (float)(1 / sqrt(DESC_MSD_SCH * DESC_NH_SC * SC_DIM));
+	float *quant = out, *geoh = out + DESC_NQ * g;
+	float *scm = geoh + DESC_NH_GEO * g, *sch = scm + SC_DIM * nsc;
+	for (size_t k = 0; k < g; k++) {
+		desc_pool_channel(d, k, half, col);
+		desc_pool_harmonics(col, n, cs, DESC_NH_GEO, sgh, geoh + k * DESC_NH_GEO);
+		desc_pool_quantiles(col, n, sq, quant + k * DESC_NQ);
+	}
+	for (size_t k = 0; k < SC_DIM * nsc; k++) {
+		double s = 0;
+		for (size_t i = 0; i < n; i++)
+			s += col[i] = d->v[i * d->dim + g + k];
+		scm[k] = (float)(ssm * s / (double)n);
+		desc_pool_harmonics(col, n, cs, DESC_NH_SC, ssh, sch + k * DESC_NH_SC);
+	}
+	free(col);
+	free(cs);
+	return 0;
+}
+
+int
+gsc_desc_pool_with(const struct gsc_desc *d, enum gsc_pooling pooling, float *out,
+		   struct gsc_err *err)
+{
+	if (pooling == GSC_POOLING_SPECTRAL)
+		return desc_pool_spectral(d, out, err);
 	size_t n = d->n;
 	if (d->kind == GSC_DESC_SC) {
 		desc_pool_sc(d, 0, out);
 		return 0;
 	}
-	size_t g = d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
+	size_t g = desc_pool_geo(d);
 	size_t half = d->form == GSC_FORM_TWOSIDED ? g / 2 : g;
 	float *col = malloc(n * sizeof *col);
 	if (!col)
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
-	size_t nf = d->form == GSC_FORM_TWOSIDED ? 2 * half : half;
-	for (size_t k = 0; k < nf; k++) {
-		for (size_t i = 0; i < n; i++) {
-			const float *r = d->v + i * d->dim;
-			if (d->form != GSC_FORM_TWOSIDED)
-				col[i] = r[k];
-			else if (k < half)
-				col[i] = 0.5f * (r[k] + r[half + k]);
-			else
-				col[i] = fabsf(r[k - half] - r[k]);
-		}
-		desc_sort(col, n);
-		for (size_t q = 0; q < DESC_NQ; q++) {
-			/* Linear interpolation between order statistics. */
-			double x = desc_quantiles[q] * (double)(n - 1);
-			size_t j = (size_t)x;
-			double f = x - (double)j;
-			double v = j + 1 < n ? (1 - f) * col[j] + f * col[j + 1] : col[j];
-			out[k * DESC_NQ + q] = (float)v;
-		}
+	for (size_t k = 0; k < g; k++) {
+		desc_pool_channel(d, k, half, col);
+		desc_pool_quantiles(col, n, 1, out + k * DESC_NQ);
 	}
 	free(col);
 	if (d->kind == GSC_DESC_GSCSC)
 		desc_pool_sc(d, g, out + DESC_NQ * g);
 	return 0;
+}
+
+int
+gsc_desc_pool(const struct gsc_desc *d, float *out, struct gsc_err *err)
+{
+	return gsc_desc_pool_with(d, GSC_POOLING_SPECTRAL, out, err);
 }
 
 static const char *const desc_kind_names[] = {"gsc", "sc", "cmap", "gsc+sc"};
@@ -680,9 +801,14 @@ static const char *const desc_cprime_names[] = {"max", "pctl", "const"};
 static const char *const desc_bins_names[] = {"repeat", "exp"};
 static const char *const desc_form_names[] = {"ring", "two-sided"};
 static const char *const desc_scdist_names[] = {"euclid", "inner", "both"};
+static const char *const desc_pooling_names[] = {"quantiles", "spectral"};
 
-size_t
-gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf, size_t cap)
+/* The text of gsc_desc_opts_format; with full, every key that means
+ * something for o's kind is written, also at its first version's value
+ * (what gsc_desc_opts_diff compares, so that a key written on one side
+ * only is not missed). */
+static size_t
+desc_opts_text(const struct gsc_desc_opts *o, int full, char *buf, size_t cap)
 {
 	int len = snprintf(buf, cap,
 			   "kind=%s points=%zu w=%u signal=%zu unit=%.17g clip=%.17g "
@@ -697,14 +823,23 @@ gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf, size_t cap)
 	/* Keys added after the first version are written only when they
 	 * differ from their first value: a store of the first version's
 	 * parameters keeps its text (and older gsc can read it). */
-	if (len >= 0 && (size_t)len < cap && o->sc_dist != GSC_SC_EUCLID &&
+	if (len >= 0 && (size_t)len < cap && (full || o->sc_dist != GSC_SC_EUCLID) &&
 	    (o->kind == GSC_DESC_SC || o->kind == GSC_DESC_GSCSC))
 		len += snprintf(buf + len, cap - (size_t)len, " scdist=%s",
 				desc_scdist_names[o->sc_dist]);
-	if (len >= 0 && (size_t)len < cap && o->inner_nodes != 256 && o->sc_dist != GSC_SC_EUCLID &&
-	    (o->kind == GSC_DESC_SC || o->kind == GSC_DESC_GSCSC))
+	if (len >= 0 && (size_t)len < cap && (full || o->inner_nodes != 256) &&
+	    o->sc_dist != GSC_SC_EUCLID && (o->kind == GSC_DESC_SC || o->kind == GSC_DESC_GSCSC))
 		len += snprintf(buf + len, cap - (size_t)len, " scnodes=%zu", o->inner_nodes);
+	if (len >= 0 && (size_t)len < cap && (full || o->pooling != GSC_POOLING_QUANTILES))
+		len += snprintf(buf + len, cap - (size_t)len, " pooling=%s",
+				desc_pooling_names[o->pooling]);
 	return len < 0 ? 0 : (size_t)len;
+}
+
+size_t
+gsc_desc_opts_format(const struct gsc_desc_opts *o, char *buf, size_t cap)
+{
+	return desc_opts_text(o, 0, buf, cap);
 }
 
 static int
@@ -786,7 +921,7 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 		static const char *const keys[] = {
 			"kind", "points", "w", "signal", "unit", "clip", "threshold",
 			"cprime", "tau", "clip_pos", "bins", "nbins", "form", "scdist",
-			"scnodes",
+			"scnodes", "pooling",
 		};
 		char *v = strchr(kv, '=');
 		if (!v)
@@ -861,6 +996,10 @@ gsc_desc_opts_parse(const char *s, struct gsc_desc_opts *o,
 			bad = desc_uint(v, 256, &u);
 			o->inner_nodes = (size_t)u;
 			break;
+		case 15:
+			bad = (e = desc_enum(v, desc_pooling_names, 2)) < 0;
+			o->pooling = (enum gsc_pooling)e;
+			break;
 		}
 		if (bad)
 			return gsc_err_set(err, GSC_EFORMAT, "bad value for '%s': '%s'", kv, v);
@@ -877,21 +1016,31 @@ gsc_desc_opts_diff(const struct gsc_desc_opts *a, const struct gsc_desc_opts *b,
 {
 	char fa[1024], fb[1024];
 	size_t nd = 0, len = 0;
-	gsc_desc_opts_format(a, fa, sizeof fa);
-	gsc_desc_opts_format(b, fb, sizeof fb);
+	desc_opts_text(a, 1, fa, sizeof fa);
+	desc_opts_text(b, 1, fb, sizeof fb);
 	if (cap)
 		buf[0] = 0;
-	char *sa = NULL, *sb = NULL;
-	char *ka = strtok_r(fa, " ", &sa), *kb = strtok_r(fb, " ", &sb);
-	for (; ka && kb; ka = strtok_r(NULL, " ", &sa), kb = strtok_r(NULL, " ", &sb)) {
-		if (!strcmp(ka, kb))
+	/* Key by key: a key written on one side only (scnodes beside an
+	 * scdist of the other value, say) follows from a difference that is
+	 * reported itself. */
+	char *sa = NULL;
+	for (char *ka = strtok_r(fa, " ", &sa); ka; ka = strtok_r(NULL, " ", &sa)) {
+		char *va = strchr(ka, '='), *vb = NULL;
+		size_t kl = (size_t)(va - ka);
+		for (char *kb = fb; kb && *kb; kb = strchr(kb, ' '), kb = kb ? kb + 1 : NULL)
+			if (!strncmp(kb, ka, kl + 1)) {
+				vb = kb + kl + 1;
+				break;
+			}
+		if (!vb)
 			continue;
-		char *va = strchr(ka, '='), *vb = strchr(kb, '=');
+		size_t vl = strcspn(vb, " ");
+		if (strlen(va + 1) == vl && !strncmp(va + 1, vb, vl))
+			continue;
 		*va++ = 0;
-		vb++;
 		if (len < cap) {
-			int w = snprintf(buf + len, cap - len, "%s%s: %s vs %s",
-					 nd ? "; " : "", ka, va, vb);
+			int w = snprintf(buf + len, cap - len, "%s%s: %s vs %.*s", nd ? "; " : "",
+					 ka, va, (int)vl, vb);
 			len += w > 0 ? (size_t)w : 0;
 		}
 		nd++;

@@ -51,6 +51,18 @@ enum gsc_sc_dist {
 	GSC_SC_BOTH = 2,   /* both histograms, one after the other (default) */
 };
 
+/* The pooled vector of a shape (gsc_desc_pool), which the prefilter
+ * indexes. */
+enum gsc_pooling {
+	GSC_POOLING_QUANTILES = 0, /* the first: quantiles of the geodesic
+				    * part, mean and deviation of the first
+				    * shape context */
+	GSC_POOLING_SPECTRAL = 1,  /* quantiles, the means of every shape
+				    * context, and the low harmonics of each
+				    * channel along the contour, each block
+				    * scaled to one unit (default) */
+};
+
 struct gsc_desc_opts {
 	enum gsc_desc_kind kind;
 	size_t n_points;   /* resample to this many points; 0 keeps every
@@ -76,6 +88,7 @@ struct gsc_desc_opts {
 			     * many contour points, every (n / nodes)-th,
 			     * each point standing for its nearest node
 			     * (8..256; sc.c) */
+	enum gsc_pooling pooling; /* the pooled vector of the prefilter */
 };
 
 /* The ranges gsc_desc_opts_check enforces.  The matching is quadratic in
@@ -167,7 +180,11 @@ GSC_API void gsc_desc_free(struct gsc_desc *d);
 GSC_API int gsc_desc_check(const struct gsc_desc *d, struct gsc_err *err);
 
 /* Pooled descriptor: a fixed-length summary of a shape for prefiltering
- * candidates before the full correspondence cost.  For the curvature
+ * candidates before the full correspondence cost, of the kind pooling
+ * says (gsc_desc_pool_with; gsc_desc_pool is the default,
+ * GSC_POOLING_SPECTRAL).
+ *
+ * GSC_POOLING_QUANTILES, the first: for the curvature
  * descriptors, the 10, 30, 50, 70 and 90% quantiles across points of each
  * bin; a two-sided descriptor gives the quantiles of the mean of the two
  * sides and of their absolute difference (around a closed contour the
@@ -180,6 +197,21 @@ GSC_API int gsc_desc_check(const struct gsc_desc *d, struct gsc_err *err);
 GSC_API size_t gsc_desc_pool_dim(const struct gsc_desc *d);
 GSC_API int gsc_desc_pool(const struct gsc_desc *d, float *out,
 			  struct gsc_err *err);
+/* GSC_POOLING_SPECTRAL: the quantiles of the geodesic part as above, the
+ * mean of every bin of each shape context (Euclidean and inner), and for
+ * each channel of the point rows (the geodesic channels as pooled above,
+ * each shape-context bin) the magnitudes of its low harmonics along the
+ * contour (three for the geodesic ones, one for a bin): a circular shift
+ * of the points, a new starting point, changes only their phases.  Each
+ * block is scaled by a constant so that its squared distance between two
+ * unrelated shapes is about one (measured on deformed Kimia-99), so that
+ * no block outweighs the others by its units.  recall@5 against the exact
+ * rerank among the 320 nearest at 100,000 deformed Kimia-99 shapes: README,
+ * "The retrieval engine at scale". */
+GSC_API size_t gsc_desc_pool_dim_with(const struct gsc_desc *d,
+				      enum gsc_pooling pooling);
+GSC_API int gsc_desc_pool_with(const struct gsc_desc *d, enum gsc_pooling pooling,
+			       float *out, struct gsc_err *err);
 
 /* Signed curvature at each of the n points of c (a closed polygon, ordered
  * counter-clockwise on screen), convex positive, from a least-squares cubic

@@ -84,7 +84,9 @@
  *   24      packed      zlib stream of n - 1 step bytes, 3 (dx + 1) + (dy + 1)
  *
  * Pooled BLOB (shape.pooled): pooled_dim floats, nothing else; pooled_dim
- * follows from the store's parameters.
+ * follows from the store's parameters, their pooling among them
+ * (gsc_desc_pool_with: "pooling=spectral", or the first pooling, the
+ * quantiles, when the key is absent).
  *
  * Decoders trust nothing: every length and field is checked (kind, form,
  * n and dim agree, gsc_desc_check), and every float must be in its range

@@ -506,7 +506,7 @@ query_snapshot_run(struct gsc_index *ix, const struct gsc_desc *q,
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
-	if ((rc = gsc_desc_pool(q, pool, &e))) {
+	if ((rc = gsc_desc_pool_with(q, ix->params.pooling, pool, &e))) {
 		ix_fail(ix, rc, "%s", e.msg);
 		goto out;
 	}
@@ -654,7 +654,8 @@ all_add(const struct gsc_index_shape *s, void *vctx)
 	a->n++;
 	if (!a->name[i] || (s->label && !a->label[i]))
 		return ix_fail(c->ix, GSC_ENOMEM, "out of memory");
-	if (gsc_desc_pool(a->desc[i], a->pooled + i * a->pooled_dim, &e))
+	if (gsc_desc_pool_with(a->desc[i], c->ix->params.pooling, a->pooled + i * a->pooled_dim,
+			       &e))
 		return ix_fail(c->ix, GSC_ENOMEM, "%s", e.msg);
 	return 0;
 }

@@ -9,7 +9,12 @@
  *   meta   key       TEXT PK  "params": gsc_desc_opts_format of the store
  *          value     TEXT     "generation": bumped by every change of the
  *                             shapes (part of the prefilter's stamp)
- *                             "pooled_dim": length of shape.pooled
+ *                             "pooled_dim": length of shape.pooled,
+ *                             which params' "pooling" decides: absent
+ *                             (stores written before 2026-12-21) the
+ *                             quantiles, "pooling=spectral" since; a
+ *                             store keeps its pooling until gsc-index
+ *                             rebuild
  *                             "prefilter": the stamp of STORE.flann
  *                             (prefilter.c), written with it by writers;
  *                             absent until the first one
@@ -26,7 +31,8 @@
  *          hash      BLOB     XXH3-128 of the file's bytes, 16 bytes
  *          contour   BLOB     traced contour (blob.c, "GSC1")
  *          desc      BLOB     per-point descriptors (blob.c, "GSD1")
- *          pooled    BLOB     pooled descriptor, pooled_dim float32 LE
+ *          pooled    BLOB     pooled descriptor of the params' pooling,
+ *                             pooled_dim float32 LE
  *          added     INTEGER  unix time of the last write
  *   graph  id        INTEGER  a shape's id (made by the first graph update)
  *          hash      BLOB     the shape's hash when its row was computed
@@ -1039,10 +1045,10 @@ ix_row_encode(const struct gsc_desc_opts *params, const struct gsc_contour *c,
 	if (d->kind != params->kind || d->form != params->form ||
 	    d->dim != gsc_desc_opts_dim(params) ||
 	    (params->n_points && d->n != params->n_points) ||
-	    gsc_desc_pool_dim(d) != gsc_desc_opts_pool_dim(params))
+	    gsc_desc_pool_dim_with(d, params->pooling) != gsc_desc_opts_pool_dim(params))
 		return gsc_err_set(err, GSC_EPARAM,
 				   "descriptor does not match the store's parameters");
-	size_t pd = gsc_desc_pool_dim(d);
+	size_t pd = gsc_desc_pool_dim_with(d, params->pooling);
 	r->np = 4 * pd;
 	r->pooled = malloc(r->np);
 	float *pool = malloc(pd * sizeof *pool);
@@ -1056,7 +1062,7 @@ ix_row_encode(const struct gsc_desc_opts *params, const struct gsc_contour *c,
 		 * see one descriptor. */
 		struct gsc_desc *back = NULL;
 		if (!(rc = blob_desc_decode(r->desc, r->nd, &back, err)) &&
-		    !(rc = gsc_desc_pool(back, pool, err)))
+		    !(rc = gsc_desc_pool_with(back, params->pooling, pool, err)))
 			blob_floats_encode(pool, pd, r->pooled);
 		gsc_desc_free(back);
 	}

@@ -107,6 +107,104 @@ test_invariances(const char *name, double tol)
 	gsc_contour_free(c0);
 }
 
+static double
+pool_dist(const float *a, const float *b, size_t n)
+{
+	double s = 0;
+	for (size_t k = 0; k < n; k++)
+		s += ((double)a[k] - b[k]) * ((double)a[k] - b[k]);
+	return s;
+}
+
+/* The pooled vectors: their lengths, the first pooling's layout inside
+ * the spectral one, and their invariances.  Each shape is rendered rotated
+ * and rescaled, and its contour started a third of the way round; each of
+ * these copies must pool nearest to its own original among the others, at
+ * most half as far as the nearest other shape's.  The harmonics' phases
+ * move with the starting point: a spectral vector that kept them (the real
+ * parts, say) fails this. */
+static void
+test_pool(void)
+{
+	struct gsc_desc_opts o;
+	struct gsc_err err;
+	enum { NSH = sizeof others / sizeof others[0], MAXP = 512 };
+	static const enum gsc_desc_kind kinds[] = {GSC_DESC_GSC, GSC_DESC_SC, GSC_DESC_CMAP,
+						   GSC_DESC_GSCSC};
+	for (size_t k = 0; k < 4; k++)
+		for (int p = 0; p < 2; p++) {
+			gsc_desc_opts_init(&o);
+			o.kind = kinds[k];
+			o.pooling = p ? GSC_POOLING_SPECTRAL : GSC_POOLING_QUANTILES;
+			struct gsc_contour *c = fixture_shape("L", 0, 1.5, 256, 256, 0, NULL);
+			struct gsc_desc *d = fixture_desc(c, &o);
+			assert_eq(gsc_desc_opts_pool_dim(&o), gsc_desc_pool_dim_with(d, o.pooling));
+			gsc_desc_free(d);
+			gsc_contour_free(c);
+		}
+	gsc_desc_opts_init(&o);
+	struct gsc_desc *orig[NSH];
+	float pq[NSH][MAXP], ps[NSH][MAXP];
+	size_t nq, ns;
+	for (size_t i = 0; i < NSH; i++) {
+		struct gsc_contour *c = fixture_shape(others[i], 0, 1.5, 256, 256, 0, NULL);
+		orig[i] = fixture_desc(c, &o);
+		gsc_contour_free(c);
+		nq = gsc_desc_pool_dim_with(orig[i], GSC_POOLING_QUANTILES);
+		ns = gsc_desc_pool_dim_with(orig[i], GSC_POOLING_SPECTRAL);
+		require(nq <= MAXP && ns <= MAXP);
+		assert_eq(gsc_desc_pool_with(orig[i], GSC_POOLING_QUANTILES, pq[i], &err), 0);
+		assert_eq(gsc_desc_pool_with(orig[i], GSC_POOLING_SPECTRAL, ps[i], &err), 0);
+	}
+	/* gsc+sc with both shape contexts: 16 geodesic channels (5 quantiles
+	 * and 3 harmonics each), 2 x 60 bins (a mean and a harmonic each);
+	 * the first pooling's quantiles lead both, up to the block's scale. */
+	assert_eq(nq, 16 * 5 + 120);
+	assert_eq(ns, 16 * (5 + 3) + 2 * 60 * 2);
+	assert_eq(gsc_desc_pool_dim(orig[0]), ns);
+	double scale = ps[0][0] / pq[0][0];
+	check(scale > 0);
+	for (size_t j = 0; j < 16 * 5; j++)
+		assert_near(ps[0][j], scale * pq[0][j], 1e-5 * (1 + fabs(ps[0][j])));
+	float def[MAXP];
+	assert_eq(gsc_desc_pool(orig[0], def, &err), 0);
+	check(!memcmp(def, ps[0], ns * sizeof *def));
+	for (size_t i = 0; i < NSH; i++) {
+		struct gsc_contour *c0 = fixture_shape(others[i], 0, 1.5, 256, 256, 0, NULL);
+		struct gsc_contour *cs = gsc_contour_copy(c0);
+		require(cs);
+		for (size_t j = 0; j < c0->n; j++)
+			cs->p[j] = c0->p[(j + c0->n / 3) % c0->n];
+		struct gsc_contour *cr = fixture_shape(others[i], 33, 1.2, 240, 260, 0, NULL);
+		struct gsc_contour *copies[2] = {cs, cr};
+		for (int t = 0; t < 2; t++) {
+			struct gsc_desc *d = fixture_desc(copies[t], &o);
+			for (int p = 0; p < 2; p++) {
+				float v[MAXP];
+				enum gsc_pooling pl = p ? GSC_POOLING_SPECTRAL : GSC_POOLING_QUANTILES;
+				size_t n = p ? ns : nq;
+				assert_eq(gsc_desc_pool_with(d, pl, v, &err), 0);
+				double self = pool_dist(v, p ? ps[i] : pq[i], n), near = INFINITY;
+				for (size_t j = 0; j < NSH; j++)
+					if (j != i)
+						near = fmin(near, pool_dist(v, p ? ps[j] : pq[j], n));
+				printf("pooling %s: %s %s: own %.4g, nearest other %.4g\n",
+				       p ? "spectral" : "quantiles", others[i],
+				       t ? "rotated 33 and scaled" : "started n/3 on", self, near);
+				check(self < 0.5 * near);
+			}
+			gsc_desc_free(d);
+		}
+		gsc_contour_free(cr);
+		gsc_contour_free(cs);
+		gsc_contour_free(c0);
+	}
+	for (size_t i = 0; i < NSH; i++)
+		gsc_desc_free(orig[i]);
+	o.pooling = (enum gsc_pooling)2;
+	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
+}
+
 /* Exact transforms of the point list leave the descriptor unchanged. */
 static void
 test_exact_transforms(void)
@@ -261,8 +359,17 @@ test_params_text(void)
 	d.kind = GSC_DESC_GSC;
 	gsc_desc_opts_format(&d, buf, sizeof buf);
 	check(strstr(buf, "scdist") == NULL);
+	/* The pooling likewise (the first version's was the quantiles). */
+	check(strstr(buf, " pooling=spectral") != NULL);
+	d.pooling = GSC_POOLING_QUANTILES;
+	gsc_desc_opts_format(&d, buf, sizeof buf);
+	check(strstr(buf, "pooling") == NULL);
+	assert_eq(gsc_desc_opts_parse(buf, &o, &err), 0);
+	assert_eq(o.pooling, GSC_POOLING_QUANTILES);
+	d.pooling = GSC_POOLING_SPECTRAL;
 	/* Missing keys: the first version's values. */
 	assert_eq(gsc_desc_opts_parse("nbins=6", &o, &err), 0);
+	assert_eq(o.pooling, GSC_POOLING_QUANTILES);
 	assert_eq(o.sc_dist, GSC_SC_EUCLID);
 	assert_eq(o.inner_nodes, 256);
 	assert_eq(o.n_bins, 6);
@@ -282,6 +389,7 @@ test_params_text(void)
 		"kind=gsc kind=sc", "form=round", "tau=-1", "points", "signal=0x10",
 		"scdist=manhattan", "scdist=", "scdist=both scdist=inner",
 		"scnodes=7", "scnodes=257", "scnodes=x", "scnodes=50 scnodes=50",
+		"pooling=mean", "pooling=", "pooling=spectral pooling=quantiles",
 	};
 	for (size_t k = 0; k < sizeof bad / sizeof bad[0]; k++) {
 		int rc = gsc_desc_opts_parse(bad[k], &o, &err);
@@ -502,6 +610,7 @@ main(void)
 	test_inner();
 	test_options();
 	test_params_text();
+	test_pool();
 	test_limits();
 	return test_exit();
 }

@@ -1552,6 +1552,79 @@ test_rebuild(void)
 	gsc_index_close(ix);
 }
 
+/* A store of the first pooling (the quantiles; its parameters lack the
+ * key, as every store written before the spectral one): read and queried
+ * with its own pooled vectors, refused to a writer of the new defaults
+ * with a message naming gsc-index rebuild, which moves it to the new
+ * pooling. */
+static void
+test_pooling_layout(void)
+{
+	char p[4096];
+	tpath(p, "pooling.gsc");
+	struct gsc_desc_opts oq = defaults;
+	oq.pooling = GSC_POOLING_QUANTILES;
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, &oq);
+	for (size_t i = 0; i < 12; i++)
+		assert_eq(put_shape(ix, &shapes[2 * i], shapes[2 * i].label), 0);
+	struct gsc_index_info in;
+	require(gsc_index_info(ix, &in) == 0);
+	check(strstr(in.params, "pooling") == NULL);
+	assert_eq(in.pooled_dim, gsc_desc_pool_dim_with(shapes[0].d, GSC_POOLING_QUANTILES));
+	assert_eq(in.pooled_dim, 16 * 5 + 120);
+	gsc_index_close(ix);
+
+	/* Read with no parameters given: the store's pooling, so that a
+	 * stored shape's own descriptor finds it as the only candidate. */
+	struct gsc_query_opts qo;
+	struct gsc_query_hit hits[5];
+	size_t nh;
+	gsc_query_opts_init(&qo);
+	qo.candidates = 1;
+	qo.top = 1;
+	qo.rerank = GSC_RERANK_NONE;
+	for (int pass = 0; pass < 2; pass++) {
+		ix = open_ok(p, pass ? 0 : GSC_INDEX_READONLY, NULL);
+		struct gsc_desc_opts got;
+		gsc_index_params(ix, &got);
+		assert_eq(got.pooling, pass ? GSC_POOLING_SPECTRAL : GSC_POOLING_QUANTILES);
+		for (size_t i = 0; i < 12; i++) {
+			assert_eq(gsc_query_run(ix, shapes[2 * i].d, &qo, hits, &nh), 0);
+			assert_eq(nh, 1);
+			assert_eq(hits[0].id, id_of(ix, shapes[2 * i].name));
+		}
+		/* The batch jobs pool with the store's pooling too. */
+		struct gsc_index_all *a = NULL;
+		assert_eq(gsc_index_all_load(ix, &a), 0);
+		require(a && a->n == 12);
+		float v[512];
+		struct gsc_err e;
+		require(a->pooled_dim <= 512);
+		assert_eq(gsc_desc_pool_with(a->desc[0], got.pooling, v, &e), 0);
+		check(!memcmp(v, a->pooled, a->pooled_dim * sizeof *v));
+		gsc_index_all_free(a);
+		if (pass) {
+			gsc_index_close(ix);
+			break;
+		}
+		gsc_index_close(ix);
+		/* A writer of today's defaults is refused, with the remedy. */
+		struct gsc_err err;
+		ix = NULL;
+		assert_eq(gsc_index_open(p, 0, &defaults, &ix, &err), GSC_EPARAM);
+		check(strstr(err.msg, "pooling: quantiles vs spectral") != NULL);
+		check(strstr(err.msg, "gsc-index rebuild") != NULL);
+		check(ix == NULL);
+		ix = open_ok(p, 0, NULL);
+		assert_eq(gsc_index_rebuild(ix, &defaults, NULL, NULL), 0);
+		require(gsc_index_info(ix, &in) == 0);
+		check(strstr(in.params, " pooling=spectral") != NULL);
+		assert_eq(in.pooled_dim, gsc_desc_pool_dim(shapes[0].d));
+		assert_eq(in.pooled_dim, 16 * 8 + 240);
+		gsc_index_close(ix);
+	}
+}
+
 /* ---- 5. prefilter and query ---------------------------------------------- */
 
 struct qres {
@@ -1600,10 +1673,10 @@ query(struct gsc_index *ix, const struct gsc_desc *q, int exact, size_t cand,
 static float
 pooled_dist(const struct gsc_desc *a, const struct gsc_desc *b)
 {
-	float pa[256], pb[256];
+	float pa[512], pb[512];
 	struct gsc_err e;
 	size_t n = gsc_desc_pool_dim(a);
-	require(n <= 256);
+	require(n <= 512);
 	require(gsc_desc_pool(a, pa, &e) == 0 && gsc_desc_pool(b, pb, &e) == 0);
 	double s = 0;
 	for (size_t i = 0; i < n; i++)
@@ -1865,7 +1938,7 @@ flann_adversarial(const char *p, struct gsc_desc *const *q, const struct qres *b
 	int64_t ids[4];
 	float dist[4];
 	size_t nk;
-	float pool[256];
+	float pool[512];
 	struct gsc_err e;
 	require(gsc_desc_pool(shapes[31].d, pool, &e) == 0);
 	assert_eq(ix_prefilter_query(ix, pool, 4, ids, dist, &nk), 0);
@@ -2238,7 +2311,7 @@ test_matrix(void)
 	assert_eq(n, n_shapes);
 	size_t pd = gsc_desc_pool_dim(shapes[0].d);
 	assert_eq(a->pooled_dim, pd);
-	require(pd <= 256);
+	require(pd <= 512);
 	for (size_t i = 1; i < n; i++)
 		check(strcmp(a->name[i - 1], a->name[i]) < 0);
 	/* Every loaded shape is the one stored under its name. */
@@ -2252,7 +2325,7 @@ test_matrix(void)
 		check(a->label[i] && !strcmp(a->label[i], s->label));
 		assert_eq(a->id[i], id_of(ix, s->name));
 		check(desc_same(a->desc[i], s->d));
-		float pool[256];
+		float pool[512];
 		require(gsc_desc_pool(s->d, pool, &e) == 0);
 		check(!memcmp(pool, a->pooled + i * pd, pd * sizeof *pool));
 	}
@@ -3002,6 +3075,7 @@ main(int argc, char **argv)
 	test_store();
 	test_schema();
 	test_rebuild();
+	test_pooling_layout();
 	test_query_small();
 	test_query_flann();
 	test_concurrency();
