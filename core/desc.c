@@ -617,17 +617,25 @@ desc_pool_geo(const struct gsc_desc *d)
 	return d->kind == GSC_DESC_SC ? 0 : d->kind == GSC_DESC_GSCSC ? d->split : d->dim;
 }
 
+/* The shape contexts the spectral pooling covers: the first only (the
+ * Euclidean one when both are kept).  Pooling the inner one too (a mean
+ * and a harmonic of each of its bins, 368 floats instead of 248) gave the
+ * same recall@5 at 100,000 shapes (0.987 against 0.993 at K = 320, 1.000
+ * both at K = 640) for half again the prefilter's memory. */
 static size_t
 desc_pool_nsc(const struct gsc_desc *d)
 {
-	return (d->dim - desc_pool_geo(d)) / SC_DIM;
+	return d->dim > desc_pool_geo(d) ? 1 : 0;
 }
 
 /* GSC_POOLING_SPECTRAL: the harmonics kept of each geodesic channel and of
  * each shape-context bin, and the mean squared distance per entry of each
  * block between two unrelated shapes (2,000 random pairs among 10,000
- * deformed Kimia-99 shapes, the default descriptor), whose inverse square
- * root scales the block's entries. */
+ * deformed Kimia-99 shapes, the default descriptor; the same to 3% among
+ * 100,000), whose inverse square root scales the block's entries, so that
+ * each block adds about one to the squared distance of unrelated shapes.
+ * Equal weights were measured against others (the quantiles 1.5, the
+ * harmonics 0.5): within one hit in 150 at 100,000 shapes. */
 #define DESC_NH_GEO 3
 #define DESC_NH_SC 1
 #define DESC_MSD_QUANT 0.0229

@@ -57,7 +57,7 @@ enum gsc_pooling {
 	GSC_POOLING_QUANTILES = 0, /* the first: quantiles of the geodesic
 				    * part, mean and deviation of the first
 				    * shape context */
-	GSC_POOLING_SPECTRAL = 1,  /* quantiles, the means of every shape
+	GSC_POOLING_SPECTRAL = 1,  /* quantiles, the means of the first shape
 				    * context, and the low harmonics of each
 				    * channel along the contour, each block
 				    * scaled to one unit (default) */
@@ -198,10 +198,11 @@ GSC_API size_t gsc_desc_pool_dim(const struct gsc_desc *d);
 GSC_API int gsc_desc_pool(const struct gsc_desc *d, float *out,
 			  struct gsc_err *err);
 /* GSC_POOLING_SPECTRAL: the quantiles of the geodesic part as above, the
- * mean of every bin of each shape context (Euclidean and inner), and for
- * each channel of the point rows (the geodesic channels as pooled above,
- * each shape-context bin) the magnitudes of its low harmonics along the
- * contour (three for the geodesic ones, one for a bin): a circular shift
+ * mean of every bin of the first shape context (the Euclidean one when
+ * both are kept), and for each channel of the point rows (the geodesic
+ * channels as pooled above, each shape-context bin) the magnitude of its
+ * low harmonics along the contour (three for the geodesic ones, one for a
+ * bin): a circular shift
  * of the points, a new starting point, changes only their phases.  Each
  * block is scaled by a constant so that its squared distance between two
  * unrelated shapes is about one (measured on deformed Kimia-99), so that

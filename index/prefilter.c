@@ -31,7 +31,9 @@
  * to standard output, is silenced.  A store too small to gain from a tree (fewer than
  * PF_SCAN_MAX shapes) is scanned instead.  FLANN's data are the pooled
  * vectors in memory, so memory grows with the store by pooled_dim floats
- * and one id per shape, plus the forest. */
+ * and one id per shape, plus the forest.  The pooled vector is the one of
+ * the store's parameters (their pooling, gsc_desc_pool_with): the query
+ * pools its descriptor the same way (query.c). */
 #include <errno.h>
 #include <flann/flann.h>
 #include <math.h>

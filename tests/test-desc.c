@@ -157,10 +157,11 @@ test_pool(void)
 		assert_eq(gsc_desc_pool_with(orig[i], GSC_POOLING_SPECTRAL, ps[i], &err), 0);
 	}
 	/* gsc+sc with both shape contexts: 16 geodesic channels (5 quantiles
-	 * and 3 harmonics each), 2 x 60 bins (a mean and a harmonic each);
-	 * the first pooling's quantiles lead both, up to the block's scale. */
+	 * and 3 harmonics each), the 60 bins of the first shape context (a
+	 * mean and a harmonic each); the first pooling's quantiles lead both,
+	 * up to the block's scale. */
 	assert_eq(nq, 16 * 5 + 120);
-	assert_eq(ns, 16 * (5 + 3) + 2 * 60 * 2);
+	assert_eq(ns, 16 * (5 + 3) + 60 * 2);
 	assert_eq(gsc_desc_pool_dim(orig[0]), ns);
 	double scale = ps[0][0] / pq[0][0];
 	check(scale > 0);

@@ -1620,7 +1620,7 @@ test_pooling_layout(void)
 		require(gsc_index_info(ix, &in) == 0);
 		check(strstr(in.params, " pooling=spectral") != NULL);
 		assert_eq(in.pooled_dim, gsc_desc_pool_dim(shapes[0].d));
-		assert_eq(in.pooled_dim, 16 * 8 + 240);
+		assert_eq(in.pooled_dim, 16 * 8 + 120);
 		gsc_index_close(ix);
 	}
 }
