@@ -48,6 +48,7 @@ main(int argc, char **argv)
 	/* The queries: evenly spaced ids (ids are 1..n for a store built in
 	 * one go). */
 	int64_t *qid = malloc(nq * sizeof *qid);
+	char (*qhash)[33] = calloc(nq, sizeof *qhash); /* the files' hashes, hex */
 	struct gsc_desc **qd = calloc(nq, sizeof *qd);
 	size_t got = 0;
 	for (size_t i = 0; i < nq; i++) {
@@ -56,6 +57,8 @@ main(int argc, char **argv)
 		if (gsc_index_get_id(ix, id, GSC_GET_DESC, &s))
 			continue;
 		qid[got] = id;
+		for (int b = 0; b < 16; b++)
+			snprintf(qhash[got] + 2 * b, 3, "%02x", s->hash[b]);
 		qd[got++] = s->desc;
 		s->desc = NULL;
 		gsc_index_shape_free(s);
@@ -82,13 +85,16 @@ main(int argc, char **argv)
 	double exact_ms = 0;
 	int cached = cf != NULL;
 	if (cached) {
-		/* "exact-ms X nq N", then a line a query: its id, the count,
+		/* "exact-ms X nq N", then a line a query: its id, the hash of
+		 * its file (the same shape in the other store), the count,
 		 * then (id, cost) pairs. */
 		size_t cn;
 		int ok = fscanf(cf, "exact-ms %lf nq %zu", &exact_ms, &cn) == 2 && cn == nq;
 		for (size_t q = 0; ok && q < nq; q++) {
 			long id;
-			ok = fscanf(cf, "%ld %zu", &id, &nex[q]) == 2 && id == qid[q] && nex[q] <= TOP;
+			char h[33];
+			ok = fscanf(cf, "%ld %32s %zu", &id, h, &nex[q]) == 3 && id == qid[q] &&
+			     !strcmp(h, qhash[q]) && nex[q] <= TOP;
 			for (size_t r = 0; ok && r < nex[q]; r++) {
 				long hid;
 				ok = fscanf(cf, "%ld %lf", &hid, &ex[q][r].cost) == 2;
@@ -118,7 +124,7 @@ main(int argc, char **argv)
 		if (cache && (cf = fopen(cache, "w"))) {
 			fprintf(cf, "exact-ms %.17g nq %zu\n", exact_ms, nq);
 			for (size_t q = 0; q < nq; q++) {
-				fprintf(cf, "%ld %zu", (long)qid[q], nex[q]);
+				fprintf(cf, "%ld %s %zu", (long)qid[q], qhash[q], nex[q]);
 				for (size_t r = 0; r < nex[q]; r++)
 					fprintf(cf, " %ld %.17g", (long)ex[q][r].id, ex[q][r].cost);
 				fprintf(cf, "\n");
@@ -193,6 +199,7 @@ main(int argc, char **argv)
 		gsc_desc_free(qd[q]);
 	free(qd);
 	free(qid);
+	free(qhash);
 	free(ex);
 	free(nex);
 	free(lat);

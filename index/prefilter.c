@@ -396,12 +396,20 @@ pf_scan(const struct ix_prefilter *pf, const float *q, size_t k, int64_t *ids,
 }
 
 /* The search parameters for k neighbours: the forest must look at many
- * more leaves than it returns, or the last of the k are guesses. */
+ * more leaves than it returns, or the last of the k are guesses.  16 k:
+ * at 100,000 shapes (the spectral pooling, 30 queries) recall@5 of the
+ * default pipeline at K = 320 / 640 was 0.980 / 0.987 with 8 k and 0.987
+ * / 0.993 with 16 k, what an exact search of the forest gives (32 k and 64
+ * k: the same); 16 k leaves at K = 320 are 5,120 distances of 248
+ * floats, 1.3 million multiply-adds, little beside the matching of the K
+ * candidates. */
+#define PF_CHECKS_PER_K 16
+
 static struct FLANNParameters
 pf_search_params(const struct ix_prefilter *pf, size_t k)
 {
 	struct FLANNParameters fp = pf->fp;
-	fp.checks = (int)(8 * k > PF_CHECKS ? 8 * k : PF_CHECKS);
+	fp.checks = (int)(PF_CHECKS_PER_K * k > PF_CHECKS ? PF_CHECKS_PER_K * k : PF_CHECKS);
 	return fp;
 }
 

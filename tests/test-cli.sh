@@ -15,7 +15,7 @@ trap 'rm -rf "$T"' EXIT
 expect_exit 0 "$M" --help
 for o in --json --png --svg --invert --descriptor --preset --points --w \
 	--threshold --cprime --tau --bins --nbins --form --matching --anchors \
-	--c1 --c2 --penalty --symmetric --mirror --sc-distance --sc-nodes; do
+	--c1 --c2 --penalty --symmetric --mirror --sc-distance --sc-nodes --pooling; do
 	if grep -q -- "$o" "$T/out"; then ok; else bad "--help does not list $o"; fi
 done
 expect_error 2 "expected two shapes" "$M" gen:L
@@ -26,6 +26,7 @@ expect_error 2 "--points 'abc'" "$M" --points abc gen:L gen:L
 expect_error 2 "--descriptor 'foo'" "$M" --descriptor foo gen:L gen:L
 expect_error 2 "--sc-distance 'geodesic': expected euclid, inner or both" "$M" --sc-distance geodesic gen:L gen:L
 expect_error 2 "--sc-nodes '300': expected an integer in 8..256" "$M" --sc-nodes 300 gen:L gen:L
+expect_error 2 "--pooling 'mean': expected spectral or quantiles" "$M" --pooling mean gen:L gen:L
 expect_exit 0 "$G" --help
 
 # --- generated shapes, images and the outputs

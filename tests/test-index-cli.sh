@@ -67,6 +67,24 @@ expect_exit 0 "$I" add --db "$T/e.db" "$T/set"
 expect_exit 0 "$Q" --db "$T/e.db" --top 3 gen:hand-bent,rot=33
 n=$(wc -l <"$T/out")
 if [ "$n" -eq 3 ]; then ok; else bad "query of the euclid store printed $n lines"; fi
+# A store of the first pooling (the quantiles: the text has no pooling):
+# added to and queried with its own pooled vectors; a writer asking for
+# today's is sent to rebuild, which moves the store to it.
+cp "$DB" "$T/p.db"
+expect_exit 0 "$I" rebuild --db "$T/p.db" --pooling quantiles
+expect_exit 0 "$I" info --db "$T/p.db"
+has "pooled 200 floats" "$T/out"
+lacks "pooling" "$T/out"
+expect_exit 0 "$I" add --db "$T/p.db" "$T/set"
+expect_exit 0 "$Q" --db "$T/p.db" --top 1 --name L-1.png --candidates 5 --rerank none
+if head -n 1 "$T/out" | grep -q "$(printf '^1\tL-')"; then ok; else bad "the quantiles store's nearest to L-1 is not an L: $(head -n 1 "$T/out")"; fi
+expect_exit 1 "$I" add --db "$T/p.db" --pooling spectral "$T/set"
+has "pooling: quantiles vs spectral" "$T/err"
+has "use gsc-index rebuild" "$T/err"
+expect_exit 0 "$I" rebuild --db "$T/p.db"
+expect_exit 0 "$I" info --db "$T/p.db"
+has "pooled 248 floats" "$T/out"
+has " pooling=spectral" "$T/out"
 
 # --- queries
 expect_exit 0 "$Q" --db "$DB" --top 3 gen:hand-bent,rot=33
