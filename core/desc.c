@@ -54,9 +54,9 @@ gsc_desc_opts_init(struct gsc_desc_opts *o)
 	 * of 160 at 0.966 within 5% either way; 50 nodes lose the human's
 	 * limbs (0.98 -> 0.88 within 5%).  README, "Choices". */
 	o->inner_nodes = 64;
-	/* The spectral pooled vector: recall@5 against the exact rerank at
-	 * K = 320 among 100,000 deformed Kimia-99 shapes from 0.913 to XXX
-	 * (README, "The retrieval engine at scale"). */
+	/* The spectral pooled vector: recall@5 of the default query against
+	 * the exact rerank at K = 320 among 100,000 deformed Kimia-99 shapes
+	 * from 0.920 to 0.987 (README, "The retrieval engine at scale"). */
 	o->pooling = GSC_POOLING_SPECTRAL;
 }
 
@@ -631,7 +631,7 @@ desc_pool_nsc(const struct gsc_desc *d)
 /* GSC_POOLING_SPECTRAL: the harmonics kept of each geodesic channel and of
  * each shape-context bin, and the mean squared distance per entry of each
  * block between two unrelated shapes (2,000 random pairs among 10,000
- * deformed Kimia-99 shapes, the default descriptor; the same to 3% among
+ * deformed Kimia-99 shapes, the default descriptor; the same to 4% among
  * 100,000), whose inverse square root scales the block's entries, so that
  * each block adds about one to the squared distance of unrelated shapes.
  * Equal weights were measured against others (the quantiles 1.5, the

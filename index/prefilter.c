@@ -403,7 +403,9 @@ pf_scan(const struct ix_prefilter *pf, const float *q, size_t k, int64_t *ids,
  * k: the same); 16 k leaves at K = 320 are 5,120 distances of 248
  * floats, 1.3 million multiply-adds, little beside the matching of the K
  * candidates. */
+#ifndef PF_CHECKS_PER_K /* -DPF_CHECKS_PER_K=8: the previous search */
 #define PF_CHECKS_PER_K 16
+#endif
 
 static struct FLANNParameters
 pf_search_params(const struct ix_prefilter *pf, size_t k)

@@ -123,7 +123,7 @@ enum pygsc_group {
 enum pygsc_opt {
 	O_DESCRIPTOR, O_PRESET, O_POINTS, O_W, O_SIGNAL, O_UNIT, O_CLIP,
 	O_THRESHOLD, O_CPRIME, O_TAU, O_CLIP_POS, O_BINS, O_NBINS, O_FORM,
-	O_SC_DISTANCE, O_SC_NODES,
+	O_SC_DISTANCE, O_SC_NODES, O_POOLING,
 	O_MATCHING, O_ANCHORS, O_C1, O_C2, O_PENALTY, O_SYMMETRIC, O_MIRROR,
 	O_COST, O_SC_WEIGHT, O_OCCLUSION,
 	O_INVERT, O_MAX_PIXELS,
@@ -152,6 +152,7 @@ static const struct pygsc_optdef {
 	{"form", O_FORM, G_DESC},
 	{"sc_distance", O_SC_DISTANCE, G_DESC},
 	{"sc_nodes", O_SC_NODES, G_DESC},
+	{"pooling", O_POOLING, G_DESC},
 	{"matching", O_MATCHING, G_MATCH},
 	{"anchors", O_ANCHORS, G_MATCH},
 	{"c1", O_C1, G_MATCH},
@@ -183,6 +184,8 @@ static const char *const pygsc_threshs[] = {"off", "hard", "hyst", NULL};
 static const char *const pygsc_binss[] = {"repeat", "exp", NULL};
 static const char *const pygsc_forms[] = {"ring", "two-sided", NULL};
 static const char *const pygsc_scdists[] = {"euclid", "inner", "both", NULL};
+/* Indexed by enum gsc_pooling. */
+static const char *const pygsc_poolings[] = {"quantiles", "spectral", NULL};
 static const char *const pygsc_matchings[] = {"best", "anchor", "hungarian", "dp", NULL};
 static const char *const pygsc_costs[] = {"dissim", "desc", NULL};
 static const char *const pygsc_presets[] = {"default", "paper", NULL};
@@ -374,6 +377,11 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		return 0;
 	case O_SC_NODES:
 		return pygsc_count(v, name, 0, SIZE_MAX, &d->inner_nodes);
+	case O_POOLING:
+		if ((k = pygsc_choice(v, name, pygsc_poolings)) < 0)
+			return -1;
+		d->pooling = (enum gsc_pooling)k;
+		return 0;
 	case O_MATCHING:
 		if ((k = pygsc_choice(v, name, pygsc_matchings)) < 0)
 			return -1;
@@ -979,6 +987,7 @@ pygsc_defaults(PyObject *self, PyObject *unused)
 	    pygsc_dict_set(r, "form", PyUnicode_FromString(pygsc_forms[d->form])) ||
 	    pygsc_dict_set(r, "sc_distance", PyUnicode_FromString(pygsc_scdists[d->sc_dist])) ||
 	    pygsc_dict_set(r, "sc_nodes", PyLong_FromSize_t(d->inner_nodes)) ||
+	    pygsc_dict_set(r, "pooling", PyUnicode_FromString(pygsc_poolings[d->pooling])) ||
 	    pygsc_dict_set(r, "matching", PyUnicode_FromString(pygsc_matchings[m->matching])) ||
 	    pygsc_dict_set(r, "anchors", PyLong_FromUnsignedLong(m->anchors)) ||
 	    pygsc_dict_set(r, "c1", PyFloat_FromDouble(m->c1)) ||

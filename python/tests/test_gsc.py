@@ -80,6 +80,7 @@ def test_defaults_are_the_commands():
         "w": int(re.search(r"--w N .*\((\d+)\)", text).group(1)),
         "nbins": int(re.search(r"--nbins N .*\((\d+)\)", text).group(1)),
         "sc_nodes": int(re.search(r"points, 8\.\.256 \((\d+)\)", text).group(1)),
+        "pooling": re.search(r"the prefilter\s+indexes \((\w+);", text).group(1),
         "matching": re.search(r"or dp \(order-preserving\) \((\w+)\)", text).group(1),
         "occlusion": float(re.search(r"A_S entries \(([\d.]+)\)", text).group(1)),
     }
