@@ -368,6 +368,29 @@ test_params_text(void)
 	assert_eq(gsc_desc_opts_parse(buf, &o, &err), 0);
 	assert_eq(o.pooling, GSC_POOLING_QUANTILES);
 	d.pooling = GSC_POOLING_SPECTRAL;
+	/* The difference of two options names a key that only one side's
+	 * text holds (a first-version value is not written): it was once
+	 * missed, which let a writer of one pooling into a store of the
+	 * other. */
+	struct gsc_desc_opts a, b;
+	char diff[256];
+	gsc_desc_opts_init(&b);
+	a = b;
+	a.pooling = GSC_POOLING_QUANTILES;
+	assert_eq(gsc_desc_opts_diff(&a, &b, diff, sizeof diff), 1);
+	check(!strcmp(diff, "pooling: quantiles vs spectral"));
+	a = b;
+	a.sc_dist = GSC_SC_EUCLID;
+	check(gsc_desc_opts_diff(&a, &b, diff, sizeof diff) >= 1);
+	check(strstr(diff, "scdist: euclid vs both") != NULL);
+	a = b;
+	a.inner_nodes = 256;
+	assert_eq(gsc_desc_opts_diff(&b, &a, diff, sizeof diff), 1);
+	check(!strcmp(diff, "scnodes: 64 vs 256"));
+	/* What the text does not hold is no difference: the inner nodes of a
+	 * Euclidean-only shape context. */
+	a.sc_dist = b.sc_dist = GSC_SC_EUCLID;
+	assert_eq(gsc_desc_opts_diff(&a, &b, diff, sizeof diff), 0);
 	/* Missing keys: the first version's values. */
 	assert_eq(gsc_desc_opts_parse("nbins=6", &o, &err), 0);
 	assert_eq(o.pooling, GSC_POOLING_QUANTILES);
