@@ -11,3 +11,5 @@ assign_speed = executable('assign-speed', 'assign-speed.c',
 benchmark('assign-speed', assign_speed, timeout: 600)
 articulated = executable('articulated', 'articulated.c', dependencies: [cli_dep])
 rerank = executable('rerank', 'rerank.c', dependencies: [gsc_dep])
+pool_explore = executable('pool-explore', 'pool-explore.c',
+  dependencies: [gsc_index_dep])
