@@ -202,13 +202,13 @@ GSC_API int gsc_desc_pool(const struct gsc_desc *d, float *out,
  * both are kept), and for each channel of the point rows (the geodesic
  * channels as pooled above, each shape-context bin) the magnitude of its
  * low harmonics along the contour (three for the geodesic ones, one for a
- * bin): a circular shift
- * of the points, a new starting point, changes only their phases.  Each
- * block is scaled by a constant so that its squared distance between two
- * unrelated shapes is about one (measured on deformed Kimia-99), so that
- * no block outweighs the others by its units.  recall@5 against the exact
- * rerank among the 320 nearest at 100,000 deformed Kimia-99 shapes: README,
- * "The retrieval engine at scale". */
+ * bin): a circular shift of the points, a new starting point, changes
+ * only their phases.  Each block is scaled by a constant so that its
+ * squared distance between two unrelated shapes is about one (measured on
+ * deformed Kimia-99), so that no block outweighs the others by its units.
+ * 248 floats for the default descriptor; recall@5 of the default query at
+ * K = 320 among 100,000 deformed Kimia-99 shapes 0.987 (0.920 with the
+ * quantiles): README, "The retrieval engine at scale". */
 GSC_API size_t gsc_desc_pool_dim_with(const struct gsc_desc *d,
 				      enum gsc_pooling pooling);
 GSC_API int gsc_desc_pool_with(const struct gsc_desc *d, enum gsc_pooling pooling,
