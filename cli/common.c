@@ -249,8 +249,9 @@ enum {
 	OPT_SC_DIST,
 	OPT_SC_NODES,
 	OPT_THICKNESS,
+	OPT_POOLING,
+	OPT_MATCHING, /* the matching options from here on */
 	OPT_THICK_WEIGHT,
-	OPT_MATCHING,
 	OPT_ANCHORS,
 	OPT_C1,
 	OPT_C2,
@@ -292,6 +293,7 @@ const struct option cli_shape_longopts[] = {
 	{"sc-nodes", required_argument, NULL, OPT_SC_NODES},
 	{"thickness", required_argument, NULL, OPT_THICKNESS},
 	{"thickness-weight", required_argument, NULL, OPT_THICK_WEIGHT},
+	{"pooling", required_argument, NULL, OPT_POOLING},
 	{"matching", required_argument, NULL, OPT_MATCHING},
 	{"anchors", required_argument, NULL, OPT_ANCHORS},
 	{"c1", required_argument, NULL, OPT_C1},
@@ -520,6 +522,14 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	case OPT_THICK_WEIGHT:
 		return cli_opt_number(prog, "thickness-weight", arg, 0, GSC_MATCH_MAX_SC_WEIGHT,
 				      &m->thick_weight);
+	case OPT_POOLING:
+		if (!strcmp(arg, "spectral"))
+			d->pooling = GSC_POOLING_SPECTRAL;
+		else if (!strcmp(arg, "quantiles"))
+			d->pooling = GSC_POOLING_QUANTILES;
+		else
+			return cli_bad(prog, "pooling", arg, "spectral or quantiles");
+		return 0;
 	case OPT_MATCHING:
 		if (!strcmp(arg, "best"))
 			m->matching = GSC_MATCHING_BEST;
@@ -740,6 +750,8 @@ cli_shape_help(FILE *f)
 		"  --thickness on|off        gsc+sc: two local-thickness channels per\n"
 		"                            point, the inward chord and the inner\n"
 		"                            tangent disc (%s)\n"
+		"  --pooling spectral|quantiles  the pooled vector the prefilter\n"
+		"                            indexes (%s; quantiles: before 2026-12)\n"
 		"Matching options:\n"
 		"  --matching M              best, anchor (section 3.2), hungarian\n"
 		"                            (one-to-one) or dp (order-preserving) (%s)\n"
@@ -767,6 +779,7 @@ cli_shape_help(FILE *f)
 		d.form == GSC_FORM_RING ? "ring" : "two-sided",
 		d.sc_dist == GSC_SC_INNER ? "inner" : d.sc_dist == GSC_SC_BOTH ? "both" : "euclid",
 		d.inner_nodes, d.thickness ? "on" : "off",
+		d.pooling == GSC_POOLING_SPECTRAL ? "spectral" : "quantiles",
 		cli_matching_name(m.matching), m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
 		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight,

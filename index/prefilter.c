@@ -31,7 +31,9 @@
  * to standard output, is silenced.  A store too small to gain from a tree (fewer than
  * PF_SCAN_MAX shapes) is scanned instead.  FLANN's data are the pooled
  * vectors in memory, so memory grows with the store by pooled_dim floats
- * and one id per shape, plus the forest. */
+ * and one id per shape, plus the forest.  The pooled vector is the one of
+ * the store's parameters (their pooling, gsc_desc_pool_with): the query
+ * pools its descriptor the same way (query.c). */
 #include <errno.h>
 #include <flann/flann.h>
 #include <math.h>
@@ -394,12 +396,22 @@ pf_scan(const struct ix_prefilter *pf, const float *q, size_t k, int64_t *ids,
 }
 
 /* The search parameters for k neighbours: the forest must look at many
- * more leaves than it returns, or the last of the k are guesses. */
+ * more leaves than it returns, or the last of the k are guesses.  16 k:
+ * at 100,000 shapes (the spectral pooling, 30 queries) recall@5 of the
+ * default pipeline at K = 320 / 640 was 0.980 / 0.987 with 8 k and 0.987
+ * / 0.993 with 16 k, what an exact search of the forest gives (32 k and 64
+ * k: the same); 16 k leaves at K = 320 are 5,120 distances of 248
+ * floats, 1.3 million multiply-adds, little beside the matching of the K
+ * candidates. */
+#ifndef PF_CHECKS_PER_K /* -DPF_CHECKS_PER_K=8: the previous search */
+#define PF_CHECKS_PER_K 16
+#endif
+
 static struct FLANNParameters
 pf_search_params(const struct ix_prefilter *pf, size_t k)
 {
 	struct FLANNParameters fp = pf->fp;
-	fp.checks = (int)(8 * k > PF_CHECKS ? 8 * k : PF_CHECKS);
+	fp.checks = (int)(PF_CHECKS_PER_K * k > PF_CHECKS ? PF_CHECKS_PER_K * k : PF_CHECKS);
 	return fp;
 }
 

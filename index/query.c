@@ -341,7 +341,7 @@ shard_cands(struct ix_shard_srv *s, size_t k, int64_t exclude, struct ix_shard_a
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
-	if ((rc = gsc_desc_pool(s->q, pool, &e))) {
+	if ((rc = gsc_desc_pool_with(s->q, ix->params.pooling, pool, &e))) {
 		ix_fail(ix, rc, "%s", e.msg);
 		goto out;
 	}
@@ -1331,7 +1331,8 @@ all_add(const struct gsc_index_shape *s, void *vctx)
 	a->n++;
 	if (!a->name[i] || (s->label && !a->label[i]))
 		return ix_fail(c->ix, GSC_ENOMEM, "out of memory");
-	if (gsc_desc_pool(a->desc[i], a->pooled + i * a->pooled_dim, &e))
+	if (gsc_desc_pool_with(a->desc[i], c->ix->params.pooling, a->pooled + i * a->pooled_dim,
+			       &e))
 		return ix_fail(c->ix, GSC_ENOMEM, "%s", e.msg);
 	return 0;
 }
