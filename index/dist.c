@@ -681,6 +681,18 @@ gsc_dist_serve(struct gsc_dist *d, const char *db, size_t jobs, struct gsc_err *
 
 static int dist_serve_pending(struct gsc_dist *d);
 
+/* A message that cannot be taken in (no memory for it) leaves the ranks
+ * out of step for good: the job ends, with why.  Nothing is lost: the
+ * queries write nothing, and the graph across shards writes only after
+ * every rank has agreed. */
+static void
+dist_abort(struct gsc_dist *d, const char *why)
+{
+	fprintf(stderr, "gsc: rank %d: %s; ending the job\n", d->rank, why);
+	MPI_Abort(d->comm, 1);
+	_exit(1);
+}
+
 /* Frees the answers that have gone. */
 static void
 dist_reap(struct gsc_dist *d)
@@ -744,12 +756,9 @@ dist_serve_pending(struct gsc_dist *d)
 	MPI_Get_count(&st, MPI_BYTE, &count);
 	void *msg = malloc(count > 0 ? (size_t)count : 1), *ans = NULL;
 	size_t alen = 0;
-	if (!msg) {
-		d->serve_rc = GSC_ENOMEM;
-		/* Taken all the same, so that the asker is answered below. */
-		char one;
-		MPI_Recv(&one, 0, MPI_BYTE, st.MPI_SOURCE, DIST_SHARD, d->comm, MPI_STATUS_IGNORE);
-	} else {
+	if (!msg)
+		dist_abort(d, "out of memory for a request");
+	{
 		MPI_Recv(msg, count, MPI_BYTE, st.MPI_SOURCE, DIST_SHARD, d->comm, MPI_STATUS_IGNORE);
 		/* Each asking rank has its own query on this shard (none: this
 		 * rank failed before it could serve, and the asker fails on
@@ -809,7 +818,7 @@ dist_link_recv(void *ctx, void **msg, size_t *len, struct gsc_err *err)
 	}
 	MPI_Get_count(&st, MPI_BYTE, &count);
 	if (count < 0 || !(*msg = malloc(count ? (size_t)count : 1)))
-		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+		dist_abort(l->d, "out of memory for an answer");
 	if (MPI_Recv(*msg, count, MPI_BYTE, l->rank, DIST_SHARD_ANS, l->d->comm,
 		     MPI_STATUS_IGNORE) != MPI_SUCCESS) {
 		free(*msg);
@@ -845,27 +854,22 @@ gsc_dist_shard_link(struct gsc_dist *d, int rank)
 }
 
 /* Whether every rank succeeded: else the failure of the first rank that
- * failed (its rc and message; codes are negative, so the least). */
+ * failed, its rc and message, on every rank. */
 static int
 dist_agree(struct gsc_dist *d, int rc, const char *msg, struct gsc_err *err)
 {
-	int worst = 0;
-	MPI_Allreduce(&rc, &worst, 1, MPI_INT, MPI_MIN, d->comm);
-	if (!worst)
+	int me = rc ? d->rank : INT_MAX, first = INT_MAX;
+	MPI_Allreduce(&me, &first, 1, MPI_INT, MPI_MIN, d->comm);
+	if (first == INT_MAX)
 		return 0;
-	char mine[640] = "", *all = d->rank == 0 ? calloc((size_t)d->size, sizeof mine) : NULL;
-	if (rc)
-		snprintf(mine, sizeof mine, "%s", msg);
-	MPI_Gather(mine, sizeof mine, MPI_CHAR, all, sizeof mine, MPI_CHAR, 0, d->comm);
-	const char *first = "a rank failed";
-	for (int r = 0; all && r < d->size; r++)
-		if (all[r * sizeof mine]) {
-			first = all + r * sizeof mine;
-			break;
-		}
-	gsc_err_set(err, worst, "%s", first);
-	free(all);
-	return worst;
+	char m[640] = "";
+	int code = rc;
+	if (d->rank == first)
+		snprintf(m, sizeof m, "%s", msg && *msg ? msg : "failed");
+	MPI_Bcast(&code, 1, MPI_INT, first, d->comm);
+	MPI_Bcast(m, sizeof m, MPI_CHAR, first, d->comm);
+	gsc_err_set(err, code, "%s", m);
+	return code;
 }
 
 int
@@ -873,7 +877,7 @@ gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
 		      const struct gsc_query_opts *o, gsc_progress_fn progress, void *ctx,
 		      size_t *rows, struct gsc_err *err)
 {
-	size_t my = (size_t)d->rank, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	size_t my = (size_t)d->rank, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1; /* as the graph keeps */
 	struct gsc_index *wix = NULL, *sx = NULL;
 	struct gsc_index_all *a = NULL;
 	struct gsc_shard *s = calloc(n, sizeof *s);
@@ -884,8 +888,14 @@ gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
 	struct gsc_err e;
 	int rc = 0;
 	*rows = 0;
-	if (n != (size_t)d->size)
-		return gsc_err_set(err, GSC_EINVAL, "%zu shards for %d ranks", n, d->size);
+	if (n != (size_t)d->size) {
+		rc = gsc_err_set(err, GSC_EINVAL, "%zu shards for %d ranks", n, d->size);
+		goto out;
+	}
+	/* The same options on every rank: they fail alike. */
+	if ((rc = gsc_diffusion_opts_check(&o->diffusion, err)) ||
+	    (rc = gsc_match_opts_check(&o->match, err)))
+		goto out;
 	/* The shard, for writing (and the rank's own reads) and for
 	 * serving the others. */
 	if (!s || !stamps || !sp)
@@ -935,8 +945,8 @@ gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
 		snprintf(msg, sizeof msg, "rank %zu: %s", my, e.msg);
 	/* Serve until every other rank is done with its rows. */
 	for (size_t r = 0; r < n; r++)
-		if (r != my)
-			MPI_Send(NULL, 0, MPI_BYTE, (int)r, DIST_GDONE, d->comm);
+		if (r != my && dist_send(d, NULL, 0, (int)r, DIST_GDONE))
+			dist_abort(d, "cannot tell the others it is done");
 	for (size_t done = 0; done + 1 < n;) {
 		MPI_Status st;
 		int flag = 0;
@@ -964,7 +974,15 @@ gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
 	/* Every rank writes its shard only when all rows of all are done. */
 	if ((rc = dist_agree(d, rc, msg, err)))
 		goto out;
+	/* Written by every rank in a transaction left open, committed only
+	 * when all have written theirs. */
 	if ((rc = gsc_index_graph_part_write(wix, n, my, a, o, ref, cost, gen, sp)))
+		snprintf(msg, sizeof msg, "rank %zu: %s", my, gsc_index_errmsg(wix));
+	if ((rc = dist_agree(d, rc, msg, err))) {
+		gsc_index_rollback(wix); /* nothing open: a no-op that says so */
+		goto out;
+	}
+	if ((rc = gsc_index_commit(wix)))
 		snprintf(msg, sizeof msg, "rank %zu: %s", my, gsc_index_errmsg(wix));
 	if ((rc = dist_agree(d, rc, msg, err)))
 		goto out;
@@ -996,43 +1014,39 @@ gsc_dist_serve_shard(struct gsc_dist *d, const char *db, struct gsc_err *err)
 	/* A store that does not open answers every request with why. */
 	if (gsc_index_open(db, GSC_INDEX_READONLY, NULL, &ix, &e))
 		snprintf(why, sizeof why, "rank %d: %s", d->rank, e.msg);
-	struct gsc_shard_server *srv = gsc_shard_server_new(ix, ix ? NULL : why);
-	if (!srv) {
+	/* Only rank 0 asks. */
+	if (!(d->serving = calloc((size_t)d->size, sizeof *d->serving)) ||
+	    !(d->serving[0] = gsc_shard_server_new(ix, ix ? NULL : why))) {
+		free(d->serving);
+		d->serving = NULL;
 		gsc_index_close(ix);
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
 	int rc = 0;
 	for (;;) {
 		MPI_Status st;
-		int count = 0;
-		dist_wait(d, MPI_ANY_TAG, 50, &st);
-		if (st.MPI_TAG == DIST_QUIT) {
+		int flag = 0;
+		dist_reap(d);
+		MPI_Iprobe(0, DIST_QUIT, d->comm, &flag, &st);
+		if (flag) {
 			MPI_Recv(NULL, 0, MPI_BYTE, 0, DIST_QUIT, d->comm, MPI_STATUS_IGNORE);
 			break;
 		}
-		if (st.MPI_TAG != DIST_SHARD) {
-			rc = gsc_err_set(err, GSC_EINVAL, "unexpected message %d from rank 0",
-					 st.MPI_TAG);
-			break;
-		}
-		MPI_Get_count(&st, MPI_BYTE, &count);
-		void *msg = malloc(count > 0 ? (size_t)count : 1), *ans = NULL;
-		size_t alen = 0;
-		if (!msg) {
-			rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
-			break;
-		}
-		MPI_Recv(msg, count, MPI_BYTE, 0, DIST_SHARD, d->comm, MPI_STATUS_IGNORE);
-		rc = gsc_shard_server_answer(srv, msg, (size_t)count, &ans, &alen);
-		free(msg);
-		if (rc) {
-			gsc_err_set(err, rc, "out of memory");
-			break;
-		}
-		MPI_Send(ans, (int)alen, MPI_BYTE, 0, DIST_SHARD_ANS, d->comm);
-		free(ans);
+		if (!dist_serve_pending(d))
+			dist_nap(50);
 	}
-	gsc_shard_server_free(srv);
+	/* The last answers are gone before MPI ends (rank 0 had them all:
+	 * it said quit). */
+	while (d->nout) {
+		dist_reap(d);
+		if (d->nout)
+			dist_nap(20);
+	}
+	if (d->serve_rc)
+		rc = gsc_err_set(err, d->serve_rc, "out of memory serving %s", db);
+	gsc_shard_server_free(d->serving[0]);
+	free(d->serving);
+	d->serving = NULL;
 	gsc_index_close(ix);
 	return rc;
 }

@@ -52,7 +52,7 @@ graph_params(const struct gsc_query_opts *o, char *buf, size_t cap)
 	char m[512];
 	gsc_match_opts_format(&o->match, m, sizeof m);
 	snprintf(buf, cap, "gsc-graph 1 k=%zu candidates=%zu refine=%zu match=%s",
-		 o->diffusion.k > 1 ? o->diffusion.k - 1 : 1, o->candidates, o->refine, m);
+		 ix_graph_k(o), o->candidates, o->refine, m);
 }
 
 static void
@@ -396,7 +396,7 @@ gsc_index_graph_update(struct gsc_index *ix, const struct gsc_query_opts *o, siz
 	int64_t *map = NULL, *nbr = NULL, *cand = NULL, *rn = NULL, gen;
 	double *cost = NULL, *rcst = NULL;
 	unsigned char *fresh = NULL, *dirty = NULL, *job = NULL;
-	size_t *rows = NULL, nrows = 0, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	size_t *rows = NULL, nrows = 0, k = ix_graph_k(o);
 	size_t kc = (o->candidates > k ? o->candidates : k) + 1, done = 0;
 	int rc, resume = 0, same = 0;
 	struct gsc_err e;
@@ -613,7 +613,7 @@ ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_gra
 		return rc;
 	if (!usable)
 		return 0;
-	size_t k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	size_t k = ix_graph_k(o);
 	if (ix->graph && ix->graph->gen == gen && ix->graph->k == k) {
 		*out = ix->graph;
 		return 0;
@@ -803,7 +803,8 @@ out:
 	return NULL;
 }
 
-/* The shard's rows, parameters and collection text, in one transaction;
+/* The shard's rows, parameters and collection text, in one transaction
+ * left open (the caller commits it, once every shard is written);
  * GSC_ESTALE if the shard changed since gen. */
 static int
 cg_write(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const int64_t *ref,
@@ -850,11 +851,9 @@ cg_write(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const in
 		if (src != SQLITE_OK)
 			rc = ix_sqlite(ix, src, "cannot write the graph");
 	}
-	if (rc) {
+	if (rc)
 		ix_rollback(ix);
-		return rc;
-	}
-	return gsc_index_commit(ix);
+	return rc;
 }
 
 /* XXH3-64 of a shard's (id, hash) pairs, in the order of a. */
@@ -885,8 +884,12 @@ gsc_index_graph_part_begin(struct gsc_index *ix, char *stamp, size_t cap, int64_
 	if (!(rc = ix_generation(ix, gen)))
 		rc = gsc_index_all_load(ix, a);
 	gsc_index_read_end(ix);
-	if (!rc && ((*a)->n && (*a)->id[(*a)->n - 1] >= (int64_t)1 << GRAPH_SHARD_SHIFT))
-		rc = ix_fail(ix, GSC_ERANGE, "%s: shape ids past 2^%d", ix->path, GRAPH_SHARD_SHIFT);
+	/* Every id (the shapes come in name order) below the refs' shard
+	 * bits. */
+	for (size_t i = 0; !rc && i < (*a)->n; i++)
+		if ((*a)->id[i] >= (int64_t)1 << GRAPH_SHARD_SHIFT)
+			rc = ix_fail(ix, GSC_ERANGE, "%s: shape id %lld past 2^%d", ix->path,
+				     (long long)(*a)->id[i], GRAPH_SHARD_SHIFT);
 	if (rc) {
 		gsc_index_all_free(*a);
 		*a = NULL;
@@ -903,7 +906,7 @@ gsc_index_graph_part_row(const struct gsc_shard *s, size_t n, size_t my,
 			 int64_t *ref, double *cost, struct gsc_err *err)
 {
 	struct gsc_query_opts qo = *o;
-	size_t k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	size_t k = ix_graph_k(o);
 	qo.rerank = GSC_RERANK_NONE;
 	qo.top = k;
 	qo.exclude = 0;
@@ -917,7 +920,7 @@ gsc_index_graph_part_write(struct gsc_index *ix, size_t n, size_t my,
 			   const char *const *stamps)
 {
 	char params[1200];
-	size_t len = 64, k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	size_t len = 64, k = ix_graph_k(o);
 	for (size_t s = 0; s < n; s++)
 		len += strlen(stamps[s]) + 1;
 	char *coll = malloc(len);
@@ -940,7 +943,7 @@ gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct g
 	struct gsc_graph_stats dummy;
 	struct gsc_index_all **a = calloc(n ? n : 1, sizeof *a);
 	const char **path = calloc(n ? n : 1, sizeof *path);
-	size_t *base = calloc(n + 1, sizeof *base), k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+	size_t *base = calloc(n + 1, sizeof *base), k = ix_graph_k(o);
 	int64_t *gen = calloc(n ? n : 1, sizeof *gen);
 	char *stamp = malloc(64 * (n ? n : 1));
 	const char **stamps = calloc(n ? n : 1, sizeof *stamps);
@@ -1013,12 +1016,26 @@ gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct g
 		rc = ix_fail(ix[0], j.rc, "%s", j.msg);
 		goto joined;
 	}
-	/* Each shard's rows, after all are computed: a job that fails or
-	 * is interrupted leaves every graph as it was. */
-	for (size_t s = 0; s < n && !rc; s++) {
-		if ((rc = gsc_index_graph_part_write(ix[s], n, s, a[s], o, j.ref + base[s] * k,
-						     j.cost + base[s] * k, gen[s], stamps)) &&
-		    s) {
+	/* Each shard's rows, after all are computed, each in a transaction
+	 * of its own that is committed only once every shard is written: a
+	 * job that fails or is interrupted, or a shard changed meanwhile,
+	 * leaves every graph as it was (but for a commit that fails after
+	 * others succeeded). */
+	size_t written = 0;
+	for (; written < n && !rc; written++)
+		rc = gsc_index_graph_part_write(ix[written], n, written, a[written], o,
+						j.ref + base[written] * k, j.cost + base[written] * k,
+						gen[written], stamps);
+	if (rc && written > 1) {
+		char m[1024];
+		snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[written - 1]));
+		ix_fail(ix[0], rc, "%s", m);
+	}
+	for (size_t s = 0; s < written; s++) {
+		if (rc) {
+			if (ix[s]->in_tx)
+				gsc_index_rollback(ix[s]);
+		} else if ((rc = gsc_index_commit(ix[s])) && s) {
 			char m[1024];
 			snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[s]));
 			ix_fail(ix[0], rc, "%s", m);

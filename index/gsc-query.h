@@ -130,12 +130,15 @@ struct gsc_shard {
  * Equal distances and costs are ordered by name, so the answer is the
  * unsharded store's (names, costs, order) whenever the prefilter's search
  * is exact: always with o->exact, and when every store is small enough to
- * be scanned (fewer than 2,000 shapes); over a kd-forest (FLANN is
- * approximate) each shard's forest finds its own nearest.  Re-ranking
- * needs the graph of one store: with n > 1, o->rerank AUTO is taken as
- * NONE and DIFFUSION is refused.  r->store names each hit's shard (an
- * index into s; NULL for n = 1).  Messages go to err, naming the shard at
- * fault. */
+ * be scanned (fewer than 2,000 shapes), up to exact ties of pooled
+ * distance at the K-th candidate (a scan orders those by id); over a
+ * kd-forest (FLANN is approximate) each shard's forest finds its own
+ * nearest.  Re-ranking with n > 1 uses the graph across the shards
+ * (gsc_index_graph_collection) when every shard holds its part of it at
+ * its current generation, in this order: AUTO then re-ranks, and without
+ * it gives the plain order; DIFFUSION without it fails (GSC_ESTALE).
+ * r->store names each hit's shard (an index into s; NULL for n = 1).
+ * Messages go to err, naming the shard at fault. */
 GSC_API int gsc_query_collection(const struct gsc_shard *s, size_t n,
 				 const struct gsc_contour *qc, const char *name,
 				 const char *qname, const struct gsc_query_opts *o,
@@ -208,8 +211,10 @@ GSC_API int gsc_index_graph_collection(struct gsc_index *const *ix, size_t n,
  * and content hashes; 64 bytes are enough); part_row computes row i of
  * shard my's shapes a over the shards s[0..n) (k = o->diffusion.k - 1
  * refs and costs); part_write writes shard my's rows (a->n x k) with the
- * text made of every shard's stamp, GSC_ESTALE if the shard is no longer
- * at generation gen. */
+ * text made of every shard's stamp in a transaction it leaves open, for
+ * the caller to commit (gsc_index_commit) once every shard is written, or
+ * roll back; GSC_ESTALE (nothing open) if the shard is no longer at
+ * generation gen. */
 struct gsc_index_all;
 GSC_API int gsc_index_graph_part_begin(struct gsc_index *ix, char *stamp, size_t cap,
 				       int64_t *gen, struct gsc_index_all **a);

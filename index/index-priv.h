@@ -13,6 +13,15 @@ struct ix_prefilter;
  * neighbours as positions among them. */
 /* A collection graph's entry: shard << GRAPH_SHARD_SHIFT | id (graph.c). */
 #define GRAPH_SHARD_SHIFT 48
+#define GRAPH_MAX_K GSC_DIFFUSION_MAX_K
+
+/* The neighbours a graph row keeps for options o: k of the diffusion less
+ * the shape itself. */
+static inline size_t
+ix_graph_k(const struct gsc_query_opts *o)
+{
+	return o->diffusion.k > 1 ? o->diffusion.k - 1 : 1;
+}
 
 struct ix_graph {
 	int64_t gen;

@@ -2,6 +2,7 @@
  * candidates (or every shape) with the full correspondence cost of core;
  * the all-pairs matrix of section 4 (Fig. 5) over all cores; and the Kimia
  * rank counts, bull's eye and top-1 of a matrix. */
+#include <assert.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -47,7 +48,9 @@ query_keep_cost(double *c, size_t *n, size_t cap, double v)
 static double
 query_bound(const double *c, size_t n, size_t cap)
 {
-	return cap && n == cap ? c[cap - 1] : HUGE_VAL;
+	/* Just above the worst kept: a cost equal to it is computed exactly,
+	 * for the order of equal costs by name. */
+	return cap && n == cap ? nextafter(c[cap - 1], HUGE_VAL) : HUGE_VAL;
 }
 
 /* The order of candidates and hits whatever the split of the collection:
@@ -399,11 +402,12 @@ shard_costs(struct ix_shard_srv *s, const struct gsc_match_opts *m, size_t k,
 			continue;
 		rc = gsc_match_bounded(s->ws, s->q, d, m, k ? query_bound(kept, nk, k) : HUGE_VAL,
 				       &a->cost[i], NULL, NULL, &e);
+		if (rc)
+			ix_fail(s->ix, rc, "%s: shape id %lld: %s", s->ix->path, (long long)ids[i],
+				e.msg);
 		gsc_desc_free(d);
-		if (rc) {
-			ix_fail(s->ix, rc, "%s", e.msg);
+		if (rc)
 			break;
-		}
 		query_keep_cost(kept, &nk, k, a->cost[i]);
 	}
 	free(kept);
@@ -484,18 +488,16 @@ shard_graph(struct ix_shard_srv *s, size_t k, int rows, struct ix_shard_ans *a)
 	}
 	if ((rc = ix_generation(ix, &a->gen)))
 		return rc;
-	for (int t = 0; t < 1 + rows; t++) {
-		src = sqlite3_prepare_v2(ix->db, t ? "SELECT count(*) FROM graph"
-						   : "SELECT count(*) FROM shape",
-					 -1, &st, NULL);
-		if (src == SQLITE_OK && (src = sqlite3_step(st)) == SQLITE_ROW)
-			*(t ? &a->grows : &a->count) = (size_t)sqlite3_column_int64(st, 0);
-		sqlite3_finalize(st);
-		if (src != SQLITE_ROW)
-			return ix_sqlite(ix, src, "cannot read the graph");
-	}
 	if (!rows)
 		return 0;
+	if (k < 1 || k > GRAPH_MAX_K)
+		return ix_fail(ix, GSC_EINVAL, "%s: a graph of %zu neighbours", ix->path, k);
+	src = sqlite3_prepare_v2(ix->db, "SELECT count(*) FROM graph", -1, &st, NULL);
+	if (src == SQLITE_OK && (src = sqlite3_step(st)) == SQLITE_ROW)
+		a->grows = (size_t)sqlite3_column_int64(st, 0);
+	sqlite3_finalize(st);
+	if (src != SQLITE_ROW)
+		return ix_sqlite(ix, src, "cannot read the graph");
 	size_t cells = a->grows * k > 0 ? a->grows * k : 1;
 	a->gk = k;
 	if (!(a->gid = malloc((a->grows ? a->grows : 1) * sizeof *a->gid)) ||
@@ -608,7 +610,7 @@ static int
 qc_round(struct qc *c, const int *go)
 {
 	int rc = 0, *sent = calloc(c->n, sizeof *sent);
-	char what[1024] = "";
+	char what[1536] = "";
 	if (!sent)
 		return gsc_err_set(c->err, GSC_ENOMEM, "out of memory");
 	for (size_t k = 0; k < c->n; k++) {
@@ -618,6 +620,7 @@ qc_round(struct qc *c, const int *go)
 		size_t len = 0;
 		if (c->s[k].ix || (go && !go[k]))
 			continue;
+		assert(l); /* a shard is a store here or a link */
 		ix_shard_ans_clear(&c->ans[k]);
 		int lrc = ix_shard_req_encode(&c->req[k], &b, &len);
 		if (lrc)
@@ -653,7 +656,11 @@ qc_round(struct qc *c, const int *go)
 	for (size_t k = 0; k < c->n && !rc; k++)
 		if ((!go || go[k]) && c->ans[k].rc) {
 			rc = c->ans[k].rc;
-			snprintf(what, sizeof what, "%s", c->ans[k].msg);
+			/* Named by its shard, if the shard's own message does not. */
+			if (strstr(c->ans[k].msg, c->s[k].what))
+				snprintf(what, sizeof what, "%s", c->ans[k].msg);
+			else
+				snprintf(what, sizeof what, "%s: %s", c->s[k].what, c->ans[k].msg);
 		}
 	free(sent);
 	if (rc)
@@ -851,7 +858,7 @@ qc_ref(size_t shard, int64_t id)
 static int
 qc_graph(struct qc *c, const struct gsc_query_opts *o, struct ix_graph **out)
 {
-	size_t k = o->diffusion.k > 1 ? o->diffusion.k - 1 : 1, total = 0;
+	size_t k = ix_graph_k(o), total = 0;
 	struct gsc_index *home = c->s[0].ix;
 	char want[1200];
 	int rc;
@@ -870,11 +877,12 @@ qc_graph(struct qc *c, const struct gsc_query_opts *o, struct ix_graph **out)
 		const struct ix_shard_ans *a = &c->ans[s];
 		long long g;
 		size_t cnt;
+		/* The generation says whether the shard changed (any write bumps
+		 * it); the count is part of the computation's name. */
 		ix_graph_params_of(o, c->n, s, want, sizeof want);
 		if (strcmp(a->gtext[0], want) || strcmp(a->gtext[2], coll) ||
 		    strtoll(a->gtext[1], NULL, 10) != a->gen ||
-		    sscanf(p, " %lld:%zu:%*x%n", &g, &cnt, &off) != 2 || g != a->gen ||
-		    cnt != a->count)
+		    sscanf(p, " %lld:%zu:%*x%n", &g, &cnt, &off) != 2 || g != a->gen)
 			return 0;
 		p += off;
 	}
@@ -912,7 +920,7 @@ qc_graph(struct qc *c, const struct gsc_query_opts *o, struct ix_graph **out)
 			memcpy(g->nbr + g->n * k, a->gref + r * k, k * sizeof *g->nbr);
 		}
 	}
-	/* Refs to positions. */
+	/* Refs to positions (a ref to no row of the collection: none). */
 	for (size_t r = 0; r < g->n * k; r++) {
 		int64_t id = g->nbr[r];
 		g->nbr[r] = id >= 0 ? query_graph_pos(g, id) : -1;
@@ -988,6 +996,10 @@ qc_shapes(struct qc *c, const struct gsc_query_hit *hits, const size_t *shard, s
 		if (cnt[shard[i]] >= a->nshapes) {
 			rc = gsc_err_set(c->err, GSC_EFORMAT, "%s: fewer shapes than asked for",
 					 c->s[shard[i]].what);
+			for (size_t j = 0; j < i; j++) {
+				gsc_index_shape_free(out[j]);
+				out[j] = NULL;
+			}
 			goto out;
 		}
 		out[i] = a->shapes[cnt[shard[i]]];
@@ -1069,6 +1081,13 @@ ix_query_collection(const struct gsc_shard *s, size_t n, const struct gsc_contou
 				continue;
 			if (rc) {
 				r->bad_query = rc == GSC_ENOTFOUND;
+				goto out;
+			}
+			if (c.ans[k].nshapes != 1 || !c.ans[k].shapes[0]->desc) {
+				rc = gsc_err_set(err, GSC_EFORMAT,
+						 "%s: a damaged answer: the stored shape '%s' without "
+						 "its descriptor",
+						 s[k].what, name);
 				goto out;
 			}
 			r->self = c.ans[k].shapes[0];

@@ -227,7 +227,12 @@ ix_shard_req_decode(const void *b, size_t len, struct ix_shard_req *q, struct gs
 	if (r_head(&r, &op))
 		return r_fail(&r, err, "request");
 	q->op = op;
-	q->k = (size_t)r_u64(&r);
+	uint64_t k = r_u64(&r);
+	/* A request's count: candidates or hits, at most the library's
+	 * bound (a shard's answers are no longer than its shapes besides). */
+	if (k > GSC_QUERY_MAX_CANDIDATES + 1)
+		r.bad = 1;
+	q->k = (size_t)k;
 	q->exclude = (int64_t)r_u64(&r);
 	const void *p = r_get(&r, sizeof(uint32_t));
 	uint32_t what = 0;
@@ -269,6 +274,10 @@ ix_shard_req_decode(const void *b, size_t len, struct ix_shard_req *q, struct gs
 			return gsc_err_set(err, rc, "a request's descriptor: %s", e.msg);
 		}
 		q->q = d;
+	} else if (q->op == IX_SH_QUERY) {
+		ix_shard_req_clear(q);
+		return gsc_err_set(err, GSC_EFORMAT, "a damaged request: a query without its "
+						     "descriptor");
 	}
 	return 0;
 }
@@ -463,7 +472,7 @@ ix_shard_ans_decode(const void *b, size_t len, int op, struct ix_shard_ans *a,
 		a->grows = (size_t)r_u64(&r);
 		uint64_t gk = r_u64(&r);
 		/* A row takes an id and gk refs and costs. */
-		if (gk > 1024) {
+		if (gk > GRAPH_MAX_K) {
 			r.bad = 1;
 			break;
 		}
@@ -474,6 +483,8 @@ ix_shard_ans_decode(const void *b, size_t len, int op, struct ix_shard_ans *a,
 		size_t cells = sent * a->gk;
 		const void *pi = r_get(&r, sent * 8), *pr = r_get(&r, cells * 8),
 			   *pc = r_get(&r, cells * 8);
+		/* The rows sent are the rows (none: the state alone). */
+		a->grows = sent;
 		if (r.bad || !sent)
 			break;
 		if (!(a->gid = malloc(sent * sizeof *a->gid)) ||
@@ -485,7 +496,14 @@ ix_shard_ans_decode(const void *b, size_t len, int op, struct ix_shard_ans *a,
 		memcpy(a->gid, pi, sent * 8);
 		memcpy(a->gref, pr, cells * 8);
 		memcpy(a->gcost, pc, cells * 8);
-		a->grows = sent;
+		/* Ids of a store, ascending; entries refs or -1. */
+		for (size_t i = 0; i < sent && !r.bad; i++)
+			if (a->gid[i] < 1 || a->gid[i] >= (int64_t)1 << GRAPH_SHARD_SHIFT ||
+			    (i && a->gid[i] <= a->gid[i - 1]))
+				r.bad = 1;
+		for (size_t i = 0; i < cells && !r.bad; i++)
+			if (a->gref[i] < -1)
+				r.bad = 1;
 		break;
 	}
 	default:

@@ -3060,6 +3060,166 @@ test_shard_rule(void)
 
 /* ---- main ------------------------------------------------------------------ */
 
+/* ---- a shard another process holds: the wire (wire.c) ------------------ */
+
+/* A link that answers in this process, through gsc_shard_server_answer
+ * on a handle of its own: every byte goes through the wire's codecs. */
+struct loop_link {
+	struct gsc_shard_server *srv;
+	void *ans;
+	size_t alen;
+	size_t sent;
+};
+
+static int
+loop_send(void *ctx, const void *msg, size_t len, struct gsc_err *err)
+{
+	struct loop_link *l = ctx;
+	(void)err;
+	free(l->ans);
+	l->sent += len;
+	return gsc_shard_server_answer(l->srv, msg, len, &l->ans, &l->alen);
+}
+
+static int
+loop_recv(void *ctx, void **msg, size_t *len, struct gsc_err *err)
+{
+	struct loop_link *l = ctx;
+	(void)err;
+	*msg = l->ans;
+	*len = l->alen;
+	l->ans = NULL;
+	return 0;
+}
+
+/* The answer to the request bytes b (len of them) for op, decoded: its
+ * rc (a failure of the request is an answer too, never a crash). */
+static int
+wire_answer_rc(struct gsc_shard_server *srv, const void *b, size_t len, int op)
+{
+	void *ans = NULL;
+	size_t alen = 0;
+	struct ix_shard_ans a = {0};
+	struct gsc_err e;
+	assert_eq(gsc_shard_server_answer(srv, b, len, &ans, &alen), 0);
+	int rc = ix_shard_ans_decode(ans, alen, op, &a, &e);
+	if (!rc)
+		rc = a.rc;
+	ix_shard_ans_clear(&a);
+	free(ans);
+	return rc;
+}
+
+static void
+test_shard_wire(uint64_t seed)
+{
+	char p[4096];
+	tpath(p, "wire.gsc");
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL), *other = NULL;
+	struct gsc_err e;
+	assert_eq(gsc_index_begin(ix), 0);
+	for (size_t i = 0; i < n_shapes; i++)
+		assert_eq(put_shape(ix, &shapes[i], shapes[i].label), 0);
+	assert_eq(gsc_index_commit(ix), 0);
+	require(gsc_index_open(p, GSC_INDEX_READONLY, NULL, &other, &e) == 0);
+	struct loop_link l = {.srv = gsc_shard_server_new(other, NULL)};
+	require(l.srv != NULL);
+	struct gsc_shard_link link = {loop_send, loop_recv, &l};
+	struct gsc_shard linked = {.link = &link, .what = "linked"};
+
+	/* The store through the wire answers as the store itself: by shape
+	 * and by name, through the prefilter and exactly, names and costs to
+	 * the bit. */
+	for (int exact = 0; exact < 2; exact++)
+		for (size_t i = 0; i < n_shapes; i += 5) {
+			struct gsc_query_opts o;
+			struct gsc_query_result a, b;
+			gsc_query_opts_init(&o);
+			o.top = 5;
+			o.candidates = 12;
+			o.refine = 6;
+			o.exact = exact;
+			o.rerank = GSC_RERANK_NONE;
+			const char *name = i % 2 ? shapes[i].name : NULL;
+			assert_eq(gsc_query_shape(ix, name ? NULL : shapes[i].c, name, NULL, &o,
+						  GSC_GET_CONTOUR, &a), 0);
+			int rc = gsc_query_collection(&linked, 1, name ? NULL : shapes[i].c, name, NULL,
+						      &o, GSC_GET_CONTOUR, &b, &e);
+			if (rc)
+				fprintf(stderr, "linked query: %s\n", e.msg);
+			assert_eq(rc, 0);
+			assert_eq(a.n, b.n);
+			for (size_t h = 0; h < a.n && h < b.n; h++) {
+				check(!strcmp(a.shapes[h]->name, b.shapes[h]->name));
+				check(a.hits[h].cost == b.hits[h].cost);
+				check(a.hits[h].prefilter == b.hits[h].prefilter);
+				check(b.shapes[h]->contour && b.shapes[h]->contour->n ==
+								  a.shapes[h]->contour->n);
+			}
+			gsc_query_result_free(&a);
+			gsc_query_result_free(&b);
+		}
+	check(l.sent > 0);
+
+	/* Damaged requests get an answer that says so. */
+	struct gsc_shard_server *srv = gsc_shard_server_new(other, NULL);
+	require(srv != NULL);
+	struct ix_shard_req q = {.op = IX_SH_BEGIN};
+	unsigned char *b = NULL;
+	size_t len = 0;
+	/* A request before the query began, and one with no descriptor. */
+	q.op = IX_SH_CANDS;
+	q.k = 5;
+	require(ix_shard_req_encode(&q, &b, &len) == 0);
+	assert_eq(wire_answer_rc(srv, b, len, IX_SH_CANDS), GSC_EINVAL);
+	free(b);
+	q.op = IX_SH_QUERY;
+	require(ix_shard_req_encode(&q, &b, &len) == 0);
+	assert_eq(wire_answer_rc(srv, b, len, IX_SH_QUERY), GSC_EFORMAT);
+	free(b);
+	/* A count past every bound. */
+	q.op = IX_SH_COSTS;
+	q.k = (size_t)1 << 61;
+	require(ix_shard_req_encode(&q, &b, &len) == 0);
+	assert_eq(wire_answer_rc(srv, b, len, IX_SH_COSTS), GSC_EFORMAT);
+	free(b);
+	/* A query's request cut short anywhere, or with a byte changed. */
+	q = (struct ix_shard_req){.op = IX_SH_QUERY, .q = shapes[0].d};
+	require(ix_shard_req_encode(&q, &b, &len) == 0);
+	for (size_t cut = 0; cut < len; cut += 1 + cut / 4)
+		check(wire_answer_rc(srv, b, cut, IX_SH_QUERY) != 0);
+	rng_state = seed;
+	for (int t = 0; t < 200; t++) {
+		unsigned char *d = malloc(len);
+		require(d != NULL);
+		memcpy(d, b, len);
+		d[rng_next() % len] ^= (unsigned char)(1 + rng_next() % 255);
+		(void)wire_answer_rc(srv, d, len, IX_SH_QUERY); /* answered, whatever it says */
+		free(d);
+	}
+	free(b);
+	/* Damaged answers are refused on the asking side. */
+	q = (struct ix_shard_req){.op = IX_SH_BEGIN};
+	require(ix_shard_req_encode(&q, &b, &len) == 0);
+	void *ans = NULL;
+	size_t alen = 0;
+	assert_eq(gsc_shard_server_answer(srv, b, len, &ans, &alen), 0);
+	free(b);
+	struct ix_shard_ans a = {0};
+	assert_eq(ix_shard_ans_decode(ans, alen, IX_SH_BEGIN, &a, &e), 0);
+	assert_eq(a.rc, 0);
+	ix_shard_ans_clear(&a);
+	for (size_t cut = 0; cut < alen; cut++)
+		check(ix_shard_ans_decode(ans, cut, IX_SH_BEGIN, &a, &e) != 0);
+	check(ix_shard_ans_decode(ans, alen, IX_SH_CANDS, &a, &e) != 0); /* another op's */
+	free(ans);
+	gsc_shard_server_free(srv);
+	gsc_shard_server_free(l.srv);
+	free(l.ans);
+	gsc_index_close(other);
+	gsc_index_close(ix);
+}
+
 int
 main(int argc, char **argv)
 {
@@ -3087,6 +3247,7 @@ main(int argc, char **argv)
 	test_rebuild();
 	test_pooling_layout();
 	test_query_small();
+	test_shard_wire(seed);
 	test_query_flann();
 	test_concurrency();
 	test_crash();
