@@ -488,7 +488,7 @@ cmd_shard(struct common *c)
 			total += counts[i];
 		}
 		fprintf(stderr, "gsc-index: %s: %zu shapes in %u shards%s (%.2f s)\n", c->db,
-			total, n, c->no_graph ? ", no neighbour graphs" : ", each with its neighbour graph",
+			total, n, c->no_graph ? ", no neighbour graphs" : ", with the neighbour graph across them",
 			now() - pr.t0);
 	}
 	free(counts);
@@ -841,8 +841,8 @@ usage(FILE *f, size_t candidates)
 		"  shard           split the store by shape name into --shards N stores\n"
 		"                  DIR/shard-I-of-N.db, I = 0..N-1 (--out DIR: the folder\n"
 		"                  must exist, no such file may); the rows copied as\n"
-		"                  stored, each shard with its prefilter and its own\n"
-		"                  neighbour graph, over the shard alone (graph with\n"
+		"                  stored, each shard with its prefilter, and the\n"
+		"                  neighbour graph across the shards (as graph with\n"
 		"                  every shard's --db: the graph across them)\n"
 		"  Under mpirun -n P, graph, matrix and eval spread their rows over the P\n"
 		"  processes (rank 0 writes; the same result as one process).\n\n"
@@ -867,7 +867,7 @@ usage(FILE *f, size_t candidates)
 		"  --json            list as JSON\n"
 		"  --no-graph        build, add, remove, rebuild: leave the neighbour\n"
 		"                    graph as it is (queries are then not re-ranked);\n"
-		"                    shard: no graph in the shards\n"
+		"                    shard: no graph across the shards\n"
 		"  --full            graph: compute every row again\n"
 		"  --quiet           no progress, summaries or warnings; errors only\n"
 		"  --version         print the version and exit\n"

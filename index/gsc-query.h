@@ -243,8 +243,9 @@ GSC_API int gsc_index_prefilter_sync(struct gsc_index *ix, int *rebuilt);
  * descriptor and pooled BLOBs, path, label, hash, time; new ids), under
  * the same descriptor parameters, all from one snapshot of ix, which is
  * only read.  Each shard gets its prefilter (gsc_index_prefilter_sync)
- * and, if o->graph is not NULL, its neighbour graph with those options,
- * computed over the shard itself (no graph across shards).  Every shard
+ * and, if o->graph is not NULL, the shards get the neighbour graph across
+ * them with those options (gsc_index_graph_collection), so that a query
+ * over the shards re-ranks (a shard queried alone is then not).  Every shard
  * is written under a temporary name beside its file (SHARD.tmp-PID-*,
  * removed on failure and, if a kill left them, by the next split into
  * dir or writer of the shard) and linked into place once all are

@@ -15,8 +15,10 @@
  * version, params, pooled_dim, generation 1), into which the rows are
  * copied as SQLite values, byte for byte, in one transaction (generation
  * bumped to 2 as by any change); then its prefilter is built and saved by
- * gsc_index_prefilter_sync (the stamp set in the shard) and its graph
- * computed by gsc_index_graph_update over the shard alone.
+ * gsc_index_prefilter_sync (the stamp set in the shard).  Once every
+ * shard is made, the neighbour graph across them is computed
+ * (gsc_index_graph_collection, over the temporaries), so that a query over
+ * the shards re-ranks as one over the store would.
  *
  * Files: shard I of N is DIR/shard-I-of-N.db (and .flann when the shard is
  * large enough for a tree).  Until every shard is complete each lives
@@ -170,8 +172,8 @@ out:
 }
 
 /* Makes the complete temporary shard i: created, filled, its prefilter
- * saved and its graph computed, closed (so its WAL is checkpointed away).
- * A failure's message goes into ix->msg. */
+ * saved, closed (so its WAL is checkpointed away).  A failure's message
+ * goes into ix->msg. */
 static int
 shard_make(struct gsc_index *ix, const struct shard_file *f, unsigned i, unsigned n,
 	   const struct gsc_shard_opts *o, size_t *done, size_t total, size_t *count)
@@ -183,11 +185,8 @@ shard_make(struct gsc_index *ix, const struct shard_file *f, unsigned i, unsigne
 	int rc = gsc_index_open(f->tmp, GSC_INDEX_CREATE, &params, &sx, &e);
 	if (rc)
 		return ix_fail(ix, rc, "%s", e.msg);
-	if (!(rc = shard_copy(ix, sx, i, n, o, done, total, count)) &&
-	    !(rc = gsc_index_prefilter_sync(sx, NULL)) && o && o->graph) {
-		struct gsc_graph_stats gs;
-		rc = gsc_index_graph_update(sx, o->graph, o->jobs, 1, o->progress, o->ctx, &gs);
-	}
+	if (!(rc = shard_copy(ix, sx, i, n, o, done, total, count)))
+		rc = gsc_index_prefilter_sync(sx, NULL);
 	if (!rc && o && o->progress && o->progress(*done, total, o->ctx))
 		rc = GSC_EINTR;
 	if (rc == GSC_EINTR) {
@@ -203,6 +202,44 @@ shard_make(struct gsc_index *ix, const struct shard_file *f, unsigned i, unsigne
 			ix_fail(ix, rc, "%s: %s", f->final, m);
 	}
 	gsc_index_close(sx);
+	return rc;
+}
+
+/* The neighbour graph across the temporary shards, each open for
+ * writing here and closed after.  A failure's message goes into ix->msg,
+ * naming a shard by its final name. */
+static int
+shard_graph(struct gsc_index *ix, struct shard_file *f, unsigned n,
+	    const struct gsc_shard_opts *o)
+{
+	struct gsc_index **sx = calloc(n, sizeof *sx);
+	struct gsc_graph_stats gs;
+	struct gsc_err e;
+	int rc = 0;
+	if (!sx)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	for (unsigned i = 0; i < n && !rc; i++)
+		if ((rc = gsc_index_open(f[i].tmp, 0, NULL, &sx[i], &e)))
+			ix_fail(ix, rc, "%s: %s", f[i].final, e.msg);
+	if (!rc && (rc = gsc_index_graph_collection(sx, n, o->graph, o->jobs, o->progress,
+						    o->ctx, &gs))) {
+		const char *m = gsc_index_errmsg(sx[0]);
+		if (rc == GSC_EINTR) {
+			ix_fail(ix, rc, "%s: split interrupted; nothing left", ix->path);
+		} else {
+			/* A message about a temporary names the shard. */
+			unsigned w = 0;
+			while (w < n && strncmp(m, f[w].tmp, strlen(f[w].tmp)))
+				w++;
+			if (w < n)
+				ix_fail(ix, rc, "%s%s", f[w].final, m + strlen(f[w].tmp));
+			else
+				ix_fail(ix, rc, "%s", m);
+		}
+	}
+	for (unsigned i = 0; i < n; i++)
+		gsc_index_close(sx[i]);
+	free(sx);
 	return rc;
 }
 
@@ -276,6 +313,8 @@ gsc_index_shard_split(struct gsc_index *ix, const char *dir, unsigned n,
 		if (counts)
 			counts[i] = c;
 	}
+	if (!rc && o && o->graph)
+		rc = shard_graph(ix, f, n, o);
 	if (rc)
 		goto out;
 	/* All complete: into place, each .flann before its store (a store

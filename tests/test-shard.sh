@@ -2,8 +2,9 @@
 # test-shard.sh: sharded stores (issue 11): gsc-index shard splits a store
 # by shape name (gsc_index_shard_of) into N stores whose union is the
 # store, with the descriptors copied bit for bit, the same query costs, a
-# prefilter and a graph each; build --shard I/N builds the same shard from
-# the folder; the refusals leave every file as it was.
+# prefilter each and the neighbour graph across them (a query over the
+# shards re-ranks as the store's does); build --shard I/N builds the same
+# shard from the folder; the refusals leave every file as it was.
 # Usage: test-shard.sh BUILD_DIR SOURCE_DIR
 set -u
 B=${1:?build dir}
@@ -32,6 +33,7 @@ cp "$DB" "$T/before.db"
 expect_exit 0 "$I" shard --db "$DB" --shards 3 --out "$T/sh"
 has "$T/sh/shard-0-of-3.db: " "$T/err"
 has "$total shapes in 3 shards" "$T/err"
+has "with the neighbour graph across them" "$T/err"
 cmp -s "$DB" "$T/before.db" && ok || bad "the split wrote to the store it split"
 # Only the three shards, no temporaries left.
 ls "$T/sh" >"$T/files"
@@ -50,14 +52,11 @@ for i in 0 1 2; do
 	cut -f1 "$T/list.$i" >"$T/got.$i"
 	cmp -s "$T/want.$i" "$T/got.$i" && ok || bad "shard $i holds other names than gsc_index_shard_of's"
 	[ -s "$T/got.$i" ] && ok || bad "shard $i is empty (the set is meant to fill each)"
-	# Same parameters, and a fresh graph.
+	# Same parameters.
 	expect_exit 0 "$I" info --db "$S"
 	grep '^parameters' "$T/out" >"$T/p.$i"
 	"$I" info --db "$DB" | grep '^parameters' >"$T/p.full"
 	cmp -s "$T/p.$i" "$T/p.full" && ok || bad "shard $i has other parameters"
-	cp "$S" "$T/g.db"
-	expect_exit 0 "$I" graph --db "$T/g.db"
-	has "0 rows computed" "$T/err"
 	# The BLOBs, hashes and times byte for byte.
 	"$SQL" "$S" "SELECT name, path, label, hex(hash), hex(contour), hex(desc), hex(pooled), added FROM shape ORDER BY name" >"$T/rows.$i"
 	"$SQL" "$DB" "SELECT name, path, label, hex(hash), hex(contour), hex(desc), hex(pooled), added FROM shape ORDER BY name" |
@@ -68,6 +67,20 @@ sort "$T/union" >"$T/union.sorted"
 sort "$T/all.list" >"$T/all.sorted"
 cmp -s "$T/union.sorted" "$T/all.sorted" && ok || bad "the shards' lists are not the store's"
 [ "$(cut -f1 "$T/union" | sort | uniq -d | wc -l)" -eq 0 ] && ok || bad "a name in two shards"
+# The graph across the shards came with the split: a query over them
+# re-ranks, with the store's own re-ranked answer (names, costs, scores).
+SH="--db $T/sh/shard-0-of-3.db --db $T/sh/shard-1-of-3.db --db $T/sh/shard-2-of-3.db"
+for q in "$(head -n 1 "$T/all.names")" "$(tail -n 1 "$T/all.names")"; do
+	"$Q" --db "$DB" --rerank diffusion --top 6 --name "$q" >"$T/want" 2>"$T/err" || bad "store: re-ranked $q"
+	# shellcheck disable=SC2086
+	expect_exit 0 "$Q" $SH --rerank diffusion --top 6 --name "$q"
+	cut -f1-5 "$T/out" >"$T/got"
+	if [ -s "$T/want" ] && cmp -s "$T/want" "$T/got"; then ok; else bad "the split's shards re-rank otherwise than the store for $q"; diff "$T/want" "$T/got" >&2; fi
+done
+# With --no-graph, none: the shards' query is not re-ranked.
+mkdir "$T/ng"
+expect_exit 0 "$I" shard --quiet --no-graph --db "$DB" --shards 2 --out "$T/ng"
+expect_error 1 "no neighbour graph" "$Q" --db "$T/ng/shard-0-of-2.db" --db "$T/ng/shard-1-of-2.db" --rerank diffusion gen:L
 
 # The matrix of a shard is the sub-matrix of the store's, and the exact
 # query costs agree for the hits the shard holds.
