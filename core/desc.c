@@ -431,7 +431,11 @@ gsc_desc_check(const struct gsc_desc *d, struct gsc_err *err)
  * v[i * stride], v[i * stride + 1]: log(chord / sqrt(area)) and
  * log(disc diameter / sqrt(area)), see the opening comment.  A normal ray
  * that leaves through no edge (a degenerate polygon), or a disc no point
- * bounds, takes 16 sqrt(area); a zero-length tangent or area gives 0. */
+ * bounds, takes 16 sqrt(area); a zero area gives 0.  The tangent is the
+ * chord of the two neighbours, or at the tip of a spur (they coincide) the
+ * edge to the next point.  A ray that meets another edge at once (a part
+ * of zero width, out and back along one line) has a chord of 0: thin.
+ * Thresholds are relative to the shape's size. */
 static void
 desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride)
 {
@@ -446,7 +450,13 @@ desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride)
 		float *r = v + i * stride;
 		const struct gsc_point *pa = &p[(i + n - 1) % n], *pb = &p[(i + 1) % n];
 		double tx = pb->x - pa->x, ty = pb->y - pa->y, tl = hypot(tx, ty);
-		if (!(tl > 0 && ra > 0)) {
+		if (!(tl > 1e-12 * ra)) {
+			/* A spur's tip: the way on instead. */
+			tx = pb->x - p[i].x;
+			ty = pb->y - p[i].y;
+			tl = hypot(tx, ty);
+		}
+		if (!(tl > 1e-12 * ra && ra > 0)) {
 			r[0] = r[1] = 0;
 			continue;
 		}
@@ -459,7 +469,7 @@ desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride)
 			/* The disc centred at p + rho n, radius rho, that has
 			 * q on its circle: rho = |q - p|^2 / (2 (q - p).n). */
 			double dt = qx * nx + qy * ny;
-			if (dt > 1e-12) {
+			if (dt > 1e-12 * ra) {
 				double dd = (qx * qx + qy * qy) / dt;
 				disc = dd < disc ? dd : disc;
 			}
@@ -469,10 +479,10 @@ desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride)
 			const struct gsc_point *q1 = &p[(k + 1) % n];
 			double ex = q1->x - p[k].x, ey = q1->y - p[k].y;
 			double den = nx * ey - ny * ex;
-			if (fabs(den) < 1e-12)
-				continue;
+			if (fabs(den) <= 1e-12 * hypot(ex, ey))
+				continue; /* parallel to the ray */
 			double t = (qx * ey - qy * ex) / den, u = (qx * ny - qy * nx) / den;
-			if (t > 1e-9 && u >= 0 && u <= 1 && t < chord)
+			if (t >= 0 && u >= 0 && u <= 1 && t < chord)
 				chord = t;
 		}
 		r[0] = (float)log(chord / ra + 1e-3);

@@ -343,10 +343,15 @@ static int
 match_check(const struct gsc_desc *a, const struct gsc_desc *b,
 	    struct gsc_err *err)
 {
-	if (a->kind != b->kind || a->dim != b->dim || a->metric != b->metric)
+	/* The same layout too: split, thickness and form say where each part
+	 * of a row is (two descriptors of one width may differ in them). */
+	if (a->kind != b->kind || a->dim != b->dim || a->metric != b->metric ||
+	    a->split != b->split || a->thick != b->thick || a->form != b->form)
 		return gsc_err_set(err, GSC_EINVAL,
-				   "descriptors differ (kind %d/%d, dimension %zu/%zu)",
-				   (int)a->kind, (int)b->kind, a->dim, b->dim);
+				   "descriptors differ (kind %d/%d, dimension %zu/%zu, split "
+				   "%zu/%zu, thickness %zu/%zu, form %d/%d)",
+				   (int)a->kind, (int)b->kind, a->dim, b->dim, a->split, b->split,
+				   a->thick, b->thick, (int)a->form, (int)b->form);
 	if (a->n == 0 || b->n == 0)
 		return gsc_err_set(err, GSC_EINVAL, "empty descriptor");
 	/* The mirror and the mixed metric index rows by these fields. */

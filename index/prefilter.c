@@ -36,6 +36,7 @@
  * pools its descriptor the same way (query.c). */
 #include <errno.h>
 #include <flann/flann.h>
+#include <limits.h>
 #include <math.h>
 #include <pthread.h>
 #include <stdio.h>
@@ -411,7 +412,9 @@ static struct FLANNParameters
 pf_search_params(const struct ix_prefilter *pf, size_t k)
 {
 	struct FLANNParameters fp = pf->fp;
-	fp.checks = (int)(PF_CHECKS_PER_K * k > PF_CHECKS ? PF_CHECKS_PER_K * k : PF_CHECKS);
+	/* More checks than rows buys nothing (and past INT_MAX would wrap). */
+	size_t c = k > pf->n / PF_CHECKS_PER_K ? pf->n : PF_CHECKS_PER_K * k;
+	fp.checks = (int)(c > PF_CHECKS ? (c < INT_MAX ? c : INT_MAX) : PF_CHECKS);
 	return fp;
 }
 

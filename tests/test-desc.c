@@ -429,6 +429,31 @@ test_thickness(void)
 	o.thickness = 2;
 	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
 	gsc_contour_free(bar);
+	/* A part of zero width (a 40 x 40 square with a spur out and back
+	 * along one line, y = 120 from x = 140 to 170) is thin: its chord
+	 * is the floor, not the far side of the square or the cap. */
+	static const double sq[][2] = {{100, 100}, {140, 100}, {140, 120}, {170, 120},
+				       {140, 120}, {140, 140}, {100, 140}};
+	struct gsc_contour *sp = gsc_contour_new(7);
+	require(sp);
+	for (size_t i = 0; i < 7; i++) {
+		sp->p[i].x = sq[i][0];
+		sp->p[i].y = sq[i][1];
+	}
+	o.thickness = 1;
+	d = fixture_desc(sp, &o);
+	size_t on = 0;
+	double worst = -1e9;
+	for (size_t i = 0; i < d->n; i++)
+		if (fabs(d->p[i].y - 120) < 1e-9 && d->p[i].x > 145 && d->p[i].x < 165) {
+			worst = fmax(worst, d->v[i * d->dim + 16]);
+			on++;
+		}
+	printf("zero-width spur: %zu points, chord at most %.3f\n", on, worst);
+	check(on >= 4);
+	check(worst < -3);
+	gsc_desc_free(d);
+	gsc_contour_free(sp);
 }
 
 static void
@@ -514,7 +539,6 @@ test_params_text(void)
 	/* Missing keys: the first version's values. */
 	assert_eq(gsc_desc_opts_parse("nbins=6", &o, &err), 0);
 	assert_eq(o.pooling, GSC_POOLING_QUANTILES);
-	assert_eq(o.thickness, 0);
 	assert_eq(o.thickness, 0);
 	assert_eq(o.sc_dist, GSC_SC_EUCLID);
 	assert_eq(o.inner_nodes, 256);

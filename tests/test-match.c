@@ -248,6 +248,23 @@ test_hostile(void)
 		{&mo.c1, 1e7, "c1"},                 {&mo.c2, INFINITY, "c2"},
 		{&mo.penalty, -0.5, "penalty"},
 	};
+	/* Two descriptors of one width but another layout: two-sided with 8
+	 * bins and the thickness channels against 9 bins without (16 + 2 +
+	 * 120 and 18 + 0 + 120 floats) are refused, not matched row by row. */
+	{
+		struct gsc_desc_opts o8 = o, o9 = o;
+		o8.form = o9.form = GSC_FORM_TWOSIDED;
+		o8.n_bins = 8;
+		o9.n_bins = 9;
+		o9.thickness = 0;
+		struct gsc_desc *d8 = fixture_desc(ca, &o8), *d9 = fixture_desc(ca, &o9);
+		assert_eq(d8->dim, d9->dim);
+		gsc_match_opts_init(&mo);
+		assert_eq(gsc_match(ws, d8, d9, &mo, &c, NULL, NULL, &err), GSC_EINVAL);
+		check(strstr(err.msg, "thickness 2/0") != NULL);
+		gsc_desc_free(d8);
+		gsc_desc_free(d9);
+	}
 	for (size_t k = 0; k < sizeof opt / sizeof opt[0]; k++) {
 		gsc_match_opts_init(&mo);
 		mo.symmetric = k % 2;
