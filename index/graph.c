@@ -71,6 +71,24 @@ graph_get_u64(const unsigned char *p)
 	return v;
 }
 
+/* Encodes a row of up to k entries (nbr, cost; nbr < 0 ends it) into blob
+ * as the graph table keeps it (id LE, cost LE); an entry's id is id[nbr]
+ * (positions of a store's shapes), or nbr itself for id NULL (refs of a
+ * collection).  Returns the entries written. */
+static size_t
+graph_encode(const int64_t *nbr, const double *cost, size_t k, const int64_t *id,
+	     unsigned char *blob)
+{
+	size_t e = 0;
+	for (; e < k && nbr[e] >= 0; e++) {
+		uint64_t c;
+		memcpy(&c, &cost[e], 8);
+		graph_put_u64(blob + GRAPH_ENTRY * e, (uint64_t)(id ? id[nbr[e]] : nbr[e]));
+		graph_put_u64(blob + GRAPH_ENTRY * e + 8, c);
+	}
+	return e;
+}
+
 int
 ix_graph_decode(const unsigned char *b, size_t len, size_t k, int64_t *id, double *cost)
 {
@@ -241,17 +259,7 @@ graph_put(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const i
 				     "INSERT OR REPLACE INTO graph(id, hash, nbrs) VALUES (?, ?, ?)",
 				     -1, &st, NULL);
 	for (size_t p = 0; p < m && src == SQLITE_OK; p++) {
-		size_t i = pos[p], e = 0;
-		for (size_t r = 0; r < k; r++) {
-			int64_t j = nbr[i * k + r];
-			if (j < 0)
-				break;
-			uint64_t c;
-			memcpy(&c, &cost[i * k + r], 8);
-			graph_put_u64(blob + GRAPH_ENTRY * e, (uint64_t)a->id[j]);
-			graph_put_u64(blob + GRAPH_ENTRY * e + 8, c);
-			e++;
-		}
+		size_t i = pos[p], e = graph_encode(nbr + i * k, cost + i * k, k, a->id, blob);
 		memcpy(h, a->hash + 16 * i, 16);
 		h[16] = flag ? flag[i] : 0;
 		sqlite3_reset(st);
@@ -824,13 +832,7 @@ cg_write(struct gsc_index *ix, const struct gsc_index_all *a, size_t k, const in
 					 "INSERT INTO graph(id, hash, nbrs) VALUES (?, ?, ?)", -1,
 					 &st, NULL);
 	for (size_t i = 0; i < a->n && src == SQLITE_OK; i++) {
-		size_t e = 0;
-		for (size_t m = 0; m < k && ref[i * k + m] >= 0; m++, e++) {
-			uint64_t c;
-			memcpy(&c, &cost[i * k + m], 8);
-			graph_put_u64(blob + GRAPH_ENTRY * e, (uint64_t)ref[i * k + m]);
-			graph_put_u64(blob + GRAPH_ENTRY * e + 8, c);
-		}
+		size_t e = graph_encode(ref + i * k, cost + i * k, k, NULL, blob);
 		sqlite3_reset(st);
 		sqlite3_bind_int64(st, 1, a->id[i]);
 		sqlite3_bind_blob(st, 2, a->hash + 16 * i, 16, SQLITE_STATIC);
