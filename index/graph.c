@@ -726,6 +726,19 @@ struct cg_job {
 	void *ctx;
 };
 
+/* Shard ix's failure rc, with its message, on the first shard's handle
+ * (where the caller reads it). */
+static int
+cg_fail_at(struct gsc_index *first, struct gsc_index *ix, int rc)
+{
+	if (ix != first) {
+		char m[1024];
+		snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix));
+		ix_fail(first, rc, "%s", m);
+	}
+	return rc;
+}
+
 static void
 cg_fail(struct cg_job *j, int rc, const char *msg)
 {
@@ -735,29 +748,6 @@ cg_fail(struct cg_job *j, int rc, const char *msg)
 		snprintf(j->msg, sizeof j->msg, "%s", msg);
 	}
 	pthread_mutex_unlock(&j->mu);
-}
-
-/* Row i of shard my (its shapes a): its k nearest over the shards s, as
- * refs and costs (-1 and INFINITY past the last). */
-static int
-cg_row(const struct gsc_shard *s, size_t n, size_t my, const struct gsc_index_all *a, size_t i,
-       const struct gsc_query_opts *o, size_t k, int64_t *ref, double *cost,
-       struct gsc_err *err)
-{
-	struct gsc_query_result res;
-	int rc = ix_query_collection(s, n, NULL, a->desc[i], NULL, a->name[i], o, my, a->id[i], -1,
-				     &res, err);
-	for (size_t m = 0; m < k; m++) {
-		ref[m] = -1;
-		cost[m] = INFINITY;
-		if (!rc && m < res.n) {
-			size_t sh = res.store ? res.store[m] : 0;
-			ref[m] = (int64_t)((uint64_t)sh << GRAPH_SHARD_SHIFT) | res.hits[m].id;
-			cost[m] = res.hits[m].cost;
-		}
-	}
-	gsc_query_result_free(&res);
-	return rc;
 }
 
 /* A worker: its own handles on every shard, then rows until none is left. */
@@ -789,8 +779,8 @@ cg_work(void *arg)
 		size_t k = 0;
 		while (k + 1 < j->n && j->base[k + 1] <= r)
 			k++;
-		int rc = cg_row(s, j->n, k, j->a[k], r - j->base[k], j->o, j->k,
-				j->ref + r * j->k, j->cost + r * j->k, &e);
+		int rc = gsc_index_graph_part_row(s, j->n, k, j->a[k], r - j->base[k], j->o,
+						  j->ref + r * j->k, j->cost + r * j->k, &e);
 		if (rc) {
 			cg_fail(j, rc, e.msg);
 			break;
@@ -908,11 +898,24 @@ gsc_index_graph_part_row(const struct gsc_shard *s, size_t n, size_t my,
 			 int64_t *ref, double *cost, struct gsc_err *err)
 {
 	struct gsc_query_opts qo = *o;
+	struct gsc_query_result res;
 	size_t k = ix_graph_k(o);
 	qo.rerank = GSC_RERANK_NONE;
 	qo.top = k;
 	qo.exclude = 0;
-	return cg_row(s, n, my, a, i, &qo, k, ref, cost, err);
+	int rc = ix_query_collection(s, n, NULL, a->desc[i], NULL, a->name[i], &qo, my, a->id[i],
+				     -1, &res, err);
+	for (size_t m = 0; m < k; m++) {
+		ref[m] = -1;
+		cost[m] = INFINITY;
+		if (!rc && m < res.n) {
+			size_t sh = res.store ? res.store[m] : 0;
+			ref[m] = (int64_t)((uint64_t)sh << GRAPH_SHARD_SHIFT) | res.hits[m].id;
+			cost[m] = res.hits[m].cost;
+		}
+	}
+	gsc_query_result_free(&res);
+	return rc;
 }
 
 int
@@ -949,9 +952,8 @@ gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct g
 	int64_t *gen = calloc(n ? n : 1, sizeof *gen);
 	char *stamp = malloc(64 * (n ? n : 1));
 	const char **stamps = calloc(n ? n : 1, sizeof *stamps);
-	struct cg_job j = {.path = path, .n = n, .k = k, .base = base, .progress = progress,
-			   .ctx = ctx};
-	struct gsc_query_opts qo = *o;
+	struct cg_job j = {.path = path, .n = n, .k = k, .base = base, .o = o,
+			   .progress = progress, .ctx = ctx};
 	pthread_t *th = NULL;
 	size_t nth = 0;
 	struct gsc_err e;
@@ -973,21 +975,13 @@ gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct g
 		path[s] = ix[s]->path;
 		stamps[s] = stamp + 64 * s;
 		if ((rc = gsc_index_graph_part_begin(ix[s], stamp + 64 * s, 64, &gen[s], &a[s]))) {
-			if (s) {
-				char m[1024];
-				snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[s]));
-				ix_fail(ix[0], rc, "%s", m);
-			}
+			cg_fail_at(ix[0], ix[s], rc);
 			goto out;
 		}
 		base[s + 1] = base[s] + a[s]->n;
 	}
 	j.total = base[n];
 	j.a = a;
-	qo.rerank = GSC_RERANK_NONE;
-	qo.top = k;
-	qo.exclude = 0;
-	j.o = &qo;
 	size_t cells = j.total * k > 0 ? j.total * k : 1;
 	if (!(j.ref = malloc(cells * sizeof *j.ref)) || !(j.cost = malloc(cells * sizeof *j.cost))) {
 		rc = ix_fail(ix[0], GSC_ENOMEM, "out of memory for the graph of %zu shapes", j.total);
@@ -1028,19 +1022,14 @@ gsc_index_graph_collection(struct gsc_index *const *ix, size_t n, const struct g
 		rc = gsc_index_graph_part_write(ix[written], n, written, a[written], o,
 						j.ref + base[written] * k, j.cost + base[written] * k,
 						gen[written], stamps);
-	if (rc && written > 1) {
-		char m[1024];
-		snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[written - 1]));
-		ix_fail(ix[0], rc, "%s", m);
-	}
+	if (rc)
+		cg_fail_at(ix[0], ix[written - 1], rc);
 	for (size_t s = 0; s < written; s++) {
 		if (rc) {
 			if (ix[s]->in_tx)
 				gsc_index_rollback(ix[s]);
-		} else if ((rc = gsc_index_commit(ix[s])) && s) {
-			char m[1024];
-			snprintf(m, sizeof m, "%s", gsc_index_errmsg(ix[s]));
-			ix_fail(ix[0], rc, "%s", m);
+		} else if ((rc = gsc_index_commit(ix[s]))) {
+			cg_fail_at(ix[0], ix[s], rc);
 		}
 	}
 	st->rows = st->computed = j.total;
