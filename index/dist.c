@@ -711,6 +711,17 @@ dist_reap(struct gsc_dist *d)
 	d->nout = keep;
 }
 
+/* Waits until every answer on its way has gone (its asker took it). */
+static void
+dist_flush(struct gsc_dist *d)
+{
+	while (d->nout) {
+		dist_reap(d);
+		if (d->nout)
+			dist_nap(20);
+	}
+}
+
 /* Sends len bytes to rank and waits until they are gone, answering the
  * other ranks' requests meanwhile when this rank serves its shard: two
  * ranks that send each other a large request at once would otherwise both
@@ -962,11 +973,7 @@ gsc_dist_graph_shards(struct gsc_dist *d, const char *const *db, size_t n,
 	}
 	/* Every rank has had its answers (it said done after its last), so
 	 * the sends complete. */
-	while (d->nout) {
-		dist_reap(d);
-		if (d->nout)
-			dist_nap(20);
-	}
+	dist_flush(d);
 	if (!rc && d->serve_rc) {
 		rc = d->serve_rc;
 		snprintf(msg, sizeof msg, "rank %zu: out of memory serving its shard", my);
@@ -1037,11 +1044,7 @@ gsc_dist_serve_shard(struct gsc_dist *d, const char *db, struct gsc_err *err)
 	}
 	/* The last answers are gone before MPI ends (rank 0 had them all:
 	 * it said quit). */
-	while (d->nout) {
-		dist_reap(d);
-		if (d->nout)
-			dist_nap(20);
-	}
+	dist_flush(d);
 	if (d->serve_rc)
 		rc = gsc_err_set(err, d->serve_rc, "out of memory serving %s", db);
 	gsc_shard_server_free(d->serving[0]);

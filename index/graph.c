@@ -629,17 +629,43 @@ ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_gra
 	ix_graph_free(ix->graph);
 	ix->graph = NULL;
 	struct ix_graph *g = calloc(1, sizeof *g);
-	sqlite3_stmt *st = NULL;
 	int64_t *raw = NULL;
-	if (!g || !(g->id = malloc((rows ? rows : 1) * sizeof *g->id)) ||
-	    !(g->nbr = malloc((rows * k > 0 ? rows * k : 1) * sizeof *g->nbr)) ||
-	    !(g->cost = malloc((rows * k > 0 ? rows * k : 1) * sizeof *g->cost)) ||
-	    !(raw = malloc((rows * k > 0 ? rows * k : 1) * sizeof *raw))) {
+	if (!g)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory for the graph");
+	g->gen = gen;
+	g->k = k;
+	if (!(rc = ix_graph_rows(ix, k, rows, &g->n, &g->id, &raw, &g->cost)) &&
+	    !(g->nbr = malloc((g->n * k > 0 ? g->n * k : 1) * sizeof *g->nbr)))
+		rc = ix_fail(ix, GSC_ENOMEM, "out of memory for the graph");
+	if (rc) {
+		free(raw);
+		ix_graph_free(g);
+		return rc;
+	}
+	/* Ids to positions (rows are in id order). */
+	for (size_t r = 0; r < g->n * k; r++)
+		g->nbr[r] = raw[r] >= 0 ? ix_graph_pos(g, raw[r]) : -1;
+	free(raw);
+	ix->graph = g;
+	*out = g;
+	return 0;
+}
+
+int
+ix_graph_rows(struct gsc_index *ix, size_t k, size_t rows, size_t *n, int64_t **id,
+	      int64_t **nbr, double **cost)
+{
+	sqlite3_stmt *st = NULL;
+	size_t cells = rows * k > 0 ? rows * k : 1;
+	int rc = 0;
+	*n = 0;
+	*nbr = NULL;
+	*cost = NULL;
+	if (!(*id = malloc((rows ? rows : 1) * sizeof **id)) ||
+	    !(*nbr = malloc(cells * sizeof **nbr)) || !(*cost = malloc(cells * sizeof **cost))) {
 		rc = ix_fail(ix, GSC_ENOMEM, "out of memory for the graph");
 		goto out;
 	}
-	g->gen = gen;
-	g->k = k;
 	int src = sqlite3_prepare_v2(ix->db, "SELECT id, nbrs FROM graph ORDER BY id", -1, &st, NULL);
 	if (src != SQLITE_OK) {
 		rc = ix_sqlite(ix, src, "cannot read the graph");
@@ -647,42 +673,43 @@ ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_gra
 	}
 	/* No row to read (an emptied store) is the end of the table. */
 	src = SQLITE_DONE;
-	while (g->n < rows && (src = sqlite3_step(st)) == SQLITE_ROW) {
+	while (*n < rows && (src = sqlite3_step(st)) == SQLITE_ROW) {
 		if (ix_graph_decode(sqlite3_column_blob(st, 1), (size_t)sqlite3_column_bytes(st, 1), k,
-				 raw + g->n * k, g->cost + g->n * k)) {
+				    *nbr + *n * k, *cost + *n * k)) {
 			rc = ix_fail(ix, GSC_EFORMAT, "%s: damaged graph row of shape id %lld; "
 						      "gsc-index graph --full recomputes it",
 				     ix->path, (long long)sqlite3_column_int64(st, 0));
 			goto out;
 		}
-		g->id[g->n++] = sqlite3_column_int64(st, 0);
+		(*id)[(*n)++] = sqlite3_column_int64(st, 0);
 	}
-	if (src != SQLITE_DONE && src != SQLITE_ROW) {
+	if (src != SQLITE_DONE && src != SQLITE_ROW)
 		rc = ix_sqlite(ix, src, "cannot read the graph");
-		goto out;
-	}
-	/* Ids to positions (rows are in id order: a binary search). */
-	for (size_t r = 0; r < g->n * k; r++) {
-		int64_t id = raw[r], lo = 0, hi = (int64_t)g->n;
-		g->nbr[r] = -1;
-		while (id >= 0 && lo < hi) {
-			int64_t mid = (lo + hi) / 2;
-			if (g->id[mid] < id)
-				lo = mid + 1;
-			else
-				hi = mid;
-		}
-		if (id >= 0 && lo < (int64_t)g->n && g->id[lo] == id)
-			g->nbr[r] = lo;
-	}
-	ix->graph = g;
-	*out = g;
-	g = NULL;
 out:
 	sqlite3_finalize(st);
-	free(raw);
-	ix_graph_free(g);
+	if (rc) {
+		free(*id);
+		free(*nbr);
+		free(*cost);
+		*id = *nbr = NULL;
+		*cost = NULL;
+		*n = 0;
+	}
 	return rc;
+}
+
+int64_t
+ix_graph_pos(const struct ix_graph *g, int64_t id)
+{
+	size_t lo = 0, hi = g->n;
+	while (lo < hi) {
+		size_t mid = (lo + hi) / 2;
+		if (g->id[mid] < id)
+			lo = mid + 1;
+		else
+			hi = mid;
+	}
+	return lo < g->n && g->id[lo] == id ? (int64_t)lo : -1;
 }
 
 /* ---- the graph of a collection split in shards

@@ -118,6 +118,13 @@ int ix_row_put(struct gsc_index *ix, const char *name, const char *path,
 /* The graph for a query with o: *g is NULL when the store has none that
  * is fresh and of these options (graph.c); owned by ix. */
 int ix_graph_get(struct gsc_index *ix, const struct gsc_query_opts *o, struct ix_graph **g);
+/* The graph table's rows in id order, as stored (entries are ids, or refs
+ * of a collection's graph): *n of them (at most rows, the table's count),
+ * id (n), nbr and cost (n x k, padded with -1 and INFINITY), malloc'ed. */
+int ix_graph_rows(struct gsc_index *ix, size_t k, size_t rows, size_t *n, int64_t **id,
+		  int64_t **nbr, double **cost);
+/* Position of id among g's rows (ascending ids), or -1. */
+int64_t ix_graph_pos(const struct ix_graph *g, int64_t id);
 /* Decodes a graph row of up to k pairs into ids and costs (padded with -1,
  * INFINITY); -1 if the BLOB is damaged. */
 int ix_graph_decode(const unsigned char *b, size_t len, size_t k, int64_t *id, double *cost);

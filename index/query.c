@@ -173,21 +173,6 @@ gsc_query_result_free(struct gsc_query_result *r)
 	memset(r, 0, sizeof *r);
 }
 
-/* Position of id among the graph's rows, or -1. */
-static int64_t
-query_graph_pos(const struct ix_graph *g, int64_t id)
-{
-	size_t lo = 0, hi = g->n;
-	while (lo < hi) {
-		size_t mid = (lo + hi) / 2;
-		if (g->id[mid] < id)
-			lo = mid + 1;
-		else
-			hi = mid;
-	}
-	return lo < g->n && g->id[lo] == id ? (int64_t)lo : -1;
-}
-
 /* Re-ranks by query-time diffusion over the graph g, seeded by the
  * query's best hits best[0..nbest) (ascending cost; their ids are g's:
  * refs for a collection's graph), exclude (a g id, or 0) left out: the
@@ -208,11 +193,11 @@ query_diffuse(const struct gsc_query_opts *o, const struct ix_graph *g,
 		goto out;
 	}
 	for (size_t r = 0; r < nbest; r++) {
-		seed[r] = query_graph_pos(g, best[r].id);
+		seed[r] = ix_graph_pos(g, best[r].id);
 		sc[r] = best[r].cost;
 	}
 	struct gsc_graph gr = {.n = g->n, .k = g->k, .nbr = g->nbr, .cost = g->cost};
-	int64_t ex = exclude ? query_graph_pos(g, exclude) : -1;
+	int64_t ex = exclude ? ix_graph_pos(g, exclude) : -1;
 	if ((rc = gsc_diffuse_query(&gr, seed, sc, nbest, ex, &o->diffusion, score, err)))
 		goto out;
 	/* The top o->top by score (ties by id), nothing the walk missed. */
@@ -492,37 +477,15 @@ shard_graph(struct ix_shard_srv *s, size_t k, int rows, struct ix_shard_ans *a)
 		return 0;
 	if (k < 1 || k > GRAPH_MAX_K)
 		return ix_fail(ix, GSC_EINVAL, "%s: a graph of %zu neighbours", ix->path, k);
+	size_t n = 0;
 	src = sqlite3_prepare_v2(ix->db, "SELECT count(*) FROM graph", -1, &st, NULL);
 	if (src == SQLITE_OK && (src = sqlite3_step(st)) == SQLITE_ROW)
-		a->grows = (size_t)sqlite3_column_int64(st, 0);
+		n = (size_t)sqlite3_column_int64(st, 0);
 	sqlite3_finalize(st);
 	if (src != SQLITE_ROW)
 		return ix_sqlite(ix, src, "cannot read the graph");
-	size_t cells = a->grows * k > 0 ? a->grows * k : 1;
 	a->gk = k;
-	if (!(a->gid = malloc((a->grows ? a->grows : 1) * sizeof *a->gid)) ||
-	    !(a->gref = malloc(cells * sizeof *a->gref)) ||
-	    !(a->gcost = malloc(cells * sizeof *a->gcost)))
-		return ix_fail(ix, GSC_ENOMEM, "out of memory for the graph");
-	src = sqlite3_prepare_v2(ix->db, "SELECT id, nbrs FROM graph ORDER BY id", -1, &st, NULL);
-	if (src != SQLITE_OK)
-		return ix_sqlite(ix, src, "cannot read the graph");
-	size_t r = 0;
-	while (r < a->grows && (src = sqlite3_step(st)) == SQLITE_ROW) {
-		if (ix_graph_decode(sqlite3_column_blob(st, 1), (size_t)sqlite3_column_bytes(st, 1),
-				    k, a->gref + r * k, a->gcost + r * k)) {
-			rc = ix_fail(ix, GSC_EFORMAT, "%s: damaged graph row of shape id %lld; "
-						      "gsc-index graph recomputes it",
-				     ix->path, (long long)sqlite3_column_int64(st, 0));
-			break;
-		}
-		a->gid[r++] = sqlite3_column_int64(st, 0);
-	}
-	sqlite3_finalize(st);
-	if (!rc && src != SQLITE_ROW && src != SQLITE_DONE)
-		rc = ix_sqlite(ix, src, "cannot read the graph");
-	a->grows = r;
-	return rc;
+	return ix_graph_rows(ix, k, n, &a->grows, &a->gid, &a->gref, &a->gcost);
 }
 
 void
@@ -923,7 +886,7 @@ qc_graph(struct qc *c, const struct gsc_query_opts *o, struct ix_graph **out)
 	/* Refs to positions (a ref to no row of the collection: none). */
 	for (size_t r = 0; r < g->n * k; r++) {
 		int64_t id = g->nbr[r];
-		g->nbr[r] = id >= 0 ? query_graph_pos(g, id) : -1;
+		g->nbr[r] = id >= 0 ? ix_graph_pos(g, id) : -1;
 	}
 	if (home) {
 		ix_graph_free(home->cgraph);
