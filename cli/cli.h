@@ -89,6 +89,11 @@ const char *cli_store(const char *given, int *explicit);
  * message naming where the name came from and the command that builds
  * one. */
 int cli_store_missing(const char *prog, const char *db, int explicit);
+/* The shards of one collection, db[0..n): 0 if no file is given twice
+ * (under two names too: the same device and inode), else CLI_USAGE after
+ * a one-line message naming both (a shard given twice would answer
+ * twice). */
+int cli_distinct_stores(const char *prog, const char *const *db, size_t n);
 
 /* Strict number parsing: the whole string must be the number: finite (a
  * number too small for a double reads as that tiny number), or a decimal

@@ -685,6 +685,22 @@ cli_store(const char *given, int *explicit)
 }
 
 int
+cli_distinct_stores(const char *prog, const char *const *db, size_t n)
+{
+	for (size_t k = 1; k < n; k++)
+		for (size_t j = 0; j < k; j++) {
+			struct stat a, b;
+			if (!stat(db[j], &a) && !stat(db[k], &b) && a.st_dev == b.st_dev &&
+			    a.st_ino == b.st_ino) {
+				fprintf(stderr, "%s: %s and %s are the same store\n", prog, db[j],
+					db[k]);
+				return CLI_USAGE;
+			}
+		}
+	return 0;
+}
+
+int
 cli_store_missing(const char *prog, const char *db, int explicit)
 {
 	struct stat st;

@@ -91,8 +91,6 @@ update_graph(struct common *c, struct gsc_index *ix, int full)
 {
 	struct progress pr;
 	struct gsc_graph_stats st;
-	c->qo.match = c->so.match;
-	c->qo.diffusion = c->so.diffusion;
 	progress_init(&pr, "gsc-index: neighbour graph");
 	int rc;
 	/* Another writer committing meanwhile makes the update stale: try
@@ -352,8 +350,6 @@ graph_shards_mpi(struct common *c, struct gsc_dist *dist)
 					"--db, one a rank (%zu given)\n", ranks, ranks, c->ndb);
 		return CLI_USAGE;
 	}
-	c->qo.match = c->so.match;
-	c->qo.diffusion = c->so.diffusion;
 	if (rank == 0) {
 		progress_init(&pr, "gsc-index: neighbour graph across the shards (rank 0's rows)");
 		signal(SIGINT, on_signal);
@@ -392,23 +388,15 @@ cmd_graph_shards(struct common *c)
 	for (size_t k = 0; k < c->ndb; k++)
 		if (cli_store_missing("gsc-index", c->dbs[k], 1))
 			goto out;
+	if ((rc = cli_distinct_stores("gsc-index", c->dbs, c->ndb)))
+		goto out;
+	rc = CLI_FAIL;
 	for (size_t k = 0; k < c->ndb; k++) {
-		struct stat a, b;
-		for (size_t j = 0; j < k; j++)
-			if (!stat(c->dbs[j], &a) && !stat(c->dbs[k], &b) && a.st_dev == b.st_dev &&
-			    a.st_ino == b.st_ino) {
-				fprintf(stderr, "gsc-index: %s and %s are the same store\n",
-					c->dbs[j], c->dbs[k]);
-				rc = CLI_USAGE;
-				goto out;
-			}
 		if (gsc_index_open(c->dbs[k], 0, NULL, &ix[k], &e)) {
 			fprintf(stderr, "gsc-index: %s\n", e.msg);
 			goto out;
 		}
 	}
-	c->qo.match = c->so.match;
-	c->qo.diffusion = c->so.diffusion;
 	progress_init(&pr, "gsc-index: neighbour graph across the shards");
 	signal(SIGINT, on_signal);
 	int grc = gsc_index_graph_collection(ix, c->ndb, &c->qo, c->jobs, progress_cb, &pr, &st);
@@ -464,8 +452,6 @@ cmd_shard(struct common *c)
 		free(counts);
 		return CLI_FAIL;
 	}
-	c->qo.match = c->so.match;
-	c->qo.diffusion = c->so.diffusion;
 	struct progress pr;
 	progress_init(&pr, "gsc-index: splitting");
 	struct gsc_shard_opts so = {
@@ -754,7 +740,6 @@ cmd_eval(struct common *c)
 		goto out;
 	}
 	double t1r = now();
-	c->qo.match = c->so.match;
 	progress_init(&pr, "gsc-index: prefiltered");
 	r = gsc_matrix_prefiltered(ix, a, &c->qo, c->jobs, D, progress_cb, &pr);
 	progress_end(&pr);
@@ -1006,6 +991,9 @@ main(int argc, char **argv)
 		fprintf(stderr, "gsc-index: %s\n", e.msg);
 		return CLI_USAGE;
 	}
+	/* The matching and re-ranking options of every command's queries
+	 * (graph rows, the prefiltered matrix), set once. */
+	cli_query_opts(&c.so, &c.qo);
 	/* Under mpirun (MPI_Init only then): rank 0 runs the command, the
 	 * other ranks compute the rows of its batch jobs. */
 	struct gsc_dist *dist;

@@ -457,18 +457,8 @@ main(int argc, char **argv)
 		if ((rc = cli_check_outputs("gsc-query", outs, 2, ins, 1, dbs[k])) ||
 		    (rc = cli_store_missing("gsc-query", dbs[k], explicit)))
 			goto out;
-	/* A shard given twice would answer twice. */
-	for (size_t k = 1; k < here; k++)
-		for (size_t j = 0; j < k; j++) {
-			struct stat a, b;
-			if (!stat(dbs[j], &a) && !stat(dbs[k], &b) && a.st_dev == b.st_dev &&
-			    a.st_ino == b.st_ino) {
-				fprintf(stderr, "gsc-query: %s and %s are the same store\n",
-					dbs[j], dbs[k]);
-				rc = CLI_USAGE;
-				goto out;
-			}
-		}
+	if ((rc = cli_distinct_stores("gsc-query", dbs, here)))
+		goto out;
 	rc = CLI_FAIL;
 	if (!(r.shard = calloc(ndb, sizeof *r.shard))) {
 		fprintf(stderr, "gsc-query: out of memory\n");
