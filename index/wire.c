@@ -34,11 +34,13 @@ struct wbuf {
 	int oom;
 };
 
-static void
-w_put(struct wbuf *w, const void *b, size_t n)
+/* Room for n more bytes at the end of w (NULL once out of memory). */
+static unsigned char *
+w_reserve(struct wbuf *w, size_t n)
 {
+	size_t at = w->n;
 	if (w->oom)
-		return;
+		return NULL;
 	if (w->n + n > w->cap) {
 		size_t nc = w->cap ? w->cap : 256;
 		while (nc < w->n + n)
@@ -46,14 +48,21 @@ w_put(struct wbuf *w, const void *b, size_t n)
 		unsigned char *np = realloc(w->p, nc);
 		if (!np) {
 			w->oom = 1;
-			return;
+			return NULL;
 		}
 		w->p = np;
 		w->cap = nc;
 	}
-	if (n)
-		memcpy(w->p + w->n, b, n);
 	w->n += n;
+	return w->p + at;
+}
+
+static void
+w_put(struct wbuf *w, const void *b, size_t n)
+{
+	unsigned char *p = w_reserve(w, n);
+	if (p && n)
+		memcpy(p, b, n);
 }
 
 static void
@@ -70,36 +79,26 @@ w_str(struct wbuf *w, const char *s)
 		w_put(w, s, strlen(s));
 }
 
+/* A descriptor or a contour as its float BLOB, encoded in place after its
+ * length (0: none). */
 static void
 w_desc(struct wbuf *w, const struct gsc_desc *d)
 {
 	size_t len = d ? blob_desc_size(d) : 0;
-	unsigned char *b = len ? malloc(len) : NULL;
-	if (len && !b) {
-		w->oom = 1;
-		return;
-	}
-	if (b)
-		blob_desc_encode(d, b);
 	w_u64(w, len);
-	w_put(w, b, len);
-	free(b);
+	unsigned char *p = w_reserve(w, len);
+	if (p && len)
+		blob_desc_encode(d, p);
 }
 
 static void
 w_contour(struct wbuf *w, const struct gsc_contour *c)
 {
 	size_t len = c ? blob_contour_size(c) : 0;
-	unsigned char *b = len ? malloc(len) : NULL;
-	if (len && !b) {
-		w->oom = 1;
-		return;
-	}
-	if (b)
-		blob_contour_encode(c, b);
 	w_u64(w, len);
-	w_put(w, b, len);
-	free(b);
+	unsigned char *p = w_reserve(w, len);
+	if (p && len)
+		blob_contour_encode(c, p);
 }
 
 static void
