@@ -64,6 +64,22 @@ int assign_dp_cyclic_bounded(struct assign_ws *ws, const float *C, size_t na,
 void assign_ws_dp_stats(const struct assign_ws *ws, size_t *cells,
 			size_t *pruned);
 
+/* Which kernels the cyclic DP's starts run on (tests and benchmarks; the
+ * default is AUTO): ROWS, every start by rows, a cell at a time; DIAG,
+ * by anti-diagonals in memory, 16 cells at once with AVX-512, else 8;
+ * DIAG8, the same 8 at once (the kernel of machines without AVX-512);
+ * VECTOR, by anti-diagonals, in registers where a start's strip fits them
+ * (AVX-512); AUTO, as VECTOR, but by rows where the strip is narrow.  All
+ * give the same costs bit for bit (assign.c). */
+enum assign_kernel {
+	ASSIGN_KERNEL_AUTO,
+	ASSIGN_KERNEL_ROWS,
+	ASSIGN_KERNEL_DIAG,
+	ASSIGN_KERNEL_DIAG8,
+	ASSIGN_KERNEL_VECTOR,
+};
+void assign_ws_dp_kernel(struct assign_ws *ws, enum assign_kernel k);
+
 /* The same problem by one full DP per starting point of B, O(na nb^2): the
  * reference for tests and benchmarks.  Same result as assign_dp_cyclic up
  * to ties between equally cheap matchings. */

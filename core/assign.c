@@ -75,9 +75,27 @@
  * row, which is all the walls need and decodes the matching: row i is
  * entered at lo[i] from (i-1, hi[i-1]), diagonally (A[i-1] paired with
  * position hi[i-1]) if lo[i] = hi[i-1] + 1, else vertically (A[i-1] left
- * unmatched).  The DP keeps two rows of float and one byte of direction per
- * strip cell for the traceback; a row of at least ASSIGN_WIDE cells is
- * computed eight at a time (assign_dp_row), a narrower one cell by cell.
+ * unmatched).  The DP keeps one byte of direction per strip cell for the
+ * traceback, and traces a start back only if its path is a wall (a start
+ * with a start left on either side) or the best.
+ *
+ * Kernels.  A start's strip is swept by one of three kernels, which do the
+ * same float operations in the same order and so give the same costs bit
+ * for bit (tests/test-assign.c checks it):
+ *   - by rows, a cell at a time: the portable kernel, and the fastest where
+ *     the strip holds under ASSIGN_NARROW cells a row (most starts deep in
+ *     the bisection, whose walls nearly meet), as the sweeps below pay for
+ *     every diagonal however few cells it holds;
+ *   - by anti-diagonals with AVX-512 (assign-diag.h): the cells of a
+ *     diagonal depend only on the two diagonals before, so 16 are computed
+ *     at once; 1 cycle a cell on wide strips where the rows took 6;
+ *     (8 at once with AVX2, or with GCC's vector extensions elsewhere);
+ *   - the same with the two diagonals before kept in registers, where each
+ *     diagonal of the strip lies within two chunks of 16 rows
+ *     (assign_dp_win_v4, AVX-512).
+ * The costs are laid out by diagonal for the sweeps: for each d mod nb the
+ * costs of the cells of diagonal d, one per row (a rotated row of C a
+ * column), so that a chunk of a diagonal is one load.
  *
  * Measured: see README, "Speed", and bench/assign-speed. */
 #include <assert.h>
@@ -104,13 +122,19 @@ struct assign_ws {
 	struct assign_buf col4row; /* uint32, n (when na > nb) */
 	struct assign_buf rem;     /* uint32, m: columns not yet scanned */
 	struct assign_buf sr, sc;  /* bytes, n and m: scanned rows, columns */
-	/* Order-preserving DP over the doubled B, w = 2nb + 1 columns. */
-	struct assign_buf cd;      /* float, na x w: costs along doubled B */
-	struct assign_buf dir;     /* bytes, (na + 1) x w: traceback */
-	struct assign_buf rows;    /* float, 2 x (w + 1 + slack): DP rows */
+	/* Order-preserving DP by anti-diagonals; cw = na + 1 rounded up
+	 * to ASSIGN_LANES (struct assign_diag). */
+	struct assign_buf cd;      /* float, nb x cw: costs by diagonal */
+	struct assign_buf dir;     /* bytes, (na + nb + 1) x cw: traceback */
+	struct assign_buf rows;    /* float, 3 x (cw + 2 ASSIGN_LANES): diagonals */
+	struct assign_buf strip;   /* uint32, 2 x (na + 2): a start's strip */
+	struct assign_buf bydiag;  /* uint32, 2 x (na + nb + 2): its rows by diagonal */
+	struct assign_buf walls;   /* uint32, 2 x (nb + 1): the walls of each start */
+	struct assign_buf traced;  /* bytes, nb + 1: whether its path was kept */
 	struct assign_buf lo, hi;  /* uint32, (nb + 1) x (na + 1): paths */
 	struct assign_buf pc;      /* double, nb + 1: cost of each start */
 	size_t dp_cells, dp_pruned; /* of the last DP (assign_ws_dp_stats) */
+	int kernel;                 /* enum assign_kernel (assign_ws_dp_kernel) */
 };
 
 struct assign_ws *
@@ -127,7 +151,7 @@ assign_ws_free(struct assign_ws *ws)
 	struct assign_buf *b[] = {
 		&ws->ct,  &ws->u,  &ws->v,    &ws->spc, &ws->path, &ws->row4col,
 		&ws->col4row, &ws->rem, &ws->sr, &ws->sc, &ws->cd, &ws->dir,
-		&ws->rows, &ws->lo, &ws->hi,  &ws->pc,
+		&ws->rows, &ws->strip, &ws->bydiag, &ws->walls, &ws->traced, &ws->lo, &ws->hi,  &ws->pc,
 	};
 	for (size_t i = 0; i < sizeof b / sizeof b[0]; i++)
 		free(b[i]->p);
@@ -147,9 +171,11 @@ assign_grow(struct assign_buf *b, size_t n1, size_t n2, size_t elem)
 	size_t need = n * elem;
 	if (need <= b->cap)
 		return 0;
-	/* Free first: nothing is kept, and it halves the peak. */
+	/* Free first: nothing is kept, and it halves the peak.  Aligned to
+	 * a cache line, for the DP's whole-vector loads. */
 	free(b->p);
-	b->p = malloc(need);
+	need = (need + 63) / 64 * 64;
+	b->p = aligned_alloc(64, need);
 	if (!b->p) {
 		b->cap = 0;
 		return -1;
@@ -291,23 +317,226 @@ assign_hungarian(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 
 /* ---- Order-preserving cyclic matching ---------------------------------- */
 
-/* The DP rows in 8-float vectors: AVX2 where the machine has it. */
-#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
-#define DP_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define DP_CLONES
-#endif
-
 /* Traceback codes: bit 1 = horizontal, else bit 0 = vertical. */
 enum { ASSIGN_DIAG = 0, ASSIGN_UP = 1, ASSIGN_LEFT = 2 };
 
+/* Rows of a diagonal are padded to a multiple of this many lanes. */
+#define ASSIGN_LANES 16
+/* Starts whose strip holds fewer cells a row than this run by rows. */
+#define ASSIGN_NARROW 4
+
+/* One start's sweep (assign-diag.h). */
+struct assign_diag {
+	size_t na, nb, s;   /* the start s of B; the end is s + nb */
+	size_t cw;          /* lanes a diagonal: na + 1 rounded up */
+	const uint32_t *L, *R; /* row i's strip [L[i], R[i]] */
+	const uint32_t *A, *B; /* diagonal d's rows in the strip: [A[d - s], B[d - s]] */
+	float occ;
+	const float *gs;    /* gs[(d mod nb) cw + i]: cost of the diagonal into (i, d - i) */
+	float *xd;          /* 3 (cw + 2 ASSIGN_LANES) floats, 64-byte aligned */
+	unsigned char *dir; /* dir[(d - s) cw + i]: traceback code of (i, d - i) */
+};
+
+/* The strip row by row, a cell at a time: the portable kernel, and the
+ * fastest on narrow strips, where a diagonal sweep pays for every one of
+ * the na + nb diagonals however few cells it holds.  The same operations
+ * in the same order as the vector kernels, so the same costs bit for bit.
+ * Its codes are by row: dir[i (nb + 1) + k - s]. */
+static float
+assign_dp_rows(const struct assign_diag *g)
+{
+	const size_t na = g->na, nb = g->nb, s = g->s, cw = g->cw, rw = nb + 1;
+	const float occ = g->occ;
+	float *pv = g->xd, *cv = g->xd + nb + 2;
+	/* pv and cv are indexed k - s + 1, so that column s - 1 exists. */
+	size_t L = s, R = g->R[0];
+	float x = 0;
+	pv[0] = HUGE_VALF;
+	for (size_t k = L; k <= R; k++) {
+		pv[k - s + 1] = x;
+		g->dir[k - s] = ASSIGN_LEFT;
+		x += occ;
+	}
+	g->dir[0] = ASSIGN_UP; /* stops the traceback */
+	for (size_t i = 1; i <= na; i++) {
+		const size_t pl = L, pr = R;
+		L = g->L[i];
+		R = g->R[i];
+		/* Outside row i-1's range the previous row is unreachable. */
+		pv[pl - s] = HUGE_VALF;
+		for (size_t k = pr + 1; k <= R; k++)
+			pv[k - s + 1] = HUGE_VALF;
+		float left = HUGE_VALF;
+		unsigned char *dr = g->dir + i * rw - s;
+		size_t m = (i + L) % nb;
+		for (size_t k = L; k <= R; k++) {
+			float dg = pv[k - s] + g->gs[m * cw + i];
+			float up = pv[k - s + 1] + occ;
+			int hu = up < dg;
+			float t = hu ? up : dg;
+			float lf = left + occ;
+			int hl = lf < t;
+			left = hl ? lf : t;
+			cv[k - s + 1] = left;
+			dr[k] = (unsigned char)(hu | hl << 1);
+			m = m + 1 == nb ? 0 : m + 1;
+		}
+		float *t = pv;
+		pv = cv;
+		cv = t;
+	}
+	return pv[nb + 1];
+}
+
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#include <immintrin.h>
+typedef float dg_v16 __attribute__((vector_size(64)));
+typedef int dg_i16 __attribute__((vector_size(64)));
+typedef unsigned char dg_b16 __attribute__((vector_size(16)));
+#define DG_VL 16
+#define DG_V dg_v16
+#define DG_I dg_i16
+#define DG_B dg_b16
+#define DG_SHIFT(p, c)                                                          \
+	__builtin_shufflevector(p, c, 15, 16, 17, 18, 19, 20, 21, 22, 23, 24, 25, \
+				26, 27, 28, 29, 30)
+#define DG_ATTR __attribute__((target("arch=x86-64-v4")))
+#define DG_FN(f) f##_v4
+#include "assign-diag.h"
+
+/* The strip of most starts is narrow (14 cells a row on Kimia pairs, 7 a
+ * diagonal): there every diagonal lies in two chunks of 16 rows, which
+ * stay in registers from one diagonal to the next.  The window of chunks
+ * W, W + 1 moves up a chunk when the diagonal's first row passes it; the
+ * last lane of chunk W - 1 is kept for the moves from the row above.  The
+ * chain from a diagonal to the next is then a shift, an add and two mins
+ * (vminps is y < x ? y : x, the scalar loop's select, so the costs are
+ * still the same bit for bit); the traceback codes are computed beside it.
+ * Only for starts whose every diagonal fits (assign_dp_band checks). */
+__attribute__((target("arch=x86-64-v4"))) static float
+assign_dp_win_v4(const struct assign_diag *g)
+{
+	const size_t na = g->na, nb = g->nb, s = g->s, e = s + nb, cw = g->cw;
+	const __m512 vinf = _mm512_set1_ps(HUGE_VALF), vocc = _mm512_set1_ps(g->occ);
+	const __m512 lane = _mm512_setr_ps(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12,
+					   13, 14, 15);
+	const __m512 sixteen = _mm512_set1_ps(16);
+	/* permutex2var(p, sh, c): lane 0 = p's lane 15, lane l = c's l - 1. */
+	const __m512i sh = _mm512_setr_epi32(15, 16, 17, 18, 19, 20, 21, 22, 23,
+					     24, 25, 26, 27, 28, 29, 30);
+	const __m128i one = _mm_set1_epi8(ASSIGN_UP), two = _mm_set1_epi8(ASSIGN_LEFT);
+	/* Chunks W - 1, W, W + 1 of diagonals d - 1 (q1) and d - 2 (q2). */
+	__m512 q1m = vinf, q1a = _mm512_mask_mov_ps(vinf, 1, _mm512_setzero_ps()),
+	       q1b = vinf, q2m = vinf, q2a = vinf, q2b = vinf;
+	g->dir[0] = ASSIGN_UP; /* (0, s) = 0 on diagonal s; stops the traceback */
+	size_t W = 0, a = 0, b = 0, m = (s + 1) % nb;
+	__m512 base = _mm512_setzero_ps();
+	for (size_t d = s + 1; d <= e + na; d++) {
+		a = g->A[d - s];
+		b = g->B[d - s];
+		if (a >= 16 * (W + 1)) {
+			q1m = q1a;
+			q1a = q1b;
+			q1b = vinf;
+			q2m = q2a;
+			q2a = q2b;
+			q2b = vinf;
+			W++;
+			base = _mm512_add_ps(base, sixteen);
+		}
+		const __m512 fa = _mm512_set1_ps((float)a), fb = _mm512_set1_ps((float)b);
+		const __m512 i0 = _mm512_add_ps(lane, base), i1 = _mm512_add_ps(i0, sixteen);
+		const __mmask16 k0 = _mm512_cmp_ps_mask(i0, fa, _CMP_GE_OQ) &
+				     _mm512_cmp_ps_mask(i0, fb, _CMP_LE_OQ);
+		const __mmask16 k1 = _mm512_cmp_ps_mask(i1, fa, _CMP_GE_OQ) &
+				     _mm512_cmp_ps_mask(i1, fb, _CMP_LE_OQ);
+		const float *gc = g->gs + m * cw + 16 * W;
+		__m512 c0 = _mm512_mask_loadu_ps(vinf, k0, gc);
+		__m512 c1 = _mm512_mask_loadu_ps(vinf, k1, gc + 16);
+		__m512 o0 = _mm512_mask_mov_ps(vinf, k0, vocc);
+		__m512 o1 = _mm512_mask_mov_ps(vinf, k1, vocc);
+		__m512 dg0 = _mm512_add_ps(_mm512_permutex2var_ps(q2m, sh, q2a), c0);
+		__m512 dg1 = _mm512_add_ps(_mm512_permutex2var_ps(q2a, sh, q2b), c1);
+		__m512 up0 = _mm512_add_ps(_mm512_permutex2var_ps(q1m, sh, q1a), o0);
+		__m512 up1 = _mm512_add_ps(_mm512_permutex2var_ps(q1a, sh, q1b), o1);
+		__m512 lf0 = _mm512_add_ps(q1a, o0), lf1 = _mm512_add_ps(q1b, o1);
+		__m512 t0 = _mm512_min_ps(up0, dg0), t1 = _mm512_min_ps(up1, dg1);
+		__m512 v0 = _mm512_min_ps(lf0, t0), v1 = _mm512_min_ps(lf1, t1);
+		__mmask16 hu0 = _mm512_cmp_ps_mask(up0, dg0, _CMP_LT_OQ);
+		__mmask16 hu1 = _mm512_cmp_ps_mask(up1, dg1, _CMP_LT_OQ);
+		__mmask16 hl0 = _mm512_cmp_ps_mask(lf0, t0, _CMP_LT_OQ);
+		__mmask16 hl1 = _mm512_cmp_ps_mask(lf1, t1, _CMP_LT_OQ);
+		__m128i cb0 = _mm_maskz_mov_epi8(hu0, one), cb1 = _mm_maskz_mov_epi8(hu1, one);
+		cb0 = _mm_mask_add_epi8(cb0, hl0, cb0, two);
+		cb1 = _mm_mask_add_epi8(cb1, hl1, cb1, two);
+		unsigned char *dr = g->dir + (d - s) * cw + 16 * W;
+		_mm_storeu_si128((__m128i *)dr, cb0);
+		_mm_storeu_si128((__m128i *)(dr + 16), cb1);
+		q2m = q1m;
+		q1m = vinf; /* rows below 16 W are outside diagonal d */
+		q2a = q1a;
+		q2b = q1b;
+		q1a = v0;
+		q1b = v1;
+		m = m + 1 == nb ? 0 : m + 1;
+	}
+	float out[32];
+	_mm512_storeu_ps(out, q1a);
+	_mm512_storeu_ps(out + 16, q1b);
+	return out[na - 16 * W];
+}
+#define ASSIGN_HAVE_V4 1
+#endif
+
+/* D[na][s + nb] of one start, by the fastest kernel the machine runs. */
+/* The 8-lane sweep, for machines without AVX-512 (and any compiler with
+ * GCC's vector extensions). */
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define DG_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define DG_CLONES
+#endif
+typedef float dg_v8 __attribute__((vector_size(32)));
+typedef int dg_i8 __attribute__((vector_size(32)));
+typedef unsigned char dg_b8 __attribute__((vector_size(8)));
+#define DG_VL 8
+#define DG_V dg_v8
+#define DG_I dg_i8
+#define DG_B dg_b8
+#define DG_SHIFT(p, c) __builtin_shufflevector(p, c, 7, 8, 9, 10, 11, 12, 13, 14)
+#define DG_ATTR DG_CLONES
+#define DG_FN(f) f##_v3
+#include "assign-diag.h"
+
+/* A start's sweep by diagonals: in registers if its strip fits them
+ * (win), on the widest vectors the machine has (v4 says whether that is
+ * AVX-512). */
+static float
+assign_dp_diag(const struct assign_diag *g, int v4, int win)
+{
+#ifdef ASSIGN_HAVE_V4
+	if (v4)
+		return win ? assign_dp_win_v4(g) : assign_dp_diag_v4(g);
+#endif
+	(void)v4;
+	(void)win;
+	return assign_dp_diag_v3(g);
+}
+
 /* The state of one call of the cyclic DP. */
 struct assign_dp {
-	size_t na, nb, w; /* w = 2nb + 1 columns */
-	float offs[8];    /* occ, 2 occ, ..., 8 occ (assign_dp_row) */
-	const float *cd;  /* cd[i * w + k]: cost of the diagonal into (i+1, k) */
+	size_t na, nb, cw;
+	float occ;
+	const float *gs;  /* costs by diagonal (struct assign_diag) */
+	float *xd;
 	unsigned char *dir;
-	float *pv, *cv;   /* rows, indexed k + 1 so that k = -1 exists */
+	uint32_t *L, *R;  /* the strip of the start being run */
+	uint32_t *A, *B;  /* its rows by diagonal (struct assign_diag) */
+	int kernel;       /* enum assign_kernel */
+	int v4;           /* the AVX-512 kernels run here */
+	int trace;        /* the start being run needs its path */
+	unsigned char *traced; /* traced[s]: the path of s is in lo/hi */
+	uint32_t *w1, *w2; /* the walls start s was run within (UINT32_MAX: none) */
 	uint32_t *lo, *hi; /* path of start s at s * (na + 1) */
 	double *pc;
 	double best;      /* least cost of a start so far, or the bound */
@@ -316,18 +545,28 @@ struct assign_dp {
 	size_t pruned;    /* starts skipped by their lower bound */
 };
 
-/* Cells that assign_dp_row may touch past the end of a row. */
-#define ASSIGN_SLACK 8
+/* Lanes a diagonal: na + 1 rows rounded up, and a chunk more for the
+ * window kernel's second chunk. */
+static size_t
+assign_lanes(size_t na)
+{
+	return (na + 1 + ASSIGN_LANES - 1) / ASSIGN_LANES * ASSIGN_LANES + ASSIGN_LANES;
+}
 
 static int
 assign_dp_reserve(struct assign_ws *ws, size_t na, size_t nb)
 {
-	size_t w = 2 * nb + 1;
-	/* A row's slack past the last row too, through assign_grow's
-	 * overflow checks (na >= 1 here). */
-	if (assign_grow(&ws->cd, na, w + ASSIGN_SLACK, sizeof(float)) ||
-	    assign_grow(&ws->dir, na + 1, w + ASSIGN_SLACK, 1) ||
-	    assign_grow(&ws->rows, 2, w + 1 + ASSIGN_SLACK, sizeof(float)) ||
+	size_t cw = assign_lanes(na);
+	/* Through assign_grow's overflow checks (na, nb >= 1 here). */
+	if (assign_grow(&ws->cd, nb, cw, sizeof(float)) ||
+	    assign_grow(&ws->dir, na + nb + 1, cw, 1) ||
+	    assign_grow(&ws->rows, 3 * (cw + 2 * ASSIGN_LANES) > 2 * (nb + 2)
+					   ? 3 * (cw + 2 * ASSIGN_LANES) : 2 * (nb + 2),
+			1, sizeof(float)) ||
+	    assign_grow(&ws->strip, 2, na + 2, sizeof(uint32_t)) ||
+	    assign_grow(&ws->bydiag, 2, na + nb + 2, sizeof(uint32_t)) ||
+	    assign_grow(&ws->walls, 2, nb + 1, sizeof(uint32_t)) ||
+	    assign_grow(&ws->traced, nb + 1, 1, 1) ||
 	    assign_grow(&ws->lo, nb + 1, na + 1, sizeof(uint32_t)) ||
 	    assign_grow(&ws->hi, nb + 1, na + 1, sizeof(uint32_t)) ||
 	    assign_grow(&ws->pc, nb + 1, 1, sizeof(double)))
@@ -335,95 +574,15 @@ assign_dp_reserve(struct assign_ws *ws, size_t na, size_t nb)
 	return 0;
 }
 
-/* Row i of the DP over columns [L, R] from row i-1 (pv; both indexed
- * k + 1), c the diagonal costs into row i, dr its traceback codes.
- *
- * In float, eight cells at a time.  A cell is the minimum of three moves:
- * diagonal pv[k] + c[k] and vertical pv[k + 1] + occ, which do not depend
- * on the row (t[k], plain lanes), and horizontal cv[k - 1] + occ, which
- * chains the row: cv[k] = min_{j <= k} t[j] + (k - j) occ, a prefix
- * minimum.  Within a block of eight it is three shift-and-min steps (by 1,
- * 2 and 4 lanes, with occ, 2 occ, 4 occ added); across blocks only the
- * scalar carry, min(x[7], left + 8 occ), is serial: one add and one min
- * (8 cycles of latency) per eight cells where the scalar loop took one add,
- * one compare and one select per cell.  The sums differ from the serial
- * ones by float rounding only; ties go as in the scalar form (diagonal
- * before vertical before horizontal, strict comparisons).  Reads and
- * writes up to 7 cells past R: the rows, the costs and the codes have that
- * much slack, and what lands there is never read as a result (the caller
- * marks the cells outside a row's range unreachable before the next row). */
-typedef float dp_v8 __attribute__((vector_size(32)));
-typedef int dp_i8 __attribute__((vector_size(32)));
-typedef unsigned char dp_b32 __attribute__((vector_size(32)));
-typedef unsigned char dp_b8 __attribute__((vector_size(8)));
-
-/* m ? a : b lane by lane (C has no vector conditional), and y < x ? y : x,
- * the minimum with x on ties (vminps); macros, as a vector argument of a
- * function outside the AVX2 clone has another ABI. */
-#define DP_SEL(m, a, b) ((dp_v8)(((dp_i8)(a) & (m)) | ((dp_i8)(b) & ~(m))))
-#define DP_MIN(y, x) DP_SEL((y) < (x), y, x)
-
-DP_CLONES static void
-assign_dp_row(const float *restrict pv, float *restrict cv,
-	      const float *restrict c, unsigned char *restrict dr, size_t L,
-	      size_t R, const float *restrict offs)
-{
-	const float occ = offs[0];
-	const dp_v8 inf = {HUGE_VALF, HUGE_VALF, HUGE_VALF, HUGE_VALF,
-			   HUGE_VALF, HUGE_VALF, HUGE_VALF, HUGE_VALF};
-	dp_v8 ov;
-	memcpy(&ov, offs, sizeof ov);
-	float left = HUGE_VALF;
-	for (size_t k = L; k <= R; k += 8) {
-		dp_v8 p0, p1, cc;
-		memcpy(&p0, pv + k, sizeof p0);
-		memcpy(&p1, pv + k + 1, sizeof p1);
-		memcpy(&cc, c + k, sizeof cc);
-		dp_v8 dg = p0 + cc, up = p1 + occ;
-		dp_i8 hu = up < dg;
-		dp_v8 t = DP_SEL(hu, up, dg), x = t, y;
-		y = __builtin_shufflevector(x, inf, 8, 0, 1, 2, 3, 4, 5, 6) + offs[0];
-		x = DP_MIN(y, x);
-		y = __builtin_shufflevector(x, inf, 8, 9, 0, 1, 2, 3, 4, 5) + offs[1];
-		x = DP_MIN(y, x);
-		y = __builtin_shufflevector(x, inf, 8, 9, 10, 11, 0, 1, 2, 3) + offs[3];
-		x = DP_MIN(y, x);
-		y = left + ov;
-		float nl = x[7] < y[7] ? x[7] : y[7];
-		x = DP_MIN(y, x);
-		left = nl;
-		memcpy(cv + k + 1, &x, sizeof x);
-		dp_i8 hl = x < t;
-		dp_i8 code = (hu & 1) | (hl & 2);
-		/* The low byte of each lane, packed into the first eight. */
-		dp_b8 b = __builtin_shufflevector((dp_b32)code, (dp_b32)code, 0, 4, 8, 12,
-						  16, 20, 24, 28);
-		memcpy(dr + k, &b, sizeof b);
-	}
-}
-
-/* The same row one cell at a time, for narrow strips: there the block's
- * chain of shuffles (about 40 cycles) would hold up the next row, which
- * the scalar loop lets the processor start while this one is still going
- * (the next row's cell k needs only this row's k - 1 and k). */
-#define ASSIGN_WIDE 16
+/* Row i's strip [*L, *R] of start s (ending at e): from the smaller wall
+ * to the larger, within [s, e]. */
 static void
-assign_dp_row1(const float *restrict pv, float *restrict cv,
-	       const float *restrict c, unsigned char *restrict dr, size_t L,
-	       size_t R, float occ)
+assign_dp_strip(const uint32_t *wl, const uint32_t *wh, size_t i, size_t s, size_t e,
+		size_t *L, size_t *R)
 {
-	float left = HUGE_VALF;
-	for (size_t k = L; k <= R; k++) {
-		float dg = pv[k] + c[k];
-		float up = pv[k + 1] + occ;
-		int hu = up < dg;
-		float t = hu ? up : dg;
-		float lf = left + occ;
-		int hl = lf < t;
-		left = hl ? lf : t;
-		cv[k + 1] = left;
-		dr[k] = (unsigned char)(hu | hl << 1);
-	}
+	size_t a = wl[i] < wh[i] ? wl[i] : wh[i], b = wl[i] < wh[i] ? wh[i] : wl[i];
+	*L = a > s ? a : s;
+	*R = b < e ? b : e;
 }
 
 /* Shortest path from (0, s) to (na, s + nb), row i restricted to the
@@ -436,41 +595,21 @@ assign_dp_row1(const float *restrict pv, float *restrict cv,
  * two monotone paths are monotone).  -1 if the strip leaves a row
  * unreachable from the one before, or the end unreached: the caller
  * repeats the start without walls. */
-/* Row i's strip [*L, *R] of start s (ending at e): from the smaller wall
- * to the larger, within [s, e]. */
-static void
-assign_dp_strip(const uint32_t *wl, const uint32_t *wh, size_t i, size_t s, size_t e,
-		size_t *L, size_t *R)
-{
-	size_t a = wl[i] < wh[i] ? wl[i] : wh[i], b = wl[i] < wh[i] ? wh[i] : wl[i];
-	*L = a > s ? a : s;
-	*R = b < e ? b : e;
-}
-
 static int
 assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	       const uint32_t *wh)
 {
-	const size_t na = d->na, w = d->w, e = s + d->nb;
-	const float occ = d->offs[0];
-	float *pv = d->pv, *cv = d->cv;
-	unsigned char *dr = d->dir;
+	const size_t na = d->na, e = s + d->nb, cw = d->cw;
+	uint32_t *Ls = d->L, *Rs = d->R;
 	size_t L = s, R = e;
 	if (wl) {
 		assign_dp_strip(wl, wh, 0, s, e, &L, &R);
 		if (L != s)
 			return -1;
 	}
-
-	/* Row 0: only B's points before k skipped. */
-	float x = 0;
-	pv[L] = HUGE_VALF;
-	for (size_t k = L; k <= R; k++) {
-		pv[k + 1] = x;
-		dr[k] = ASSIGN_LEFT;
-		x += occ;
-	}
-	dr[L] = ASSIGN_UP; /* stops the traceback */
+	Ls[0] = (uint32_t)L;
+	Rs[0] = (uint32_t)R;
+	size_t cells = 0;
 	for (size_t i = 1; i <= na; i++) {
 		const size_t pl = L, pr = R;
 		if (wl) {
@@ -480,38 +619,74 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 			if (L < pl || R < pr || L > R || L > pr + 1)
 				return -1;
 		}
-		d->cells += R - L + 1;
-		/* Outside row i-1's range the previous row is unreachable. */
-		pv[pl] = HUGE_VALF;
-		for (size_t k = pr + 1; k <= R; k++)
-			pv[k + 1] = HUGE_VALF;
-		if (R - L < ASSIGN_WIDE)
-			assign_dp_row1(pv, cv, d->cd + (i - 1) * w, d->dir + i * w,
-				       L, R, occ);
-		else
-			assign_dp_row(pv, cv, d->cd + (i - 1) * w, d->dir + i * w,
-				      L, R, d->offs);
-		float *t = pv;
-		pv = cv;
-		cv = t;
+		Ls[i] = (uint32_t)L;
+		Rs[i] = (uint32_t)R;
+		cells += R - L + 1;
 	}
-	if (R != e || !(pv[e + 1] < HUGE_VALF))
+	d->cells += cells;
+	if (R != e)
 		return -1;
-	d->pc[s] = pv[e + 1];
+	struct assign_diag g = {
+		.na = na, .nb = d->nb, .s = s, .cw = cw, .L = Ls, .R = Rs, .A = d->A,
+		.B = d->B, .occ = d->occ, .gs = d->gs, .xd = d->xd, .dir = d->dir,
+	};
+	/* Under ASSIGN_NARROW cells a row the diagonal sweep costs more than
+	 * the rows (README, "Speed"). */
+	int rows = d->kernel == ASSIGN_KERNEL_ROWS ||
+		   (d->kernel == ASSIGN_KERNEL_AUTO && cells < ASSIGN_NARROW * (na + 1));
+	float end;
+	if (rows) {
+		end = assign_dp_rows(&g);
+	} else {
+		/* Diagonal t = d - s's rows in the strip, [A[t], B[t]]: the
+		 * rows whose strip reaches d (R[i] + i >= d) from A[t] on, as
+		 * R[i] + i grows with i, and those whose strip starts by d
+		 * (L[i] + i <= d) up to B[t].  Counted as prefix sums of
+		 * marks, which no load chains as a search would. */
+		const size_t nd = d->nb + na + 2;
+		uint32_t *A = d->A, *B = d->B;
+		memset(A, 0, nd * sizeof *A);
+		memset(B, 0, nd * sizeof *B);
+		for (size_t i = 0; i <= na; i++) {
+			A[Rs[i] + i - s + 1]++;
+			if (i)
+				B[Ls[i] + i - s]++;
+		}
+		int fits = 1;
+		for (size_t t = 1; t < nd; t++) {
+			A[t] += A[t - 1];
+			B[t] += B[t - 1];
+			fits &= B[t] < A[t] / 16 * 16 + 32;
+		}
+		end = assign_dp_diag(&g, d->v4 && d->kernel != ASSIGN_KERNEL_DIAG8,
+				     fits && d->kernel != ASSIGN_KERNEL_DIAG);
+	}
+	if (!(end < HUGE_VALF))
+		return -1;
+	d->pc[s] = end;
+	d->traced[s] = (unsigned char)d->trace;
+	if (!d->trace)
+		return 0;
 
+	/* Back from the end: row i's range of columns [lo[i], hi[i]], each
+	 * row entered from row i - 1 diagonally or from above.  The codes
+	 * are by row (assign_dp_rows) or by diagonal (the vector kernels). */
 	uint32_t *lo = d->lo + s * (na + 1), *hi = d->hi + s * (na + 1);
+	const size_t rw = d->nb + 1;
+	const unsigned char *dir = d->dir;
+#define ASSIGN_CODE(i, k) (rows ? dir[(i) * rw + (k) - s] : dir[((i) + (k) - s) * cw + (i)])
 	size_t k = e;
 	for (size_t i = na;; i--) {
-		const unsigned char *r = d->dir + i * w;
 		hi[i] = (uint32_t)k;
-		while (r[k] & ASSIGN_LEFT)
+		while (ASSIGN_CODE(i, k) & ASSIGN_LEFT)
 			k--;
 		lo[i] = (uint32_t)k;
 		if (i == 0)
 			break;
-		if (r[k] == ASSIGN_DIAG)
+		if (ASSIGN_CODE(i, k) == ASSIGN_DIAG)
 			k--;
 	}
+#undef ASSIGN_CODE
 	assert(k == s);
 	return 0;
 }
@@ -519,10 +694,13 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 /* The start s, within walls if they hold it, else over the whole band;
  * -1 only if even that overflows float (costs near FLT_MAX). */
 static int
-assign_dp_start(struct assign_dp *d, size_t s, const uint32_t *wl,
-		const uint32_t *wh)
+assign_dp_start(struct assign_dp *d, size_t s, size_t s1, size_t s2)
 {
-	if (wl && assign_dp_band(d, s, wl, wh) == 0)
+	const size_t stride = d->na + 1;
+	d->w1[s] = (uint32_t)s1;
+	d->w2[s] = (uint32_t)s2;
+	if (s1 != UINT32_MAX &&
+	    assign_dp_band(d, s, d->lo + s1 * stride, d->hi + s2 * stride) == 0)
 		return 0;
 	return assign_dp_band(d, s, NULL, NULL);
 }
@@ -533,7 +711,7 @@ assign_dp_split(struct assign_dp *d, size_t s1, size_t s2)
 {
 	if (s2 - s1 < 2)
 		return 0;
-	size_t s = s1 + (s2 - s1) / 2, stride = d->na + 1;
+	size_t s = s1 + (s2 - s1) / 2;
 	/* Moving the start by one costs at most 2 occ: B's point at the old
 	 * start leaves, unmatched, and comes back unmatched at the far end,
 	 * and its partner in A, if it had one, is left unmatched too.  So a
@@ -542,13 +720,15 @@ assign_dp_split(struct assign_dp *d, size_t s1, size_t s2)
 	 * to test, and on real pairs it skips two thirds of the starts
 	 * (README, "Speed").  Summing each row's cheapest entry over
 	 * the strip gave a bound no tighter at the price of a sweep. */
-	double v = 0.5 * (d->pc[s1] + d->pc[s2]) - (double)d->offs[0] * (double)(s2 - s1);
+	double v = 0.5 * (d->pc[s1] + d->pc[s2]) - (double)d->occ * (double)(s2 - s1);
 	if (d->prune && v >= d->best) {
 		d->pruned += s2 - s1 - 1;
 		return 0;
 	}
-	const uint32_t *wl = d->lo + s1 * stride, *wh = d->hi + s2 * stride;
-	if (assign_dp_start(d, s, wl, wh))
+	/* A start with no start left on either side is no one's wall: its
+	 * path is traced only if it is the best (assign_dp_run). */
+	d->trace = s - s1 > 1 || s2 - s > 1;
+	if (assign_dp_start(d, s, s1, s2))
 		return -1;
 	if (d->pc[s] < d->best)
 		d->best = d->pc[s];
@@ -575,38 +755,54 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 	}
 	if (assign_dp_reserve(ws, na, nb))
 		return GSC_ENOMEM;
-	const size_t w = 2 * nb + 1, stride = na + 1;
-	float *cd = ws->cd.p, cmin = 0;
-	for (size_t i = 0; i < na; i++) {
-		const float *ci = C + i * nb;
-		float *r = cd + i * w;
-		r[0] = 0; /* never used: the row before is unreachable there */
-		for (size_t j = 0; j < nb; j++) {
+	const size_t cw = assign_lanes(na), stride = na + 1;
+	/* The costs by diagonal: the cell (i, k) of the doubled B pairs
+	 * A[i-1] with position k - 1 (point (k - 1) mod nb, or the mirror
+	 * of it), and lies on diagonal d = i + k, so row i of diagonal d
+	 * costs C[i-1][(d - i - 1) mod nb]: as a function of d mod nb, a
+	 * rotated row of C a column.  Lane 0 (row 0) and the lanes past na
+	 * are never entered diagonally; they hold 0. */
+	float *gs = ws->cd.p, cmin = 0;
+	for (size_t m = 0; m < nb; m++) {
+		gs[m * cw] = 0;
+		for (size_t i = na + 1; i < cw; i++)
+			gs[m * cw + i] = 0;
+	}
+	for (size_t i = 1; i <= na; i++) {
+		const float *ci = C + (i - 1) * nb;
+		size_t j = (nb - (i + 1) % nb) % nb; /* (m - i - 1) mod nb at m = 0 */
+		for (size_t m = 0; m < nb; m++) {
 			float v = ci[reverse ? nb - 1 - j : j];
-			r[1 + j] = v;
-			r[1 + nb + j] = v;
+			gs[m * cw + i] = v;
 			cmin = v < cmin ? v : cmin;
+			j = j + 1 == nb ? 0 : j + 1;
 		}
 	}
-	float *rows = ws->rows.p;
 	ws->dp_cells = ws->dp_pruned = 0;
+	uint32_t *strip = ws->strip.p;
 	struct assign_dp d = {
-		.na = na, .nb = nb, .w = w, .cd = cd,
-		.dir = ws->dir.p, .pv = rows, .cv = rows + w + 1 + ASSIGN_SLACK,
+		.na = na, .nb = nb, .cw = cw, .occ = occlusion, .gs = gs,
+		.xd = ws->rows.p, .dir = ws->dir.p, .L = strip, .R = strip + na + 2,
+		.A = ws->bydiag.p, .B = (uint32_t *)ws->bydiag.p + na + nb + 2,
+		.w1 = ws->walls.p, .w2 = (uint32_t *)ws->walls.p + nb + 1, .traced = ws->traced.p,
 		.lo = ws->lo.p, .hi = ws->hi.p, .pc = ws->pc.p,
 	};
 	/* A negative cost or occlusion voids the bound: no start is skipped. */
 	d.prune = cmin >= 0 && occlusion >= 0;
-	/* Multiples by repeated addition, as the row sums them. */
-	d.offs[0] = occlusion;
-	for (int l = 1; l < 8; l++)
-		d.offs[l] = d.offs[l - 1] + occlusion;
+	d.kernel = ws->kernel;
+#ifdef ASSIGN_HAVE_V4
+	/* Asked every call, not cached (match.c says why). */
+	d.v4 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+	       __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
+#endif
 	if (naive) {
+		d.trace = 0;
 		for (size_t s = 0; s < nb; s++)
-			if (assign_dp_start(&d, s, NULL, NULL))
+			if (assign_dp_start(&d, s, UINT32_MAX, UINT32_MAX))
 				return GSC_ERANGE;
 	} else {
-		if (assign_dp_start(&d, 0, NULL, NULL))
+		d.trace = 1;
+		if (assign_dp_start(&d, 0, UINT32_MAX, UINT32_MAX))
 			return GSC_ERANGE;
 		for (size_t s = 1; s < nb; s++)
 			d.pc[s] = HUGE_VAL;
@@ -625,6 +821,15 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 	for (size_t s = 1; s < nb; s++)
 		if (d.pc[s] < d.pc[best])
 			best = s;
+	if (!d.traced[best]) {
+		/* Again, within the same walls, by the same kernel: the same
+		 * cost, and now its path. */
+		size_t cells = d.cells;
+		d.trace = 1;
+		if (assign_dp_start(&d, best, d.w1[best], d.w2[best]))
+			return GSC_ERANGE;
+		d.cells = cells;
+	}
 
 	/* Decode the path, and price it from C itself so that *cost is
 	 * exactly the cost of to. */
@@ -660,6 +865,12 @@ assign_dp_cyclic_bounded(struct assign_ws *ws, const float *C, size_t na,
 {
 	return assign_dp_run(ws, C, na, nb, occlusion, reverse, 0, bound, to,
 			     cost);
+}
+
+void
+assign_ws_dp_kernel(struct assign_ws *ws, enum assign_kernel k)
+{
+	ws->kernel = k;
 }
 
 void

@@ -395,6 +395,75 @@ test_dp_fast_vs_naive(struct assign_ws *ws)
 	assert_eq(bad, 0);
 }
 
+/* Costs like those of two similar shapes: low along a diagonal of the
+ * cyclic grid (A's point i near B's point i nb / na + shift), rising away
+ * from it, with noise: the strips of Maes' bisection are then narrow, as
+ * on real pairs, and every DP kernel is used. */
+static void
+fill_banded(float *C, size_t na, size_t nb)
+{
+	double shift = rnd() * (double)nb, noise = 0.3 * rnd();
+	for (size_t i = 0; i < na; i++)
+		for (size_t j = 0; j < nb; j++) {
+			double x = fmod((double)j - (double)i * (double)nb / (double)na -
+						shift + 4.0 * (double)nb,
+					(double)nb);
+			double dx = x < (double)nb - x ? x : (double)nb - x;
+			C[i * nb + j] = (float)(dx / (double)nb + noise * rnd());
+		}
+}
+
+/* The DP's kernels (by rows, by diagonals in memory 16 or 8 at once, by
+ * diagonals in registers, and the choice among them) compute the same recurrence in
+ * the same order: the costs, the matchings and the cells visited must be
+ * the same bit for bit, bounded or not, fast or naive. */
+static void
+test_dp_kernels(struct assign_ws *ws)
+{
+	static float C[130 * 130];
+	enum { NK = 5 };
+	static uint32_t to[NK][130];
+	const enum assign_kernel ks[NK] = {ASSIGN_KERNEL_AUTO, ASSIGN_KERNEL_ROWS,
+					   ASSIGN_KERNEL_DIAG, ASSIGN_KERNEL_DIAG8,
+					   ASSIGN_KERNEL_VECTOR};
+	size_t bad = 0;
+	for (int trial = 0; trial < 400; trial++) {
+		size_t na = 1 + rndn(trial % 4 == 0 ? 12 : 130);
+		size_t nb = 1 + rndn(trial % 4 == 1 ? 12 : 130);
+		int kind = trial % 3, reverse = trial / 3 % 2;
+		if (kind == 2)
+			fill_banded(C, na, nb);
+		else
+			fill_random(C, na * nb, kind);
+		float occ = kind == 1 ? (float)rndn(3) : (float)(0.05 + 0.5 * rnd());
+		double bound = trial % 5 == 0 ? 0.3 * (double)(na < nb ? na : nb) : HUGE_VAL;
+		int naive = trial % 7 == 0;
+		double cost[NK];
+		size_t cells[NK], pruned[NK];
+		for (int k = 0; k < NK; k++) {
+			assign_ws_dp_kernel(ws, ks[k]);
+			require((naive ? assign_dp_cyclic_naive(ws, C, na, nb, occ, reverse,
+								 to[k], &cost[k])
+				       : assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse,
+								  bound, to[k], &cost[k])) == 0);
+			assign_ws_dp_stats(ws, &cells[k], &pruned[k]);
+		}
+		for (int k = 1; k < NK; k++)
+			if (cost[k] != cost[0] || cells[k] != cells[0] ||
+			    pruned[k] != pruned[0] ||
+			    memcmp(to[k], to[0], na * sizeof to[0][0])) {
+				if (bad++ < 5)
+					fprintf(stderr,
+						"dp kernels %zux%zu kind %d rev %d naive %d: "
+						"kernel %d cost %.17g cells %zu, auto %.17g %zu\n",
+						na, nb, kind, reverse, naive, k, cost[k],
+						cells[k], cost[0], cells[0]);
+			}
+	}
+	assign_ws_dp_kernel(ws, ASSIGN_KERNEL_AUTO);
+	assert_eq(bad, 0);
+}
+
 /* Rotating the start of either contour, and mirroring B by hand, leave the
  * minimum unchanged. */
 static void
@@ -609,6 +678,7 @@ main(int argc, char **argv)
 	test_hungarian_large(ws);
 	test_dp_brute(ws);
 	test_dp_fast_vs_naive(ws);
+	test_dp_kernels(ws);
 	test_dp_starts(ws);
 	test_dp_bounded(ws);
 	test_diagonal(ws);
