@@ -437,7 +437,8 @@ gsc_desc_check(const struct gsc_desc *d, struct gsc_err *err)
  * of zero width, out and back along one line) has a chord of 0: thin.
  * Thresholds are relative to the shape's size. */
 static void
-desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride)
+desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride,
+	       double *el)
 {
 	double A = 0;
 	for (size_t i = 0; i < n; i++) {
@@ -446,6 +447,10 @@ desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride)
 	}
 	/* The inside is left of the traversal for a positive signed area. */
 	double sg = A > 0 ? 1 : -1, ra = sqrt(0.5 * fabs(A)), cap = 16 * ra;
+	/* Each edge's length, once: the loop below asks it of every edge for
+	 * every point (it had been a tenth of a build's time). */
+	for (size_t k = 0; k < n; k++)
+		el[k] = hypot(p[(k + 1) % n].x - p[k].x, p[(k + 1) % n].y - p[k].y);
 	for (size_t i = 0; i < n; i++) {
 		float *r = v + i * stride;
 		const struct gsc_point *pa = &p[(i + n - 1) % n], *pb = &p[(i + 1) % n];
@@ -479,7 +484,7 @@ desc_thickness(const struct gsc_point *p, size_t n, float *v, size_t stride)
 			const struct gsc_point *q1 = &p[(k + 1) % n];
 			double ex = q1->x - p[k].x, ey = q1->y - p[k].y;
 			double den = nx * ey - ny * ex;
-			if (fabs(den) <= 1e-12 * hypot(ex, ey))
+			if (fabs(den) <= 1e-12 * el[k])
 				continue; /* parallel to the ray */
 			double t = (qx * ey - qy * ex) / den, u = (qx * ny - qy * nx) / den;
 			if (t >= 0 && u >= 0 && u <= 1 && t < chord)
@@ -593,14 +598,14 @@ gsc_desc_compute(const struct gsc_contour *c, const struct gsc_desc_opts *o,
 		if (o->kind == GSC_DESC_SC)
 			goto out;
 	}
-	if (d->thick)
-		desc_thickness(d->p, n, d->v + d->split - d->thick, d->dim);
 	sig = malloc(m * sizeof *sig);
-	P = malloc((m + 1) * sizeof *P);
+	P = malloc(((m > n ? m : n) + 1) * sizeof *P);
 	if (!sig || !P) {
 		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
 		goto out;
 	}
+	if (d->thick)
+		desc_thickness(d->p, n, d->v + d->split - d->thick, d->dim, P);
 	if ((rc = desc_curv_signal(cc, o, m, sig, err)))
 		goto out;
 	double edge[33];
