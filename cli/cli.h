@@ -73,6 +73,9 @@ void cli_shape_help(FILE *f);
 /* --version: prints "PROG (gsc) VERSION"; CLI_OK, or CLI_FAIL if standard
  * output cannot be written. */
 int cli_version(const char *prog);
+/* Keeps freed memory for reuse rather than returning it to the system at
+ * once (glibc); the first call of each command's main. */
+void cli_malloc_policy(void);
 /* The help lines of --quiet, --version and --help. */
 void cli_general_help(FILE *f);
 /* A descriptor kind's and a matcher's names on the command line

@@ -2,6 +2,9 @@
  * matching options shared by the gsc commands. */
 #include <assert.h>
 #include <errno.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -640,6 +643,22 @@ cli_rerank_help(FILE *f)
 		"  --rerank-scale N          neighbours whose mean cost is its kernel width (%zu)\n"
 		"  --rerank-iter N           diffusion steps (%zu)\n",
 		d.k, d.k_scale, d.iterations);
+}
+
+void
+cli_malloc_policy(void)
+{
+#ifdef __GLIBC__
+	/* Every shape allocates and frees a few hundred kB (the mask, the
+	 * tracer's padded copy, the descriptor).  By default glibc gives such
+	 * memory back to the system at each free (madvise on a thread's
+	 * arena, or munmap past its adaptive threshold) and the next shape
+	 * faults it in again: a fifth of a build's time in the kernel.  Kept
+	 * up to 64 MB an arena, and allocations up to 32 MB from the heap,
+	 * the pages are reused (build rate +30%, bench/index-bench.sh). */
+	mallopt(M_TRIM_THRESHOLD, 64 << 20);
+	mallopt(M_MMAP_THRESHOLD, 32 << 20);
+#endif
 }
 
 int

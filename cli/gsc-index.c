@@ -872,6 +872,7 @@ usage(FILE *f, size_t candidates)
 int
 main(int argc, char **argv)
 {
+	cli_malloc_policy();
 	struct common c = {0};
 	const char *dbs[GSC_SHARDS_MAX];
 	enum { OPT_DB = 1, OPT_LABELS, OPT_JOBS, OPT_OUT, OPT_PNG, OPT_RANKS,

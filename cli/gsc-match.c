@@ -36,6 +36,7 @@ usage(FILE *f)
 int
 main(int argc, char **argv)
 {
+	cli_malloc_policy();
 	struct cli_shape_opts so;
 	const char *png = NULL, *svg = NULL;
 	int json = 0, rc = CLI_FAIL;

@@ -292,6 +292,7 @@ read_list(const char *path, struct query **qs, size_t *n, size_t *cap, char ***o
 int
 main(int argc, char **argv)
 {
+	cli_malloc_policy();
 	struct cli_shape_opts so;
 	struct run r = {0};
 	struct gsc_dist *dist = NULL;

@@ -621,6 +621,7 @@ usage(FILE *f, const struct gsc_query_opts *q)
 int
 main(int argc, char **argv)
 {
+	cli_malloc_policy();
 	static struct serve s;
 	struct cli_shape_opts so;
 	size_t port = 8080, jobs = 0;
