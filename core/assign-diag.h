@@ -71,11 +71,16 @@ DG_FN(assign_dp_diag)(const struct assign_diag *g)
 		unsigned char *dr = g->dir + (d - s) * cw;
 		const float fa = (float)a, fb = (float)b;
 		for (size_t j = jl; j <= jh; j++) {
-			DG_V iv = lane + (float)(j * DG_VL), c;
+			DG_V c, oc = vocc;
 			memcpy(&c, gc + j * DG_VL, sizeof c);
-			DG_I in = (iv >= fa) & (iv <= fb);
-			c = (DG_V)(((DG_I)c & in) | ((DG_I)vinf & ~in));
-			DG_V oc = (DG_V)(((DG_I)vocc & in) | ((DG_I)vinf & ~in));
+			if (j == jl || j == jh) {
+				/* Only the first and last chunks hold rows
+				 * outside the strip. */
+				DG_V iv = lane + (float)(j * DG_VL);
+				DG_I in = (iv >= fa) & (iv <= fb);
+				c = (DG_V)(((DG_I)c & in) | ((DG_I)vinf & ~in));
+				oc = (DG_V)(((DG_I)vocc & in) | ((DG_I)vinf & ~in));
+			}
 			DG_V dg = DG_SHIFT(p2[(ptrdiff_t)j - 1], p2[j]) + c;
 			DG_V up = DG_SHIFT(p1[(ptrdiff_t)j - 1], p1[j]) + oc;
 			DG_V lf = p1[j] + oc;
