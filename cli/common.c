@@ -252,6 +252,7 @@ enum {
 	OPT_POOLING,
 	OPT_MATCHING, /* the matching options from here on */
 	OPT_THICK_WEIGHT,
+	OPT_SPECTRUM_WEIGHT,
 	OPT_ANCHORS,
 	OPT_C1,
 	OPT_C2,
@@ -293,6 +294,7 @@ const struct option cli_shape_longopts[] = {
 	{"sc-nodes", required_argument, NULL, OPT_SC_NODES},
 	{"thickness", required_argument, NULL, OPT_THICKNESS},
 	{"thickness-weight", required_argument, NULL, OPT_THICK_WEIGHT},
+	{"spectrum-weight", required_argument, NULL, OPT_SPECTRUM_WEIGHT},
 	{"pooling", required_argument, NULL, OPT_POOLING},
 	{"matching", required_argument, NULL, OPT_MATCHING},
 	{"anchors", required_argument, NULL, OPT_ANCHORS},
@@ -522,6 +524,9 @@ cli_shape_opt(const char *prog, int opt, const char *arg,
 	case OPT_THICK_WEIGHT:
 		return cli_opt_number(prog, "thickness-weight", arg, 0, GSC_MATCH_MAX_SC_WEIGHT,
 				      &m->thick_weight);
+	case OPT_SPECTRUM_WEIGHT:
+		return cli_opt_number(prog, "spectrum-weight", arg, 0, GSC_MATCH_MAX_SC_WEIGHT,
+				      &m->spectrum_weight);
 	case OPT_POOLING:
 		if (!strcmp(arg, "spectral"))
 			d->pooling = GSC_POOLING_SPECTRAL;
@@ -780,6 +785,9 @@ cli_shape_help(FILE *f)
 		"                            descriptor distance A_S (%s)\n"
 		"  --sc-weight X             gsc+sc: weight of the shape context (%g)\n"
 		"  --thickness-weight X      gsc+sc: weight of each thickness channel (%g)\n"
+		"  --spectrum-weight X       gsc+sc: the cost times 1 + X x the distance\n"
+		"                            of the shapes' shape-context spectra, 0 =\n"
+		"                            off (%g)\n"
 		"  --occlusion X             dp: cost of an unmatched point, in mean\n"
 		"                            A_S entries (%g)\n"
 		"Input options:\n"
@@ -799,6 +807,6 @@ cli_shape_help(FILE *f)
 		cli_matching_name(m.matching), m.anchors,
 		m.c1, m.c2, m.penalty, m.symmetric ? "symmetric" : "one-way",
 		m.mirror ? "on" : "off", m.cost == GSC_COST_DESC ? "desc" : "dissim", m.sc_weight,
-		m.thick_weight, m.occlusion,
+		m.thick_weight, m.spectrum_weight, m.occlusion,
 		(size_t)GSC_MAX_PIXELS_DEFAULT);
 }

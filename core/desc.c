@@ -385,6 +385,7 @@ gsc_desc_free(struct gsc_desc *d)
 	free(d->v);
 	free(d->s);
 	free(d->p);
+	free(d->spec);
 	free(d);
 }
 
@@ -660,6 +661,8 @@ out:
 	if (!rc && d && !desc_all_bounded(d->v, d->n * d->dim))
 		rc = gsc_err_set(err, GSC_ERANGE,
 				 "contour is numerically degenerate (descriptor values out of range)");
+	if (!rc && d)
+		rc = gsc_desc_spectrum_attach(d, err);
 	if (rc) {
 		gsc_desc_free(d);
 		d = NULL;
@@ -838,6 +841,19 @@ desc_pool_harmonics(const float *col, size_t n, const double *cs, size_t nh, flo
 	}
 }
 
+/* cos and sin of 2 pi h i / n for h = 1..DESC_NH_GEO, i < n, into cs, the
+ * table desc_pool_harmonics reads (2 x DESC_NH_GEO x n). */
+static void
+desc_harmonic_table(size_t n, double *cs)
+{
+	for (size_t h = 0; h < DESC_NH_GEO; h++)
+		for (size_t i = 0; i < n; i++) {
+			double a = 2 * M_PI * (double)(h + 1) * (double)i / (double)n;
+			cs[2 * h * n + i] = cos(a);
+			cs[(2 * h + 1) * n + i] = sin(a);
+		}
+}
+
 static int
 desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
 {
@@ -850,12 +866,7 @@ desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
 		free(cs);
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
-	for (size_t h = 0; h < DESC_NH_GEO; h++)
-		for (size_t i = 0; i < n; i++) {
-			double a = 2 * M_PI * (double)(h + 1) * (double)i / (double)n;
-			cs[2 * h * n + i] = cos(a);
-			cs[(2 * h + 1) * n + i] = sin(a);
-		}
+	desc_harmonic_table(n, cs);
 	float sq = (float)(1 / sqrt(DESC_MSD_QUANT * (double)(DESC_NQ * (g ? g : 1))));
 	float sgh = (float)(1 / sqrt(DESC_MSD_GEOH * (double)(DESC_NH_GEO * (g ? g : 1))));
 	float ssm = (float)(1 / sqrt(DESC_MSD_SCMEAN * SC_DIM));
@@ -879,6 +890,76 @@ desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	}
 	free(col);
 	free(cs);
+	return 0;
+}
+
+/* The shape contexts' spectrum (gsc_desc_spectrum, matched by match.c):
+ * the magnitudes of the first DESC_NH_GEO harmonics along the contour of
+ * every bin of each shape context of a gsc+sc row, as the spectral
+ * pooling takes them (desc_pool_harmonics), each block of a shape context
+ * scaled by 1 / sqrt(c x blocks), c the mean squared distance of that
+ * block's floats between two shapes of Kimia-99 (all 4,851 pairs, the
+ * default descriptor: 0.0385 for the Euclidean shape context, 0.0334 for
+ * the inner one; a descriptor with one shape context takes the first), so
+ * that the distance of two spectra is about one between unrelated shapes
+ * and a block does not outweigh the other by its units. */
+#define DESC_SPEC_MSD_EUCLID 0.0385
+#define DESC_SPEC_MSD_INNER 0.0334
+
+size_t
+gsc_desc_spectrum_dim(const struct gsc_desc *d)
+{
+	if (d->kind != GSC_DESC_GSCSC || d->dim <= d->split)
+		return 0;
+	return DESC_NH_GEO * (d->dim - d->split);
+}
+
+int
+gsc_desc_spectrum(const struct gsc_desc *d, float *out, struct gsc_err *err)
+{
+	size_t n = d->n, m = gsc_desc_spectrum_dim(d) / DESC_NH_GEO;
+	if (!m)
+		return 0;
+	float *col = malloc(n * sizeof *col);
+	double *cs = malloc(2 * DESC_NH_GEO * n * sizeof *cs);
+	if (!col || !cs) {
+		free(col);
+		free(cs);
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	}
+	desc_harmonic_table(n, cs);
+	size_t blocks = (m + SC_DIM - 1) / SC_DIM;
+	for (size_t k = 0; k < m; k++) {
+		double c = k < SC_DIM ? DESC_SPEC_MSD_EUCLID : DESC_SPEC_MSD_INNER;
+		for (size_t i = 0; i < n; i++)
+			col[i] = d->v[i * d->dim + d->split + k];
+		desc_pool_harmonics(col, n, cs, DESC_NH_GEO, (float)(1 / sqrt(c * (double)blocks)),
+				    out + k * DESC_NH_GEO);
+	}
+	free(col);
+	free(cs);
+	return 0;
+}
+
+int
+gsc_desc_spectrum_attach(struct gsc_desc *d, struct gsc_err *err)
+{
+	size_t m = gsc_desc_spectrum_dim(d);
+	free(d->spec);
+	d->spec = NULL;
+	d->nspec = 0;
+	if (!m)
+		return 0;
+	float *v = malloc(m * sizeof *v);
+	if (!v)
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	int rc = gsc_desc_spectrum(d, v, err);
+	if (rc) {
+		free(v);
+		return rc;
+	}
+	d->spec = v;
+	d->nspec = m;
 	return 0;
 }
 

@@ -168,6 +168,10 @@ struct gsc_desc {
 	float *s;             /* arc position of each point / perimeter, [0,1) */
 	struct gsc_point *p;  /* the (resampled) points, image coordinates */
 	double perimeter;
+	float *spec;          /* the shape contexts' spectrum
+			       * (gsc_desc_spectrum_attach), nspec floats, or
+			       * NULL: the matcher then computes it */
+	size_t nspec;
 };
 
 /* Resamples c as o says and computes the descriptor of every point.  c is
@@ -223,6 +227,27 @@ GSC_API size_t gsc_desc_pool_dim_with(const struct gsc_desc *d,
 				      enum gsc_pooling pooling);
 GSC_API int gsc_desc_pool_with(const struct gsc_desc *d, enum gsc_pooling pooling,
 			       float *out, struct gsc_err *err);
+
+/* The shape contexts' spectrum of a gsc+sc descriptor: for every bin of
+ * each shape context (the Euclidean one, then the inner one), the
+ * magnitudes of its first three harmonics along the contour, |sum_i v_i
+ * e^(-2 pi i h i / n)| / n for h = 1..3, as the spectral pooling takes
+ * them: a global summary of how each bin varies around the shape (one end
+ * of a hammer against both ends of a bone), invariant like the rows
+ * (rotation, scale, translation; a new starting point changes only the
+ * phases).  Each shape context's block is scaled by a constant so that
+ * the Euclidean distance of two spectra is about one between unrelated
+ * shapes (desc.c).  The matcher multiplies a pair's cost by 1 + w x that
+ * distance (gsc_match_opts.spectrum_weight, match.c).
+ * gsc_desc_spectrum_dim: its length (3 x the shape-context floats of a
+ * row; 0 for the other kinds, which have none).  gsc_desc_spectrum writes
+ * it into out (that many floats); GSC_ENOMEM only.
+ * gsc_desc_spectrum_attach computes it into d->spec (replacing any),
+ * which gsc_desc_compute and the store's reader do: the matcher then reads
+ * it instead of computing it for every pair.  gsc_desc_free frees it. */
+GSC_API size_t gsc_desc_spectrum_dim(const struct gsc_desc *d);
+GSC_API int gsc_desc_spectrum(const struct gsc_desc *d, float *out, struct gsc_err *err);
+GSC_API int gsc_desc_spectrum_attach(struct gsc_desc *d, struct gsc_err *err);
 
 /* Signed curvature at each of the n points of c (a closed polygon, ordered
  * counter-clockwise on screen), convex positive, from a least-squares cubic

@@ -49,6 +49,10 @@ struct gsc_match_opts {
 	double thick_weight; /* gsc+sc with thickness: weight of each
 			      * local-thickness channel's distance, on the
 			      * same footing */
+	double spectrum_weight; /* gsc+sc: the cost is multiplied by 1 + this
+				 * x the distance of the two shapes' spectra
+				 * (gsc_desc_spectrum), a global term beside
+				 * the sum over the points; 0 = off */
 };
 
 /* The ranges gsc_match_opts_check enforces: weights are relative to the
@@ -78,7 +82,8 @@ GSC_API void gsc_match_ws_free(struct gsc_match_ws *ws);
 
 /* Result of one match of A onto B. */
 struct gsc_match_info {
-	double cost;        /* shape dissimilarity (sum over matched pairs) */
+	double cost;        /* shape dissimilarity (sum over matched pairs,
+			     * times the spectrum's factor) */
 	int mirrored;       /* the mirror image of B matched better */
 	size_t anchor_a[2], anchor_b[2]; /* anchors used (ANCHOR) */
 	size_t unmatched;   /* points of A the DP left unmatched (occluded);
@@ -94,7 +99,10 @@ struct gsc_match_info {
  * the Hungarian had no partner for, when a has more points than b,
  * GSC_MATCH_NONE); info (if not NULL) the details.
  * *cost is the shape dissimilarity: the sum over a's points of DisSim with
- * their matches (mean of both directions if o->symmetric).  Descriptors must
+ * their matches (mean of both directions if o->symmetric), times 1 + w g
+ * for gsc+sc with o->spectrum_weight w > 0, g the distance of the two
+ * shapes' spectra (gsc_desc_spectrum; of B as given, also when its mirror
+ * image matched).  Descriptors must
  * be of the same kind and dimension (GSC_EINVAL otherwise).  Descriptors
  * whose distances are not finite (values not finite, or so large that
  * their squares overflow) give GSC_ERANGE, never a non-finite cost. */

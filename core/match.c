@@ -14,6 +14,16 @@
  *
  * gsc+sc (beyond the paper) sums the geodesic, shape-context and
  * local-thickness distances, each over its mean on the pair (match_fill).
+ * Its cost is then multiplied by 1 + w g, g the Euclidean distance of the
+ * two shapes' spectra (gsc_desc_spectrum: the low harmonics along the
+ * contour of every shape-context bin, a global summary) and w the
+ * spectrum weight: a sum over the points weighs a long thin handle by its
+ * many points and the end that tells a hammer from a bone or a key by its
+ * few, where the spectrum sees the whole shape at once.  The factor does
+ * not change the correspondence, only the cost; a bound on the cost is a
+ * bound of bound / (1 + w g) on the sum (README, "Choices": at w = 1
+ * Kimia-216 2299 -> 2320, Kimia-99 974 either way, the articulated set
+ * 160 of 160).
  *
  * Units the paper leaves open: geodesic distances are fractions of each
  * shape's perimeter (in [0, 1/2]), which makes them scale-free; c1, c2 and
@@ -48,7 +58,8 @@ struct gsc_match_ws {
 	struct assign_ws *as;
 	float *da, *db; /* 2 x na, 2 x nb: distances to the anchors */
 	uint8_t *occ;   /* borrowed for one gsc_match_occluded call, or NULL */
-	size_t capto, capA, capA2, capbt, caprow, capcol, capcarg, capda, capdb;
+	float *spec;    /* 2 spectra of the pair when a descriptor has none */
+	size_t capto, capA, capA2, capbt, caprow, capcol, capcarg, capda, capdb, capspec;
 };
 
 void
@@ -70,6 +81,9 @@ gsc_match_opts_init(struct gsc_match_opts *o)
 	 * re-ranked Kimia-99 falls from 990 to 986). */
 	o->thick_weight = 0.25;
 	o->occlusion = 0.4;
+	/* The spectrum's factor (README, "Choices": w = 0.5 / 1 / 2 on the
+	 * plain Kimia-216 2315 / 2320 / 2314, Kimia-99 973 / 974 / 970). */
+	o->spectrum_weight = 1;
 }
 
 void
@@ -83,6 +97,7 @@ gsc_match_opts_paper(struct gsc_match_opts *o)
 	o->symmetric = 0;
 	o->mirror = 0;
 	o->cost = GSC_COST_DISSIM;
+	o->spectrum_weight = 0;
 }
 
 size_t
@@ -91,11 +106,12 @@ gsc_match_opts_format(const struct gsc_match_opts *o, char *buf, size_t cap)
 	static const char *const m[] = {"best", "anchor", "hungarian", "dp"};
 	int len = snprintf(buf, cap,
 			   "matching=%s anchors=%u c1=%.17g c2=%.17g penalty=%.17g symmetric=%d "
-			   "mirror=%d cost=%s occlusion=%.17g sc_weight=%.17g thick_weight=%.17g",
+			   "mirror=%d cost=%s occlusion=%.17g sc_weight=%.17g thick_weight=%.17g "
+			   "spectrum_weight=%.17g",
 			   o->matching <= GSC_MATCHING_DP ? m[o->matching] : "?", o->anchors,
 			   o->c1, o->c2, o->penalty, o->symmetric ? 1 : 0, o->mirror ? 1 : 0,
 			   o->cost == GSC_COST_DESC ? "desc" : "dissim", o->occlusion,
-			   o->sc_weight, o->thick_weight);
+			   o->sc_weight, o->thick_weight, o->spectrum_weight);
 	return len < 0 ? 0 : (size_t)len;
 }
 
@@ -120,6 +136,7 @@ gsc_match_opts_check(const struct gsc_match_opts *o, struct gsc_err *err)
 		{"occlusion", o->occlusion, GSC_MATCH_MAX_OCCLUSION},
 		{"sc-weight", o->sc_weight, GSC_MATCH_MAX_SC_WEIGHT},
 		{"thickness-weight", o->thick_weight, GSC_MATCH_MAX_SC_WEIGHT},
+		{"spectrum-weight", o->spectrum_weight, GSC_MATCH_MAX_SC_WEIGHT},
 	};
 	for (size_t k = 0; k < sizeof r / sizeof r[0]; k++)
 		if (!(r[k].v >= 0 && r[k].v <= r[k].max))
@@ -155,6 +172,7 @@ gsc_match_ws_free(struct gsc_match_ws *ws)
 	assign_ws_free(ws->as);
 	free(ws->da);
 	free(ws->db);
+	free(ws->spec);
 	free(ws);
 }
 
@@ -892,6 +910,49 @@ match_pass(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	return 0;
 }
 
+/* The spectrum of d: d->spec if it has the length d's rows give it, else
+ * computed into sp (gsc_desc_spectrum). */
+static const float *
+match_spectrum_of(const struct gsc_desc *d, float *sp, size_t m, struct gsc_err *err,
+		  int *rc)
+{
+	if (d->spec && d->nspec == m)
+		return d->spec;
+	*rc = gsc_desc_spectrum(d, sp, err);
+	return sp;
+}
+
+/* The factor 1 + w g of the pair's cost, g the Euclidean distance of the
+ * two spectra (1 when w = 0 or the descriptors have no shape context). */
+static int
+match_spectrum_factor(struct gsc_match_ws *ws, const struct gsc_desc *a,
+		      const struct gsc_desc *b, double w, double *out, struct gsc_err *err)
+{
+	size_t m = gsc_desc_spectrum_dim(a);
+	*out = 1;
+	if (!(w > 0) || !m)
+		return 0;
+	int rc = 0;
+	if (!(a->spec && a->nspec == m && b->spec && b->nspec == m) &&
+	    match_grow(&ws->spec, &ws->capspec, 2 * m, sizeof(float)))
+		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
+	const float *sa = match_spectrum_of(a, ws->spec, m, err, &rc);
+	if (rc)
+		return rc;
+	const float *sb = match_spectrum_of(b, ws->spec + m, m, err, &rc);
+	if (rc)
+		return rc;
+	double g = 0;
+	for (size_t k = 0; k < m; k++) {
+		double e = (double)sa[k] - (double)sb[k];
+		g += e * e;
+	}
+	*out = 1 + w * sqrt(g);
+	return isfinite(*out) ? 0
+			      : gsc_err_set(err, GSC_ERANGE, "shape-context spectra are not finite "
+							     "(damaged or out-of-range descriptor values)");
+}
+
 static int
 match_fail(struct gsc_err *err, int rc)
 {
@@ -913,7 +974,11 @@ gsc_match_bounded(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	if (match_reserve(ws, a->n, b->n, b->dim, a->metric == GSC_METRIC_MIXED))
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	struct gsc_match_info i0, i1;
-	double c, cm;
+	double c, cm, f;
+	if ((rc = match_spectrum_factor(ws, a, b, o->spectrum_weight, &f, err)))
+		return rc;
+	/* The passes compute the sum, which must beat bound / f. */
+	bound /= f;
 	match_transpose(b, 0, ws->bt, ws->row);
 	if ((rc = match_pass(ws, a, b, o, 0, bound, to, &i0, &c)))
 		return match_fail(err, rc);
@@ -941,6 +1006,8 @@ gsc_match_bounded(struct gsc_match_ws *ws, const struct gsc_desc *a,
 			}
 		}
 	}
+	c *= f;
+	i0.cost *= f;
 	if (info)
 		*info = i0;
 	*cost = c;

@@ -339,6 +339,13 @@ blob_desc_decode(const void *b, size_t len, struct gsc_desc **out,
 		gsc_desc_free(d);
 		return gsc_err_set(err, GSC_EFORMAT, "descriptor BLOB: %s", e2.msg);
 	}
+	/* The spectrum is derived from the rows, not stored: the matcher
+	 * reads it for every pair (gsc-desc.h). */
+	int rc = gsc_desc_spectrum_attach(d, err);
+	if (rc) {
+		gsc_desc_free(d);
+		return rc;
+	}
 	*out = d;
 	return 0;
 }

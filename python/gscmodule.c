@@ -125,7 +125,7 @@ enum pygsc_opt {
 	O_THRESHOLD, O_CPRIME, O_TAU, O_CLIP_POS, O_BINS, O_NBINS, O_FORM,
 	O_SC_DISTANCE, O_SC_NODES, O_THICKNESS, O_POOLING,
 	O_MATCHING, O_ANCHORS, O_C1, O_C2, O_PENALTY, O_SYMMETRIC, O_MIRROR,
-	O_COST, O_SC_WEIGHT, O_THICK_WEIGHT, O_OCCLUSION,
+	O_COST, O_SC_WEIGHT, O_THICK_WEIGHT, O_SPECTRUM_WEIGHT, O_OCCLUSION,
 	O_INVERT, O_MAX_PIXELS,
 	O_TOP, O_CANDIDATES, O_REFINE, O_EXACT, O_RERANK, O_MRERANK,
 	O_RERANK_K, O_RERANK_SCALE, O_RERANK_ITER, O_JOBS, O_RESAMPLE,
@@ -164,6 +164,7 @@ static const struct pygsc_optdef {
 	{"cost", O_COST, G_MATCH},
 	{"sc_weight", O_SC_WEIGHT, G_MATCH},
 	{"thickness_weight", O_THICK_WEIGHT, G_MATCH},
+	{"spectrum_weight", O_SPECTRUM_WEIGHT, G_MATCH},
 	{"occlusion", O_OCCLUSION, G_MATCH},
 	{"invert", O_INVERT, G_LOAD},
 	{"max_pixels", O_MAX_PIXELS, G_LOAD},
@@ -415,6 +416,8 @@ pygsc_set(struct pygsc_opts *o, enum pygsc_opt id, const char *name, PyObject *v
 		return pygsc_number(v, name, &m->sc_weight);
 	case O_THICK_WEIGHT:
 		return pygsc_number(v, name, &m->thick_weight);
+	case O_SPECTRUM_WEIGHT:
+		return pygsc_number(v, name, &m->spectrum_weight);
 	case O_OCCLUSION:
 		return pygsc_number(v, name, &m->occlusion);
 	case O_INVERT:
@@ -1006,6 +1009,7 @@ pygsc_defaults(PyObject *self, PyObject *unused)
 	    pygsc_dict_set(r, "cost", PyUnicode_FromString(pygsc_costs[m->cost])) ||
 	    pygsc_dict_set(r, "sc_weight", PyFloat_FromDouble(m->sc_weight)) ||
 	    pygsc_dict_set(r, "thickness_weight", PyFloat_FromDouble(m->thick_weight)) ||
+	    pygsc_dict_set(r, "spectrum_weight", PyFloat_FromDouble(m->spectrum_weight)) ||
 	    pygsc_dict_set(r, "occlusion", PyFloat_FromDouble(m->occlusion)) ||
 	    pygsc_dict_set(r, "invert", PyBool_FromLong(o.load.invert)) ||
 	    pygsc_dict_set(r, "max_pixels", PyLong_FromSize_t(o.load.max_pixels)) ||

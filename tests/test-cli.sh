@@ -16,7 +16,7 @@ expect_exit 0 "$M" --help
 for o in --json --png --svg --invert --descriptor --preset --points --w \
 	--threshold --cprime --tau --bins --nbins --form --matching --anchors \
 	--c1 --c2 --penalty --symmetric --mirror --sc-distance --sc-nodes \
-	--thickness --thickness-weight --pooling; do
+	--thickness --thickness-weight --spectrum-weight --pooling; do
 	if grep -q -- "$o" "$T/out"; then ok; else bad "--help does not list $o"; fi
 done
 expect_error 2 "expected two shapes" "$M" gen:L
@@ -29,6 +29,7 @@ expect_error 2 "--sc-distance 'geodesic': expected euclid, inner or both" "$M" -
 expect_error 2 "--sc-nodes '300': expected an integer in 8..256" "$M" --sc-nodes 300 gen:L gen:L
 expect_error 2 "--thickness 'thin': expected on or off" "$M" --thickness thin gen:L gen:L
 expect_error 2 "--thickness-weight" "$M" --thickness-weight -1 gen:L gen:L
+expect_error 2 "--spectrum-weight" "$M" --spectrum-weight -1 gen:L gen:L
 expect_error 2 "--pooling 'mean': expected spectral or quantiles" "$M" --pooling mean gen:L gen:L
 expect_exit 0 "$G" --help
 
@@ -108,6 +109,13 @@ same "$(cost)" "$(cost --thickness on --thickness-weight 0.25)" "default thickne
 differ "$(cost)" "$(cost --thickness off)" "thickness changes the cost"
 same "$(cost --thickness off)" "$(cost --thickness-weight 0)" "weight 0 is off"
 same "$(cost --descriptor gsc)" "$(cost --descriptor gsc --thickness off)" "gsc has no thickness"
+# The spectrum's factor: on by default (weight 1), a factor above one on
+# two different shapes; gsc alone has no shape context, hence no spectrum.
+same "$(cost)" "$(cost --spectrum-weight 1)" "default spectrum weight"
+sw0=$(cost --spectrum-weight 0)
+if awk -v a="$(cost)" -v b="$sw0" 'BEGIN { exit !(a > b && b > 0) }'; then ok; else
+	bad "spectrum factor: $(cost) not above $sw0"; fi
+same "$(cost --descriptor gsc)" "$(cost --descriptor gsc --spectrum-weight 0)" "gsc has no spectrum"
 expect_exit 0 "$M" --points 0 "$T/L.png" "$T/Lb.png"
 # Pairs are in each image's own pixel coordinates: a shape drawn at the
 # right of a wide canvas has large x.

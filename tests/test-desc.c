@@ -206,6 +206,97 @@ test_pool(void)
 	assert_eq(gsc_desc_opts_check(&o, &err), GSC_ERANGE);
 }
 
+/* The shape contexts' spectrum: its length by layout, the attached copy
+ * the same as a computed one, unchanged (to rounding) by a circular shift
+ * of the rows, and close for a copy started elsewhere or rotated and
+ * scaled, against the nearest other shape. */
+static void
+test_spectrum(void)
+{
+	struct gsc_desc_opts o;
+	struct gsc_err err;
+	enum { NSH = sizeof others / sizeof others[0], MAXS = 512 };
+	static const enum gsc_desc_kind kinds[] = {GSC_DESC_GSC, GSC_DESC_SC, GSC_DESC_CMAP};
+	struct gsc_contour *c = fixture_shape("L", 0, 1.5, 256, 256, 0, NULL);
+	for (size_t k = 0; k < 3; k++) {
+		gsc_desc_opts_init(&o);
+		o.kind = kinds[k];
+		struct gsc_desc *d = fixture_desc(c, &o);
+		assert_eq(gsc_desc_spectrum_dim(d), 0);
+		check(d->spec == NULL && d->nspec == 0);
+		gsc_desc_free(d);
+	}
+	gsc_desc_opts_init(&o);
+	o.sc_dist = GSC_SC_EUCLID;
+	struct gsc_desc *d1 = fixture_desc(c, &o);
+	assert_eq(gsc_desc_spectrum_dim(d1), 3 * 60);
+	gsc_desc_free(d1);
+	gsc_contour_free(c);
+	gsc_desc_opts_init(&o);
+	struct gsc_desc *orig[NSH];
+	float sp[NSH][MAXS];
+	size_t m = 0;
+	for (size_t i = 0; i < NSH; i++) {
+		struct gsc_contour *ci = fixture_shape(others[i], 0, 1.5, 256, 256, 0, NULL);
+		orig[i] = fixture_desc(ci, &o);
+		gsc_contour_free(ci);
+		m = gsc_desc_spectrum_dim(orig[i]);
+		assert_eq(m, 3 * 120);
+		assert_eq(gsc_desc_spectrum(orig[i], sp[i], &err), 0);
+		require(orig[i]->spec && orig[i]->nspec == m);
+		check(!memcmp(orig[i]->spec, sp[i], m * sizeof *sp[i]));
+	}
+	/* Rows shifted by a third: only the harmonics' phases change. */
+	struct gsc_desc *d = orig[0];
+	size_t n = d->n, dim = d->dim;
+	float *v0 = malloc(n * dim * sizeof *v0), sh[MAXS];
+	require(v0);
+	memcpy(v0, d->v, n * dim * sizeof *v0);
+	for (size_t i = 0; i < n; i++)
+		memcpy(d->v + i * dim, v0 + ((i + n / 3) % n) * dim, dim * sizeof *v0);
+	assert_eq(gsc_desc_spectrum(d, sh, &err), 0);
+	double worst = 0;
+	for (size_t k = 0; k < m; k++)
+		worst = fmax(worst, fabs(sh[k] - sp[0][k]) / (1e-3 + fabs(sp[0][k])));
+	printf("spectrum: rows shifted by n/3: largest relative change %.2g\n", worst);
+	check(worst < 1e-3);
+	memcpy(d->v, v0, n * dim * sizeof *v0);
+	free(v0);
+	for (size_t i = 0; i < NSH; i++) {
+		struct gsc_contour *c0 = fixture_shape(others[i], 0, 1.5, 256, 256, 0, NULL);
+		struct gsc_contour *cs = gsc_contour_copy(c0);
+		require(cs);
+		for (size_t j = 0; j < c0->n; j++)
+			cs->p[j] = c0->p[(j + c0->n / 3) % c0->n];
+		struct gsc_contour *cr = fixture_shape(others[i], 33, 1.2, 240, 260, 0, NULL);
+		struct gsc_contour *copies[2] = {cs, cr};
+		for (int t = 0; t < 2; t++) {
+			struct gsc_desc *dc = fixture_desc(copies[t], &o);
+			double self = pool_dist(dc->spec, sp[i], m), near = INFINITY;
+			for (size_t j = 0; j < NSH; j++)
+				if (j != i)
+					near = fmin(near, pool_dist(dc->spec, sp[j], m));
+			printf("spectrum: %s %s: own %.4g, nearest other %.4g\n", others[i],
+			       t ? "rotated 33 and scaled" : "started n/3 on", self, near);
+			/* A star's and a cross's bins repeat 5 and 4 times round
+			 * the contour: their first three harmonics are near zero
+			 * (the spectrum tells them from neither each other nor
+			 * another such shape, only from the rest), so they are held
+			 * to the scale of unrelated shapes (about one) instead. */
+			if (!strcmp(others[i], "star") || !strcmp(others[i], "cross"))
+				check(self < 0.1);
+			else
+				check(self < 0.5 * near);
+			gsc_desc_free(dc);
+		}
+		gsc_contour_free(cr);
+		gsc_contour_free(cs);
+		gsc_contour_free(c0);
+	}
+	for (size_t i = 0; i < NSH; i++)
+		gsc_desc_free(orig[i]);
+}
+
 /* Exact transforms of the point list leave the descriptor unchanged. */
 static void
 test_exact_transforms(void)
@@ -787,6 +878,7 @@ main(void)
 	test_thickness();
 	test_params_text();
 	test_pool();
+	test_spectrum();
 	test_limits();
 	return test_exit();
 }

@@ -157,6 +157,9 @@ desc_copy(const struct gsc_desc *d)
 	struct gsc_desc *c = malloc(sizeof *c);
 	require(c);
 	*c = *d;
+	/* The copy's rows may change: the matcher computes its spectrum. */
+	c->spec = NULL;
+	c->nspec = 0;
 	c->v = malloc(d->n * d->dim * sizeof *c->v);
 	c->s = malloc(d->n * sizeof *c->s);
 	c->p = malloc(d->n * sizeof *c->p);

@@ -122,9 +122,11 @@ test_options(void)
 			amin = k;
 	assert_eq(info.anchor_a[0], amin / db->n);
 	assert_eq(info.anchor_b[0], amin % db->n);
-	/* Best match: the cost is the sum of the row minima of A_S. */
+	/* Best match: the cost is the sum of the row minima of A_S (without
+	 * the spectrum's factor, tested below). */
 	mo.matching = GSC_MATCHING_BEST;
 	mo.symmetric = 0;
+	mo.spectrum_weight = 0;
 	require(gsc_match(ws, da, db, &mo, &c, NULL, NULL, &err) == 0);
 	double rows = 0;
 	for (size_t i = 0; i < da->n; i++) {
@@ -173,6 +175,43 @@ test_options(void)
 	gsc_desc_free(ta);
 	gsc_desc_free(tb);
 	o.thickness = 1;
+	/* The spectrum's factor: the cost at weight w is the cost at 0 times
+	 * 1 + w g, g the distance of the two spectra; a descriptor without
+	 * its spectrum attached costs the same, bit for bit; a shape against
+	 * itself has g = 0. */
+	gsc_match_opts_init(&mo);
+	check(mo.spectrum_weight > 0);
+	double s0, s1, s2, self0, self1;
+	mo.spectrum_weight = 0;
+	require(gsc_match(ws, da, db, &mo, &s0, NULL, NULL, &err) == 0);
+	require(gsc_match(ws, da, da, &mo, &self0, NULL, NULL, &err) == 0);
+	mo.spectrum_weight = 2;
+	require(gsc_match(ws, da, db, &mo, &s1, NULL, &info, &err) == 0);
+	require(gsc_match(ws, da, da, &mo, &self1, NULL, NULL, &err) == 0);
+	size_t m = gsc_desc_spectrum_dim(da);
+	assert_eq(m, 360);
+	double g = 0;
+	for (size_t k = 0; k < m; k++)
+		g += ((double)da->spec[k] - db->spec[k]) * ((double)da->spec[k] - db->spec[k]);
+	g = sqrt(g);
+	printf("L vs bent L: spectrum distance %.4g, cost %.4g -> %.4g at weight 2\n", g, s0, s1);
+	check(g > 0);
+	assert_near(s1, s0 * (1 + 2 * g), 1e-9 * s1);
+	assert_near(info.cost, s1, 1e-9 * s1);
+	check(self1 == self0);
+	float *keep = db->spec;
+	db->spec = NULL;
+	require(gsc_match(ws, da, db, &mo, &s2, NULL, NULL, &err) == 0);
+	check(s2 == s1);
+	db->spec = keep;
+	/* A bound that the plain cost beats only without the factor. */
+	double bounded;
+	require(gsc_match_bounded(ws, da, db, &mo, s1 * 1.01, &bounded, NULL, NULL, &err) == 0);
+	check(bounded == s1);
+	mo.spectrum_weight = -1;
+	assert_eq(gsc_match(ws, da, db, &mo, &c, NULL, NULL, &err), GSC_ERANGE);
+	check(strstr(err.msg, "spectrum-weight") != NULL);
+	gsc_match_opts_init(&mo);
 	/* Mismatched descriptors are refused. */
 	o.kind = GSC_DESC_SC;
 	struct gsc_desc *ds = fixture_desc(ca, &o);
