@@ -824,25 +824,50 @@ desc_pool_quantiles(float *col, size_t n, float scale, float *out)
 	}
 }
 
-/* |sum_i col[i] e^(-2 pi i h i / n)| / n for h = 1..nh into out; cs holds
- * cos and sin of 2 pi h i / n, h-major (2 x DESC_NH_GEO x n). */
-static void
-desc_pool_harmonics(const float *col, size_t n, const double *cs, size_t nh, float scale,
-		    float *out)
+/* |sum_i v[i][k] e^(-2 pi i h i / n)| / n x scale for h = 1..nh (at most
+ * DESC_NH_GEO) and each of m columns k of the n rows v (stride floats
+ * apart) into out[k nh + h - 1]; cs holds cos and sin of 2 pi h i / n,
+ * h-major (2 x DESC_NH_GEO x n).  Row by row over a block of columns, so
+ * that the accumulation runs along contiguous floats and vectorises (an
+ * AVX2 clone beside the portable one, no FMA in either, so both round
+ * alike); each column's sum in float in the order of the points, whatever
+ * m.  10 us for the 360 floats of a default spectrum (31 us column by
+ * column in double; the pooled vectors move by at most 5e-7). */
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+#define DESC_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define DESC_CLONES
+#endif
+DESC_CLONES static void
+desc_harmonics(const float *v, size_t n, size_t stride, size_t m, const double *cs,
+	       size_t nh, float scale, float *out)
 {
-	for (size_t h = 0; h < nh; h++) {
-		const double *c = cs + 2 * h * n, *sn = c + n;
-		double re = 0, im = 0;
+	float re[DESC_NH_GEO][SC_DIM], im[DESC_NH_GEO][SC_DIM];
+	for (size_t k0 = 0; k0 < m; k0 += SC_DIM) {
+		size_t w = m - k0 < SC_DIM ? m - k0 : SC_DIM;
+		for (size_t h = 0; h < nh; h++)
+			for (size_t k = 0; k < w; k++)
+				re[h][k] = im[h][k] = 0;
 		for (size_t i = 0; i < n; i++) {
-			re += col[i] * c[i];
-			im += col[i] * sn[i];
+			const float *r = v + i * stride + k0;
+			for (size_t h = 0; h < nh; h++) {
+				float c = (float)cs[2 * h * n + i], sn = (float)cs[(2 * h + 1) * n + i];
+				for (size_t k = 0; k < w; k++) {
+					re[h][k] += r[k] * c;
+					im[h][k] += r[k] * sn;
+				}
+			}
 		}
-		out[h] = (float)(scale * sqrt(re * re + im * im) / (double)n);
+		for (size_t k = 0; k < w; k++)
+			for (size_t h = 0; h < nh; h++)
+				out[(k0 + k) * nh + h] = (float)(scale * sqrt((double)re[h][k] * re[h][k] +
+									       (double)im[h][k] * im[h][k]) /
+								 (double)n);
 	}
 }
 
 /* cos and sin of 2 pi h i / n for h = 1..DESC_NH_GEO, i < n, into cs, the
- * table desc_pool_harmonics reads (2 x DESC_NH_GEO x n). */
+ * table desc_harmonics reads (2 x DESC_NH_GEO x n). */
 static void
 desc_harmonic_table(size_t n, double *cs)
 {
@@ -875,7 +900,7 @@ desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	float *scm = geoh + DESC_NH_GEO * g, *sch = scm + SC_DIM * nsc;
 	for (size_t k = 0; k < g; k++) {
 		desc_pool_channel(d, k, half, col);
-		desc_pool_harmonics(col, n, cs, DESC_NH_GEO, sgh, geoh + k * DESC_NH_GEO);
+		desc_harmonics(col, n, 1, 1, cs, DESC_NH_GEO, sgh, geoh + k * DESC_NH_GEO);
 		desc_pool_quantiles(col, n, sq, quant + k * DESC_NQ);
 	}
 	/* The shape contexts start after the geodesic part (and the
@@ -884,10 +909,10 @@ desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	for (size_t k = 0; k < SC_DIM * nsc; k++) {
 		double s = 0;
 		for (size_t i = 0; i < n; i++)
-			s += col[i] = d->v[i * d->dim + sc0 + k];
+			s += d->v[i * d->dim + sc0 + k];
 		scm[k] = (float)(ssm * s / (double)n);
-		desc_pool_harmonics(col, n, cs, DESC_NH_SC, ssh, sch + k * DESC_NH_SC);
 	}
+	desc_harmonics(d->v + sc0, n, d->dim, SC_DIM * nsc, cs, DESC_NH_SC, ssh, sch);
 	free(col);
 	free(cs);
 	return 0;
@@ -896,7 +921,7 @@ desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
 /* The shape contexts' spectrum (gsc_desc_spectrum, matched by match.c):
  * the magnitudes of the first DESC_NH_GEO harmonics along the contour of
  * every bin of each shape context of a gsc+sc row, as the spectral
- * pooling takes them (desc_pool_harmonics), each block of a shape context
+ * pooling takes them (desc_harmonics), each block of a shape context
  * scaled by 1 / sqrt(c x blocks), c the mean squared distance of that
  * block's floats between two shapes of Kimia-99 (all 4,851 pairs, the
  * default descriptor: 0.0385 for the Euclidean shape context, 0.0334 for
@@ -920,23 +945,17 @@ gsc_desc_spectrum(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	size_t n = d->n, m = gsc_desc_spectrum_dim(d) / DESC_NH_GEO;
 	if (!m)
 		return 0;
-	float *col = malloc(n * sizeof *col);
 	double *cs = malloc(2 * DESC_NH_GEO * n * sizeof *cs);
-	if (!col || !cs) {
-		free(col);
-		free(cs);
+	if (!cs)
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
-	}
 	desc_harmonic_table(n, cs);
 	size_t blocks = (m + SC_DIM - 1) / SC_DIM;
-	for (size_t k = 0; k < m; k++) {
-		double c = k < SC_DIM ? DESC_SPEC_MSD_EUCLID : DESC_SPEC_MSD_INNER;
-		for (size_t i = 0; i < n; i++)
-			col[i] = d->v[i * d->dim + d->split + k];
-		desc_pool_harmonics(col, n, cs, DESC_NH_GEO, (float)(1 / sqrt(c * (double)blocks)),
-				    out + k * DESC_NH_GEO);
+	for (size_t b = 0; b < blocks; b++) {
+		size_t k0 = b * SC_DIM, w = m - k0 < SC_DIM ? m - k0 : SC_DIM;
+		double c = b == 0 ? DESC_SPEC_MSD_EUCLID : DESC_SPEC_MSD_INNER;
+		desc_harmonics(d->v + d->split + k0, n, d->dim, w, cs, DESC_NH_GEO,
+			       (float)(1 / sqrt(c * (double)blocks)), out + k0 * DESC_NH_GEO);
 	}
-	free(col);
 	free(cs);
 	return 0;
 }
