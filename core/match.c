@@ -21,9 +21,10 @@
  * many points and the end that tells a hammer from a bone or a key by its
  * few, where the spectrum sees the whole shape at once.  The factor does
  * not change the correspondence, only the cost; a bound on the cost is a
- * bound of bound / (1 + w g) on the sum (README, "Choices": at w = 1
- * Kimia-216 2299 -> 2320, Kimia-99 974 either way, the articulated set
- * 160 of 160).
+ * bound of bound / (1 + w g) on the sum (README, "Choices": at the
+ * default w = 0.25 Kimia-216 2299 -> 2308, Kimia-99 974 either way, the
+ * articulated set 160 of 160; w = 1 reaches 2320 but costs articulated
+ * and deformed sets).
  *
  * Units the paper leaves open: geodesic distances are fractions of each
  * shape's perimeter (in [0, 1/2]), which makes them scale-free; c1, c2 and
@@ -81,9 +82,12 @@ gsc_match_opts_init(struct gsc_match_opts *o)
 	 * re-ranked Kimia-99 falls from 990 to 986). */
 	o->thick_weight = 0.25;
 	o->occlusion = 0.4;
-	/* The spectrum's factor (README, "Choices": w = 0.5 / 1 / 2 on the
-	 * plain Kimia-216 2315 / 2320 / 2314, Kimia-99 973 / 974 / 970). */
-	o->spectrum_weight = 1;
+	/* The spectrum's factor at a quarter (README, "Choices": w = 0.25 /
+	 * 0.5 / 1 on the plain Kimia-216 2308 / 2315 / 2320, Kimia-99 974 /
+	 * 973 / 974; past 0.25 the generated articulated sets and the
+	 * deformed Kimia-99 lose: 20 poses 3026 / 3019 / 3015 of 3040, 3025
+	 * without; deformed Kimia-99 4065 / 4060 / 4041, 4066 without). */
+	o->spectrum_weight = 0.25;
 }
 
 void

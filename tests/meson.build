@@ -26,7 +26,7 @@ test('cli', find_program('test-cli.sh'),
 data_dir = meson.project_source_root() / '..' / 'shared' / 'data'
 test('kimia99', eval_core, args: ['--expect-min', '967', '--expect-min-rerank', '988',
   data_dir / 'kimia99'], suite: 'data', timeout: 300)
-test('kimia216', eval_core, args: ['--expect-min', '2310', '--expect-min-rerank', '2370',
+test('kimia216', eval_core, args: ['--expect-min', '2300', '--expect-min-rerank', '2370',
   data_dir / 'kimia216'], suite: 'data', timeout: 300)
 
 # In a sanitizer build (tests/sanitize.sh makes one): every report fatal.

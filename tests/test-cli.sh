@@ -109,9 +109,9 @@ same "$(cost)" "$(cost --thickness on --thickness-weight 0.25)" "default thickne
 differ "$(cost)" "$(cost --thickness off)" "thickness changes the cost"
 same "$(cost --thickness off)" "$(cost --thickness-weight 0)" "weight 0 is off"
 same "$(cost --descriptor gsc)" "$(cost --descriptor gsc --thickness off)" "gsc has no thickness"
-# The spectrum's factor: on by default (weight 1), a factor above one on
+# The spectrum's factor: on by default (weight 0.25), a factor above one on
 # two different shapes; gsc alone has no shape context, hence no spectrum.
-same "$(cost)" "$(cost --spectrum-weight 1)" "default spectrum weight"
+same "$(cost)" "$(cost --spectrum-weight 0.25)" "default spectrum weight"
 sw0=$(cost --spectrum-weight 0)
 if awk -v a="$(cost)" -v b="$sw0" 'BEGIN { exit !(a > b && b > 0) }'; then ok; else
 	bad "spectrum factor: $(cost) not above $sw0"; fi
