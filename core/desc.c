@@ -48,6 +48,7 @@
 #include <stdint.h>
 #include <stdio.h>
 #include <math.h>
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -831,57 +832,111 @@ desc_pool_quantiles(float *col, size_t n, float scale, float *out)
 
 /* |sum_i v[i][k] e^(-2 pi i h i / n)| / n x scale for h = 1..nh (at most
  * DESC_NH_GEO) and each of m columns k of the n rows v (stride floats
- * apart) into out[k nh + h - 1]; cs holds cos and sin of 2 pi h i / n,
- * h-major (2 x DESC_NH_GEO x n).  Row by row over a block of columns, so
+ * apart) into out[k nh + h - 1]; cs holds cos and sin of 2 pi h i / n
+ * rounded to float, h-major (2 x DESC_NH_GEO x n).  Row by row over a block of columns, so
  * that the accumulation runs along contiguous floats and vectorises (an
  * AVX2 clone beside the portable one, no FMA in either, so both round
  * alike); each column's sum in float in the order of the points, whatever
- * m.  10 us for the 360 floats of a default spectrum (31 us column by
- * column in double; the pooled vectors move by at most 5e-7). */
+ * m.  The 360 floats of a default spectrum: 10 us with the table's cos and
+ * sin computed each time and the sums in memory, 31 us column by column
+ * in double (the pooled vectors move by at most 5e-7); see
+ * desc_harmonic_table for today's. */
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
 #define DESC_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define DESC_CLONES
 #endif
+typedef float desc_v8 __attribute__((vector_size(32)));
+
 DESC_CLONES static void
-desc_harmonics(const float *v, size_t n, size_t stride, size_t m, const double *cs,
+desc_harmonics(const float *v, size_t n, size_t stride, size_t m, const float *cs,
 	       size_t nh, float scale, float *out)
 {
-	float re[DESC_NH_GEO][SC_DIM], im[DESC_NH_GEO][SC_DIM];
-	for (size_t k0 = 0; k0 < m; k0 += SC_DIM) {
-		size_t w = m - k0 < SC_DIM ? m - k0 : SC_DIM;
-		for (size_t h = 0; h < nh; h++)
-			for (size_t k = 0; k < w; k++)
-				re[h][k] = im[h][k] = 0;
+	/* Eight columns at a time, their 2 nh sums in registers (one pass
+	 * over a block of SC_DIM columns had kept them in memory), the rest
+	 * one at a time; the same sums in the same order either way. */
+	size_t k0 = 0;
+	for (; k0 + 8 <= m; k0 += 8) {
+		desc_v8 re[DESC_NH_GEO], im[DESC_NH_GEO];
+		for (size_t h = 0; h < DESC_NH_GEO; h++)
+			re[h] = im[h] = (desc_v8){0};
 		for (size_t i = 0; i < n; i++) {
-			const float *r = v + i * stride + k0;
-			for (size_t h = 0; h < nh; h++) {
-				float c = (float)cs[2 * h * n + i], sn = (float)cs[(2 * h + 1) * n + i];
-				for (size_t k = 0; k < w; k++) {
-					re[h][k] += r[k] * c;
-					im[h][k] += r[k] * sn;
-				}
+			desc_v8 r;
+			memcpy(&r, v + i * stride + k0, sizeof r);
+			for (size_t h = 0; h < DESC_NH_GEO; h++) {
+				/* nh is 1 or DESC_NH_GEO: the extra sums of
+				 * the first are computed and dropped. */
+				re[h] += r * cs[2 * h * n + i];
+				im[h] += r * cs[(2 * h + 1) * n + i];
 			}
 		}
-		for (size_t k = 0; k < w; k++)
+		for (size_t k = 0; k < 8; k++)
 			for (size_t h = 0; h < nh; h++)
 				out[(k0 + k) * nh + h] = (float)(scale * sqrt((double)re[h][k] * re[h][k] +
 									       (double)im[h][k] * im[h][k]) /
 								 (double)n);
 	}
+	for (; k0 < m; k0++) {
+		float re[DESC_NH_GEO] = {0}, im[DESC_NH_GEO] = {0};
+		for (size_t i = 0; i < n; i++) {
+			float x = v[i * stride + k0];
+			for (size_t h = 0; h < nh; h++) {
+				re[h] += x * cs[2 * h * n + i];
+				im[h] += x * cs[(2 * h + 1) * n + i];
+			}
+		}
+		for (size_t h = 0; h < nh; h++)
+			out[k0 * nh + h] = (float)(scale * sqrt((double)re[h] * re[h] +
+								 (double)im[h] * im[h]) /
+						   (double)n);
+	}
 }
 
-/* cos and sin of 2 pi h i / n for h = 1..DESC_NH_GEO, i < n, into cs, the
- * table desc_harmonics reads (2 x DESC_NH_GEO x n). */
+/* cos and sin of 2 pi h i / n for h = 1..DESC_NH_GEO, i < n: the table
+ * desc_harmonics reads (2 x DESC_NH_GEO x n doubles), NULL if out of
+ * memory.  Kept for the last n of each thread (freed when the thread
+ * ends) and reused: its 600 cos and sin calls at n = 100 had been most of
+ * a spectrum's 10 us, paid for each of a query's candidates as the store
+ * decodes it. */
+struct desc_table {
+	size_t n;
+	float cs[]; /* as desc_harmonics takes them */
+};
+static pthread_key_t desc_table_key;
+static pthread_once_t desc_table_once = PTHREAD_ONCE_INIT;
+static int desc_table_ok;
+
 static void
-desc_harmonic_table(size_t n, double *cs)
+desc_table_init(void)
 {
+	desc_table_ok = pthread_key_create(&desc_table_key, free) == 0;
+}
+
+static const float *
+desc_harmonic_table(size_t n)
+{
+	if (pthread_once(&desc_table_once, desc_table_init) || !desc_table_ok)
+		return NULL;
+	struct desc_table *t = pthread_getspecific(desc_table_key);
+	if (t && t->n == n)
+		return t->cs;
+	struct desc_table *u =
+		malloc(sizeof *u + 2 * DESC_NH_GEO * (n ? n : 1) * sizeof u->cs[0]);
+	if (!u)
+		return NULL;
+	if (pthread_setspecific(desc_table_key, u)) {
+		free(u);
+		return NULL;
+	}
+	free(t);
 	for (size_t h = 0; h < DESC_NH_GEO; h++)
 		for (size_t i = 0; i < n; i++) {
 			double a = 2 * M_PI * (double)(h + 1) * (double)i / (double)n;
-			cs[2 * h * n + i] = cos(a);
-			cs[(2 * h + 1) * n + i] = sin(a);
+			u->cs[2 * h * n + i] = (float)cos(a);
+			u->cs[(2 * h + 1) * n + i] = (float)sin(a);
 		}
+	u->n = n;
+	return u->cs;
 }
 
 static int
@@ -890,13 +945,11 @@ desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	size_t n = d->n, g = desc_pool_geo(d), nsc = desc_pool_nsc(d);
 	size_t half = d->form == GSC_FORM_TWOSIDED ? g / 2 : g;
 	float *col = malloc(n * sizeof *col);
-	double *cs = malloc(2 * DESC_NH_GEO * n * sizeof *cs);
+	const float *cs = desc_harmonic_table(n);
 	if (!col || !cs) {
 		free(col);
-		free(cs);
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	}
-	desc_harmonic_table(n, cs);
 	float sq = (float)(1 / sqrt(DESC_MSD_QUANT * (double)(DESC_NQ * (g ? g : 1))));
 	float sgh = (float)(1 / sqrt(DESC_MSD_GEOH * (double)(DESC_NH_GEO * (g ? g : 1))));
 	float ssm = (float)(1 / sqrt(DESC_MSD_SCMEAN * SC_DIM));
@@ -919,7 +972,6 @@ desc_pool_spectral(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	}
 	desc_harmonics(d->v + sc0, n, d->dim, SC_DIM * nsc, cs, DESC_NH_SC, ssh, sch);
 	free(col);
-	free(cs);
 	return 0;
 }
 
@@ -950,10 +1002,9 @@ gsc_desc_spectrum(const struct gsc_desc *d, float *out, struct gsc_err *err)
 	size_t n = d->n, m = gsc_desc_spectrum_dim(d) / DESC_NH_GEO;
 	if (!m)
 		return 0;
-	double *cs = malloc(2 * DESC_NH_GEO * n * sizeof *cs);
+	const float *cs = desc_harmonic_table(n);
 	if (!cs)
 		return gsc_err_set(err, GSC_ENOMEM, "out of memory");
-	desc_harmonic_table(n, cs);
 	size_t blocks = (m + SC_DIM - 1) / SC_DIM;
 	for (size_t b = 0; b < blocks; b++) {
 		size_t k0 = b * SC_DIM, w = m - k0 < SC_DIM ? m - k0 : SC_DIM;
@@ -961,7 +1012,6 @@ gsc_desc_spectrum(const struct gsc_desc *d, float *out, struct gsc_err *err)
 		desc_harmonics(d->v + d->split + k0, n, d->dim, w, cs, DESC_NH_GEO,
 			       (float)(1 / sqrt(c * (double)blocks)), out + k0 * DESC_NH_GEO);
 	}
-	free(cs);
 	return 0;
 }
 
