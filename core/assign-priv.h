@@ -65,7 +65,8 @@ void assign_ws_dp_stats(const struct assign_ws *ws, size_t *cells,
 			size_t *pruned);
 
 /* Which kernels the cyclic DP's starts run on (tests and benchmarks; the
- * default is AUTO): ROWS, every start by rows, a cell at a time; DIAG,
+ * default is AUTO): ROWS, every start by rows, a cell at a time, and the
+ * costs laid out by the portable code (the machine without AVX-512); DIAG,
  * by anti-diagonals in memory, 16 cells at once with AVX-512, else 8;
  * DIAG8, the same 8 at once (the kernel of machines without AVX-512);
  * VECTOR, by anti-diagonals, in registers where a start's strip fits them

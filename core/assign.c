@@ -129,6 +129,7 @@ struct assign_ws {
 	struct assign_buf rows;    /* float, 3 x (cw + 2 ASSIGN_LANES): diagonals */
 	struct assign_buf strip;   /* uint32, 2 x (na + 2): a start's strip */
 	struct assign_buf bydiag;  /* uint32, 2 x (na + nb + 2): its rows by diagonal */
+	struct assign_buf dbl;     /* float, 16 x (2 nb + 16): rows repeated (assign_dp_costs_v4) */
 	struct assign_buf walls;   /* uint32, 2 x (nb + 1): the walls of each start */
 	struct assign_buf traced;  /* bytes, nb + 1: whether its path was kept */
 	struct assign_buf lo, hi;  /* uint32, (nb + 1) x (na + 1): paths */
@@ -151,7 +152,7 @@ assign_ws_free(struct assign_ws *ws)
 	struct assign_buf *b[] = {
 		&ws->ct,  &ws->u,  &ws->v,    &ws->spc, &ws->path, &ws->row4col,
 		&ws->col4row, &ws->rem, &ws->sr, &ws->sc, &ws->cd, &ws->dir,
-		&ws->rows, &ws->strip, &ws->bydiag, &ws->walls, &ws->traced, &ws->lo, &ws->hi,  &ws->pc,
+		&ws->rows, &ws->strip, &ws->bydiag, &ws->dbl, &ws->walls, &ws->traced, &ws->lo, &ws->hi,  &ws->pc,
 	};
 	for (size_t i = 0; i < sizeof b / sizeof b[0]; i++)
 		free(b[i]->p);
@@ -523,6 +524,105 @@ assign_dp_diag(const struct assign_diag *g, int v4, int win)
 	return assign_dp_diag_v3(g);
 }
 
+/* Lane masks of the 16 x 16 transpose (assign_dp_costs_v4): round k
+ * swaps the off-diagonal k x k blocks of each 2k x 2k block. */
+#define DG_L8 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23
+#define DG_H8 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31
+#define DG_L4 0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27
+#define DG_H4 4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31
+#define DG_L2 0, 1, 16, 17, 4, 5, 20, 21, 8, 9, 24, 25, 12, 13, 28, 29
+#define DG_H2 2, 3, 18, 19, 6, 7, 22, 23, 10, 11, 26, 27, 14, 15, 30, 31
+#define DG_L1 0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30
+#define DG_H1 1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31
+
+/* The costs by diagonal (struct assign_diag): gs[m cw + i] =
+ * C[i-1][(m - i - 1) mod nb] (B's column mirrored when reverse) for rows
+ * 1..na, 0 in lane 0 and past na.  The portable form, an element at a
+ * time. */
+static void
+assign_dp_costs(const float *C, size_t na, size_t nb, int reverse, size_t cw, float *gs)
+{
+	for (size_t m = 0; m < nb; m++) {
+		gs[m * cw] = 0;
+		for (size_t i = na + 1; i < cw; i++)
+			gs[m * cw + i] = 0;
+	}
+	for (size_t i = 1; i <= na; i++) {
+		const float *ci = C + (i - 1) * nb;
+		size_t j = (nb - (i + 1) % nb) % nb; /* (m - i - 1) mod nb at m = 0 */
+		for (size_t m = 0; m < nb; m++) {
+			gs[m * cw + i] = ci[reverse ? nb - 1 - j : j];
+			j = j + 1 == nb ? 0 : j + 1;
+		}
+	}
+}
+
+#ifdef ASSIGN_HAVE_V4
+/* The same in blocks of 16 rows by 16 diagonals: each row of a block,
+ * repeated periodically (dbl, 16 x (2 nb + 16) floats), gives its 16
+ * costs as one load, and the block is transposed in registers (four
+ * rounds of 16 two-source shuffles).  It had been a scattered store an
+ * entry, half the DP's time in a query, where the bound leaves few starts
+ * to run. */
+__attribute__((target("arch=x86-64-v4"))) static void
+assign_dp_costs_v4(const float *C, size_t na, size_t nb, int reverse, size_t cw, float *gs,
+		   float *dbl)
+{
+	const size_t dw = 2 * nb + 16;
+	for (size_t i0 = 0; i0 < cw; i0 += 16) {
+		/* Each row of the block, B's way round, then repeated: inline
+		 * copies of 16 floats (a libc call a row had cost more than the
+		 * transposes). */
+		size_t base[16];
+		for (size_t r = 0; r < 16; r++) {
+			size_t i = i0 + r;
+			/* (m - i - 1) mod nb at m = 0; the repeated row holds
+			 * base + m0 + 15 < 2 nb + 16 for every block m0. */
+			base[r] = (nb - (i + 1) % nb) % nb;
+			if (i == 0 || i > na)
+				continue;
+			const float *src = C + (i - 1) * nb;
+			float *d = dbl + r * dw;
+			if (reverse)
+				for (size_t j = 0; j < nb; j++)
+					d[j] = src[nb - 1 - j];
+			else
+				for (size_t j = 0; j < nb; j++)
+					d[j] = src[j];
+			size_t k = nb;
+			for (; nb >= 16 && k + 16 <= dw; k += 16)
+				memcpy(d + k, d + k - nb, 16 * sizeof *d);
+			for (; k < dw; k++)
+				d[k] = d[k - nb];
+		}
+		for (size_t m0 = 0; m0 < nb; m0 += 16) {
+			dg_v16 x[16];
+			for (size_t r = 0; r < 16; r++) {
+				size_t i = i0 + r;
+				if (i == 0 || i > na)
+					x[r] = (dg_v16){0};
+				else
+					memcpy(&x[r], dbl + r * dw + base[r] + m0, sizeof x[r]);
+			}
+#define DG_T(k, lo, hi)                                                          \
+	for (size_t r = 0; r < 16; r++)                                          \
+		if (!(r & (k))) {                                                \
+			dg_v16 a = x[r], b = x[r + (k)];                         \
+			x[r] = __builtin_shufflevector(a, b, lo);                \
+			x[r + (k)] = __builtin_shufflevector(a, b, hi);          \
+		}
+			DG_T(8, DG_L8, DG_H8)
+			DG_T(4, DG_L4, DG_H4)
+			DG_T(2, DG_L2, DG_H2)
+			DG_T(1, DG_L1, DG_H1)
+#undef DG_T
+			for (size_t t = 0; t < 16 && m0 + t < nb; t++)
+				memcpy(gs + (m0 + t) * cw + i0, &x[t], sizeof x[t]);
+		}
+	}
+}
+#endif
+
 /* The state of one call of the cyclic DP. */
 struct assign_dp {
 	size_t na, nb, cw;
@@ -565,6 +665,7 @@ assign_dp_reserve(struct assign_ws *ws, size_t na, size_t nb)
 			1, sizeof(float)) ||
 	    assign_grow(&ws->strip, 2, na + 2, sizeof(uint32_t)) ||
 	    assign_grow(&ws->bydiag, 2, na + nb + 2, sizeof(uint32_t)) ||
+	    assign_grow(&ws->dbl, 16, 2 * nb + 16, sizeof(float)) ||
 	    assign_grow(&ws->walls, 2, nb + 1, sizeof(uint32_t)) ||
 	    assign_grow(&ws->traced, nb + 1, 1, 1) ||
 	    assign_grow(&ws->lo, nb + 1, na + 1, sizeof(uint32_t)) ||
@@ -762,22 +863,23 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 	 * costs C[i-1][(d - i - 1) mod nb]: as a function of d mod nb, a
 	 * rotated row of C a column.  Lane 0 (row 0) and the lanes past na
 	 * are never entered diagonally; they hold 0. */
-	float *gs = ws->cd.p, cmin = 0;
-	for (size_t m = 0; m < nb; m++) {
-		gs[m * cw] = 0;
-		for (size_t i = na + 1; i < cw; i++)
-			gs[m * cw + i] = 0;
-	}
-	for (size_t i = 1; i <= na; i++) {
-		const float *ci = C + (i - 1) * nb;
-		size_t j = (nb - (i + 1) % nb) % nb; /* (m - i - 1) mod nb at m = 0 */
-		for (size_t m = 0; m < nb; m++) {
-			float v = ci[reverse ? nb - 1 - j : j];
-			gs[m * cw + i] = v;
-			cmin = v < cmin ? v : cmin;
-			j = j + 1 == nb ? 0 : j + 1;
-		}
-	}
+	/* Whether any cost is negative, by an or that vectorises (a running
+	 * minimum is one dependent compare an entry). */
+	float *gs = ws->cd.p;
+	int neg = 0;
+	for (size_t k = 0; k < na * nb; k++)
+		neg |= C[k] < 0;
+	int v4 = 0;
+#ifdef ASSIGN_HAVE_V4
+	/* Asked every call, not cached (match.c says why). */
+	v4 = ws->kernel != ASSIGN_KERNEL_ROWS && __builtin_cpu_supports("avx512f") &&
+	     __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
+	     __builtin_cpu_supports("avx512vl");
+	if (v4)
+		assign_dp_costs_v4(C, na, nb, reverse, cw, gs, ws->dbl.p);
+	else
+#endif
+		assign_dp_costs(C, na, nb, reverse, cw, gs);
 	ws->dp_cells = ws->dp_pruned = 0;
 	uint32_t *strip = ws->strip.p;
 	struct assign_dp d = {
@@ -788,13 +890,9 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		.lo = ws->lo.p, .hi = ws->hi.p, .pc = ws->pc.p,
 	};
 	/* A negative cost or occlusion voids the bound: no start is skipped. */
-	d.prune = cmin >= 0 && occlusion >= 0;
+	d.prune = !neg && occlusion >= 0;
 	d.kernel = ws->kernel;
-#ifdef ASSIGN_HAVE_V4
-	/* Asked every call, not cached (match.c says why). */
-	d.v4 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-	       __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl");
-#endif
+	d.v4 = v4;
 	if (naive) {
 		d.trace = 0;
 		for (size_t s = 0; s < nb; s++)
