@@ -26,12 +26,14 @@
  *   lf = D[i][k-1] + occ, D[i][k] = lf < t ? lf : t,
  * so the costs are those of the scalar row loop bit for bit.  A cell
  * outside the strip of its row is +inf: its lanes get cost and occlusion
- * +inf, so that every sum into it is +inf; the chunks just outside a
- * diagonal's are written +inf too, so that the next two diagonals read
+ * +inf, so that every sum into it is +inf; the chunk just before a
+ * diagonal's is written +inf too, so that the next two diagonals read
  * +inf there and not a diagonal of three steps before (the window of
  * chunks a diagonal reads lies within the one the diagonal two before
- * wrote, guards included: a diagonal's first and last rows move by at most
- * one a step). */
+ * wrote, that guard included: a diagonal's first and last rows move by at
+ * most one a step, and its last chunk reaches past its last row by
+ * enough).  The chunk after is written +inf as well, which costs a store
+ * and keeps the argument free of that margin. */
 
 DG_ATTR static float
 DG_FN(assign_dp_diag)(const struct assign_diag *g)

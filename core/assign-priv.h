@@ -81,6 +81,17 @@ enum assign_kernel {
 };
 void assign_ws_dp_kernel(struct assign_ws *ws, enum assign_kernel k);
 
+/* How many starts each kernel has run since the last assign_ws_dp_kernel
+ * call of ws (tests: that each kernel asked for is the one that ran). */
+enum assign_kernel_used {
+	ASSIGN_RAN_ROWS,
+	ASSIGN_RAN_DIAG16, /* AVX-512 */
+	ASSIGN_RAN_DIAG8,
+	ASSIGN_RAN_WINDOW, /* AVX-512 */
+	ASSIGN_RAN_N,
+};
+void assign_ws_dp_ran(const struct assign_ws *ws, size_t starts[ASSIGN_RAN_N]);
+
 /* The same problem by one full DP per starting point of B, O(na nb^2): the
  * reference for tests and benchmarks.  Same result as assign_dp_cyclic up
  * to ties between equally cheap matchings. */

@@ -123,10 +123,11 @@ struct assign_ws {
 	struct assign_buf rem;     /* uint32, m: columns not yet scanned */
 	struct assign_buf sr, sc;  /* bytes, n and m: scanned rows, columns */
 	/* Order-preserving DP by anti-diagonals; cw = na + 1 rounded up
-	 * to ASSIGN_LANES (struct assign_diag). */
+	 * to ASSIGN_LANES, plus ASSIGN_LANES (assign_lanes). */
 	struct assign_buf cd;      /* float, nb x cw: costs by diagonal */
 	struct assign_buf dir;     /* bytes, (na + nb + 1) x cw: traceback */
-	struct assign_buf rows;    /* float, 3 x (cw + 2 ASSIGN_LANES): diagonals */
+	struct assign_buf rows;    /* float, 3 x (cw + 2 ASSIGN_LANES): diagonals,
+				    * or 2 x (nb + 2): rows (the larger) */
 	struct assign_buf strip;   /* uint32, 2 x (na + 2): a start's strip */
 	struct assign_buf bydiag;  /* uint32, 2 x (na + nb + 2): its rows by diagonal */
 	struct assign_buf dbl;     /* float, 16 x (2 nb + 16): rows repeated (assign_dp_costs_v4) */
@@ -135,6 +136,7 @@ struct assign_ws {
 	struct assign_buf lo, hi;  /* uint32, (nb + 1) x (na + 1): paths */
 	struct assign_buf pc;      /* double, nb + 1: cost of each start */
 	size_t dp_cells, dp_pruned; /* of the last DP (assign_ws_dp_stats) */
+	size_t dp_kstarts[ASSIGN_RAN_N]; /* since assign_ws_dp_kernel (assign_ws_dp_ran) */
 	int kernel;                 /* enum assign_kernel (assign_ws_dp_kernel) */
 };
 
@@ -160,7 +162,8 @@ assign_ws_free(struct assign_ws *ws)
 }
 
 /* Makes b hold at least n1 x n2 elements of size elem (contents not kept);
- * -1 on overflow or allocation failure, b unchanged. */
+ * -1 on overflow or allocation failure, b then empty (its old contents
+ * are freed first: nothing is kept). */
 static int
 assign_grow(struct assign_buf *b, size_t n1, size_t n2, size_t elem)
 {
@@ -329,7 +332,7 @@ enum { ASSIGN_DIAG = 0, ASSIGN_UP = 1, ASSIGN_LEFT = 2 };
 /* One start's sweep (assign-diag.h). */
 struct assign_diag {
 	size_t na, nb, s;   /* the start s of B; the end is s + nb */
-	size_t cw;          /* lanes a diagonal: na + 1 rounded up */
+	size_t cw;          /* lanes a diagonal (assign_lanes) */
 	const uint32_t *L, *R; /* row i's strip [L[i], R[i]] */
 	const uint32_t *A, *B; /* diagonal d's rows in the strip: [A[d - s], B[d - s]] */
 	float occ;
@@ -489,7 +492,6 @@ assign_dp_win_v4(const struct assign_diag *g)
 #define ASSIGN_HAVE_V4 1
 #endif
 
-/* D[na][s + nb] of one start, by the fastest kernel the machine runs. */
 /* The 8-lane sweep, for machines without AVX-512 (and any compiler with
  * GCC's vector extensions). */
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
@@ -558,10 +560,11 @@ assign_dp_costs(const float *C, size_t na, size_t nb, int reverse, size_t cw, fl
 }
 
 #ifdef ASSIGN_HAVE_V4
-/* The same in blocks of 16 rows by 16 diagonals: each row of a block,
- * repeated periodically (dbl, 16 x (2 nb + 16) floats), gives its 16
- * costs as one load, and the block is transposed in registers (four
- * rounds of 16 two-source shuffles).  It had been a scattered store an
+/* The same in blocks of 16 rows by 16 diagonals: each row of a block
+ * gives its 16 costs as one load (from C, or when B is mirrored from the
+ * row reversed and repeated in dbl, 16 x (2 nb + 16) floats), and the
+ * block is transposed in registers (four rounds of 16 two-source
+ * shuffles).  It had been a scattered store an
  * entry, half the DP's time in a query, where the bound leaves few starts
  * to run. */
 __attribute__((target("arch=x86-64-v4"))) static void
@@ -570,25 +573,22 @@ assign_dp_costs_v4(const float *C, size_t na, size_t nb, int reverse, size_t cw,
 {
 	const size_t dw = 2 * nb + 16;
 	for (size_t i0 = 0; i0 < cw; i0 += 16) {
-		/* Each row of the block, B's way round, then repeated: inline
-		 * copies of 16 floats (a libc call a row had cost more than the
-		 * transposes). */
+		/* base[r]: (m - i - 1) mod nb at m = 0 for row i = i0 + r, one
+		 * less a row. */
 		size_t base[16];
-		for (size_t r = 0; r < 16; r++) {
+		base[0] = (nb - (i0 + 1) % nb) % nb;
+		for (size_t r = 1; r < 16; r++)
+			base[r] = base[r - 1] ? base[r - 1] - 1 : nb - 1;
+		/* Mirrored, each row B's way round and repeated (dbl): its 16
+		 * costs of a block are then one load. */
+		for (size_t r = 0; reverse && r < 16; r++) {
 			size_t i = i0 + r;
-			/* (m - i - 1) mod nb at m = 0; the repeated row holds
-			 * base + m0 + 15 < 2 nb + 16 for every block m0. */
-			base[r] = (nb - (i + 1) % nb) % nb;
 			if (i == 0 || i > na)
 				continue;
 			const float *src = C + (i - 1) * nb;
 			float *d = dbl + r * dw;
-			if (reverse)
-				for (size_t j = 0; j < nb; j++)
-					d[j] = src[nb - 1 - j];
-			else
-				for (size_t j = 0; j < nb; j++)
-					d[j] = src[j];
+			for (size_t j = 0; j < nb; j++)
+				d[j] = src[nb - 1 - j];
 			size_t k = nb;
 			for (; nb >= 16 && k + 16 <= dw; k += 16)
 				memcpy(d + k, d + k - nb, 16 * sizeof *d);
@@ -599,10 +599,29 @@ assign_dp_costs_v4(const float *C, size_t na, size_t nb, int reverse, size_t cw,
 			dg_v16 x[16];
 			for (size_t r = 0; r < 16; r++) {
 				size_t i = i0 + r;
-				if (i == 0 || i > na)
+				if (i == 0 || i > na) {
 					x[r] = (dg_v16){0};
-				else
+					continue;
+				}
+				if (reverse) {
 					memcpy(&x[r], dbl + r * dw + base[r] + m0, sizeof x[r]);
+					continue;
+				}
+				/* Straight from the row of C, but for the one
+				 * block a row that wraps round its end. */
+				const float *src = C + (i - 1) * nb;
+				size_t j0 = base[r] + m0;
+				j0 = j0 >= nb ? j0 - nb : j0;
+				if (j0 + 16 <= nb) {
+					memcpy(&x[r], src + j0, sizeof x[r]);
+				} else {
+					float t[16];
+					for (size_t q = 0, j = j0; q < 16; q++) {
+						t[q] = src[j];
+						j = j + 1 == nb ? 0 : j + 1;
+					}
+					memcpy(&x[r], t, sizeof x[r]);
+				}
 			}
 #define DG_T(k, lo, hi)                                                          \
 	for (size_t r = 0; r < 16; r++)                                          \
@@ -642,6 +661,7 @@ struct assign_dp {
 	double best;      /* least cost of a start so far, or the bound */
 	int prune;        /* C >= 0 and occ >= 0: the bound holds */
 	size_t cells;     /* DP cells visited */
+	size_t *kstarts;  /* starts run by each kernel (enum assign_kernel_used) */
 	size_t pruned;    /* starts skipped by their lower bound */
 };
 
@@ -675,17 +695,6 @@ assign_dp_reserve(struct assign_ws *ws, size_t na, size_t nb)
 	return 0;
 }
 
-/* Row i's strip [*L, *R] of start s (ending at e): from the smaller wall
- * to the larger, within [s, e]. */
-static void
-assign_dp_strip(const uint32_t *wl, const uint32_t *wh, size_t i, size_t s, size_t e,
-		size_t *L, size_t *R)
-{
-	size_t a = wl[i] < wh[i] ? wl[i] : wh[i], b = wl[i] < wh[i] ? wh[i] : wl[i];
-	*L = a > s ? a : s;
-	*R = b < e ? b : e;
-}
-
 /* Shortest path from (0, s) to (na, s + nb), row i restricted to the
  * columns between the walls wl[i] and wh[i] and within [s, s + nb] (no
  * walls if wl and wh are NULL); writes the path into slot s of lo/hi and
@@ -702,31 +711,34 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 {
 	const size_t na = d->na, e = s + d->nb, cw = d->cw;
 	uint32_t *Ls = d->L, *Rs = d->R;
-	size_t L = s, R = e;
+	const uint32_t s32 = (uint32_t)s, e32 = (uint32_t)e;
+	/* Every row's strip first, then the checks and the count over all
+	 * rows at once: loops without exits, which vectorise (a row at a
+	 * time, with a return per row, had been a tenth of the DP). */
 	if (wl) {
-		assign_dp_strip(wl, wh, 0, s, e, &L, &R);
-		if (L != s)
-			return -1;
+		for (size_t i = 0; i <= na; i++) {
+			uint32_t a = wl[i] < wh[i] ? wl[i] : wh[i], b = wl[i] < wh[i] ? wh[i] : wl[i];
+			Ls[i] = a > s32 ? a : s32;
+			Rs[i] = b < e32 ? b : e32;
+		}
+	} else {
+		for (size_t i = 0; i <= na; i++) {
+			Ls[i] = s32;
+			Rs[i] = e32;
+		}
 	}
-	Ls[0] = (uint32_t)L;
-	Rs[0] = (uint32_t)R;
+	/* A row that starts past the one before ends plus one diagonal step
+	 * cannot be entered. */
+	unsigned bad = Ls[0] != s32 || Rs[na] != e32;
 	size_t cells = 0;
 	for (size_t i = 1; i <= na; i++) {
-		const size_t pl = L, pr = R;
-		if (wl) {
-			assign_dp_strip(wl, wh, i, s, e, &L, &R);
-			/* A row that starts past the one before ends plus
-			 * one diagonal step cannot be entered. */
-			if (L < pl || R < pr || L > R || L > pr + 1)
-				return -1;
-		}
-		Ls[i] = (uint32_t)L;
-		Rs[i] = (uint32_t)R;
-		cells += R - L + 1;
+		bad |= (Ls[i] < Ls[i - 1]) | (Rs[i] < Rs[i - 1]) | (Ls[i] > Rs[i]) |
+		       (Ls[i] > Rs[i - 1] + 1);
+		cells += Rs[i] - Ls[i] + 1;
 	}
-	d->cells += cells;
-	if (R != e)
+	if (bad)
 		return -1;
+	d->cells += cells;
 	struct assign_diag g = {
 		.na = na, .nb = d->nb, .s = s, .cw = cw, .L = Ls, .R = Rs, .A = d->A,
 		.B = d->B, .occ = d->occ, .gs = d->gs, .xd = d->xd, .dir = d->dir,
@@ -738,6 +750,7 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	float end;
 	if (rows) {
 		end = assign_dp_rows(&g);
+		d->kstarts[ASSIGN_RAN_ROWS]++;
 	} else {
 		/* Diagonal t = d - s's rows in the strip, [A[t], B[t]]: the
 		 * rows whose strip reaches d (R[i] + i >= d) from A[t] on, as
@@ -759,8 +772,10 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 			B[t] += B[t - 1];
 			fits &= B[t] < A[t] / 16 * 16 + 32;
 		}
-		end = assign_dp_diag(&g, d->v4 && d->kernel != ASSIGN_KERNEL_DIAG8,
-				     fits && d->kernel != ASSIGN_KERNEL_DIAG);
+		int wide = d->v4 && d->kernel != ASSIGN_KERNEL_DIAG8;
+		int win = wide && fits && d->kernel != ASSIGN_KERNEL_DIAG;
+		end = assign_dp_diag(&g, wide, win);
+		d->kstarts[win ? ASSIGN_RAN_WINDOW : wide ? ASSIGN_RAN_DIAG16 : ASSIGN_RAN_DIAG8]++;
 	}
 	if (!(end < HUGE_VALF))
 		return -1;
@@ -874,7 +889,7 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 	/* Asked every call, not cached (match.c says why). */
 	v4 = ws->kernel != ASSIGN_KERNEL_ROWS && __builtin_cpu_supports("avx512f") &&
 	     __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
-	     __builtin_cpu_supports("avx512vl");
+	     __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512cd");
 	if (v4)
 		assign_dp_costs_v4(C, na, nb, reverse, cw, gs, ws->dbl.p);
 	else
@@ -887,6 +902,7 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		.xd = ws->rows.p, .dir = ws->dir.p, .L = strip, .R = strip + na + 2,
 		.A = ws->bydiag.p, .B = (uint32_t *)ws->bydiag.p + na + nb + 2,
 		.w1 = ws->walls.p, .w2 = (uint32_t *)ws->walls.p + nb + 1, .traced = ws->traced.p,
+		.kstarts = ws->dp_kstarts,
 		.lo = ws->lo.p, .hi = ws->hi.p, .pc = ws->pc.p,
 	};
 	/* A negative cost or occlusion voids the bound: no start is skipped. */
@@ -969,6 +985,13 @@ void
 assign_ws_dp_kernel(struct assign_ws *ws, enum assign_kernel k)
 {
 	ws->kernel = k;
+	memset(ws->dp_kstarts, 0, sizeof ws->dp_kstarts);
+}
+
+void
+assign_ws_dp_ran(const struct assign_ws *ws, size_t starts[ASSIGN_RAN_N])
+{
+	memcpy(starts, ws->dp_kstarts, sizeof ws->dp_kstarts);
 }
 
 void

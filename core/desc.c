@@ -893,7 +893,7 @@ desc_harmonics(const float *v, size_t n, size_t stride, size_t m, const float *c
 }
 
 /* cos and sin of 2 pi h i / n for h = 1..DESC_NH_GEO, i < n: the table
- * desc_harmonics reads (2 x DESC_NH_GEO x n doubles), NULL if out of
+ * desc_harmonics reads (2 x DESC_NH_GEO x n floats), NULL if out of
  * memory.  Kept for the last n of each thread (freed when the thread
  * ends) and reused: its 600 cos and sin calls at n = 100 had been most of
  * a spectrum's 10 us, paid for each of a query's candidates as the store

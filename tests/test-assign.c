@@ -426,7 +426,7 @@ test_dp_kernels(struct assign_ws *ws)
 	const enum assign_kernel ks[NK] = {ASSIGN_KERNEL_AUTO, ASSIGN_KERNEL_ROWS,
 					   ASSIGN_KERNEL_DIAG, ASSIGN_KERNEL_DIAG8,
 					   ASSIGN_KERNEL_VECTOR};
-	size_t bad = 0;
+	size_t bad = 0, ran[NK][ASSIGN_RAN_N] = {{0}};
 	for (int trial = 0; trial < 400; trial++) {
 		size_t na = 1 + rndn(trial % 4 == 0 ? 12 : 130);
 		size_t nb = 1 + rndn(trial % 4 == 1 ? 12 : 130);
@@ -447,6 +447,10 @@ test_dp_kernels(struct assign_ws *ws)
 				       : assign_dp_cyclic_bounded(ws, C, na, nb, occ, reverse,
 								  bound, to[k], &cost[k])) == 0);
 			assign_ws_dp_stats(ws, &cells[k], &pruned[k]);
+			size_t c[ASSIGN_RAN_N];
+			assign_ws_dp_ran(ws, c);
+			for (int u = 0; u < ASSIGN_RAN_N; u++)
+				ran[k][u] += c[u];
 		}
 		for (int k = 1; k < NK; k++)
 			if (cost[k] != cost[0] || cells[k] != cells[0] ||
@@ -462,6 +466,38 @@ test_dp_kernels(struct assign_ws *ws)
 	}
 	assign_ws_dp_kernel(ws, ASSIGN_KERNEL_AUTO);
 	assert_eq(bad, 0);
+	/* Each mode ran the kernels it names, and every kernel ran (those of
+	 * AVX-512 where the machine has it, as assign.c asks). */
+	int v4 = 0;
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
+	v4 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+	     __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
+	     __builtin_cpu_supports("avx512cd");
+#endif
+	printf("dp kernels: avx-512 %s; starts by rows / 16 / 8 lanes / registers: auto %zu %zu %zu %zu\n",
+	       v4 ? "yes" : "no", ran[0][ASSIGN_RAN_ROWS], ran[0][ASSIGN_RAN_DIAG16],
+	       ran[0][ASSIGN_RAN_DIAG8], ran[0][ASSIGN_RAN_WINDOW]);
+	/* ROWS: rows alone. */
+	require(ran[1][ASSIGN_RAN_ROWS] > 0);
+	assert_eq(ran[1][ASSIGN_RAN_DIAG16] + ran[1][ASSIGN_RAN_DIAG8] + ran[1][ASSIGN_RAN_WINDOW], 0);
+	/* DIAG8: the 8-lane sweep alone. */
+	require(ran[3][ASSIGN_RAN_DIAG8] > 0);
+	assert_eq(ran[3][ASSIGN_RAN_ROWS] + ran[3][ASSIGN_RAN_DIAG16] + ran[3][ASSIGN_RAN_WINDOW], 0);
+	/* DIAG: the widest sweep in memory alone. */
+	require(ran[2][v4 ? ASSIGN_RAN_DIAG16 : ASSIGN_RAN_DIAG8] > 0);
+	assert_eq(ran[2][ASSIGN_RAN_ROWS] + ran[2][ASSIGN_RAN_WINDOW] +
+			  ran[2][v4 ? ASSIGN_RAN_DIAG8 : ASSIGN_RAN_DIAG16],
+		  0);
+	/* VECTOR: sweeps only, the registered one among them with AVX-512. */
+	assert_eq(ran[4][ASSIGN_RAN_ROWS], 0);
+	if (v4) {
+		require(ran[4][ASSIGN_RAN_WINDOW] > 0 && ran[4][ASSIGN_RAN_DIAG16] > 0);
+		require(ran[0][ASSIGN_RAN_ROWS] > 0 && ran[0][ASSIGN_RAN_WINDOW] > 0 &&
+			ran[0][ASSIGN_RAN_DIAG16] > 0);
+	} else {
+		assert_eq(ran[4][ASSIGN_RAN_WINDOW] + ran[4][ASSIGN_RAN_DIAG16], 0);
+		require(ran[0][ASSIGN_RAN_ROWS] > 0);
+	}
 }
 
 /* Rotating the start of either contour, and mirroring B by hand, leave the
