@@ -658,11 +658,17 @@ cli_malloc_policy(void)
 	 * tracer's padded copy, the descriptor).  By default glibc gives such
 	 * memory back to the system at each free (madvise on a thread's
 	 * arena, or munmap past its adaptive threshold) and the next shape
-	 * faults it in again: a fifth of a build's time in the kernel.  Kept
-	 * up to 64 MB an arena, and allocations up to 32 MB from the heap,
-	 * the pages are reused (build rate +30%, bench/index-bench.sh). */
-	mallopt(M_TRIM_THRESHOLD, 64 << 20);
-	mallopt(M_MMAP_THRESHOLD, 32 << 20);
+	 * faults it in again: 5% to 20% of a build's time in the kernel.
+	 * Kept up to 8 MB an arena, and allocations up to 4 MB from the heap
+	 * (which also stops the adaptive threshold), the pages are reused;
+	 * at most 8 MB an arena stays with the process after a burst.  A
+	 * user's own setting (MALLOC_*_ or GLIBC_TUNABLES) is left as it is. */
+	const char *t = getenv("GLIBC_TUNABLES");
+	if (getenv("MALLOC_TRIM_THRESHOLD_") || getenv("MALLOC_MMAP_THRESHOLD_") ||
+	    (t && strstr(t, "malloc")))
+		return;
+	mallopt(M_TRIM_THRESHOLD, 8 << 20);
+	mallopt(M_MMAP_THRESHOLD, 4 << 20);
 #endif
 }
 
