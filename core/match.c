@@ -943,7 +943,8 @@ match_spectrum_factor(struct gsc_match_ws *ws, const struct gsc_desc *a,
 	const float *sa = match_spectrum_of(a, ws->spec, m, err, &rc);
 	if (rc)
 		return rc;
-	const float *sb = match_spectrum_of(b, ws->spec + m, m, err, &rc);
+	/* ws->spec is NULL when both are attached: no offset from it then. */
+	const float *sb = match_spectrum_of(b, ws->spec ? ws->spec + m : NULL, m, err, &rc);
 	if (rc)
 		return rc;
 	double g = 0;
