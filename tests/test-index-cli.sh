@@ -134,6 +134,15 @@ expect_exit 0 "$I" add --no-graph --db "$T/ng.db" "$T/star5.png"
 expect_error 1 "gsc-index graph computes it" "$Q" --db "$T/ng.db" --rerank diffusion gen:L
 expect_exit 0 "$Q" --db "$T/ng.db" --top 2 gen:L
 if awk -F'\t' 'NF != 4 { exit 1 }' "$T/out"; then ok; else bad "a stale graph re-ranked: $(cat "$T/out")"; fi
+# ... and the plain order of a stale graph is said, once, unless --quiet
+has "not re-ranked until gsc-index graph brings it up to date" "$T/err"
+if [ "$(wc -l <"$T/err")" -eq 1 ]; then ok; else bad "stale-graph note: $(cat "$T/err")"; fi
+expect_exit 0 "$Q" --db "$T/ng.db" --top 2 --quiet gen:L
+if [ -s "$T/err" ]; then bad "--quiet printed: $(cat "$T/err")"; else ok; fi
+expect_exit 0 "$Q" --db "$T/ng.db" --top 2 --rerank none gen:L
+lacks "not re-ranked" "$T/err"
+expect_exit 0 "$Q" --db "$DB" --top 2 gen:L
+lacks "not re-ranked" "$T/err"
 expect_exit 0 "$I" add --db "$T/ng.db" "$T/star5.png" "$T/set"
 has "neighbour graph of 41 shapes: 1 rows computed" "$T/err"
 
