@@ -105,6 +105,7 @@
 
 #include "assign-priv.h"
 #include "gsc-error.h"
+#include "transpose16.h"
 
 /* One growable array of the workspace. */
 struct assign_buf {
@@ -526,17 +527,6 @@ assign_dp_diag(const struct assign_diag *g, int v4, int win)
 	return assign_dp_diag_v3(g);
 }
 
-/* Lane masks of the 16 x 16 transpose (assign_dp_costs_v4): round k
- * swaps the off-diagonal k x k blocks of each 2k x 2k block. */
-#define DG_L8 0, 1, 2, 3, 4, 5, 6, 7, 16, 17, 18, 19, 20, 21, 22, 23
-#define DG_H8 8, 9, 10, 11, 12, 13, 14, 15, 24, 25, 26, 27, 28, 29, 30, 31
-#define DG_L4 0, 1, 2, 3, 16, 17, 18, 19, 8, 9, 10, 11, 24, 25, 26, 27
-#define DG_H4 4, 5, 6, 7, 20, 21, 22, 23, 12, 13, 14, 15, 28, 29, 30, 31
-#define DG_L2 0, 1, 16, 17, 4, 5, 20, 21, 8, 9, 24, 25, 12, 13, 28, 29
-#define DG_H2 2, 3, 18, 19, 6, 7, 22, 23, 10, 11, 26, 27, 14, 15, 30, 31
-#define DG_L1 0, 16, 2, 18, 4, 20, 6, 22, 8, 24, 10, 26, 12, 28, 14, 30
-#define DG_H1 1, 17, 3, 19, 5, 21, 7, 23, 9, 25, 11, 27, 13, 29, 15, 31
-
 /* The costs by diagonal (struct assign_diag): gs[m cw + i] =
  * C[i-1][(m - i - 1) mod nb] (B's column mirrored when reverse) for rows
  * 1..na, 0 in lane 0 and past na.  The portable form, an element at a
@@ -596,11 +586,11 @@ assign_dp_costs_v4(const float *C, size_t na, size_t nb, int reverse, size_t cw,
 				d[k] = d[k - nb];
 		}
 		for (size_t m0 = 0; m0 < nb; m0 += 16) {
-			dg_v16 x[16];
+			tr_v16 x[16];
 			for (size_t r = 0; r < 16; r++) {
 				size_t i = i0 + r;
 				if (i == 0 || i > na) {
-					x[r] = (dg_v16){0};
+					x[r] = (tr_v16){0};
 					continue;
 				}
 				if (reverse) {
@@ -623,18 +613,7 @@ assign_dp_costs_v4(const float *C, size_t na, size_t nb, int reverse, size_t cw,
 					memcpy(&x[r], t, sizeof x[r]);
 				}
 			}
-#define DG_T(k, lo, hi)                                                          \
-	for (size_t r = 0; r < 16; r++)                                          \
-		if (!(r & (k))) {                                                \
-			dg_v16 a = x[r], b = x[r + (k)];                         \
-			x[r] = __builtin_shufflevector(a, b, lo);                \
-			x[r + (k)] = __builtin_shufflevector(a, b, hi);          \
-		}
-			DG_T(8, DG_L8, DG_H8)
-			DG_T(4, DG_L4, DG_H4)
-			DG_T(2, DG_L2, DG_H2)
-			DG_T(1, DG_L1, DG_H1)
-#undef DG_T
+			TR_TRANSPOSE16(x);
 			for (size_t t = 0; t < 16 && m0 + t < nb; t++)
 				memcpy(gs + (m0 + t) * cw + i0, &x[t], sizeof x[t]);
 		}

@@ -44,6 +44,7 @@
 #include <string.h>
 
 #include "assign-priv.h"
+#include "transpose16.h"
 #include "gsc-match.h"
 
 struct gsc_match_ws {
@@ -346,9 +347,44 @@ match_chi2(const float *restrict a, size_t na, size_t stride, size_t k0,
 	}
 }
 
+#ifdef MATCH_HAVE_V4
+/* B's rows as columns in blocks of 16 rows by 16 dimensions, each
+ * transposed in registers (transpose16.h); the dimensions and rows past
+ * the last whole block one at a time.  The same floats, moved: 2.5 us a
+ * pair had gone to a scattered store an entry. */
+__attribute__((target("arch=x86-64-v4"))) static void
+match_transpose_v4(const struct gsc_desc *b, float *bt)
+{
+	size_t nb = b->n, dim = b->dim, bs = MATCH_BS(nb);
+	size_t jw = nb / 16 * 16, kw = dim / 16 * 16;
+	for (size_t j0 = 0; j0 < jw; j0 += 16) {
+		for (size_t k0 = 0; k0 < kw; k0 += 16) {
+			tr_v16 x[16];
+			for (size_t r = 0; r < 16; r++)
+				memcpy(&x[r], b->v + (j0 + r) * dim + k0, sizeof x[r]);
+			TR_TRANSPOSE16(x);
+			for (size_t t = 0; t < 16; t++)
+				memcpy(bt + (k0 + t) * bs + j0, &x[t], sizeof x[t]);
+		}
+		for (size_t j = j0; j < j0 + 16; j++)
+			for (size_t k = kw; k < dim; k++)
+				bt[k * bs + j] = b->v[j * dim + k];
+	}
+	for (size_t j = jw; j < nb; j++)
+		for (size_t k = 0; k < dim; k++)
+			bt[k * bs + j] = b->v[j * dim + k];
+}
+#endif
+
 static void
 match_transpose(const struct gsc_desc *b, int mirror, float *bt, float *tmp)
 {
+#ifdef MATCH_HAVE_V4
+	if (!mirror && match_v4()) {
+		match_transpose_v4(b, bt);
+		return;
+	}
+#endif
 	size_t nb = b->n, dim = b->dim, bs = MATCH_BS(nb);
 	for (size_t j = 0; j < nb; j++) {
 		const float *src = b->v + j * dim;

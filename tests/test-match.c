@@ -444,11 +444,74 @@ test_bounded(void)
 	gsc_match_ws_free(ws);
 }
 
+/* A_S of gsc+sc against its definition summed in double from the rows
+ * (match.c: each part over its mean on the pair), on point counts that
+ * are not multiples of the kernels' 16 (and both orders of them): the
+ * tiles, the transposition of B and the thickness pass must give the
+ * definition up to float rounding. */
+static void
+test_dissim_definition(void)
+{
+	const size_t counts[][2] = {{100, 100}, {100, 37}, {37, 100}, {19, 23}};
+	struct gsc_contour *ca = fixture_shape("L", 0, 1, 256, 256, 0, NULL);
+	struct gsc_contour *cb = fixture_shape("hand", 30, 1.1, 256, 256, 0, NULL);
+	struct gsc_match_opts mo;
+	struct gsc_err err;
+	gsc_match_opts_init(&mo);
+	for (size_t t = 0; t < sizeof counts / sizeof counts[0]; t++) {
+		struct gsc_desc_opts oa, ob;
+		gsc_desc_opts_init(&oa);
+		gsc_desc_opts_init(&ob);
+		oa.n_points = counts[t][0];
+		ob.n_points = counts[t][1];
+		struct gsc_desc *a = fixture_desc(ca, &oa), *b = fixture_desc(cb, &ob);
+		size_t na = a->n, nb = b->n, dim = a->dim, g = a->split - a->thick;
+		float *A = malloc(na * nb * sizeof *A);
+		double *P = malloc(4 * na * nb * sizeof *P);
+		require(A && P);
+		require(gsc_match_dissim(a, b, A, &err) == 0);
+		/* The parts: gsc, shape contexts, the two thickness channels. */
+		double mean[4] = {0};
+		for (size_t i = 0; i < na; i++)
+			for (size_t j = 0; j < nb; j++) {
+				const float *x = a->v + i * dim, *y = b->v + j * dim;
+				double q[4] = {0};
+				for (size_t k = 0; k < dim; k++) {
+					double d = (double)x[k] - (double)y[k];
+					int part = k < g ? 0 : k >= a->split ? 1 : 2 + (int)(k - g);
+					q[part] += d * d;
+				}
+				for (int u = 0; u < 4; u++) {
+					P[(i * nb + j) * 4 + u] = q[u];
+					mean[u] += q[u] / (double)(na * nb);
+				}
+			}
+		double worst = 0;
+		for (size_t k = 0; k < na * nb; k++) {
+			const double *q = P + k * 4;
+			double ref = q[0] / mean[0] + mo.sc_weight * q[1] / mean[1] +
+				     mo.thick_weight * (q[2] / mean[2] + q[3] / mean[3]);
+			double e = fabs((double)A[k] - ref) / (1 + ref);
+			worst = e > worst ? e : worst;
+		}
+		if (!(worst < 1e-4))
+			fprintf(stderr, "A_S %zu x %zu: worst relative error %g\n", na, nb, worst);
+		check(worst < 1e-4);
+		free(A);
+		free(P);
+		gsc_desc_free(a);
+		gsc_desc_free(b);
+	}
+	gsc_contour_free(ca);
+	gsc_contour_free(cb);
+}
+
 int
 main(void)
 {
 	test_hostile();
 	test_bounded();
+	test_dissim_definition();
 	test_self();
 	test_options();
 	test_bending();
