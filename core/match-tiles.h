@@ -79,8 +79,33 @@ MT_FN(match_l2_dot)(const float *restrict a, size_t na, size_t stride, size_t k0
 	}
 	/* The norms in 8-float lanes by the very expression of the tiles
 	 * below (acc += x * y, fused or not alike), so that a row against
-	 * itself cancels exactly. */
-	for (size_t i1 = 0; i1 < na; i1 += 8) {
+	 * itself cancels exactly; each lane sums its row's squares in the
+	 * order of k.  With 16-float vectors, whole blocks of 16 rows by 16
+	 * dimensions come in by 16 loads and a transpose in registers, not
+	 * 256 gathered floats; the same sums in the same order. */
+	size_t ia = 0;
+#if MT_COLS == 16
+	for (; ia + 16 <= na; ia += 16) {
+		MT_VEC acc = (MT_VEC){0};
+		size_t k = k0;
+		for (; k + 16 <= dim; k += 16) {
+			tr_v16 x[16];
+			for (size_t r = 0; r < 16; r++)
+				memcpy(&x[r], a + (ia + r) * stride + k, sizeof x[r]);
+			TR_TRANSPOSE16(x);
+			for (size_t t = 0; t < 16; t++)
+				acc += x[t] * x[t];
+		}
+		for (; k < dim; k++) {
+			MT_VEC x;
+			for (size_t l = 0; l < 16; l++)
+				x[l] = a[(ia + l) * stride + k];
+			acc += x * x;
+		}
+		memcpy(norm_a + ia, &acc, sizeof acc);
+	}
+#endif
+	for (size_t i1 = ia; i1 < na; i1 += 8) {
 		size_t i0 = i1 + 8 <= na ? i1 : na - 8;
 		match_v8 acc;
 		memset(&acc, 0, sizeof acc);
