@@ -95,7 +95,10 @@
  *     (assign_dp_win_v4, AVX-512).
  * The costs are laid out by diagonal for the sweeps: for each d mod nb the
  * costs of the cells of diagonal d, one per row (a rotated row of C a
- * column), so that a chunk of a diagonal is one load.
+ * column), so that a chunk of a diagonal is one load.  The traceback by
+ * diagonal takes (na + nb + 1) x (na + 17) bytes, so when A has more
+ * points than B the matching is found from B's side (C transposed: the
+ * same pairs, in the same sense, at the same cost) and turned round.
  *
  * Measured: see README, "Speed", and bench/assign-speed. */
 #include <assert.h>
@@ -115,7 +118,8 @@ struct assign_buf {
 
 struct assign_ws {
 	/* Assignment: n rows (the smaller side) x m columns. */
-	struct assign_buf ct;      /* float, m x n: C transposed if na > nb */
+	struct assign_buf ct;      /* float, m x n: C transposed if na > nb (both solvers) */
+	struct assign_buf dpto;    /* uint32, nb: the DP's pairs from B's side */
 	struct assign_buf u, v;    /* double, n and m: dual potentials */
 	struct assign_buf spc;     /* double, m: shortest path lengths */
 	struct assign_buf path;    /* uint32, m: row preceding each column */
@@ -153,7 +157,7 @@ assign_ws_free(struct assign_ws *ws)
 	if (!ws)
 		return;
 	struct assign_buf *b[] = {
-		&ws->ct,  &ws->u,  &ws->v,    &ws->spc, &ws->path, &ws->row4col,
+		&ws->ct,  &ws->dpto, &ws->u,  &ws->v,    &ws->spc, &ws->path, &ws->row4col,
 		&ws->col4row, &ws->rem, &ws->sr, &ws->sc, &ws->cd, &ws->dir,
 		&ws->rows, &ws->strip, &ws->bydiag, &ws->dbl, &ws->walls, &ws->traced, &ws->lo, &ws->hi,  &ws->pc,
 	};
@@ -846,6 +850,30 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		to[i] = ASSIGN_NONE;
 	if (na == 0 || nb == 0) {
 		*cost = occ * (double)(na + nb);
+		return 0;
+	}
+	if (na > nb && na < UINT32_MAX / 2) {
+		/* The diagonals' traceback takes (na + nb + 1) x (na + 17)
+		 * bytes: with the larger side as A it would grow as its square
+		 * (17 MB at 4096 x 64 points).  A cyclic order-preserving
+		 * matching read from B's side is one of A to B, the same pairs
+		 * in the same sense, at the same cost: solve it with B as A
+		 * and turn the pairs round. */
+		if (assign_grow(&ws->ct, na, nb, sizeof(float)) ||
+		    assign_grow(&ws->dpto, nb, 1, sizeof(uint32_t)))
+			return GSC_ENOMEM;
+		float *ct = ws->ct.p;
+		uint32_t *tb = ws->dpto.p;
+		for (size_t i = 0; i < na; i++)
+			for (size_t j = 0; j < nb; j++)
+				ct[j * na + i] = C[i * nb + j];
+		int rc = assign_dp_run(ws, ct, nb, na, occlusion, reverse, naive, bound, tb,
+				       cost);
+		if (rc)
+			return rc;
+		for (size_t j = 0; j < nb; j++)
+			if (tb[j] != ASSIGN_NONE)
+				to[tb[j]] = (uint32_t)j;
 		return 0;
 	}
 	if (assign_dp_reserve(ws, na, nb))

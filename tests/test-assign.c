@@ -500,6 +500,41 @@ test_dp_kernels(struct assign_ws *ws)
 	}
 }
 
+/* A with more points than B is solved from B's side (assign.c): the
+ * cost of C and of its transpose are then the same to the bit, and the
+ * matchings each other's inverse. */
+static void
+test_dp_transpose(struct assign_ws *ws)
+{
+	static float C[90 * 90], T[90 * 90];
+	static uint32_t to[90], tt[90];
+	for (int trial = 0; trial < 60; trial++) {
+		size_t nb = 1 + rndn(40), na = nb + 1 + rndn(50);
+		int reverse = trial % 2;
+		if (trial % 3 == 0)
+			fill_banded(C, na, nb);
+		else
+			fill_random(C, na * nb, trial % 3 - 1);
+		for (size_t i = 0; i < na; i++)
+			for (size_t j = 0; j < nb; j++)
+				T[j * na + i] = C[i * nb + j];
+		float occ = (float)(0.05 + 0.5 * rnd());
+		double c, ct;
+		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to, &c) == 0);
+		check_dp_result(C, na, nb, occ, reverse, to, c);
+		require(assign_dp_cyclic(ws, T, nb, na, occ, reverse, tt, &ct) == 0);
+		check(c == ct);
+		size_t inv = 0;
+		for (size_t j = 0; j < nb; j++)
+			if (tt[j] != ASSIGN_NONE && to[tt[j]] != j)
+				inv++;
+		for (size_t i = 0; i < na; i++)
+			if (to[i] != ASSIGN_NONE && tt[to[i]] != i)
+				inv++;
+		assert_eq(inv, 0);
+	}
+}
+
 /* Rotating the start of either contour, and mirroring B by hand, leave the
  * minimum unchanged. */
 static void
@@ -715,6 +750,7 @@ main(int argc, char **argv)
 	test_dp_brute(ws);
 	test_dp_fast_vs_naive(ws);
 	test_dp_kernels(ws);
+	test_dp_transpose(ws);
 	test_dp_starts(ws);
 	test_dp_bounded(ws);
 	test_diagonal(ws);
