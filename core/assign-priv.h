@@ -71,13 +71,18 @@ void assign_ws_dp_stats(const struct assign_ws *ws, size_t *cells,
  * DIAG8, the same 8 at once (the kernel of machines without AVX-512);
  * VECTOR, by anti-diagonals, in registers where a start's strip fits them
  * (AVX-512); AUTO, as VECTOR, but by rows where the strip is narrow.  All
- * give the same costs bit for bit (assign.c). */
+ * of these give the same costs bit for bit (assign.c); NOWALLS, below,
+ * sweeps whole bands instead of strips, the same up to float rounding at
+ * ties. */
 enum assign_kernel {
 	ASSIGN_KERNEL_AUTO,
 	ASSIGN_KERNEL_ROWS,
 	ASSIGN_KERNEL_DIAG,
 	ASSIGN_KERNEL_DIAG8,
 	ASSIGN_KERNEL_VECTOR,
+	/* AUTO, but every start's walls refused as if they had crossed, so
+	 * that each start runs again without them (the fallback's test). */
+	ASSIGN_KERNEL_NOWALLS,
 };
 void assign_ws_dp_kernel(struct assign_ws *ws, enum assign_kernel k);
 

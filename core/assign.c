@@ -692,6 +692,8 @@ static int
 assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	       const uint32_t *wh)
 {
+	if (wl && d->kernel == ASSIGN_KERNEL_NOWALLS)
+		return -1;
 	const size_t na = d->na, e = s + d->nb, cw = d->cw;
 	uint32_t *Ls = d->L, *Rs = d->R;
 	const uint32_t s32 = (uint32_t)s, e32 = (uint32_t)e;
@@ -729,7 +731,8 @@ assign_dp_band(struct assign_dp *d, size_t s, const uint32_t *wl,
 	/* Under ASSIGN_NARROW cells a row the diagonal sweep costs more than
 	 * the rows (README, "Speed"). */
 	int rows = d->kernel == ASSIGN_KERNEL_ROWS ||
-		   (d->kernel == ASSIGN_KERNEL_AUTO && cells < ASSIGN_NARROW * (na + 1));
+		   ((d->kernel == ASSIGN_KERNEL_AUTO || d->kernel == ASSIGN_KERNEL_NOWALLS) &&
+		    cells < ASSIGN_NARROW * (na + 1));
 	float end;
 	if (rows) {
 		end = assign_dp_rows(&g);

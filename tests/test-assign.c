@@ -466,6 +466,32 @@ test_dp_kernels(struct assign_ws *ws)
 	}
 	assign_ws_dp_kernel(ws, ASSIGN_KERNEL_AUTO);
 	assert_eq(bad, 0);
+	/* The fallback: every start's walls refused, each start runs again
+	 * without them (and the best one, if no one's wall, once more for
+	 * its path).  Its strips are the whole band, so a start's cost may
+	 * differ from the walled one by float rounding at a tie, and the
+	 * matching at a tie: the cost to 1e-9 and a valid matching. */
+	size_t badw = 0;
+	for (int trial = 0; trial < 120; trial++) {
+		size_t na = 1 + rndn(60), nb = 1 + rndn(60);
+		int kind = trial % 3, reverse = trial / 3 % 2;
+		if (kind == 2)
+			fill_banded(C, na, nb);
+		else
+			fill_random(C, na * nb, kind);
+		float occ = kind == 1 ? (float)rndn(3) : (float)(0.05 + 0.5 * rnd());
+		double ca, cw;
+		assign_ws_dp_kernel(ws, ASSIGN_KERNEL_AUTO);
+		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to[0], &ca) == 0);
+		assign_ws_dp_kernel(ws, ASSIGN_KERNEL_NOWALLS);
+		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to[1], &cw) == 0);
+		check_dp_result(C, na, nb, occ, reverse, to[1], cw);
+		if (fabs(ca - cw) > 1e-9 * (1 + ca) && badw++ < 5)
+			fprintf(stderr, "dp without walls %zux%zu: %.17g, with %.17g\n", na, nb, cw,
+				ca);
+	}
+	assign_ws_dp_kernel(ws, ASSIGN_KERNEL_AUTO);
+	assert_eq(badw, 0);
 	/* Each mode ran the kernels it names, and every kernel ran (those of
 	 * AVX-512 where the machine has it, as assign.c asks). */
 	int v4 = 0;
