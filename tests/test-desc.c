@@ -107,6 +107,24 @@ test_invariances(const char *name, double tol)
 	gsc_contour_free(c0);
 }
 
+/* Two copies of shape name that a pooled summary should place next to
+ * the shape itself (drawn at 0 degrees, scale 1.5, 256 x 256): the same
+ * contour started a third of the way round, and the shape rotated 33
+ * degrees, scaled 1.2 and drawn on 240 x 260; moved_how says which. */
+static const char *const moved_how[2] = {"started n/3 on", "rotated 33 and scaled"};
+
+static void
+moved_copies(const char *name, struct gsc_contour *copy[2])
+{
+	struct gsc_contour *c0 = fixture_shape(name, 0, 1.5, 256, 256, 0, NULL);
+	copy[0] = gsc_contour_copy(c0);
+	require(copy[0]);
+	for (size_t j = 0; j < c0->n; j++)
+		copy[0]->p[j] = c0->p[(j + c0->n / 3) % c0->n];
+	gsc_contour_free(c0);
+	copy[1] = fixture_shape(name, 33, 1.2, 240, 260, 0, NULL);
+}
+
 static double
 pool_dist(const float *a, const float *b, size_t n)
 {
@@ -171,13 +189,8 @@ test_pool(void)
 	assert_eq(gsc_desc_pool(orig[0], def, &err), 0);
 	check(!memcmp(def, ps[0], ns * sizeof *def));
 	for (size_t i = 0; i < NSH; i++) {
-		struct gsc_contour *c0 = fixture_shape(others[i], 0, 1.5, 256, 256, 0, NULL);
-		struct gsc_contour *cs = gsc_contour_copy(c0);
-		require(cs);
-		for (size_t j = 0; j < c0->n; j++)
-			cs->p[j] = c0->p[(j + c0->n / 3) % c0->n];
-		struct gsc_contour *cr = fixture_shape(others[i], 33, 1.2, 240, 260, 0, NULL);
-		struct gsc_contour *copies[2] = {cs, cr};
+		struct gsc_contour *copies[2];
+		moved_copies(others[i], copies);
 		for (int t = 0; t < 2; t++) {
 			struct gsc_desc *d = fixture_desc(copies[t], &o);
 			for (int p = 0; p < 2; p++) {
@@ -191,14 +204,13 @@ test_pool(void)
 						near = fmin(near, pool_dist(v, p ? ps[j] : pq[j], n));
 				printf("pooling %s: %s %s: own %.4g, nearest other %.4g\n",
 				       p ? "spectral" : "quantiles", others[i],
-				       t ? "rotated 33 and scaled" : "started n/3 on", self, near);
+				       moved_how[t], self, near);
 				check(self < 0.5 * near);
 			}
 			gsc_desc_free(d);
 		}
-		gsc_contour_free(cr);
-		gsc_contour_free(cs);
-		gsc_contour_free(c0);
+		gsc_contour_free(copies[0]);
+		gsc_contour_free(copies[1]);
 	}
 	for (size_t i = 0; i < NSH; i++)
 		gsc_desc_free(orig[i]);
@@ -263,13 +275,8 @@ test_spectrum(void)
 	memcpy(d->v, v0, n * dim * sizeof *v0);
 	free(v0);
 	for (size_t i = 0; i < NSH; i++) {
-		struct gsc_contour *c0 = fixture_shape(others[i], 0, 1.5, 256, 256, 0, NULL);
-		struct gsc_contour *cs = gsc_contour_copy(c0);
-		require(cs);
-		for (size_t j = 0; j < c0->n; j++)
-			cs->p[j] = c0->p[(j + c0->n / 3) % c0->n];
-		struct gsc_contour *cr = fixture_shape(others[i], 33, 1.2, 240, 260, 0, NULL);
-		struct gsc_contour *copies[2] = {cs, cr};
+		struct gsc_contour *copies[2];
+		moved_copies(others[i], copies);
 		for (int t = 0; t < 2; t++) {
 			struct gsc_desc *dc = fixture_desc(copies[t], &o);
 			double self = pool_dist(dc->spec, sp[i], m), near = INFINITY;
@@ -277,7 +284,7 @@ test_spectrum(void)
 				if (j != i)
 					near = fmin(near, pool_dist(dc->spec, sp[j], m));
 			printf("spectrum: %s %s: own %.4g, nearest other %.4g\n", others[i],
-			       t ? "rotated 33 and scaled" : "started n/3 on", self, near);
+			       moved_how[t], self, near);
 			/* A star's and a cross's bins repeat 5 and 4 times round
 			 * the contour: their first three harmonics are near zero
 			 * (the spectrum tells them from neither each other nor
@@ -289,9 +296,8 @@ test_spectrum(void)
 				check(self < 0.5 * near);
 			gsc_desc_free(dc);
 		}
-		gsc_contour_free(cr);
-		gsc_contour_free(cs);
-		gsc_contour_free(c0);
+		gsc_contour_free(copies[0]);
+		gsc_contour_free(copies[1]);
 	}
 	for (size_t i = 0; i < NSH; i++)
 		gsc_desc_free(orig[i]);
