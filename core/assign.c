@@ -119,12 +119,11 @@ struct assign_buf {
 struct assign_ws {
 	/* Assignment: n rows (the smaller side) x m columns. */
 	struct assign_buf ct;      /* float, m x n: C transposed if na > nb (both solvers) */
-	struct assign_buf dpto;    /* uint32, nb: the DP's pairs from B's side */
 	struct assign_buf u, v;    /* double, n and m: dual potentials */
 	struct assign_buf spc;     /* double, m: shortest path lengths */
 	struct assign_buf path;    /* uint32, m: row preceding each column */
 	struct assign_buf row4col; /* uint32, m */
-	struct assign_buf col4row; /* uint32, n (when na > nb) */
+	struct assign_buf col4row; /* uint32, n: the pairs from B's side (when na > nb) */
 	struct assign_buf rem;     /* uint32, m: columns not yet scanned */
 	struct assign_buf sr, sc;  /* bytes, n and m: scanned rows, columns */
 	/* Order-preserving DP by anti-diagonals; cw = na + 1 rounded up
@@ -157,7 +156,7 @@ assign_ws_free(struct assign_ws *ws)
 	if (!ws)
 		return;
 	struct assign_buf *b[] = {
-		&ws->ct,  &ws->dpto, &ws->u,  &ws->v,    &ws->spc, &ws->path, &ws->row4col,
+		&ws->ct,  &ws->u,  &ws->v,    &ws->spc, &ws->path, &ws->row4col,
 		&ws->col4row, &ws->rem, &ws->sr, &ws->sc, &ws->cd, &ws->dir,
 		&ws->rows, &ws->strip, &ws->bydiag, &ws->dbl, &ws->walls, &ws->traced, &ws->lo, &ws->hi,  &ws->pc,
 	};
@@ -191,6 +190,22 @@ assign_grow(struct assign_buf *b, size_t n1, size_t n2, size_t elem)
 	}
 	b->cap = need;
 	return 0;
+}
+
+/* C (na x nb) transposed into the workspace (nb x na), with room for a
+ * matching read from B's side (ws->col4row, nb entries): how both solvers
+ * take a problem with more rows than columns.  NULL if out of memory. */
+static float *
+assign_transposed(struct assign_ws *ws, const float *C, size_t na, size_t nb)
+{
+	if (assign_grow(&ws->ct, na, nb, sizeof(float)) ||
+	    assign_grow(&ws->col4row, nb, 1, sizeof(uint32_t)))
+		return NULL;
+	float *ct = ws->ct.p;
+	for (size_t i = 0; i < na; i++)
+		for (size_t j = 0; j < nb; j++)
+			ct[j * na + i] = C[i * nb + j];
+	return ct;
 }
 
 /* ---- Minimum-cost assignment ------------------------------------------ */
@@ -304,14 +319,10 @@ assign_hungarian(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		assign_lsap(ws, C, na, nb, to);
 	} else {
 		/* Rows must be the smaller side: solve the transpose. */
-		if (assign_grow(&ws->ct, na, nb, sizeof(float)) ||
-		    assign_grow(&ws->col4row, nb, 1, sizeof(uint32_t)))
+		float *ct = assign_transposed(ws, C, na, nb);
+		if (!ct)
 			return GSC_ENOMEM;
-		float *ct = ws->ct.p;
 		uint32_t *c4r = ws->col4row.p;
-		for (size_t i = 0; i < na; i++)
-			for (size_t j = 0; j < nb; j++)
-				ct[j * na + i] = C[i * nb + j];
 		assign_lsap(ws, ct, nb, na, c4r);
 		for (size_t j = 0; j < nb; j++)
 			to[c4r[j]] = (uint32_t)j;
@@ -862,14 +873,10 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 		 * matching read from B's side is one of A to B, the same pairs
 		 * in the same sense, at the same cost: solve it with B as A
 		 * and turn the pairs round. */
-		if (assign_grow(&ws->ct, na, nb, sizeof(float)) ||
-		    assign_grow(&ws->dpto, nb, 1, sizeof(uint32_t)))
+		float *ct = assign_transposed(ws, C, na, nb);
+		if (!ct)
 			return GSC_ENOMEM;
-		float *ct = ws->ct.p;
-		uint32_t *tb = ws->dpto.p;
-		for (size_t i = 0; i < na; i++)
-			for (size_t j = 0; j < nb; j++)
-				ct[j * na + i] = C[i * nb + j];
+		uint32_t *tb = ws->col4row.p;
 		int rc = assign_dp_run(ws, ct, nb, na, occlusion, reverse, naive, bound, tb,
 				       cost);
 		if (rc)
