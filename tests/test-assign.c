@@ -413,6 +413,19 @@ fill_banded(float *C, size_t na, size_t nb)
 		}
 }
 
+/* A DP problem of kind 0 (uniform costs), 1 (small integers, ties
+ * everywhere, an integer occlusion) or 2 (banded, as two similar shapes):
+ * the costs into C, the occlusion returned. */
+static float
+fill_kind(float *C, size_t na, size_t nb, int kind)
+{
+	if (kind == 2)
+		fill_banded(C, na, nb);
+	else
+		fill_random(C, na * nb, kind);
+	return kind == 1 ? (float)rndn(3) : (float)(0.05 + 0.5 * rnd());
+}
+
 /* The DP's kernels (by rows, by diagonals in memory 16 or 8 at once, by
  * diagonals in registers, and the choice among them) compute the same recurrence in
  * the same order: the costs, the matchings and the cells visited must be
@@ -431,11 +444,7 @@ test_dp_kernels(struct assign_ws *ws)
 		size_t na = 1 + rndn(trial % 4 == 0 ? 12 : 130);
 		size_t nb = 1 + rndn(trial % 4 == 1 ? 12 : 130);
 		int kind = trial % 3, reverse = trial / 3 % 2;
-		if (kind == 2)
-			fill_banded(C, na, nb);
-		else
-			fill_random(C, na * nb, kind);
-		float occ = kind == 1 ? (float)rndn(3) : (float)(0.05 + 0.5 * rnd());
+		float occ = fill_kind(C, na, nb, kind);
 		double bound = trial % 5 == 0 ? 0.3 * (double)(na < nb ? na : nb) : HUGE_VAL;
 		int naive = trial % 7 == 0;
 		double cost[NK];
@@ -475,11 +484,7 @@ test_dp_kernels(struct assign_ws *ws)
 	for (int trial = 0; trial < 120; trial++) {
 		size_t na = 1 + rndn(60), nb = 1 + rndn(60);
 		int kind = trial % 3, reverse = trial / 3 % 2;
-		if (kind == 2)
-			fill_banded(C, na, nb);
-		else
-			fill_random(C, na * nb, kind);
-		float occ = kind == 1 ? (float)rndn(3) : (float)(0.05 + 0.5 * rnd());
+		float occ = fill_kind(C, na, nb, kind);
 		double ca, cw;
 		assign_ws_dp_kernel(ws, ASSIGN_KERNEL_AUTO);
 		require(assign_dp_cyclic(ws, C, na, nb, occ, reverse, to[0], &ca) == 0);
