@@ -148,6 +148,25 @@ rkcmp(const void *x, const void *y)
 	return (a->d > b->d) - (a->d < b->d);
 }
 
+/* Every shape but the one of id qid, nearest first by the weighted pooled
+ * distance, into R; their count. */
+static size_t
+rank_pooled(int64_t qid, struct rk *R)
+{
+	size_t iq = 0, m = 0;
+	for (size_t i = 0; i < nS; i++)
+		if (S[i].id == qid)
+			iq = i;
+	for (size_t i = 0; i < nS; i++) {
+		if (i == iq)
+			continue;
+		R[m].d = fdist(S[iq].f, S[i].f);
+		R[m++].i = i;
+	}
+	qsort(R, m, sizeof *R, rkcmp);
+	return m;
+}
+
 static double gm = 1, sm = 1;
 /* sketch distance, query full desc q (n x 136), candidate sketch */
 static float
@@ -313,18 +332,7 @@ main(int argc, char **argv)
 			bw[bl] = combos[c][bl] < 0 ? 1 : combos[c][bl] / bm[bl];
 		double hit[10] = {0};
 		for (size_t q = 0; q < nq; q++) {
-			size_t iq = 0;
-			for (size_t i = 0; i < nS; i++)
-				if (S[i].id == qid[q])
-					iq = i;
-			size_t m = 0;
-			for (size_t i = 0; i < nS; i++) {
-				if (i == iq)
-					continue;
-				R[m].d = fdist(S[iq].f, S[i].f);
-				R[m++].i = i;
-			}
-			qsort(R, m, sizeof *R, rkcmp);
+			size_t m = rank_pooled(qid[q], R);
 			for (int r = 0; r < TOP; r++) {
 				size_t rank = m;
 				for (size_t k = 0; k < m; k++)
@@ -356,18 +364,7 @@ main(int argc, char **argv)
 			double hit[3] = {0};
 			double ts = bench_now();
 			for (size_t q = 0; q < nq; q++) {
-				size_t iq = 0;
-				for (size_t i = 0; i < nS; i++)
-					if (S[i].id == qid[q])
-						iq = i;
-				size_t m = 0;
-				for (size_t i = 0; i < nS; i++) {
-					if (i == iq)
-						continue;
-					R[m].d = fdist(S[iq].f, S[i].f);
-					R[m++].i = i;
-				}
-				qsort(R, m, sizeof *R, rkcmp);
+				rank_pooled(qid[q], R);
 				for (size_t k = 0; k < N1; k++)
 					R[k].d = skdist(qd[q], S[R[k].i].sk, mode);
 				qsort(R, N1, sizeof *R, rkcmp);
