@@ -76,6 +76,16 @@ int cli_version(const char *prog);
 /* Keeps freed memory for reuse rather than returning it to the system at
  * once (glibc); the first call of each command's main. */
 void cli_malloc_policy(void);
+
+/* With the default re-ranking (GSC_RERANK_AUTO), a note on standard error
+ * when the store db (open as ix) has a neighbour graph that no longer
+ * matches (other matching options, or an earlier state of the store):
+ * its hits then come in the plain order, which would otherwise go
+ * without a word.  The caller leaves it out under --quiet. */
+struct gsc_index;
+struct gsc_query_opts;
+void cli_graph_note(const char *prog, struct gsc_index *ix, const struct gsc_query_opts *qo,
+		    const char *db);
 /* The help lines of --quiet, --version and --help. */
 void cli_general_help(FILE *f);
 /* A descriptor kind's and a matcher's names on the command line

@@ -491,17 +491,8 @@ main(int argc, char **argv)
 	/* A graph that no longer matches (other matching options, or shapes
 	 * changed since) is left out of the default re-ranking: said once,
 	 * as the plain order would otherwise come without a word. */
-	if (ndb == 1 && here == 1 && r.qo.rerank == GSC_RERANK_AUTO && !so.quiet) {
-		int present, usable;
-		size_t rows;
-		if (!gsc_index_graph_state(r.ix[0], &r.qo, &present, &usable, &rows) && present &&
-		    !usable)
-			fprintf(stderr,
-				"gsc-query: note: %s: its neighbour graph is of other matching "
-				"options or of an earlier state of the store; the hits are not "
-				"re-ranked until gsc-index graph brings it up to date\n",
-				dbs[0]);
-	}
+	if (ndb == 1 && here == 1 && !so.quiet)
+		cli_graph_note("gsc-query", r.ix[0], &r.qo, dbs[0]);
 	rc = CLI_OK;
 	for (size_t i = 0; i < nq; i++)
 		if (query_one(&r, &qs[i]))

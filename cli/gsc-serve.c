@@ -771,14 +771,8 @@ main(int argc, char **argv)
 	}
 	/* A graph that no longer matches leaves the default re-ranking out:
 	 * said at start, as gsc-query says it. */
-	if (s.qo.rerank == GSC_RERANK_AUTO && !serve_quiet &&
-	    !gsc_index_graph_state(p->all[0], &s.qo, &present, &usable, &rows) && present &&
-	    !usable)
-		fprintf(stderr,
-			"gsc-serve: note: %s: its neighbour graph is of other matching options "
-			"or of an earlier state of the store; the hits are not re-ranked until "
-			"gsc-index graph brings it up to date\n",
-			s.db);
+	if (!serve_quiet)
+		cli_graph_note("gsc-serve", p->all[0], &s.qo, s.db);
 	const char *tmp = getenv("TMPDIR");
 	snprintf(s.tmpdir, sizeof s.tmpdir, "%s/gsc-serve-XXXXXX", tmp && *tmp ? tmp : "/tmp");
 	if (!mkdtemp(s.tmpdir)) {

@@ -3,7 +3,9 @@
 install_rpath = get_option('prefix') / get_option('libdir')
 
 # output.c writes a query's results: the index headers, not the library.
-cli_common = static_library('gsc-cli', 'common.c', 'draw.c', 'output.c',
+# graph-note.c calls the library; only gsc-query and gsc-serve use it, and
+# an archive's object is linked only where it is used.
+cli_common = static_library('gsc-cli', 'common.c', 'draw.c', 'output.c', 'graph-note.c',
   dependencies: [gsc_dep, gen_dep, cairo_dep,
     gsc_index_dep.partial_dependency(compile_args: true, includes: true)])
 cli_dep = declare_dependency(link_with: cli_common,
