@@ -64,6 +64,10 @@ int assign_dp_cyclic_bounded(struct assign_ws *ws, const float *C, size_t na,
 void assign_ws_dp_stats(const struct assign_ws *ws, size_t *cells,
 			size_t *pruned);
 
+/* Whether this machine runs the kernels compiled for x86-64-v4 (AVX-512
+ * F, BW, DQ, VL, CD), and this build has them: the DP's and match.c's. */
+int assign_cpu_v4(void);
+
 /* Which kernels the cyclic DP's starts run on (tests and benchmarks; the
  * default is AUTO): ROWS, every start by rows, a cell at a time, and the
  * costs laid out by the portable code (the machine without AVX-512); DIAG,

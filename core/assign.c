@@ -508,6 +508,21 @@ assign_dp_win_v4(const struct assign_diag *g)
 #define ASSIGN_HAVE_V4 1
 #endif
 
+int
+assign_cpu_v4(void)
+{
+#ifdef ASSIGN_HAVE_V4
+	/* Asked every time, not cached: a static written by the first of
+	 * several matching threads would be a data race, and the builtins
+	 * only read the features libgcc found at start-up. */
+	return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
+	       __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
+	       __builtin_cpu_supports("avx512cd");
+#else
+	return 0;
+#endif
+}
+
 /* The 8-lane sweep, for machines without AVX-512 (and any compiler with
  * GCC's vector extensions). */
 #if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
@@ -901,12 +916,8 @@ assign_dp_run(struct assign_ws *ws, const float *C, size_t na, size_t nb,
 	int neg = 0;
 	for (size_t k = 0; k < na * nb; k++)
 		neg |= C[k] < 0;
-	int v4 = 0;
+	int v4 = ws->kernel != ASSIGN_KERNEL_ROWS && assign_cpu_v4();
 #ifdef ASSIGN_HAVE_V4
-	/* Asked every call, not cached (match.c says why). */
-	v4 = ws->kernel != ASSIGN_KERNEL_ROWS && __builtin_cpu_supports("avx512f") &&
-	     __builtin_cpu_supports("avx512bw") && __builtin_cpu_supports("avx512dq") &&
-	     __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512cd");
 	if (v4)
 		assign_dp_costs_v4(C, na, nb, reverse, cw, gs, ws->dbl.p);
 	else

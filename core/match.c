@@ -287,12 +287,7 @@ static int
 match_v4(void)
 {
 #ifdef MATCH_HAVE_V4
-	/* Asked every time, not cached: a static written by the first of
-	 * several matching threads would be a data race, and the builtins
-	 * only read the features libgcc found at start-up. */
-	return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-	       __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
-	       __builtin_cpu_supports("avx512cd");
+	return assign_cpu_v4();
 #else
 	return 0;
 #endif

@@ -499,12 +499,7 @@ test_dp_kernels(struct assign_ws *ws)
 	assert_eq(badw, 0);
 	/* Each mode ran the kernels it names, and every kernel ran (those of
 	 * AVX-512 where the machine has it, as assign.c asks). */
-	int v4 = 0;
-#if defined(__GNUC__) && defined(__x86_64__) && !defined(__clang__)
-	v4 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-	     __builtin_cpu_supports("avx512dq") && __builtin_cpu_supports("avx512vl") &&
-	     __builtin_cpu_supports("avx512cd");
-#endif
+	int v4 = assign_cpu_v4();
 	printf("dp kernels: avx-512 %s; starts by rows / 16 / 8 lanes / registers: auto %zu %zu %zu %zu\n",
 	       v4 ? "yes" : "no", ran[0][ASSIGN_RAN_ROWS], ran[0][ASSIGN_RAN_DIAG16],
 	       ran[0][ASSIGN_RAN_DIAG8], ran[0][ASSIGN_RAN_WINDOW]);
