@@ -23,6 +23,17 @@ fi
 T=$(mktemp -d "${TMPDIR:-/tmp}/gsc-mpi-XXXXXX")
 trap 'rm -rf "$T"' EXIT
 . "${2:?source dir}/tests/cli-lib.sh"
+
+# rank_died FILE: mpirun reported rank 1's _exit(9) (the test hook) and
+# stopped the job.  Open MPI words it one of two ways, by which it saw
+# first: "mpirun has exited due to process rank 1 ... mpirun is stopping
+# the job", or "Primary job terminated normally, but 1 process returned a
+# non-zero exit code ... the job has been aborted"; both name exit code 9.
+rank_died() {
+	if grep -qF "mpirun is stopping the job" "$1" || grep -qF "the job has been aborted" "$1"
+	then ok; else bad "$1 lacks mpirun's report of a stopped job"; cat "$1" >&2; fi
+	has "Exit code:    9" "$1"
+}
 # As root Open MPI wants to be told; --oversubscribe: more ranks than cores.
 export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
 MPI="mpirun --oversubscribe"
@@ -97,8 +108,7 @@ GSC_TEST_MPI_DIE_AFTER=17 $MPI -n 2 -x GSC_TEST_MPI_DIE_AFTER "$I" graph --full 
 	--db "$T/k.db" >"$T/out" 2>"$T/err"
 rc=$?
 if [ "$rc" -ne 0 ]; then ok; else bad "a killed rank: exit 0"; fi
-has "mpirun is stopping the job" "$T/err"
-has "Exit code:    9" "$T/err"
+rank_died "$T/err"
 # No graph claimed complete; the rows kept are rows of the job, each the
 # plain run's row.
 "$SQL" "$T/k.db" "SELECT count(*) FROM meta WHERE key = 'graph_generation';" >"$T/gg"
@@ -227,7 +237,7 @@ has "rank 2: $T/none.db: no such store" "$T/err"
 # shellcheck disable=SC2086
 GSC_TEST_MPI_DIE_AFTER=3 $MPI -n 3 -x GSC_TEST_MPI_DIE_AFTER "$I" graph $S >"$T/out" 2>"$T/err"
 if [ $? -ne 0 ]; then ok; else bad "a rank killed in the graph across shards: exit 0"; fi
-has "mpirun is stopping the job" "$T/err"
+rank_died "$T/err"
 for p in 0 1 2; do
 	if cmp -s "$T/shard-$p-of-3.db" "$T/keep-$p.db"; then ok; else bad "a failed graph job wrote shard $p"; fi
 done
