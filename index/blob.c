@@ -376,7 +376,11 @@ blob_contour_unpack2(const unsigned char *p, size_t len, struct gsc_contour **ou
 {
 	uint32_t n = blob_get_u32(p + 8), packed = blob_get_u32(p + 20);
 	double x = blob_get_f32(p + 12), y = blob_get_f32(p + 16);
+	/* Deflate expands at most 1032 to 1 (a 258-byte match in 2 bits), so
+	 * a count the stream cannot hold is refused before n points are
+	 * allocated: a damaged 107-byte BLOB must not ask for a gigabyte. */
 	if (blob_get_u16(p + 6) != 0 || n < 3 || n > (1u << 26) || len != 24 + (size_t)packed ||
+	    (size_t)n - 1 > 1040 * (size_t)packed + 64 ||
 	    !(fabs(x) <= GSC_COORD_MAX && fabs(y) <= GSC_COORD_MAX))
 		return gsc_err_set(err, GSC_EFORMAT, "contour BLOB: bad fields");
 	unsigned char *steps = malloc(n - 1);

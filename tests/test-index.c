@@ -834,6 +834,38 @@ test_blob_compact(void)
 			gsc_contour_free(gc);
 		}
 	}
+	/* A count the stream cannot hold is refused before the points are
+	 * allocated (a damaged 107-byte BLOB had asked for a gigabyte); the
+	 * longest run deflate can pack still decodes. */
+	{
+		size_t ns = 200000;
+		unsigned char *st = malloc(ns), hb[24 + 1024];
+		require(st);
+		memset(st, 7, ns); /* (+1, 0) steps: 3 (dx + 1) + (dy + 1) */
+		uLongf pk = sizeof hb - 24;
+		require(compress2(hb + 24, &pk, st, ns, 9) == Z_OK);
+		free(st);
+		memcpy(hb, "GSC1", 4);
+		hb[4] = 2;
+		hb[5] = hb[6] = hb[7] = 0;
+		put_u32(hb + 8, (uint32_t)ns + 1);
+		put_f32(hb + 12, 0);
+		put_f32(hb + 16, 0);
+		put_u32(hb + 20, (uint32_t)pk);
+		struct gsc_err e;
+		struct gsc_contour *lc = NULL;
+		assert_eq(blob_contour_decode(hb, 24 + pk, &lc, &e), 0);
+		if (lc) {
+			assert_eq(lc->n, ns + 1);
+			check(lc->p[ns].x == (double)ns && lc->p[ns].y == 0);
+			gsc_contour_free(lc);
+		}
+		put_u32(hb + 8, 1u << 26);
+		lc = NULL;
+		assert_eq(blob_contour_decode(hb, 24 + pk, &lc, &e), GSC_EFORMAT);
+		check(strstr(e.msg, "bad fields") != NULL);
+		check(lc == NULL);
+	}
 	free(cb);
 	c->p[3].x += 2;
 	require(blob_contour_pack(c, &cb, &cl) == 0);
