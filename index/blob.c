@@ -88,11 +88,16 @@
  *   20      4           packed length (u32)
  *   24      packed      zlib stream of n - 1 step bytes, 3 (dx + 1) + (dy + 1)
  *
- * Pooled BLOB (shape.pooled): pooled_dim floats, nothing else; pooled_dim
+ * Pooled BLOB (shape.pooled): pooled_dim values, nothing else; pooled_dim
  * follows from the store's parameters, their pooling among them
  * (gsc_desc_pool_with: "pooling=spectral", or the first pooling, the
- * quantiles, when the key is absent).
- *
+ * quantiles, when the key is absent).  Schema 2 writes them as IEEE
+ * binary16 LE (2 pooled_dim bytes; rounded to nearest even, finite values
+ * past +-65504 saturate), schema 1 as float32 LE (4 pooled_dim bytes); the
+ * length says which, so either is read.  The prefilter rounds a query's
+ * vector as its store stores them (blob_pooled_round), so that a stored
+ * shape's own descriptor is at distance 0.
+
  * Decoders trust nothing: every length and field is checked (kind, form,
  * n and dim agree, gsc_desc_check), and every float must be in its range
  * (points within +-GSC_COORD_MAX, s in [0, 1], the perimeter > 0, values
@@ -446,20 +451,69 @@ blob_contour_decode(const void *b, size_t len, struct gsc_contour **out,
 	return 0;
 }
 
+/* IEEE binary16 of f, rounded to nearest even; finite values past the
+ * largest half (65504) saturate to it, a NaN stays one. */
+static uint16_t
+blob_half_of(float f)
+{
+	uint32_t x;
+	memcpy(&x, &f, 4);
+	uint32_t sign = x >> 16 & 0x8000, ax = x & 0x7fffffff;
+	if (ax > 0x7f800000)
+		return (uint16_t)(sign | 0x7e00);
+	if (ax >= 0x477fe000) /* 65504 and past: saturate */
+		return (uint16_t)(sign | 0x7bff);
+	if (ax < 0x38800000) /* under 2^-14: a subnormal half, m 2^-24 */
+		return (uint16_t)(sign | (uint32_t)nearbyintf(fabsf(f) * 0x1p24f));
+	uint32_t h = ((ax >> 23) - 112) << 10 | (ax >> 13 & 0x3ff), rest = ax & 0x1fff;
+	/* A carry out of the mantissa steps the exponent, as it should. */
+	h += rest > 0x1000 || (rest == 0x1000 && (h & 1));
+	return (uint16_t)(sign | h);
+}
+
+static float
+blob_half_value(uint16_t h)
+{
+	int e = h >> 10 & 0x1f, m = h & 0x3ff;
+	float v = e == 31 ? (m ? NAN : INFINITY)
+		: e ? ldexpf((float)(1024 + m), e - 25) : ldexpf((float)m, -24);
+	return h & 0x8000 ? -v : v;
+}
+
+float
+blob_pooled_round(float f)
+{
+	return blob_half_value(blob_half_of(f));
+}
+
+size_t
+blob_pooled_bytes(int schema, size_t n)
+{
+	return (schema >= 2 ? 2 : 4) * n;
+}
+
 void
-blob_floats_encode(const float *v, size_t n, unsigned char *out)
+blob_pooled_encode(const float *v, size_t n, int schema, unsigned char *out)
 {
 	for (size_t i = 0; i < n; i++)
-		blob_f32(out + 4 * i, v[i]);
+		if (schema >= 2) {
+			uint16_t h = blob_half_of(v[i]);
+			out[2 * i] = (unsigned char)h;
+			out[2 * i + 1] = (unsigned char)(h >> 8);
+		} else {
+			blob_f32(out + 4 * i, v[i]);
+		}
 }
 
 int
-blob_floats_decode(const void *b, size_t len, float *v, size_t n)
+blob_pooled_decode(const void *b, size_t len, float *v, size_t n)
 {
-	if (len != 4 * n)
+	const unsigned char *p = b;
+	if (len != 2 * n && len != 4 * n)
 		return GSC_EFORMAT;
 	for (size_t i = 0; i < n; i++) {
-		v[i] = blob_get_f32((const unsigned char *)b + 4 * i);
+		v[i] = len == 2 * n ? blob_half_value((uint16_t)(p[2 * i] | p[2 * i + 1] << 8))
+				    : blob_get_f32(p + 4 * i);
 		if (!isfinite(v[i]))
 			return GSC_EFORMAT;
 	}

@@ -41,6 +41,8 @@ struct gsc_index {
 	sqlite3_stmt *put_stmt; /* the upsert of gsc_index_put, kept */
 	struct gsc_desc_opts params;
 	size_t pooled_dim;
+	int schema;             /* PRAGMA user_version: how pooled BLOBs are
+				 * written (blob.c) */
 	char msg[512];
 	/* The prefilter, loaded on the first query: ids and pooled vectors of
 	 * every shape at generation pf_gen. */
@@ -55,6 +57,10 @@ struct gsc_index {
 /* What a message about a damaged row tells the user to do. */
 #define IX_REMEDY_DESC "gsc-index rebuild recomputes the descriptors"
 #define IX_REMEDY_CONTOUR "remove the shape (gsc-index remove) and add its file again"
+
+/* In the open write transaction: the store's schema version (PRAGMA
+ * user_version; 1 and 2 differ in how pooled BLOBs are written). */
+int ix_schema_set(struct gsc_index *ix, int version);
 
 /* Sets ix->msg and returns rc. */
 int ix_fail(struct gsc_index *ix, int rc, const char *fmt, ...)
@@ -99,14 +105,20 @@ int blob_contour_decode(const void *b, size_t len, struct gsc_contour **out,
  * ones above.  *out malloc'ed, *len its bytes; GSC_ENOMEM. */
 int blob_desc_pack(const struct gsc_desc *d, unsigned char **out, size_t *len);
 int blob_contour_pack(const struct gsc_contour *c, unsigned char **out, size_t *len);
-void blob_floats_encode(const float *v, size_t n, unsigned char *out);
-int blob_floats_decode(const void *b, size_t len, float *v, size_t n);
+/* The pooled BLOB of n values as a store of schema version schema writes
+ * it (blob.c), its length, and its decoding (either width, by length). */
+size_t blob_pooled_bytes(int schema, size_t n);
+void blob_pooled_encode(const float *v, size_t n, int schema, unsigned char *out);
+int blob_pooled_decode(const void *b, size_t len, float *v, size_t n);
+/* f as a schema-2 pooled BLOB keeps it. */
+float blob_pooled_round(float f);
 
 /* One shape row, encoded: what a worker thread prepares (ix_row_encode
  * touches no handle, so runs on any thread) and the writer inserts
  * (ix_row_put, in the caller's transaction or one of its own). */
 struct ix_row {
-	unsigned char *contour, *desc, *pooled;
+	unsigned char *contour, *desc;
+	float *pooled; /* np values, encoded by ix_row_put for its store */
 	size_t nc, nd, np;
 };
 int ix_row_encode(const struct gsc_desc_opts *params, const struct gsc_contour *c,

@@ -58,6 +58,7 @@ struct ix_prefilter {
 	size_t n, dim;
 	int64_t *ids;
 	float *data;
+	int half;          /* the store writes binary16 (schema 2) */
 	flann_index_t fi;
 	struct FLANNParameters fp;
 };
@@ -233,6 +234,7 @@ pf_read(struct gsc_index *ix, struct ix_prefilter **out)
 	if (!pf)
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
 	pf->dim = ix->pooled_dim;
+	pf->half = ix->schema >= 2;
 	pf->fp = DEFAULT_FLANN_PARAMETERS;
 	pf->fp.algorithm = FLANN_INDEX_KDTREE;
 	pf->fp.trees = PF_TREES;
@@ -273,7 +275,7 @@ pf_read(struct gsc_index *ix, struct ix_prefilter **out)
 		const void *blob = sqlite3_column_blob(st, 1);
 		size_t bytes = (size_t)sqlite3_column_bytes(st, 1);
 		pf->ids[pf->n] = id;
-		if (blob_floats_decode(blob, bytes, pf->data + pf->n * pf->dim, pf->dim)) {
+		if (blob_pooled_decode(blob, bytes, pf->data + pf->n * pf->dim, pf->dim)) {
 			rc = ix_fail(ix, GSC_EFORMAT,
 				     "%s: shape '%s': damaged pooled descriptor; " IX_REMEDY_DESC,
 				     ix->path, (const char *)sqlite3_column_text(st, 2));
@@ -396,6 +398,16 @@ pf_scan(const struct ix_prefilter *pf, const float *q, size_t k, int64_t *ids,
 	}
 }
 
+/* A query's vector q as the store keeps its own (binary16 since schema
+ * 2), into out: a stored shape's own descriptor is then at distance 0,
+ * and the distances are those of the vectors as stored. */
+static void
+pf_as_stored(const struct ix_prefilter *pf, const float *q, float *out)
+{
+	for (size_t j = 0; j < pf->dim; j++)
+		out[j] = pf->half ? blob_pooled_round(q[j]) : q[j];
+}
+
 /* The search parameters for k neighbours: the forest must look at many
  * more leaves than it returns, or the last of the k are guesses.  16 k:
  * at 100,000 shapes (the spectral pooling, 30 queries) recall@5 of the
@@ -431,30 +443,32 @@ ix_prefilter_query(struct gsc_index *ix, const float *q, size_t k, int64_t *ids,
 		k = pf->n;
 	if (!k)
 		return 0;
-	if (!pf->fi) {
-		pf_scan(pf, q, k, ids, dist, nk);
-		return 0;
-	}
-	int *idx = malloc(k * sizeof *idx);
-	if (!idx)
+	float *qs = malloc(pf->dim * sizeof *qs);
+	int *idx = pf->fi ? malloc(k * sizeof *idx) : NULL;
+	if (!qs || (pf->fi && !idx)) {
+		free(qs);
+		free(idx);
 		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	}
+	pf_as_stored(pf, q, qs);
 	struct FLANNParameters fp = pf_search_params(pf, k);
-	if (flann_find_nearest_neighbors_index_float(pf->fi, (float *)q, 1, idx, dist,
-						     (int)k, &fp) != 0) {
+	if (pf->fi &&
+	    flann_find_nearest_neighbors_index_float(pf->fi, qs, 1, idx, dist, (int)k, &fp) != 0) {
 		/* A failing index is a missing one: this handle scans from
 		 * now on. */
-		free(idx);
 		flann_free_index_float(pf->fi, &pf->fp);
 		pf->fi = NULL;
-		pf_scan(pf, q, k, ids, dist, nk);
-		return 0;
 	}
-	for (size_t i = 0; i < k; i++) {
-		if (idx[i] < 0 || (size_t)idx[i] >= pf->n)
-			break;
-		ids[i] = pf->ids[idx[i]];
-		(*nk)++;
-	}
+	if (!pf->fi)
+		pf_scan(pf, qs, k, ids, dist, nk);
+	else
+		for (size_t i = 0; i < k; i++) {
+			if (idx[i] < 0 || (size_t)idx[i] >= pf->n)
+				break;
+			ids[i] = pf->ids[idx[i]];
+			(*nk)++;
+		}
+	free(qs);
 	free(idx);
 	return 0;
 }
@@ -491,8 +505,7 @@ ix_prefilter_query_many(struct gsc_index *ix, const float *q, size_t stride,
 	for (size_t r0 = 0; r0 < nq; r0 += m) {
 		size_t c = nq - r0 < m ? nq - r0 : m;
 		for (size_t r = 0; r < c; r++)
-			memcpy(qs + r * pf->dim, q + (rows ? rows[r0 + r] : r0 + r) * stride,
-			       pf->dim * sizeof *qs);
+			pf_as_stored(pf, q + (rows ? rows[r0 + r] : r0 + r) * stride, qs + r * pf->dim);
 		if (pf->fi && flann_find_nearest_neighbors_index_float(pf->fi, qs, (int)c, idx, dist,
 								       (int)kk, &fp) == 0) {
 			for (size_t r = 0; r < c; r++)

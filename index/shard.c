@@ -14,7 +14,8 @@
  * GSC_INDEX_CREATE and the source's parameters: schema, application id,
  * version, params, pooled_dim, generation 1), into which the rows are
  * copied as SQLite values, byte for byte, in one transaction (generation
- * bumped to 2 as by any change); then its prefilter is built and saved by
+ * bumped to 2 as by any change; the source's schema version set, which
+ * says how its pooled BLOBs are written); then its prefilter is built and saved by
  * gsc_index_prefilter_sync (the stamp set in the shard).  Once every
  * shard is made, the neighbour graph across them is computed
  * (gsc_index_graph_collection, over the temporaries), so that a query over
@@ -139,6 +140,12 @@ shard_copy(struct gsc_index *ix, struct gsc_index *sx, unsigned i, unsigned n,
 	sqlite3_bind_int64(rd, 2, i);
 	if ((rc = gsc_index_begin(sx)))
 		goto out;
+	/* The pooled BLOBs are copied as they are, so the shard takes the
+	 * source's schema version (version 1 writes float32 ones). */
+	if (ix->schema != sx->schema && (rc = ix_schema_set(sx, ix->schema))) {
+		ix_rollback(sx);
+		goto out;
+	}
 	while ((src = sqlite3_step(rd)) == SQLITE_ROW) {
 		/* The values as stored: BLOBs and texts byte for byte. */
 		for (int k = 0; k < 8; k++)

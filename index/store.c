@@ -1,9 +1,11 @@
 /* store.c: the SQLite side of a gsc store: schema, versions, the shapes and
  * their BLOBs (layouts in blob.c).
  *
- * Schema, version 1 (PRAGMA user_version = 1, PRAGMA application_id =
+ * Schema, version 2 (PRAGMA user_version = 2, PRAGMA application_id =
  * 0x47534331 "GSC1"; WAL journal; writes batched in transactions by the
- * caller):
+ * caller).  Version 1, of stores made before 2026-12-22, differs only in
+ * shape.pooled (float32 there, binary16 since; blob.c); it is read, and
+ * written as it is (float32), until gsc-index rebuild moves it to 2:
  *
  *   table  column    type     meaning
  *   meta   key       TEXT PK  "params": gsc_desc_opts_format of the store
@@ -35,7 +37,8 @@
  *          contour   BLOB     traced contour (blob.c, "GSC1")
  *          desc      BLOB     per-point descriptors (blob.c, "GSD1")
  *          pooled    BLOB     pooled descriptor of the params' pooling,
- *                             pooled_dim float32 LE
+ *                             pooled_dim binary16 LE (version 1:
+ *                             float32 LE)
  *          added     INTEGER  unix time of the last write
  *   graph  id        INTEGER  a shape's id (made by the first graph update)
  *          hash      BLOB     the shape's hash when its row was computed
@@ -82,7 +85,8 @@
 #include "index-priv.h"
 
 #define STORE_APP_ID 0x47534331
-#define STORE_VERSION 1
+#define STORE_VERSION 2
+#define STORE_VERSION_TEXT "2"
 /* How long a writer waits for another writer's transaction (a rebuild
  * holds one for its whole run). */
 #define STORE_BUSY_MS 120000
@@ -298,7 +302,7 @@ store_schema(struct gsc_index *ix, const struct gsc_desc_opts *params)
 			     " contour BLOB NOT NULL, desc BLOB NOT NULL, pooled BLOB NOT NULL,"
 			     " added INTEGER NOT NULL);"
 			     "PRAGMA application_id = 1196639025;" /* 0x47534331 */
-			     "PRAGMA user_version = 1;")) ||
+			     "PRAGMA user_version = " STORE_VERSION_TEXT ";")) ||
 	    (rc = ix_meta_set(ix, "params", buf)) ||
 	    (rc = ix_meta_set(ix, "generation", "1")) ||
 	    (rc = ix_meta_set(ix, "pooled_dim", pd)) ||
@@ -492,6 +496,7 @@ store_check(struct gsc_index *ix)
 		return ix_fail(ix, GSC_ESCHEMA, "%s: damaged store parameters: %s",
 			       ix->path, e.msg);
 	ix->pooled_dim = gsc_desc_opts_pool_dim(&ix->params);
+	ix->schema = (int)ver;
 	if ((rc = store_meta_int(ix, "generation", &gen)))
 		return rc;
 	if ((size_t)pd != ix->pooled_dim)
@@ -901,10 +906,16 @@ store_reload_params(struct gsc_index *ix, int *changed)
 	char buf[1024], cur[1024];
 	struct gsc_err e;
 	struct gsc_desc_opts p;
+	int64_t ver;
 	int rc = store_meta_get(ix, "params", buf, sizeof buf);
 	*changed = 0;
-	if (rc)
+	if (rc || (rc = store_int(ix, "PRAGMA user_version", &ver)))
 		return rc;
+	/* A rebuild moves version 1 to 2 (how pooled BLOBs are written). */
+	if (ver < 1 || ver > STORE_VERSION)
+		return ix_fail(ix, GSC_ESCHEMA, "%s: store schema version %lld unknown",
+			       ix->path, (long long)ver);
+	ix->schema = (int)ver;
 	gsc_desc_opts_format(&ix->params, cur, sizeof cur);
 	if (!strcmp(buf, cur))
 		return 0;
@@ -917,6 +928,19 @@ store_reload_params(struct gsc_index *ix, int *changed)
 	ix->params = p;
 	ix->pooled_dim = gsc_desc_opts_pool_dim(&p);
 	return 0;
+}
+
+int
+ix_schema_set(struct gsc_index *ix, int version)
+{
+	char sql[64];
+	if (version < 1 || version > STORE_VERSION)
+		return ix_fail(ix, GSC_EINVAL, "%s: no store schema version %d", ix->path, version);
+	snprintf(sql, sizeof sql, "PRAGMA user_version = %d", version);
+	int rc = store_exec(ix, sql);
+	if (!rc)
+		ix->schema = version;
+	return rc;
 }
 
 int
@@ -1054,11 +1078,10 @@ ix_row_encode(const struct gsc_desc_opts *params, const struct gsc_contour *c,
 		return gsc_err_set(err, GSC_EPARAM,
 				   "descriptor does not match the store's parameters");
 	size_t pd = gsc_desc_pool_dim_with(d, params->pooling);
-	r->np = 4 * pd;
-	r->pooled = malloc(r->np);
-	float *pool = malloc(pd * sizeof *pool);
+	r->np = pd;
+	r->pooled = malloc(pd * sizeof *r->pooled);
 	int rc = 0;
-	if (!r->pooled || !pool || blob_contour_pack(c, &r->contour, &r->nc) ||
+	if (!r->pooled || blob_contour_pack(c, &r->contour, &r->nc) ||
 	    blob_desc_pack(d, &r->desc, &r->nd))
 		rc = gsc_err_set(err, GSC_ENOMEM, "out of memory");
 	else {
@@ -1066,12 +1089,10 @@ ix_row_encode(const struct gsc_desc_opts *params, const struct gsc_contour *c,
 		 * rounds its first part), so that the prefilter and the rerank
 		 * see one descriptor. */
 		struct gsc_desc *back = NULL;
-		if (!(rc = blob_desc_decode(r->desc, r->nd, &back, err)) &&
-		    !(rc = gsc_desc_pool_with(back, params->pooling, pool, err)))
-			blob_floats_encode(pool, pd, r->pooled);
+		if (!(rc = blob_desc_decode(r->desc, r->nd, &back, err)))
+			rc = gsc_desc_pool_with(back, params->pooling, r->pooled, err);
 		gsc_desc_free(back);
 	}
-	free(pool);
 	if (rc)
 		ix_row_free(r);
 	return rc;
@@ -1091,8 +1112,15 @@ ix_row_put(struct gsc_index *ix, const char *name, const char *path,
 	   const char *label, const uint8_t hash[16], const struct ix_row *r)
 {
 	int src, rc = 0;
-	if (r->np != 4 * ix->pooled_dim)
+	if (r->np != ix->pooled_dim)
 		return ix_fail(ix, GSC_EPARAM, "%s: descriptor of another kind", name);
+	/* Encoded here, as this store writes them: a rebuild by another
+	 * process can have moved its schema since the row was made. */
+	size_t np = blob_pooled_bytes(ix->schema, r->np);
+	unsigned char *pooled = malloc(np);
+	if (!pooled)
+		return ix_fail(ix, GSC_ENOMEM, "out of memory");
+	blob_pooled_encode(r->pooled, r->np, ix->schema, pooled);
 	if (!ix->put_stmt)
 		src = sqlite3_prepare_v2(ix->db,
 				 "INSERT INTO shape(name, path, label, hash, contour, desc, pooled, added)"
@@ -1111,13 +1139,14 @@ ix_row_put(struct gsc_index *ix, const char *name, const char *path,
 		sqlite3_bind_blob(st, 4, hash, 16, SQLITE_STATIC);
 		sqlite3_bind_blob(st, 5, r->contour, (int)r->nc, SQLITE_STATIC);
 		sqlite3_bind_blob(st, 6, r->desc, (int)r->nd, SQLITE_STATIC);
-		sqlite3_bind_blob(st, 7, r->pooled, (int)r->np, SQLITE_STATIC);
+		sqlite3_bind_blob(st, 7, pooled, (int)np, SQLITE_STATIC);
 		sqlite3_bind_int64(st, 8, (sqlite3_int64)time(NULL));
 		src = sqlite3_step(st);
 		src = src == SQLITE_DONE ? SQLITE_OK : src;
 		sqlite3_reset(st);
 		sqlite3_clear_bindings(st);
 	}
+	free(pooled);
 	if (src != SQLITE_OK)
 		rc = ix_sqlite(ix, src, "cannot store a shape");
 	else
@@ -1380,8 +1409,11 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 		return rc;
 	struct gsc_desc_opts old = ix->params;
 	size_t old_pd = ix->pooled_dim;
+	int old_schema = ix->schema;
 	ix->params = *params;
 	ix->pooled_dim = gsc_desc_opts_pool_dim(params);
+	/* Every row is written again, so in this version's layout. */
+	ix->schema = STORE_VERSION;
 	src = sqlite3_prepare_v2(ix->db,
 				 "SELECT id, name, path, label, hash, contour, desc FROM shape ORDER BY id",
 				 -1, &st, NULL);
@@ -1420,7 +1452,8 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	gsc_desc_opts_format(params, buf, sizeof buf);
 	snprintf(pd, sizeof pd, "%zu", ix->pooled_dim);
 	if ((rc = ix_meta_set(ix, "params", buf)) ||
-	    (rc = ix_meta_set(ix, "pooled_dim", pd)))
+	    (rc = ix_meta_set(ix, "pooled_dim", pd)) ||
+	    (rc = store_exec(ix, "PRAGMA user_version = " STORE_VERSION_TEXT)))
 		goto out;
 	/* The graph's costs were of the old descriptors. */
 	if ((rc = store_exec(ix, "DELETE FROM meta WHERE key IN ('graph', 'graph_generation', 'graph_job', 'graph_collection');"
@@ -1435,5 +1468,6 @@ out:
 	gsc_index_rollback(ix);
 	ix->params = old;
 	ix->pooled_dim = old_pd;
+	ix->schema = old_schema;
 	return rc;
 }

@@ -350,7 +350,7 @@ expect_exit 0 "$Q" --db "$T/old.db" --top 1 gen:L
 cp "$S" "$T/new.db"
 "$SQL" "$T/new.db" "UPDATE meta SET value = value || ' quant=8' WHERE key = 'params';"
 expect_error 1 "written by a newer gsc" "$Q" --db "$T/new.db" gen:L
-"$SQL" "$T/new.db" "PRAGMA user_version = 2;"
+"$SQL" "$T/new.db" "PRAGMA user_version = 3;"
 expect_error 1 "newer than this gsc" "$I" info --db "$T/new.db"
 
 finish

@@ -1038,20 +1038,95 @@ test_blobs(void)
 	assert_eq(dec_contour(bad, 28, &gc), GSC_EFORMAT);
 	gsc_contour_free(c);
 
-	/* Pooled floats: bare little-endian binary32, finite only. */
+	/* Pooled vectors: bare little-endian binary32 in schema 1, binary16
+	 * in schema 2, finite only; either is read, by its length. */
 	float fv[2] = {1, -0.5f}, fo[2];
 	unsigned char fb[8];
-	blob_floats_encode(fv, 2, fb);
+	assert_eq(blob_pooled_bytes(1, 2), 8);
+	assert_eq(blob_pooled_bytes(2, 2), 4);
+	blob_pooled_encode(fv, 2, 1, fb);
 	hex_of(fb, 8, hex);
 	check(!strcmp(hex, "0000803f000000bf"));
-	assert_eq(blob_floats_decode(fb, 8, fo, 2), 0);
+	assert_eq(blob_pooled_decode(fb, 8, fo, 2), 0);
 	check(fo[0] == 1 && fo[1] == -0.5f);
-	assert_eq(blob_floats_decode(fb, 7, fo, 2), GSC_EFORMAT);
-	assert_eq(blob_floats_decode(fb, 8, fo, 3), GSC_EFORMAT);
+	assert_eq(blob_pooled_decode(fb, 7, fo, 2), GSC_EFORMAT);
+	assert_eq(blob_pooled_decode(fb, 8, fo, 3), GSC_EFORMAT);
 	put_u32(fb + 4, 0x7fc00000u); /* NaN */
-	assert_eq(blob_floats_decode(fb, 8, fo, 2), GSC_EFORMAT);
+	assert_eq(blob_pooled_decode(fb, 8, fo, 2), GSC_EFORMAT);
 	put_u32(fb + 4, 0x7f800000u); /* +inf */
-	assert_eq(blob_floats_decode(fb, 8, fo, 2), GSC_EFORMAT);
+	assert_eq(blob_pooled_decode(fb, 8, fo, 2), GSC_EFORMAT);
+	blob_pooled_encode(fv, 2, 2, fb);
+	hex_of(fb, 4, hex);
+	check(!strcmp(hex, "003c00b8"));
+	assert_eq(blob_pooled_decode(fb, 4, fo, 2), 0);
+	check(fo[0] == 1 && fo[1] == -0.5f);
+	fb[3] = 0x7c; /* +inf */
+	assert_eq(blob_pooled_decode(fb, 4, fo, 2), GSC_EFORMAT);
+	fb[3] = 0xfe; /* NaN */
+	assert_eq(blob_pooled_decode(fb, 4, fo, 2), GSC_EFORMAT);
+
+	/* Every finite half is kept by a round trip, and every float
+	 * rounds to the nearest half (ties to even; past 65504 saturated). */
+	size_t finite = 0;
+	for (unsigned h = 0; h < 65536; h++) {
+		unsigned char b2[2] = {(unsigned char)h, (unsigned char)(h >> 8)}, back[2];
+		float v;
+		if (blob_pooled_decode(b2, 2, &v, 1))
+			continue;
+		finite++;
+		blob_pooled_encode(&v, 1, 2, back);
+		if (back[0] != b2[0] || back[1] != b2[1])
+			fprintf(stderr, "  half 0x%04x not kept\n", h);
+		check(back[0] == b2[0] && back[1] == b2[1]);
+		check(blob_pooled_round(v) == v);
+	}
+	assert_eq(finite, 65536 - 2 * 1024);
+	uint64_t st = rng_state; /* the run's seed */
+	size_t bad_round = 0;
+	for (int i = 0; i < 200000; i++) {
+		st = st * 6364136223846793005ull + 1442695040888963407ull;
+		uint32_t bits = (uint32_t)(st >> 32);
+		float x;
+		/* Exponents around the half's range, both signs. */
+		bits = (bits & 0x807fffffu) | (uint32_t)(100 + (st >> 20) % 50) << 23;
+		memcpy(&x, &bits, 4);
+		float r = blob_pooled_round(x), want;
+		if (fabsf(x) >= 65504.0f) {
+			want = copysignf(65504.0f, x);
+		} else {
+			/* The two halves around x, by the bits of the floats:
+			 * r must be the nearer, the even one at a tie. */
+			want = r;
+			float lo = r, hi = r;
+			unsigned char rb[2];
+			blob_pooled_encode(&r, 1, 2, rb);
+			unsigned hr = rb[0] | rb[1] << 8;
+			unsigned char nb[2] = {(unsigned char)(hr + 1), (unsigned char)((hr + 1) >> 8)};
+			unsigned char pb[2] = {(unsigned char)(hr - 1), (unsigned char)((hr - 1) >> 8)};
+			float up = r, down = r;
+			if ((hr & 0x7fff) != 0x7bff)
+				blob_pooled_decode(nb, 2, &up, 1);
+			if ((hr & 0x7fff) != 0)
+				blob_pooled_decode(pb, 2, &down, 1);
+			lo = fminf(up, down);
+			hi = fmaxf(up, down);
+			double e = fabs((double)x - r);
+			if (e > fabs((double)x - lo) || e > fabs((double)x - hi) ||
+			    (e == fabs((double)x - lo) && lo != r && (hr & 1)) ||
+			    (e == fabs((double)x - hi) && hi != r && (hr & 1)))
+				want = NAN;
+#ifdef __FLT16_MAX__
+			__extension__ _Float16 hx = (_Float16)x;
+			if (r != (float)hx)
+				want = NAN;
+#endif
+		}
+		if (!(r == want))
+			bad_round++;
+	}
+	if (bad_round)
+		fprintf(stderr, "  %zu floats not rounded to their nearest half\n", bad_round);
+	assert_eq(bad_round, 0);
 }
 
 /* ---- 2. the store ------------------------------------------------------- */
@@ -1112,7 +1187,7 @@ test_store(void)
 	require(gsc_index_info(ix, &in) == 0);
 	assert_eq(in.shapes, 0);
 	assert_eq(in.generation, 1);
-	assert_eq(in.schema, 1);
+	assert_eq(in.schema, 2);
 
 	/* Eight traced shapes (two without a label) and one polygon with
 	 * fractional coordinates, for the float rounding of the contour. */
@@ -1177,7 +1252,7 @@ test_store(void)
 	assert_eq(in.shapes, 9);
 	assert_eq(in.labelled, 7);
 	assert_eq(in.classes, 3); /* ellipse, circle, heart */
-	assert_eq(in.schema, 1);
+	assert_eq(in.schema, 2);
 	assert_eq(in.generation, 10);
 	assert_eq(in.points, 100);
 	assert_eq(in.dim, shapes[0].d->dim);
@@ -1597,6 +1672,153 @@ test_rebuild(void)
 	gsc_index_close(ix);
 }
 
+/* The lengths of every pooled BLOB of the store at path: how many are
+ * not bytes long. */
+static size_t
+pooled_not_of(const char *path, size_t bytes)
+{
+	sqlite3 *db = NULL;
+	sqlite3_stmt *st = NULL;
+	size_t other = 0;
+	require(sqlite3_open_v2(path, &db, SQLITE_OPEN_READONLY, NULL) == SQLITE_OK);
+	require(sqlite3_prepare_v2(db, "SELECT length(pooled) FROM shape", -1, &st, NULL) ==
+		SQLITE_OK);
+	while (sqlite3_step(st) == SQLITE_ROW)
+		other += (size_t)sqlite3_column_int64(st, 0) != bytes;
+	sqlite3_finalize(st);
+	sqlite3_close(db);
+	return other;
+}
+
+/* Every stored shape's own descriptor finds it first, at pooled distance
+ * exactly 0: the query's vector is rounded as the store keeps its own. */
+static void
+self_at_zero(struct gsc_index *ix, size_t from, size_t to)
+{
+	struct gsc_query_opts qo;
+	struct gsc_query_hit h[2];
+	size_t nh;
+	gsc_query_opts_init(&qo);
+	qo.candidates = 2;
+	qo.top = 1;
+	qo.rerank = GSC_RERANK_NONE;
+	for (size_t i = from; i < to; i++) {
+		assert_eq(gsc_query_run(ix, shapes[i].d, &qo, h, &nh), 0);
+		assert_eq(nh, 1);
+		assert_eq(h[0].id, id_of(ix, shapes[i].name));
+		check(h[0].prefilter == 0);
+	}
+}
+
+/* A store of schema version 1 (every store before 2026-12-22: pooled
+ * vectors as float32) is read and queried with its vectors as they are,
+ * added to in its own layout, split into shards of its version, and moved
+ * to version 2 (binary16, half the bytes) by gsc-index rebuild. */
+static void
+test_schema_v1(void)
+{
+	char p[4096], dir[4096];
+	tpath(p, "schema1.gsc");
+	struct gsc_index *ix = open_ok(p, GSC_INDEX_CREATE, NULL);
+	assert_eq(gsc_index_begin(ix), 0);
+	for (size_t i = 0; i < 12; i++)
+		assert_eq(put_shape(ix, &shapes[i], shapes[i].label), 0);
+	assert_eq(gsc_index_commit(ix), 0);
+	struct gsc_index_info in;
+	require(gsc_index_info(ix, &in) == 0);
+	size_t pd = in.pooled_dim;
+	assert_eq(in.schema, 2);
+	gsc_index_close(ix);
+	assert_eq(pooled_not_of(p, 2 * pd), 0);
+	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+	self_at_zero(ix, 0, 12);
+	gsc_index_close(ix);
+
+	/* Made version 1 as an earlier gsc wrote it: every pooled vector in
+	 * float32, pooled from the stored descriptor without rounding. */
+	sqlite3 *db = NULL;
+	sqlite3_stmt *st = NULL;
+	require(sqlite3_open(p, &db) == SQLITE_OK);
+	require(sqlite3_exec(db, "BEGIN; PRAGMA user_version = 1;", NULL, NULL, NULL) == SQLITE_OK);
+	require(sqlite3_prepare_v2(db, "UPDATE shape SET pooled = ?1 WHERE name = ?2", -1, &st,
+				   NULL) == SQLITE_OK);
+	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+	for (size_t i = 0; i < 12; i++) {
+		struct gsc_index_shape *g = NULL;
+		float v[512];
+		unsigned char b[4 * 512];
+		struct gsc_err e;
+		require(gsc_index_get(ix, shapes[i].name, GSC_GET_DESC, &g) == 0);
+		require(pd <= 512 && gsc_desc_pool(g->desc, v, &e) == 0);
+		blob_pooled_encode(v, pd, 1, b);
+		sqlite3_bind_blob(st, 1, b, (int)(4 * pd), SQLITE_TRANSIENT);
+		sqlite3_bind_text(st, 2, shapes[i].name, -1, SQLITE_TRANSIENT);
+		require(sqlite3_step(st) == SQLITE_DONE);
+		sqlite3_reset(st);
+		gsc_index_shape_free(g);
+	}
+	gsc_index_close(ix);
+	sqlite3_finalize(st);
+	require(sqlite3_exec(db, "COMMIT", NULL, NULL, NULL) == SQLITE_OK);
+	sqlite3_close(db);
+
+	/* Read as it is: the float32 vectors, the query's not rounded. */
+	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.schema, 1);
+	self_at_zero(ix, 0, 12);
+	gsc_index_close(ix);
+
+	/* Added to in its own layout, still version 1. */
+	ix = open_ok(p, 0, NULL);
+	for (size_t i = 12; i < 16; i++)
+		assert_eq(put_shape(ix, &shapes[i], shapes[i].label), 0);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.schema, 1);
+	self_at_zero(ix, 0, 16);
+
+	/* Split: each shard keeps version 1 and the BLOBs byte for byte. */
+	tpath(dir, "schema1-shards");
+	require(mkdir(dir, 0777) == 0);
+	size_t counts[2];
+	assert_eq(gsc_index_shard_split(ix, dir, 2, NULL, counts), 0);
+	assert_eq(counts[0] + counts[1], 16);
+	for (unsigned k = 0; k < 2; k++) {
+		char sp[4200];
+		require(gsc_index_shard_path(dir, k, 2, sp, sizeof sp) == 0);
+		assert_eq(pooled_not_of(sp, 4 * pd), 0);
+		struct gsc_index *sx = open_ok(sp, GSC_INDEX_READONLY, NULL);
+		struct gsc_index_info si;
+		require(gsc_index_info(sx, &si) == 0);
+		assert_eq(si.schema, 1);
+		assert_eq(si.shapes, counts[k]);
+		gsc_index_close(sx);
+	}
+
+	/* gsc-index rebuild moves it to version 2: binary16 vectors. */
+	assert_eq(gsc_index_rebuild(ix, &defaults, NULL, NULL), 0);
+	require(gsc_index_info(ix, &in) == 0);
+	assert_eq(in.schema, 2);
+	self_at_zero(ix, 0, 16);
+	gsc_index_close(ix);
+	assert_eq(pooled_not_of(p, 2 * pd), 0);
+	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
+	self_at_zero(ix, 0, 16);
+	gsc_index_close(ix);
+
+	DIR *d = opendir(dir);
+	struct dirent *de;
+	require(d);
+	while ((de = readdir(d))) {
+		char f[8300];
+		snprintf(f, sizeof f, "%s/%s", dir, de->d_name);
+		if (strcmp(de->d_name, ".") && strcmp(de->d_name, ".."))
+			check(unlink(f) == 0);
+	}
+	closedir(d);
+	check(rmdir(dir) == 0);
+}
+
 /* A store of the first pooling (the quantiles; its parameters lack the
  * key, as every store written before the spectral one): read and queried
  * with its own pooled vectors, refused to a writer of the new defaults
@@ -1723,9 +1945,12 @@ pooled_dist(const struct gsc_desc *a, const struct gsc_desc *b)
 	size_t n = gsc_desc_pool_dim(a);
 	require(n <= 512);
 	require(gsc_desc_pool(a, pa, &e) == 0 && gsc_desc_pool(b, pb, &e) == 0);
+	/* As the store keeps them (schema 2: binary16), the query too. */
 	double s = 0;
-	for (size_t i = 0; i < n; i++)
-		s += ((double)pa[i] - pb[i]) * ((double)pa[i] - pb[i]);
+	for (size_t i = 0; i < n; i++) {
+		double d = (double)blob_pooled_round(pa[i]) - blob_pooled_round(pb[i]);
+		s += d * d;
+	}
 	return (float)s;
 }
 
@@ -3281,6 +3506,7 @@ main(int argc, char **argv)
 	test_schema();
 	test_rebuild();
 	test_pooling_layout();
+	test_schema_v1();
 	test_query_small();
 	test_shard_wire(seed);
 	test_query_flann();

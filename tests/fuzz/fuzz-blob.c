@@ -18,7 +18,7 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 	struct gsc_err err;
 	struct gsc_desc *d = NULL;
 	struct gsc_contour *c = NULL;
-	float v[64];
+	float v[128];
 	if (blob_desc_decode(data, size, &d, &err) == 0) {
 		for (size_t k = 0; k < d->n * d->dim; k++)
 			if (!isfinite(d->v[k]))
@@ -33,9 +33,11 @@ LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 			abort();
 		gsc_contour_free(c);
 	}
-	if (size % 4 == 0 && size / 4 <= 64 && blob_floats_decode(data, size, v, size / 4) == 0)
-		for (size_t k = 0; k < size / 4; k++)
-			if (!isfinite(v[k]))
-				abort();
+	/* A pooled vector of either width (size / 4 floats, size / 2 halves). */
+	for (size_t w = 4; w >= 2; w -= 2)
+		if (size % w == 0 && size / w <= 128 && blob_pooled_decode(data, size, v, size / w) == 0)
+			for (size_t k = 0; k < size / w; k++)
+				if (!isfinite(v[k]))
+					abort();
 	return 0;
 }
