@@ -7,7 +7,10 @@
 # one and peak memory (query-bench).  The neighbour graph is timed apart
 # (gsc-index graph after a build without it).
 # Usage: index-bench.sh BUILD_DIR SRC_DIR N [WORK_DIR] [QUERIES]
-# Environment: REPS (interleaved build runs, 3), GRAPH=0 (no graph).
+# Environment: REPS (interleaved build runs, 3), GRAPH=0 (no graph), JOBS
+# (threads making the images, 2), EXACT_JOBS (threads computing the exact
+# answers, 1: at 1,000,000 shapes an exact query takes minutes), KS (the
+# K of the recall curve).
 set -eu
 B=${1:?build dir}
 SRC=${2:?source folder with labels.tsv}
@@ -17,7 +20,7 @@ NQ=${5:-50}
 mkdir -p "$W"
 set="$W/set-$N"
 if [ ! -f "$set/labels.tsv" ]; then
-	"$B/bench/make-dataset" --out "$set" --count "$N" --seed 7 --size 256 "$SRC" 2>/dev/null
+	"$B/bench/make-dataset" --out "$set" --count "$N" --seed 7 --size 256 --jobs "${JOBS:-2}" "$SRC" 2>/dev/null
 fi
 echo "== $N shapes from $SRC"
 # Builds with 1 and 2 jobs, interleaved REPS times (the machines are
@@ -46,5 +49,5 @@ if [ "${GRAPH:-1}" != 0 ]; then
 	"$B/cli/gsc-index" graph --db "$db" 2>&1 | sed 's/^gsc-index: //'
 fi
 "$B/cli/gsc-index" info --db "$db" | sed -n 's/^on disk *//p'
-"$B/bench/query-bench" "$db" "$NQ" 20,40,80,160,200,320,640
+"$B/bench/query-bench" "$db" "$NQ" "${KS:-20,40,80,160,200,320,640}" "${EXACT_JOBS:-1}"
 rm -f "$W/s-$N-j1.db"*

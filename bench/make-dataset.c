@@ -2,10 +2,14 @@
  * and search benchmarks at scale: each output is a random deformation
  * (gsc_shapegen_deform) of a source silhouette, rendered as a PNG, with
  * the source's class in labels.tsv.
- * Usage: make-dataset --out DIR --count N [--seed S] [--size PX] SRC_DIR */
+ * Every shape has its own random stream, so --jobs J threads make the
+ * same files as one.
+ * Usage: make-dataset --out DIR --count N [--seed S] [--size PX] [--jobs J] SRC_DIR */
 #include <errno.h>
 #include <getopt.h>
 #include <math.h>
+#include <pthread.h>
+#include <stdatomic.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -52,7 +56,8 @@ ds_usage(FILE *f)
 	    "  --out DIR     output folder (created if missing)\n"
 	    "  --count N     number of shapes\n"
 	    "  --seed S      PRNG seed (default 1)\n"
-	    "  --size PX     canvas side (default 160)\n",
+	    "  --size PX     canvas side (default 160)\n"
+	    "  --jobs J      threads (default 1; the files do not depend on it)\n",
 	    f);
 }
 
@@ -235,20 +240,90 @@ ds_place(const struct gsc_contour *src, struct gsc_deform_opts *o, size_t size,
 	return 0;
 }
 
+struct ds_job {
+	const struct ds_source *src;
+	size_t nsrc, count, size, seed, jobs, t;
+	const char *outdir;
+	uint64_t *hash;  /* a shape's FNV-1a of its mask */
+	atomic_size_t *done;
+	atomic_int *failed;
+	double t0;
+};
+
+/* Shapes t, t + jobs, ...: deformed, rendered and written. */
+static void *
+ds_work(void *arg)
+{
+	struct ds_job *j = arg;
+	char path[4096];
+	for (size_t k = j->t; k < j->count && !atomic_load(j->failed); k += j->jobs) {
+		const struct ds_source *s = &j->src[k % j->nsrc];
+		struct gsc_deform_opts o;
+		struct gsc_contour *d = NULL;
+		struct gsc_mask *m = NULL;
+		struct gsc_err err;
+		size_t size = j->size;
+		/* Shape k's own stream, so that any one can be remade. */
+		uint64_t st = (uint64_t)j->seed * 0x100000001b3u + k;
+
+		gsc_deform_opts_init(&o);
+		o.rotation = 2 * M_PI * bench_unif(&st);
+		o.scale = DS_FILL * (double)size / s->diameter *
+			  (DS_SCALE_LO +
+			   (DS_SCALE_HI - DS_SCALE_LO) * bench_unif(&st));
+		o.noise = DS_NOISE * bench_unif(&st);
+		o.bend = DS_BEND;
+		o.stretch = DS_STRETCH * bench_unif(&st);
+		o.seed = bench_rand(&st);
+		if (ds_place(s->c, &o, size, &d, &err) ||
+		    gsc_shapegen_render(d, size, size, &m, &err)) {
+			fprintf(stderr, "make-dataset: %s: %s\n", s->file,
+				err.msg);
+			gsc_contour_free(d);
+			atomic_store(j->failed, 1);
+			break;
+		}
+		gsc_contour_free(d);
+		uint64_t h = 0xcbf29ce484222325u;
+		for (size_t i = 0; i < size * size; i++) {
+			h ^= m->px[i];
+			h *= 0x100000001b3u;
+		}
+		j->hash[k] = h;
+		snprintf(path, sizeof path, "%s/%s-%zu.png", j->outdir, s->stem,
+			 k);
+		struct gsc_err werr;
+		int wrc = cli_write_mask_png(path, m, &werr);
+		if (wrc)
+			fprintf(stderr, "make-dataset: %s\n", werr.msg);
+		gsc_mask_free(m);
+		if (wrc) {
+			atomic_store(j->failed, 1);
+			break;
+		}
+		size_t n = atomic_fetch_add(j->done, 1) + 1;
+		if (n % 10000 == 0)
+			fprintf(stderr, "make-dataset: %zu/%zu (%.1f s)\n",
+				n, j->count, bench_now() - j->t0);
+	}
+	return NULL;
+}
+
 int
 main(int argc, char **argv)
 {
-	enum { OPT_OUT = 1, OPT_COUNT, OPT_SEED, OPT_SIZE, OPT_HELP };
+	enum { OPT_OUT = 1, OPT_COUNT, OPT_SEED, OPT_SIZE, OPT_JOBS, OPT_HELP };
 	static const struct option opts[] = {
 		{"out", required_argument, NULL, OPT_OUT},
 		{"count", required_argument, NULL, OPT_COUNT},
 		{"seed", required_argument, NULL, OPT_SEED},
 		{"size", required_argument, NULL, OPT_SIZE},
+		{"jobs", required_argument, NULL, OPT_JOBS},
 		{"help", no_argument, NULL, OPT_HELP},
 		{NULL, 0, NULL, 0},
 	};
 	const char *outdir = NULL;
-	size_t count = 0, size = 160, seed = 1;
+	size_t count = 0, size = 160, seed = 1, jobs = 1;
 	int have_count = 0, c;
 
 	while ((c = getopt_long(argc, argv, "h", opts, NULL)) != -1) {
@@ -263,6 +338,8 @@ main(int argc, char **argv)
 		} else if (c == OPT_SIZE) {
 			bad = cli_parse_size(optarg, &size) || size < 16 ||
 			      size > 32767;
+		} else if (c == OPT_JOBS) {
+			bad = cli_parse_size(optarg, &jobs) || jobs < 1 || jobs > 256;
 		} else if (c == OPT_HELP || c == 'h') {
 			ds_usage(stdout);
 			return CLI_OK;
@@ -310,56 +387,49 @@ main(int argc, char **argv)
 	}
 	fputs("file\tclass\n", lab);
 
-	/* The checksum (FNV-1a over every mask) catches a faster but
-	 * different run. */
-	uint64_t sum = 0xcbf29ce484222325u;
+	/* The checksum (FNV-1a over each mask's, in shape order) catches a
+	 * faster but different run. */
+	uint64_t sum = 0xcbf29ce484222325u, *hash = calloc(count ? count : 1, sizeof *hash);
+	struct ds_job *jb = calloc(jobs, sizeof *jb);
+	pthread_t *th = calloc(jobs, sizeof *th);
+	atomic_size_t done = 0;
+	atomic_int failed = 0;
 	double t0 = bench_now();
-	for (size_t k = 0; k < count; k++) {
+	if (!hash || !jb || !th) {
+		fprintf(stderr, "make-dataset: out of memory\n");
+		free(hash);
+		free(jb);
+		free(th);
+		rc = CLI_FAIL;
+		goto out;
+	}
+	size_t started = 0;
+	for (size_t t = 0; t < jobs; t++) {
+		jb[t] = (struct ds_job){src, nsrc, count, size, seed, jobs, t, outdir, hash,
+					&done, &failed, t0};
+		if (t && pthread_create(&th[t], NULL, ds_work, &jb[t]) != 0)
+			break;
+		started++;
+	}
+	if (started < jobs) /* the others stop at once */
+		atomic_store(&failed, 1);
+	ds_work(&jb[0]);
+	for (size_t t = 1; t < started; t++)
+		pthread_join(th[t], NULL);
+	for (size_t k = 0; !atomic_load(&failed) && k < count; k++) {
 		const struct ds_source *s = &src[k % nsrc];
-		struct gsc_deform_opts o;
-		struct gsc_contour *d = NULL;
-		struct gsc_mask *m = NULL;
-		struct gsc_err err;
-		/* Shape k's own stream, so that any one can be remade. */
-		uint64_t st = (uint64_t)seed * 0x100000001b3u + k;
-
-		gsc_deform_opts_init(&o);
-		o.rotation = 2 * M_PI * bench_unif(&st);
-		o.scale = DS_FILL * (double)size / s->diameter *
-			  (DS_SCALE_LO +
-			   (DS_SCALE_HI - DS_SCALE_LO) * bench_unif(&st));
-		o.noise = DS_NOISE * bench_unif(&st);
-		o.bend = DS_BEND;
-		o.stretch = DS_STRETCH * bench_unif(&st);
-		o.seed = bench_rand(&st);
-		if (ds_place(s->c, &o, size, &d, &err) ||
-		    gsc_shapegen_render(d, size, size, &m, &err)) {
-			fprintf(stderr, "make-dataset: %s: %s\n", s->file,
-				err.msg);
-			gsc_contour_free(d);
-			rc = CLI_FAIL;
-			goto out;
-		}
-		gsc_contour_free(d);
-		for (size_t i = 0; i < size * size; i++) {
-			sum ^= m->px[i];
+		for (int b = 0; b < 8; b++) {
+			sum ^= (hash[k] >> (8 * b)) & 0xff;
 			sum *= 0x100000001b3u;
 		}
-		snprintf(path, sizeof path, "%s/%s-%zu.png", outdir, s->stem,
-			 k);
-		struct gsc_err werr;
-		int wrc = cli_write_mask_png(path, m, &werr);
-		if (wrc)
-			fprintf(stderr, "make-dataset: %s\n", werr.msg);
-		gsc_mask_free(m);
-		if (wrc) {
-			rc = CLI_FAIL;
-			goto out;
-		}
 		fprintf(lab, "%s-%zu.png\t%s\n", s->stem, k, s->cls);
-		if ((k + 1) % 1000 == 0)
-			fprintf(stderr, "make-dataset: %zu/%zu (%.1f s)\n",
-				k + 1, count, bench_now() - t0);
+	}
+	free(hash);
+	free(jb);
+	free(th);
+	if (atomic_load(&failed)) {
+		rc = CLI_FAIL;
+		goto out;
 	}
 	fprintf(stderr,
 		"make-dataset: %zu shapes from %zu sources in %.1f s, "

@@ -9,7 +9,10 @@
  * from FILE when it holds them (as a run with that variable wrote them),
  * so that two prefilters of one collection are compared without the
  * exact scan twice (15 s a query at 100,000 shapes).
- * Usage: query-bench STORE [QUERIES] [K,K,...] */
+ * JOBS threads (default 1) compute the exact answers, each on its own
+ * handle: at 1,000,000 shapes one exact query takes minutes.
+ * Usage: query-bench STORE [QUERIES] [K,K,...] [JOBS] */
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -20,15 +23,59 @@
 
 #define TOP 5
 
+/* The exact answers of queries t, t + jobs, ... on a handle of its own. */
+struct qb_exact {
+	const char *store;
+	struct gsc_desc **qd;
+	const int64_t *qid;
+	size_t nq, jobs, t;
+	struct gsc_query_hit (*ex)[TOP];
+	size_t *nex;
+	double *lat;
+	int rc;
+	char msg[512];
+};
+
+static void *
+qb_exact_work(void *arg)
+{
+	struct qb_exact *w = arg;
+	struct gsc_index *ix;
+	struct gsc_err err;
+	if ((w->rc = gsc_index_open(w->store, GSC_INDEX_READONLY, NULL, &ix, &err))) {
+		snprintf(w->msg, sizeof w->msg, "%s", err.msg);
+		return NULL;
+	}
+	struct gsc_query_opts o;
+	gsc_query_opts_init(&o);
+	o.top = TOP;
+	o.rerank = GSC_RERANK_NONE;
+	o.exact = 1;
+	for (size_t q = w->t; q < w->nq; q += w->jobs) {
+		o.exclude = w->qid[q];
+		double a = bench_now();
+		if ((w->rc = gsc_query_run(ix, w->qd[q], &o, w->ex[q], &w->nex[q]))) {
+			snprintf(w->msg, sizeof w->msg, "%s", gsc_index_errmsg(ix));
+			break;
+		}
+		w->lat[q] = bench_now() - a;
+	}
+	gsc_index_close(ix);
+	return NULL;
+}
+
 int
 main(int argc, char **argv)
 {
 	if (argc < 2) {
-		fprintf(stderr, "usage: query-bench STORE [QUERIES] [K,K,...]\n");
+		fprintf(stderr, "usage: query-bench STORE [QUERIES] [K,K,...] [JOBS]\n");
 		return 2;
 	}
 	size_t nq = argc > 2 ? strtoul(argv[2], NULL, 10) : 50;
 	const char *klist = argc > 3 ? argv[3] : "5,10,20,40,80,160";
+	size_t jobs = argc > 4 ? strtoul(argv[4], NULL, 10) : 1;
+	if (jobs < 1 || jobs > 256)
+		jobs = 1;
 	size_t ks[32], nk = 0;
 	for (const char *p = klist; *p && nk < 32;) {
 		ks[nk++] = strtoul(p, NULL, 10);
@@ -109,17 +156,28 @@ main(int argc, char **argv)
 			return 1;
 		}
 	} else {
-		for (size_t q = 0; q < nq; q++) {
-			o.exclude = qid[q];
-			double a = bench_now();
-			if (gsc_query_run(ix, qd[q], &o, ex[q], &nex[q])) {
-				fprintf(stderr, "query-bench: %s\n", gsc_index_errmsg(ix));
+		struct qb_exact w[256];
+		pthread_t th[256];
+		size_t started = 0;
+		for (size_t t = 0; t < jobs; t++) {
+			w[t] = (struct qb_exact){argv[1], qd, qid, nq, jobs, t, ex, nex, lat, 0, ""};
+			if (t && pthread_create(&th[t], NULL, qb_exact_work, &w[t]) != 0) {
+				fprintf(stderr, "query-bench: cannot start a thread\n");
 				return 1;
 			}
-			lat[q] = bench_now() - a;
+			started++;
+		}
+		qb_exact_work(&w[0]);
+		for (size_t t = 1; t < started; t++)
+			pthread_join(th[t], NULL);
+		for (size_t t = 0; t < jobs; t++)
+			if (w[t].rc) {
+				fprintf(stderr, "query-bench: %s\n", w[t].msg);
+				return 1;
+			}
+		for (size_t q = 0; q < nq; q++)
 			for (size_t r = 0; r < nex[q]; r++)
 				checksum += ex[q][r].cost;
-		}
 		exact_ms = 1e3 * bench_median(lat, nq);
 		if (cache && (cf = fopen(cache, "w"))) {
 			fprintf(cf, "exact-ms %.17g nq %zu\n", exact_ms, nq);
@@ -140,7 +198,8 @@ main(int argc, char **argv)
 	       info.shapes >= 2000 ? "FLANN kd-forest" : "linear scan",
 	       params.pooling == GSC_POOLING_SPECTRAL ? "spectral" : "quantiles",
 	       rebuilt ? "built" : "loaded", 1e3 * tsync);
-	printf("exact rerank:  median %.2f ms per query%s\n", exact_ms, cached ? " (cached)" : "");
+	printf("exact rerank:  median %.2f ms per query%s\n", exact_ms,
+	       cached ? " (cached)" : jobs > 1 ? " (queries on parallel threads)" : "");
 	printf("%8s %10s %12s\n", "K", "recall@5", "median ms");
 	o.exact = 0;
 	for (size_t k = 0; k < nk; k++) {
