@@ -110,16 +110,15 @@
 #include <stdlib.h>
 #include <string.h>
 #include <libdeflate.h>
-#include <zlib.h>
 
 #include "index-priv.h"
 
 /* Inflates the zlib stream in (in_len bytes) into exactly out_len bytes:
  * 0, -1 if the stream is damaged or of another length, -2 out of memory.
- * libdeflate reads what zlib's compress2 wrote (the same format: the
- * bytes written stay zlib's, which the golden tests pin) two to three
- * times as fast as zlib's uncompress, which a query pays for every
- * candidate it decodes (about a quarter of a query's time with zlib). */
+ * libdeflate reads zlib streams (RFC 1950) two to three times as fast as
+ * zlib's uncompress, which a query pays for every candidate it decodes
+ * (about a quarter of a query's time with zlib); it reads those that
+ * zlib's compress2 wrote into earlier stores as well. */
 static int
 blob_inflate(const unsigned char *in, size_t in_len, unsigned char *out, size_t out_len)
 {
@@ -130,6 +129,61 @@ blob_inflate(const unsigned char *in, size_t in_len, unsigned char *out, size_t 
 	enum libdeflate_result r = libdeflate_zlib_decompress(z, in, in_len, out, out_len, &got);
 	libdeflate_free_decompressor(z);
 	return r == LIBDEFLATE_SUCCESS && got == out_len ? 0 : -1;
+}
+
+/* The zlib stream (RFC 1950) of in, written by libdeflate at level
+ * BLOB_DEFLATE_LEVEL, into a new *out of *out_len bytes: 0, or -2 out of
+ * memory.  Each thread keeps its compressor (freed with the thread).
+ * Against zlib's compress2 at level 1, which wrote the stores before
+ * 2026-12-22, on the 15.8 kB of a default descriptor's compact rows: a
+ * third of the time and 5% fewer bytes at level 1 (bench figures in
+ * README "The retrieval engine at scale"). */
+#ifndef BLOB_DEFLATE_LEVEL
+#define BLOB_DEFLATE_LEVEL 1
+#endif
+static pthread_key_t blob_z_key;
+static pthread_once_t blob_z_once = PTHREAD_ONCE_INIT;
+static int blob_z_ok;
+
+static void
+blob_z_free(void *z)
+{
+	libdeflate_free_compressor(z);
+}
+
+static void
+blob_z_init(void)
+{
+	blob_z_ok = pthread_key_create(&blob_z_key, blob_z_free) == 0;
+}
+
+static int
+blob_deflate(const unsigned char *in, size_t in_len, size_t head, unsigned char **out,
+	     size_t *out_len)
+{
+	if (pthread_once(&blob_z_once, blob_z_init) || !blob_z_ok)
+		return -2;
+	struct libdeflate_compressor *z = pthread_getspecific(blob_z_key);
+	if (!z) {
+		if (!(z = libdeflate_alloc_compressor(BLOB_DEFLATE_LEVEL)))
+			return -2;
+		if (pthread_setspecific(blob_z_key, z)) {
+			libdeflate_free_compressor(z);
+			return -2;
+		}
+	}
+	size_t cap = libdeflate_zlib_compress_bound(z, in_len);
+	unsigned char *b = malloc(head + cap);
+	if (!b)
+		return -2;
+	size_t got = libdeflate_zlib_compress(z, in, in_len, b + head, cap);
+	if (!got) { /* cannot happen within the bound */
+		free(b);
+		return -2;
+	}
+	*out = b;
+	*out_len = got;
+	return 0;
 }
 
 static void
@@ -698,19 +752,12 @@ blob_desc_pack3(const struct gsc_desc *d, unsigned char **out, size_t *len)
 			q[0] = (unsigned char)c;
 		}
 	}
-	uLongf packed = compressBound((uLong)raw_len);
-	size_t head = 40 + 12 * d->n;
-	unsigned char *b = malloc(head + packed);
-	if (!b) {
-		free(raw);
-		return GSC_ENOMEM;
-	}
-	if (compress2(b + head, &packed, raw, (uLong)raw_len, 1) != Z_OK) {
-		free(raw);
-		free(b);
-		return 1;
-	}
+	size_t head = 40 + 12 * d->n, packed;
+	unsigned char *b = NULL;
+	int z = blob_deflate(raw, raw_len, head, &b, &packed);
 	free(raw);
+	if (z)
+		return GSC_ENOMEM;
 	blob_desc_head(d, 3, b);
 	blob_u32(b + 24, (uint32_t)(d->kind == GSC_DESC_GSCSC ? d->split : 0));
 	blob_u32(b + 28, (sq ? 1u : 0u) | (d->thick ? 2u : 0u));
@@ -815,13 +862,13 @@ blob_contour_pack(const struct gsc_contour *c, unsigned char **out, size_t *len)
 			steps[i] = (unsigned char)(3 * (int)(dx + 1) + (int)(dy + 1));
 	}
 	if (ok) {
-		uLongf packed = compressBound((uLong)(c->n - 1));
-		unsigned char *b = malloc(24 + packed);
-		if (!b) {
+		size_t packed;
+		unsigned char *b = NULL;
+		if (blob_deflate(steps, c->n - 1, 24, &b, &packed)) {
 			free(steps);
 			return GSC_ENOMEM;
 		}
-		if (compress2(b + 24, &packed, steps, (uLong)(c->n - 1), 6) == Z_OK) {
+		{
 			memcpy(b, "GSC1", 4);
 			blob_u16(b + 4, 2);
 			blob_u16(b + 6, 0);
@@ -834,7 +881,6 @@ blob_contour_pack(const struct gsc_contour *c, unsigned char **out, size_t *len)
 			*len = 24 + packed;
 			return 0;
 		}
-		free(b);
 	}
 	free(steps);
 	*len = blob_contour_size(c);

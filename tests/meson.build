@@ -99,9 +99,10 @@ test('serve-page', find_program('/usr/bin/python3', 'python3'),
 # The store and the search: golden BLOBs, schema checks, the FLANN
 # prefilter, concurrency and crash safety.  Linked statically for the
 # private BLOB codecs of index-priv.h.
+# zlib: the test writes streams of its own, as earlier stores hold them.
 exe = executable('test-index', 'test-index.c',
   c_args: test_args,
-  dependencies: [gsc_index_static_dep, gen_dep])
+  dependencies: [gsc_index_static_dep, gen_dep, dependency('zlib')])
 test('index', exe, suite: 'unit', timeout: 300)
 
 # The unit suite under ASan and UBSan, and the fuzzers for a bounded time,
