@@ -11,6 +11,7 @@
  * exact scan twice (15 s a query at 100,000 shapes).
  * JOBS threads (default 1) compute the exact answers, each on its own
  * handle: at 1,000,000 shapes one exact query takes minutes.
+ * QB_REFINE=R sets the cascade's refine (0: the DP on every candidate).
  * Usage: query-bench STORE [QUERIES] [K,K,...] [JOBS] */
 #include <pthread.h>
 #include <stdio.h>
@@ -200,8 +201,16 @@ main(int argc, char **argv)
 	       rebuilt ? "built" : "loaded", 1e3 * tsync);
 	printf("exact rerank:  median %.2f ms per query%s\n", exact_ms,
 	       cached ? " (cached)" : jobs > 1 ? " (queries on parallel threads)" : "");
-	printf("%8s %10s %12s\n", "K", "recall@5", "median ms");
 	o.exact = 0;
+	/* QB_REFINE=R: the cascade's rerank of the best R by anchor matching
+	 * (0: the DP on all K), to tell the prefilter's loss from the
+	 * cascade's. */
+	const char *refine = getenv("QB_REFINE");
+	if (refine && *refine)
+		o.refine = strtoul(refine, NULL, 10);
+	if (refine && *refine)
+		printf("refine %zu (QB_REFINE)\n", o.refine);
+	printf("%8s %10s %12s\n", "K", "recall@5", "median ms");
 	for (size_t k = 0; k < nk; k++) {
 		o.candidates = ks[k];
 		double rec = 0;
