@@ -1690,19 +1690,21 @@ pooled_not_of(const char *path, size_t bytes)
 	return other;
 }
 
-/* Every stored shape's own descriptor finds it first, at pooled distance
- * exactly 0: the query's vector is rounded as the store keeps its own. */
+/* Shapes from, from + step, ... below to: each one's own descriptor
+ * finds it as the prefilter's only candidate, at pooled distance exactly
+ * 0 (the query's vector is pooled as the store pools, and rounded as it
+ * keeps its own). */
 static void
-self_at_zero(struct gsc_index *ix, size_t from, size_t to)
+self_at_zero(struct gsc_index *ix, size_t from, size_t to, size_t step)
 {
 	struct gsc_query_opts qo;
-	struct gsc_query_hit h[2];
+	struct gsc_query_hit h[1];
 	size_t nh;
 	gsc_query_opts_init(&qo);
-	qo.candidates = 2;
+	qo.candidates = 1;
 	qo.top = 1;
 	qo.rerank = GSC_RERANK_NONE;
-	for (size_t i = from; i < to; i++) {
+	for (size_t i = from; i < to; i += step) {
 		assert_eq(gsc_query_run(ix, shapes[i].d, &qo, h, &nh), 0);
 		assert_eq(nh, 1);
 		assert_eq(h[0].id, id_of(ix, shapes[i].name));
@@ -1731,7 +1733,7 @@ test_schema_v1(void)
 	gsc_index_close(ix);
 	assert_eq(pooled_not_of(p, 2 * pd), 0);
 	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
-	self_at_zero(ix, 0, 12);
+	self_at_zero(ix, 0, 12, 1);
 	gsc_index_close(ix);
 
 	/* Made version 1 as an earlier gsc wrote it: every pooled vector in
@@ -1766,7 +1768,7 @@ test_schema_v1(void)
 	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
 	require(gsc_index_info(ix, &in) == 0);
 	assert_eq(in.schema, 1);
-	self_at_zero(ix, 0, 12);
+	self_at_zero(ix, 0, 12, 1);
 	gsc_index_close(ix);
 
 	/* Added to in its own layout, still version 1. */
@@ -1775,7 +1777,7 @@ test_schema_v1(void)
 		assert_eq(put_shape(ix, &shapes[i], shapes[i].label), 0);
 	require(gsc_index_info(ix, &in) == 0);
 	assert_eq(in.schema, 1);
-	self_at_zero(ix, 0, 16);
+	self_at_zero(ix, 0, 16, 1);
 
 	/* Split: each shard keeps version 1 and the BLOBs byte for byte. */
 	tpath(dir, "schema1-shards");
@@ -1799,11 +1801,11 @@ test_schema_v1(void)
 	assert_eq(gsc_index_rebuild(ix, &defaults, NULL, NULL), 0);
 	require(gsc_index_info(ix, &in) == 0);
 	assert_eq(in.schema, 2);
-	self_at_zero(ix, 0, 16);
+	self_at_zero(ix, 0, 16, 1);
 	gsc_index_close(ix);
 	assert_eq(pooled_not_of(p, 2 * pd), 0);
 	ix = open_ok(p, GSC_INDEX_READONLY, NULL);
-	self_at_zero(ix, 0, 16);
+	self_at_zero(ix, 0, 16, 1);
 	gsc_index_close(ix);
 
 	DIR *d = opendir(dir);
@@ -1843,23 +1845,12 @@ test_pooling_layout(void)
 
 	/* Read with no parameters given: the store's pooling, so that a
 	 * stored shape's own descriptor finds it as the only candidate. */
-	struct gsc_query_opts qo;
-	struct gsc_query_hit hits[5];
-	size_t nh;
-	gsc_query_opts_init(&qo);
-	qo.candidates = 1;
-	qo.top = 1;
-	qo.rerank = GSC_RERANK_NONE;
 	for (int pass = 0; pass < 2; pass++) {
 		ix = open_ok(p, pass ? 0 : GSC_INDEX_READONLY, NULL);
 		struct gsc_desc_opts got;
 		gsc_index_params(ix, &got);
 		assert_eq(got.pooling, pass ? GSC_POOLING_SPECTRAL : GSC_POOLING_QUANTILES);
-		for (size_t i = 0; i < 12; i++) {
-			assert_eq(gsc_query_run(ix, shapes[2 * i].d, &qo, hits, &nh), 0);
-			assert_eq(nh, 1);
-			assert_eq(hits[0].id, id_of(ix, shapes[2 * i].name));
-		}
+		self_at_zero(ix, 0, 24, 2);
 		/* The batch jobs pool with the store's pooling too. */
 		struct gsc_index_all *a = NULL;
 		assert_eq(gsc_index_all_load(ix, &a), 0);
