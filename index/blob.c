@@ -161,23 +161,22 @@ static int
 blob_deflate(const unsigned char *in, size_t in_len, size_t head, unsigned char **out,
 	     size_t *out_len)
 {
-	if (pthread_once(&blob_z_once, blob_z_init) || !blob_z_ok)
-		return -2;
-	struct libdeflate_compressor *z = pthread_getspecific(blob_z_key);
+	/* Without a key (the process has used them all) or a place for the
+	 * compressor in it, one compressor for this call. */
+	int keyed = !pthread_once(&blob_z_once, blob_z_init) && blob_z_ok;
+	struct libdeflate_compressor *z = keyed ? pthread_getspecific(blob_z_key) : NULL;
+	int own = 0;
 	if (!z) {
 		if (!(z = libdeflate_alloc_compressor(BLOB_DEFLATE_LEVEL)))
 			return -2;
-		if (pthread_setspecific(blob_z_key, z)) {
-			libdeflate_free_compressor(z);
-			return -2;
-		}
+		own = !keyed || pthread_setspecific(blob_z_key, z);
 	}
 	size_t cap = libdeflate_zlib_compress_bound(z, in_len);
 	unsigned char *b = malloc(head + cap);
-	if (!b)
-		return -2;
-	size_t got = libdeflate_zlib_compress(z, in, in_len, b + head, cap);
-	if (!got) { /* cannot happen within the bound */
+	size_t got = b ? libdeflate_zlib_compress(z, in, in_len, b + head, cap) : 0;
+	if (own)
+		libdeflate_free_compressor(z);
+	if (!got) { /* out of memory; never short within the bound */
 		free(b);
 		return -2;
 	}
@@ -439,7 +438,7 @@ blob_contour_unpack2(const unsigned char *p, size_t len, struct gsc_contour **ou
 	 * a count the stream cannot hold is refused before n points are
 	 * allocated: a damaged 107-byte BLOB must not ask for a gigabyte. */
 	if (blob_get_u16(p + 6) != 0 || n < 3 || n > (1u << 26) || len != 24 + (size_t)packed ||
-	    (size_t)n - 1 > 1040 * (size_t)packed + 64 ||
+	    ((size_t)n - 1 > 64 && ((size_t)n - 1 - 64) / 1040 > packed) ||
 	    !(fabs(x) <= GSC_COORD_MAX && fabs(y) <= GSC_COORD_MAX))
 		return gsc_err_set(err, GSC_EFORMAT, "contour BLOB: bad fields");
 	unsigned char *steps = malloc(n - 1);

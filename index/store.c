@@ -1462,10 +1462,12 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	store_changed(ix);
 	sqlite3_finalize(st);
 	st = NULL;
-	return gsc_index_commit(ix);
+	/* A failed commit leaves the store as it was: so must the handle. */
+	if (!(rc = gsc_index_commit(ix)))
+		return 0;
 out:
 	sqlite3_finalize(st);
-	gsc_index_rollback(ix);
+	ix_rollback(ix);
 	ix->params = old;
 	ix->pooled_dim = old_pd;
 	ix->schema = old_schema;
