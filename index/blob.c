@@ -134,8 +134,8 @@ blob_inflate(const unsigned char *in, size_t in_len, unsigned char *out, size_t 
 /* The zlib stream (RFC 1950) of in, written by libdeflate at level
  * BLOB_DEFLATE_LEVEL, into a new *out of *out_len bytes: 0, or -2 out of
  * memory.  Each thread keeps its compressor (freed with the thread).
- * Against zlib's compress2 at level 1, which wrote the stores before
- * 2026-12-22, on the 15.8 kB of a default descriptor's compact rows: a
+ * Against zlib's compress2 at level 1, which wrote the earlier
+ * stores, on the 15.8 kB of a default descriptor's compact rows: a
  * third of the time and 5% fewer bytes at level 1 (bench figures in
  * README "The retrieval engine at scale"). */
 #ifndef BLOB_DEFLATE_LEVEL

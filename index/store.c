@@ -3,7 +3,7 @@
  *
  * Schema, version 2 (PRAGMA user_version = 2, PRAGMA application_id =
  * 0x47534331 "GSC1"; WAL journal; writes batched in transactions by the
- * caller).  Version 1, of stores made before 2026-12-22, differs only in
+ * caller).  Version 1, of every store made before version 2, differs only in
  * shape.pooled (float32 there, binary16 since; blob.c); it is read, and
  * written as it is (float32), until gsc-index rebuild moves it to 2:
  *

@@ -1712,7 +1712,7 @@ self_at_zero(struct gsc_index *ix, size_t from, size_t to, size_t step)
 	}
 }
 
-/* A store of schema version 1 (every store before 2026-12-22: pooled
+/* A store of schema version 1 (every store before version 2: pooled
  * vectors as float32) is read and queried with its vectors as they are,
  * added to in its own layout, split into shards of its version, and moved
  * to version 2 (binary16, half the bytes) by gsc-index rebuild. */
