@@ -135,9 +135,11 @@ blob_inflate(const unsigned char *in, size_t in_len, unsigned char *out, size_t 
  * BLOB_DEFLATE_LEVEL, into a new *out of *out_len bytes: 0, or -2 out of
  * memory.  Each thread keeps its compressor (freed with the thread).
  * Against zlib's compress2 at level 1, which wrote the earlier
- * stores, on the 15.8 kB of a default descriptor's compact rows: a
- * third of the time and 5% fewer bytes at level 1 (bench figures in
- * README "The retrieval engine at scale"). */
+ * stores, on the 15.8 kB of a default descriptor's compact rows: less
+ * than half the time (105 against 250 us in a micro-benchmark) and 5%
+ * fewer bytes; levels 3 and 6 pack 3% and 4% tighter but build 9% and
+ * 18% slower (README "The retrieval engine at scale"; building with
+ * -DBLOB_DEFLATE_LEVEL=N measures another). */
 #ifndef BLOB_DEFLATE_LEVEL
 #define BLOB_DEFLATE_LEVEL 1
 #endif
