@@ -551,13 +551,10 @@ void
 blob_pooled_encode(const float *v, size_t n, int schema, unsigned char *out)
 {
 	for (size_t i = 0; i < n; i++)
-		if (schema >= 2) {
-			uint16_t h = blob_half_of(v[i]);
-			out[2 * i] = (unsigned char)h;
-			out[2 * i + 1] = (unsigned char)(h >> 8);
-		} else {
+		if (schema >= 2)
+			blob_u16(out + 2 * i, blob_half_of(v[i]));
+		else
 			blob_f32(out + 4 * i, v[i]);
-		}
 }
 
 int
@@ -567,7 +564,7 @@ blob_pooled_decode(const void *b, size_t len, float *v, size_t n)
 	if (len != 2 * n && len != 4 * n)
 		return GSC_EFORMAT;
 	for (size_t i = 0; i < n; i++) {
-		v[i] = len == 2 * n ? blob_half_value((uint16_t)(p[2 * i] | p[2 * i + 1] << 8))
+		v[i] = len == 2 * n ? blob_half_value((uint16_t)blob_get_u16(p + 2 * i))
 				    : blob_get_f32(p + 4 * i);
 		if (!isfinite(v[i]))
 			return GSC_EFORMAT;
@@ -865,23 +862,20 @@ blob_contour_pack(const struct gsc_contour *c, unsigned char **out, size_t *len)
 	if (ok) {
 		size_t packed;
 		unsigned char *b = NULL;
-		if (blob_deflate(steps, c->n - 1, 24, &b, &packed)) {
-			free(steps);
+		int z = blob_deflate(steps, c->n - 1, 24, &b, &packed);
+		free(steps);
+		if (z)
 			return GSC_ENOMEM;
-		}
-		{
-			memcpy(b, "GSC1", 4);
-			blob_u16(b + 4, 2);
-			blob_u16(b + 6, 0);
-			blob_u32(b + 8, (uint32_t)c->n);
-			blob_f32(b + 12, (float)c->p[0].x);
-			blob_f32(b + 16, (float)c->p[0].y);
-			blob_u32(b + 20, (uint32_t)packed);
-			free(steps);
-			*out = b;
-			*len = 24 + packed;
-			return 0;
-		}
+		memcpy(b, "GSC1", 4);
+		blob_u16(b + 4, 2);
+		blob_u16(b + 6, 0);
+		blob_u32(b + 8, (uint32_t)c->n);
+		blob_f32(b + 12, (float)c->p[0].x);
+		blob_f32(b + 16, (float)c->p[0].y);
+		blob_u32(b + 20, (uint32_t)packed);
+		*out = b;
+		*len = 24 + packed;
+		return 0;
 	}
 	free(steps);
 	*len = blob_contour_size(c);

@@ -86,7 +86,6 @@
 
 #define STORE_APP_ID 0x47534331
 #define STORE_VERSION 2
-#define STORE_VERSION_TEXT "2"
 /* How long a writer waits for another writer's transaction (a rebuild
  * holds one for its whole run). */
 #define STORE_BUSY_MS 120000
@@ -301,8 +300,8 @@ store_schema(struct gsc_index *ix, const struct gsc_desc_opts *params)
 			     " path TEXT NOT NULL, label TEXT, hash BLOB NOT NULL,"
 			     " contour BLOB NOT NULL, desc BLOB NOT NULL, pooled BLOB NOT NULL,"
 			     " added INTEGER NOT NULL);"
-			     "PRAGMA application_id = 1196639025;" /* 0x47534331 */
-			     "PRAGMA user_version = " STORE_VERSION_TEXT ";")) ||
+			     "PRAGMA application_id = 1196639025;")) || /* 0x47534331 */
+	    (rc = ix_schema_set(ix, STORE_VERSION)) ||
 	    (rc = ix_meta_set(ix, "params", buf)) ||
 	    (rc = ix_meta_set(ix, "generation", "1")) ||
 	    (rc = ix_meta_set(ix, "pooled_dim", pd)) ||
@@ -462,6 +461,21 @@ store_params_pooled(struct gsc_index *ix, char *buf, size_t cap, int64_t *pd)
 	return rc;
 }
 
+/* A store schema version this gsc reads (1 or 2), else GSC_ESCHEMA with a
+ * message that says whether it is newer. */
+static int
+store_version_ok(struct gsc_index *ix, int64_t ver)
+{
+	if (ver > STORE_VERSION)
+		return ix_fail(ix, GSC_ESCHEMA,
+			       "%s: store schema version %lld is newer than this gsc understands (%d)",
+			       ix->path, (long long)ver, STORE_VERSION);
+	if (ver < 1)
+		return ix_fail(ix, GSC_ESCHEMA, "%s: store schema version %lld unknown",
+			       ix->path, (long long)ver);
+	return 0;
+}
+
 /* Reads and checks what makes the connection's database a gsc store,
  * writing nothing: application id, version, parameters, pooled_dim and
  * generation.  Fills ix->params and ix->pooled_dim. */
@@ -477,13 +491,8 @@ store_check(struct gsc_index *ix)
 		return ix_fail(ix, GSC_ESCHEMA,
 			       "%s: not a gsc store (an SQLite database of another application, id 0x%llx)",
 			       ix->path, (unsigned long long)app);
-	if (ver > STORE_VERSION)
-		return ix_fail(ix, GSC_ESCHEMA,
-			       "%s: store schema version %lld is newer than this gsc understands (%d)",
-			       ix->path, (long long)ver, STORE_VERSION);
-	if (ver < 1)
-		return ix_fail(ix, GSC_ESCHEMA, "%s: store schema version %lld unknown",
-			       ix->path, (long long)ver);
+	if ((rc = store_version_ok(ix, ver)))
+		return rc;
 	char buf[1024];
 	struct gsc_err e;
 	if ((rc = store_params_pooled(ix, buf, sizeof buf, &pd)))
@@ -909,12 +918,10 @@ store_reload_params(struct gsc_index *ix, int *changed)
 	int64_t ver;
 	int rc = store_meta_get(ix, "params", buf, sizeof buf);
 	*changed = 0;
-	if (rc || (rc = store_int(ix, "PRAGMA user_version", &ver)))
-		return rc;
 	/* A rebuild moves version 1 to 2 (how pooled BLOBs are written). */
-	if (ver < 1 || ver > STORE_VERSION)
-		return ix_fail(ix, GSC_ESCHEMA, "%s: store schema version %lld unknown",
-			       ix->path, (long long)ver);
+	if (rc || (rc = store_int(ix, "PRAGMA user_version", &ver)) ||
+	    (rc = store_version_ok(ix, ver)))
+		return rc;
 	ix->schema = (int)ver;
 	gsc_desc_opts_format(&ix->params, cur, sizeof cur);
 	if (!strcmp(buf, cur))
@@ -1413,7 +1420,8 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	ix->params = *params;
 	ix->pooled_dim = gsc_desc_opts_pool_dim(params);
 	/* Every row is written again, so in this version's layout. */
-	ix->schema = STORE_VERSION;
+	if ((rc = ix_schema_set(ix, STORE_VERSION)))
+		goto out;
 	src = sqlite3_prepare_v2(ix->db,
 				 "SELECT id, name, path, label, hash, contour, desc FROM shape ORDER BY id",
 				 -1, &st, NULL);
@@ -1452,8 +1460,7 @@ gsc_index_rebuild(struct gsc_index *ix, const struct gsc_desc_opts *params,
 	gsc_desc_opts_format(params, buf, sizeof buf);
 	snprintf(pd, sizeof pd, "%zu", ix->pooled_dim);
 	if ((rc = ix_meta_set(ix, "params", buf)) ||
-	    (rc = ix_meta_set(ix, "pooled_dim", pd)) ||
-	    (rc = store_exec(ix, "PRAGMA user_version = " STORE_VERSION_TEXT)))
+	    (rc = ix_meta_set(ix, "pooled_dim", pd)))
 		goto out;
 	/* The graph's costs were of the old descriptors. */
 	if ((rc = store_exec(ix, "DELETE FROM meta WHERE key IN ('graph', 'graph_generation', 'graph_job', 'graph_collection');"
