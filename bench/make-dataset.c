@@ -250,6 +250,18 @@ struct ds_job {
 	double t0;
 };
 
+/* FNV-1a of the n bytes p, from h. */
+static uint64_t
+ds_fnv(uint64_t h, const unsigned char *p, size_t n)
+{
+	for (size_t i = 0; i < n; i++) {
+		h ^= p[i];
+		h *= 0x100000001b3u;
+	}
+	return h;
+}
+#define DS_FNV_BASIS 0xcbf29ce484222325u
+
 /* Shapes t, t + jobs, ...: deformed, rendered and written. */
 static void *
 ds_work(void *arg)
@@ -284,12 +296,7 @@ ds_work(void *arg)
 			break;
 		}
 		gsc_contour_free(d);
-		uint64_t h = 0xcbf29ce484222325u;
-		for (size_t i = 0; i < size * size; i++) {
-			h ^= m->px[i];
-			h *= 0x100000001b3u;
-		}
-		j->hash[k] = h;
+		j->hash[k] = ds_fnv(DS_FNV_BASIS, m->px, size * size);
 		snprintf(path, sizeof path, "%s/%s-%zu.png", j->outdir, s->stem,
 			 k);
 		struct gsc_err werr;
@@ -389,7 +396,7 @@ main(int argc, char **argv)
 
 	/* The checksum (FNV-1a over each mask's, in shape order) catches a
 	 * faster but different run. */
-	uint64_t sum = 0xcbf29ce484222325u, *hash = calloc(count ? count : 1, sizeof *hash);
+	uint64_t sum = DS_FNV_BASIS, *hash = calloc(count ? count : 1, sizeof *hash);
 	struct ds_job *jb = calloc(jobs, sizeof *jb);
 	pthread_t *th = calloc(jobs, sizeof *th);
 	atomic_size_t done = 0;
@@ -418,10 +425,10 @@ main(int argc, char **argv)
 		pthread_join(th[t], NULL);
 	for (size_t k = 0; !atomic_load(&failed) && k < count; k++) {
 		const struct ds_source *s = &src[k % nsrc];
-		for (int b = 0; b < 8; b++) {
-			sum ^= (hash[k] >> (8 * b)) & 0xff;
-			sum *= 0x100000001b3u;
-		}
+		unsigned char le[8];
+		for (int b = 0; b < 8; b++)
+			le[b] = (unsigned char)(hash[k] >> (8 * b));
+		sum = ds_fnv(sum, le, 8);
 		fprintf(lab, "%s-%zu.png\t%s\n", s->stem, k, s->cls);
 	}
 	free(hash);

@@ -24,9 +24,11 @@
 
 #define TOP 5
 
-/* The exact answers of queries t, t + jobs, ... on a handle of its own. */
+/* The exact answers of queries t, t + jobs, ... on a handle of its own,
+ * with the options o (exact). */
 struct qb_exact {
 	const char *store;
+	const struct gsc_query_opts *o;
 	struct gsc_desc **qd;
 	const int64_t *qid;
 	size_t nq, jobs, t;
@@ -47,11 +49,7 @@ qb_exact_work(void *arg)
 		snprintf(w->msg, sizeof w->msg, "%s", err.msg);
 		return NULL;
 	}
-	struct gsc_query_opts o;
-	gsc_query_opts_init(&o);
-	o.top = TOP;
-	o.rerank = GSC_RERANK_NONE;
-	o.exact = 1;
+	struct gsc_query_opts o = *w->o;
 	for (size_t q = w->t; q < w->nq; q += w->jobs) {
 		o.exclude = w->qid[q];
 		double a = bench_now();
@@ -161,7 +159,7 @@ main(int argc, char **argv)
 		pthread_t th[256];
 		size_t started = 0;
 		for (size_t t = 0; t < jobs; t++) {
-			w[t] = (struct qb_exact){argv[1], qd, qid, nq, jobs, t, ex, nex, lat, 0, ""};
+			w[t] = (struct qb_exact){argv[1], &o, qd, qid, nq, jobs, t, ex, nex, lat, 0, ""};
 			if (t && pthread_create(&th[t], NULL, qb_exact_work, &w[t]) != 0) {
 				fprintf(stderr, "query-bench: cannot start a thread\n");
 				return 1;
@@ -206,10 +204,10 @@ main(int argc, char **argv)
 	 * (0: the DP on all K), to tell the prefilter's loss from the
 	 * cascade's. */
 	const char *refine = getenv("QB_REFINE");
-	if (refine && *refine)
+	if (refine && *refine) {
 		o.refine = strtoul(refine, NULL, 10);
-	if (refine && *refine)
 		printf("refine %zu (QB_REFINE)\n", o.refine);
+	}
 	printf("%8s %10s %12s\n", "K", "recall@5", "median ms");
 	for (size_t k = 0; k < nk; k++) {
 		o.candidates = ks[k];
